@@ -1,0 +1,5 @@
+import sys
+
+from mavplan.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Flight analysis and plots from tlogs, optionally against a Plan."""

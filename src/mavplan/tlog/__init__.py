@@ -1,0 +1,1 @@
+"""tlog reader (fast selective scan and full pymavlink decode), writer and replay."""
