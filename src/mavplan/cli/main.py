@@ -12,8 +12,6 @@ from mavplan.errors import MavplanError
 
 # Subcommand modules in the order `mavplan --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
-    "mavplan.cli.compile_cmd",
-    "mavplan.cli.export_cmd",
 )
 
 
