@@ -1,0 +1,198 @@
+"""Pacing on the vehicle's clock: a wall-to-vehicle clock estimator and a deadline pacer.
+
+The vehicle stamps its telemetry with `time_boot_ms` on its own clock. A `sitl --speed K`
+vehicle runs K times faster than the wall clock, and a real autopilot's crystal drifts a
+little. `VehicleClock` fits `vehicle_s = intercept_s + rate · (wall_s - wall_ref_s)` to the
+stamps it sees; `DeadlinePacer` schedules ticks at `start + k·period` in vehicle time and
+turns each into a wall-clock deadline through the current fit. Deadlines come from the tick
+index, never from the time a tick actually ran, so late wake-ups never accumulate as drift.
+
+Everything here is pure: callers pass wall times in; `pace()` takes injectable `now`/`sleep`
+so tests can drive it with synthetic clocks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from mavplan.errors import LinkError
+
+
+class VehicleRestartError(LinkError):
+    """The vehicle's `time_boot_ms` went back: it rebooted mid-flight."""
+
+
+@dataclass(frozen=True)
+class ClockFit:
+    """`vehicle_s = intercept_s + rate · (wall_s - wall_ref_s)`; rate is vehicle s per wall s."""
+
+    wall_ref_s: float
+    intercept_s: float
+    rate: float
+
+    def vehicle_s(self, wall_s: float) -> float:
+        return self.intercept_s + self.rate * (wall_s - self.wall_ref_s)
+
+    def wall_s(self, vehicle_s: float) -> float:
+        return self.wall_ref_s + (vehicle_s - self.intercept_s) / self.rate
+
+
+class VehicleClock:
+    """Estimates the vehicle's clock from (wall receive time, vehicle stamp) pairs.
+
+    A stamp arrives after it was made (transport and scheduling delay ≥ 0), so every
+    observation lies on or below the true line in the (wall, vehicle) plane. The fit
+    therefore uses, per wall-time bucket, only the observation with the least delay (the
+    upper envelope) and fits a least-squares line through those: delay spikes from a busy
+    machine do not bias it, and the bucket maxima average out the residual jitter.
+
+    `window_s` (wall seconds) bounds memory and lets a rate change be followed;
+    `restart_tolerance_s` is how late (wall seconds, so scaled by the rate in vehicle
+    seconds) a stamp may be before going back counts as a reboot rather than a delay.
+    """
+
+    def __init__(self, window_s: float = 6.0, bucket_s: float = 0.25,
+                 restart_tolerance_s: float = 1.0, initial_rate: float = 1.0,
+                 refit_interval_s: float = 0.1) -> None:
+        self.window_s = window_s
+        self.bucket_s = bucket_s
+        self.restart_tolerance_s = restart_tolerance_s
+        self.refit_interval_s = refit_interval_s
+        self._samples: deque[tuple[float, float]] = deque()
+        self._rate = initial_rate
+        self._fit: ClockFit | None = None
+        self._last_fit_wall_s = -math.inf
+        self._max_vehicle_s = -math.inf
+        self.count = 0
+
+    # -- input -----------------------------------------------------------------------------
+    def observe(self, wall_s: float, time_boot_ms: int | float) -> None:
+        """Add one stamp received at `wall_s`. Raises VehicleRestartError on a reboot."""
+        vehicle_s = float(time_boot_ms) / 1000.0
+        tolerance_s = self.restart_tolerance_s * max(1.0, self._rate)
+        if vehicle_s < self._max_vehicle_s - tolerance_s:
+            raise VehicleRestartError(
+                f"vehicle restarted: time_boot_ms went back from "
+                f"{self._max_vehicle_s * 1000:.0f} to {time_boot_ms:.0f}")
+        self._max_vehicle_s = max(self._max_vehicle_s, vehicle_s)
+        self._samples.append((wall_s, vehicle_s))
+        self.count += 1
+        while self._samples and self._samples[0][0] < wall_s - self.window_s:
+            self._samples.popleft()
+        if self._fit is None or wall_s - self._last_fit_wall_s >= self.refit_interval_s:
+            self._refit()
+            self._last_fit_wall_s = wall_s
+
+    # -- output ----------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        """True once the stamps span at least two buckets, so the rate is measured."""
+        return len(self._samples) >= 4 and self.span_s >= 2 * self.bucket_s
+
+    @property
+    def span_s(self) -> float:
+        return self._samples[-1][0] - self._samples[0][0] if self._samples else 0.0
+
+    @property
+    def rate(self) -> float:
+        """Vehicle seconds per wall second (≈ K for `sitl --speed K`)."""
+        return self.fit.rate
+
+    @property
+    def fit(self) -> ClockFit:
+        if self._fit is None:
+            raise LinkError("no vehicle time stamps received yet")
+        return self._fit
+
+    def vehicle_s(self, wall_s: float) -> float:
+        return self.fit.vehicle_s(wall_s)
+
+    def wall_s(self, vehicle_s: float) -> float:
+        return self.fit.wall_s(vehicle_s)
+
+    # -- fitting ---------------------------------------------------------------------------
+    def _refit(self) -> None:
+        data = np.asarray(self._samples, dtype=float)
+        wall, vehicle = data[:, 0], data[:, 1]
+        wall_ref = float(wall[-1])
+        dw = wall - wall_ref
+        rate = self._rate
+        if self.ready:
+            bucket = np.floor((wall - wall[0]) / self.bucket_s).astype(np.int64)
+            starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
+            bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
+            for _ in range(2):  # the envelope depends on the rate: iterate once more
+                residual = vehicle - rate * dw
+                picks = _envelope(residual, bucket, starts)
+                if len(picks) < 2:
+                    break
+                slope, _ = np.polyfit(dw[picks], vehicle[picks], 1)
+                if slope > 0:
+                    rate = float(slope)
+            self._rate = rate
+            residual = vehicle - rate * dw
+            picks = _envelope(residual, bucket, starts)
+            intercept = float(np.mean(residual[picks]))
+        else:
+            intercept = float(np.max(vehicle - rate * dw))
+        self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
+
+
+def _envelope(residual: np.ndarray, bucket: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Index of the largest residual in each bucket (first one on ties); `bucket` (N,)
+    holds consecutive bucket numbers 0..B-1, `starts` (B,) where each bucket begins."""
+    top = np.maximum.reduceat(residual, starts)
+    hits = np.flatnonzero(residual == top[bucket])
+    first = np.r_[True, bucket[hits][1:] != bucket[hits][:-1]]
+    return hits[first]
+
+
+class DeadlinePacer:
+    """Ticks at `start_s + k · period_s` (vehicle time), skipping ticks that are over a
+    period late instead of bursting to catch up. `missed` counts the skipped ticks."""
+
+    def __init__(self, period_s: float, start_s: float) -> None:
+        if not period_s > 0:
+            raise ValueError("period must be positive")
+        self.period_s = period_s
+        self.start_s = start_s
+        self.tick = 0
+        self.missed = 0
+
+    @property
+    def deadline_s(self) -> float:
+        # From the index, not by repeated addition: exact to one rounding at any k.
+        return self.start_s + self.tick * self.period_s
+
+    def advance(self, now_s: float) -> None:
+        """Move to the next tick; if `now_s` is already past it by a period, skip ahead."""
+        self.tick += 1
+        behind = math.floor((now_s - self.deadline_s) / self.period_s)
+        if behind >= 1:
+            self.tick += behind
+            self.missed += behind
+
+
+def pace(clock: VehicleClock, pacer: DeadlinePacer,
+         tick: Callable[[float, int], bool], *,
+         now: Callable[[], float] = time.monotonic,
+         sleep: Callable[[float], None] = time.sleep) -> None:
+    """Call `tick(vehicle_deadline_s, k)` at each deadline until it returns False.
+
+    The wall deadline is recomputed from the clock fit before each sleep, so a rate or
+    offset correction moves future ticks but never the vehicle-time schedule.
+    """
+    while True:
+        wall_deadline = clock.wall_s(pacer.deadline_s)
+        delay = wall_deadline - now()
+        if delay > 0:
+            sleep(delay)
+        if not tick(pacer.deadline_s, pacer.tick):
+            return
+        pacer.advance(clock.vehicle_s(now()))

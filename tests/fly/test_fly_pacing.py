@@ -1,0 +1,124 @@
+"""Pacing on the vehicle clock, driven by synthetic clocks (no real sleeps)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mavplan.link.pacing import DeadlinePacer, VehicleClock, VehicleRestartError, pace
+
+
+class SyntheticWorld:
+    """A wall clock, a vehicle clock running `speed`× faster (plus a crystal skew), and a
+    telemetry stream whose stamps arrive with random delay and occasional large spikes.
+
+    `sleep(d)` advances the wall clock by `d` plus a random oversleep and delivers every
+    stamp that arrived meanwhile to `clock`.
+    """
+
+    def __init__(self, clock: VehicleClock, speed: float, seed: int,
+                 telemetry_hz: float = 50.0, skew_ppm: float = 40.0) -> None:
+        self.clock = clock
+        self.rate = speed * (1 + skew_ppm * 1e-6)
+        self.rng = np.random.default_rng(seed)
+        self.wall_s = 1000.0
+        self.vehicle0_s = 12.345
+        self.telemetry_period_s = 1.0 / telemetry_hz
+        self.next_emit_wall_s = self.wall_s
+
+    def vehicle_s(self, wall_s: float) -> float:
+        return self.vehicle0_s + self.rate * (wall_s - 1000.0)
+
+    def _delay_s(self) -> float:
+        delay = 0.0002 + self.rng.exponential(0.001)
+        if self.rng.random() < 0.02:
+            delay += self.rng.uniform(0.02, 0.08)  # a busy machine
+        return delay
+
+    def advance_to(self, wall_s: float) -> None:
+        pending = []
+        while self.next_emit_wall_s <= wall_s:
+            emitted = self.next_emit_wall_s
+            stamp_ms = int(self.vehicle_s(emitted) * 1000)  # time_boot_ms truncates
+            pending.append((emitted + self._delay_s(), stamp_ms))
+            self.next_emit_wall_s += self.telemetry_period_s
+        for arrival, stamp_ms in sorted(pending):
+            self.clock.observe(arrival, stamp_ms)
+        self.wall_s = wall_s
+
+    def now(self) -> float:
+        return self.wall_s
+
+    def sleep(self, seconds: float) -> None:
+        oversleep = self.rng.uniform(0.0, 0.002)
+        if self.rng.random() < 0.01:
+            oversleep += 0.010
+        self.advance_to(self.wall_s + seconds + oversleep)
+
+
+@pytest.mark.parametrize("speed", [1.0, 5.0, 20.0])
+def test_rate_estimate_within_one_percent(speed: float) -> None:
+    clock = VehicleClock()
+    world = SyntheticWorld(clock, speed, seed=int(speed))
+    world.advance_to(world.wall_s + 1.0)
+    assert clock.ready
+    assert clock.rate == pytest.approx(world.rate, rel=0.01)
+    world.advance_to(world.wall_s + 5.0)
+    assert clock.rate == pytest.approx(world.rate, rel=0.002)
+    # The current vehicle time is known to within a few ms of wall time, times the speed.
+    error_wall_s = abs(clock.vehicle_s(world.wall_s) - world.vehicle_s(world.wall_s)) / speed
+    assert error_wall_s < 0.003
+
+
+@pytest.mark.parametrize("speed", [1.0, 20.0])
+def test_deadline_pacing_has_no_drift_over_1e5_ticks(speed: float) -> None:
+    clock = VehicleClock()
+    world = SyntheticWorld(clock, speed, seed=7, telemetry_hz=10.0)
+    world.advance_to(world.wall_s + 1.0)
+    period_s = 0.02
+    pacer = DeadlinePacer(period_s, start_s=clock.vehicle_s(world.now()) + 0.1)
+    n_ticks = 100_000
+    lateness = np.empty(n_ticks)
+    indices = np.empty(n_ticks, dtype=np.int64)
+    count = 0
+
+    def tick(deadline_s: float, k: int) -> bool:
+        nonlocal count
+        lateness[count] = world.vehicle_s(world.now()) - deadline_s
+        indices[count] = k
+        count += 1
+        return count < n_ticks
+
+    pace(clock, pacer, tick, now=world.now, sleep=world.sleep)
+    lateness = lateness[:count]
+    # Vehicle-time lateness stays bounded by the wake-up jitter (× speed) and does not grow.
+    # (1 % of the wake-ups oversleep by 10 ms: they set the tail.)
+    assert np.percentile(np.abs(lateness), 95) < 0.004 * speed
+    assert np.max(np.abs(lateness)) < 0.020 * speed
+    assert abs(np.mean(lateness[-1000:]) - np.mean(lateness[1000:2000])) < 0.001 * speed
+    # Every tick index is there once; at 20× some are skipped (a 10 ms oversleep is 0.2 s
+    # of vehicle time), never doubled.
+    assert np.all(np.diff(indices[:count]) >= 1)
+    last_deadline = pacer.start_s + indices[count - 1] * period_s
+    assert world.vehicle_s(world.now()) - last_deadline < 0.004 * speed + period_s
+    if speed == 1.0:
+        assert pacer.missed == 0 and indices[count - 1] == n_ticks - 1
+
+
+def test_pacer_skips_instead_of_bursting() -> None:
+    pacer = DeadlinePacer(0.02, start_s=10.0)
+    pacer.advance(10.005)          # on time: next tick
+    assert pacer.tick == 1 and pacer.missed == 0
+    pacer.advance(10.131)          # woke 0.111 s after tick 1's deadline (10.02)
+    # Ticks 2..5 are dropped; tick 6 (10.12) is less than a period late and runs now.
+    assert pacer.missed == 4 and pacer.tick == 6
+    assert pacer.deadline_s == pytest.approx(10.0 + pacer.tick * 0.02)
+
+
+def test_restart_is_detected_and_reordering_is_not() -> None:
+    clock = VehicleClock()
+    for i in range(100):
+        clock.observe(100.0 + i * 0.02, 50_000 + i * 20)
+    clock.observe(102.01, 51_950)  # a stamp 30 ms late: reordering, fine
+    with pytest.raises(VehicleRestartError, match="time_boot_ms went back"):
+        clock.observe(102.02, 120)
