@@ -1,0 +1,265 @@
+"""Fast tlog reader: header index, CRC check and selective numpy decode; pymavlink for the rest.
+
+`Tlog.open(path)` walks the records once (see `walk.py`) and extracts every header field into
+numpy arrays. CRCs are checked vectorised (see `crc.py`) against the CRC_EXTRA of the pymavlink
+dialect; a packet with a bad CRC or an unknown msgid is skipped and counted, never decoded.
+`select(name)` decodes one message type into numpy arrays; `messages()` yields pymavlink message
+objects for everything else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mavplan.errors import InputError
+from mavplan.tlog.crc import crc_extra_step, crc_rows
+from mavplan.tlog.dialect import Dialect, load_dialect
+from mavplan.tlog.walk import MAGIC_V2, walk_records
+
+SIGNED_FLAG = 0x01
+
+
+@dataclass(frozen=True)
+class MessageArrays:
+    """One message type decoded to arrays; all arrays have length k (records kept, in log order).
+
+    time_us: (k,) int64 record timestamp, µs since the Unix epoch (low 2 bits as stored).
+    fields: wire field name -> (k,) array (or (k, n) for array fields, bytes for char[n]).
+    """
+
+    name: str
+    time_us: np.ndarray
+    sysid: np.ndarray
+    compid: np.ndarray
+    fields: dict[str, np.ndarray]
+
+    def __len__(self) -> int:
+        return int(self.time_us.shape[0])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.fields[name]
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """(k,) float64 seconds since the Unix epoch."""
+        return self.time_us.astype(np.float64) * 1e-6
+
+    def where(self, mask: np.ndarray) -> MessageArrays:
+        return MessageArrays(self.name, self.time_us[mask], self.sysid[mask], self.compid[mask],
+                             {k: v[mask] for k, v in self.fields.items()})
+
+
+@dataclass(frozen=True)
+class ScanStats:
+    """What a scan found. Counts per type and per version cover packets with a good CRC."""
+
+    records: int
+    counts: dict[str, int]
+    bad_crc: int
+    bad_crc_by_msgid: dict[int, int]
+    unknown_msgid: int
+    garbage_bytes: int
+    resyncs: int
+    truncated_tail_bytes: int
+    backward_jumps: int
+    largest_backward_jump_us: int
+    mavlink1: int
+    mavlink2: int
+    signed: int
+    first_time_us: int | None
+    last_time_us: int | None
+    extra: dict[str, object] = field(default_factory=dict)
+
+    @property
+    def duration_s(self) -> float:
+        if self.first_time_us is None or self.last_time_us is None:
+            return 0.0
+        return (self.last_time_us - self.first_time_us) * 1e-6
+
+    @property
+    def good(self) -> int:
+        return self.mavlink1 + self.mavlink2
+
+
+class Tlog:
+    """Index of one tlog: per-record header arrays (all (N,), in file order).
+
+    offset: record start; time_us: int64 stored timestamp; version: 1 or 2; length: payload
+    bytes; incompat: v2 incompat flags (0 for v1); seq, sysid, compid, msgid; packet_len: bytes
+    of the MAVLink packet (incl. signature).
+    """
+
+    def __init__(self, data: bytes, dialect: str | Dialect = "ardupilotmega",
+                 source: str | Path | None = None) -> None:
+        self.source = source
+        self.data = data
+        self.dialect = dialect if isinstance(dialect, Dialect) else load_dialect(dialect)
+        self._walk = walk_records(data)
+        d = np.frombuffer(data, dtype=np.uint8)
+        self._bytes = d
+        off = self._walk.offsets
+        self.offset = off
+        p = off + 8
+        n = off.shape[0]
+        if n:
+            stamp = d[off[:, None] + np.arange(8)]
+            self.time_us = np.ascontiguousarray(stamp).view(">u8").ravel().astype(np.int64)
+        else:
+            self.time_us = np.zeros(0, dtype=np.int64)
+        v2 = d[p] == MAGIC_V2
+        self.version = np.where(v2, 2, 1).astype(np.uint8)
+        self.length = d[p + 1].astype(np.int64)
+        seq = d[p + 2].copy()
+        sysid = d[p + 3].copy()
+        compid = d[p + 4].copy()
+        msgid = d[p + 5].astype(np.int64)
+        incompat = np.zeros(n, dtype=np.uint8)
+        q = p[v2]
+        incompat[v2] = d[q + 2]
+        seq[v2] = d[q + 4]
+        sysid[v2] = d[q + 5]
+        compid[v2] = d[q + 6]
+        msgid[v2] = (d[q + 7].astype(np.int64) | (d[q + 8].astype(np.int64) << 8)
+                     | (d[q + 9].astype(np.int64) << 16))
+        self.incompat, self.seq, self.sysid, self.compid, self.msgid = (
+            incompat, seq, sysid, compid, msgid)
+        self.header_len = np.where(v2, 10, 6).astype(np.int64)
+        self.signed = v2 & ((incompat & SIGNED_FLAG) != 0)
+        self.packet_len = self.header_len + self.length + 2 + np.where(self.signed, 13, 0)
+        self._crc_ok: np.ndarray | None = None
+
+    @classmethod
+    def open(cls, path: str | Path, dialect: str | Dialect = "ardupilotmega") -> Tlog:
+        """Read a tlog file; InputError if it cannot be read."""
+        try:
+            data = Path(path).read_bytes()
+        except OSError as error:
+            raise InputError(path, f"cannot read tlog: {error.strerror or error}") from None
+        return cls(data, dialect, source=path)
+
+    def __len__(self) -> int:
+        return int(self.offset.shape[0])
+
+    def packet(self, i: int) -> bytes:
+        """Raw bytes of record i's MAVLink packet."""
+        start = int(self.offset[i]) + 8
+        return self.data[start:start + int(self.packet_len[i])]
+
+    def check_crc(self, rows: np.ndarray) -> np.ndarray:
+        """(k,) bool: CRC good (and msgid known) for the record indices `rows`."""
+        rows = np.asarray(rows, dtype=np.int64)
+        ok = np.zeros(rows.shape[0], dtype=bool)
+        if not rows.size:
+            return ok
+        d = self._bytes
+        extra = self.dialect.crc_extra[self.msgid[rows]]
+        p = self.offset[rows] + 8
+        span = self.header_len[rows] - 1 + self.length[rows]  # bytes after the marker
+        crc_pos = p + 1 + span
+        stored = d[crc_pos].astype(np.uint16) | (d[crc_pos + 1].astype(np.uint16) << 8)
+        known = extra >= 0
+        for width in np.unique(span[known]):
+            sel = np.flatnonzero(known & (span == width))
+            matrix = d[(p[sel] + 1)[:, None] + np.arange(width)]
+            crc = crc_extra_step(crc_rows(matrix), extra[sel])
+            ok[sel] = crc == stored[sel]
+        return ok
+
+    @property
+    def crc_ok(self) -> np.ndarray:
+        """(N,) bool, computed once over the whole log."""
+        if self._crc_ok is None:
+            self._crc_ok = self.check_crc(np.arange(len(self)))
+        return self._crc_ok
+
+    def _rows_of(self, msgid: int, sysid: int | None, compid: int | None) -> np.ndarray:
+        mask = self.msgid == msgid
+        if sysid is not None:
+            mask &= self.sysid == sysid
+        if compid is not None:
+            mask &= self.compid == compid
+        rows = np.flatnonzero(mask)
+        if self._crc_ok is not None:
+            return rows[self._crc_ok[rows]]
+        return rows[self.check_crc(rows)]
+
+    def select(self, name: str, fields: Iterable[str] | None = None, *,
+               sysid: int | None = None, compid: int | None = None) -> MessageArrays:
+        """Decode every good packet of message type `name` into arrays (optionally one source)."""
+        msgid = self.dialect.msgid(name)
+        rows = self._rows_of(msgid, sysid, compid)
+        dtype = self.dialect.payload_dtype(msgid)
+        size = dtype.itemsize
+        start = self.offset[rows] + 8 + self.header_len[rows]
+        cols = np.arange(size)
+        # MAVLink 2 trims trailing zero bytes and v1 omits extensions: pad back to full size.
+        inside = cols < self.length[rows][:, None]
+        matrix = self._bytes[np.where(inside, start[:, None] + cols, 0)]
+        matrix[~inside] = 0
+        records = np.ascontiguousarray(matrix).view(dtype).ravel()
+        wanted = list(fields) if fields is not None else list(dtype.names or ())
+        unknown = [f for f in wanted if f not in (dtype.names or ())]
+        if unknown:
+            raise InputError(None, f"{name} has no field(s) {', '.join(unknown)}")
+        return MessageArrays(self.dialect.names_by_id[msgid], self.time_us[rows],
+                             self.sysid[rows], self.compid[rows],
+                             {f: np.ascontiguousarray(records[f]) for f in wanted})
+
+    def rows(self, types: Iterable[str] | None = None, sysid: int | None = None) -> np.ndarray:
+        """Indices of good records, optionally only these message types / source system."""
+        mask = self.crc_ok.copy()
+        if types is not None:
+            ids = [self.dialect.msgid(t) for t in types]
+            mask &= np.isin(self.msgid, ids)
+        if sysid is not None:
+            mask &= self.sysid == sysid
+        return np.flatnonzero(mask)
+
+    def messages(self, types: Iterable[str] | None = None,
+                 sysid: int | None = None) -> Iterator[tuple[int, object]]:
+        """Yield (time_us, pymavlink message) for good records, decoded by pymavlink.
+
+        Each message also gets `_timestamp` (seconds) as pymavlink's own log reader sets it.
+        """
+        mav = self.dialect.module.MAVLink(None)
+        error = self.dialect.module.MAVError
+        for i in self.rows(types, sysid):
+            try:
+                msg = mav.decode(bytearray(self.packet(int(i))))
+            except error:
+                continue
+            stamp = int(self.time_us[i])
+            msg._timestamp = stamp * 1e-6
+            yield stamp, msg
+
+    def stats(self) -> ScanStats:
+        ok = self.crc_ok
+        known = self.dialect.crc_extra[self.msgid] >= 0
+        bad = known & ~ok
+        ids, counts = np.unique(self.msgid[ok], return_counts=True)
+        names = self.dialect.names_by_id
+        bad_ids, bad_counts = np.unique(self.msgid[bad], return_counts=True)
+        jumps = np.diff(self.time_us)
+        back = jumps[jumps < 0]
+        n = len(self)
+        return ScanStats(
+            records=n,
+            counts={names[int(i)]: int(c) for i, c in zip(ids, counts)},
+            bad_crc=int(bad.sum()),
+            bad_crc_by_msgid={int(i): int(c) for i, c in zip(bad_ids, bad_counts)},
+            unknown_msgid=int((~known).sum()),
+            garbage_bytes=self._walk.garbage_bytes,
+            resyncs=self._walk.resyncs,
+            truncated_tail_bytes=self._walk.truncated_tail_bytes,
+            backward_jumps=int(back.size),
+            largest_backward_jump_us=int(-back.min()) if back.size else 0,
+            mavlink1=int((ok & (self.version == 1)).sum()),
+            mavlink2=int((ok & (self.version == 2)).sum()),
+            signed=int((ok & self.signed).sum()),
+            first_time_us=int(self.time_us[0]) if n else None,
+            last_time_us=int(self.time_us[-1]) if n else None,
+        )

@@ -1,0 +1,99 @@
+"""Record walk: find every `[8-byte big-endian µs timestamp][MAVLink packet]` record in a buffer.
+
+A tlog has no length field of its own, so the walk follows the packet lengths in the MAVLink
+headers (v1 0xFE: 6 + len + 2 bytes; v2 0xFD: 10 + len + 2, + 13 when signed). Where the byte
+after a timestamp is not a MAVLink start marker, or the timestamp is not a plausible Unix time,
+the walk resynchronises on the next start marker preceded by a plausible timestamp and counts the
+skipped bytes as garbage. A record that runs past the end of the buffer is a truncated tail.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MAGIC_V1 = 0xFE
+MAGIC_V2 = 0xFD
+# Plausible tlog timestamps: 2000-01-01 .. 2100-01-01 in µs since the Unix epoch.
+EPOCH_MIN_US = 946_684_800_000_000
+EPOCH_MAX_US = 4_102_444_800_000_000
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """offsets: (N,) int64 start of each record (its timestamp); the packet starts at +8."""
+
+    offsets: np.ndarray
+    garbage_bytes: int
+    resyncs: int
+    truncated_tail_bytes: int
+    epoch_timestamps: bool
+
+
+def _plausible(buf: bytes, start: int) -> bool:
+    return EPOCH_MIN_US <= int.from_bytes(buf[start:start + 8], "big") <= EPOCH_MAX_US
+
+
+def _resync(buf: bytes, start: int, check_time: bool) -> int:
+    """First record start >= `start` whose byte 8 is a start marker (and time plausible); -1."""
+    n = len(buf)
+    pos = start + 8
+    while True:
+        a = buf.find(b"\xfe", pos)
+        b = buf.find(b"\xfd", pos)
+        if a < 0 and b < 0:
+            return -1
+        marker = b if a < 0 or (0 <= b < a) else a
+        candidate = marker - 8
+        if marker + 8 > n:
+            return -1
+        if not check_time or _plausible(buf, candidate):
+            return candidate
+        pos = marker + 1
+
+
+def walk_records(buf: bytes) -> WalkResult:
+    """Walk all records of a tlog held in `buf`; never raises on corrupt input."""
+    n = len(buf)
+    check_time = n >= 9 and buf[8] in (MAGIC_V1, MAGIC_V2) and _plausible(buf, 0)
+    if not check_time and n >= 9 and buf[8] not in (MAGIC_V1, MAGIC_V2):
+        # Garbage first: decide from the first marker whether timestamps are Unix times.
+        first = _resync(buf, 0, True)
+        check_time = first >= 0
+    offsets: list[int] = []
+    append = offsets.append
+    garbage = resyncs = truncated = 0
+    hi0 = buf[0] if n else 0
+    hi1 = buf[1] if n > 1 else 0
+    i = 0
+    while i + 16 <= n:  # 8 timestamp bytes + the smallest packet (v1, empty payload)
+        j = i + 8
+        magic = buf[j]
+        ok = magic == MAGIC_V2 or magic == MAGIC_V1
+        if ok and check_time and (buf[i] != hi0 or buf[i + 1] != hi1):
+            ok = _plausible(buf, i)
+            if ok:
+                hi0, hi1 = buf[i], buf[i + 1]
+        if not ok:
+            k = _resync(buf, i + 1, check_time)
+            resyncs += 1
+            if k < 0:
+                garbage += n - i
+                i = n
+                break
+            garbage += k - i
+            i = k
+            continue
+        if magic == MAGIC_V2:
+            end = j + buf[j + 1] + (25 if buf[j + 2] & 1 else 12)
+        else:
+            end = j + buf[j + 1] + 8
+        if end > n:
+            break
+        append(i)
+        i = end
+    if i < n:
+        truncated = n - i
+    return WalkResult(np.asarray(offsets, dtype=np.int64), garbage, resyncs, truncated,
+                      check_time)

@@ -1,0 +1,93 @@
+"""tlog writer: `[8-byte big-endian µs timestamp][raw MAVLink packet]` records, as QGC writes.
+
+Durability and "atomic" for a log that grows during a flight:
+- the file is created exclusively (`open(..., "xb")`): an existing log is never truncated or
+  appended to; writing to an existing path raises FileExistsError;
+- every record goes out in one `write()` on an unbuffered file, so the file only ever holds
+  whole records (plus at worst a partial last one if the OS dies mid-write, which readers treat
+  as a truncated tail); a killed process leaves a log readable to its last record;
+- `close()` fsyncs. Writes are serialised by a lock, so a receive thread and a send thread can
+  share one writer.
+
+Link bits, as MAVProxy stores them: MAVProxy keeps the link number in the low 2 bits of the
+timestamp, `(t & ~3) | link` for packets received on link 0..2 and `| 3` for packets it sent.
+`write(..., outgoing=True)` sets 3, `outgoing=False` sets `link`; `outgoing=None` (default)
+stores the timestamp unchanged, as QGC and Mission Planner do. Readers: pymavlink exposes the
+low bits as `msg._link`; QGC and Mission Planner ignore them (±3 µs).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+from types import TracebackType
+
+MAGIC_V1 = 0xFE
+MAGIC_V2 = 0xFD
+LINK_OUTGOING = 3
+
+
+def packet_length(packet: bytes) -> int:
+    """Length a MAVLink packet declares in its header (incl. signature); ValueError if not one."""
+    if len(packet) < 8 or packet[0] not in (MAGIC_V1, MAGIC_V2):
+        raise ValueError("not a MAVLink packet (no 0xFE/0xFD start marker)")
+    if packet[0] == MAGIC_V2:
+        return 12 + packet[1] + (13 if packet[2] & 1 else 0)
+    return 8 + packet[1]
+
+
+class TlogWriter:
+    """Append-only tlog writer; use as a context manager.
+
+    >>> with TlogWriter("flight.tlog") as log:
+    ...     log.write(msg.get_msgbuf())            # now, unchanged timestamp
+    ...     log.write(sent_bytes, outgoing=True)   # MAVProxy-style direction bit
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._file = open(self.path, "xb", buffering=0)
+        self._lock = threading.Lock()
+        self.records = 0
+        self.bytes_written = 0
+
+    def write(self, packet: bytes, time_us: int | None = None, *,
+              outgoing: bool | None = None, link: int = 0) -> None:
+        """Append one record; `time_us` defaults to now (µs since the Unix epoch).
+
+        packet: one whole MAVLink 1 or 2 packet (signature included if signed); ValueError if
+        its header length disagrees with its size, so the log always stays walkable.
+        """
+        packet = bytes(packet)
+        if packet_length(packet) != len(packet):
+            raise ValueError(f"MAVLink packet of {len(packet)} bytes declares "
+                             f"{packet_length(packet)}")
+        stamp = time.time_ns() // 1000 if time_us is None else int(time_us)
+        if outgoing is not None:
+            if not 0 <= link <= 2:
+                raise ValueError("MAVProxy link numbers for received packets are 0..2")
+            stamp = (stamp & ~3) | (LINK_OUTGOING if outgoing else link)
+        record = stamp.to_bytes(8, "big") + packet
+        with self._lock:
+            if self._file.closed:
+                raise ValueError(f"{self.path}: tlog writer is closed")
+            self._file.write(record)
+            self.records += 1
+            self.bytes_written += len(record)
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._file.closed:
+                try:
+                    os.fsync(self._file.fileno())
+                finally:
+                    self._file.close()
+
+    def __enter__(self) -> TlogWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
