@@ -1,0 +1,224 @@
+"""Setpoint streaming: SET_POSITION_TARGET_LOCAL_NED at a fixed rate on the vehicle clock.
+
+A `SetpointStreamer` runs one thread that, at each deadline of a `DeadlinePacer` (vehicle
+time), asks its source for a setpoint and sends it. It stops when the source returns None,
+when `stop()` is called, or when the vehicle's time stamps stop arriving for
+`link_timeout_s` (wall seconds): it never keeps feeding a stale setpoint, so the vehicle's
+own offboard-loss failsafe can act once the stream ends.
+
+`time_boot_ms` in each setpoint carries the vehicle-clock time it was computed for, so a tlog
+pairs every setpoint with the vehicle's own LOCAL_POSITION_NED stamps.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from mavplan.errors import LinkError
+from mavplan.link._mavlink import mavlink
+from mavplan.link.pacing import DeadlinePacer, VehicleClock, VehicleRestartError, pace
+
+NAN = math.nan
+Vec3 = tuple[float, float, float]
+_NAN3: Vec3 = (NAN, NAN, NAN)
+
+# POSITION_TARGET_TYPEMASK bits: a set bit means "ignore this field".
+_POSITION_IGNORE = 1 | 2 | 4
+_VELOCITY_IGNORE = 8 | 16 | 32
+_ACCELERATION_IGNORE = 64 | 128 | 256
+_YAW_IGNORE = 1024
+_YAW_RATE_IGNORE = 2048
+
+
+class LinkLostError(LinkError):
+    """No telemetry from the vehicle for longer than the link timeout."""
+
+
+@dataclass(frozen=True)
+class SetpointNed:
+    """One offboard setpoint in the vehicle's LOCAL_NED frame; NaN = not given.
+
+    position_ned_m (m), velocity_ned_m_s (m/s), acceleration_ned_m_s2 (m/s²), yaw_rad
+    (0 = north, clockwise), yaw_rate_rad_s. A group (position, velocity, acceleration) is
+    sent only if all three axes are finite (ArduPilot ignores a partly given group).
+    """
+
+    position_ned_m: Vec3 = _NAN3
+    velocity_ned_m_s: Vec3 = _NAN3
+    acceleration_ned_m_s2: Vec3 = _NAN3
+    yaw_rad: float = NAN
+    yaw_rate_rad_s: float = NAN
+
+
+def type_mask_for(setpoint: SetpointNed) -> int:
+    """POSITION_TARGET_TYPEMASK ignoring every group that is not fully given.
+
+    Position + velocity + acceleration + yaw gives 0x0800 (2048), MAVSDK's
+    `set_position_velocity_acceleration_ned` mask."""
+    mask = 0
+    if not all(map(math.isfinite, setpoint.position_ned_m)):
+        mask |= _POSITION_IGNORE
+    if not all(map(math.isfinite, setpoint.velocity_ned_m_s)):
+        mask |= _VELOCITY_IGNORE
+    if not all(map(math.isfinite, setpoint.acceleration_ned_m_s2)):
+        mask |= _ACCELERATION_IGNORE
+    if not math.isfinite(setpoint.yaw_rad):
+        mask |= _YAW_IGNORE
+    if not math.isfinite(setpoint.yaw_rate_rad_s):
+        mask |= _YAW_RATE_IGNORE
+    return mask
+
+
+def encode_setpoint(mav: Any, setpoint: SetpointNed, time_boot_ms: int, target_system: int,
+                    target_component: int) -> Any:
+    """A SET_POSITION_TARGET_LOCAL_NED message (frame LOCAL_NED); ignored fields are 0."""
+    def clean(values: Vec3) -> Vec3:
+        return tuple(v if math.isfinite(v) else 0.0 for v in values)  # type: ignore[return-value]
+    x, y, z = clean(setpoint.position_ned_m)
+    vx, vy, vz = clean(setpoint.velocity_ned_m_s)
+    ax, ay, az = clean(setpoint.acceleration_ned_m_s2)
+    yaw = setpoint.yaw_rad if math.isfinite(setpoint.yaw_rad) else 0.0
+    yaw_rate = setpoint.yaw_rate_rad_s if math.isfinite(setpoint.yaw_rate_rad_s) else 0.0
+    return mav.set_position_target_local_ned_encode(
+        time_boot_ms & 0xFFFFFFFF, target_system, target_component,
+        mavlink.MAV_FRAME_LOCAL_NED, type_mask_for(setpoint),
+        x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate)
+
+
+SetpointSource = Callable[[float], "SetpointNed | None"]
+"""Maps vehicle time (s since its boot) to the setpoint to send then; None ends the stream."""
+
+Sender = Callable[[Any], None]
+
+
+class SetpointStreamer:
+    """Streams `source(vehicle_time_s)` at `rate_hz` (vehicle clock) in a background thread.
+
+    `send` takes a pymavlink message (usually `Session.send`); `mav` is the encoder.
+    `last_telemetry_wall_s` returns the wall time of the last vehicle stamp (for the
+    link-loss check). After the thread ends, `error` holds why, if it was not a normal end.
+    """
+
+    def __init__(self, *, mav: Any, send: Sender, clock: VehicleClock, source: SetpointSource,
+                 target_system: int, target_component: int = 1, rate_hz: float = 50.0,
+                 link_timeout_s: float = 3.0,
+                 last_telemetry_wall_s: Callable[[], float] | None = None,
+                 now: Callable[[], float] = time.monotonic) -> None:
+        self._mav = mav
+        self._send = send
+        self.clock = clock
+        self.source = source
+        self.target_system = target_system
+        self.target_component = target_component
+        self.rate_hz = rate_hz
+        self.link_timeout_s = link_timeout_s
+        self._last_telemetry = last_telemetry_wall_s
+        self._now = now
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+        self.sent = 0
+        self.pacer: DeadlinePacer | None = None
+        self.last_setpoint: SetpointNed | None = None
+        self.last_vehicle_s = NAN
+
+    # ------------------------------------------------------------------ control
+    def start(self) -> "SetpointStreamer":
+        if not self.clock.ready:
+            raise LinkError("cannot stream setpoints: the vehicle clock is not measured yet")
+        start_s = self.clock.vehicle_s(self._now())
+        self.pacer = DeadlinePacer(1.0 / self.rate_hz, start_s)
+        self._thread = threading.Thread(target=self._run, name="mavplan-setpoints", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s: float = 2.0) -> None:
+        """Stop streaming (no further setpoint is sent after this returns)."""
+        self._stop.set()
+        self.join(timeout_s)
+
+    def join(self, timeout_s: float | None = None) -> bool:
+        """Wait for the stream to end; True if it has."""
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+        return not self.running
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def missed(self) -> int:
+        return self.pacer.missed if self.pacer else 0
+
+    # ------------------------------------------------------------------ thread
+    def _run(self) -> None:
+        assert self.pacer is not None
+        try:
+            pace(self.clock, self.pacer, self._tick, now=self._now, sleep=self._sleep)
+        except BaseException as error:  # reported to the caller through .error
+            self.error = error
+
+    def _sleep(self, seconds: float) -> None:
+        # Event.wait so stop() interrupts the sleep at once.
+        self._stop.wait(seconds)
+
+    def _tick(self, deadline_s: float, _k: int) -> bool:
+        if self._stop.is_set():
+            return False
+        now = self._now()
+        if self._last_telemetry is not None:
+            silent_s = now - self._last_telemetry()
+            if silent_s > self.link_timeout_s:
+                raise LinkLostError(f"link lost: no telemetry from the vehicle for "
+                                    f"{silent_s:.1f} s")
+        # Evaluate at the vehicle time of sending (a late wake-up still sends the right point).
+        vehicle_s = max(deadline_s, self.clock.vehicle_s(now))
+        setpoint = self.source(vehicle_s)
+        if setpoint is None or self._stop.is_set():
+            return False
+        self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
+                                   self.target_system, self.target_component))
+        self.sent += 1
+        self.last_setpoint = setpoint
+        self.last_vehicle_s = vehicle_s
+        return True
+
+
+def attach_clock(session: Any, clock: VehicleClock,
+                 now: Callable[[], float] = time.monotonic) -> tuple[Callable[[], None],
+                                                                      Callable[[], float],
+                                                                      threading.Event]:
+    """Feed `clock` from every vehicle message carrying `time_boot_ms`.
+
+    Returns (unregister, last_stamp_wall_s, restarted): `restarted` is set (and stamps are
+    no longer fed) once `time_boot_ms` went back.
+    """
+    last = [now()]
+    restarted = threading.Event()
+    lock = threading.Lock()
+    types = ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYSTEM_TIME",
+             "ATTITUDE_QUATERNION", "HIGHRES_IMU", "SCALED_IMU", "NAV_CONTROLLER_OUTPUT",
+             "POSITION_TARGET_LOCAL_NED")
+
+    def on_stamp(message: Any) -> None:
+        if restarted.is_set():
+            return
+        wall_s = now()
+        with lock:
+            try:
+                clock.observe(wall_s, message.time_boot_ms)
+            except VehicleRestartError as error:
+                restarted.error = error  # type: ignore[attr-defined]
+                restarted.set()
+                return
+            last[0] = wall_s
+
+    unregister = session.on_message(types, on_stamp)
+    return unregister, (lambda: last[0]), restarted
