@@ -1,0 +1,190 @@
+"""What every autopilot offers, and which implementation a vehicle gets.
+
+PX4/ArduPilot differences live in px4.py and ardupilot.py; code elsewhere talks to an
+`Autopilot` (usually `session.autopilot`) in terms of the portable `FlightMode`.
+Vehicles that are neither (MAV_AUTOPILOT_GENERIC, e.g. MAVSDK's autopilot server) get the
+PX4 behaviour, as MAVSDK does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from enum import Enum
+from typing import TYPE_CHECKING, Any
+
+from mavplan.errors import LinkError
+from mavplan.link._mavlink import mavlink
+
+if TYPE_CHECKING:
+    from mavplan.link.commands import CommandSender
+    from mavplan.link.session import Session
+    from mavplan.mission.model import GeodeticPoint, MissionItem
+
+
+class FlightMode(str, Enum):
+    """Portable flight modes (MAVSDK's names). ArduPilot GUIDED is OFFBOARD here."""
+
+    MANUAL = "manual"
+    STABILIZED = "stabilized"
+    ACRO = "acro"
+    ALTCTL = "altctl"
+    POSCTL = "posctl"
+    OFFBOARD = "offboard"
+    READY = "ready"
+    TAKEOFF = "takeoff"
+    HOLD = "hold"
+    MISSION = "mission"
+    RTL = "rtl"
+    LAND = "land"
+    FOLLOW = "follow"
+    UNKNOWN = "unknown"
+
+
+# SET_POSITION_TARGET_* type_mask ignore bits (common.xml POSITION_TARGET_TYPEMASK).
+IGNORE_POSITION = 0x007
+IGNORE_VELOCITY = 0x038
+IGNORE_ACCELERATION = 0x1C0
+FORCE_SETPOINT = 0x200
+IGNORE_YAW = 0x400
+IGNORE_YAW_RATE = 0x800
+
+
+class Autopilot:
+    """Base class; subclasses fill in the mode tables and the take-off sequence."""
+
+    name = "generic"
+    unset_param_value = math.nan          # value for "unset" command params
+    offboard_mode = FlightMode.OFFBOARD   # the mode that follows streamed setpoints
+    home_is_mission_item0 = False         # ArduPilot stores home as mission item 0
+    # (position, velocity, acceleration) combinations the vehicle follows.
+    setpoint_combinations: frozenset[tuple[bool, bool, bool]] = frozenset()
+
+    def __init__(self, session: "Session", commands: "CommandSender | None" = None) -> None:
+        from mavplan.link.commands import CommandSender
+        self.session = session
+        self.commands = commands or CommandSender(session)
+
+    # ---------------------------------------------------------------- modes
+    def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
+        raise NotImplementedError
+
+    def mode_name(self, base_mode: int, custom_mode: int) -> str:
+        """The autopilot's own name for the mode, e.g. 'AUTO.LOITER' or 'GUIDED'."""
+        raise NotImplementedError
+
+    def mode_command_params(self, mode: FlightMode) -> tuple[float, float]:
+        """DO_SET_MODE (param2, param3) selecting `mode`; LinkError if it has none."""
+        raise NotImplementedError
+
+    def current_mode(self) -> FlightMode:
+        heartbeat = self.session.heartbeat
+        if not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return FlightMode.UNKNOWN
+        return self.decode_mode(heartbeat.base_mode, heartbeat.custom_mode)
+
+    def is_armed(self) -> bool:
+        return bool(self.session.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def set_mode(self, mode: FlightMode, *, timeout_s: float = 3.0) -> None:
+        """DO_SET_MODE, then wait until the vehicle's HEARTBEAT shows `mode`."""
+        p2, p3 = self.mode_command_params(mode)
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.is_armed():
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        self.commands.long(mavlink.MAV_CMD_DO_SET_MODE, (base, p2, p3))
+        self._wait_heartbeat(lambda: self.current_mode() == mode, timeout_s,
+                             f"mode {mode.value}")
+
+    # ------------------------------------------------------- arming, flight
+    def arm(self, *, force: bool = False, timeout_s: float = 3.0) -> None:
+        """Arm (force skips pre-arm checks) and wait for the armed flag."""
+        self.commands.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196 if force else 0))
+        self._wait_heartbeat(self.is_armed, timeout_s, "armed")
+
+    def disarm(self, *, force: bool = False, timeout_s: float = 3.0) -> None:
+        self.commands.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196 if force else 0))
+        self._wait_heartbeat(lambda: not self.is_armed(), timeout_s, "disarmed")
+
+    def takeoff(self, altitude_m: float) -> None:
+        """Arm and climb to `altitude_m` above home (returns once the command is accepted;
+        watch the altitude to know it got there)."""
+        raise NotImplementedError
+
+    def start_offboard(self, *, timeout_s: float = 3.0) -> None:
+        """Switch to the setpoint-following mode. Stream setpoints (≥ 2 Hz) for about 1 s
+        before calling this, and keep streaming: both autopilots leave it otherwise."""
+        self.set_mode(self.offboard_mode, timeout_s=timeout_s)
+
+    def hold(self, *, timeout_s: float = 3.0) -> None:
+        self.set_mode(FlightMode.HOLD, timeout_s=timeout_s)
+
+    def land(self, *, timeout_s: float = 3.0) -> None:
+        self.set_mode(FlightMode.LAND, timeout_s=timeout_s)
+
+    def return_to_launch(self, *, timeout_s: float = 3.0) -> None:
+        self.set_mode(FlightMode.RTL, timeout_s=timeout_s)
+
+    def start_mission(self, *, timeout_s: float = 3.0) -> None:
+        self.set_mode(FlightMode.MISSION, timeout_s=timeout_s)
+
+    # ------------------------------------------------------------- setpoints
+    def setpoint_type_mask(self, *, position: bool, velocity: bool, acceleration: bool,
+                           yaw: bool, yaw_rate: bool = False) -> int:
+        """type_mask for SET_POSITION_TARGET_LOCAL_NED (frame LOCAL_NED) using the given
+        fields; ValueError for a combination this autopilot does not follow."""
+        if (position, velocity, acceleration) not in self.setpoint_combinations:
+            raise ValueError(f"{self.name} does not follow setpoints with position={position}, "
+                             f"velocity={velocity}, acceleration={acceleration}")
+        mask = 0
+        mask |= 0 if position else IGNORE_POSITION
+        mask |= 0 if velocity else IGNORE_VELOCITY
+        mask |= 0 if acceleration else IGNORE_ACCELERATION
+        mask |= 0 if yaw else IGNORE_YAW
+        mask |= 0 if yaw_rate else IGNORE_YAW_RATE
+        return mask
+
+    # -------------------------------------------------------------- missions
+    def mission_items_for_upload(self, items: "list[MissionItem]",
+                                 home: "GeodeticPoint | None") -> "list[MissionItem]":
+        """The items as the vehicle stores them (seq renumbered from 0)."""
+        from dataclasses import replace
+        return [replace(item, seq=index) for index, item in enumerate(items)]
+
+    def mission_items_from_download(self, items: "list[MissionItem]"
+                                    ) -> "tuple[MissionItem | None, list[MissionItem]]":
+        """(home item if the vehicle stores one, the mission items renumbered from 0)."""
+        return None, items
+
+    # -------------------------------------------------------------- helpers
+    def _wait_heartbeat(self, done: Any, timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        with self.session.subscribe("HEARTBEAT") as heartbeats:
+            while not done():
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    hb = self.session.heartbeat
+                    raise LinkError(f"vehicle accepted the command but its HEARTBEAT did not "
+                                    f"show {what} within {timeout_s:g} s (mode "
+                                    f"{self.mode_name(hb.base_mode, hb.custom_mode)})")
+                try:
+                    heartbeats.get(remaining)
+                except LinkError:
+                    continue
+
+
+def autopilot_for(session: "Session", commands: "CommandSender | None" = None) -> Autopilot:
+    """The Autopilot for the session's vehicle, chosen from its HEARTBEAT.autopilot.
+    Cached on the session, so `session.autopilot` is always the same object."""
+    cached = getattr(session, "_autopilot_cache", None)
+    if cached is not None and commands is None:
+        return cached
+    vehicle = session.vehicle
+    if vehicle.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        from mavplan.link.ardupilot import ArduPilot as implementation
+    else:
+        from mavplan.link.px4 import Px4 as implementation
+    autopilot: Autopilot = implementation(session, commands)
+    if commands is None:
+        session._autopilot_cache = autopilot  # type: ignore[attr-defined]
+    return autopilot

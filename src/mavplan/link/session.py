@@ -1,0 +1,379 @@
+"""A MAVLink session with one vehicle: transport, GCS heartbeat, receive thread,
+vehicle discovery, message subscriptions and a raw-bytes hook for logging.
+
+Typical use::
+
+    with Session("udpin://0.0.0.0:14540") as session:
+        vehicle = session.wait_vehicle(timeout_s=5.0)     # LinkError if none
+        with session.subscribe("COMMAND_ACK") as acks:    # subscribe before sending
+            session.send(session.mav.command_long_encode(...))
+            ack = acks.get(timeout_s=1.0)                 # LinkTimeout if none
+
+Threads: one background thread receives, dispatches and sends the 1 Hz GCS heartbeat.
+`send` may be called from any thread. Subscriptions are thread-safe queues; callbacks
+registered with `on_message` run in the receive thread and must be quick.
+
+Once a vehicle is chosen, only its packets (its system id; by default also its component
+id) reach subscriptions and the vehicle state (`latest`, `heartbeat`). The raw hook sees
+every packet in both directions, as sent or received (signature included).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from mavplan.errors import LinkError
+from mavplan.link._mavlink import mavlink, mavutil
+from mavplan.link.endpoints import DEFAULT_ENDPOINT, Endpoint, open_connection, parse_endpoint
+from mavplan.link.signing import signing_timestamp_now
+
+RawHook = Callable[[bytes, str], None]
+"""Called with (packet bytes, "in" | "out") for every packet; runs in the sending or
+receiving thread, so it must not block (the tlog writer appends one record)."""
+
+MessageFilter = Callable[[Any], bool]
+
+AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+# HEARTBEAT types that are never the vehicle itself.
+_NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                  mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA}
+
+
+class LinkTimeout(LinkError):
+    """A bounded wait ended with nothing received. Retry loops catch this one."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """The discovered vehicle: ids and what its HEARTBEAT says it is."""
+
+    system_id: int
+    component_id: int
+    autopilot: int      # MAV_AUTOPILOT (3 ArduPilot, 12 PX4, 0 generic)
+    vehicle_type: int   # MAV_TYPE
+
+
+class Subscription:
+    """A queue of vehicle messages of some types, filled by the receive thread."""
+
+    def __init__(self, session: "Session", types: frozenset[str], condition: MessageFilter | None,
+                 any_component: bool) -> None:
+        self._session = session
+        self.types = types
+        self.condition = condition
+        self.any_component = any_component
+        self._queue: queue.Queue[Any] = queue.Queue()
+
+    def offer(self, message: Any) -> None:
+        if message.get_type() in self.types and (self.condition is None or self.condition(message)):
+            self._queue.put(message)
+
+    def get(self, timeout_s: float, what: str | None = None) -> Any:
+        """The next message; LinkTimeout naming `what` after `timeout_s` seconds."""
+        try:
+            return self._queue.get(timeout=max(timeout_s, 0.0))
+        except queue.Empty:
+            raise LinkTimeout(f"no {what or '/'.join(sorted(self.types))} from the vehicle "
+                              f"within {timeout_s:g} s") from None
+
+    def poll(self) -> Any | None:
+        """The next queued message, or None if none is queued (never waits)."""
+        try:
+            return self._queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        self._session._remove_subscription(self)
+
+    def __enter__(self) -> "Subscription":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Session:
+    """One ground-station link to one vehicle. Use as a context manager or call close()."""
+
+    def __init__(self, endpoint: str | Endpoint = DEFAULT_ENDPOINT, *, system_id: int = 255,
+                 component_id: int = 190, target_system: int | None = None,
+                 signing_key: bytes | None = None, allow_unsigned: bool = False,
+                 heartbeat_rate_hz: float = 1.0, raw_hook: RawHook | None = None) -> None:
+        self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
+        self.system_id = system_id
+        self.component_id = component_id
+        self.target_system = target_system
+        self.allow_unsigned = allow_unsigned
+        self.heartbeat_period_s = 1.0 / heartbeat_rate_hz if heartbeat_rate_hz > 0 else 0.0
+        self._signing_key = signing_key
+        self._signing_link_id = 1
+        self._raw_hooks: list[RawHook] = [raw_hook] if raw_hook else []
+        self._subscriptions: list[Subscription] = []
+        self._callbacks: list[tuple[frozenset[str], Callable[[Any], None]]] = []
+        self._latest: dict[str, Any] = {}
+        self._lock = threading.RLock()          # subscriptions, callbacks, state
+        self._send_lock = threading.Lock()      # the encoder's sequence and signing clock
+        self._vehicle: Vehicle | None = None
+        self._vehicle_found = threading.Event()
+        self._heartbeats_seen: dict[tuple[int, int], tuple[int, int]] = {}
+        self._last_heartbeat_monotonic: float | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._conn: mavutil.mavfile | None = None
+        self.packets_in = 0
+        self.packets_out = 0
+        self.bad_packets = 0
+
+    # ----------------------------------------------------------------- lifecycle
+    def open(self) -> "Session":
+        """Open the transport and start the receive/heartbeat thread."""
+        if self._conn is not None:
+            return self
+        self._conn = self._open_transport(initial_timestamp=None)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"mavplan-link {self.endpoint}",
+                                        daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop the thread and close the transport. Safe to call twice."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._thread = None
+        conn, self._conn = self._conn, None
+        if conn is not None:
+            try:
+                conn.close()
+            except OSError:
+                pass
+
+    def reconnect(self) -> None:
+        """Reopen the transport (e.g. after a serial or TCP drop). Signing continues with
+        the same key and link id and a timestamp that never goes backwards."""
+        with self._send_lock:
+            old = self._conn
+            timestamp = old.mav.signing.timestamp + 1 if old is not None else None
+            if old is not None:
+                try:
+                    old.close()
+                except OSError:
+                    pass
+            self._conn = self._open_transport(initial_timestamp=timestamp)
+
+    def __enter__(self) -> "Session":
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _open_transport(self, initial_timestamp: int | None) -> mavutil.mavfile:
+        conn = open_connection(self.endpoint, self.system_id, self.component_id)
+        conn.mav.set_send_callback(self._on_sent)
+        if self._signing_key is not None:
+            timestamp = max(initial_timestamp or 0, signing_timestamp_now())
+            conn.setup_signing(self._signing_key, sign_outgoing=True,
+                               allow_unsigned_callback=self._allow_unsigned,
+                               initial_timestamp=timestamp, link_id=self._signing_link_id)
+        return conn
+
+    def _allow_unsigned(self, _mav: Any, message_id: int) -> bool:
+        # RADIO_STATUS comes from the radio, which cannot sign.
+        return self.allow_unsigned or message_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS
+
+    @property
+    def signing(self) -> bool:
+        return self._signing_key is not None
+
+    # ---------------------------------------------------------------- sending
+    @property
+    def mav(self) -> Any:
+        """The pymavlink encoder: build messages with `session.mav.<name>_encode(...)`."""
+        if self._conn is None:
+            raise LinkError(f"session on {self.endpoint} is not open")
+        return self._conn.mav
+
+    def send(self, message: Any) -> None:
+        """Send one message (thread-safe); the raw hook sees the packed bytes."""
+        conn = self._conn
+        if conn is None:
+            raise LinkError(f"session on {self.endpoint} is closed")
+        with self._send_lock:
+            try:
+                conn.mav.send(message)
+            except OSError as error:
+                raise LinkError(f"send on {self.endpoint} failed: {error}") from error
+
+    def _on_sent(self, message: Any) -> None:
+        self.packets_out += 1
+        self._call_raw_hooks(message.get_msgbuf(), "out")
+
+    def send_heartbeat(self) -> None:
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                            0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    # ------------------------------------------------------------- raw hooks
+    def add_raw_hook(self, hook: RawHook) -> None:
+        with self._lock:
+            self._raw_hooks.append(hook)
+
+    def remove_raw_hook(self, hook: RawHook) -> None:
+        with self._lock:
+            if hook in self._raw_hooks:
+                self._raw_hooks.remove(hook)
+
+    def _call_raw_hooks(self, packet: bytes, direction: str) -> None:
+        for hook in tuple(self._raw_hooks):
+            hook(bytes(packet), direction)
+
+    # ---------------------------------------------------------------- vehicle
+    def wait_vehicle(self, timeout_s: float = 5.0) -> Vehicle:
+        """Block until an autopilot HEARTBEAT (component 1) arrives; LinkError otherwise."""
+        if self._conn is None:
+            self.open()
+        if not self._vehicle_found.wait(timeout_s):
+            seen = ", ".join(f"{s}/{c} type {t} autopilot {a}"
+                             for (s, c), (t, a) in sorted(self._heartbeats_seen.items()))
+            hint = f" (heartbeats seen only from {seen})" if seen else ""
+            raise LinkError(f"no vehicle heartbeat on {self.endpoint} within {timeout_s:g} s{hint}")
+        assert self._vehicle is not None
+        return self._vehicle
+
+    @property
+    def vehicle(self) -> Vehicle:
+        if self._vehicle is None:
+            raise LinkError(f"no vehicle found yet on {self.endpoint}")
+        return self._vehicle
+
+    @property
+    def autopilot(self) -> Any:
+        """The per-autopilot behaviour object (px4.Px4 or ardupilot.ArduPilot)."""
+        from mavplan.link.autopilot import autopilot_for
+        return autopilot_for(self)
+
+    def latest(self, message_type: str) -> Any | None:
+        """The newest message of this type from the vehicle component (None if none yet)."""
+        return self._latest.get(message_type)
+
+    @property
+    def heartbeat(self) -> Any:
+        message = self._latest.get("HEARTBEAT")
+        if message is None:
+            raise LinkError(f"no vehicle heartbeat on {self.endpoint}")
+        return message
+
+    def heartbeat_age_s(self) -> float:
+        """Seconds since the vehicle's last HEARTBEAT (inf before the first)."""
+        last = self._last_heartbeat_monotonic
+        return float("inf") if last is None else time.monotonic() - last
+
+    # ---------------------------------------------------------- subscriptions
+    def subscribe(self, *types: str, condition: MessageFilter | None = None,
+                  any_component: bool = False) -> Subscription:
+        """Queue future vehicle messages of these types (optionally filtered)."""
+        sub = Subscription(self, frozenset(types), condition, any_component)
+        with self._lock:
+            self._subscriptions.append(sub)
+        return sub
+
+    def _remove_subscription(self, sub: Subscription) -> None:
+        with self._lock:
+            if sub in self._subscriptions:
+                self._subscriptions.remove(sub)
+
+    def on_message(self, types: Iterable[str], callback: Callable[[Any], None]) -> Callable[[], None]:
+        """Call `callback(msg)` in the receive thread; returns a function that unregisters."""
+        entry = (frozenset(types), callback)
+        with self._lock:
+            self._callbacks.append(entry)
+
+        def unregister() -> None:
+            with self._lock:
+                if entry in self._callbacks:
+                    self._callbacks.remove(entry)
+        return unregister
+
+    def wait_message(self, *types: str, timeout_s: float, condition: MessageFilter | None = None,
+                     what: str | None = None) -> Any:
+        """The next matching vehicle message; LinkTimeout after `timeout_s`."""
+        with self.subscribe(*types, condition=condition) as sub:
+            return sub.get(timeout_s, what)
+
+    # ------------------------------------------------------------ receive loop
+    def _run(self) -> None:
+        next_heartbeat = time.monotonic()
+        while not self._stop.is_set():
+            conn = self._conn
+            if conn is None:
+                break
+            now = time.monotonic()
+            if self.heartbeat_period_s and now >= next_heartbeat:
+                try:
+                    self.send_heartbeat()
+                except LinkError:
+                    pass
+                next_heartbeat = max(next_heartbeat + self.heartbeat_period_s, now)
+            try:
+                message = conn.recv_msg()
+            except (OSError, ValueError):
+                if self._stop.is_set():
+                    break
+                time.sleep(0.05)   # transport hiccup (e.g. TCP reset); keep the loop alive
+                continue
+            if message is None:
+                try:
+                    conn.select(0.02)
+                except (OSError, ValueError):
+                    time.sleep(0.02)
+                continue
+            self._dispatch(message)
+
+    def _dispatch(self, message: Any) -> None:
+        message_type = message.get_type()
+        if message_type == "BAD_DATA":
+            self.bad_packets += 1
+            return
+        self.packets_in += 1
+        self._call_raw_hooks(message.get_msgbuf(), "in")
+        source = (message.get_srcSystem(), message.get_srcComponent())
+        if source == (self.system_id, self.component_id):
+            return
+        if self._vehicle is None:
+            if message_type != "HEARTBEAT" or not self._is_vehicle_heartbeat(source, message):
+                if message_type == "HEARTBEAT":
+                    self._heartbeats_seen[source] = (message.type, message.autopilot)
+                return
+            self._vehicle = Vehicle(source[0], source[1], message.autopilot, message.type)
+            self._vehicle_found.set()
+        vehicle = self._vehicle
+        if source[0] != vehicle.system_id:
+            return
+        own_component = source[1] == vehicle.component_id
+        if own_component:
+            self._latest[message_type] = message
+            if message_type == "HEARTBEAT":
+                self._last_heartbeat_monotonic = time.monotonic()
+        with self._lock:
+            subs = tuple(self._subscriptions)
+            callbacks = tuple(self._callbacks)
+        for sub in subs:
+            if own_component or sub.any_component:
+                sub.offer(message)
+        if own_component:
+            for types, callback in callbacks:
+                if message_type in types:
+                    callback(message)
+
+    def _is_vehicle_heartbeat(self, source: tuple[int, int], message: Any) -> bool:
+        if self.target_system is not None and source[0] != self.target_system:
+            return False
+        return (source[1] == AUTOPILOT_COMPONENT_ID
+                and message.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+                and message.type not in _NOT_A_VEHICLE)

@@ -1,0 +1,49 @@
+"""MAVLink 2 signing keys: a 32-byte secret stored as 64 hexadecimal characters.
+
+The key comes from `--signing-key FILE` or, failing that, the environment variable
+MAVPLAN_SIGNING_KEY (the 64 hex characters themselves, or the path of a key file).
+Error messages name the file, never the key.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from pathlib import Path
+
+from mavplan.errors import InputError
+
+SIGNING_KEY_ENV = "MAVPLAN_SIGNING_KEY"
+KEY_BYTES = 32
+_HEX_KEY = re.compile(r"^[0-9a-fA-F]{64}$")
+_EPOCH_2015_S = 1420070400
+
+
+def parse_key_text(text: str, source: str) -> bytes:
+    """64 hex characters (surrounding whitespace ignored) -> 32 bytes."""
+    stripped = text.strip()
+    if not _HEX_KEY.match(stripped):
+        raise InputError(source, "signing key must be 64 hexadecimal characters (32 bytes)")
+    return bytes.fromhex(stripped)
+
+
+def load_signing_key(path: str | Path | None = None) -> bytes | None:
+    """The key from `path`, else from $MAVPLAN_SIGNING_KEY, else None (no signing)."""
+    if path is not None:
+        try:
+            text = Path(path).read_text(encoding="ascii", errors="replace")
+        except OSError as error:
+            raise InputError(path, f"cannot read signing key: {error.strerror}") from error
+        return parse_key_text(text, str(path))
+    value = os.environ.get(SIGNING_KEY_ENV)
+    if not value:
+        return None
+    if _HEX_KEY.match(value.strip()):
+        return parse_key_text(value, f"${SIGNING_KEY_ENV}")
+    return load_signing_key(value)
+
+
+def signing_timestamp_now() -> int:
+    """The MAVLink signing clock: units of 10 µs since 2015-01-01 00:00 UTC."""
+    return int((max(time.time(), _EPOCH_2015_S) - _EPOCH_2015_S) * 100_000)

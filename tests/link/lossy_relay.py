@@ -1,0 +1,161 @@
+"""A seeded, lossy UDP relay on loopback for link-reliability tests.
+
+    GCS  --udpout-->  relay.front_port  [impairments]  -->  vehicle (HOST:PORT)
+    GCS  <----------  relay             [impairments]  <--  vehicle
+
+Impairments, per direction (`Impairment`): uniform loss, bursty loss (Gilbert-Elliott:
+a good and a bad state with their own loss rates), duplication, reordering (a packet is
+held back and sent after the next one), latency with uniform jitter. `cut(seconds)` drops
+everything in both directions for that long. All randomness comes from one seeded
+`random.Random`, so a run's drop pattern depends only on the seed and packet order.
+"""
+
+from __future__ import annotations
+
+import heapq
+import random
+import select
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+
+@dataclass
+class Impairment:
+    """What happens to packets going one way. Probabilities are per packet, in [0, 1]."""
+
+    loss: float = 0.0
+    burst_enter: float = 0.0     # P(good → bad) per packet; 0 disables bursts
+    burst_exit: float = 0.3      # P(bad → good) per packet
+    burst_loss: float = 0.9      # loss probability while in the bad state
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    latency_s: float = 0.0
+    jitter_s: float = 0.0
+
+
+@dataclass
+class DirectionStats:
+    received: int = 0
+    dropped: int = 0
+    duplicated: int = 0
+    reordered: int = 0
+    sent: int = 0
+
+
+class LossyRelay:
+    """Relay between a GCS (sends to `front_port`) and a UDP vehicle at `vehicle_addr`."""
+
+    def __init__(self, vehicle_addr: tuple[str, int], *, up: Impairment | None = None,
+                 down: Impairment | None = None, seed: int = 0) -> None:
+        self.vehicle_addr = vehicle_addr
+        self.up = up or Impairment()      # GCS → vehicle
+        self.down = down or Impairment()  # vehicle → GCS
+        self.stats = {"up": DirectionStats(), "down": DirectionStats()}
+        self._rng = random.Random(seed)
+        self._front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._front.bind(("127.0.0.1", 0))
+        self._back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._back.bind(("127.0.0.1", 0))
+        self.front_port = self._front.getsockname()[1]
+        self._gcs_addr: tuple[str, int] | None = None
+        self._bad = {"up": False, "down": False}
+        self._held: dict[str, bytes | None] = {"up": None, "down": None}
+        self._queue: list[tuple[float, int, str, bytes]] = []
+        self._counter = 0
+        self._cut_until = 0.0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="lossy-relay", daemon=True)
+
+    def __enter__(self) -> "LossyRelay":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        self._front.close()
+        self._back.close()
+
+    def cut(self, duration_s: float) -> None:
+        """Drop every packet, both ways, for the next `duration_s` seconds."""
+        with self._lock:
+            self._cut_until = time.monotonic() + duration_s
+
+    # ------------------------------------------------------------------
+    def _impair(self, direction: str, packet: bytes, now: float) -> None:
+        rule = self.up if direction == "up" else self.down
+        stats = self.stats[direction]
+        stats.received += 1
+        rng = self._rng
+        if now < self._cut_until:
+            stats.dropped += 1
+            return
+        if rule.burst_enter > 0:
+            if self._bad[direction]:
+                self._bad[direction] = rng.random() >= rule.burst_exit
+            else:
+                self._bad[direction] = rng.random() < rule.burst_enter
+        loss = rule.burst_loss if self._bad[direction] else rule.loss
+        if rng.random() < loss:
+            stats.dropped += 1
+            return
+        copies = [packet]
+        if rng.random() < rule.duplicate:
+            copies.append(packet)
+            stats.duplicated += 1
+        if self._held[direction] is None and rng.random() < rule.reorder:
+            self._held[direction] = copies.pop()   # goes out after the next packet
+            stats.reordered += 1
+        elif self._held[direction] is not None:
+            copies.append(self._held[direction])   # type: ignore[arg-type]
+            self._held[direction] = None
+        for copy in copies:
+            delay = rule.latency_s + (rng.uniform(0, rule.jitter_s) if rule.jitter_s else 0.0)
+            self._counter += 1
+            heapq.heappush(self._queue, (now + delay, self._counter, direction, copy))
+
+    def _flush(self, now: float) -> None:
+        while self._queue and self._queue[0][0] <= now:
+            _, _, direction, packet = heapq.heappop(self._queue)
+            try:
+                if direction == "up":
+                    self._back.sendto(packet, self.vehicle_addr)
+                elif self._gcs_addr is not None:
+                    self._front.sendto(packet, self._gcs_addr)
+                else:
+                    continue
+                self.stats[direction].sent += 1
+            except OSError:
+                pass
+
+    def _run(self) -> None:
+        sockets = [self._front, self._back]
+        while not self._stop.is_set():
+            now = time.monotonic()
+            wait = 0.02
+            if self._queue:
+                wait = max(0.0, min(wait, self._queue[0][0] - now))
+            try:
+                readable, _, _ = select.select(sockets, [], [], wait)
+            except (OSError, ValueError):
+                return
+            now = time.monotonic()
+            with self._lock:
+                for sock in readable:
+                    try:
+                        packet, addr = sock.recvfrom(65535)
+                    except OSError:
+                        continue
+                    if sock is self._front:
+                        self._gcs_addr = addr
+                        self._impair("up", packet, now)
+                    else:
+                        self._impair("down", packet, now)
+                self._flush(now)
