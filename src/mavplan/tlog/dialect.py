@@ -17,8 +17,6 @@ import numpy as np
 
 from mavplan.errors import InputError
 
-MAX_MSGID = 1 << 24  # MAVLink 2 message ids are 24-bit
-
 _NUMPY_CODE = {
     "B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4",
     "Q": "<u8", "q": "<i8", "f": "<f4", "d": "<f8",
@@ -30,15 +28,21 @@ _SIZE = {"B": 1, "b": 1, "c": 1, "H": 2, "h": 2, "I": 4, "i": 4, "Q": 8, "q": 8,
 class Dialect:
     """Lookup tables for one pymavlink dialect.
 
-    crc_extra: (MAX_MSGID,) int16, -1 where the msgid is not in the dialect.
+    crc_extra_table: (max msgid + 2,) int16, -1 where the msgid is not in the dialect (the last
+    entry stands for every msgid beyond the dialect's largest).
     module: the pymavlink dialect module (for `MAVLink` objects and enums).
     """
 
     name: str
     module: ModuleType
-    crc_extra: np.ndarray
+    crc_extra_table: np.ndarray
     ids_by_name: dict[str, int]
     names_by_id: dict[int, str]
+
+    def crc_extra(self, msgid: np.ndarray) -> np.ndarray:
+        """(k,) msgids -> (k,) int16 CRC_EXTRA, -1 for msgids the dialect does not define."""
+        last = self.crc_extra_table.shape[0] - 1
+        return self.crc_extra_table[np.minimum(msgid, last)]
 
     def message_class(self, msgid: int) -> type:
         return self.module.mavlink_map[msgid]
@@ -65,7 +69,7 @@ def load_dialect(name: str = "ardupilotmega") -> Dialect:
         module = importlib.import_module(f"pymavlink.dialects.v20.{name}")
     except ImportError:
         raise InputError(None, f"unknown MAVLink dialect {name!r}") from None
-    crc_extra = np.full(MAX_MSGID, -1, dtype=np.int16)
+    crc_extra = np.full(max(module.mavlink_map) + 2, -1, dtype=np.int16)
     ids_by_name: dict[str, int] = {}
     names_by_id: dict[int, str] = {}
     for msgid, cls in module.mavlink_map.items():

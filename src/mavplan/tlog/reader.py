@@ -156,7 +156,7 @@ class Tlog:
         if not rows.size:
             return ok
         d = self._bytes
-        extra = self.dialect.crc_extra[self.msgid[rows]]
+        extra = self.dialect.crc_extra(self.msgid[rows])
         p = self.offset[rows] + 8
         span = self.header_len[rows] - 1 + self.length[rows]  # bytes after the marker
         crc_pos = p + 1 + span
@@ -238,7 +238,7 @@ class Tlog:
 
     def stats(self) -> ScanStats:
         ok = self.crc_ok
-        known = self.dialect.crc_extra[self.msgid] >= 0
+        known = self.dialect.crc_extra(self.msgid) >= 0
         bad = known & ~ok
         ids, counts = np.unique(self.msgid[ok], return_counts=True)
         names = self.dialect.names_by_id
