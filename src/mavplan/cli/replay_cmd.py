@@ -1,0 +1,66 @@
+"""`mavplan replay TLOG --to URL`: re-emit a recorded flight so a ground station can watch it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from mavplan.errors import InputError, LinkError
+from mavplan.link.endpoints import open_connection, parse_endpoint
+from mavplan.tlog.reader import Tlog
+from mavplan.tlog.replay import progress_bar, replay
+
+PEER_WAIT_S = 30.0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "replay", help="re-emit a tlog's packets to an endpoint with the original timing",
+        description="Re-emit a tlog's packets (good CRC only, byte for byte) to a MAVLink "
+                    "endpoint with the original spacing divided by --speed, so QGroundControl, "
+                    "MAVProxy or MAVSDK can watch an old flight as if it were live.")
+    parser.add_argument("tlog", help="tlog file (QGC / Mission Planner / MAVProxy)")
+    parser.add_argument("--to", required=True, metavar="URL",
+                        help="endpoint: udpout://HOST:PORT (e.g. QGC on 14550), tcpout://HOST:PORT,"
+                             " or udpin://HOST:PORT (waits for a peer to send first)")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="K",
+                        help="time compression: 2 plays twice as fast (default 1)")
+    parser.add_argument("--type", dest="types", action="append", metavar="NAME",
+                        help="only this message type (repeatable), e.g. --type HEARTBEAT")
+    parser.add_argument("--sysid", type=int, metavar="N", help="only packets from system N")
+    parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect for CRCs")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def _wait_for_peer(conn: object, url: str, timeout_s: float) -> None:
+    """A udpin endpoint can only answer once a peer has sent to it."""
+    deadline = time.monotonic() + timeout_s
+    while getattr(conn, "last_address", None) is None:
+        if time.monotonic() > deadline:
+            raise LinkError(f"{url}: no peer sent a packet within {timeout_s:.0f} s")
+        conn.recv_msg()  # type: ignore[attr-defined]
+        time.sleep(0.01)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.speed > 0:
+        raise InputError(None, f"--speed must be > 0, got {args.speed}")
+    tlog = Tlog.open(args.tlog, args.dialect)
+    if args.types:
+        for name in args.types:
+            tlog.dialect.msgid(name)
+    endpoint = parse_endpoint(args.to)
+    conn = open_connection(endpoint, 255, 190)
+    try:
+        if endpoint.scheme == "udpin":
+            _wait_for_peer(conn, endpoint.url, PEER_WAIT_S)
+        progress = None if args.quiet else progress_bar(sys.stderr)
+        result = replay(tlog, conn.write, speed=args.speed, types=args.types,
+                        sysid=args.sysid, progress=progress)
+    finally:
+        conn.close()
+    print(f"replayed {result.sent} packets ({result.log_span_s:.1f} s of log) in "
+          f"{result.wall_s:.1f} s to {endpoint.url}", file=sys.stderr)
+    return 0

@@ -1,0 +1,123 @@
+"""Replay into a pymavlink listener on loopback: same bytes, same spacing (compressed by --speed)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from mavplan.cli.main import main
+from mavplan.link.endpoints import open_connection, parse_endpoint
+from mavplan.tlog import Tlog
+from mavplan.tlog.replay import replay, replay_schedule
+
+
+class Listener:
+    """pymavlink udpin on a free loopback port, collecting (arrival s, raw packet)."""
+
+    def __init__(self) -> None:
+        self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", dialect="ardupilotmega")
+        self.port = self.conn.port.getsockname()[1]
+        self.received: list[tuple[float, bytes]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is not None and msg.get_type() != "BAD_DATA":
+                self.received.append((time.monotonic(), bytes(msg.get_msgbuf())))
+
+    def wait_for(self, n: int, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while len(self.received) < n and time.monotonic() < deadline:
+            time.sleep(0.01)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self.conn.close()
+
+
+@pytest.fixture()
+def listener():  # type: ignore[no-untyped-def]
+    lis = Listener()
+    try:
+        yield lis
+    finally:
+        lis.close()
+
+
+@pytest.fixture(scope="module")
+def real_slice(testdata: Path) -> Tlog:
+    """The first 15 s of a real ArduCopter flight (MAVLink 2)."""
+    full = Tlog.open(testdata / "tlogs" / "bruno_20211202-132614.tlog")
+    end = int(np.searchsorted(full.time_us, full.time_us[0] + 15_000_000))
+    return Tlog(full.data[: int(full.offset[end])])
+
+
+def test_replay_reproduces_bytes_and_spacing(listener: Listener, real_slice: Tlog) -> None:
+    speed = 20.0
+    conn = open_connection(parse_endpoint(f"udpout://127.0.0.1:{listener.port}"), 255, 190)
+    try:
+        result = replay(real_slice, conn.write, speed=speed)
+    finally:
+        conn.close()
+    rows = real_slice.rows()
+    listener.wait_for(len(rows), 5.0)
+    assert result.sent == len(rows) > 300
+    assert [p for _, p in listener.received] == [real_slice.packet(int(i)) for i in rows]
+    arrival = np.array([t for t, _ in listener.received])
+    expected = replay_schedule(real_slice.time_us[rows]) / speed
+    error = (arrival - arrival[0]) - expected
+    assert np.median(np.abs(error)) < 0.005
+    assert np.max(np.abs(error)) < 0.1
+    assert abs(result.wall_s - expected[-1]) < 0.1
+
+
+def test_cli_replay_filters_type_and_source(listener: Listener, real_slice: Tlog,
+                                            tmp_path: Path) -> None:
+    path = tmp_path / "slice.tlog"
+    path.write_bytes(real_slice.data)
+    status = main(["replay", str(path), "--to", f"udpout://127.0.0.1:{listener.port}",
+                   "--speed", "50", "--type", "HEARTBEAT", "--type", "ATTITUDE",
+                   "--sysid", "10", "--quiet"])
+    assert status == 0
+    expected = [real_slice.packet(int(i)) for i in real_slice.rows(["HEARTBEAT", "ATTITUDE"], 10)]
+    listener.wait_for(len(expected), 5.0)
+    assert [p for _, p in listener.received] == expected
+    assert len(expected) > 20
+
+
+def test_deadlines_do_not_drift_and_backward_jumps_add_no_wait() -> None:
+    stamps = np.array([0, 100_000, 200_000, 150_000, 250_000, 1_250_000]) + 1_700_000_000_000_000
+    assert replay_schedule(stamps).tolist() == pytest.approx([0, 0.1, 0.2, 0.2, 0.3, 1.3])
+    from mavplan.tlog.synthetic import flight_packets
+    packets = flight_packets(2.0)
+    tlog = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in packets))
+    now = [100.0]
+    sent_at: list[float] = []
+
+    def sleep(s: float) -> None:  # simulated clock; every sleep oversleeps by 3 ms
+        now[0] += s + 0.003
+
+    replay(tlog, lambda _: sent_at.append(now[0]), speed=4.0, clock=lambda: now[0], sleep=sleep)
+    expected = 100.0 + replay_schedule(tlog.time_us) / 4.0
+    lateness = np.array(sent_at) - expected
+    assert lateness.max() <= 0.003 + 1e-9 and lateness.min() >= -1e-9
+
+
+def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "none.tlog"
+    assert main(["replay", str(missing), "--to", "udpout://127.0.0.1:9"]) == 2
+    assert "cannot read tlog" in capsys.readouterr().err
+    path = tmp_path / "x.tlog"
+    path.write_bytes(b"")
+    assert main(["replay", str(path), "--to", "bogus://x"]) == 2
+    assert main(["replay", str(path), "--to", "udpout://127.0.0.1:9", "--type", "NOPE"]) == 2
+    assert main(["replay", str(path), "--to", "udpout://127.0.0.1:9", "--speed", "0"]) == 2
