@@ -1,0 +1,188 @@
+"""PX4-style inner loops: thrust vector → attitude setpoint, attitude P, body-rate PID, mixer.
+
+- :func:`thrust_to_attitude` follows PX4 ``ControlMath::bodyzToAttitude``.
+- :class:`AttitudeControl` follows PX4 ``AttitudeControl::update``: roll/pitch (thrust axis)
+  prioritised over yaw by the yaw weight, error 2·sign(w)·imag(q⁻¹ ⊗ q_d) times the gain,
+  yaw-rate feedforward about the NED down axis, rate limits.
+- :class:`RateControl` follows PX4 ``RateControl``: PID with derivative on the measured rate,
+  integrator frozen on the ground and faded for large errors.
+- :class:`Mixer` inverts the rotor effectiveness exactly, keeps roll/pitch before yaw when
+  rotors saturate (thrust may move up or down to make room, as PX4's airmode for roll/pitch).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sitl.core.params import ControllerParams, VehicleParams
+from sitl.core.rotation import Quat, quat_from_rotation_columns
+
+
+def thrust_to_attitude(thr_n: float, thr_e: float, thr_d: float, yaw_sp_rad: float) -> tuple[Quat, float]:
+    """Normalised NED thrust vector and yaw → (attitude setpoint quaternion, collective ≥ 0)."""
+    collective = math.sqrt(thr_n * thr_n + thr_e * thr_e + thr_d * thr_d)
+    if collective < 1e-9:
+        bz = (0.0, 0.0, 1.0)
+    else:
+        bz = (-thr_n / collective, -thr_e / collective, -thr_d / collective)
+    ycx, ycy = -math.sin(yaw_sp_rad), math.cos(yaw_sp_rad)
+    # body x = y_C × body z (y_C has no down component)
+    bx = (ycy * bz[2], -ycx * bz[2], ycx * bz[1] - ycy * bz[0])
+    if bz[2] < 0.0:
+        bx = (-bx[0], -bx[1], -bx[2])
+    if abs(bz[2]) < 1e-6:
+        bx = (0.0, 0.0, 1.0)
+    n = math.sqrt(bx[0] * bx[0] + bx[1] * bx[1] + bx[2] * bx[2])
+    bx = (bx[0] / n, bx[1] / n, bx[2] / n)
+    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
+    return quat_from_rotation_columns(bx, by, bz), collective
+
+
+class AttitudeControl:
+    """Quaternion attitude P controller producing body-rate setpoints (rad/s, FRD)."""
+
+    def __init__(self, params: ControllerParams) -> None:
+        self.gain = (params.roll_p, params.pitch_p, params.yaw_p)
+        self.yaw_weight = params.yaw_weight
+        self.rate_limit = (
+            math.radians(params.roll_rate_max_deg_s),
+            math.radians(params.pitch_rate_max_deg_s),
+            math.radians(params.yaw_rate_max_deg_s),
+        )
+
+    def update(self, q: Quat, qd: Quat, yawspeed_sp_rad_s: float) -> tuple[float, float, float]:
+        qw, qx, qy, qz = q
+        dw, dx, dy, dz = qd
+        # current and desired body down axes in NED
+        ezx, ezy, ezz = 2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)
+        edx, edy, edz = 2.0 * (dx * dz + dw * dy), 2.0 * (dy * dz - dw * dx), 1.0 - 2.0 * (dx * dx + dy * dy)
+        # shortest rotation e_z → e_z_d (world frame)
+        d = ezx * edx + ezy * edy + ezz * edz
+        rw, rx, ry, rz = 1.0 + d, ezy * edz - ezz * edy, ezz * edx - ezx * edz, ezx * edy - ezy * edx
+        n = math.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        if n < 1e-9 or abs(rx / n) > 1.0 - 1e-5 or abs(ry / n) > 1.0 - 1e-5:
+            # opposite thrust directions: full attitude control gives the right combination
+            rw, rx, ry, rz = dw, dx, dy, dz
+        else:
+            rw, rx, ry, rz = rw / n, rx / n, ry / n, rz / n
+            # reduced desired attitude = world rotation ⊗ current attitude
+            rw, rx, ry, rz = (
+                rw * qw - rx * qx - ry * qy - rz * qz,
+                rw * qx + rx * qw + ry * qz - rz * qy,
+                rw * qy - rx * qz + ry * qw + rz * qx,
+                rw * qz + rx * qy - ry * qx + rz * qw,
+            )
+        # q_mix = qd_red⁻¹ ⊗ qd: the remaining rotation about body z (yaw)
+        mw = rw * dw + rx * dx + ry * dy + rz * dz
+        mz = rw * dz - rx * dy + ry * dx - rz * dw
+        if mw < 0.0:
+            mw, mz = -mw, -mz
+        mw = max(-1.0, min(1.0, mw))
+        mz = max(-1.0, min(1.0, mz))
+        yw = self.yaw_weight
+        cw, cz = math.cos(yw * math.acos(mw)), math.sin(yw * math.asin(mz))
+        # qd = qd_red ⊗ (cw, 0, 0, cz)
+        dw, dx, dy, dz = rw * cw - rz * cz, rx * cw + ry * cz, ry * cw - rx * cz, rz * cw + rw * cz
+        # qe = q⁻¹ ⊗ qd
+        ew = qw * dw + qx * dx + qy * dy + qz * dz
+        ex = qw * dx - qx * dw - qy * dz + qz * dy
+        ey = qw * dy + qx * dz - qy * dw - qz * dx
+        ez = qw * dz - qx * dy + qy * dx - qz * dw
+        sgn = 2.0 if ew >= 0.0 else -2.0
+        gx, gy, gz = self.gain
+        rsx, rsy, rsz = sgn * ex * gx, sgn * ey * gy, sgn * ez * gz
+        # yaw-rate feedforward about NED down, expressed in body: third row of R
+        if math.isfinite(yawspeed_sp_rad_s):
+            rsx += 2.0 * (qx * qz - qw * qy) * yawspeed_sp_rad_s
+            rsy += 2.0 * (qy * qz + qw * qx) * yawspeed_sp_rad_s
+            rsz += ezz * yawspeed_sp_rad_s
+        lx, ly, lz = self.rate_limit
+        return (max(-lx, min(lx, rsx)), max(-ly, min(ly, rsy)), max(-lz, min(lz, rsz)))
+
+
+class RateControl:
+    """Body-rate PID → normalised torque (roll, pitch, yaw)."""
+
+    def __init__(self, params: ControllerParams, dt_s: float) -> None:
+        self.kp = (params.roll_rate_p, params.pitch_rate_p, params.yaw_rate_p)
+        self.ki = (params.roll_rate_i, params.pitch_rate_i, params.yaw_rate_i)
+        self.kd = (params.roll_rate_d, params.pitch_rate_d, params.yaw_rate_d)
+        self.int_lim = params.rate_integral_limit
+        self.dt_s = dt_s
+        self.d_alpha = 1.0 - math.exp(-dt_s * 2.0 * math.pi * params.rate_derivative_cutoff_hz)
+        self.reset()
+
+    def reset(self) -> None:
+        self.integ = [0.0, 0.0, 0.0]
+        self.prev_rate: tuple[float, float, float] | None = None
+        self.accel = [0.0, 0.0, 0.0]
+
+    def update(self, rate: tuple[float, float, float], rate_sp: tuple[float, float, float], landed: bool) -> tuple[float, float, float]:
+        dt = self.dt_s
+        if self.prev_rate is not None:
+            a = self.d_alpha
+            for i in range(3):
+                self.accel[i] += ((rate[i] - self.prev_rate[i]) / dt - self.accel[i]) * a
+        self.prev_rate = rate
+        out = [0.0, 0.0, 0.0]
+        lim = self.int_lim
+        for i in range(3):
+            err = rate_sp[i] - rate[i]
+            out[i] = self.kp[i] * err + self.integ[i] - self.kd[i] * self.accel[i]
+            if not landed:
+                # fade integration for large errors (PX4: zero at 400°/s)
+                f = err / math.radians(400.0)
+                i_factor = max(0.0, 1.0 - f * f)
+                self.integ[i] = max(-lim, min(lim, self.integ[i] + i_factor * self.ki[i] * err * dt))
+        return out[0], out[1], out[2]
+
+
+class Mixer:
+    """Collective (0..1) and normalised torques → rotor thrust commands (N)."""
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        t_max = vehicle.rotor_thrust_max_n
+        xs, ys, km = vehicle.rotor_x_m, vehicle.rotor_y_m, vehicle.rotor_torque_per_thrust_m
+        spin = [1.0 if cw else -1.0 for cw in vehicle.rotor_spin_cw]
+        effectiveness = np.array([[1.0] * 4, [-y for y in ys], list(xs), [-km * s for s in spin]])
+        alloc = np.linalg.inv(effectiveness)  # (4 rotors, [F, L, M, N])
+        # physical size of a normalised torque of 1: rotors moving ±0.5 of full thrust
+        scale = (
+            4.0 * t_max,
+            0.5 * t_max * sum(abs(y) for y in ys),
+            0.5 * t_max * sum(abs(x) for x in xs),
+            0.5 * t_max * km * 4.0,
+        )
+        self.t_max = t_max
+        self.rows = [tuple(float(alloc[i, j] * scale[j]) for j in range(4)) for i in range(4)]
+
+    def mix(self, collective: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+        t_max = self.t_max
+        rows = self.rows
+        base = [r[0] * collective for r in rows]
+        rp = [r[1] * roll + r[2] * pitch for r in rows]
+        yw = [r[3] * yaw for r in rows]
+        u = [base[i] + rp[i] for i in range(4)]
+        lo, hi = min(u), max(u)
+        if lo < 0.0 or hi > t_max:
+            spread = max(rp) - min(rp)
+            if spread > t_max:
+                k = t_max / spread
+                u = [base[i] + rp[i] * k for i in range(4)]
+                lo, hi = min(u), max(u)
+            if lo < 0.0:
+                u = [x - lo for x in u]
+            elif hi > t_max:
+                u = [x - (hi - t_max) for x in u]
+        # yaw gets what room is left
+        k = 1.0
+        for i in range(4):
+            y = yw[i]
+            if y > 0.0:
+                k = min(k, (t_max - u[i]) / y)
+            elif y < 0.0:
+                k = min(k, u[i] / -y)
+        k = max(0.0, k)
+        return tuple(min(t_max, max(0.0, u[i] + yw[i] * k)) for i in range(4))  # type: ignore[return-value]

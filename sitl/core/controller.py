@@ -1,0 +1,157 @@
+"""The multi-rate PX4-style cascade: position → velocity → attitude → rate → mixer.
+
+:meth:`Controller.update` runs at the rate-loop rate; the attitude and position loops run
+on every k-th call. Setpoints follow PX4 offboard semantics (NaN = not controlled). Take-off
+and ground handling follow PX4 ``mc_pos_control``: armed on the ground the motors stay idle
+until a setpoint asks to climb (position above the vehicle, negative down velocity or down
+acceleration); while landed the integrators stay reset.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sitl.core.attitude_control import AttitudeControl, Mixer, RateControl, thrust_to_attitude
+from sitl.core.dynamics import Vehicle
+from sitl.core.params import ControllerParams, VehicleParams
+from sitl.core.position_control import PositionControl
+
+_NAN = float("nan")
+_isfinite = math.isfinite
+
+
+def _divider(fast_hz: float, slow_hz: float, what: str) -> int:
+    k = fast_hz / slow_hz
+    if k < 1.0 - 1e-9 or abs(k - round(k)) > 1e-6:
+        raise ValueError(f"{what}: {slow_hz} Hz does not divide {fast_hz} Hz")
+    return int(round(k))
+
+
+def setpoint_valid(pos: tuple[float, float, float], vel: tuple[float, float, float], acc: tuple[float, float, float]) -> bool:
+    """PX4 ``PositionControl::_inputValid``: every axis controlled, x/y given in pairs."""
+    for i in range(3):
+        if not (_isfinite(pos[i]) or _isfinite(vel[i]) or _isfinite(acc[i])):
+            return False
+    return (
+        _isfinite(pos[0]) == _isfinite(pos[1])
+        and _isfinite(vel[0]) == _isfinite(vel[1])
+        and _isfinite(acc[0]) == _isfinite(acc[1])
+    )
+
+
+class Controller:
+    """Flight controller for one vehicle; ``update`` returns rotor thrust commands (N)."""
+
+    def __init__(self, vehicle: VehicleParams, params: ControllerParams, physics_rate_hz: float) -> None:
+        self.params = params
+        self.rate_div = _divider(physics_rate_hz, params.rate_rate_hz, "rate loop")
+        self.att_div = _divider(params.rate_rate_hz, params.attitude_rate_hz, "attitude loop")
+        self.pos_div = _divider(params.rate_rate_hz, params.position_rate_hz, "position loop")
+        self.hover_thrust = vehicle.hover_thrust_fraction
+        self.position = PositionControl(params, self.hover_thrust)
+        self.attitude = AttitudeControl(params)
+        self.rate = RateControl(params, 1.0 / params.rate_rate_hz)
+        self.mixer = Mixer(vehicle)
+        self.armed = False
+        self.tick = 0
+        self.pos_sp = (_NAN, _NAN, _NAN)
+        self.vel_sp = (0.0, 0.0, 0.0)
+        self.acc_sp = (_NAN, _NAN, _NAN)
+        self.yaw_sp_rad = _NAN
+        self.yawspeed_sp_rad_s = _NAN
+        self.setpoint_ok = True
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear every loop's memory (integrators, filters, setpoints held downstream)."""
+        self.position.reset()
+        self.rate.reset()
+        self.qd = (1.0, 0.0, 0.0, 0.0)
+        self.collective = 0.0
+        self.rate_sp = (0.0, 0.0, 0.0)
+        self.idle = True
+        self.command_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def set_setpoint(
+        self,
+        position_ned_m: tuple[float, float, float],
+        velocity_ned_m_s: tuple[float, float, float],
+        acceleration_ned_m_s2: tuple[float, float, float],
+        yaw_rad: float,
+        yaw_rate_rad_s: float,
+    ) -> bool:
+        """Store a setpoint; an invalid one is replaced by PX4's failsafe "stop and wait"."""
+        pos = tuple(float(c) for c in position_ned_m)
+        vel = tuple(float(c) for c in velocity_ned_m_s)
+        acc = tuple(float(c) for c in acceleration_ned_m_s2)
+        ok = setpoint_valid(pos, vel, acc)  # type: ignore[arg-type]
+        if ok:
+            self.pos_sp, self.vel_sp, self.acc_sp = pos, vel, acc  # type: ignore[assignment]
+            self.yaw_sp_rad, self.yawspeed_sp_rad_s = float(yaw_rad), float(yaw_rate_rad_s)
+        else:
+            self.pos_sp, self.vel_sp, self.acc_sp = (_NAN,) * 3, (0.0, 0.0, 0.0), (_NAN,) * 3  # type: ignore[assignment]
+            self.yaw_sp_rad = self.yawspeed_sp_rad_s = _NAN
+        self.setpoint_ok = ok
+        return ok
+
+    def set_limits(
+        self,
+        horizontal_speed_m_s: float | None = None,
+        up_speed_m_s: float | None = None,
+        down_speed_m_s: float | None = None,
+        tilt_max_deg: float | None = None,
+    ) -> None:
+        """Change speed and tilt limits at run time (None keeps the current value)."""
+        pc = self.position
+        if horizontal_speed_m_s is not None:
+            pc.speed_xy_m_s = max(0.0, float(horizontal_speed_m_s))
+        if up_speed_m_s is not None:
+            pc.speed_up_m_s = max(0.0, float(up_speed_m_s))
+        if down_speed_m_s is not None:
+            pc.speed_down_m_s = max(0.0, float(down_speed_m_s))
+        if tilt_max_deg is not None:
+            pc.tilt_max_rad = math.radians(min(max(float(tilt_max_deg), 0.0), 89.0))
+
+    def _want_takeoff(self, veh: Vehicle) -> bool:
+        pz, vz, az = self.pos_sp[2], self.vel_sp[2], self.acc_sp[2]
+        return (_isfinite(pz) and pz < veh.pd) or (_isfinite(vz) and vz < 0.0) or (_isfinite(az) and az < 0.0)
+
+    def update(self, veh: Vehicle) -> tuple[float, float, float, float]:
+        """One rate-loop cycle; runs the outer loops when due. Returns rotor thrusts (N)."""
+        tick = self.tick
+        self.tick = tick + 1
+        if not self.armed:
+            self.command_n = (0.0, 0.0, 0.0, 0.0)
+            return self.command_n
+        landed = veh.landed
+        q = (veh.qw, veh.qx, veh.qy, veh.qz)
+        if tick % self.pos_div == 0:
+            if landed and not self._want_takeoff(veh):
+                self.idle = True
+            else:
+                self.idle = False
+                yaw = math.atan2(2.0 * (veh.qw * veh.qz + veh.qx * veh.qy), 1.0 - 2.0 * (veh.qy * veh.qy + veh.qz * veh.qz))
+                pc = self.position
+                pc.update(
+                    self.pos_div / self.params.rate_rate_hz,
+                    (veh.pn, veh.pe, veh.pd),
+                    (veh.vn, veh.ve, veh.vd),
+                    yaw,
+                    self.pos_sp,
+                    self.vel_sp,
+                    self.acc_sp,
+                    self.yaw_sp_rad,
+                    self.yawspeed_sp_rad_s,
+                )
+                tn, te, td = pc.thrust_ned
+                self.qd, self.collective = thrust_to_attitude(tn, te, td, pc.yaw_sp_rad)
+        if self.idle:
+            self.position.reset()
+            self.rate.reset()
+            self.command_n = (0.0, 0.0, 0.0, 0.0)
+            return self.command_n
+        if tick % self.att_div == 0:
+            self.rate_sp = self.attitude.update(q, self.qd, self.position.yawspeed_sp_rad_s)
+        roll, pitch, yaw_t = self.rate.update((veh.wx, veh.wy, veh.wz), self.rate_sp, landed)
+        self.command_n = self.mixer.mix(self.collective, roll, pitch, yaw_t)
+        return self.command_n

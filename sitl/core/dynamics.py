@@ -1,0 +1,165 @@
+"""Rigid-body 6-DOF quadrotor: NED translation, FRD rotation, lagged rotors, ground contact.
+
+Integration is semi-implicit Euler at a fixed step: motor thrust first (exact discretisation
+of the first-order lag with the command held over the step), then velocity and body rates
+from the forces at the start of the step, then position and attitude from the new
+velocities. The hot loop is plain floats held in locals; numpy would be ~20× slower for
+vectors of three.
+"""
+
+from __future__ import annotations
+
+import math
+
+from sitl.core.params import VehicleParams
+
+
+class Vehicle:
+    """State and physics of one quadrotor.
+
+    State (public attributes, SI units): position ``pn, pe, pd`` (m, NED), velocity
+    ``vn, ve, vd`` (m/s, NED), attitude ``qw, qx, qy, qz`` (body FRD → NED), body rates
+    ``wx, wy, wz`` (rad/s, FRD), rotor thrusts ``thrust_n`` (4 N), last kinematic
+    acceleration ``an, ae, ad`` (m/s², NED), ``landed`` (resting on the ground), ``crashed``.
+    The ground is the plane ``pd = ground_down_m``.
+    """
+
+    def __init__(self, params: VehicleParams, dt_s: float, ground_down_m: float = 0.0) -> None:
+        self.params = params
+        self.dt_s = dt_s
+        self.ground_down_m = ground_down_m
+        p = params
+        self._alpha_up = 1.0 - math.exp(-dt_s / p.motor_time_constant_up_s)
+        self._alpha_dn = 1.0 - math.exp(-dt_s / p.motor_time_constant_down_s)
+        self._spin = tuple(1.0 if cw else -1.0 for cw in p.rotor_spin_cw)
+        self.reset((0.0, 0.0, ground_down_m), 0.0)
+
+    def reset(self, position_ned_m: tuple[float, float, float], yaw_rad: float) -> None:
+        """Put the vehicle at rest at a position and heading; on the ground if at or below it."""
+        self.pn, self.pe, self.pd = (float(c) for c in position_ned_m)
+        if self.pd >= self.ground_down_m:
+            self.pd = self.ground_down_m
+        self.vn = self.ve = self.vd = 0.0
+        self.an = self.ae = self.ad = 0.0
+        self.qw, self.qx, self.qy, self.qz = math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)
+        self.wx = self.wy = self.wz = 0.0
+        self.thrust_n = [0.0, 0.0, 0.0, 0.0]
+        self.landed = self.pd >= self.ground_down_m
+        self.crashed = False
+
+    def set_rotor_thrust(self, thrust_n: tuple[float, float, float, float]) -> None:
+        """Set rotor thrusts directly (e.g. to start in a hover without spin-up)."""
+        self.thrust_n = [float(t) for t in thrust_n]
+
+    def advance(
+        self,
+        n: int,
+        command_n: tuple[float, float, float, float],
+        wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Integrate n steps with rotor thrust commands (N) and the air velocity held."""
+        p = self.params
+        dt = self.dt_s
+        m = p.mass_kg
+        g = p.gravity_m_s2
+        ixx, iyy, izz = p.inertia_xx_kg_m2, p.inertia_yy_kg_m2, p.inertia_zz_kg_m2
+        kdw = p.rotational_damping_n_m_per_rad_s
+        kl = p.drag_linear_n_per_m_s
+        kq = p.drag_quadratic_n_per_m2_s2
+        km = p.rotor_torque_per_thrust_m
+        x0, x1, x2, x3 = p.rotor_x_m
+        y0, y1, y2, y3 = p.rotor_y_m
+        s0, s1, s2, s3 = self._spin
+        a_up, a_dn = self._alpha_up, self._alpha_dn
+        c0, c1, c2, c3 = command_n
+        wn, we, wd = wind_ned_m_s
+        ground = self.ground_down_m
+        pn, pe, pd = self.pn, self.pe, self.pd
+        vn, ve, vd = self.vn, self.ve, self.vd
+        qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
+        wx, wy, wz = self.wx, self.wy, self.wz
+        t0, t1, t2, t3 = self.thrust_n
+        an = ae = ad = 0.0
+        landed = self.landed
+        inv_m = 1.0 / m
+        for _ in range(n):
+            # rotor lag, exact for a command held over the step
+            t0 += (c0 - t0) * (a_up if c0 > t0 else a_dn)
+            t1 += (c1 - t1) * (a_up if c1 > t1 else a_dn)
+            t2 += (c2 - t2) * (a_up if c2 > t2 else a_dn)
+            t3 += (c3 - t3) * (a_up if c3 > t3 else a_dn)
+            tsum = t0 + t1 + t2 + t3
+            # thrust along -body z, rotated to NED
+            bzn = 2.0 * (qx * qz + qw * qy)
+            bze = 2.0 * (qy * qz - qw * qx)
+            bzd = 1.0 - 2.0 * (qx * qx + qy * qy)
+            rn, re, rd = vn - wn, ve - we, vd - wd
+            sp = math.sqrt(rn * rn + re * re + rd * rd)
+            kd = kl + kq * sp
+            an = (-tsum * bzn - kd * rn) * inv_m
+            ae = (-tsum * bze - kd * re) * inv_m
+            ad = (-tsum * bzd - kd * rd) * inv_m + g
+            if landed:
+                if ad >= 0.0:
+                    an = ae = ad = 0.0
+                    vn = ve = vd = 0.0
+                    wx = wy = wz = 0.0
+                    continue
+                landed = False
+            # torques (FRD): thrust acts along -z at (x, y, 0); reactions oppose the spin
+            tx = -(y0 * t0 + y1 * t1 + y2 * t2 + y3 * t3)
+            ty = x0 * t0 + x1 * t1 + x2 * t2 + x3 * t3
+            tz = -km * (s0 * t0 + s1 * t1 + s2 * t2 + s3 * t3)
+            dwx = (tx - (wy * wz * (izz - iyy)) - kdw * wx) / ixx
+            dwy = (ty - (wz * wx * (ixx - izz)) - kdw * wy) / iyy
+            dwz = (tz - (wx * wy * (iyy - ixx)) - kdw * wz) / izz
+            vn += an * dt
+            ve += ae * dt
+            vd += ad * dt
+            wx += dwx * dt
+            wy += dwy * dt
+            wz += dwz * dt
+            pn += vn * dt
+            pe += ve * dt
+            pd += vd * dt
+            # q̇ = ½ q ⊗ (0, ω), then renormalise
+            h = 0.5 * dt
+            dqw = -(qx * wx + qy * wy + qz * wz) * h
+            dqx = (qw * wx + qy * wz - qz * wy) * h
+            dqy = (qw * wy - qx * wz + qz * wx) * h
+            dqz = (qw * wz + qx * wy - qy * wx) * h
+            qw += dqw
+            qx += dqx
+            qy += dqy
+            qz += dqz
+            inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw *= inv
+            qx *= inv
+            qy *= inv
+            qz *= inv
+            if pd >= ground:
+                # touch-down: too fast or too tilted is a crash; otherwise settle level
+                impact = vd
+                tilt_cos = 1.0 - 2.0 * (qx * qx + qy * qy)
+                if impact > p.crash_speed_m_s or tilt_cos < math.cos(math.radians(p.crash_tilt_deg)):
+                    self.crashed = True
+                pd = ground
+                vn = ve = vd = 0.0
+                wx = wy = wz = 0.0
+                an = ae = ad = 0.0
+                yaw_half = 0.5 * math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+                qw, qx, qy, qz = math.cos(yaw_half), 0.0, 0.0, math.sin(yaw_half)
+                landed = True
+        self.pn, self.pe, self.pd = pn, pe, pd
+        self.vn, self.ve, self.vd = vn, ve, vd
+        self.qw, self.qx, self.qy, self.qz = qw, qx, qy, qz
+        self.wx, self.wy, self.wz = wx, wy, wz
+        self.an, self.ae, self.ad = an, ae, ad
+        self.thrust_n = [t0, t1, t2, t3]
+        self.landed = landed
+
+    def is_finite(self) -> bool:
+        """True while every state value is a finite number."""
+        s = self.pn + self.pe + self.pd + self.vn + self.ve + self.vd
+        s += self.qw + self.qx + self.qy + self.qz + self.wx + self.wy + self.wz
+        return math.isfinite(s)
