@@ -1,0 +1,268 @@
+"""QGroundControl .plan files (JSON), read and written the way MAVSDK's MissionRaw does.
+
+Reading:
+
+- Version checks as MAVSDK's importer: top-level ``version`` 1 and ``fileType`` "Plan";
+  ``mission`` must be present with ``version`` 2; ``geoFence`` and ``rallyPoints`` may be
+  absent (MAVSDK refuses that; an absent section is simply empty here) but when present
+  must be ``version`` 2 (the old v1 fence format is refused).
+- ``plannedHomePosition`` [lat, lon, alt AMSL] is ``Mission.home`` (required). A null
+  altitude (QGC writes one when it had no elevation data) is kept as 0 m AMSL and makes
+  AMSL-frame items (0, 5) an error, since their height above home is unknown; a home at
+  lat = lon = 0 takes the first positioned item's latitude/longitude.
+- SimpleItems: ``command``, ``frame``, ``params`` (7 values: p1..p4, lat, lon, alt;
+  null = NaN as in MAVSDK), ``autoContinue``. ``Mission.items`` is the flattened list in
+  order, numbered from 0 as the vehicle receives it (PX4 numbering, no home item); error
+  messages name items by that number. Shared semantics: `mavplan.mission.build`.
+- ComplexItems: "survey" (version 5, like MAVSDK) and "CorridorScan" are flattened into
+  their pre-computed ``TransectStyleComplexItem.Items``. Other types (StructureScan,
+  landing patterns) are refused naming the item: QGC computes their path only when it
+  uploads, so the file holds no waypoints to fly.
+- ``hoverSpeed`` (the multicopter speed QGC plans with) caps the horizontal speed limit:
+  ``min(default limit, hoverSpeed)``. ``cruiseSpeed`` is the fixed-wing speed and is not
+  used (mavplan plans multicopters).
+- Geofence -> FENCE items (mission type 1) as MAVSDK converts them: each polygon vertex a
+  NAV_FENCE_POLYGON_VERTEX_INCLUSION (5001) / _EXCLUSION (5002) item with param1 = vertex
+  count (polygons without "inclusion" are inclusion), each circle a
+  NAV_FENCE_CIRCLE_INCLUSION (5003) / _EXCLUSION (5004) with param1 = radius m; frame
+  GLOBAL (0). Rally points -> NAV_RALLY_POINT (5100) items, frame GLOBAL_RELATIVE_ALT (3),
+  mission type 2. Polygons come first, then circles, each list numbered from 0.
+
+Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
+SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
+Atomic.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from mavplan.errors import InputError
+from mavplan.fileio import write_atomic
+from mavplan.mission import commands as C
+from mavplan.mission.build import build_mission
+from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem
+
+FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> required version
+_MULTIROTOR_VEHICLE_TYPES = {2, 3, 4, 13, 14, 15}
+
+
+def _number(value: Any) -> float:
+    if value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(value)
+    return float(value)
+
+
+def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
+    where = f"item {seq}"
+    if not isinstance(raw, dict):
+        raise InputError(source, f"not a JSON object: {raw!r:.60}", item=where)
+    missing = [k for k in ("command", "frame", "params", "autoContinue") if k not in raw]
+    if missing:
+        raise InputError(source, f"SimpleItem lacks {', '.join(missing)}", item=where)
+    params = raw["params"]
+    if not isinstance(params, list) or len(params) != 7:
+        raise InputError(source, "params must be a list of 7 values", item=where)
+    try:
+        p1, p2, p3, p4, x, y, z = (_number(v) for v in params)
+        command, frame = int(raw["command"]), int(raw["frame"])
+    except (TypeError, ValueError):
+        raise InputError(source, f"params, command and frame must be numbers: {params}",
+                         item=where) from None
+    return MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+                       param3=p3, param4=p4, x=x, y=y, z=z,
+                       autocontinue=1 if raw["autoContinue"] else 0)
+
+
+def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
+    if not isinstance(raw_items, list):
+        raise InputError(source, "mission.items must be a list", item="mission")
+    items: list[MissionItem] = []
+    for index, raw in enumerate(raw_items):
+        kind = raw.get("type") if isinstance(raw, dict) else None
+        if kind == "SimpleItem":
+            items.append(_simple_item(source, raw, len(items)))
+        elif kind == "ComplexItem":
+            items.extend(_complex_items(source, raw, index, len(items)))
+        else:
+            raise InputError(source, f"unknown item type {kind!r}", item=f"item {len(items)}")
+    return items
+
+
+def _complex_items(source: Path, raw: dict, index: int, seq: int) -> list[MissionItem]:
+    kind = raw.get("complexItemType")
+    where = f"item {seq}"
+    if kind not in FLATTENED_COMPLEX_TYPES:
+        raise InputError(source, f"ComplexItem {kind!r} (mission.items[{index}]) cannot be "
+                         "flown: QGC computes its path only at upload, the file holds no "
+                         "waypoints (supported: survey, CorridorScan)", item=where)
+    version = FLATTENED_COMPLEX_TYPES[kind]
+    if version is not None and raw.get("version") != version:
+        raise InputError(source, f"ComplexItem {kind} version {raw.get('version')!r} not "
+                         f"supported (expected {version})", item=where)
+    transect = raw.get("TransectStyleComplexItem")
+    sub = transect.get("Items") if isinstance(transect, dict) else None
+    if not isinstance(sub, list) or not sub:
+        raise InputError(source, f"ComplexItem {kind} has no TransectStyleComplexItem.Items",
+                         item=where)
+    return [_simple_item(source, s, seq + i) for i, s in enumerate(sub)]
+
+
+def _check_version(source: Path, section: Any, name: str, expected: int) -> None:
+    version = section.get("version") if isinstance(section, dict) else None
+    if version != expected:
+        raise InputError(source, f"{name} version {version!r} not supported (expected "
+                         f"{expected})", item=name)
+
+
+def _latlon(source: Path, point: Any, where: str, size: int = 2) -> list[float]:
+    if (not isinstance(point, list) or len(point) < size
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                       and math.isfinite(v) for v in point[:size])):
+        raise InputError(source, f"expected [lat, lon{', alt' * (size == 3)}], got "
+                         f"{point!r:.60}", item=where)
+    return [float(v) for v in point[:size]]
+
+
+def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
+    items: list[MissionItem] = []
+    for p_index, polygon in enumerate(fence.get("polygons", [])):
+        inclusion = polygon.get("inclusion", True) is not False
+        vertices = polygon.get("polygon", [])
+        command = (C.NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion
+                   else C.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+        for vertex in vertices:
+            lat, lon = _latlon(source, vertex, f"geoFence polygon {p_index}")
+            items.append(MissionItem(seq=len(items), frame=0, command=command,
+                                     param1=float(len(vertices)), x=lat, y=lon,
+                                     mission_type=1))
+    for c_index, circle in enumerate(fence.get("circles", [])):
+        body = circle.get("circle", {})
+        lat, lon = _latlon(source, body.get("center"), f"geoFence circle {c_index}")
+        radius = body.get("radius")
+        if not isinstance(radius, (int, float)) or not math.isfinite(radius) or radius <= 0:
+            raise InputError(source, f"radius must be a positive number, got {radius!r}",
+                             item=f"geoFence circle {c_index}")
+        command = (C.NAV_FENCE_CIRCLE_INCLUSION if circle.get("inclusion")
+                   else C.NAV_FENCE_CIRCLE_EXCLUSION)
+        items.append(MissionItem(seq=len(items), frame=0, command=command,
+                                 param1=float(radius), x=lat, y=lon, mission_type=1))
+    return [replace(items[0], current=1)] + items[1:] if items else items
+
+
+def _rally_items(source: Path, rally: dict) -> list[MissionItem]:
+    items = []
+    for index, point in enumerate(rally.get("points", [])):
+        lat, lon, alt = _latlon(source, point, f"rally point {index}", size=3)
+        items.append(MissionItem(seq=index, frame=3, command=C.NAV_RALLY_POINT, x=lat,
+                                 y=lon, z=alt, mission_type=2, current=int(index == 0)))
+    return items
+
+
+def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
+    """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
+    source = Path(path)
+    if text is None:
+        text = source.read_text(encoding="utf-8-sig", errors="replace")
+    try:
+        root = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(source, f"not valid JSON: {exc.msg} at line {exc.lineno} "
+                         f"column {exc.colno}", item="file") from None
+    if not isinstance(root, dict) or root.get("fileType") != "Plan":
+        raise InputError(source, "not a QGroundControl plan (fileType is not 'Plan')",
+                         item="file")
+    _check_version(source, root, "plan", 1)
+    mission = root.get("mission")
+    if mission is None:
+        raise InputError(source, "no 'mission' section: nothing to fly", item="mission")
+    _check_version(source, mission, "mission", 2)
+    fence = root.get("geoFence", {"version": 2})
+    rally = root.get("rallyPoints", {"version": 2})
+    _check_version(source, fence, "geoFence", 2)
+    _check_version(source, rally, "rallyPoints", 2)
+    items = _mission_items(source, mission.get("items", []))
+    raw_home = mission.get("plannedHomePosition")
+    lat, lon = _latlon(source, raw_home, "plannedHomePosition")
+    raw_alt = raw_home[2] if len(raw_home) > 2 else None
+    home_alt_known = isinstance(raw_alt, (int, float)) and not isinstance(raw_alt, bool)
+    alt = float(raw_alt) if home_alt_known else 0.0
+    home = GeodeticPoint(lat, lon, alt)
+    if (lat, lon) == (0.0, 0.0):
+        first = next((i for i in items if i.frame != 2 and (i.x, i.y) != (0.0, 0.0)), None)
+        if first is not None:
+            home = GeodeticPoint(first.x, first.y, alt)
+    limits = Limits()
+    hover = mission.get("hoverSpeed")
+    if (isinstance(hover, (int, float)) and math.isfinite(hover) and hover > 0
+            and mission.get("vehicleType", 2) in _MULTIROTOR_VEHICLE_TYPES):
+        limits = replace(limits, horizontal_speed_m_s=min(limits.horizontal_speed_m_s,
+                                                           float(hover)))
+    firmware = mission.get("firmwareType")
+    return build_mission(source, home, items, home_alt_known=home_alt_known,
+                         limits=limits, name=source.stem,
+                         fence=_fence_items(source, fence), rally=_rally_items(source, rally),
+                         autopilot=firmware if isinstance(firmware, int) else None)
+
+
+def _json_number(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def _fence_json(fence: Sequence[MissionItem]) -> dict:
+    polygons: list[dict] = []
+    circles: list[dict] = []
+    index = 0
+    while index < len(fence):
+        item = fence[index]
+        if item.command in (C.NAV_FENCE_CIRCLE_INCLUSION, C.NAV_FENCE_CIRCLE_EXCLUSION):
+            circles.append({"circle": {"center": [item.x, item.y], "radius": item.param1},
+                            "inclusion": item.command == C.NAV_FENCE_CIRCLE_INCLUSION,
+                            "version": 1})
+            index += 1
+            continue
+        count = max(1, int(item.param1))
+        vertices = fence[index:index + count]
+        polygons.append({"inclusion": item.command == C.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                         "polygon": [[v.x, v.y] for v in vertices], "version": 1})
+        index += count
+    return {"circles": circles, "polygons": polygons, "version": 2}
+
+
+def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
+                    fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (), *,
+                    autopilot: int = 0, hover_speed_m_s: float = 5.0,
+                    cruise_speed_m_s: float = 15.0) -> str:
+    """The .plan JSON text for a mission (items in order, no home item)."""
+    simple = [{"autoContinue": bool(item.autocontinue), "command": int(item.command),
+               "doJumpId": number, "frame": int(item.frame),
+               "params": [_json_number(v) for v in (item.param1, item.param2, item.param3,
+                                                    item.param4, item.x, item.y, item.z)],
+               "type": "SimpleItem"}
+              for number, item in enumerate(items, start=1)]
+    plan = {
+        "fileType": "Plan", "groundStation": "mavplan", "version": 1,
+        "geoFence": _fence_json(list(fence)),
+        "mission": {"cruiseSpeed": cruise_speed_m_s, "firmwareType": autopilot,
+                    "globalPlanAltitudeMode": 1, "hoverSpeed": hover_speed_m_s,
+                    "items": simple,
+                    "plannedHomePosition": [home.lat_deg, home.lon_deg, home.alt_m],
+                    "vehicleType": 2, "version": 2},
+        "rallyPoints": {"points": [[r.x, r.y, r.z] for r in rally], "version": 2},
+    }
+    return json.dumps(plan, indent=4, allow_nan=False) + "\n"
+
+
+def write_qgc_plan(path: str | Path, home: GeodeticPoint, items: Iterable[MissionItem],
+                   fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (),
+                   **options: Any) -> Path:
+    """Write a downloaded mission as a QGroundControl .plan (atomic). `items` exclude any
+    home item; `options` are `format_qgc_plan`'s keyword options."""
+    return write_atomic(path, format_qgc_plan(home, items, fence, rally, **options))

@@ -1,0 +1,135 @@
+"""QGC WPL 110 waypoint files (.waypoints, .txt), as written by Mission Planner, MAVProxy,
+QGroundControl and pymavlink's ``mavwp``.
+
+Reading: the header line ``QGC WPL 110``, then one item per line with 12 fields
+``seq current frame command p1 p2 p3 p4 x y z autocontinue`` (x/y = latitude/longitude
+in degrees for global frames). Fields are split on any run of tabs or spaces (as
+``mavwp`` does); CRLF or LF line ends, with or without a final newline; blank lines and
+lines starting with ``#`` are skipped; a UTF-8 byte-order mark is ignored.
+
+- Line 0 is the home row when its command is NAV_WAYPOINT (16) or 0 (Mission Planner): it
+  becomes ``Mission.home`` and is not in ``Mission.items``. If line 0 is any other command
+  (e.g. a NAV_TAKEOFF, as in MAVSDK's sample), the file has no home row: every line is an
+  item and home is taken from the first item with a position.
+- An all-zero home row (lat = lon = 0), or no home row at all: home is placed at the first
+  positioned item's latitude/longitude at 0 m AMSL. Its altitude is then unknown, so items
+  in the AMSL frames (0, 5) are refused (their height above home is unknown); frames 3/6
+  are heights above home and fly as usual. A home row with a position but altitude 0 is
+  used as given (Mission Planner writes 0 when it had no elevation).
+- ``seq`` numbers are kept as written (they need not be contiguous: 0,1,2,4,12); error
+  messages name items by them.
+
+Writing (`write_wpl`): mavwp's layout (header, tab-separated, home row 0 as a frame-0
+NAV_WAYPOINT, items renumbered 1..N), with every number written at full double precision
+so that reading the file back gives the same items. Atomic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from pathlib import Path
+
+from mavplan.errors import InputError
+from mavplan.fileio import write_atomic
+from mavplan.mission.build import build_mission
+from mavplan.mission.model import GeodeticPoint, Mission, MissionItem
+
+HEADER = "QGC WPL 110"
+_HOME_COMMANDS = (16, 0)
+
+
+def is_wpl(text: str) -> bool:
+    """True if the text starts with a QGC WPL header (any version)."""
+    return text.lstrip("\ufeff").lstrip().startswith("QGC WPL")
+
+
+def _parse_line(source: Path, line_no: int, line: str) -> MissionItem:
+    fields = line.split()
+    where = f"line {line_no}"
+    if len(fields) != 12:
+        raise InputError(source, f"expected 12 fields, found {len(fields)}", item=where)
+    try:
+        seq, current, frame, command = (int(f) for f in fields[:4])
+        autocontinue = int(fields[11])
+    except ValueError:
+        raise InputError(source, "seq, current, frame, command and autocontinue must be "
+                         f"integers: {' '.join(fields[:4])} ... {fields[11]}",
+                         item=where) from None
+    try:
+        p1, p2, p3, p4, x, y, z = (float(f) for f in fields[4:11])
+    except ValueError as exc:
+        raise InputError(source, f"not a number: {exc}", item=f"item {seq}") from None
+    return MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+                       param3=p3, param4=p4, x=x, y=y, z=z, autocontinue=autocontinue,
+                       current=current)
+
+
+def read_wpl_items(path: str | Path,
+                   text: str | None = None) -> tuple[MissionItem | None, list[MissionItem]]:
+    """Parse a WPL file into (home row or None, items). Raises InputError."""
+    source = Path(path)
+    if text is None:
+        text = source.read_text(encoding="utf-8-sig", errors="replace")
+    lines = text.lstrip("\ufeff").splitlines()
+    if not lines or not lines[0].strip():
+        raise InputError(source, "empty file (expected the header 'QGC WPL 110')",
+                         item="line 1")
+    header = " ".join(lines[0].split())
+    if header != HEADER:
+        raise InputError(source, f"unsupported header '{header}' (expected '{HEADER}')",
+                         item="line 1")
+    rows: list[MissionItem] = []
+    for line_no, line in enumerate(lines[1:], start=2):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        rows.append(_parse_line(source, line_no, stripped))
+    if not rows:
+        raise InputError(source, "no items after the header", item="line 2")
+    if rows[0].command in _HOME_COMMANDS and rows[0].seq == 0:
+        return rows[0], rows[1:]
+    return None, rows
+
+
+def load_wpl(path: str | Path, text: str | None = None) -> Mission:
+    """Read a QGC WPL 110 file into a Mission (see the module docstring)."""
+    source = Path(path)
+    home_row, items = read_wpl_items(source, text)
+    home_known = (home_row is not None and math.isfinite(home_row.x)
+                  and math.isfinite(home_row.y) and (home_row.x, home_row.y) != (0.0, 0.0))
+    if home_known:
+        home = GeodeticPoint(home_row.x, home_row.y, home_row.z)
+    else:
+        first = next((i for i in items if (i.x, i.y) != (0.0, 0.0)
+                      and math.isfinite(i.x) and math.isfinite(i.y)), None)
+        if first is None:
+            raise InputError(source, "no home position: the home row is all zero and no "
+                             "item has a position", item="item 0")
+        home = GeodeticPoint(first.x, first.y, 0.0)
+    return build_mission(source, home, items, home_alt_known=home_known, name=source.stem,
+                         autopilot=None)
+
+
+def _number(value: float) -> str:
+    return repr(float(value)) if math.isfinite(value) else str(float(value))
+
+
+def format_wpl(home: GeodeticPoint, items: Iterable[MissionItem]) -> str:
+    """The WPL text for `home` (row 0) and `items` (rows 1..N)."""
+    rows = [HEADER]
+    home_row = MissionItem(seq=0, frame=0, command=16, x=home.lat_deg, y=home.lon_deg,
+                           z=home.alt_m, current=0, autocontinue=1)
+    for seq, item in enumerate([home_row, *items]):
+        rows.append("\t".join([
+            str(seq), str(int(item.current)), str(int(item.frame)), str(int(item.command)),
+            *(_number(v) for v in (item.param1, item.param2, item.param3, item.param4,
+                                   item.x, item.y, item.z)),
+            str(int(item.autocontinue))]))
+    return "\n".join(rows) + "\n"
+
+
+def write_wpl(path: str | Path, home: GeodeticPoint, items: Iterable[MissionItem]) -> Path:
+    """Write a downloaded mission as QGC WPL 110 (atomic). `items` exclude any home item:
+    an ArduPilot download's item 0 is the home and should be passed as `home` instead."""
+    return write_atomic(path, format_wpl(home, items))

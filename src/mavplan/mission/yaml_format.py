@@ -1,0 +1,269 @@
+"""The native mission format (YAML, ``.yaml``/``.yml``).
+
+```yaml
+name: campus-loop          # optional; default: the file name without extension
+home:                      # required: where the vehicle starts, WGS-84
+  lat_deg: 47.397742
+  lon_deg: 8.545594
+  alt_m: 488.0             # metres above mean sea level (AMSL)
+frame: local               # optional: local (default) or global
+takeoff_alt_m: 10          # optional: take-off height above home (default: the first
+                           #   waypoint's height)
+waypoints:                 # required, at least one
+  - {north_m: 0, east_m: 0, alt_m: 10}                # frame local: metres from home
+  - {north_m: 40, east_m: 25, down_m: -15, speed_m_s: 3}
+  - north_m: 60
+    east_m: -10
+    alt_m: 15
+    hold_s: 5              # optional: stop and wait (s, >= 0)
+    yaw_deg: 90            # optional: heading, 0 = north, clockwise (default: along path)
+    acceptance_radius_m: 1 # optional: kept for upload (> 0)
+# frame global instead: - {lat_deg: 47.3981, lon_deg: 8.5461, alt_m: 20}  (alt_m above home)
+limits:                    # optional, each key optional (defaults shown)
+  horizontal_speed_m_s: 8.0
+  vertical_speed_m_s: 2.0
+  horizontal_acceleration_m_s2: 4.0   # further capped at g*tan(tilt_max_deg)
+  vertical_acceleration_m_s2: 3.0
+  tilt_max_deg: 30.0
+weights: {c1: 10.0, c2: 100.0, c3: 1.0}   # optional: the optimal law's weights
+stream_rate_hz: 50.0       # optional: setpoint rate when flying
+end: hold                  # optional: hold (default) | land | rtl
+```
+
+Rules:
+
+- Every key is checked; an unknown key is an error naming it (with the closest known key),
+  so a typo is never ignored. Numbers must be finite (``.nan``/``.inf`` are errors).
+- ``frame: local``: each waypoint has ``north_m``, ``east_m`` and exactly one of ``alt_m``
+  (height above home, up positive) or ``down_m`` (NED, down positive).
+  ``frame: global``: ``lat_deg``, ``lon_deg`` and ``alt_m`` (height above home).
+- ``speed_m_s`` fixes the speed through the waypoint (0 = stop); it is ignored at the
+  first and last waypoint, where the trajectory is at rest.
+- The take-off point (``Mission.waypoints[0]``) is directly above home: a first waypoint
+  at north = east = 0 (within 1 cm) is it; otherwise one is added at ``takeoff_alt_m`` or
+  the first waypoint's height. It must be at least 1 m above home.
+- Two consecutive waypoints at the same point are an error, unless the second has
+  ``hold_s`` > 0 (it is then merged into the first: the holds add up).
+- Waypoints must lie within 100 km of home and within +-10 km of its altitude.
+- ``Mission.items`` holds MAVLink items for upload, derived from the waypoints: a
+  NAV_TAKEOFF, one NAV_WAYPOINT (frame 3) per waypoint (a DO_CHANGE_SPEED before each one
+  with ``speed_m_s`` > 0), then NAV_LAND or NAV_RETURN_TO_LAUNCH for ``end: land|rtl``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mavplan.errors import InputError
+from mavplan.mission import commands as C
+from mavplan.mission.build import (MAX_DISTANCE_FROM_HOME_M, MAX_HEIGHT_ABOVE_HOME_M,
+                                   MIN_TAKEOFF_ALT_M, SAME_POINT_M, validate_home)
+from mavplan.mission.geodesy import geodetic_to_ned, ned_to_geodetic
+from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
+                                   PositionNed, Waypoint, Weights)
+
+TOP_KEYS = {"name", "home", "frame", "takeoff_alt_m", "waypoints", "limits", "weights",
+            "stream_rate_hz", "end"}
+HOME_KEYS = {"lat_deg", "lon_deg", "alt_m"}
+OPTIONAL_WAYPOINT_KEYS = {"speed_m_s", "hold_s", "yaw_deg", "acceptance_radius_m"}
+LOCAL_KEYS = {"north_m", "east_m", "alt_m", "down_m"}
+GLOBAL_KEYS = {"lat_deg", "lon_deg", "alt_m"}
+LIMIT_KEYS = {"horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
+              "vertical_acceleration_m_s2", "tilt_max_deg"}
+WEIGHT_KEYS = {"c1", "c2", "c3"}
+
+
+class _Reader:
+    def __init__(self, source: Path) -> None:
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> InputError:
+        return InputError(self.source, problem, item=where)
+
+    def mapping(self, value: Any, where: str, allowed: set[str],
+                required: set[str] = frozenset()) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
+        for key in value:
+            if key not in allowed:
+                close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                raise self.fail(where, f"unknown key '{key}' (allowed: "
+                                f"{', '.join(sorted(allowed))}){hint}")
+        missing = sorted(required - value.keys())
+        if missing:
+            raise self.fail(where, f"missing key '{missing[0]}'")
+        return value
+
+    def number(self, value: Any, where: str, *, low: float | None = None,
+               positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(where, f"expected a number, got {value!r}")
+        number = float(value)
+        if not math.isfinite(number):
+            raise self.fail(where, f"must be finite, got {number}")
+        if positive and number <= 0:
+            raise self.fail(where, f"must be > 0, got {number:g}")
+        if low is not None and number < low:
+            raise self.fail(where, f"must be >= {low:g}, got {number:g}")
+        return number
+
+    def position(self, raw: dict[str, Any], where: str, frame: str,
+                 home: GeodeticPoint) -> PositionNed:
+        if frame == "local":
+            keys = self.mapping(raw, where, LOCAL_KEYS | OPTIONAL_WAYPOINT_KEYS,
+                                {"north_m", "east_m"})
+            if ("alt_m" in keys) == ("down_m" in keys):
+                raise self.fail(where, "give exactly one of 'alt_m' (up) or 'down_m'")
+            north = self.number(keys["north_m"], f"{where}.north_m")
+            east = self.number(keys["east_m"], f"{where}.east_m")
+            down = (self.number(keys["down_m"], f"{where}.down_m") if "down_m" in keys
+                    else -self.number(keys["alt_m"], f"{where}.alt_m"))
+        else:
+            keys = self.mapping(raw, where, GLOBAL_KEYS | OPTIONAL_WAYPOINT_KEYS,
+                                GLOBAL_KEYS)
+            lat = self.number(keys["lat_deg"], f"{where}.lat_deg")
+            lon = self.number(keys["lon_deg"], f"{where}.lon_deg")
+            if abs(lat) > 90 or abs(lon) > 180:
+                raise self.fail(where, f"latitude/longitude out of range: {lat}, {lon}")
+            up = self.number(keys["alt_m"], f"{where}.alt_m")
+            north, east, _ = geodetic_to_ned(lat, lon, home.alt_m, home)
+            down = -up
+        distance = math.hypot(north, east)
+        if distance > MAX_DISTANCE_FROM_HOME_M:
+            raise self.fail(where, f"{distance / 1000:.0f} km from home (limit "
+                            f"{MAX_DISTANCE_FROM_HOME_M / 1000:.0f} km)")
+        if abs(down) > MAX_HEIGHT_ABOVE_HOME_M:
+            raise self.fail(where, f"{-down:.0f} m from the home altitude (limit "
+                            f"+-{MAX_HEIGHT_ABOVE_HOME_M:.0f} m)")
+        return PositionNed(float(north), float(east), float(down))
+
+    def waypoint(self, raw: Any, where: str, frame: str, home: GeodeticPoint) -> Waypoint:
+        if not isinstance(raw, dict):
+            raise self.fail(where, f"expected a mapping, got {type(raw).__name__}")
+        position = self.position(raw, where, frame, home)
+        get = raw.get
+        speed = (self.number(get("speed_m_s"), f"{where}.speed_m_s", low=0.0)
+                 if "speed_m_s" in raw else None)
+        hold = self.number(get("hold_s"), f"{where}.hold_s", low=0.0) if "hold_s" in raw else 0.0
+        yaw = (self.number(get("yaw_deg"), f"{where}.yaw_deg") % 360.0
+               if "yaw_deg" in raw else None)
+        radius = (self.number(get("acceptance_radius_m"), f"{where}.acceptance_radius_m",
+                              positive=True) if "acceptance_radius_m" in raw else None)
+        return Waypoint(position, speed_m_s=speed, hold_s=hold, yaw_deg=yaw,
+                        acceptance_radius_m=radius)
+
+    def section(self, raw: Any, where: str, allowed: set[str], defaults: Any,
+                **checks: dict[str, Any]) -> dict[str, float]:
+        if raw is None:
+            return {}
+        values = self.mapping(raw, where, allowed)
+        return {k: self.number(v, f"{where}.{k}", **checks.get(k, {"positive": True}))
+                for k, v in values.items()}
+
+
+def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> list[MissionItem]:
+    """MAVLink items for upload (frame 3, heights above home)."""
+    items: list[MissionItem] = []
+
+    def add(command: int, **fields: float) -> None:
+        items.append(MissionItem(seq=len(items), frame=3, command=command, **fields))
+
+    first = waypoints[0]
+    add(C.NAV_TAKEOFF, param4=math.nan if first.yaw_deg is None else first.yaw_deg,
+        x=home.lat_deg, y=home.lon_deg, z=-first.position.down_m)
+    for waypoint in waypoints[1:]:
+        if waypoint.speed_m_s:
+            add(C.DO_CHANGE_SPEED, param1=1.0, param2=waypoint.speed_m_s, param3=-1.0)
+        lat, lon, alt = ned_to_geodetic(*waypoint.position.as_tuple(), home)
+        add(C.NAV_WAYPOINT, param1=waypoint.hold_s,
+            param2=waypoint.acceptance_radius_m or 0.0,
+            param4=math.nan if waypoint.yaw_deg is None else waypoint.yaw_deg,
+            x=float(lat), y=float(lon), z=float(alt) - home.alt_m)
+    if end is EndAction.LAND:
+        add(C.NAV_LAND)
+    elif end is EndAction.RTL:
+        add(C.NAV_RETURN_TO_LAUNCH)
+    return items
+
+
+def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
+    """Read a native YAML mission (format in the module docstring)."""
+    source = Path(path)
+    if text is None:
+        text = source.read_text(encoding="utf-8-sig")
+    try:
+        root = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "file"
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise InputError(source, f"not valid YAML: {problem}", item=where) from None
+    r = _Reader(source)
+    if root is None:
+        raise InputError(source, "empty mission", item="file")
+    root = r.mapping(root, "mission", TOP_KEYS, {"home", "waypoints"})
+    home_raw = r.mapping(root["home"], "home", HOME_KEYS, HOME_KEYS)
+    home = GeodeticPoint(*(r.number(home_raw[k], f"home.{k}")
+                           for k in ("lat_deg", "lon_deg", "alt_m")))
+    validate_home(source, home)
+    frame = root.get("frame", "local")
+    if frame not in ("local", "global"):
+        raise r.fail("frame", f"must be 'local' or 'global', got {frame!r}")
+    raw_waypoints = root["waypoints"]
+    if not isinstance(raw_waypoints, list) or not raw_waypoints:
+        raise r.fail("waypoints", "must be a non-empty list")
+    waypoints: list[Waypoint] = []
+    for index, raw in enumerate(raw_waypoints):
+        where = f"waypoints[{index}]"
+        waypoint = r.waypoint(raw, where, frame, home)
+        waypoint = replace(waypoint, source_seq=index)
+        if waypoints and math.dist(waypoint.position.as_tuple(),
+                                   waypoints[-1].position.as_tuple()) <= SAME_POINT_M:
+            if waypoint.hold_s <= 0:
+                raise r.fail(where, f"same position as waypoints[{index - 1}]: duplicate "
+                             "consecutive waypoint (give hold_s to wait there)")
+            last = waypoints[-1]
+            waypoints[-1] = replace(last, speed_m_s=0.0, hold_s=last.hold_s + waypoint.hold_s,
+                                    yaw_deg=waypoint.yaw_deg if waypoint.yaw_deg is not None
+                                    else last.yaw_deg)
+            continue
+        waypoints.append(waypoint)
+    first = waypoints[0]
+    takeoff_up = (r.number(root["takeoff_alt_m"], "takeoff_alt_m")
+                  if "takeoff_alt_m" in root else -first.position.down_m)
+    if takeoff_up < MIN_TAKEOFF_ALT_M:
+        raise r.fail("takeoff_alt_m" if "takeoff_alt_m" in root else "waypoints[0]",
+                     f"take-off height {takeoff_up:g} m above home; it must be at least "
+                     f"{MIN_TAKEOFF_ALT_M:g} m")
+    takeoff = PositionNed(0.0, 0.0, -takeoff_up)
+    if math.dist(takeoff.as_tuple(), first.position.as_tuple()) <= SAME_POINT_M:
+        waypoints[0] = replace(first, position=takeoff, speed_m_s=None)
+    else:
+        waypoints.insert(0, Waypoint(takeoff))
+    waypoints[-1] = replace(waypoints[-1], speed_m_s=None)  # the trajectory ends at rest
+    end_raw = root.get("end", "hold")
+    try:
+        end = EndAction(end_raw)
+    except ValueError:
+        raise r.fail("end", f"must be hold, land or rtl, got {end_raw!r}") from None
+    limits = Limits(**r.section(root.get("limits"), "limits", LIMIT_KEYS, Limits))
+    if not 0 < limits.tilt_max_deg < 90:
+        raise r.fail("limits.tilt_max_deg", f"must be between 0 and 90, got "
+                     f"{limits.tilt_max_deg:g}")
+    weights = Weights(**r.section(root.get("weights"), "weights", WEIGHT_KEYS, Weights,
+                                  c1={"low": 0.0}, c2={"low": 0.0}))
+    rate = (r.number(root["stream_rate_hz"], "stream_rate_hz", positive=True)
+            if "stream_rate_hz" in root else 50.0)
+    name = root.get("name", source.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise r.fail("name", f"must be a non-empty string, got {name!r}")
+    return Mission(home=home, waypoints=tuple(waypoints), limits=limits, weights=weights,
+                   stream_rate_hz=rate, end_action=end, name=name, source_path=source,
+                   items=tuple(_items(waypoints, home, end)), autopilot=None)
