@@ -1,0 +1,287 @@
+"""Exact per-segment maxima of speed, acceleration and tilt, from polynomial extrema.
+
+Per segment (normalised time τ ∈ [0, 1]) the five quantities are
+  0 horizontal speed ‖(v_n, v_e)‖     f = ‖x_h'‖²            stationary where f' = 0 (deg 7)
+  1 vertical speed |v_d|               f = x_d'²              stationary where x_d'' = 0 (deg 3)
+  2 horizontal acceleration ‖(a_n, a_e)‖  f = ‖x_h''‖²        deg 5
+  3 vertical acceleration |a_d|        f = x_d''²             stationary where x_d''' = 0 (deg 2)
+  4 tilt of the thrust (a_n, a_e, a_d − g) from the vertical: tan² = ‖x_h''‖² / u², u = gT² − x_d''
+                                       stationary where f'u + 2f·x_d''' = 0 (deg 8)
+The maximum is the largest f over τ = 0, τ = 1 and the real roots of the stationarity
+polynomial R in (0, 1). Roots are isolated by Bernstein subdivision (Descartes' rule of signs
+on the Bernstein coefficients, exact for 0 or 1 sign change) and refined by Illinois false
+position inside their bracket. The Bernstein basis needs no leading coefficient, so
+near-zero leading coefficients (a degenerate degree) are harmless. A Bernstein-hull upper
+bound first clears segments that can neither exceed the threshold nor hold the global peak.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mavplan.mission.model import GRAVITY_M_S2, Limits
+from mavplan.trajectory.quintic import local_to_tau
+
+FloatArray = NDArray[np.float64]
+QUANTITIES = ("horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
+              "vertical_acceleration_m_s2", "tilt_deg")
+_DEG = 8  # common degree of the value numerators f and of the stationarity polynomials R
+_MAX_DEPTH = 40
+_ILLINOIS_STEPS = 14
+_FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
+
+
+def limit_vector(limits: Limits) -> FloatArray:
+    """`(5,)` thresholds in QUANTITIES order; horizontal acceleration is the effective one."""
+    return np.array([limits.horizontal_speed_m_s, limits.vertical_speed_m_s,
+                     limits.effective_horizontal_acceleration_m_s2,
+                     limits.vertical_acceleration_m_s2, limits.tilt_max_deg])
+
+
+@dataclass(frozen=True)
+class SegmentMaxima:
+    """Per-quantity, per-segment maxima, shapes `(5, K)` in QUANTITIES order.
+
+    value: the exact maximum where `exact`, else a Bernstein-hull upper bound (the segment can
+    neither exceed the threshold nor hold the global peak). time_s: local time of the maximum
+    (NaN where not exact).
+    """
+
+    value: FloatArray
+    time_s: FloatArray
+    exact: NDArray[np.bool_]
+
+    def peak(self, quantity: int) -> tuple[float, int, float]:
+        """(value, segment, local time s) of the largest exact maximum of one quantity."""
+        v = np.where(self.exact[quantity], self.value[quantity], -np.inf)
+        k = int(np.argmax(v))
+        return float(self.value[quantity, k]), k, float(self.time_s[quantity, k])
+
+
+# Polynomials are stored coefficient-major: `(d+1, M)` ascending powers, one column per row
+# of work, so every step below is a contiguous vector operation.
+
+def _poly_mul(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Product of ascending polynomials `(m+1, M)`, `(n+1, M)` → `(m+n+1, M)`."""
+    m, n = p.shape[0], q.shape[0]
+    out = np.zeros((m + n - 1, p.shape[1]))
+    for i in range(m):  # m ≤ 9 powers: a short loop, vectorised over the M polynomials
+        out[i:i + n] += p[i] * q
+    return out
+
+
+def _deriv(p: FloatArray) -> FloatArray:
+    return p[1:] * np.arange(1, p.shape[0])[:, None]
+
+
+def _pad(p: FloatArray, size: int = _DEG + 1) -> FloatArray:
+    return np.pad(p, ((0, size - p.shape[0]), (0, 0)))
+
+
+def _bernstein_matrix(n: int) -> FloatArray:
+    """M with bernstein = M.T @ monomial (coefficient-major) for degree n on [0, 1]."""
+    m = np.zeros((n + 1, n + 1))
+    for k in range(n + 1):
+        for j in range(k + 1):
+            m[j, k] = comb(k, j) / comb(n, j)
+    return m
+
+
+def _halving_matrices(n: int) -> tuple[FloatArray, FloatArray]:
+    """Bernstein coefficients on [0, ½] and [½, 1]: left.T @ b, right.T @ b (de Casteljau)."""
+    left = np.zeros((n + 1, n + 1))
+    right = np.zeros((n + 1, n + 1))
+    for r in range(n + 1):
+        for i in range(r + 1):
+            left[i, r] = comb(r, i) / 2.0**r
+        for i in range(r, n + 1):
+            right[i, r] = comb(n - r, i - r) / 2.0 ** (n - r)
+    return left, right
+
+
+_BERN = np.ascontiguousarray(_bernstein_matrix(_DEG).T)
+_LEFT, _RIGHT = (np.ascontiguousarray(m.T) for m in _halving_matrices(_DEG))
+_BERN3 = np.ascontiguousarray(_bernstein_matrix(3).T)
+
+
+def _horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
+    """Values of ascending polynomials `(d+1, M)` at `(M,)` points."""
+    out = coefficients[-1].copy()
+    for j in range(coefficients.shape[0] - 2, -1, -1):
+        out *= tau
+        out += coefficients[j]
+    return out
+
+
+def _roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
+    """Real roots in (0, 1) of ascending polynomials `(_DEG+1, M)`: (column index, τ), flat."""
+    b = _BERN @ r
+    m = r.shape[1]
+    cols = np.arange(m)
+    lo = np.zeros(m)
+    width = np.ones(m)
+    flat_level = _FLAT * np.abs(b).max(axis=0)
+    out_cols, out_tau = [], []
+    lo_iso, hi_iso, col_iso = [], [], []
+    for _ in range(_MAX_DEPTH):
+        if cols.size == 0:
+            break
+        flat = np.abs(b).max(axis=0) <= flat_level[cols]
+        changes = (b[:-1] * b[1:] <= 0).sum(axis=0)
+        isolated = (changes == 1) & ~flat
+        out_cols.append(cols[flat])
+        out_tau.append(lo[flat] + 0.5 * width[flat])
+        col_iso.append(cols[isolated])
+        lo_iso.append(lo[isolated])
+        hi_iso.append(lo[isolated] + width[isolated])
+        split = (changes > 1) & ~flat
+        bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
+        b = np.concatenate([_LEFT @ bs, _RIGHT @ bs], axis=1)
+        cols = np.concatenate([cols, cols])
+        lo = np.concatenate([lo, lo + width])
+        width = np.concatenate([width, width])
+    out_cols.append(cols)  # depth exhausted (clustered roots): midpoints stand for them
+    out_tau.append(lo + 0.5 * width)
+    ci = np.concatenate(col_iso)
+    if ci.size:
+        out_cols.append(ci)
+        out_tau.append(_illinois(r[:, ci], np.concatenate(lo_iso), np.concatenate(hi_iso)))
+    return np.concatenate(out_cols), np.concatenate(out_tau)
+
+
+def _illinois(r: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """Refine one bracketed root per row of ascending polynomials r on [a, b].
+
+    A bracket with a zero end value (a root on the sub-interval boundary) returns that end.
+    """
+    fa, fb = _horner(r, a), _horner(r, b)
+    end_root = np.where(fa == 0, a, b)
+    on_end = (fa == 0) | (fb == 0)
+    for _ in range(_ILLINOIS_STEPS):
+        denom = fb - fa
+        ok = denom != 0
+        c = np.where(ok, (a * fb - b * fa) / np.where(ok, denom, 1.0), 0.5 * (a + b))
+        c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
+        fc = _horner(r, c)
+        cross = fc * fb < 0
+        a, fa = np.where(cross, b, a), np.where(cross, fb, 0.5 * fa)
+        b, fb = c, fc
+    return np.where(on_end, end_root, b)
+
+
+def _quantities(tau_c: FloatArray, durations_s: FloatArray
+                ) -> tuple[list[FloatArray], FloatArray, list[FloatArray]]:
+    """Per-quantity numerators f, tilt denominator u and stationarity polynomials R.
+
+    tau_c: `(6, K, 3)` ascending τ-coefficients; every output is coefficient-major `(d+1, K)`.
+    """
+    c = tau_c
+    vel = c[1:] * np.arange(1, 6)[:, None, None]
+    acc = vel[1:] * np.arange(1, 5)[:, None, None]
+    jd = acc[1:, :, 2] * np.arange(1, 4)[:, None]
+    vn, ve, vd = vel[..., 0], vel[..., 1], vel[..., 2]
+    an, ae, ad = acc[..., 0], acc[..., 1], acc[..., 2]
+    hs = _poly_mul(vn, vn) + _poly_mul(ve, ve)
+    ha = _poly_mul(an, an) + _poly_mul(ae, ae)
+    u = -ad
+    u[0] += GRAVITY_M_S2 * durations_s**2
+    tilt_r = _poly_mul(_deriv(ha), u) + 2.0 * _poly_mul(ha, jd)
+    numer = [hs, _poly_mul(vd, vd), ha, _poly_mul(ad, ad), ha]
+    station = [_deriv(hs), ad, _deriv(ha), jd, tilt_r]
+    return [_pad(f) for f in numer], u, [_pad(s) for s in station]
+
+
+def _to_physical(q: int, f: FloatArray, t: FloatArray) -> FloatArray:
+    root = np.sqrt(np.maximum(f, 0.0))
+    if q <= 1:
+        return root / t
+    if q <= 3:
+        return root / t**2
+    return np.degrees(np.arctan(root))
+
+
+def _to_f(q: int, value: FloatArray, t: FloatArray) -> FloatArray:
+    if q <= 1:
+        return (value * t) ** 2
+    if q <= 3:
+        return (value * t * t) ** 2
+    return np.tan(np.radians(np.minimum(value, 89.999999))) ** 2
+
+
+def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
+                   thresholds: ArrayLike | None = None, prefilter: bool = True) -> SegmentMaxima:
+    """Exact maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
+
+    coefficients `(6, K, 3)` (highest power first, local time s); durations_s `(K,)`;
+    thresholds `(5,)` physical (e.g. `limit_vector(limits)`), None = no limit. With
+    `prefilter`, segments whose hull bound is at most min(threshold, a lower bound of the
+    global peak) keep the bound instead of the exact value; `prefilter=False` computes all.
+    """
+    t = np.asarray(durations_s, dtype=float)
+    k = t.size
+    numer, u, station = _quantities(local_to_tau(coefficients, t), t)
+    u_min = (_BERN3 @ u).min(axis=0)
+    value = np.empty((5, k))
+    time = np.full((5, k), np.nan)
+    exact = np.zeros((5, k), bool)
+    todo = []
+    thr = np.full(5, np.inf) if thresholds is None else np.asarray(thresholds, float)
+    for q in range(5):
+        f = numer[q]
+        hull = (_BERN @ f).max(axis=0)
+        f0, f1 = f[0], f.sum(axis=0)
+        ends = np.maximum(f0, f1)
+        if q == 4:  # tilt: tan² ≤ max f / (min u)² while u stays positive
+            positive = u_min > 0
+            hull = np.where(positive, hull / np.where(positive, u_min, 1.0) ** 2, np.inf)
+            u0, u1 = u[0], u.sum(axis=0)
+            ends = np.maximum(np.where(u0 > 0, f0 / np.where(u0 > 0, u0, 1.0) ** 2, np.inf),
+                              np.where(u1 > 0, f1 / np.where(u1 > 0, u1, 1.0) ** 2, np.inf))
+        value[q] = _to_physical(q, hull, t)
+        need = np.ones(k, bool)
+        if prefilter:
+            lower = _to_physical(q, ends, t).max(initial=0.0)
+            need = hull > _to_f(q, np.minimum(thr[q], lower), t)
+        # A cleared segment whose bound is met at an end is exact there (this keeps the global
+        # peak exact when it sits on a junction).
+        tight = ~need & (hull <= ends)
+        exact[q, tight] = True
+        at_end = f1 >= f0
+        if q == 4:
+            at_end = np.where(u1 > 0, f1 / np.where(u1 > 0, u1, 1.0) ** 2, -1.0) >= ends
+        time[q, tight] = np.where(at_end, t, 0.0)[tight]
+        if q == 4:
+            value[q, need & (u_min <= 0)] = 90.0  # a_d may reach g: thrust may turn sideways
+            need &= u_min > 0
+        todo.append(np.flatnonzero(need))
+    seg = np.concatenate(todo)
+    qid = np.repeat(np.arange(5), [rows.size for rows in todo])
+    if seg.size == 0:
+        return SegmentMaxima(value, time, exact)
+    r_all = np.concatenate([station[q][:, rows] for q, rows in enumerate(todo)], axis=1)
+    f_all = np.concatenate([numer[q][:, rows] for q, rows in enumerate(todo)], axis=1)
+    root_col, root_tau = _roots(r_all)
+    n = seg.size
+    cand_col = np.concatenate([np.arange(n), np.arange(n), root_col])
+    cand_tau = np.concatenate([np.zeros(n), np.ones(n), root_tau])
+    cand_f = _horner(f_all[:, cand_col], cand_tau)
+    tilt = qid[cand_col] == 4
+    if np.any(tilt):
+        uc = _horner(u[:, seg[cand_col[tilt]]], cand_tau[tilt])
+        cand_f[tilt] = cand_f[tilt] / uc**2
+    best = np.full(n, -np.inf)
+    np.maximum.at(best, cand_col, cand_f)
+    hit = np.flatnonzero(cand_f >= best[cand_col])
+    best_tau = np.empty(n)
+    best_tau[cand_col[hit]] = cand_tau[hit]
+    for q in range(5):
+        sel = qid == q
+        rows = seg[sel]
+        value[q, rows] = _to_physical(q, best[sel], t[rows])
+        time[q, rows] = best_tau[sel] * t[rows]
+        exact[q, rows] = True
+    return SegmentMaxima(value, time, exact)

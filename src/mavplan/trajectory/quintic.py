@@ -1,0 +1,142 @@
+"""Closed-form quintic segments with position, velocity and acceleration fixed at both ends.
+
+Every function is vectorised over segments. Each segment is solved in normalised time
+τ = s/T ∈ [0, 1] (s local time, T duration), where the boundary-to-coefficient map is one
+constant 6×6 matrix, so conditioning does not depend on T. Results come out in the
+`PiecewiseQuintic` layout: `(6, K, 3)`, highest power first, local time s in seconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def _boundary_matrix() -> FloatArray:
+    """B with [x(0), x'(0), x''(0), x(1), x'(1), x''(1)] = B @ c, c ascending powers of τ."""
+    b = np.zeros((6, 6))
+    for j in range(6):
+        b[0, j] = 1.0 if j == 0 else 0.0
+        b[1, j] = 1.0 if j == 1 else 0.0
+        b[2, j] = 2.0 if j == 2 else 0.0
+        b[3, j] = 1.0
+        b[4, j] = j
+        b[5, j] = j * (j - 1)
+    return b
+
+
+# Boundary values in τ units, Y = [p0, v0·T, a0·T², p1, v1·T, a1·T²] → ascending τ coefficients.
+BOUNDARY_TO_COEFFICIENTS: FloatArray = np.linalg.inv(_boundary_matrix())
+BOUNDARY_TO_COEFFICIENTS[np.abs(BOUNDARY_TO_COEFFICIENTS) < 1e-12] = 0.0
+
+
+def _gram(order: int) -> FloatArray:
+    """G[i, j] = ∫₀¹ (dⁿτ^i/dτⁿ)(dⁿτ^j/dτⁿ) dτ for n = order, i, j = 0..5 (ascending)."""
+    g = np.zeros((6, 6))
+    for i in range(order, 6):
+        fi = np.prod(np.arange(i - order + 1, i + 1))
+        for j in range(order, 6):
+            fj = np.prod(np.arange(j - order + 1, j + 1))
+            g[i, j] = fi * fj / (i + j - 2 * order + 1)
+    return g
+
+
+ACCELERATION_GRAM: FloatArray = _gram(2)
+JERK_GRAM: FloatArray = _gram(3)
+
+
+def boundary_scaling(durations_s: ArrayLike) -> FloatArray:
+    """`(K, 6)` diagonal of D = diag(1, T, T², 1, T, T²) mapping physical to τ boundary values."""
+    t = np.asarray(durations_s, dtype=float)
+    one = np.ones_like(t)
+    return np.stack([one, t, t * t, one, t, t * t], axis=-1)
+
+
+def quintic_tau_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayLike,
+                             v1: ArrayLike, a1: ArrayLike, durations_s: ArrayLike) -> FloatArray:
+    """Ascending τ-coefficients `(6, K, 3)` of the quintics meeting the end states.
+
+    p*, v*, a*: `(K, 3)` positions (m), velocities (m/s), accelerations (m/s²) at the start (0)
+    and end (1) of each segment; durations_s `(K,)`. x(τ) = Σ_j c_j τ^j with τ = s/T.
+    """
+    t = np.asarray(durations_s, dtype=float)[:, None]
+    y = np.stack([np.asarray(p0, float), np.asarray(v0, float) * t, np.asarray(a0, float) * t * t,
+                  np.asarray(p1, float), np.asarray(v1, float) * t, np.asarray(a1, float) * t * t])
+    return np.einsum("jb,bka->jka", BOUNDARY_TO_COEFFICIENTS, y)
+
+
+def tau_to_local(tau_coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
+    """Ascending τ-coefficients `(6, K, 3)` → PiecewiseQuintic layout (highest power first, s)."""
+    t = np.asarray(durations_s, dtype=float)
+    scale = t[None, :] ** -np.arange(6)[:, None]  # c_j / T^j
+    return (tau_coefficients * scale[:, :, None])[::-1]
+
+
+def local_to_tau(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
+    """PiecewiseQuintic coefficients `(6, K, 3)` → ascending τ-coefficients (inverse of tau_to_local)."""
+    t = np.asarray(durations_s, dtype=float)
+    scale = t[None, :] ** np.arange(6)[:, None]
+    return np.asarray(coefficients, dtype=float)[::-1] * scale[:, :, None]
+
+
+def quintic_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayLike,
+                         v1: ArrayLike, a1: ArrayLike, durations_s: ArrayLike) -> FloatArray:
+    """PiecewiseQuintic coefficients `(6, K, 3)` (highest power first, local time in s).
+
+    Inputs as in `quintic_tau_coefficients`: `(K, 3)` end states, `(K,)` durations in s.
+    """
+    tau = quintic_tau_coefficients(p0, v0, a0, p1, v1, a1, durations_s)
+    return tau_to_local(tau, durations_s)
+
+
+def _quadratic_energy(coefficients: FloatArray, durations_s: ArrayLike, gram: FloatArray,
+                      power: int) -> FloatArray:
+    t = np.asarray(durations_s, dtype=float)
+    c = local_to_tau(coefficients, t)  # (6, K, 3)
+    per_axis = np.einsum("iks,ij,jks->ks", c, gram, c)
+    return per_axis.sum(axis=1) / t**power
+
+
+def acceleration_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
+    """`(K,)` exact ∫₀ᵀ ‖a‖² dt per segment in m²/s³, from PiecewiseQuintic coefficients."""
+    return _quadratic_energy(coefficients, durations_s, ACCELERATION_GRAM, 3)
+
+
+def jerk_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
+    """`(K,)` exact ∫₀ᵀ ‖jerk‖² dt per segment in m²/s⁵, from PiecewiseQuintic coefficients."""
+    return _quadratic_energy(coefficients, durations_s, JERK_GRAM, 5)
+
+
+def stationary_coefficients(positions_ned_m: ArrayLike) -> FloatArray:
+    """`(6, K, 3)` coefficients of segments resting at `(K, 3)` positions (holds)."""
+    p = np.asarray(positions_ned_m, dtype=float)
+    c = np.zeros((6,) + p.shape)
+    c[5] = p
+    return c
+
+
+def segment_cost_matrices(durations_s: ArrayLike, c3: float, jerk_weight: float) -> FloatArray:
+    """`(K, 6, 6)` Q with c3·∫‖a‖² + w·∫‖j‖² = yᵀ Q y per axis, y = [p0, v0, a0, p1, v1, a1].
+
+    Physical boundary values (m, m/s, m/s²); durations_s `(K,)`; jerk_weight w in s².
+    Entry (i, j) is c3·G_a[i, j]·T^(e_i+e_j−3) + w·G_j[i, j]·T^(e_i+e_j−5) with e = (0,1,2,0,1,2):
+    one (K, 7) × (7, 36) product over the powers T^-5 … T^1.
+    """
+    t = np.asarray(durations_s, dtype=float)
+    powers = t[:, None] ** np.arange(-5, 2)[None, :]
+    return (powers @ _cost_table(c3, jerk_weight)).reshape(-1, 6, 6)
+
+
+def _cost_table(c3: float, jerk_weight: float) -> FloatArray:
+    m = BOUNDARY_TO_COEFFICIENTS
+    ga = m.T @ ACCELERATION_GRAM @ m
+    gj = m.T @ JERK_GRAM @ m
+    e = np.array([0, 1, 2, 0, 1, 2])
+    exponent = e[:, None] + e[None, :]
+    table = np.zeros((7, 6, 6))
+    for m_exp in range(-5, 2):  # row m_exp + 5 multiplies T^m_exp
+        table[m_exp + 5] += np.where(exponent - 3 == m_exp, c3 * ga, 0.0)
+        table[m_exp + 5] += np.where(exponent - 5 == m_exp, jerk_weight * gj, 0.0)
+    return table.reshape(7, 36)

@@ -1,0 +1,142 @@
+"""Time allocation: initial segment durations from distance and limits, then limit enforcement.
+
+Enforcement re-solves the junctions for the current durations, takes the exact maxima of every
+segment (`extrema.segment_maxima`) and, for each violating segment, stretches a window of
+segments around it by the factor that would clear the violation (speed scales as 1/λ,
+acceleration as 1/λ²). Stretching only the violator diverges, because a segment's peak speed
+is set by the junction velocities its neighbours impose; the window moves those too. After a
+bounded number of rounds the last trajectory is scaled uniformly in time, which is exact and
+always clears every limit — unless a waypoint's velocity is fixed and non-zero (it would not
+scale), in which case the mission is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter1d
+
+from mavplan.errors import InfeasibleError
+from mavplan.mission.model import GRAVITY_M_S2, Limits
+from mavplan.trajectory.extrema import QUANTITIES, SegmentMaxima, limit_vector, segment_maxima
+from mavplan.trajectory.junctions import solve_quintics
+
+FloatArray = NDArray[np.float64]
+STRETCH_WINDOW = 2  # segments stretched on each side of a violator
+STRETCH_OVERSHOOT = 1.02  # aim slightly past the limit so one round usually clears it
+MAX_ROUNDS = 12
+_FEASIBLE = 1.0 + 1e-12
+
+
+def _rest_to_rest_s(distance_m: FloatArray, speed_m_s: float, accel_m_s2: float) -> FloatArray:
+    """Bang-coast-bang time over `distance_m` from rest to rest."""
+    reach = speed_m_s**2 / accel_m_s2  # distance to reach cruise speed and brake again
+    return np.where(distance_m >= reach, distance_m / speed_m_s + speed_m_s / accel_m_s2,
+                    2.0 * np.sqrt(distance_m / accel_m_s2))
+
+
+def initial_durations(waypoints_ned_m: FloatArray, stop: NDArray[np.bool_],
+                      limits: Limits) -> FloatArray:
+    """`(N-1,)` first-guess durations in s: cruise time, plus the bang-bang share at stops.
+
+    A segment between two stops gets the rest-to-rest trapezoid time; a pass-through segment
+    gets its cruise time d/v (with a floor from the acceleration limit); one stop end splits
+    the difference. Horizontal and vertical motions are timed separately; the slower wins.
+    """
+    legs = np.diff(waypoints_ned_m, axis=0)
+    dh = np.hypot(legs[:, 0], legs[:, 1])
+    dz = np.abs(legs[:, 2])
+    ah = limits.effective_horizontal_acceleration_m_s2
+    vh, vz, az = limits.horizontal_speed_m_s, limits.vertical_speed_m_s, limits.vertical_acceleration_m_s2
+    stops_at_ends = stop[:-1].astype(float) + stop[1:].astype(float)  # 0, 1 or 2
+    times = []
+    for d, v, a in ((dh, vh, ah), (dz, vz, az)):
+        through = np.maximum(d / v, np.sqrt(d / a))
+        rest = _rest_to_rest_s(d, v, a)
+        times.append(through + 0.5 * stops_at_ends * (rest - through))
+    return np.maximum(times[0], times[1])
+
+
+def stretch_factors(maxima: SegmentMaxima, thresholds: FloatArray) -> FloatArray:
+    """`(K,)` time-scale factor λ that would bring each segment's peaks within the limits.
+
+    Speeds scale by 1/λ, accelerations by 1/λ², tan(tilt) roughly by 1/λ² (exact when the
+    vertical acceleration is small beside g). Values ≤ 1 mean the segment is within limits.
+    """
+    v = maxima.value
+    speed = np.maximum(v[0] / thresholds[0], v[1] / thresholds[1])
+    accel = np.sqrt(np.maximum(v[2] / thresholds[2], v[3] / thresholds[3]))
+    tan_ratio = np.tan(np.radians(np.minimum(v[4], 89.9))) / np.tan(np.radians(thresholds[4]))
+    tilt = np.sqrt(tan_ratio)
+    # Thrust turned sideways or down (a_d near g): stretch until a_d is at most g/2.
+    tilt = np.where(v[4] >= 89.9, np.maximum(2.0, np.sqrt(2.0 * v[3] / GRAVITY_M_S2)), tilt)
+    return np.maximum.reduce([speed, accel, tilt])
+
+
+def worst_violation(maxima: SegmentMaxima, thresholds: FloatArray) -> tuple[int, str, float, float]:
+    """(segment, quantity name, value, limit) of the largest relative excess."""
+    ratio = maxima.value / thresholds[:, None]
+    q, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    return int(k), QUANTITIES[q], float(maxima.value[q, k]), float(thresholds[q])
+
+
+@dataclass(frozen=True)
+class TimedTrajectory:
+    """Result of `enforce_limits` over the motion segments between consecutive waypoints."""
+
+    coefficients: FloatArray  # (6, N-1, 3) PiecewiseQuintic layout
+    durations_s: FloatArray  # (N-1,)
+    maxima: SegmentMaxima
+    rounds: int  # junction solves + exact checks performed
+    uniformly_scaled: bool  # the uniform time-scaling fallback was used
+
+
+def scale_time(coefficients: FloatArray, durations_s: FloatArray, factor: float
+               ) -> tuple[FloatArray, FloatArray]:
+    """Same path, `factor`× slower: s' = λs, so c_j → c_j/λ^j (v by 1/λ, a by 1/λ²)."""
+    powers = np.arange(5, -1, -1)[:, None, None]
+    return coefficients / factor**powers, durations_s * factor
+
+
+def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
+                   fixed_velocity_ned_m_s: FloatArray, stop: NDArray[np.bool_], limits: Limits,
+                   c3: float, jerk_weight_s2: float, max_rounds: int = MAX_ROUNDS) -> TimedTrajectory:
+    """Stretch durations until every limit holds at the exact segment maxima.
+
+    waypoints_ned_m `(N, 3)`, durations_s `(N-1,)` first guess, fixed_velocity_ned_m_s `(N, 3)`
+    (NaN = free), stop `(N,)`. Raises InfeasibleError when fixed velocities keep a limit
+    violated after `max_rounds` rounds.
+    """
+    thr = limit_vector(limits)
+    t = np.asarray(durations_s, dtype=float).copy()
+    moving_fixed = bool(np.any(np.nan_to_num(fixed_velocity_ned_m_s) != 0))
+    rounds = 0
+    for rounds in range(1, max_rounds + 1):
+        c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
+        maxima = segment_maxima(c, t, thr)
+        need = stretch_factors(maxima, thr)
+        if need.max() <= 1.0:
+            return TimedTrajectory(c, t, maxima, rounds, False)
+        window = maximum_filter1d(need, size=2 * STRETCH_WINDOW + 1, mode="nearest")
+        t = t * np.where(window > 1.0, window * STRETCH_OVERSHOOT, 1.0)
+    if moving_fixed:
+        k, name, value, limit = worst_violation(maxima, thr)
+        raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} and the fixed waypoint "
+                              f"velocities keep it so after {max_rounds} stretching rounds",
+                              segment=k, limit=name)
+    # Uniform scaling of the last solve: exact for speeds and accelerations; tilt is checked
+    # again because g does not scale.
+    for _ in range(20):
+        factor = float(need.max()) * _FEASIBLE
+        c, t = scale_time(c, t, factor)
+        maxima = segment_maxima(c, t, thr)
+        rounds += 1
+        need = stretch_factors(maxima, thr)
+        if need.max() <= 1.0:
+            return TimedTrajectory(c, t, maxima, rounds, True)
+        need = np.maximum(need, 1.01)
+    k, name, value, limit = worst_violation(maxima, thr)
+    raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} after uniform time scaling",
+                          segment=k, limit=name)
