@@ -48,7 +48,13 @@ class Controller:
         self.att_div = _divider(params.rate_rate_hz, params.attitude_rate_hz, "attitude loop")
         self.pos_div = _divider(params.rate_rate_hz, params.position_rate_hz, "position loop")
         self.hover_thrust = vehicle.hover_thrust_fraction
-        self.position = PositionControl(params, self.hover_thrust)
+        ff = params.drag_feedforward
+        self.position = PositionControl(
+            params,
+            self.hover_thrust,
+            ff * vehicle.drag_linear_n_per_m_s / vehicle.mass_kg,
+            ff * vehicle.drag_quadratic_n_per_m2_s2 / vehicle.mass_kg,
+        )
         self.attitude = AttitudeControl(params)
         self.rate = RateControl(params, 1.0 / params.rate_rate_hz)
         self.mixer = Mixer(vehicle)
@@ -69,6 +75,8 @@ class Controller:
         self.qd = (1.0, 0.0, 0.0, 0.0)
         self.collective = 0.0
         self.rate_sp = (0.0, 0.0, 0.0)
+        self.rate_ff = (0.0, 0.0, 0.0)
+        self._ff_prev: tuple[int, tuple[float, float, float, float]] | None = None
         self.idle = True
         self.command_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -92,6 +100,7 @@ class Controller:
             self.pos_sp, self.vel_sp, self.acc_sp = (_NAN,) * 3, (0.0, 0.0, 0.0), (_NAN,) * 3  # type: ignore[assignment]
             self.yaw_sp_rad = self.yawspeed_sp_rad_s = _NAN
         self.setpoint_ok = ok
+        self._update_rate_feedforward()
         return ok
 
     def set_limits(
@@ -111,6 +120,44 @@ class Controller:
             pc.speed_down_m_s = max(0.0, float(down_speed_m_s))
         if tilt_max_deg is not None:
             pc.tilt_max_rad = math.radians(min(max(float(tilt_max_deg), 0.0), 89.0))
+
+    def _update_rate_feedforward(self) -> None:
+        """Body rates that turn the reference thrust direction as the setpoints do (not in PX4).
+
+        Computed from the setpoints alone (acceleration feedforward plus expected drag, no
+        feedback terms) at each new setpoint, differenced against the previous one. Without
+        it the attitude loop lags a turning thrust vector by ~1/MC_ROLL_P seconds. Yaw is
+        left to the yaw-rate feedforward; the result is clamped to the rate limits.
+        """
+        now = self.tick
+        acc, vel = self.acc_sp, self.vel_sp
+        k = self.params.attitude_rate_feedforward
+        if k <= 0.0 or not any(_isfinite(c) for c in acc):
+            self._ff_prev = None
+            self.rate_ff = (0.0, 0.0, 0.0)
+            return
+        pc = self.position
+        v = [c if _isfinite(c) else 0.0 for c in vel]
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        drag = pc.drag_ff_lin + pc.drag_ff_quad * speed
+        a = [(acc[i] if _isfinite(acc[i]) else 0.0) + drag * v[i] for i in range(3)]
+        yaw = self.yaw_sp_rad if _isfinite(self.yaw_sp_rad) else pc.yaw_sp_rad
+        tn, te, td = pc.acceleration_to_thrust(a[0], a[1], a[2])
+        qd, _ = thrust_to_attitude(tn, te, td, yaw)
+        prev = self._ff_prev
+        self._ff_prev = (now, qd)
+        if prev is None or now <= prev[0] or (now - prev[0]) > self.params.rate_rate_hz * 0.5:
+            self.rate_ff = (0.0, 0.0, 0.0)
+            return
+        pw, px, py, pz = prev[1]
+        dw, dx, dy, dz = qd
+        # e = q_prev⁻¹ ⊗ q, rate ≈ 2·imag(e)/dt
+        ew = pw * dw + px * dx + py * dy + pz * dz
+        ex = pw * dx - px * dw - py * dz + pz * dy
+        ey = pw * dy + px * dz - py * dw - pz * dx
+        gain = (2.0 if ew >= 0.0 else -2.0) * k * self.params.rate_rate_hz / (now - prev[0])
+        lim = self.attitude.rate_limit
+        self.rate_ff = (max(-lim[0], min(lim[0], ex * gain)), max(-lim[1], min(lim[1], ey * gain)), 0.0)
 
     def _want_takeoff(self, veh: Vehicle) -> bool:
         pz, vz, az = self.pos_sp[2], self.vel_sp[2], self.acc_sp[2]
@@ -151,7 +198,9 @@ class Controller:
             self.command_n = (0.0, 0.0, 0.0, 0.0)
             return self.command_n
         if tick % self.att_div == 0:
-            self.rate_sp = self.attitude.update(q, self.qd, self.position.yawspeed_sp_rad_s)
+            rx, ry, rz = self.attitude.update(q, self.qd, self.position.yawspeed_sp_rad_s)
+            fx, fy, fz = self.rate_ff
+            self.rate_sp = (rx + fx, ry + fy, rz + fz)
         roll, pitch, yaw_t = self.rate.update((veh.wx, veh.wy, veh.wz), self.rate_sp, landed)
         self.command_n = self.mixer.mix(self.collective, roll, pitch, yaw_t)
         return self.command_n

@@ -83,6 +83,12 @@ class ControllerParams:
     z_vel_p: float = 4.0
     z_vel_i: float = 2.0
     z_vel_d: float = 0.0
+    # fraction of the airframe's known drag at the velocity setpoint fed forward (not in PX4;
+    # without it drag at 8 m/s costs ~1 m/s of velocity error)
+    drag_feedforward: float = 1.0
+    # fraction of the attitude setpoint's rate of change fed forward to the rate loop (not in
+    # PX4; removes the attitude loop's lag behind a turning thrust vector)
+    attitude_rate_feedforward: float = 1.0
     # velocity-derivative low-pass [MPC_VELD_LP 5 Hz]
     vel_derivative_cutoff_hz: float = 5.0
     # thrust limits, normalised [MPC_THR_MIN 0.12, MPC_THR_MAX 1.0, MPC_THR_XY_MARG 0.3]

@@ -36,8 +36,17 @@ def constrain_xy(v0x: float, v0y: float, v1x: float, v1y: float, vmax: float) ->
 class PositionControl:
     """One position/velocity controller instance; call :meth:`update` at the position rate."""
 
-    def __init__(self, params: ControllerParams, hover_thrust: float) -> None:
+    def __init__(
+        self,
+        params: ControllerParams,
+        hover_thrust: float,
+        drag_linear_per_s: float = 0.0,
+        drag_quadratic_per_m: float = 0.0,
+    ) -> None:
+        """``drag_*``: the airframe's drag divided by its mass, fed forward (1/s, 1/m)."""
         self.params = params
+        self.drag_ff_lin = drag_linear_per_s
+        self.drag_ff_quad = drag_quadratic_per_m
         self.hover_thrust = hover_thrust
         self.tilt_max_rad = params.tilt_max_rad
         self.speed_xy_m_s = params.horizontal_speed_max_m_s
@@ -107,18 +116,23 @@ class PositionControl:
         integ = (self.int_n, self.int_e, self.int_d)
         verr = [0.0, 0.0, 0.0]
         acc = [0.0, 0.0, 0.0]
+        speed_sp = math.sqrt(sum(c * c for c in vsp if _isfinite(c)))
         for i in range(3):
             ev = vsp[i] - vel[i]
             verr[i] = ev
-            a_vel = ev * kp[i] + integ[i] - self.vdot[i] * kd[i]
             a_ff = acc_sp[i]
+            # derivative of the velocity error: the feedforward acceleration is the setpoint's
+            # derivative (PX4 differentiates the measurement only, which fights feedforward)
+            a_vel = ev * kp[i] + integ[i] - (self.vdot[i] - (a_ff if _isfinite(a_ff) else 0.0)) * kd[i]
             if _isfinite(a_vel):
+                # drag the airframe will feel at the commanded velocity (still-air estimate)
+                a_vel += self.drag_ff_lin * vsp[i] + self.drag_ff_quad * speed_sp * vsp[i]
                 acc[i] = a_vel + a_ff if _isfinite(a_ff) else a_vel
             else:
                 acc[i] = a_ff if _isfinite(a_ff) else 0.0
         self.acc_sp = (acc[0], acc[1], acc[2])
 
-        thr_n, thr_e, thr_d = self._acceleration_to_thrust(acc[0], acc[1], acc[2])
+        thr_n, thr_e, thr_d = self.acceleration_to_thrust(acc[0], acc[1], acc[2])
 
         # vertical anti-windup: stop integrating into saturation
         ez = verr[2]
@@ -152,7 +166,7 @@ class PositionControl:
         self.yawspeed_sp_rad_s = yawspeed_sp_rad_s if _isfinite(yawspeed_sp_rad_s) else 0.0
         self.yaw_sp_rad = yaw_sp_rad if _isfinite(yaw_sp_rad) else yaw_rad
 
-    def _acceleration_to_thrust(self, ax: float, ay: float, az: float) -> tuple[float, float, float]:
+    def acceleration_to_thrust(self, ax: float, ay: float, az: float) -> tuple[float, float, float]:
         """Acceleration (m/s², NED) → normalised thrust vector with the tilt limit."""
         # desired body down axis is along g - a; vertical acceleration included (PX4 default)
         bx, by, bz = -ax, -ay, GRAVITY_M_S2 - az
