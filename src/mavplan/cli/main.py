@@ -13,6 +13,7 @@ from mavplan.errors import MavplanError
 # Subcommand modules in the order `mavplan --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
     "mavplan.cli.replay_cmd",
+    "mavplan.cli.report_cmd",
 )
 
 

@@ -1,0 +1,49 @@
+"""`mavplan report TLOG [--plan PLAN] [-o DIR] [--json]`: summary, plots, Markdown, JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from mavplan.report.build import build_report, default_output_dir
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "report", help="summarise a flight from its tlog, with plots",
+        description="Summarise any flight from its tlog: vehicle, duration, distance, speed, "
+                    "altitude, flight modes, arming, mission progress, failsafes, warnings and "
+                    "link quality; PNG plots and a Markdown summary; with --plan, the flown "
+                    "track against the plan (tracking error, waypoint miss distance, "
+                    "acceleration).")
+    parser.add_argument("tlog", help="tlog file")
+    parser.add_argument("--plan", metavar="PLAN", help="plan file (.mavplan.json) to compare")
+    parser.add_argument("-o", "--output", metavar="DIR",
+                        help="output folder (default: ./<tlog name>_report)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = args.output or default_output_dir(args.tlog)
+    report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    f, v = report["flight"], report["vehicle"]
+    print(f"{v['type']} / {v['autopilot']} sysid {v['sysid']}: {report['duration_s']:.0f} s log, "
+          f"{f['distance_m']:.0f} m flown, max {f['max_ground_speed_m_s']:.1f} m/s, "
+          f"max {f['max_altitude_rel_m']:.1f} m above home")
+    print(f"modes: {' -> '.join(m['mode'] for m in report['modes']) or 'none'}")
+    link = report["link"]
+    print(f"packets {link['good_packets']} good, {link['bad_crc']} bad CRC, "
+          f"{len(link['telemetry_gaps'])} telemetry gaps > 1 s")
+    if report.get("plan"):
+        p = report["plan"]
+        print(f"plan {p['name']}: tracking error RMS {p['rms_tracking_error_m']:.2f} m, "
+              f"max {p['max_tracking_error_m']:.2f} m")
+    print(f"report written to {out}/summary.md")
+    return 0

@@ -1,0 +1,186 @@
+"""Flight facts extracted from a tlog: vehicle, track, modes, arming, mission, messages, link.
+
+Everything is decoded through the selective reader (numpy arrays); times are seconds since the
+first record of the log (`t_s`), positions are local NED metres from the origin (HOME_POSITION
+if the vehicle sent one, else the first valid GLOBAL_POSITION_INT fix).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import pymap3d
+from pymavlink import mavutil
+
+from mavplan.tlog.reader import MessageArrays, ScanStats, Tlog
+
+COMP_AUTOPILOT = 1
+MAV_TYPE_GCS = 6
+MAV_AUTOPILOT_INVALID = 8
+ARMED_FLAG = 128
+CUSTOM_MODE_FLAG = 1
+SEVERITY_WARNING = 4
+GAP_S = 1.0
+
+
+@dataclass(frozen=True)
+class Track:
+    """(k,) arrays: t_s, position_ned_m (k, 3), velocity_ned_m_s (k, 3), altitude_rel_m;
+    geodetic (k, 3) lat_deg, lon_deg, alt_m AMSL (None for a LOCAL_POSITION_NED track)."""
+
+    t_s: np.ndarray
+    position_ned_m: np.ndarray
+    velocity_ned_m_s: np.ndarray
+    altitude_rel_m: np.ndarray
+    origin: tuple[float, float, float] | None  # lat_deg, lon_deg, alt_m (AMSL)
+    source: str
+    geodetic: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Flight:
+    """What `extract_flight` found in one tlog."""
+
+    stats: ScanStats
+    start_time_us: int
+    sysid: int | None
+    compid: int | None
+    vehicle_type: str
+    autopilot: str
+    track: Track
+    modes: list[tuple[float, str]]            # (t_s, mode) at each change
+    arming: list[tuple[float, bool]]          # (t_s, armed) at each change
+    mission_reached: list[tuple[float, int]]  # (t_s, seq)
+    statustext: list[tuple[float, int, str]]  # (t_s, severity, text), all severities
+    system_status: list[tuple[float, str]]    # (t_s, MAV_STATE name) at each change
+    telemetry_gaps: list[tuple[float, float]]  # (t_s at gap start, gap length s)
+    seq_lost: int
+    seq_expected: int
+    end_s: float
+
+
+def _enum_name(enum: str, value: int) -> str:
+    entry = mavutil.mavlink.enums.get(enum, {}).get(int(value))
+    return entry.name if entry is not None else f"{enum}({int(value)})"
+
+
+def _vehicle_source(hb: MessageArrays) -> tuple[int | None, int | None]:
+    """Most frequent sysid among autopilot heartbeats (compid 1 preferred)."""
+    real = (hb["type"] != MAV_TYPE_GCS) & (hb["autopilot"] != MAV_AUTOPILOT_INVALID)
+    for mask in (real & (hb.compid == COMP_AUTOPILOT), real):
+        if mask.any():
+            pairs = Counter(zip(hb.sysid[mask].tolist(), hb.compid[mask].tolist()))
+            (sysid, compid), _ = pairs.most_common(1)[0]
+            return int(sysid), int(compid)
+    return None, None
+
+
+def _mode_name(autopilot: int, mav_type: int, base_mode: int, custom_mode: int) -> str:
+    fake = SimpleNamespace(autopilot=autopilot, type=mav_type, base_mode=base_mode,
+                           custom_mode=custom_mode, get_type=lambda: "HEARTBEAT")
+    return str(mavutil.mode_string_v10(fake))
+
+
+def _changes(t_s: np.ndarray, values: list) -> list:  # type: ignore[type-arg]
+    out: list = []  # type: ignore[type-arg]
+    for t, v in zip(t_s.tolist(), values):
+        if not out or out[-1][1] != v:
+            out.append((t, v))
+    return out
+
+
+def _track(tlog: Tlog, sysid: int | None, compid: int | None, t0: int) -> Track:
+    gpi = tlog.select("GLOBAL_POSITION_INT", sysid=sysid, compid=compid)
+    valid = (gpi["lat"] != 0) | (gpi["lon"] != 0)
+    if valid.any():
+        gpi = gpi.where(valid)
+        lat, lon = gpi["lat"] * 1e-7, gpi["lon"] * 1e-7
+        alt = gpi["alt"] * 1e-3
+        home = tlog.select("HOME_POSITION", ["latitude", "longitude", "altitude"],
+                           sysid=sysid)
+        home_ok = (home["latitude"] != 0) | (home["longitude"] != 0)
+        if home_ok.any():
+            k = int(np.flatnonzero(home_ok)[0])
+            origin = (home["latitude"][k] * 1e-7, home["longitude"][k] * 1e-7,
+                      home["altitude"][k] * 1e-3)
+        else:
+            # First fix after GPS reports 3-D fix: earlier positions and altitudes are guesses.
+            gps = tlog.select("GPS_RAW_INT", ["fix_type"], sysid=sysid)
+            fixed = gps.time_us[gps["fix_type"] >= 3]
+            k = int(np.searchsorted(gpi.time_us, fixed[0])) if fixed.size else 0
+            k = k if k < lat.size else 0
+            origin = (float(lat[k]), float(lon[k]), float(alt[k]))
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, *origin)
+        vel = np.stack([gpi["vx"], gpi["vy"], gpi["vz"]], axis=1) * 0.01
+        return Track((gpi.time_us - t0) * 1e-6, np.stack([n, e, d], axis=1), vel,
+                     gpi["relative_alt"] * 1e-3, tuple(float(x) for x in origin),
+                     "GLOBAL_POSITION_INT", np.stack([lat, lon, alt], axis=1))
+    lpn = tlog.select("LOCAL_POSITION_NED", sysid=sysid, compid=compid)
+    pos = np.stack([lpn["x"], lpn["y"], lpn["z"]], axis=1).astype(np.float64)
+    vel = np.stack([lpn["vx"], lpn["vy"], lpn["vz"]], axis=1).astype(np.float64)
+    return Track((lpn.time_us - t0) * 1e-6, pos, vel, -pos[:, 2], None, "LOCAL_POSITION_NED")
+
+
+def _seq_loss(tlog: Tlog, sysid: int | None, compid: int | None) -> tuple[int, int]:
+    """Packets lost on the vehicle's autopilot stream, from MAVLink sequence-number gaps."""
+    if sysid is None:
+        return 0, 0
+    rows = tlog.rows(sysid=sysid)
+    rows = rows[tlog.compid[rows] == compid]
+    if rows.size < 2:
+        return 0, int(rows.size)
+    step = (np.diff(tlog.seq[rows].astype(np.int64)) - 1) % 256
+    # Steps near 255 are repeats/reorders rather than 255 lost packets.
+    lost = int(step[step < 128].sum())
+    return lost, int(rows.size) + lost
+
+
+def extract_flight(tlog: Tlog) -> Flight:
+    stats = tlog.stats()
+    t0 = stats.first_time_us or 0
+    hb = tlog.select("HEARTBEAT")
+    sysid, compid = _vehicle_source(hb)
+    vehicle_type = autopilot = "unknown"
+    modes: list[tuple[float, str]] = []
+    arming: list[tuple[float, bool]] = []
+    system_status: list[tuple[float, str]] = []
+    if sysid is not None:
+        mine = hb.where((hb.sysid == sysid) & (hb.compid == compid))
+        t_s = (mine.time_us - t0) * 1e-6
+        vehicle_type = _enum_name("MAV_TYPE", Counter(mine["type"].tolist()).most_common(1)[0][0])
+        autopilot = _enum_name("MAV_AUTOPILOT",
+                               Counter(mine["autopilot"].tolist()).most_common(1)[0][0])
+        cache: dict[tuple[int, ...], str] = {}
+        names = []
+        for key in zip(mine["autopilot"].tolist(), mine["type"].tolist(),
+                       (mine["base_mode"] & CUSTOM_MODE_FLAG).tolist(),
+                       mine["custom_mode"].tolist()):
+            if key not in cache:
+                cache[key] = _mode_name(*key)
+            names.append(cache[key])
+        modes = _changes(t_s, names)
+        arming = _changes(t_s, ((mine["base_mode"] & ARMED_FLAG) != 0).tolist())
+        system_status = _changes(t_s, [_enum_name("MAV_STATE", s)
+                                       for s in mine["system_status"].tolist()])
+    reached = tlog.select("MISSION_ITEM_REACHED", sysid=sysid)
+    text = tlog.select("STATUSTEXT", ["severity", "text"], sysid=sysid)
+    rows = tlog.rows(sysid=sysid) if sysid is not None else np.zeros(0, dtype=np.int64)
+    times = tlog.time_us[rows]
+    gaps = np.diff(times) * 1e-6
+    big = np.flatnonzero(gaps > GAP_S)
+    lost, expected = _seq_loss(tlog, sysid, compid)
+    return Flight(
+        stats=stats, start_time_us=t0, sysid=sysid, compid=compid,
+        vehicle_type=vehicle_type, autopilot=autopilot, track=_track(tlog, sysid, compid, t0),
+        modes=modes, arming=arming,
+        mission_reached=[(float((t - t0) * 1e-6), int(s))
+                         for t, s in zip(reached.time_us.tolist(), reached["seq"].tolist())],
+        statustext=[(float((t - t0) * 1e-6), int(sev), raw.decode("utf-8", "replace"))
+                    for t, sev, raw in zip(text.time_us.tolist(), text["severity"].tolist(),
+                                           text["text"].tolist())],
+        system_status=system_status,
+        telemetry_gaps=[(float((times[i] - t0) * 1e-6), float(gaps[i])) for i in big],
+        seq_lost=lost, seq_expected=expected, end_s=stats.duration_s)

@@ -1,0 +1,75 @@
+"""The Markdown summary written beside the plots."""
+
+from __future__ import annotations
+
+from typing import Any
+
+MAX_ROWS = 40
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    shown = rows[:MAX_ROWS]
+    out += ["| " + " | ".join(r) + " |" for r in shown]
+    if len(rows) > MAX_ROWS:
+        out.append(f"| … {len(rows) - MAX_ROWS} more |" + " |" * (len(header) - 1))
+    return out
+
+
+def render_markdown(report: dict[str, Any]) -> str:
+    v, f, link = report["vehicle"], report["flight"], report["link"]
+    lines = [f"# Flight report: {report['tlog']}", ""]
+    lines += [f"- Vehicle: {v['type']} / {v['autopilot']} (system {v['sysid']}, "
+              f"component {v['compid']})",
+              f"- Start: {report['start_utc']}; log duration {report['duration_s']:.1f} s; "
+              f"armed {f['armed_time_s']:.1f} s",
+              f"- Distance flown ({f['distance_scope']}): {f['distance_m']:.1f} m; "
+              f"max ground speed {f['max_ground_speed_m_s']:.2f} m/s; max vertical speed "
+              f"{f['max_vertical_speed_m_s']:.2f} m/s",
+              f"- Altitude above home: max {f['max_altitude_rel_m']:.1f} m, min "
+              f"{f['min_altitude_rel_m']:.1f} m; farthest {f['max_distance_from_origin_m']:.1f} m"
+              f" from the origin (track from {f['track_source']}, {f['track_samples']} samples)",
+              f"- Modes seen: {', '.join(report['modes_seen']) or 'none'}",
+              f"- Mission items reached: {report['mission']['reached_count']}", ""]
+    for title, key in (("Track", "track"), ("Altitude and speed", "altitude_speed"),
+                       ("Flight modes", "modes"), ("Planned against flown", "plan_track"),
+                       ("Tracking error", "tracking_error"), ("Waypoint miss distance",
+                                                              "waypoint_miss"),
+                       ("Acceleration against the plan", "acceleration")):
+        if key in report.get("files", {}):
+            lines += [f"![{title}]({report['files'][key]})", ""]
+    lines += ["## Flight-mode timeline", ""]
+    lines += _table(["t [s]", "mode", "duration [s]"],
+                    [[f"{m['t_s']:.1f}", m["mode"], f"{m['duration_s']:.1f}"]
+                     for m in report["modes"]])
+    lines += ["", "## Arming", ""]
+    lines += _table(["t [s]", "state"], [[f"{a['t_s']:.1f}", "armed" if a["armed"] else
+                                          "disarmed"] for a in report["arming"]])
+    lines += ["", "## Failsafes", ""]
+    lines += (_table(["t [s]", "what"], [[f"{x['t_s']:.1f}", x["what"]]
+                                         for x in report["failsafes"]])
+              if report["failsafes"] else ["None reported."])
+    lines += ["", "## Warnings (STATUSTEXT, severity WARNING or worse)", ""]
+    lines += (_table(["t [s]", "severity", "text"],
+                     [[f"{w['t_s']:.1f}", w["severity"], w["text"].replace("|", "/")]
+                      for w in report["warnings"]]) if report["warnings"] else ["None."])
+    lines += ["", "## Link quality", "",
+              f"- Packets: {link['good_packets']} good of {link['records']} records "
+              f"(MAVLink 1: {link['mavlink1']}, MAVLink 2: {link['mavlink2']}, signed "
+              f"{link['signed']})",
+              f"- Bad CRC: {link['bad_crc']} {link['bad_crc_by_msgid'] or ''}; unknown msgid "
+              f"{link['unknown_msgid']}; garbage {link['garbage_bytes']} bytes; truncated tail "
+              f"{link['truncated_tail_bytes']} bytes; timestamps back {link['backward_jumps']}×",
+              f"- Vehicle telemetry gaps > 1 s: {len(link['telemetry_gaps'])} (longest "
+              f"{link['max_gap_s']:.2f} s); sequence-number loss {link['seq_lost']} packets "
+              f"({link['seq_loss_pct']:.2f} %)"]
+    plan = report.get("plan")
+    if plan:
+        lines += ["", "## Against the plan", "",
+                  f"- Plan {plan['name']}: {plan['duration_s']:.1f} s, aligned at log time "
+                  f"{plan['t0_s']:.2f} s ({plan['alignment']})",
+                  f"- Tracking error: RMS {plan['rms_tracking_error_m']:.2f} m, max "
+                  f"{plan['max_tracking_error_m']:.2f} m",
+                  "- Miss distance per waypoint [m]: " + ", ".join(
+                      f"{m:.2f}" for m in plan["waypoint_miss_m"])]
+    return "\n".join(lines) + "\n"
