@@ -1,0 +1,180 @@
+"""Mission → Plan: the trajectory through the mission's waypoints, its yaw schedule and metrics.
+
+`compile_mission` hands the waypoints, fixed speeds (as velocities along the path's
+bisector), holds, limits and weights to `mavplan.trajectory.timing.build_trajectory`,
+then adds what the Plan needs beyond the trajectory:
+
+Yaw schedule (`yaw_schedule`): the vehicle faces its direction of travel (the heading of
+the horizontal velocity, sampled at 9 points per segment wherever the horizontal speed is
+at least `min_speed_m_s`); a waypoint with a given yaw is faced from the middle of the
+incoming segment to the middle of the outgoing one (and during its hold). Keyframes are
+unwrapped (the vehicle turns the short way, no jump at ±180°) and joined by PCHIP, which
+is C1 and never overshoots; yaw is held before the first and after the last keyframe. A
+mission without horizontal motion or given yaw faces north.
+
+Metrics (`plan_metrics`): energy ∫‖a‖²dt exactly from the coefficients; peaks exactly
+from polynomial extrema (`mavplan.trajectory.extrema`); path length ∫‖v‖dt by
+Gauss–Legendre quadrature (4 × 16 nodes per segment).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mavplan.errors import InfeasibleError, InputError
+from mavplan.mission.model import Mission
+from mavplan.plan import Plan, PlanMetrics, YawSchedule
+from mavplan.trajectory.extrema import QUANTITIES, segment_maxima
+from mavplan.trajectory.piecewise import PiecewiseQuintic
+from mavplan.trajectory.quintic import acceleration_energy
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
+_YAW_SAMPLES = 8  # intervals per segment for direction-of-travel keyframes
+
+
+def compile_mission(mission: Mission) -> Plan:
+    """Compile `mission` into a Plan whose every limit holds.
+
+    Raises InfeasibleError naming the segment (with the waypoints' source items) and the
+    limit, or InputError for a mission with nothing to fly.
+    """
+    from mavplan.trajectory.junctions import bisector_velocities
+    from mavplan.trajectory.timing import build_trajectory
+
+    source = mission.source_path
+    wps = mission.waypoints
+    if not wps:
+        raise InputError(source, "no waypoints to fly", item="mission")
+    positions = np.array([w.position.as_tuple() for w in wps], dtype=float)
+    if not np.all(np.isfinite(positions)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(positions), axis=1))[0])
+        raise InputError(source, "waypoint position is not finite", item=_item_name(wps[bad], bad))
+    speeds = np.array([math.nan if w.speed_m_s is None else w.speed_m_s for w in wps])
+    holds = np.array([w.hold_s for w in wps], dtype=float)
+    try:
+        velocities = bisector_velocities(positions, speeds)
+        trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
+                                              weights=mission.weights)
+    except InfeasibleError as error:
+        raise _located(error, mission) from None
+    return plan_from_trajectory(mission, trajectory, report.waypoint_times_s)
+
+
+def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
+                         waypoint_times_s: NDArray[np.float64]) -> Plan:
+    """The Plan of `trajectory` flying `mission`'s waypoints, arriving at `waypoint_times_s`
+    `(N,)`: yaw schedule, metrics, and the mission's metadata and items."""
+    wps = mission.waypoints
+    positions = np.array([w.position.as_tuple() for w in wps], dtype=float)
+    holds = np.array([w.hold_s for w in wps], dtype=float)
+    yaw_deg = np.array([math.nan if w.yaw_deg is None else w.yaw_deg for w in wps])
+    times = np.asarray(waypoint_times_s, dtype=float)
+    source = mission.source_path
+    return Plan(home=mission.home, trajectory=trajectory, waypoints_ned_m=positions,
+                waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
+                waypoint_source_seq=tuple(w.source_seq for w in wps),
+                yaw=yaw_schedule(trajectory, times, holds, yaw_deg), limits=mission.limits,
+                weights=mission.weights, metrics=plan_metrics(trajectory, len(wps)),
+                stream_rate_hz=float(mission.stream_rate_hz), end_action=mission.end_action,
+                name=mission.name, source=None if source is None else str(source),
+                autopilot=mission.autopilot, items=mission.items, not_flown=mission.not_flown,
+                fence=mission.fence, rally=mission.rally)
+
+
+def _item_name(waypoint, index: int) -> str:
+    if waypoint.source_seq is not None:
+        return f"item {waypoint.source_seq}"
+    return f"waypoint {index}"
+
+
+def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
+    """The same error with the mission file and the segment's source items named."""
+    problem = str(error)
+    prefix = ": ".join(p for p in ([f"segment {error.segment}"] if error.segment is not None else [])
+                       + ([f"limit {error.limit}"] if error.limit is not None else []))
+    if prefix and problem.startswith(prefix):
+        problem = problem[len(prefix):].lstrip(": ")
+    seg = error.segment
+    if seg is not None and 0 <= seg < len(mission.waypoints) - 1:
+        a, b = mission.waypoints[seg], mission.waypoints[seg + 1]
+        problem = f"{problem} (from {_item_name(a, seg)} to {_item_name(b, seg + 1)})"
+    return InfeasibleError(problem, segment=seg, limit=error.limit, source=mission.source_path)
+
+
+def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
+                 hold_s: NDArray[np.float64], yaw_deg: NDArray[np.float64], *,
+                 min_speed_m_s: float = 0.5) -> YawSchedule:
+    """Yaw keyframes for `trajectory` (see the module docstring).
+
+    waypoint_times_s, hold_s, yaw_deg: `(N,)`; yaw_deg NaN = face the direction of travel.
+    """
+    b = trajectory.breakpoints_s
+    fractions = np.arange(_YAW_SAMPLES + 1) / _YAW_SAMPLES
+    t_free = (b[:-1, None] + np.diff(b)[:, None] * fractions[None, :]).ravel()
+    v = trajectory.evaluate(t_free, 1)
+    moving = np.hypot(v[:, 0], v[:, 1]) >= min_speed_m_s
+    t_free, yaw_free = t_free[moving], np.arctan2(v[moving, 1], v[moving, 0])
+    arrive = np.asarray(waypoint_times_s, dtype=float)
+    depart = arrive + np.asarray(hold_s, dtype=float)
+    given = np.isfinite(yaw_deg)
+    t_given, yaw_given = [], []
+    for i in np.flatnonzero(given):
+        lo = 0.5 * (depart[i - 1] + arrive[i]) if i > 0 else -math.inf
+        hi = 0.5 * (depart[i] + arrive[i + 1]) if i + 1 < arrive.size else math.inf
+        keep = (t_free < lo) | (t_free > hi)
+        t_free, yaw_free = t_free[keep], yaw_free[keep]
+        t_given += [arrive[i], depart[i]] if depart[i] > arrive[i] else [arrive[i]]
+        yaw_given += [math.radians(yaw_deg[i])] * (2 if depart[i] > arrive[i] else 1)
+    t_all = np.concatenate([np.array(t_given, dtype=float), t_free])
+    y_all = np.concatenate([np.array(yaw_given, dtype=float), yaw_free])
+    if t_all.size == 0:
+        return YawSchedule(np.array([0.0]), np.array([0.0]))
+    t_key, first = np.unique(t_all, return_index=True)  # given keyframes win ties
+    y_key = np.unwrap(y_all[first])
+    start, end = b[0], b[-1]
+    if t_key[0] > start:
+        t_key, y_key = np.insert(t_key, 0, start), np.insert(y_key, 0, y_key[0])
+    if t_key[-1] < end:
+        t_key, y_key = np.append(t_key, end), np.append(y_key, y_key[-1])
+    return YawSchedule(t_key, y_key)
+
+
+def path_length_m(trajectory: PiecewiseQuintic, chunk: int = 20_000) -> float:
+    """∫‖v‖dt over the trajectory by Gauss–Legendre (4 sub-intervals × 16 nodes per segment)."""
+    b = trajectory.breakpoints_s
+    total = 0.0
+    sub = (np.arange(4)[:, None] + 0.5 * (_GL_NODES[None, :] + 1.0)).ravel() / 4.0  # (64,) in [0,1]
+    weights = np.tile(_GL_WEIGHTS, 4) / 8.0  # per unit duration
+    for lo in range(0, trajectory.segment_count, chunk):
+        k = np.arange(lo, min(lo + chunk, trajectory.segment_count))
+        dur = b[k + 1] - b[k]
+        t = b[k][:, None] + dur[:, None] * sub[None, :]
+        speed = np.linalg.norm(trajectory.evaluate(np.minimum(t, b[-1]), 1), axis=-1)
+        total += float(np.sum(speed @ weights * dur))
+    return total
+
+
+def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int) -> PlanMetrics:
+    """Duration, path length, energy and exact peaks of `trajectory`."""
+    durations = trajectory.durations_s
+    maxima = segment_maxima(trajectory.coefficients, durations, prefilter=False)
+    peak = {name: float(maxima.value[q].max()) for q, name in enumerate(QUANTITIES)}
+    return PlanMetrics(
+        segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
+        duration_s=float(trajectory.duration_s), path_length_m=path_length_m(trajectory),
+        energy_m2_s3=float(acceleration_energy(trajectory.coefficients, durations).sum()),
+        peak_horizontal_speed_m_s=peak["horizontal_speed_m_s"],
+        peak_vertical_speed_m_s=peak["vertical_speed_m_s"],
+        peak_horizontal_acceleration_m_s2=peak["horizontal_acceleration_m_s2"],
+        peak_vertical_acceleration_m_s2=peak["vertical_acceleration_m_s2"],
+        peak_tilt_deg=peak["tilt_deg"])
+
+
+def compile_file(path: str | Path) -> Plan:
+    """load_mission + compile_mission."""
+    from mavplan.mission.loader import load_mission
+    return compile_mission(load_mission(path))
