@@ -5,9 +5,10 @@
 
 Impairments, per direction (`Impairment`): uniform loss, bursty loss (Gilbert-Elliott:
 a good and a bad state with their own loss rates), duplication, reordering (a packet is
-held back and sent after the next one), latency with uniform jitter. `cut(seconds)` drops
-everything in both directions for that long. All randomness comes from one seeded
-`random.Random`, so a run's drop pattern depends only on the seed and packet order.
+held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter.
+`cut(seconds)` drops everything in both directions for that long. All randomness comes
+from one seeded
+`random.Random`, so the drop pattern depends only on the seed and the packet order.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ class Impairment:
     reorder: float = 0.0
     latency_s: float = 0.0
     jitter_s: float = 0.0
+    reorder_delay_s: float = 0.03   # extra delay of a reordered packet
 
 
 @dataclass
@@ -61,7 +63,6 @@ class LossyRelay:
         self.front_port = self._front.getsockname()[1]
         self._gcs_addr: tuple[str, int] | None = None
         self._bad = {"up": False, "down": False}
-        self._held: dict[str, bytes | None] = {"up": None, "down": None}
         self._queue: list[tuple[float, int, str, bytes]] = []
         self._counter = 0
         self._cut_until = 0.0
@@ -110,14 +111,11 @@ class LossyRelay:
         if rng.random() < rule.duplicate:
             copies.append(packet)
             stats.duplicated += 1
-        if self._held[direction] is None and rng.random() < rule.reorder:
-            self._held[direction] = copies.pop()   # goes out after the next packet
-            stats.reordered += 1
-        elif self._held[direction] is not None:
-            copies.append(self._held[direction])   # type: ignore[arg-type]
-            self._held[direction] = None
         for copy in copies:
             delay = rule.latency_s + (rng.uniform(0, rule.jitter_s) if rule.jitter_s else 0.0)
+            if rng.random() < rule.reorder:
+                delay += rule.reorder_delay_s   # packets sent after it overtake it
+                stats.reordered += 1
             self._counter += 1
             heapq.heappush(self._queue, (now + delay, self._counter, direction, copy))
 

@@ -168,6 +168,10 @@ class ScriptedVehicle:
     def _on_mission_item_int(self, message: Any) -> None:
         upload = self.upload
         if upload is None:
+            # The last item again after completion: the ACK was lost, send it again (PX4).
+            done = self.missions[message.mission_type]
+            if done and message.seq == len(done) - 1:
+                self._mission_ack(mavlink.MAV_MISSION_ACCEPTED, message.mission_type)
             return
         if message.seq == upload.next_seq:
             upload.items[message.seq] = message

@@ -1,0 +1,262 @@
+"""The MAVLink mission protocol, ground-station side: upload, download, clear.
+
+Timeouts and retries follow the devguide: 1.5 s for the transaction's first answer,
+0.25 s per item, at most 5 retries of a stage, a stage being "waiting for the next
+thing from the vehicle". Progress resets the retry budget. Duplicated, reordered and
+legacy (MISSION_REQUEST) requests are answered; stale or foreign messages are ignored.
+When the budget runs out the client cancels the transaction (MISSION_ACK
+OPERATION_CANCELLED) and raises LinkError naming the stage, so a partial upload is never
+reported as success. A timeout means the link is losing packets, so retry k is sent
+min(k, 3) times: duplicates are harmless (the protocol ignores out-of-sequence copies)
+and a lost retry becomes much less likely. Verification downloads the stored items and compares them at wire
+precision; any difference is a LinkError.
+
+ArduPilot keeps home in mission item 0: the autopilot module inserts it on upload and
+strips it on download, so callers always see their own items from seq 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from mavplan.errors import LinkError
+from mavplan.link._mavlink import mavlink
+from mavplan.link.mission_wire import MISSION_TYPE_NAMES, decode_item, differences, encode_item
+from mavplan.link.session import LinkTimeout, Session
+from mavplan.mission.model import GeodeticPoint, MissionItem
+
+ProgressCallback = Callable[[str, int, int], None]
+"""Called as progress(stage, done, total), stage "upload" | "download"."""
+
+ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
+
+
+class _FinalAckLost(LinkError):
+    """All items were sent but no MISSION_ACK arrived within the retry budget."""
+
+
+def _copies(retry: int) -> int:
+    """How many copies retry number `retry` sends (the first send is retry 0)."""
+    return max(1, min(retry, 3))
+
+
+def mission_result_name(code: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
+    return entry.name if entry is not None else f"result {code}"
+
+
+@dataclass(frozen=True)
+class DownloadResult:
+    """Items as the caller uploaded them (seq from 0); `home` is ArduPilot's item 0."""
+
+    mission_type: int
+    items: tuple[MissionItem, ...]
+    home: MissionItem | None = None
+
+
+@dataclass(frozen=True)
+class UploadResult:
+    mission_type: int
+    item_count: int         # items on the wire, including an ArduPilot home item
+    verified: bool
+
+
+class MissionClient:
+    """Mission transfers with the session's vehicle (component 1)."""
+
+    def __init__(self, session: Session, *, timeout_s: float = 1.5, item_timeout_s: float = 0.25,
+                 retries: int = 5) -> None:
+        self.session = session
+        self.timeout_s = timeout_s
+        self.item_timeout_s = item_timeout_s
+        self.retries = retries
+
+    # ---------------------------------------------------------------- helpers
+    def _for_us(self, mission_type: int) -> Callable[[Any], bool]:
+        own = (self.session.system_id, self.session.component_id)
+
+        def check(message: Any) -> bool:
+            return (message.target_system in (0, own[0])
+                    and message.target_component in (0, own[1])
+                    and getattr(message, "mission_type", 0) == mission_type)
+        return check
+
+    def _target(self) -> tuple[int, int]:
+        vehicle = self.session.vehicle
+        return vehicle.system_id, vehicle.component_id
+
+    def _send_ack(self, result: int, mission_type: int) -> None:
+        self.session.send(self.session.mav.mission_ack_encode(*self._target(), result,
+                                                              mission_type))
+
+    # ----------------------------------------------------------------- upload
+    def upload(self, items: list[MissionItem] | tuple[MissionItem, ...], *, mission_type: int = 0,
+               home: GeodeticPoint | None = None, verify: bool = True,
+               progress: ProgressCallback | None = None) -> UploadResult:
+        """Upload `items` (their mission_type is set to `mission_type`, seq renumbered),
+        then by default download and compare. Raises LinkError on any failure."""
+        from dataclasses import replace
+        kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
+        own = [replace(item, seq=index, mission_type=mission_type)
+               for index, item in enumerate(items)]
+        wire = self.session.autopilot.mission_items_for_upload(own, home) if own else []
+        try:
+            self._transfer_up(wire, mission_type, kind, progress)
+        except _FinalAckLost:
+            # Every item went out but the ACK never came back: the stored mission decides.
+            if not verify or differences(own, list(self.download(mission_type=mission_type)
+                                                   .items)):
+                raise
+        if verify:
+            stored = self.download(mission_type=mission_type)
+            problems = differences(own, list(stored.items))
+            if problems:
+                raise LinkError(f"{kind} upload verification failed: " + "; ".join(problems[:3])
+                                + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""))
+        return UploadResult(mission_type, len(wire), verify)
+
+    def _transfer_up(self, wire: list[MissionItem], mission_type: int, kind: str,
+                     progress: ProgressCallback | None) -> None:
+        session, count = self.session, len(wire)
+        target = self._target()
+        types = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+        with session.subscribe(*types, condition=self._for_us(mission_type)) as inbox:
+            def send_count() -> None:
+                session.send(session.mav.mission_count_encode(*target, count, mission_type))
+            send_count()
+            highest_requested, last_sent, retries_used = -1, -1, 0
+            wait_s = self.timeout_s
+            while True:
+                try:
+                    message = inbox.get(wait_s)
+                except LinkTimeout:
+                    if retries_used >= self.retries:
+                        final = highest_requested == count - 1
+                        if not final:
+                            self._send_ack(CANCELLED, mission_type)
+                        raise (_FinalAckLost if final else LinkError)(
+                                        f"{kind} upload failed: "
+                                        f"{self._upload_stage(highest_requested, count)} "
+                                        f"after {self.retries} retries "
+                                        f"(on {session.endpoint})") from None
+                    retries_used += 1
+                    for _ in range(_copies(retries_used)):
+                        if last_sent < 0:
+                            send_count()
+                        else:
+                            session.send(encode_item(session.mav, wire[last_sent], *target))
+                    continue
+                if message.get_type() == "MISSION_ACK":
+                    if message.type != ACCEPTED:
+                        raise LinkError(f"{kind} upload rejected by the vehicle "
+                                        f"({mission_result_name(message.type)}) at "
+                                        f"{self._upload_stage(highest_requested, count)}")
+                    if count == 0 or highest_requested == count - 1:
+                        if progress is not None:
+                            progress("upload", count, count)
+                        return
+                    continue   # a stale ACK from an earlier transaction
+                seq = message.seq
+                if not 0 <= seq < count:
+                    continue
+                session.send(encode_item(session.mav, wire[seq], *target))
+                last_sent = seq
+                if seq > highest_requested:
+                    highest_requested, retries_used = seq, 0
+                    if progress is not None:
+                        progress("upload", seq, count)
+                wait_s = self.item_timeout_s
+
+    @staticmethod
+    def _upload_stage(highest_requested: int, count: int) -> str:
+        if highest_requested < 0:
+            return "no MISSION_REQUEST for item 0 after MISSION_COUNT"
+        if highest_requested == count - 1:
+            return f"no MISSION_ACK after the last item ({count})"
+        return f"no request for item {highest_requested + 1} of {count}"
+
+    # --------------------------------------------------------------- download
+    def download(self, *, mission_type: int = 0,
+                 progress: ProgressCallback | None = None) -> DownloadResult:
+        """Read the vehicle's stored items of one type (home stripped for ArduPilot)."""
+        kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
+        session, target = self.session, self._target()
+        types = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
+        with session.subscribe(*types, condition=self._for_us(mission_type)) as inbox:
+            count = self._exchange(
+                inbox, lambda: session.send(session.mav.mission_request_list_encode(
+                    *target, mission_type)),
+                lambda m: m.count if m.get_type() == "MISSION_COUNT" else None,
+                self.timeout_s, f"{kind} download: no MISSION_COUNT after MISSION_REQUEST_LIST",
+                mission_type)
+            items: list[MissionItem] = []
+            for seq in range(count):
+                message = self._exchange(
+                    inbox, lambda s=seq: session.send(session.mav.mission_request_int_encode(
+                        *target, s, mission_type)),
+                    lambda m, s=seq: m if m.get_type().startswith("MISSION_ITEM")
+                    and m.seq == s else None,
+                    self.item_timeout_s, f"{kind} download: no item {seq} of {count}",
+                    mission_type)
+                items.append(decode_item(message))
+                if progress is not None:
+                    progress("download", seq + 1, count)
+            self._send_ack(ACCEPTED, mission_type)
+        if progress is not None and count == 0:
+            progress("download", 0, 0)
+        home, own = self.session.autopilot.mission_items_from_download(items)
+        return DownloadResult(mission_type, tuple(own), home)
+
+    def _exchange(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
+                  timeout_s: float, stage: str, mission_type: int) -> Any:
+        """Send, wait for an acceptable answer, re-send on timeout up to the budget."""
+        send()
+        retries_used = 0
+        while True:
+            try:
+                message = inbox.get(timeout_s)
+            except LinkTimeout:
+                if retries_used >= self.retries:
+                    self._send_ack(CANCELLED, mission_type)
+                    raise LinkError(f"{stage} after {self.retries} retries "
+                                    f"(on {self.session.endpoint})") from None
+                retries_used += 1
+                for _ in range(_copies(retries_used)):
+                    send()
+                continue
+            if message.get_type() == "MISSION_ACK":
+                if message.type != ACCEPTED:
+                    raise LinkError(f"{stage}: vehicle answered "
+                                    f"{mission_result_name(message.type)}")
+                continue
+            answer = accept(message)
+            if answer is not None:
+                return answer
+
+    # ------------------------------------------------------------------ clear
+    def clear(self, *, mission_type: int = 0) -> None:
+        """MISSION_CLEAR_ALL → MISSION_ACK(ACCEPTED); LinkError otherwise."""
+        kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
+        session, target = self.session, self._target()
+        with session.subscribe("MISSION_ACK", condition=self._for_us(mission_type)) as inbox:
+            self._clear_wait(inbox, target, mission_type, kind)
+
+    def _clear_wait(self, inbox: Any, target: tuple[int, int], mission_type: int,
+                    kind: str) -> Any:
+        session = self.session
+        for attempt in range(self.retries + 1):
+            for _ in range(_copies(attempt)):
+                session.send(session.mav.mission_clear_all_encode(*target, mission_type))
+            try:
+                ack = inbox.get(self.timeout_s)
+            except LinkTimeout:
+                continue
+            if ack.type != ACCEPTED:
+                raise LinkError(f"{kind} clear refused by the vehicle "
+                                f"({mission_result_name(ack.type)})")
+            return ack
+        raise LinkError(f"{kind} clear: no MISSION_ACK after {self.retries} retries "
+                        f"(on {session.endpoint})")
