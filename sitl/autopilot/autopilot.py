@@ -1,0 +1,319 @@
+"""The PX4-personality autopilot: vehicle state machine over a sitl.core Simulator.
+
+`Autopilot.tick(dt)` runs one control period on simulated time (guidance → setpoint →
+physics steps → failsafes → telemetry); `Autopilot.handle(msg)` processes one decoded message.
+Outgoing messages go through one pymavlink MAVLink encoder whose `file` is the transport.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from sitl.core.sim import Setpoint, Simulator
+
+from . import commands, telemetry
+from .battery import Battery
+from .geo import Home
+from .mission import MISSION, MissionProtocol
+from .mission_exec import MissionRunner
+from .modes import Mode
+from .navigator import Guidance, Rtl, climb, descend
+from .offboard import OffboardTarget
+from .px4_params import ParamTable
+
+ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
+GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
+
+
+class Autopilot:
+    """State of the simulated PX4 and everything that changes it."""
+
+    def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
+                 params: ParamTable | None = None, signing_key: bytes | None = None) -> None:
+        self.sim = sim
+        self.sysid = sysid
+        self.home = home
+        self.params = params or ParamTable()
+        self.params.set("MAV_SYS_ID", sysid)
+        self.battery = Battery(capacity_mah=self.params["BAT1_CAPACITY"])
+        self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
+        if signing_key is not None:
+            from .signing import configure
+            configure(self.mav, signing_key, sign_outgoing=True)
+        self.scheduler = telemetry.Scheduler()
+        self.mode = Mode.LOITER
+        self.armed = False
+        self.unix_start_s = time.time()
+        self.runner = MissionRunner(self.params, lambda: self.home, self.statustext,
+                                    self._on_reached, self._on_current)
+        self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
+                                        self.statustext)
+        self.offboard_target: OffboardTarget | None = None
+        self.offboard_time_s = -math.inf
+        self.active_target: OffboardTarget | None = None
+        self.failsafe_events: list[tuple[float, str]] = []
+        self.reached_events: list[tuple[float, int]] = []
+        self._hold: tuple[float, float, float] | None = None
+        self._hold_yaw = math.nan
+        self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
+        self._rtl: Rtl | None = None
+        self._land_xy: tuple[float, float, float] | None = None
+        self._landed_since_s: float | None = None
+        self._airborne_since_arm = False
+        self._limits: tuple[float, float, float, float] | None = None
+        self._last_current_sent = -1
+
+    # -- snapshot used by telemetry ----------------------------------------------------------
+    @property
+    def state(self):  # noqa: ANN201 (sitl.core VehicleState)
+        return self.sim.state
+
+    @property
+    def now_s(self) -> float:
+        return self.sim.time_s
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.sim.time_s * 1000.0)
+
+    @property
+    def time_boot_us(self) -> int:
+        return int(self.sim.time_s * 1e6)
+
+    @property
+    def unix_time_us(self) -> int:
+        return int((self.unix_start_s + self.sim.time_s) * 1e6)
+
+    @property
+    def gps_fix(self) -> bool:
+        return self.sim.time_s >= GPS_FIX_AFTER_S
+
+    @property
+    def prearm_ok(self) -> bool:
+        return self.gps_fix and self.battery.remaining_fraction > 0.05
+
+    @property
+    def geodetic(self) -> tuple[float, float, float]:
+        return self.home.to_geodetic(*self.state.position_ned_m)
+
+    @property
+    def euler_rad(self) -> tuple[float, float, float]:
+        w, x, y, z = self.state.attitude_wxyz
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        return roll, pitch, yaw
+
+    @property
+    def yaw_rad(self) -> float:
+        return self.euler_rad[2]
+
+    @property
+    def throttle_fraction(self) -> float:
+        thrust = sum(self.state.motor_thrust_n)
+        mass = getattr(getattr(self.sim, "params", None), "mass_kg", 1.5)
+        return max(0.0, min(1.0, thrust / (2.0 * mass * 9.81)))
+
+    @property
+    def landed_state(self) -> int:
+        s = self.state
+        if s.landed:
+            return ON_GROUND
+        if self.mode is Mode.TAKEOFF or (self.mode is Mode.MISSION and self.runner.taking_off):
+            return TAKEOFF
+        if self._landing_now:
+            return LANDING
+        return IN_AIR
+
+    @property
+    def _landing_now(self) -> bool:
+        return self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl is not None
+                                          and self._rtl.phase.name == "LAND") or \
+            (self.mode is Mode.MISSION and self.runner.landing)
+
+    @property
+    def offboard_signal(self) -> bool:
+        return self.sim.time_s - self.offboard_time_s <= self.params["COM_OF_LOSS_T"]
+
+    # -- output ------------------------------------------------------------------------------
+    def send(self, name: str, **fields: Any) -> None:
+        self.mav.send(getattr(self.mav, name + "_encode")(**fields))
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.send("statustext", severity=severity, text=text[:50].encode("ascii", "replace"))
+
+    def _on_reached(self, seq: int) -> None:
+        self.reached_events.append((self.now_s, seq))
+        self.send("mission_item_reached", seq=seq)
+
+    def _on_current(self, seq: int) -> None:
+        if seq != self._last_current_sent:
+            self._last_current_sent = seq
+            telemetry.mission_current(self)
+
+    def _on_plan_changed(self, mission_type: int) -> None:
+        if mission_type == MISSION:
+            self.runner.load(self.protocol.plans[MISSION])
+            if self.mode is Mode.MISSION and self.armed:
+                self.runner.start()
+
+    # -- modes ---------------------------------------------------------------------------------
+    def mode_refusal(self, mode: Mode) -> str:
+        """Why PX4 would refuse to switch to `mode` now ("" = allowed)."""
+        if not self.gps_fix and mode is not Mode.OFFBOARD:
+            return "no global position"
+        if mode is Mode.OFFBOARD and not self.offboard_signal:
+            return "no offboard signal"
+        if mode is Mode.MISSION and not self.runner.valid:
+            return self.runner.invalid_reason or "no valid mission available"
+        return ""
+
+    def set_mode(self, mode: Mode, *, takeoff_alt_m: float | None = None) -> None:
+        pos = self.state.position_ned_m
+        if self.mode is Mode.MISSION and mode is not Mode.MISSION:
+            self.runner.pause()
+        self.mode = mode
+        self._hold, self._hold_yaw = pos, self.yaw_rad
+        if mode is Mode.TAKEOFF:
+            self._takeoff_alt_m = max(takeoff_alt_m if takeoff_alt_m is not None
+                                      else self.params["MIS_TAKEOFF_ALT"], -pos[2])
+        elif mode is Mode.RTL:
+            self._rtl = Rtl(self.params, pos)
+        elif mode is Mode.LAND:
+            self._land_xy = pos
+        elif mode is Mode.MISSION and self.armed:
+            self.runner.start()
+        telemetry.heartbeat(self)
+
+    def hold_at(self, position: tuple[float, float, float], yaw: float) -> None:
+        self.set_mode(Mode.LOITER)
+        self._hold = position
+        if math.isfinite(yaw):
+            self._hold_yaw = yaw
+
+    def arm(self) -> None:
+        self.armed = True
+        self._airborne_since_arm = False
+        self._landed_since_s = None
+        self.battery.armed = True
+        self.sim.arm()
+        self._hold = self.state.position_ned_m
+        if self.mode is Mode.MISSION:
+            self.runner.start()
+        telemetry.heartbeat(self)
+
+    def disarm(self, reason: str = "") -> None:
+        self.armed = False
+        self.battery.armed = False
+        self.sim.disarm()
+        if self.mode in (Mode.LAND, Mode.RTL, Mode.TAKEOFF):
+            self.mode = Mode.LOITER  # modes that forbid arming hand over to Hold on the ground
+        if self.mode is Mode.MISSION:
+            self.runner.pause()
+        if reason:
+            self.statustext(6, reason)
+        telemetry.heartbeat(self)
+
+    # -- inbound -------------------------------------------------------------------------------
+    def handle(self, msg: Any, src: tuple[int, int]) -> None:
+        commands.dispatch(self, msg, src)
+
+    # -- control period --------------------------------------------------------------------------
+    def tick(self, dt_s: float, steps: int) -> None:
+        """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
+        self._failsafes()
+        self._apply(self._guidance())
+        self.sim.step(steps)
+        self.battery.step(dt_s)
+        self._auto_disarm()
+        for msg_id in self.scheduler.due(self.now_s):
+            telemetry.BUILDERS[msg_id](self)
+
+    def _guidance(self) -> Guidance | OffboardTarget | None:
+        if not self.armed:
+            return None
+        s = self.state
+        pos, yaw = s.position_ned_m, self._hold_yaw
+        if self.mode is Mode.OFFBOARD:
+            return self.offboard_target
+        if self.mode is Mode.TAKEOFF:
+            if abs(pos[2] + self._takeoff_alt_m) <= self.params["NAV_MC_ALT_RAD"] * 0.5:
+                self.set_mode(Mode.LOITER)
+                self._hold = (self._hold[0], self._hold[1], -self._takeoff_alt_m)  # type: ignore[index]
+            else:
+                return climb(self.params, self._hold or pos, self._takeoff_alt_m, yaw)
+        if self.mode is Mode.MISSION:
+            g = self.runner.guidance(pos, s_yaw if math.isfinite(s_yaw := self.yaw_rad) else 0.0,
+                                     s.landed, self.now_s)
+            if g is not None:
+                self._hold = g.position_ned_m if not g.landing else pos
+                return g
+            if s.landed:
+                return None
+        if self.mode is Mode.RTL and self._rtl is not None:
+            return self._rtl.guidance(pos, yaw)
+        if self.mode is Mode.LAND:
+            return descend(self.params, self._land_xy or pos, pos, yaw)
+        hold = self._hold or pos
+        if s.landed and hold[2] >= pos[2] - 0.3:
+            return None  # hold on the ground = stay landed with motors at idle
+        return Guidance(hold, yaw, self.params["MPC_XY_CRUISE"], self.params["MPC_Z_VEL_MAX_UP"],
+                        self.params["MPC_Z_VEL_MAX_DN"])
+
+    def _apply(self, g: Guidance | OffboardTarget | None) -> None:
+        p = self.params
+        if isinstance(g, OffboardTarget):
+            limits = (p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
+            sp = Setpoint(g.position_ned_m, g.velocity_ned_m_s, g.acceleration_ned_m_s2, g.yaw_rad,
+                          g.yaw_rate_rad_s)
+            self.active_target = g
+        elif g is None:
+            pos = self.state.position_ned_m
+            limits = (p["MPC_XY_CRUISE"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
+            sp = Setpoint(position_ned_m=(pos[0], pos[1], pos[2] + 1.0))  # idle: press on the ground
+            self.active_target = None
+        else:
+            limits = (g.horizontal_speed_m_s, g.up_speed_m_s, g.down_speed_m_s, p["MPC_TILTMAX_AIR"])
+            sp = Setpoint(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad)
+            self.active_target = OffboardTarget(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad)
+        if limits != self._limits:
+            self._limits = limits
+            self.sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
+                                down_speed_m_s=limits[2], tilt_max_deg=limits[3])
+        self.sim.set_setpoint(sp)
+
+    def _failsafes(self) -> None:
+        if self.mode is Mode.OFFBOARD and self.armed and not self.offboard_signal:
+            action = int(self.params["COM_OBL_ACT"])
+            if action == -1:
+                return
+            names = {0: Mode.LAND, 1: Mode.LOITER, 2: Mode.RTL}
+            self.failsafe_events.append((self.now_s, "offboard"))
+            self.statustext(2, "Failsafe: offboard control lost")
+            if action in (3, 4):
+                self.disarm("Failsafe: terminate")
+            else:
+                self.set_mode(names.get(action, Mode.LAND))
+
+    def _auto_disarm(self) -> None:
+        s = self.state
+        if not self.armed:
+            return
+        if not s.landed:
+            self._airborne_since_arm = True
+            self._landed_since_s = None
+            return
+        if self._landed_since_s is None:
+            self._landed_since_s = self.now_s
+        if self._airborne_since_arm:
+            limit = self.params["COM_DISARM_LAND"]
+            why = "Landing detected, disarming"
+        else:
+            limit = self.params["COM_DISARM_PRFLT"]
+            why = "Disarmed: no take-off after arming"
+        if limit > 0 and self.now_s - self._landed_since_s >= limit:
+            self.disarm(why)

@@ -1,0 +1,286 @@
+"""Inbound message handling: COMMAND_LONG/INT with PX4's MAV_RESULTs, SET_MODE, parameters,
+offboard setpoints, TIMESYNC, PING, MAVLink FTP refusal, and the mission protocol hand-off."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from . import telemetry
+from .mission import MISSION
+from .modes import Mode, ModeRequest, decode_custom_mode, decode_mode
+from .offboard import OffboardTarget, decode_local_ned
+from .px4_params import decode_wire, encode_wire
+
+if TYPE_CHECKING:
+    from .autopilot import Autopilot
+
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+FORCE_MAGIC = 21196
+_MISSION_MSGS = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+                 "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT",
+                 "MISSION_ACK"}
+FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+
+
+def _for_us(ap: Autopilot, msg: Any) -> bool:
+    ts = getattr(msg, "target_system", 0)
+    tc = getattr(msg, "target_component", 0)
+    return ts in (0, ap.sysid) and tc in (0, 1)
+
+
+def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
+    kind = msg.get_type()
+    if kind in ("HEARTBEAT", "BAD_DATA", "UNKNOWN"):
+        return
+    if not _for_us(ap, msg):
+        return
+    if kind in ("COMMAND_LONG", "COMMAND_INT"):
+        _command(ap, msg, src)
+    elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+        target, reason = decode_local_ned(
+            msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, ap.state.attitude_wxyz)
+        _offboard(ap, target, reason)
+    elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
+        _offboard_global(ap, msg)
+    elif kind in _MISSION_MSGS:
+        ap.protocol.handle(msg, src)
+    elif kind.startswith("PARAM_"):
+        _param(ap, kind, msg)
+    elif kind == "SET_MODE":
+        request, mode = decode_custom_mode(msg.custom_mode)
+        if mode is not None and not ap.mode_refusal(mode):
+            ap.set_mode(mode)
+    elif kind == "TIMESYNC":
+        if msg.tc1 == 0:
+            ap.send("timesync", tc1=int(ap.now_s * 1e9), ts1=msg.ts1)
+    elif kind == "PING":
+        if msg.target_system == 0:
+            ap.send("ping", time_usec=ap.time_boot_us, seq=msg.seq, target_system=src[0],
+                    target_component=src[1])
+    elif kind == "FILE_TRANSFER_PROTOCOL":
+        _refuse_ftp(ap, msg, src)
+
+
+def _offboard(ap: Autopilot, target: OffboardTarget | None, reason: str) -> None:
+    if target is None:
+        ap.rejected_setpoints = getattr(ap, "rejected_setpoints", 0) + 1
+        return
+    ap.offboard_target = target
+    ap.offboard_time_s = ap.now_s
+
+
+def _offboard_global(ap: Autopilot, msg: Any) -> None:
+    if msg.coordinate_frame not in (5, 6, 11) or msg.type_mask & 7 == 7:
+        _offboard(ap, None, "unsupported")
+        return
+    alt = msg.alt if msg.coordinate_frame == 5 else ap.home.alt_m + msg.alt
+    if not (abs(msg.lat_int) <= 900_000_000 and abs(msg.lon_int) <= 1_800_000_000 and math.isfinite(alt)):
+        _offboard(ap, None, "out of range")
+        return
+    n, e, d = ap.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+    target, reason = decode_local_ned(1, msg.type_mask, (n, e, d), (msg.vx, msg.vy, msg.vz),
+                                      (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate,
+                                      ap.state.attitude_wxyz)
+    _offboard(ap, target, reason)
+
+
+def _refuse_ftp(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
+    """NAK every MAVLink-FTP request so clients fall back to PARAM_REQUEST_LIST."""
+    payload = bytes(msg.payload)
+    if len(payload) < 12:
+        return
+    reply = bytearray(251)
+    reply[0:2] = payload[0:2]          # seq: echo (clients match on it)
+    reply[2] = payload[2]              # session
+    reply[3] = FTP_NAK
+    reply[4] = 1                       # size of data
+    reply[5] = payload[3]              # req_opcode
+    reply[12] = FTP_ERR_UNKNOWN_COMMAND
+    ap.send("file_transfer_protocol", target_network=0, target_system=src[0],
+            target_component=src[1], payload=list(reply))
+
+
+def _param_value(ap: Autopilot, index: int) -> None:
+    p = ap.params.at(index)
+    if p is None:
+        return
+    ap.send("param_value", param_id=p.name.encode("ascii"), param_value=encode_wire(p.value, p.param_type),
+            param_type=p.param_type, param_count=len(ap.params), param_index=index)
+
+
+def _param_name(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\0", 1)[0].strip()
+
+
+def _param(ap: Autopilot, kind: str, msg: Any) -> None:
+    if kind == "PARAM_REQUEST_LIST":
+        for i in range(len(ap.params)):
+            _param_value(ap, i)
+    elif kind == "PARAM_REQUEST_READ":
+        index = msg.param_index if msg.param_index >= 0 else ap.params.index_of(_param_name(msg.param_id))
+        if index is not None:
+            _param_value(ap, index)
+    elif kind == "PARAM_SET":
+        name = _param_name(msg.param_id)
+        index = ap.params.index_of(name)
+        if index is None:
+            ap.statustext(4, f"Unknown parameter {name[:16]}")
+            return
+        p = ap.params.at(index)
+        value = decode_wire(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
+        if value is not None:
+            ap.params.set(name, value)
+            if name == "BAT1_CAPACITY" and value > 0:
+                ap.battery.capacity_mah = value
+        _param_value(ap, index)
+
+
+def _finite(v: float) -> bool:
+    return isinstance(v, float) and math.isfinite(v) or isinstance(v, int)
+
+
+def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
+    cmd = msg.command
+    p = [msg.param1, msg.param2, msg.param3, msg.param4]
+    if msg.get_type() == "COMMAND_INT":
+        lat = msg.x * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
+        lon = msg.y * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
+        alt = msg.z + (ap.home.alt_m if msg.frame in (3, 6) else 0.0)
+        p += [lat if (msg.x, msg.y) != (0, 0) else math.nan, lon if (msg.x, msg.y) != (0, 0) else math.nan, alt]
+    else:
+        p += [msg.param5, msg.param6, msg.param7]
+    try:
+        result = _execute(ap, cmd, p, src)
+    except (ValueError, OverflowError, TypeError):  # absurd parameters are refused, never fatal
+        result = DENIED
+    ap.send("command_ack", command=cmd, result=result, target_system=src[0], target_component=src[1])
+    followup = getattr(ap, "_followup", None)
+    if followup is not None:
+        ap._followup = None  # type: ignore[attr-defined]
+        followup()
+
+
+def _later(ap: Autopilot, fn: Any) -> None:
+    """Send a requested message after the COMMAND_ACK, as PX4 does."""
+    ap._followup = fn  # type: ignore[attr-defined]
+
+
+def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+    s = ap.state
+    if cmd == 400:  # COMPONENT_ARM_DISARM
+        force = int(p[1]) == FORCE_MAGIC if math.isfinite(p[1]) else False
+        if p[0] == 1.0:
+            if ap.armed:
+                return ACCEPTED
+            why = _arm_refusal(ap) if not force else ""
+            if why:
+                ap.statustext(4, f"Arming denied: {why}")
+                return TEMPORARILY_REJECTED
+            ap.arm()
+            return ACCEPTED
+        if not ap.armed:
+            return ACCEPTED
+        if not s.landed and not force:
+            ap.statustext(4, "Disarming denied: not landed")
+            return TEMPORARILY_REJECTED
+        ap.disarm("Disarmed by command")
+        return ACCEPTED
+    if cmd == 176:  # DO_SET_MODE: p1 base mode, p2 main, p3 sub
+        if not (math.isfinite(p[0]) and int(p[0]) & 1 and math.isfinite(p[1])):
+            return DENIED
+        request, mode = decode_mode(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
+        if mode is None:
+            ap.statustext(4, "Switching to this mode is not possible" if request is ModeRequest.NEEDS_RC
+                          else "Unknown mode")
+            return TEMPORARILY_REJECTED if request is ModeRequest.NEEDS_RC else DENIED
+        return _switch(ap, mode)
+    if cmd == 22:  # NAV_TAKEOFF: p7 altitude AMSL, NaN = MIS_TAKEOFF_ALT
+        alt = p[6] - ap.home.alt_m if math.isfinite(p[6]) else None
+        return _switch(ap, Mode.TAKEOFF, takeoff_alt_m=alt)
+    if cmd == 21:  # NAV_LAND
+        return _switch(ap, Mode.LAND)
+    if cmd == 20:  # NAV_RETURN_TO_LAUNCH
+        return _switch(ap, Mode.RTL)
+    if cmd == 17:  # NAV_LOITER_UNLIM
+        return _switch(ap, Mode.LOITER)
+    if cmd == 300:  # MISSION_START: p1 first item
+        if math.isfinite(p[0]) and p[0] >= 0 and not ap.runner.set_current(int(p[0])):
+            return DENIED
+        return _switch(ap, Mode.MISSION)
+    if cmd == 193:  # DO_PAUSE_CONTINUE
+        return _switch(ap, Mode.MISSION if p[0] == 1.0 else Mode.LOITER)
+    if cmd == 224:  # DO_SET_MISSION_CURRENT
+        return ACCEPTED if ap.runner.set_current(int(p[0])) else DENIED
+    if cmd == 192:  # DO_REPOSITION: p4 yaw, p5/p6 lat/lon, p7 alt AMSL
+        if not ap.armed or s.landed:
+            return TEMPORARILY_REJECTED
+        pos = s.position_ned_m
+        lat, lon, alt = ap.home.to_geodetic(*pos)
+        lat = p[4] if math.isfinite(p[4]) else lat
+        lon = p[5] if math.isfinite(p[5]) else lon
+        alt = p[6] if math.isfinite(p[6]) else alt
+        if not (abs(lat) <= 90 and abs(lon) <= 180):
+            return DENIED
+        ap.hold_at(ap.home.to_ned(lat, lon, alt), p[3] if math.isfinite(p[3]) else math.nan)
+        return ACCEPTED
+    if cmd == 178:  # DO_CHANGE_SPEED: p2 speed
+        if math.isfinite(p[1]) and p[1] > 0:
+            ap.runner.speed_m_s = p[1]
+            return ACCEPTED
+        return DENIED
+    if cmd == 179:  # DO_SET_HOME: p1 = 1 use current position
+        from .geo import Home
+        if p[0] == 1.0:
+            ap.home = Home(*ap.geodetic)
+        elif all(math.isfinite(v) for v in p[4:7]) and abs(p[4]) <= 90 and abs(p[5]) <= 180:
+            ap.home = Home(p[4], p[5], p[6])
+        else:
+            return DENIED
+        _later(ap, lambda: telemetry.home_position(ap))
+        return ACCEPTED
+    if cmd == 511:  # SET_MESSAGE_INTERVAL: p1 id, p2 µs
+        ok = math.isfinite(p[0]) and math.isfinite(p[1]) and \
+            ap.scheduler.set_interval_us(int(p[0]), p[1], ap.now_s)
+        return ACCEPTED if ok else DENIED
+    if cmd == 510:  # GET_MESSAGE_INTERVAL
+        msg_id = int(p[0])
+        _later(ap, lambda: ap.send("message_interval", message_id=msg_id,
+                                   interval_us=ap.scheduler.interval_us(msg_id)))
+        return ACCEPTED
+    if cmd in (512, 520):  # REQUEST_MESSAGE / legacy REQUEST_AUTOPILOT_CAPABILITIES
+        msg_id = telemetry.AUTOPILOT_VERSION if cmd == 520 else int(p[0])
+        builder = telemetry.BUILDERS.get(msg_id)
+        if builder is None:
+            return DENIED
+        _later(ap, lambda: builder(ap))
+        return ACCEPTED
+    if cmd == 519:  # REQUEST_PROTOCOL_VERSION
+        _later(ap, lambda: ap.send("protocol_version", version=200, min_version=100, max_version=200,
+                                   spec_version_hash=[0] * 8, library_version_hash=[0] * 8))
+        return ACCEPTED
+    return UNSUPPORTED
+
+
+def _arm_refusal(ap: Autopilot) -> str:
+    if not ap.gps_fix:
+        return "no 3D GPS fix"
+    if not ap.prearm_ok:
+        return "battery low"
+    if ap.mode is Mode.OFFBOARD and not ap.offboard_signal:
+        return "no offboard signal"
+    if ap.mode is Mode.MISSION and not ap.runner.valid:
+        return "no valid mission"
+    return ""
+
+
+def _switch(ap: Autopilot, mode: Mode, **kwargs: Any) -> int:
+    why = ap.mode_refusal(mode)
+    if why:
+        ap.statustext(4, f"{mode.label} denied: {why}")
+        return TEMPORARILY_REJECTED
+    ap.set_mode(mode, **kwargs)
+    return ACCEPTED

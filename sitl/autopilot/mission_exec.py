@@ -1,0 +1,231 @@
+"""AUTO.MISSION execution: the stored plan flown item by item, as PX4's navigator does.
+
+Flown: NAV_TAKEOFF (and VTOL_TAKEOFF), NAV_WAYPOINT (hold time p1, acceptance radius p2, yaw
+p4), NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LOITER_TO_ALT, NAV_DELAY, NAV_LAND (and VTOL_LAND),
+NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME. Every other item is skipped with a
+STATUSTEXT. Frames 3/6 are heights above home, 0/5 altitudes AMSL. Lat/lon 0,0 on a take-off,
+land or loiter item means "here" (the Mission Planner convention the test missions use).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from .geo import Home
+from .mission import MissionItem
+from .navigator import Guidance, Rtl, climb, descend, goto, heading_to, horizontal_distance, reached
+from .px4_params import ParamTable
+
+NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5
+MAX_DISTANCE_FROM_HOME_M = 50_000.0
+_HERE_COMMANDS = {17, 19, 21, 22, 31, 84, 85}
+_TAKEOFF, _LAND = {22, 84}, {21, 85}
+Vec3 = tuple[float, float, float]
+
+
+class MissionRunner:
+    """Walks the plan; `guidance()` is called every control tick while in AUTO.MISSION."""
+
+    def __init__(self, params: ParamTable, home: Callable[[], Home],
+                 statustext: Callable[[int, str], None], on_reached: Callable[[int], None],
+                 on_current: Callable[[int], None]) -> None:
+        self.params = params
+        self._home = home
+        self._statustext = statustext
+        self._on_reached = on_reached
+        self._on_current = on_current
+        self.items: list[MissionItem] = []
+        self.current = 0
+        self.state = NO_MISSION
+        self.invalid_reason = ""
+        self.speed_m_s: float | None = None
+        self._jumps: dict[int, int] = {}
+        self._target: Vec3 | None = None
+        self._arrived_s: float | None = None
+        self._rtl: Rtl | None = None
+        self._yaw = math.nan
+
+    # -- plan management -------------------------------------------------------------------
+    def load(self, items: list[MissionItem]) -> None:
+        self.items = list(items)
+        self._jumps.clear()
+        self.speed_m_s = None
+        flagged = [i for i, it in enumerate(self.items) if it.current]
+        self._set_index(flagged[0] if flagged else 0)
+        self.state = NOT_STARTED if self.items else NO_MISSION
+        self.invalid_reason = self._check()
+        if self.invalid_reason:
+            self._statustext(3, self.invalid_reason)
+
+    def _check(self) -> str:
+        """PX4-style feasibility check: every position item within reach of home."""
+        home = self._home()
+        for it in self.items:
+            if it.frame in (0, 3, 5, 6) and it.command in (16, 17, 18, 19, 31) or \
+                    (it.command in _TAKEOFF | _LAND and (it.x, it.y) != (0, 0)):
+                n, e, _ = home.to_ned(it.lat_deg, it.lon_deg, home.alt_m)
+                dist = math.hypot(n, e)
+                if dist > MAX_DISTANCE_FROM_HOME_M:
+                    return f"Mission rejected: item {it.seq} is {dist / 1000:.0f} km from home"
+        return ""
+
+    @property
+    def valid(self) -> bool:
+        return bool(self.items) and not self.invalid_reason
+
+    def set_current(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.items):
+            return False
+        self._set_index(seq)
+        if self.state == COMPLETE:
+            self.state = NOT_STARTED
+        return True
+
+    def _set_index(self, seq: int) -> None:
+        self.current = seq
+        self._target = None
+        self._arrived_s = None
+        self._rtl = None
+        self._on_current(seq)
+
+    def start(self) -> None:
+        if self.state in (NOT_STARTED, PAUSED):
+            self.state = ACTIVE
+        elif self.state == COMPLETE:  # PX4 restarts a finished mission from the top
+            self._set_index(0)
+            self._jumps.clear()
+            self.state = ACTIVE
+
+    def pause(self) -> None:
+        if self.state == ACTIVE:
+            self.state = PAUSED
+
+    # -- execution -------------------------------------------------------------------------
+    def guidance(self, position: Vec3, yaw: float, landed: bool, now_s: float) -> Guidance | None:
+        """Guidance for this tick, or None when the mission is complete (hold)."""
+        if self.state != ACTIVE:
+            return None
+        if math.isnan(self._yaw):
+            self._yaw = yaw
+        for _ in range(64):  # bounded: DO_JUMP loops without NAV items cannot hang the loop
+            if self.current >= len(self.items):
+                self.state = COMPLETE
+                self._statustext(6, "Mission finished")
+                return None
+            item = self.items[self.current]
+            result = self._nav(item, position, landed, now_s)
+            if result is not None:
+                return result
+        return None
+
+    def _advance(self, reached_seq: int | None) -> None:
+        if reached_seq is not None:
+            self._on_reached(reached_seq)
+        if self.current + 1 >= len(self.items):
+            self.current = len(self.items)
+            self._target = None
+            return
+        self._set_index(self.current + 1)
+
+    def _item_position(self, item: MissionItem, position: Vec3) -> Vec3:
+        home = self._home()
+        if (item.x, item.y) == (0, 0) and item.command in _HERE_COMMANDS:
+            n, e = position[0], position[1]
+        else:
+            n, e, _ = home.to_ned(item.lat_deg, item.lon_deg, home.alt_m)
+        height = item.z if item.frame in (3, 6) else item.z - home.alt_m
+        if not math.isfinite(height):
+            height = -position[2]
+        return (n, e, -height)
+
+    def _nav(self, item: MissionItem, position: Vec3, landed: bool, now_s: float) -> Guidance | None:
+        p = self.params
+        cmd = item.command
+        if cmd == 178:  # DO_CHANGE_SPEED: p2 speed, -1 = no change
+            if math.isfinite(item.param2) and item.param2 > 0:
+                self.speed_m_s = item.param2
+            self._advance(None)
+            return None
+        if cmd == 177:  # DO_JUMP: p1 target seq, p2 repeat count (negative = forever)
+            done = self._jumps.get(item.seq, 0)
+            repeat = int(item.param2) if math.isfinite(item.param2) else 0
+            target = int(item.param1) if math.isfinite(item.param1) else -1
+            if 0 <= target < len(self.items) and (repeat < 0 or done < repeat):
+                self._jumps[item.seq] = done + 1
+                self._set_index(target)
+            else:
+                self._advance(None)
+            return None
+        if cmd == 179:  # DO_SET_HOME is applied by the autopilot; nothing to fly
+            self._advance(None)
+            return None
+        if cmd not in (16, 17, 19, 20, 21, 22, 31, 84, 85, 93):
+            self._statustext(6, f"Mission item {item.seq}: command {cmd} not supported, skipped")
+            self._advance(None)
+            return None
+        if landed and cmd not in _TAKEOFF and cmd not in _LAND and self.current == self._first_nav():
+            # On the ground: PX4 takes off to MIS_TAKEOFF_ALT before the first item.
+            return climb(p, position, max(p["MIS_TAKEOFF_ALT"], 1.0), self._yaw)
+        if self._target is None:
+            self._target = self._item_position(item, position)
+            if cmd in _TAKEOFF:
+                height = max(-self._target[2], p["MIS_TAKEOFF_ALT"])
+                self._target = (position[0], position[1], -height)
+        target = self._target
+        if cmd in _TAKEOFF:
+            if reached(p, position, target, 1.0e9):
+                self._advance(item.seq)
+                return None
+            return climb(p, position, -target[2], self._yaw)
+        if cmd in _LAND:
+            if landed and self._arrived_s is not None:
+                self._advance(item.seq)
+                return descend(p, target, position, self._yaw)
+            if horizontal_distance(position, target) > 1.0 and self._arrived_s is None:
+                return goto(p, (target[0], target[1], position[2]), self._heading(position, target),
+                            self.speed_m_s)
+            self._arrived_s = self._arrived_s if self._arrived_s is not None else now_s
+            return descend(p, target, position, self._yaw)
+        if cmd == 20:
+            if self._rtl is None:
+                self._rtl = Rtl(p, position)
+            if landed and self._rtl.phase.name == "LAND":
+                self._advance(item.seq)
+            return self._rtl.guidance(position, self._yaw)
+        if cmd == 93:  # NAV_DELAY: hold here p1 seconds
+            self._target = self._target if self._arrived_s is not None else position
+            target = self._target
+        hold_s = item.param1 if cmd in (16, 19, 93) and math.isfinite(item.param1) else 0.0
+        radius = item.param2 if cmd == 16 and math.isfinite(item.param2) else None
+        if self._arrived_s is None and (cmd == 93 or reached(p, position, target, radius)):
+            self._arrived_s = now_s
+            if cmd == 17:
+                self._on_reached(item.seq)  # loiter forever: reached, but never complete
+        if self._arrived_s is not None and cmd != 17 and now_s - self._arrived_s >= max(0.0, hold_s):
+            self._advance(item.seq)
+            return None
+        return goto(p, target, self._heading(position, target), self.speed_m_s)
+
+    def _heading(self, position: Vec3, target: Vec3) -> float:
+        self._yaw = heading_to(position, target, self._yaw)
+        return self._yaw
+
+    def _first_nav(self) -> int:
+        for i, it in enumerate(self.items):
+            if it.command in (16, 17, 19, 20, 21, 22, 31, 84, 85, 93):
+                return i
+        return -1
+
+    @property
+    def landing(self) -> bool:
+        if self.state != ACTIVE or self.current >= len(self.items):
+            return False
+        cmd = self.items[self.current].command
+        return (cmd in _LAND and self._arrived_s is not None) or \
+            (cmd == 20 and self._rtl is not None and self._rtl.phase.name == "LAND")
+
+    @property
+    def taking_off(self) -> bool:
+        return self.state == ACTIVE and self.current < len(self.items) and \
+            self.items[self.current].command in _TAKEOFF

@@ -1,0 +1,66 @@
+"""PX4 flight modes, their custom_mode encoding and which switches PX4 allows.
+
+custom_mode = (sub_mode << 24) | (main_mode << 16) (PX4 px4_custom_mode.h; facts §1.2).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
+MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED, MAIN_RATTITUDE = 5, 6, 7, 8
+SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
+
+
+class Mode(Enum):
+    """Modes the simulated vehicle flies; value = (main_mode, sub_mode)."""
+
+    POSCTL = (MAIN_POSCTL, 0)
+    OFFBOARD = (MAIN_OFFBOARD, 0)
+    TAKEOFF = (MAIN_AUTO, SUB_TAKEOFF)
+    LOITER = (MAIN_AUTO, SUB_LOITER)
+    MISSION = (MAIN_AUTO, SUB_MISSION)
+    RTL = (MAIN_AUTO, SUB_RTL)
+    LAND = (MAIN_AUTO, SUB_LAND)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return (sub << 24) | (main << 16)
+
+    @property
+    def label(self) -> str:
+        return self.name if self.value[0] != MAIN_AUTO else f"AUTO.{self.name}"
+
+
+_BY_PAIR = {m.value: m for m in Mode}
+# Modes PX4 has but that need a pilot's sticks (RC), which the simulator never has.
+_MANUAL_MAINS = {MAIN_MANUAL, MAIN_ALTCTL, MAIN_ACRO, MAIN_STABILIZED, MAIN_RATTITUDE}
+
+
+class ModeRequest(Enum):
+    OK = 0
+    NEEDS_RC = 1  # a real PX4 mode that cannot be entered without manual control
+    UNKNOWN = 2
+
+
+def decode_mode(main_mode: int, sub_mode: int) -> tuple[ModeRequest, Mode | None]:
+    """Map DO_SET_MODE (p2 = main, p3 = sub) to a Mode.
+
+    AUTO with sub_mode 0 or READY is taken as LOITER (PX4 enters its AUTO default).
+    """
+    if main_mode == MAIN_AUTO and sub_mode in (0, SUB_READY):
+        return ModeRequest.OK, Mode.LOITER
+    if main_mode != MAIN_AUTO:
+        sub_mode = 0
+    mode = _BY_PAIR.get((main_mode, sub_mode))
+    if mode is not None:
+        return ModeRequest.OK, mode
+    if main_mode in _MANUAL_MAINS:
+        return ModeRequest.NEEDS_RC, None
+    return ModeRequest.UNKNOWN, None
+
+
+def decode_custom_mode(custom_mode: int) -> tuple[ModeRequest, Mode | None]:
+    """Map a SET_MODE custom_mode word to a Mode."""
+    return decode_mode((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)

@@ -1,0 +1,103 @@
+"""SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT → simulator setpoints, as PX4's receiver does.
+
+PX4 (mavlink_receiver.cpp, facts §2): each ignored field becomes NaN; the FORCE bit with an
+acceleration is rejected; only LOCAL_NED (1) and BODY_NED (8) frames are accepted; in BODY_NED
+position is dropped and velocity/acceleration are rotated by the vehicle's attitude; a message
+with no finite position, velocity or acceleration component is invalid. A valid message is the
+offboard "proof of life" whatever the mode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
+IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
+IGNORE_AX, IGNORE_AY, IGNORE_AZ = 64, 128, 256
+FORCE_SET = 512
+IGNORE_YAW, IGNORE_YAW_RATE = 1024, 2048
+FRAME_LOCAL_NED, FRAME_BODY_NED = 1, 8
+GLOBAL_FRAMES = {5: "amsl", 6: "relative", 0: "amsl", 3: "relative"}
+
+# Anything beyond this is treated as corrupt rather than a setpoint.
+_MAX_ABS = 1.0e6
+
+Vec3 = tuple[float, float, float]
+NAN3: Vec3 = (math.nan, math.nan, math.nan)
+
+
+@dataclass(frozen=True)
+class OffboardTarget:
+    """A decoded setpoint in local NED; NaN = not given (PX4 semantics)."""
+
+    position_ned_m: Vec3 = NAN3
+    velocity_ned_m_s: Vec3 = NAN3
+    acceleration_ned_m_s2: Vec3 = NAN3
+    yaw_rad: float = math.nan
+    yaw_rate_rad_s: float = math.nan
+
+    @property
+    def type_mask(self) -> int:
+        """The equivalent PX4 type_mask for POSITION_TARGET_LOCAL_NED."""
+        mask = 0
+        bits = ((self.position_ned_m, (IGNORE_X, IGNORE_Y, IGNORE_Z)),
+                (self.velocity_ned_m_s, (IGNORE_VX, IGNORE_VY, IGNORE_VZ)),
+                (self.acceleration_ned_m_s2, (IGNORE_AX, IGNORE_AY, IGNORE_AZ)))
+        for vec, flags in bits:
+            for v, f in zip(vec, flags):
+                if math.isnan(v):
+                    mask |= f
+        if math.isnan(self.yaw_rad):
+            mask |= IGNORE_YAW
+        if math.isnan(self.yaw_rate_rad_s):
+            mask |= IGNORE_YAW_RATE
+        return mask
+
+
+def _pick(values: Vec3, mask: int, flags: tuple[int, int, int]) -> Vec3:
+    return tuple(math.nan if mask & f else float(v) for v, f in zip(values, flags))  # type: ignore[return-value]
+
+
+def _sane(values: Vec3) -> bool:
+    return all(math.isnan(v) or (math.isfinite(v) and abs(v) < _MAX_ABS) for v in values)
+
+
+def rotate(q_wxyz: tuple[float, float, float, float], v: Vec3) -> Vec3:
+    """Rotate body vector v into NED with the body→NED quaternion (w, x, y, z)."""
+    w, x, y, z = q_wxyz
+    vx, vy, vz = v
+    # v' = v + 2w(q×v) + 2q×(q×v)
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
+
+
+def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
+                     acceleration: Vec3, yaw: float, yaw_rate: float,
+                     attitude_wxyz: tuple[float, float, float, float]) -> tuple[OffboardTarget | None, str]:
+    """Decode one SET_POSITION_TARGET_LOCAL_NED; returns (target, "") or (None, reason)."""
+    if frame not in (FRAME_LOCAL_NED, FRAME_BODY_NED):
+        return None, f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {frame} unsupported"
+    pos = _pick(position, type_mask, (IGNORE_X, IGNORE_Y, IGNORE_Z))
+    vel = _pick(velocity, type_mask, (IGNORE_VX, IGNORE_VY, IGNORE_VZ))
+    acc = _pick(acceleration, type_mask, (IGNORE_AX, IGNORE_AY, IGNORE_AZ))
+    yaw_v = math.nan if type_mask & IGNORE_YAW else float(yaw)
+    rate_v = math.nan if type_mask & IGNORE_YAW_RATE else float(yaw_rate)
+    has_acc = any(not math.isnan(a) for a in acc)
+    if type_mask & FORCE_SET and has_acc:
+        return None, "SET_POSITION_TARGET_LOCAL_NED force not supported"
+    if not (_sane(pos) and _sane(vel) and _sane(acc) and _sane((yaw_v, rate_v, 0.0))):
+        return None, "SET_POSITION_TARGET_LOCAL_NED value out of range"
+    if frame == FRAME_BODY_NED:
+        pos = NAN3
+        if any(not math.isnan(v) for v in vel):
+            vel = rotate(attitude_wxyz, tuple(0.0 if math.isnan(v) else v for v in vel))  # type: ignore[arg-type]
+        if has_acc:
+            acc = rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
+    if all(math.isnan(v) for v in pos + vel + acc):
+        return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
+    return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""

@@ -1,0 +1,200 @@
+"""The event loop: lockstep physics on simulated time, paced to K× the wall clock.
+
+Control periods of CONTROL_DT_S simulated seconds run back to back; before each one the
+loop serves the sockets until the period's wall-clock deadline t0 + sim_time / K (absolute
+deadlines, so the pace never drifts). When the machine cannot keep up the loop runs flat
+out and re-bases the deadline instead of bursting to catch up. `speed=0` means as fast as
+possible. Sockets are served between periods, so clients with wall-clock timeouts (MAVSDK:
+0.5 s) are answered promptly at any speed.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from sitl.core.sim import Simulator
+from sitl.core.wind import WindParams
+
+from .autopilot import Autopilot
+from .geo import Home
+from .px4_params import ParamTable
+from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
+
+CONTROL_DT_S = 0.01          # autopilot period (100 Hz), simulated seconds
+PHYSICS_RATE_HZ = 1000.0
+MAX_LAG_S = 0.25             # wall seconds behind schedule before re-basing the pace
+DEFAULT_ENDPOINTS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
+DEFAULT_HOME = Home(47.397742, 8.545594, 488.0)   # PX4 SITL's default home (Zurich)
+
+
+@dataclass
+class SitlConfig:
+    """Everything `python -m sitl` takes on its command line."""
+
+    endpoints: list[str] = field(default_factory=lambda: list(DEFAULT_ENDPOINTS))
+    home: Home = DEFAULT_HOME
+    speed: float = 1.0
+    wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gusts_m_s: float = 0.0
+    seed: int = 0
+    sysid: int = 1
+    params: dict[str, float] = field(default_factory=dict)
+    signing_key: bytes | None = field(default=None, repr=False)
+
+
+class _Fanout:
+    """The `file` of the outgoing encoder: every packet goes to every link."""
+
+    def __init__(self, links: list[Link]) -> None:
+        self.links = links
+        self.sent_packets = 0
+
+    def write(self, data: bytes) -> None:
+        self.sent_packets += 1
+        for link in self.links:
+            link.send(data)
+
+
+class Sitl:
+    """A simulated PX4 vehicle on MAVLink; run in the foreground (`run`) or a thread."""
+
+    def __init__(self, config: SitlConfig) -> None:
+        if not (config.speed >= 0.0 and math.isfinite(config.speed)):
+            raise ValueError("--speed must be a finite number ≥ 0")
+        if not 1 <= config.sysid <= 254:
+            raise ValueError("--sysid must be within 1..254")
+        self.config = config
+        endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
+        params = ParamTable(config.params)
+        wind = _wind_params(config)
+        sim = Simulator(wind=wind, seed=config.seed, rate_hz=PHYSICS_RATE_HZ)
+        self.links: list[Link] = []
+        try:
+            make_parser = make_parser_factory(config.signing_key)
+            for ep in endpoints:
+                self.links.append(Link(ep, make_parser))
+        except OSError:
+            self.close()
+            raise
+        self._fanout = _Fanout(self.links)
+        self.autopilot = Autopilot(sim, self._fanout, home=config.home, sysid=config.sysid,
+                                   params=params, signing_key=config.signing_key)
+        self._steps = int(round(CONTROL_DT_S * PHYSICS_RATE_HZ))
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.lag_rebases = 0
+        self.wall_elapsed_s = 0.0
+        self.lock = threading.Lock()   # held while the loop mutates state; tests read under it
+
+    # -- information ---------------------------------------------------------------------------
+    @property
+    def ports(self) -> list[int]:
+        """Bound local port of every link, in --mavlink order (useful with port 0)."""
+        return [link.bound_port for link in self.links]
+
+    def status_line(self) -> str:
+        h = self.config.home
+        eps = ", ".join(f"{link.endpoint.scheme}://{link.endpoint.host}:"
+                        + (f"{link.endpoint.port}" if link.endpoint.scheme == "udpout" else f"{link.bound_port}")
+                        for link in self.links)
+        speed = "max" if self.config.speed == 0 else f"{self.config.speed:g}x"
+        signed = ", signed" if self.config.signing_key is not None else ""
+        return (f"sitl: PX4 quadrotor sysid {self.config.sysid} on {eps}; home {h.lat_deg:.7f},"
+                f"{h.lon_deg:.7f},{h.alt_m:.1f}; speed {speed}{signed}")
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def start(self) -> "Sitl":
+        """Run the loop in a daemon thread; `stop()` ends it."""
+        self._thread = threading.Thread(target=self.run, name="sitl", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout_s)
+        self.close()
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    def __enter__(self) -> "Sitl":
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.stop()
+
+    # -- inbound ---------------------------------------------------------------------------------
+    def feed(self, data: bytes, address: Any = ("127.0.0.1", 9), link_index: int = 0) -> int:
+        """Hand raw bytes to a link's parser as if they came from `address`; returns msgs handled."""
+        msgs = self.links[link_index].feed(data, address)
+        for msg, _peer in msgs:
+            self._handle(msg)
+        return len(msgs)
+
+    def _handle(self, msg: Any) -> None:
+        try:
+            self.autopilot.handle(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
+        except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
+            self.autopilot.handler_errors = getattr(self.autopilot, "handler_errors", 0) + 1
+            self.autopilot.last_handler_error = repr(error)
+
+    def _serve(self, timeout_s: float) -> None:
+        socks = [s for link in self.links for s in link.sockets()]
+        try:
+            readable, _, _ = select.select(socks, [], [], max(0.0, timeout_s))
+        except (OSError, ValueError):
+            readable = []
+        for sock in readable:
+            for link in self.links:
+                if sock in link.sockets():
+                    with self.lock:
+                        for msg, _peer in link.poll(sock):
+                            self._handle(msg)
+                    break
+        with self.lock:
+            self.autopilot.protocol.poll()
+
+    # -- the loop ----------------------------------------------------------------------------------
+    def run(self) -> None:
+        speed = self.config.speed
+        ap = self.autopilot
+        wall0 = time.monotonic()
+        sim0 = ap.now_s
+        start_wall = wall0
+        try:
+            while not self._stop.is_set():
+                if speed > 0:
+                    deadline = wall0 + (ap.now_s + CONTROL_DT_S - sim0) / speed
+                    while True:
+                        remaining = deadline - time.monotonic()
+                        if remaining <= 0 or self._stop.is_set():
+                            break
+                        self._serve(min(remaining, 0.05))
+                    if -remaining > MAX_LAG_S:
+                        wall0, sim0 = time.monotonic(), ap.now_s
+                        self.lag_rebases += 1
+                    if remaining < 0:
+                        self._serve(0.0)
+                else:
+                    self._serve(0.0)
+                with self.lock:
+                    ap.tick(CONTROL_DT_S, self._steps)
+        finally:
+            self.wall_elapsed_s = time.monotonic() - start_wall
+
+
+def _wind_params(config: SitlConfig) -> WindParams:
+    fields = WindParams.__dataclass_fields__
+    kwargs: dict[str, Any] = {}
+    if "steady_ned_m_s" in fields:
+        kwargs["steady_ned_m_s"] = tuple(config.wind_ned_m_s)
+    if config.gusts_m_s > 0 and "turbulence_w20_m_s" in fields:
+        kwargs["turbulence_w20_m_s"] = config.gusts_m_s
+    return WindParams(**kwargs)
