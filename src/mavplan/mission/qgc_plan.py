@@ -38,7 +38,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -166,8 +166,21 @@ def _rally_items(source: Path, rally: dict) -> list[MissionItem]:
     return items
 
 
-def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
-    """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
+@dataclass(frozen=True)
+class PlanContents:
+    """What a .plan holds, before the mission semantics are applied."""
+
+    home: GeodeticPoint
+    home_alt_known: bool
+    items: tuple[MissionItem, ...]
+    fence: tuple[MissionItem, ...]
+    rally: tuple[MissionItem, ...]
+    limits: Limits
+    autopilot: int | None
+
+
+def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
+    """Parse and version-check a .plan file. Raises InputError."""
     source = Path(path)
     if text is None:
         text = source.read_text(encoding="utf-8-sig", errors="replace")
@@ -192,7 +205,8 @@ def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
     raw_home = mission.get("plannedHomePosition")
     lat, lon = _latlon(source, raw_home, "plannedHomePosition")
     raw_alt = raw_home[2] if len(raw_home) > 2 else None
-    home_alt_known = isinstance(raw_alt, (int, float)) and not isinstance(raw_alt, bool)
+    home_alt_known = (isinstance(raw_alt, (int, float)) and not isinstance(raw_alt, bool)
+                      and math.isfinite(raw_alt))
     alt = float(raw_alt) if home_alt_known else 0.0
     home = GeodeticPoint(lat, lon, alt)
     if (lat, lon) == (0.0, 0.0):
@@ -206,10 +220,18 @@ def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
         limits = replace(limits, horizontal_speed_m_s=min(limits.horizontal_speed_m_s,
                                                            float(hover)))
     firmware = mission.get("firmwareType")
-    return build_mission(source, home, items, home_alt_known=home_alt_known,
-                         limits=limits, name=source.stem,
-                         fence=_fence_items(source, fence), rally=_rally_items(source, rally),
-                         autopilot=firmware if isinstance(firmware, int) else None)
+    return PlanContents(home, home_alt_known, tuple(items),
+                        tuple(_fence_items(source, fence)), tuple(_rally_items(source, rally)),
+                        limits, firmware if isinstance(firmware, int) else None)
+
+
+def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
+    """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
+    source = Path(path)
+    plan = read_qgc_plan(source, text)
+    return build_mission(source, plan.home, plan.items, home_alt_known=plan.home_alt_known,
+                         limits=plan.limits, name=source.stem, fence=plan.fence,
+                         rally=plan.rally, autopilot=plan.autopilot)
 
 
 def _json_number(value: float) -> float | None:
