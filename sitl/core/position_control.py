@@ -116,7 +116,9 @@ class PositionControl:
         integ = (self.int_n, self.int_e, self.int_d)
         verr = [0.0, 0.0, 0.0]
         acc = [0.0, 0.0, 0.0]
-        speed_sp = math.sqrt(sum(c * c for c in vsp if _isfinite(c)))
+        # drag at the feedforward velocity only: drag on the P-made velocity would overshoot steps
+        vff = [c if _isfinite(c) else 0.0 for c in vel_sp]
+        drag = self.drag_ff_lin + self.drag_ff_quad * math.sqrt(vff[0] * vff[0] + vff[1] * vff[1] + vff[2] * vff[2])
         for i in range(3):
             ev = vsp[i] - vel[i]
             verr[i] = ev
@@ -125,8 +127,7 @@ class PositionControl:
             # derivative (PX4 differentiates the measurement only, which fights feedforward)
             a_vel = ev * kp[i] + integ[i] - (self.vdot[i] - (a_ff if _isfinite(a_ff) else 0.0)) * kd[i]
             if _isfinite(a_vel):
-                # drag the airframe will feel at the commanded velocity (still-air estimate)
-                a_vel += self.drag_ff_lin * vsp[i] + self.drag_ff_quad * speed_sp * vsp[i]
+                a_vel += drag * vff[i]  # still-air estimate of the airframe's drag
                 acc[i] = a_vel + a_ff if _isfinite(a_ff) else a_vel
             else:
                 acc[i] = a_ff if _isfinite(a_ff) else 0.0

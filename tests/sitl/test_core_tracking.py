@@ -1,0 +1,137 @@
+"""Closed-loop tracking of smooth references with position + velocity + acceleration feedforward."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from sitl.core.sim import Setpoint, SimResult, SimStatus, simulate
+
+Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def _smoothstep(x: float) -> tuple[float, float, float]:
+    """Quintic 0→1 with zero velocity and acceleration at both ends: (s, s', s'')."""
+    x = min(max(x, 0.0), 1.0)
+    return (
+        10 * x**3 - 15 * x**4 + 6 * x**5,
+        30 * x**2 - 60 * x**3 + 30 * x**4,
+        60 * x - 180 * x**2 + 120 * x**3,
+    )
+
+
+def circle_reference(radius_m: float, speed_m_s: float, ramp_s: float, hold_s: float) -> tuple[Reference, float]:
+    """Circle at 10 m altitude whose angle follows a quintic speed-up, a cruise, a slow-down."""
+    omega = speed_m_s / radius_m
+
+    def angle(t: float) -> tuple[float, float, float]:
+        # θ' = ω·s((t)/ramp) up, ω cruising, ω·(1 - s(...)) down; θ in closed form
+        if t < ramp_s:
+            x = t / ramp_s
+            integral = ramp_s * (2.5 * x**4 - 3 * x**5 + x**6)
+            s, ds, _ = _smoothstep(x)
+            return omega * integral, omega * s, omega * ds / ramp_s
+        th_up = omega * ramp_s * 0.5
+        if t < ramp_s + hold_s:
+            return th_up + omega * (t - ramp_s), omega, 0.0
+        x = min((t - ramp_s - hold_s) / ramp_s, 1.0)
+        integral = ramp_s * (x - (2.5 * x**4 - 3 * x**5 + x**6))
+        s, ds, _ = _smoothstep(x)
+        return th_up + omega * hold_s + omega * integral, omega * (1 - s), -omega * ds / ramp_s
+
+    def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        th, thd, thdd = angle(t)
+        c, s = math.cos(th), math.sin(th)
+        p = np.array([radius_m * s, radius_m * (1 - c), -10.0])
+        v = np.array([radius_m * c * thd, radius_m * s * thd, 0.0])
+        a = np.array([
+            -radius_m * s * thd**2 + radius_m * c * thdd,
+            radius_m * c * thd**2 + radius_m * s * thdd,
+            0.0,
+        ])
+        return p, v, a
+
+    return ref, 2 * ramp_s + hold_s
+
+
+def _quintic(p0, v0, a0, p1, v1, a1, T):  # (3,) each → coefficients (6, 3), highest power first
+    A = np.array([
+        [0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 1, 0], [0, 0, 0, 2, 0, 0],
+        [T**5, T**4, T**3, T**2, T, 1], [5 * T**4, 4 * T**3, 3 * T**2, 2 * T, 1, 0],
+        [20 * T**3, 12 * T**2, 6 * T, 2, 0, 0],
+    ])
+    return np.linalg.solve(A, np.vstack([p0, v0, a0, p1, v1, a1]))
+
+
+def random_quintic_reference(seed: int, n_knots: int = 6) -> tuple[Reference, float, float]:
+    """Piecewise quintic through random knots (C2), at rest at both ends; peak speed ≤ 8 m/s."""
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.uniform(-25, 25, size=(n_knots, 3)) * [1, 1, 0.15], axis=0)
+    pts[:, 2] += -15.0 - pts[:, 2].max()  # everything at least 15 m up
+    vel = rng.uniform(-5, 5, size=(n_knots, 3)) * [1, 1, 0.2]
+    acc = rng.uniform(-1.5, 1.5, size=(n_knots, 3)) * [1, 1, 0.2]
+    vel[[0, -1]] = 0.0
+    acc[[0, -1]] = 0.0
+    durations = np.linalg.norm(np.diff(pts, axis=0), axis=1) / 5.0 + 1.0
+    for _ in range(50):
+        coefs = [_quintic(pts[k], vel[k], acc[k], pts[k + 1], vel[k + 1], acc[k + 1], durations[k]) for k in range(n_knots - 1)]
+        peak = []
+        for k, c in enumerate(coefs):
+            t = np.linspace(0, durations[k], 200)
+            dc = np.array([5, 4, 3, 2, 1])[:, None] * c[:5]
+            v = np.stack([np.polyval(dc[:, i], t) for i in range(3)], axis=1)
+            ddc = np.array([4, 3, 2, 1])[:, None] * dc[:4]
+            a = np.stack([np.polyval(ddc[:, i], t) for i in range(3)], axis=1)
+            peak.append((np.linalg.norm(v, axis=1).max(), np.linalg.norm(a, axis=1).max()))
+        bad = [k for k, (vm, am) in enumerate(peak) if vm > 8.0 or am > 5.0]
+        if not bad:
+            break
+        durations[bad] *= 1.15
+    breaks = np.concatenate([[0.0], np.cumsum(durations)])
+    max_speed = max(vm for vm, _ in peak)
+
+    def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = int(min(max(np.searchsorted(breaks, t, side="right") - 1, 0), n_knots - 2))
+        tau = min(max(t - breaks[k], 0.0), durations[k])
+        c = coefs[k]
+        p = np.array([np.polyval(c[:, i], tau) for i in range(3)])
+        dc = np.array([5, 4, 3, 2, 1])[:, None] * c[:5]
+        v = np.array([np.polyval(dc[:, i], tau) for i in range(3)])
+        ddc = np.array([4, 3, 2, 1])[:, None] * dc[:4]
+        a = np.array([np.polyval(ddc[:, i], tau) for i in range(3)])
+        return p, v, a
+
+    return ref, float(breaks[-1]), float(max_speed)
+
+
+def fly(ref: Reference, duration_s: float) -> tuple[SimResult, np.ndarray]:
+    def setpoint(t: float) -> Setpoint:
+        p, v, a = ref(t)
+        return Setpoint(tuple(p), tuple(v), tuple(a))
+
+    p0 = tuple(ref(0.0)[0])
+    result = simulate(setpoint, duration_s, hovering=True, initial_position_ned_m=p0)
+    reference = np.array([ref(t)[0] for t in result.time_s])
+    return result, np.linalg.norm(result.position_ned_m - reference, axis=1)
+
+
+def test_circle_at_8_m_s_is_tracked_within_5_cm_rms() -> None:
+    ref, duration = circle_reference(radius_m=20.0, speed_m_s=8.0, ramp_s=4.0, hold_s=8.0)
+    result, err = fly(ref, duration + 1.0)
+    assert result.status is SimStatus.COMPLETED
+    speed = np.linalg.norm(result.velocity_ned_m_s, axis=1)
+    assert speed.max() > 7.9  # the vehicle really flew at 8 m/s
+    assert math.sqrt(np.mean(err**2)) <= 0.05
+    assert err.max() <= 0.2
+
+
+def test_random_quintic_is_tracked_within_5_cm_rms() -> None:
+    for seed in (2, 8):
+        ref, duration, max_speed = random_quintic_reference(seed)
+        assert 6.0 < max_speed <= 8.0
+        result, err = fly(ref, duration + 1.0)
+        assert result.status is SimStatus.COMPLETED
+        assert math.sqrt(np.mean(err**2)) <= 0.05, seed
+        assert err.max() <= 0.2, seed
