@@ -1,7 +1,7 @@
 """Mission → Plan: the trajectory through the mission's waypoints, its yaw schedule and metrics.
 
 `compile_mission` hands the waypoints, fixed speeds (as velocities along the path's
-bisector), holds, limits and weights to `mavplan.trajectory.timing.build_trajectory`,
+bisector), holds, limits and weights to `mavplan.trajectory.build.build_trajectory`,
 then adds what the Plan needs beyond the trajectory:
 
 Yaw schedule (`yaw_schedule`): the vehicle faces its direction of travel (the heading of
@@ -26,9 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mavplan.errors import InfeasibleError, InputError
-from mavplan.mission.model import Mission
+from mavplan.mission.model import Limits, Mission
 from mavplan.plan import Plan, PlanMetrics, YawSchedule
-from mavplan.trajectory.extrema import QUANTITIES, segment_maxima
+from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.quintic import acceleration_energy
 
@@ -43,7 +43,7 @@ def compile_mission(mission: Mission) -> Plan:
     limit, or InputError for a mission with nothing to fly.
     """
     from mavplan.trajectory.junctions import bisector_velocities
-    from mavplan.trajectory.timing import build_trajectory
+    from mavplan.trajectory.build import build_trajectory
 
     source = mission.source_path
     wps = mission.waypoints
@@ -58,7 +58,8 @@ def compile_mission(mission: Mission) -> Plan:
     try:
         velocities = bisector_velocities(positions, speeds)
         trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
-                                              weights=mission.weights)
+                                              c3=mission.weights.c3)
+        verify_limits(trajectory, mission.limits, report.motion_segment_index)
     except InfeasibleError as error:
         raise _located(error, mission) from None
     return plan_from_trajectory(mission, trajectory, report.waypoint_times_s)
@@ -158,15 +159,21 @@ def path_length_m(trajectory: PiecewiseQuintic, chunk: int = 20_000) -> float:
     return total
 
 
+def _peaks(trajectory: PiecewiseQuintic) -> tuple[dict[str, float], dict[str, int]]:
+    """Exact peak of every limited quantity, and the trajectory segment holding it."""
+    maxima = segment_maxima(trajectory.coefficients, trajectory.durations_s, prefilter=False)
+    where = maxima.value.argmax(axis=1)
+    return ({name: float(maxima.value[q, where[q]]) for q, name in enumerate(QUANTITIES)},
+            {name: int(where[q]) for q, name in enumerate(QUANTITIES)})
+
+
 def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int) -> PlanMetrics:
     """Duration, path length, energy and exact peaks of `trajectory`."""
-    durations = trajectory.durations_s
-    maxima = segment_maxima(trajectory.coefficients, durations, prefilter=False)
-    peak = {name: float(maxima.value[q].max()) for q, name in enumerate(QUANTITIES)}
+    peak, _ = _peaks(trajectory)
     return PlanMetrics(
         segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
         duration_s=float(trajectory.duration_s), path_length_m=path_length_m(trajectory),
-        energy_m2_s3=float(acceleration_energy(trajectory.coefficients, durations).sum()),
+        energy_m2_s3=float(acceleration_energy(trajectory.coefficients, trajectory.durations_s).sum()),
         peak_horizontal_speed_m_s=peak["horizontal_speed_m_s"],
         peak_vertical_speed_m_s=peak["vertical_speed_m_s"],
         peak_horizontal_acceleration_m_s2=peak["horizontal_acceleration_m_s2"],
@@ -174,7 +181,57 @@ def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int) -> PlanMetri
         peak_tilt_deg=peak["tilt_deg"])
 
 
+def verify_limits(trajectory: PiecewiseQuintic, limits: Limits,
+                  motion_segment_index: NDArray[np.intp] | None = None,
+                  source: str | Path | None = None, rel_tol: float = 1e-9) -> None:
+    """Independent exact check of every limit; InfeasibleError naming the segment (motion
+    segment, i.e. waypoint k → k+1, when `motion_segment_index` maps them) and the limit."""
+    peak, where = _peaks(trajectory)
+    for q, name in enumerate(QUANTITIES):
+        limit = float(limit_vector(limits)[q])
+        if peak[name] > limit * (1.0 + rel_tol):
+            seg = where[name]
+            if motion_segment_index is not None:
+                hits = np.flatnonzero(np.asarray(motion_segment_index) == seg)
+                seg = int(hits[0]) if hits.size else seg
+            raise InfeasibleError(f"the trajectory reaches {peak[name]:.4f}, above the limit "
+                                  f"{limit:.4f}", segment=seg, limit=name, source=source)
+
+
 def compile_file(path: str | Path) -> Plan:
     """load_mission + compile_mission."""
     from mavplan.mission.loader import load_mission
     return compile_mission(load_mission(path))
+
+
+_PEAK_LABELS = {
+    "horizontal_speed_m_s": "horizontal speed (m/s)",
+    "vertical_speed_m_s": "vertical speed (m/s)",
+    "horizontal_acceleration_m_s2": "horizontal acceleration (m/s²)",
+    "vertical_acceleration_m_s2": "vertical acceleration (m/s²)",
+    "tilt_deg": "tilt (deg)",
+}
+
+
+def plan_report(plan: Plan) -> str:
+    """The short text report `mavplan compile` prints (several lines, no trailing newline)."""
+    m = plan.metrics
+    holds = int(np.count_nonzero(plan.waypoint_hold_s > 0))
+    lines = [
+        f"mission   {plan.name}" + (f"  ({plan.source})" if plan.source else ""),
+        f"segments  {m.segment_count} ({m.waypoint_count} waypoints, {holds} "
+        f"hold{'s' if holds != 1 else ''})",
+        f"duration  {m.duration_s:.2f} s",
+        f"distance  {m.path_length_m:.1f} m",
+        f"energy    {m.energy_m2_s3:.4g} m²/s³ (∫‖a‖²dt)",
+        f"end       {plan.end_action.value}",
+        f"{'peak':<32}{'value':>9}{'limit':>9}{'margin':>9}",
+    ]
+    for name, (peak, limit, margin) in m.margins(plan.limits).items():
+        lines.append(f"  {_PEAK_LABELS[name]:<30}{peak:>9.3f}{limit:>9.3f}{margin:>9.3f}")
+    if plan.not_flown:
+        lines.append(f"items kept but not flown: {len(plan.not_flown)}")
+        lines += [f"  item {n.item.seq}: {n.reason}" for n in plan.not_flown]
+    else:
+        lines.append("items kept but not flown: none")
+    return "\n".join(lines)

@@ -12,6 +12,8 @@ from mavplan.errors import MavplanError
 
 # Subcommand modules in the order `mavplan --help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
+    "mavplan.cli.compile_cmd",
+    "mavplan.cli.export_cmd",
     "mavplan.cli.replay_cmd",
     "mavplan.cli.report_cmd",
 )
