@@ -51,4 +51,4 @@ def test_example_compiles(missions_dir: Path, name: str) -> None:
     mission = load_mission(missions_dir / name)
     plan = compiler.compile_mission(mission)
     assert plan.waypoints_ned_m.shape == (len(mission.waypoints), 3)
-    assert plan.trajectory.breakpoints[-1] > 10.0
+    assert plan.trajectory.duration_s > 10.0

@@ -122,6 +122,19 @@ def _check_version(source: Path, section: Any, name: str, expected: int) -> None
                          f"{expected})", item=name)
 
 
+def _list(source: Path, value: Any, where: str) -> list:
+    if not isinstance(value, list):
+        raise InputError(source, f"expected a list, got {type(value).__name__}", item=where)
+    return value
+
+
+def _dict(source: Path, value: Any, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(source, f"expected an object, got {type(value).__name__}",
+                         item=where)
+    return value
+
+
 def _latlon(source: Path, point: Any, where: str, size: int = 2) -> list[float]:
     if (not isinstance(point, list) or len(point) < size
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -133,23 +146,30 @@ def _latlon(source: Path, point: Any, where: str, size: int = 2) -> list[float]:
 
 def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
     items: list[MissionItem] = []
-    for p_index, polygon in enumerate(fence.get("polygons", [])):
+    for p_index, polygon in enumerate(_list(source, fence.get("polygons", []),
+                                            "geoFence polygons")):
+        where = f"geoFence polygon {p_index}"
+        polygon = _dict(source, polygon, where)
         inclusion = polygon.get("inclusion", True) is not False
-        vertices = polygon.get("polygon", [])
+        vertices = _list(source, polygon.get("polygon", []), where)
         command = (C.NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion
                    else C.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
         for vertex in vertices:
-            lat, lon = _latlon(source, vertex, f"geoFence polygon {p_index}")
+            lat, lon = _latlon(source, vertex, where)
             items.append(MissionItem(seq=len(items), frame=0, command=command,
                                      param1=float(len(vertices)), x=lat, y=lon,
                                      mission_type=1))
-    for c_index, circle in enumerate(fence.get("circles", [])):
-        body = circle.get("circle", {})
-        lat, lon = _latlon(source, body.get("center"), f"geoFence circle {c_index}")
+    for c_index, circle in enumerate(_list(source, fence.get("circles", []),
+                                           "geoFence circles")):
+        where = f"geoFence circle {c_index}"
+        circle = _dict(source, circle, where)
+        body = _dict(source, circle.get("circle"), where)
+        lat, lon = _latlon(source, body.get("center"), where)
         radius = body.get("radius")
-        if not isinstance(radius, (int, float)) or not math.isfinite(radius) or radius <= 0:
+        if (isinstance(radius, bool) or not isinstance(radius, (int, float))
+                or not math.isfinite(radius) or radius <= 0):
             raise InputError(source, f"radius must be a positive number, got {radius!r}",
-                             item=f"geoFence circle {c_index}")
+                             item=where)
         command = (C.NAV_FENCE_CIRCLE_INCLUSION if circle.get("inclusion")
                    else C.NAV_FENCE_CIRCLE_EXCLUSION)
         items.append(MissionItem(seq=len(items), frame=0, command=command,
@@ -159,7 +179,7 @@ def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
 
 def _rally_items(source: Path, rally: dict) -> list[MissionItem]:
     items = []
-    for index, point in enumerate(rally.get("points", [])):
+    for index, point in enumerate(_list(source, rally.get("points", []), "rallyPoints")):
         lat, lon, alt = _latlon(source, point, f"rally point {index}", size=3)
         items.append(MissionItem(seq=index, frame=3, command=C.NAV_RALLY_POINT, x=lat,
                                  y=lon, z=alt, mission_type=2, current=int(index == 0)))
