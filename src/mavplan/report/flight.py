@@ -60,6 +60,15 @@ class Flight:
     seq_lost: int
     seq_expected: int
     end_s: float
+    # Vehicle-clock data for plan comparison (None when absent): LOCAL_POSITION_NED as
+    # (t_vehicle_s (k,), position (k, 3), velocity (k, 3)); position setpoints sent to the
+    # vehicle as (m, 4) [t_vehicle_s, x, y, z]; log time = clock_fit[0] + clock_fit[1]·vehicle_s.
+    local: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    setpoints: np.ndarray | None = None
+    clock_fit: tuple[float, float] = (0.0, 1.0)
+
+    def vehicle_to_log_s(self, vehicle_s: float) -> float:
+        return self.clock_fit[0] + self.clock_fit[1] * vehicle_s
 
 
 def _enum_name(enum: str, value: int) -> str:
@@ -138,6 +147,29 @@ def _seq_loss(tlog: Tlog, sysid: int | None, compid: int | None) -> tuple[int, i
     return lost, int(rows.size) + lost
 
 
+def _vehicle_clock(tlog: Tlog, sysid: int | None, compid: int | None, t0: int
+                   ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None,
+                              tuple[float, float]]:
+    lpn = tlog.select("LOCAL_POSITION_NED", sysid=sysid, compid=compid)
+    if len(lpn) < 2:
+        return None, None, (0.0, 1.0)
+    boot_s = lpn["time_boot_ms"] * 1e-3
+    log_s = (lpn.time_us - t0) * 1e-6
+    rate, intercept = np.polyfit(boot_s, log_s, 1) if np.ptp(boot_s) > 0 else (1.0, 0.0)
+    local = (boot_s, np.stack([lpn["x"], lpn["y"], lpn["z"]], axis=1).astype(np.float64),
+             np.stack([lpn["vx"], lpn["vy"], lpn["vz"]], axis=1).astype(np.float64))
+    sp = tlog.select("SET_POSITION_TARGET_LOCAL_NED")
+    mask = ((sp["type_mask"] & 0b111) == 0) & (sp["coordinate_frame"] == 1)
+    if sysid is not None:
+        mask &= sp["target_system"] == sysid
+    setpoints = None
+    if mask.sum() >= 10:
+        setpoints = np.stack([sp["time_boot_ms"][mask] * 1e-3, sp["x"][mask], sp["y"][mask],
+                              sp["z"][mask]], axis=1).astype(np.float64)
+        setpoints = setpoints[np.argsort(setpoints[:, 0], kind="stable")]
+    return local, setpoints, (float(intercept), float(rate))
+
+
 def extract_flight(tlog: Tlog) -> Flight:
     stats = tlog.stats()
     t0 = stats.first_time_us or 0
@@ -172,6 +204,7 @@ def extract_flight(tlog: Tlog) -> Flight:
     gaps = np.diff(times) * 1e-6
     big = np.flatnonzero(gaps > GAP_S)
     lost, expected = _seq_loss(tlog, sysid, compid)
+    local, setpoints, clock_fit = _vehicle_clock(tlog, sysid, compid, t0)
     return Flight(
         stats=stats, start_time_us=t0, sysid=sysid, compid=compid,
         vehicle_type=vehicle_type, autopilot=autopilot, track=_track(tlog, sysid, compid, t0),
@@ -183,4 +216,5 @@ def extract_flight(tlog: Tlog) -> Flight:
                                            text["text"].tolist())],
         system_status=system_status,
         telemetry_gaps=[(float((times[i] - t0) * 1e-6), float(gaps[i])) for i in big],
-        seq_lost=lost, seq_expected=expected, end_s=stats.duration_s)
+        seq_lost=lost, seq_expected=expected, end_s=stats.duration_s,
+        local=local, setpoints=setpoints, clock_fit=clock_fit)

@@ -1,0 +1,121 @@
+"""`mavplan report --plan`: alignment, tracking error and miss distances on logs of known flights."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pymap3d
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as apm
+
+from mavplan.cli.main import main
+from mavplan.compiler import compile_mission
+from mavplan.mission import load_mission
+from mavplan.plan import save_plan
+from mavplan.report.build import build_report
+from mavplan.tlog import TlogWriter
+
+LOG_START_US = 1_750_000_000_000_000
+PX4_OFFBOARD = 6 << 16
+
+
+@pytest.fixture(scope="module")
+def plan(missions_dir: Path):  # type: ignore[no-untyped-def]
+    return compile_mission(load_mission(missions_dir / "campus_loop.waypoints"))
+
+
+def _flight_log(path: Path, plan, *, start_s: float, east_offset_m: float = 0.0,  # type: ignore[no-untyped-def]
+                lag_s: float = 0.0, setpoints: bool = False,
+                local_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+    """A PX4 quad that flies `plan` starting `start_s` into the log, `lag_s` behind it.
+
+    Telemetry at 10 Hz (GLOBAL_POSITION_INT, LOCAL_POSITION_NED), heartbeat 1 Hz, and with
+    `setpoints` the 50 Hz SET_POSITION_TARGET_LOCAL_NED stream a GCS would send."""
+    vehicle = apm.MAVLink(None, srcSystem=1, srcComponent=1)
+    gcs = apm.MAVLink(None, srcSystem=255, srcComponent=190)
+    home = plan.home
+    boot_offset_s = 100.0  # the vehicle booted 100 s before the log started
+    log_s = np.arange(int((start_s + plan.duration_s + 3.0) * 50)) / 50.0
+    flown_t = log_s - start_s - lag_s
+    tau = np.clip(flown_t, 0.0, plan.duration_s)
+    p = plan.evaluate(tau, 0) + np.array([0.0, east_offset_m, 0.0])
+    v = plan.evaluate(tau, 1) * ((flown_t > 0) & (flown_t < plan.duration_s))[:, None]
+    lat, lon, alt = pymap3d.ned2geodetic(p[:, 0], p[:, 1], p[:, 2], home.lat_deg, home.lon_deg,
+                                         home.alt_m)
+    q = p + np.asarray(local_offset)
+    s = plan.evaluate(np.clip(log_s - start_s, 0.0, plan.duration_s), 0) + np.asarray(local_offset)
+    with TlogWriter(path) as log:
+        for k, ls in enumerate(log_s.tolist()):
+            t_us = LOG_START_US + int(round(ls * 1e6))
+            boot_ms = int(round((ls + boot_offset_s) * 1000))
+            if k % 50 == 0:
+                hb = vehicle.heartbeat_encode(2, 12, 1 | 128, PX4_OFFBOARD, 4)
+                log.write(bytes(hb.pack(vehicle)), t_us)
+            if k % 5 == 0:
+                vi = (v[k] * 100).astype(int).tolist()
+                gpi = vehicle.global_position_int_encode(
+                    boot_ms, int(round(lat[k] * 1e7)), int(round(lon[k] * 1e7)),
+                    int(alt[k] * 1000), int(-p[k, 2] * 1000), *vi, 0)
+                log.write(bytes(gpi.pack(vehicle)), t_us)
+                lpn = vehicle.local_position_ned_encode(boot_ms, *q[k].tolist(), *v[k].tolist())
+                log.write(bytes(lpn.pack(vehicle)), t_us + 1)
+            if setpoints and ls >= start_s - 1.0:
+                msg = gcs.set_position_target_local_ned_encode(boot_ms, 1, 1, 1, 0b110111111000,
+                                                               *s[k].tolist(), 0, 0, 0, 0, 0, 0,
+                                                               0, 0)
+                log.write(bytes(msg.pack(gcs)), t_us + 2, outgoing=True)
+
+
+def test_track_fit_finds_start_and_offset(tmp_path: Path, plan) -> None:  # type: ignore[no-untyped-def]
+    log = tmp_path / "auto.tlog"
+    _flight_log(log, plan, start_s=7.3, east_offset_m=0.5)
+    report = build_report(log, tmp_path / "r", plan_path=_saved(plan, tmp_path))
+    p = report["plan"]
+    assert p["alignment"] == "track fit"
+    assert abs(p["t0_s"] - 7.3) < 0.05
+    assert abs(p["rms_tracking_error_m"] - 0.5) < 0.05
+    # A track shifted 0.5 m sideways passes each waypoint within 0.5 m (closer at turns).
+    assert all(0.0 <= m <= 0.52 for m in p["waypoint_miss_m"])
+    assert sum(m > 0.45 for m in p["waypoint_miss_m"]) >= 3
+    for key in ("plan_track", "tracking_error", "waypoint_miss", "acceleration", "track"):
+        assert (tmp_path / "r" / f"{key}.png").stat().st_size > 10_000
+
+
+def _saved(plan, folder: Path) -> Path:  # type: ignore[no-untyped-def]
+    path = folder / "flight.mavplan.json"
+    if not path.exists():
+        save_plan(plan, path)
+    return path
+
+
+def test_setpoint_alignment_on_vehicle_clock(tmp_path: Path, plan,  # type: ignore[no-untyped-def]
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "fly.tlog"
+    _flight_log(log, plan, start_s=4.0, lag_s=0.4, setpoints=True, local_offset=(3.0, -2.0, 0.5))
+    plan_file = _saved(plan, tmp_path)
+    assert main(["report", str(log), "--plan", str(plan_file), "-o", str(tmp_path / "o"),
+                 "--json", "--no-plots"]) == 0
+    p = json.loads(capsys.readouterr().out)["plan"]
+    assert p["alignment"] == "setpoints (vehicle clock)"
+    assert abs(p["t0_s"] - 4.0) < 0.02
+    # Flying 0.4 s late: the error is the plan's own displacement over 0.4 s.
+    tau = np.arange(0.0, plan.duration_s, 0.1)
+    lagged = np.linalg.norm(plan.evaluate(np.clip(tau - 0.4, 0, None), 0) - plan.evaluate(tau, 0),
+                            axis=1)
+    assert abs(p["max_tracking_error_m"] - lagged.max()) < 0.1
+    assert abs(p["rms_tracking_error_m"] - math.sqrt(np.mean(lagged ** 2))) < 0.1
+    assert max(p["waypoint_miss_m"]) < 0.5
+
+
+def test_bad_plan_file_is_an_input_error(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                         plan) -> None:  # type: ignore[no-untyped-def]
+    log = tmp_path / "auto.tlog"
+    _flight_log(log, plan, start_s=1.0)
+    bad = tmp_path / "bad.mavplan.json"
+    bad.write_text("{not json")
+    assert main(["report", str(log), "--plan", str(bad), "-o", str(tmp_path / "x")]) == 2
+    assert "bad.mavplan.json" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
