@@ -52,3 +52,12 @@ def test_example_compiles(missions_dir: Path, name: str) -> None:
     plan = compiler.compile_mission(mission)
     assert plan.waypoints_ned_m.shape == (len(mission.waypoints), 3)
     assert plan.trajectory.duration_s > 10.0
+
+
+def test_example_wpl_loads_in_pymavlink(missions_dir: Path) -> None:
+    from pymavlink import mavwp
+
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(missions_dir / "campus_loop.waypoints")) == 10
+    assert [loader.wp(i).command for i in range(10)] == [16, 22, 178, 16, 16, 16, 16, 16,
+                                                         19, 20]
