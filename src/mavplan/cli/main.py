@@ -14,6 +14,9 @@ from mavplan.errors import MavplanError
 COMMAND_MODULES: tuple[str, ...] = (
     "mavplan.cli.compile_cmd",
     "mavplan.cli.export_cmd",
+    "mavplan.cli.upload_cmd",
+    "mavplan.cli.download_cmd",
+    "mavplan.cli.clear_cmd",
     "mavplan.cli.replay_cmd",
     "mavplan.cli.report_cmd",
 )

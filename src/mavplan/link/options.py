@@ -1,0 +1,68 @@
+"""Command-line options shared by every subcommand that talks to a vehicle, and the
+function that turns them into a connected Session.
+
+    --connect URL         udpin:// | udpout:// | tcpout:// | serial:// (default udpin://0.0.0.0:14540)
+    --sysid N --compid N  our own ids (255 / 190)
+    --target-system N     only accept this vehicle system id
+    --timeout S           seconds to wait for the vehicle's heartbeat
+    --signing-key FILE    MAVLink 2 signing key (64 hex characters); else $MAVPLAN_SIGNING_KEY
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from mavplan.errors import InputError, MavplanError
+from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
+from mavplan.link.session import RawHook, Session
+from mavplan.link.signing import SIGNING_KEY_ENV, load_signing_key
+
+
+def _id(text: str) -> int:
+    value = int(text)
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"{text} is not a MAVLink id (1-255)")
+    return value
+
+
+def add_link_arguments(parser: argparse.ArgumentParser, *, timeout_s: float = 10.0) -> None:
+    group = parser.add_argument_group("link")
+    group.add_argument("--connect", default=DEFAULT_ENDPOINT, metavar="URL",
+                       help=f"vehicle endpoint: udpin://HOST:PORT, udpout://HOST:PORT, "
+                            f"tcpout://HOST:PORT or serial:///dev/ttyX:BAUD "
+                            f"(default {DEFAULT_ENDPOINT})")
+    group.add_argument("--sysid", type=_id, default=255, metavar="N",
+                       help="our MAVLink system id (255)")
+    group.add_argument("--compid", type=_id, default=190, metavar="N",
+                       help="our MAVLink component id (190, MAV_COMP_ID_MISSIONPLANNER)")
+    group.add_argument("--target-system", type=_id, default=None, metavar="N",
+                       help="only talk to the vehicle with this system id (default: the first "
+                            "autopilot heard)")
+    group.add_argument("--timeout", type=float, default=timeout_s, metavar="S",
+                       help=f"seconds to wait for the vehicle's heartbeat ({timeout_s:g})")
+    group.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                       help=f"sign with this MAVLink 2 key (64 hex characters; default "
+                            f"${SIGNING_KEY_ENV} if set)")
+
+
+def session_from_args(args: argparse.Namespace, raw_hook: RawHook | None = None) -> Session:
+    """An unopened Session from the parsed options (InputError for a bad URL or key)."""
+    endpoint = parse_endpoint(args.connect)
+    key = load_signing_key(getattr(args, "signing_key", None))
+    if args.timeout <= 0:
+        raise InputError("--timeout", "must be positive")
+    return Session(endpoint, system_id=args.sysid, component_id=args.compid,
+                   target_system=args.target_system, signing_key=key, raw_hook=raw_hook)
+
+
+def connect(args: argparse.Namespace, raw_hook: RawHook | None = None) -> Session:
+    """An open Session whose vehicle has been found within --timeout (closed on failure)."""
+    session = session_from_args(args, raw_hook)
+    try:
+        session.open()
+        session.wait_vehicle(timeout_s=args.timeout)
+    except (MavplanError, KeyboardInterrupt):
+        session.close()
+        raise
+    return session

@@ -1,0 +1,96 @@
+"""`mavplan upload | download | clear` end to end: against the built-in sitl (a
+PX4-personality vehicle) and the scripted ArduPilot-style vehicle; input errors."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from mission_samples import survey
+from scripted_vehicle import ARDUPILOT, ScriptedVehicle
+
+from mavplan.cli.main import main
+from mavplan.link.mission_client import MissionClient
+from mavplan.link.mission_wire import WireItem, decode_item
+from mavplan.link.session import Session
+from mavplan.mission import load_mission
+
+
+@pytest.fixture
+def sitl_url() -> Iterator[str]:
+    server = pytest.importorskip("sitl.autopilot.server")
+    vehicle = server.Sitl(server.SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=1.0))
+    vehicle.start()
+    try:
+        yield f"udpout://127.0.0.1:{vehicle.ports[0]}"
+    finally:
+        vehicle.stop()
+
+
+def test_upload_then_download_round_trip_against_sitl(sitl_url: str, missions_dir: Path,
+                                                      tmp_path: Path, capsys) -> None:
+    source = missions_dir / "campus_loop.waypoints"
+    assert main(["upload", str(source), "--connect", sitl_url, "--timeout", "5"]) == 0
+    out = capsys.readouterr()
+    assert "(verified)" in out.out and "mission" in out.out
+    wpl = tmp_path / "back.waypoints"
+    assert main(["download", str(wpl), "--connect", sitl_url, "--timeout", "5"]) == 0
+    original, back = load_mission(source), load_mission(wpl)
+    assert [WireItem.of(i) for i in back.items] == [WireItem.of(i) for i in original.items]
+    assert back.home.lat_deg == pytest.approx(original.home.lat_deg, abs=1e-6)
+    assert main(["clear", "--connect", sitl_url, "--timeout", "5"]) == 0
+    with Session(sitl_url) as session:
+        session.wait_vehicle(timeout_s=5.0)
+        assert MissionClient(session).download().items == ()
+
+
+def test_ardupilot_style_vehicle_round_trip_via_cli(tmp_path: Path, missions_dir: Path) -> None:
+    source = missions_dir / "campus_loop.waypoints"
+    with ScriptedVehicle(ARDUPILOT, home=(47.397742, 8.545594, 488.0)) as vehicle:
+        assert main(["upload", str(source), "--connect", vehicle.url]) == 0
+        mission = load_mission(source)
+        stored = [WireItem.of(decode_item(m)) for m in vehicle.missions[0]]
+        assert len(stored) == len(mission.items) + 1          # home is item 0
+        assert stored[1:] == [WireItem.of(i) for i in mission.items]
+        plan_file = tmp_path / "back.plan"
+        assert main(["download", str(plan_file), "--connect", vehicle.url]) == 0
+        back = load_mission(plan_file)
+        assert [WireItem.of(i).command for i in back.items] == [i.command for i in mission.items]
+        assert back.home.alt_m == pytest.approx(488.0)
+
+
+def test_bad_mission_file_exits_2_with_one_line(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\tnot-a-number\n")
+    assert main(["upload", str(bad), "--connect", "udpout://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mavplan: error: ") and "bad.waypoints" in err[0]
+    assert main(["upload", str(tmp_path / "missing.plan")]) == 2
+    assert main(["upload", str(bad), "--connect", "bogus://x"]) == 2
+
+
+def test_wrong_endpoint_fails_within_the_timeout(missions_dir: Path, capsys) -> None:
+    started = time.monotonic()
+    status = main(["upload", str(missions_dir / "campus_loop.waypoints"),
+                   "--connect", "udpout://127.0.0.1:9", "--timeout", "0.5"])
+    assert status == 1 and time.monotonic() - started < 3.0
+    assert "no vehicle heartbeat on udpout://127.0.0.1:9 within 0.5 s" in capsys.readouterr().err
+    assert main(["download", "x.csv", "--connect", "udpout://127.0.0.1:9"]) == 2
+
+
+def test_upload_fence_and_rally_types(tmp_path: Path) -> None:
+    with ScriptedVehicle() as vehicle, Session(vehicle.url) as session:
+        session.wait_vehicle(timeout_s=3.0)
+        from mavplan.link.transfer import upload_source
+        from mission_samples import fence, rally
+
+        class Source:
+            home = None
+            items = tuple(survey(5))
+
+        Source.fence, Source.rally = tuple(fence()), tuple(rally())
+        results = upload_source(session, Source)
+        assert [r.mission_type for r in results] == [0, 1, 2]
+        assert [len(vehicle.missions[t]) for t in (0, 1, 2)] == [5, 4, 1]
