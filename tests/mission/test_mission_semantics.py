@@ -126,3 +126,13 @@ def test_command_table() -> None:
     for name in ("NAV_WAYPOINT (16)", "NAV_LOITER_TURNS (18)", "DO_CHANGE_SPEED (178)",
                  "NAV_SPLINE_WAYPOINT (82)", "DO_JUMP (177)"):
         assert f"| {name} |" in table
+
+
+def test_waypoint_at_the_takeoff_point_merges_and_items_after_the_end_are_kept() -> None:
+    m = build(item(0, 22, z=10), item(1, 16, (0, 0), 10), item(2, 16, (40, 0), 10),
+              item(3, 20), item(4, 18, (40, 40), 10), item(5, 16, (0, 40), 10))
+    assert [w.source_seq for w in m.waypoints] == [0, 2]
+    reasons = {n.item.seq: n.reason for n in m.not_flown}
+    assert "merged" in reasons[1]
+    assert reasons[4].startswith("NAV_LOITER_TURNS (18): after NAV_RETURN_TO_LAUNCH (20)")
+    assert 5 in reasons and m.end_action is EndAction.RTL

@@ -5,7 +5,7 @@ Rules (the README repeats them):
 - ``Mission.waypoints[0]`` is the take-off point, directly above home (north = east = 0)
   at the NAV_TAKEOFF altitude, or, without a NAV_TAKEOFF, at the first waypoint's altitude.
   A take-off altitude must be at least 1 m above home (a frame-0 take-off below home is
-  refused). A first waypoint within 1 cm of the take-off point becomes the take-off point.
+  refused). A waypoint within 1 cm of the take-off point is merged into it.
 - Altitudes: frames GLOBAL (0) and GLOBAL_INT (5) are AMSL (minus the home altitude);
   GLOBAL_RELATIVE_ALT (3) and GLOBAL_RELATIVE_ALT_INT (6) are relative to home; terrain
   frames (10, 11) are refused (no terrain data); local and body frames are refused (their
@@ -14,9 +14,10 @@ Rules (the README repeats them):
   altitude of exactly 0 on a waypoint-like item means "keep the current altitude", as
   ArduPilot does.
 - Consecutive waypoints at the same point (within 1 cm): an item that means "stay here"
-  (0,0 position with altitude 0, a hold, NAV_DELAY) is merged into the previous waypoint
-  (holds add up, a given yaw/speed replaces); two explicit identical positions without a
-  hold are an error.
+  (0,0 position or altitude 0, a hold, NAV_DELAY) is merged into the previous waypoint
+  (holds add up, a given yaw replaces); two explicit identical positions without a hold
+  are an error. Items after NAV_LAND / NAV_RETURN_TO_LAUNCH / NAV_LOITER_UNLIM are kept,
+  not flown, whatever they are.
 - Every item is checked: positions finite, latitude/longitude in range, within
   `MAX_DISTANCE_FROM_HOME_M` of home, altitude within +-10 km of home.
 - Command treatment is in `mavplan.mission.commands`.
@@ -70,7 +71,7 @@ class _Builder:
     end_action: EndAction = EndAction.HOLD
     ended_by: MissionItem | None = None
     speed_m_s: float | None = None
-    speed_from: int | None = None  # seq of the DO_CHANGE_SPEED in force
+    takeoff_seq: int | None = None
 
     def error(self, item: MissionItem, problem: str) -> InputError:
         return InputError(self.source, problem, item=f"item {item.seq}")
@@ -169,7 +170,8 @@ class _Builder:
                                           source_seq=item.seq)
             return
         if gap <= SAME_POINT_M:
-            if not (implicit or hold_s > 0):
+            at_takeoff = last.source_seq == self.takeoff_seq
+            if not (implicit or hold_s > 0 or at_takeoff):
                 raise self.error(item, f"same position as the previous waypoint "
                                  f"(item {last.source_seq}): duplicate consecutive waypoint")
             self.waypoints[-1] = replace(
@@ -196,6 +198,7 @@ class _Builder:
                              f"{MIN_TAKEOFF_ALT_M:g} m above home")
         horizontal = self.horizontal(item)
         yaw = self.yaw(item, item.param4)
+        self.takeoff_seq = item.seq
         self.waypoints.append(Waypoint(PositionNed(0.0, 0.0, -up), yaw_deg=yaw,
                                        source_seq=item.seq))
         if horizontal is not None and math.hypot(*horizontal) > TAKEOFF_POSITION_TOLERANCE_M:
@@ -215,13 +218,13 @@ class _Builder:
     # -- items -----------------------------------------------------------------------
     def item(self, item: MissionItem) -> None:
         rule = rule_for(item.command)
-        if rule.support is Support.REFUSE:
-            raise self.error(item, f"{command_name(item.command)} cannot be flown: "
-                             f"{rule.note}")
         if self.ended_by is not None:
             self.keep(item, f"after {command_name(self.ended_by.command)} (item "
                       f"{self.ended_by.seq}), which ends the flown path")
             return
+        if rule.support is Support.REFUSE:
+            raise self.error(item, f"{command_name(item.command)} cannot be flown: "
+                             f"{rule.note}")
         if rule.support is Support.KEEP:
             self.keep(item, rule.note)
             return
