@@ -55,6 +55,9 @@ def compile_mission(mission: Mission) -> Plan:
         raise InputError(source, "waypoint position is not finite", item=_item_name(wps[bad], bad))
     speeds = np.array([math.nan if w.speed_m_s is None else w.speed_m_s for w in wps])
     holds = np.array([w.hold_s for w in wps], dtype=float)
+    if len(wps) == 1 and holds[0] <= 0:
+        raise InputError(source, "the mission has only its take-off point: no path to fly",
+                         item=_item_name(wps[0], 0))
     try:
         velocities = bisector_velocities(positions, speeds)
         trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
@@ -62,6 +65,8 @@ def compile_mission(mission: Mission) -> Plan:
         verify_limits(trajectory, mission.limits, report.motion_segment_index)
     except InfeasibleError as error:
         raise _located(error, mission) from None
+    except ValueError as error:  # malformed arrays: a mission the model should not allow
+        raise InputError(source, str(error), item="mission") from None
     return plan_from_trajectory(mission, trajectory, report.waypoint_times_s)
 
 
