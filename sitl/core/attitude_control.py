@@ -6,7 +6,8 @@
   yaw-rate feedforward about the NED down axis, rate limits.
 - :class:`RateControl` follows PX4 ``RateControl``: PID with derivative on the measured rate,
   integrator frozen on the ground and faded for large errors.
-- :class:`Mixer` inverts the rotor effectiveness exactly, keeps roll/pitch before yaw when
+- :class:`Mixer` inverts the rotor effectiveness exactly (a unit torque moves the rotors by
+  ±1/√2 of full thrust, PX4's normalisation), keeps roll/pitch before yaw when
   rotors saturate (thrust may move up or down to make room, as PX4's airmode for roll/pitch).
 """
 
@@ -148,13 +149,10 @@ class Mixer:
         spin = [1.0 if cw else -1.0 for cw in vehicle.rotor_spin_cw]
         effectiveness = np.array([[1.0] * 4, [-y for y in ys], list(xs), [-km * s for s in spin]])
         alloc = np.linalg.inv(effectiveness)  # (4 rotors, [F, L, M, N])
-        # physical size of a normalised torque of 1: rotors moving ±0.5 of full thrust
-        scale = (
-            4.0 * t_max,
-            0.5 * t_max * sum(abs(y) for y in ys),
-            0.5 * t_max * sum(abs(x) for x in xs),
-            0.5 * t_max * km * 4.0,
-        )
+        # physical size of a normalised torque of 1: rotors moving ±1/√2 of full thrust, as
+        # PX4's pseudo-inverse allocation normalises each torque column of a quad X
+        h = t_max / math.sqrt(2.0)
+        scale = (4.0 * t_max, h * sum(abs(y) for y in ys), h * sum(abs(x) for x in xs), h * km * 4.0)
         self.t_max = t_max
         self.rows = [tuple(float(alloc[i, j] * scale[j]) for j in range(4)) for i in range(4)]
 

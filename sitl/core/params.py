@@ -66,7 +66,7 @@ class ControllerParams:
 
     Position/velocity loop in m/s per m and m/s² per m/s (PX4 MPC_*_ACC parameters), the
     attitude loop in rad/s per rad, the rate loop in normalised torque per rad/s (PX4
-    MC_*RATE_*): a normalised torque of 1 moves the rotors ±0.5 of full thrust.
+    MC_*RATE_*): a normalised torque of 1 moves the rotors ±1/√2 of full thrust.
     Loop rates must divide the physics rate.
     """
 
