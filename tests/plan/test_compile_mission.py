@@ -1,0 +1,81 @@
+"""compile_mission on Mission objects: waypoints, holds, yaw, limits, items; refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mavplan.compiler import compile_mission, plan_report, verify_limits
+from mavplan.errors import InfeasibleError, InputError
+from mavplan.mission.model import (GeodeticPoint, Limits, Mission, MissionItem, NotFlown,
+                                   PositionNed, Waypoint)
+from mavplan.trajectory.junctions import solve_quintics
+from mavplan.trajectory.piecewise import PiecewiseQuintic
+
+HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+
+
+def _mission(points, **kwargs) -> Mission:
+    extra = kwargs.pop("waypoint_kwargs", {})
+    wps = tuple(Waypoint(PositionNed(*map(float, p)), source_seq=i + 1, **extra.get(i, {}))
+                for i, p in enumerate(points))
+    return Mission(home=HOME, waypoints=wps, source_path=kwargs.pop("source_path", None), **kwargs)
+
+
+def test_compiled_plan_hits_waypoints_holds_and_given_yaw_within_limits():
+    camera = MissionItem(seq=4, frame=2, command=2000)
+    mission = _mission([(0, 0, -10), (40, 10, -15), (60, 60, -15), (20, 80, -12)],
+                       waypoint_kwargs={2: {"hold_s": 4.0, "yaw_deg": -170.0},
+                                        1: {"speed_m_s": 3.0}},
+                       items=(camera,), not_flown=(NotFlown(camera, "IMAGE_START_CAPTURE: camera"),),
+                       limits=Limits(horizontal_speed_m_s=6.0, vertical_speed_m_s=1.5))
+    plan = compile_mission(mission)
+    np.testing.assert_allclose(plan.evaluate(plan.waypoint_times_s), plan.waypoints_ned_m, atol=1e-9)
+    assert np.linalg.norm(plan.evaluate(plan.waypoint_times_s[1], 1)) == pytest.approx(3.0, rel=1e-9)
+    t_hold = plan.waypoint_times_s[2] + np.linspace(0, 4.0, 5)
+    np.testing.assert_allclose(plan.evaluate(t_hold), np.broadcast_to([60, 60, -15], (5, 3)), atol=1e-9)
+    np.testing.assert_allclose(np.degrees(plan.yaw_at(t_hold)[0]), -170.0, atol=1e-9)
+    for _, limit, margin in plan.metrics.margins(plan.limits).values():
+        assert margin >= -1e-9 * limit
+    assert plan.not_flown == mission.not_flown and plan.items == mission.items
+    assert plan.frames.origins_ned_m.shape == (plan.segment_count, 3)
+    report = plan_report(plan)
+    assert "item 4: IMAGE_START_CAPTURE: camera" in report and "1 hold" in report
+
+
+def test_fixed_speed_above_limit_is_infeasible_naming_segment_limit_and_items(tmp_path):
+    mission = _mission([(0, 0, -10), (40, 0, -10), (80, 0, -10)],
+                       waypoint_kwargs={1: {"speed_m_s": 20.0}}, source_path=tmp_path / "m.yaml")
+    with pytest.raises(InfeasibleError) as info:
+        compile_mission(mission)
+    message = str(info.value)
+    assert message.startswith(f"{tmp_path / 'm.yaml'}: segment ")
+    assert info.value.limit == "horizontal_speed_m_s"
+    assert "item" in message and "\n" not in message
+
+
+def test_take_off_point_alone_is_refused_by_item():
+    with pytest.raises(InputError, match="item 1: the mission has only its take-off point"):
+        compile_mission(_mission([(0, 0, -10)]))
+    plan = compile_mission(_mission([(0, 0, -10)], waypoint_kwargs={0: {"hold_s": 5.0}}))
+    assert plan.duration_s == 5.0
+
+
+def test_verify_limits_refuses_a_trajectory_over_a_limit():
+    p = np.array([[0, 0, -10], [50, 0, -10], [50, 50, -10.0]])
+    coef = solve_quintics(p, [5.0, 20.0])  # 50 m in 5 s from rest: far above 8 m/s
+    traj = PiecewiseQuintic(np.array([0.0, 5.0, 25.0]), coef)
+    with pytest.raises(InfeasibleError) as info:
+        verify_limits(traj, Limits(), source="x.yaml")
+    assert info.value.segment == 0 and info.value.limit == "horizontal_speed_m_s"
+    verify_limits(traj, Limits(horizontal_speed_m_s=30.0, horizontal_acceleration_m_s2=20.0,
+                               tilt_max_deg=80.0))
+
+
+def test_plan_times_are_deterministic():
+    mission = _mission([(0, 0, -10), (30, -20, -20), (-10, -40, -20)])
+    a, b = compile_mission(mission), compile_mission(mission)
+    assert a.trajectory.coefficients.tobytes() == b.trajectory.coefficients.tobytes()
+    assert math.isfinite(a.metrics.energy_m2_s3) and a.metrics.energy_m2_s3 > 0
