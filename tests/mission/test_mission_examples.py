@@ -44,10 +44,6 @@ def test_survey_plan_fence_and_rally(missions_dir: Path) -> None:
 @pytest.mark.parametrize("name", sorted(EXAMPLES))
 def test_example_compiles(missions_dir: Path, name: str) -> None:
     compiler = pytest.importorskip("mavplan.compiler")
-    try:
-        from mavplan.trajectory.timing import build_trajectory  # noqa: F401
-    except ImportError:
-        pytest.skip("trajectory time allocation not available yet")
     mission = load_mission(missions_dir / name)
     plan = compiler.compile_mission(mission)
     assert plan.waypoints_ned_m.shape == (len(mission.waypoints), 3)

@@ -199,12 +199,12 @@ def test_ardupilot_plan_semantics_without_its_terrain_items(testdata: Path,
     assert mission.autopilot == 3 and mission.end_action is EndAction.LAND
     by_seq = {w.source_seq: w for w in mission.waypoints}
     assert by_seq[3].position.down_m == pytest.approx(-150.0)  # 734 m AMSL - 584 m home
-    assert by_seq[3].speed_m_s == 5.0  # DO_CHANGE_SPEED 10 m/s capped by hoverSpeed 5
+    assert by_seq[3].speed_m_s == 4.5  # DO_CHANGE_SPEED 10 m/s: 90 % of hoverSpeed 5
     assert by_seq[5].hold_s == 30.0 and by_seq[5].speed_m_s == 0.0  # LOITER_TIME
     assert by_seq[6].position.down_m == -70.0  # SPLINE_WAYPOINT flown as a waypoint
     reasons = {n.item.seq: n.reason for n in mission.not_flown}
     assert set(reasons) == {2, 4}
-    assert "capped at the horizontal speed limit 5 m/s" in reasons[2]
+    assert "capped at 4.5 m/s, 90% of the horizontal speed limit 5 m/s" in reasons[2]
     assert reasons[4].startswith("DO_SET_ROI (201)")
     land = mission.waypoints[-1]
     assert land.source_seq == 8 and land.position.down_m == -15.0  # lands from 15 m

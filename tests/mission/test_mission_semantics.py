@@ -67,9 +67,9 @@ def test_do_change_speed_sets_through_speed_capped_at_limit() -> None:
               item(5, 16, (0, 50), 10), item(6, 178, param1=2, param2=1),
               item(7, 16, (0, 90), 10), item(8, 16, (0, 130), 10),
               limits=Limits(horizontal_speed_m_s=7.0))
-    assert [w.speed_m_s for w in m.waypoints] == [None, 5.0, 0.0, 7.0, 7.0, None]
+    assert [w.speed_m_s for w in m.waypoints] == [None, 5.0, 0.0, 6.3, 6.3, None]
     reasons = {n.item.seq: n.reason for n in m.not_flown}
-    assert "30 m/s capped at the horizontal speed limit 7 m/s" in reasons[4]
+    assert "30 m/s capped at 6.3 m/s, 90% of the horizontal speed limit 7 m/s" in reasons[4]
     assert "no change" in reasons[6] and 1 not in reasons
 
 

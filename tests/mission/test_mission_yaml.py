@@ -113,6 +113,8 @@ def test_first_waypoint_above_home_is_the_takeoff_point(tmp_path: Path) -> None:
     (lambda t: t + "limits: {vertical_speed_m_s: 0}\n", "limits.vertical_speed_m_s",
      "must be > 0"),
     (lambda t: t + "stream_rate_hz: -1\n", "stream_rate_hz", "must be > 0"),
+    (lambda t: t.replace("speed_m_s: 3", "speed_m_s: 9"), "waypoints[1].speed_m_s",
+     "9 m/s is above the horizontal speed limit 8 m/s"),
     (lambda t: t.replace("waypoints:", "waypoints: []\nx:"), "mission", "unknown key 'x'"),
     (lambda t: t + "  - [1, 2, 3]\n", "waypoints[3]", "expected a mapping"),
     (lambda t: t + "home: [\n", "line 8", "not valid YAML"),

@@ -42,6 +42,7 @@ MAX_HEIGHT_ABOVE_HOME_M = 10_000.0
 MIN_TAKEOFF_ALT_M = 1.0
 SAME_POINT_M = 0.01
 TAKEOFF_POSITION_TOLERANCE_M = 1.0
+SPEED_CAP_FRACTION = 0.9  # of the horizontal speed limit: room for the curve between
 
 AMSL_FRAMES = {0, 5}
 RELATIVE_FRAMES = {3, 6}
@@ -277,10 +278,11 @@ class _Builder:
         if not math.isfinite(speed) or kind not in (0.0, 1.0) or speed <= 0:
             return self.keep(item, "no horizontal speed given (param1 type "
                              f"{kind:g}, param2 {speed:g}): no change")
-        cap = self.limits.horizontal_speed_m_s
+        limit = self.limits.horizontal_speed_m_s
+        cap = SPEED_CAP_FRACTION * limit
         if speed > cap:
-            self.keep(item, f"approximated: {speed:g} m/s capped at the horizontal speed "
-                      f"limit {cap:g} m/s")
+            self.keep(item, f"approximated: {speed:g} m/s capped at {cap:g} m/s, "
+                      f"{SPEED_CAP_FRACTION:.0%} of the horizontal speed limit {limit:g} m/s")
         self.speed_m_s = min(speed, cap)
 
     def finish(self, item: MissionItem, action: EndAction) -> None:

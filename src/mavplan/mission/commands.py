@@ -78,8 +78,9 @@ _RULES: dict[int, CommandRule] = {r.command: r for r in (
     CommandRule(NAV_RETURN_TO_LAUNCH, _F, "end action RTL after the previous waypoint "
                 "(the vehicle flies the return); later items are kept, not flown"),
     CommandRule(DO_CHANGE_SPEED, _F, "param2 m/s (type param1 0/1: air/ground) becomes "
-                "the speed through every following pass-through waypoint, capped at the "
-                "horizontal speed limit (then listed as approximated); climb/descent "
+                "the speed through every following pass-through waypoint, capped at 90 % of "
+                "the horizontal speed limit (then listed as approximated), which leaves "
+                "room for the curve between waypoints; climb/descent "
                 "types and param2 <= 0 are kept, not flown"),
     CommandRule(NAV_LOITER_TO_ALT, _A, "a stop at its position (0,0 = where it is) at "
                 "its altitude"),

@@ -37,8 +37,9 @@ Rules:
 - ``frame: local``: each waypoint has ``north_m``, ``east_m`` and exactly one of ``alt_m``
   (height above home, up positive) or ``down_m`` (NED, down positive).
   ``frame: global``: ``lat_deg``, ``lon_deg`` and ``alt_m`` (height above home).
-- ``speed_m_s`` fixes the speed through the waypoint (0 = stop); it is ignored at the
-  first and last waypoint, where the trajectory is at rest.
+- ``speed_m_s`` fixes the speed through the waypoint (0 = stop; at most
+  ``limits.horizontal_speed_m_s``); it is ignored at the first and last waypoint, where
+  the trajectory is at rest.
 - The take-off point (``Mission.waypoints[0]``) is directly above home: a first waypoint
   at north = east = 0 (within 1 cm) is it; otherwise one is added at ``takeoff_alt_m`` or
   the first waypoint's height. It must be at least 1 m above home.
@@ -257,6 +258,11 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
     if not 0 < limits.tilt_max_deg < 90:
         raise r.fail("limits.tilt_max_deg", f"must be between 0 and 90, got "
                      f"{limits.tilt_max_deg:g}")
+    for waypoint in waypoints:
+        if waypoint.speed_m_s is not None and waypoint.speed_m_s > limits.horizontal_speed_m_s:
+            raise r.fail(f"waypoints[{waypoint.source_seq}].speed_m_s",
+                         f"{waypoint.speed_m_s:g} m/s is above the horizontal speed limit "
+                         f"{limits.horizontal_speed_m_s:g} m/s")
     weights = Weights(**r.section(root.get("weights"), "weights", WEIGHT_KEYS, Weights,
                                   c1={"low": 0.0}, c2={"low": 0.0}))
     rate = (r.number(root["stream_rate_hz"], "stream_rate_hz", positive=True)
