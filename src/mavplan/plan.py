@@ -52,7 +52,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Literal, NamedTuple
@@ -69,7 +69,7 @@ from mavplan.trajectory.piecewise import Outside, PiecewiseQuintic
 TimeToGo = Literal["schedule", "range"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class YawSchedule:
     """Yaw keyframes `(M,)` times (s) and unwrapped yaw (rad, 0 = north, clockwise),
     joined by PCHIP (C1, no overshoot) and held constant outside the keyframes."""
@@ -195,7 +195,7 @@ def sample_times(duration_s: float, rate_hz: float) -> NDArray[np.float64]:
     return np.minimum(t, duration_s)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class Plan:
     """A compiled mission. `trajectory` is local NED metres from `home`, time from 0.
 
@@ -223,6 +223,10 @@ class Plan:
     not_flown: tuple[NotFlown, ...] = ()
     fence: tuple[MissionItem, ...] = ()
     rally: tuple[MissionItem, ...] = ()
+
+    def __repr__(self) -> str:
+        return (f"Plan(name={self.name!r}, segments={self.segment_count}, "
+                f"waypoints={len(self.waypoints_ned_m)}, duration_s={self.duration_s:.3f})")
 
     @property
     def duration_s(self) -> float:
