@@ -7,8 +7,8 @@ Impairments, per direction (`Impairment`): uniform loss, bursty loss (Gilbert-El
 a good and a bad state with their own loss rates), duplication, reordering (a packet is
 held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter.
 `cut(seconds)` drops everything in both directions for that long. All randomness comes
-from one seeded
-`random.Random`, so the drop pattern depends only on the seed and the packet order.
+from one seeded `random.Random`, so the drop pattern depends only on the seed and the
+packet order.
 """
 
 from __future__ import annotations

@@ -46,6 +46,26 @@ def test_upload_then_download_round_trip_against_sitl(sitl_url: str, missions_di
         assert MissionClient(session).download().items == ()
 
 
+def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
+    server = pytest.importorskip("sitl.autopilot.server")
+    vehicle = server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0))
+    vehicle.start()
+    try:
+        with Session(f"tcpout://127.0.0.1:{vehicle.ports[0]}") as session:
+            found = session.wait_vehicle(timeout_s=5.0)
+            assert found.autopilot == 12
+            MissionClient(session).upload(survey(6)[:-1])
+            assert len(MissionClient(session).download().items) == 5
+    finally:
+        vehicle.stop()
+
+
+def test_tcpout_to_a_closed_port_is_a_link_error() -> None:
+    from mavplan.errors import LinkError
+    with pytest.raises(LinkError, match="cannot open tcpout://127.0.0.1:9"):
+        Session("tcpout://127.0.0.1:9").open()
+
+
 def test_ardupilot_style_vehicle_round_trip_via_cli(tmp_path: Path, missions_dir: Path) -> None:
     source = missions_dir / "campus_loop.waypoints"
     with ScriptedVehicle(ARDUPILOT, home=(47.397742, 8.545594, 488.0)) as vehicle:

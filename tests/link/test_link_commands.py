@@ -105,3 +105,15 @@ def test_ardupilot_takeoff_is_guided_arm_takeoff_with_altitude_in_p7() -> None:
             pilot.setpoint_type_mask(position=True, velocity=False, acceleration=True, yaw=False)
         pilot.land()
         assert vehicle.custom_mode == 9
+
+
+def test_command_int_is_acked_and_carries_scaled_position() -> None:
+    with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url) as session:
+        session.wait_vehicle(timeout_s=3.0)
+        ack = CommandSender(session).int_(mavlink.MAV_CMD_DO_REPOSITION, params=(-1, 1, 0, None),
+                                          x=473977420, y=85455940, z=20.0)
+        assert ack.result == ACCEPTED
+        sent = vehicle.commands_received[-1]
+        assert sent.get_type() == "COMMAND_INT" and (sent.x, sent.y, sent.z) == \
+            (473977420, 85455940, 20.0)
+        assert math.isnan(sent.param4)     # unset → NaN for PX4

@@ -126,3 +126,21 @@ def test_vehicle_that_never_answers_times_out_with_stage() -> None:
             client.upload(survey(4))
         with pytest.raises(LinkError, match="download: no MISSION_COUNT"):
             client.download()
+
+
+def test_vehicle_rejection_names_the_result_and_item() -> None:
+    with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url) as session:
+        session.wait_vehicle(timeout_s=3.0)
+        original = vehicle._on_mission_item_int
+
+        def reject_item_2(message) -> None:
+            if message.seq == 2:
+                vehicle._mission_ack(5, 0)    # MAV_MISSION_INVALID
+                vehicle.upload = None
+                return
+            original(message)
+        vehicle._on_mission_item_int = reject_item_2
+        with pytest.raises(LinkError, match=r"mission upload rejected by the vehicle "
+                                            r"\(MAV_MISSION_INVALID\) after item 2 of 5"):
+            MissionClient(session).upload(survey(5))
+        assert vehicle.missions[0] == []

@@ -151,9 +151,10 @@ class MissionClient:
                     continue
                 if message.get_type() == "MISSION_ACK":
                     if message.type != ACCEPTED:
+                        where = (f"item {last_sent} of {count}" if last_sent >= 0
+                                 else "MISSION_COUNT")
                         raise LinkError(f"{kind} upload rejected by the vehicle "
-                                        f"({mission_result_name(message.type)}) at "
-                                        f"{self._upload_stage(highest_requested, count)}")
+                                        f"({mission_result_name(message.type)}) after {where}")
                     if count == 0 or highest_requested == count - 1:
                         if progress is not None:
                             progress("upload", count, count)
