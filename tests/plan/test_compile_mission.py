@@ -79,3 +79,44 @@ def test_plan_times_are_deterministic():
     a, b = compile_mission(mission), compile_mission(mission)
     assert a.trajectory.coefficients.tobytes() == b.trajectory.coefficients.tobytes()
     assert math.isfinite(a.metrics.energy_m2_s3) and a.metrics.energy_m2_s3 > 0
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@st.composite
+def random_missions(draw):
+    n = draw(st.integers(2, 7))
+    legs = draw(st.lists(st.tuples(st.floats(-80, 80), st.floats(-80, 80), st.floats(-8, 8)),
+                         min_size=n, max_size=n))
+    points = [(0.0, 0.0, -10.0)]
+    for dn, de, dd in legs:
+        n0, e0, d0 = points[-1]
+        if math.hypot(dn, de) + abs(dd) < 1.0:
+            dn += 5.0
+        points.append((n0 + dn, e0 + de, min(-2.0, d0 + dd)))
+    holds = draw(st.lists(st.sampled_from([0.0, 0.0, 2.0]), min_size=len(points), max_size=len(points)))
+    yaws = draw(st.lists(st.one_of(st.none(), st.floats(-180, 180)), min_size=len(points),
+                         max_size=len(points)))
+    return _mission(points, waypoint_kwargs={i: {"hold_s": h, "yaw_deg": y}
+                                             for i, (h, y) in enumerate(zip(holds, yaws))})
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(random_missions())
+def test_random_missions_compile_exactly_and_round_trip(tmp_path_factory, mission):
+    from mavplan.plan import load_plan, save_plan
+    plan = compile_mission(mission)
+    np.testing.assert_allclose(plan.evaluate(plan.waypoint_times_s), plan.waypoints_ned_m, atol=1e-9)
+    for _, limit, margin in plan.metrics.margins(plan.limits).values():
+        assert margin >= -1e-9 * limit
+    yaw, _ = plan.yaw.evaluate(np.linspace(0, plan.duration_s, 2000))
+    assert np.all(np.isfinite(yaw))
+    given_at = np.isfinite(plan.waypoint_yaw_deg)
+    got = np.degrees(plan.yaw_at(plan.waypoint_times_s[given_at])[0])
+    diff = np.remainder(got - plan.waypoint_yaw_deg[given_at] + 180.0, 360.0) - 180.0
+    np.testing.assert_allclose(diff, 0.0, atol=1e-9)
+    back = load_plan(save_plan(plan, tmp_path_factory.mktemp("rt") / "p.json"))
+    assert back.trajectory.coefficients.tobytes() == plan.trajectory.coefficients.tobytes()
+    t = float(plan.duration_s) * 0.37
+    assert back.setpoint_at(t) == plan.setpoint_at(t)
