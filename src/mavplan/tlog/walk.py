@@ -64,35 +64,48 @@ def walk_records(buf: bytes) -> WalkResult:
     offsets: list[int] = []
     append = offsets.append
     garbage = resyncs = truncated = 0
+    # Top bytes of the current timestamp: while they stay the same the time is plausible
+    # without converting it (they change every 2^48 µs, about 9 years).
     hi0 = buf[0] if n else 0
     hi1 = buf[1] if n > 1 else 0
+    limit = n - 16  # 8 timestamp bytes + the smallest packet (v1, empty payload)
     i = 0
-    while i + 16 <= n:  # 8 timestamp bytes + the smallest packet (v1, empty payload)
-        j = i + 8
-        magic = buf[j]
+    while i <= limit:
+        # Fast path: well-formed records with unchanged timestamp top bytes.
+        while i <= limit:
+            if check_time and (buf[i + 1] != hi1 or buf[i] != hi0):
+                break
+            magic = buf[i + 8]
+            if magic == MAGIC_V2:
+                end = i + 20 + buf[i + 9] + (13 if buf[i + 10] & 1 else 0)
+            elif magic == MAGIC_V1:
+                end = i + 16 + buf[i + 9]
+            else:
+                break
+            if end > n:
+                break
+            append(i)
+            i = end
+        if i > limit:
+            break
+        # Slow path: a new timestamp range, garbage, or a record running past the end.
+        magic = buf[i + 8]
         ok = magic == MAGIC_V2 or magic == MAGIC_V1
         if ok and check_time and (buf[i] != hi0 or buf[i + 1] != hi1):
             ok = _plausible(buf, i)
             if ok:
                 hi0, hi1 = buf[i], buf[i + 1]
-        if not ok:
-            k = _resync(buf, i + 1, check_time)
-            resyncs += 1
-            if k < 0:
-                garbage += n - i
-                i = n
-                break
-            garbage += k - i
-            i = k
-            continue
-        if magic == MAGIC_V2:
-            end = j + buf[j + 1] + (25 if buf[j + 2] & 1 else 12)
-        else:
-            end = j + buf[j + 1] + 8
-        if end > n:
+                continue
+        if ok:
+            break  # a whole-looking record that runs past the end: truncated tail
+        k = _resync(buf, i + 1, check_time)
+        resyncs += 1
+        if k < 0:
+            garbage += n - i
+            i = n
             break
-        append(i)
-        i = end
+        garbage += k - i
+        i = k
     if i < n:
         truncated = n - i
     return WalkResult(np.asarray(offsets, dtype=np.int64), garbage, resyncs, truncated,
