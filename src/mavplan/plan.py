@@ -263,6 +263,13 @@ class Plan:
         b = self.trajectory.breakpoints_s
         return segment_frames(self.evaluate(b[:-1]), self.evaluate(b[1:]))
 
+    def tracking_error_local(self, t_s: ArrayLike, position_ned_m: ArrayLike) -> NDArray[np.float64]:
+        """Position error (actual − reference) `(..., 3)` in the local frame of the segment
+        flown at each time: X along track (horizontal), Y up, Z lateral (right of travel), m."""
+        t = np.asarray(t_s, dtype=float)
+        error = np.asarray(position_ned_m, dtype=float) - self.evaluate(t, 0, outside="hold")
+        return self.frames.vectors_to_local(self.trajectory.segment_index(t), error)
+
     @cached_property
     def acceleration_profile(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The optimal acceleration at the stream rate, `(M,)` times and `(M, 3)` NED m/s²:

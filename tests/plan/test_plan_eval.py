@@ -128,3 +128,16 @@ def test_guidance_flies_a_perturbed_double_integrator_back_onto_the_plan():
     sol = solve_ivp(rhs, (t0, t_end), y0, max_step=0.02, rtol=1e-9, atol=1e-9)
     err = np.linalg.norm(sol.y[:3, -1] - plan.evaluate(t_end))
     assert err < 1e-3
+
+
+def test_tracking_error_in_segment_frames():
+    t = np.array([10.0, 20.0])  # segments 1 and 2 of the factory plan
+    k = PLAN.trajectory.segment_index(t)
+    R = PLAN.frames.rotations_local_to_ned[k]
+    offset_local = np.array([[0.5, -2.0, 1.5], [-1.0, 0.25, -3.0]])
+    actual = PLAN.evaluate(t) + np.einsum("kij,kj->ki", R, offset_local)
+    np.testing.assert_allclose(PLAN.tracking_error_local(t, actual), offset_local, atol=1e-12)
+    # Lateral (Z) is to the right of travel: for a north-going chord, east.
+    f = PLAN.frames
+    assert np.allclose(np.cross(f.rotations_local_to_ned[:, :, 0], [0, 0, -1.0]),
+                       f.rotations_local_to_ned[:, :, 2])
