@@ -60,6 +60,39 @@ def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
         vehicle.stop()
 
 
+def test_signed_tcp_session_survives_a_vehicle_restart() -> None:
+    server = pytest.importorskip("sitl.autopilot.server")
+    key = bytes(range(100, 132))
+    stamps: list[int] = []
+
+    def record(packet: bytes, direction: str) -> None:
+        if direction == "out":
+            assert packet[2] & 0x01              # every packet we send is signed
+            stamps.append(int.from_bytes(packet[-12:-6], "little"))
+
+    first = server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], signing_key=key))
+    first.start()
+    port = first.ports[0]
+    with Session(f"tcpout://127.0.0.1:{port}", signing_key=key, raw_hook=record) as session:
+        try:
+            session.wait_vehicle(timeout_s=5.0)
+        finally:
+            first.stop()
+        try:
+            second = server.Sitl(server.SitlConfig(endpoints=[f"tcpin://127.0.0.1:{port}"],
+                                                   signing_key=key))
+        except OSError:
+            pytest.skip("port could not be reused")
+        second.start()
+        try:
+            session.wait_message("HEARTBEAT", timeout_s=5.0)
+            assert session.reconnects >= 1 and not session.link_down
+            MissionClient(session).upload(survey(4)[:-1])   # the signed link carries a mission
+        finally:
+            second.stop()
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+
+
 def test_tcpout_to_a_closed_port_is_a_link_error() -> None:
     from mavplan.errors import LinkError
     with pytest.raises(LinkError, match="cannot open tcpout://127.0.0.1:9"):

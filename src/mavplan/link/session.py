@@ -44,6 +44,10 @@ _NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                   mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA}
 
 
+class _TransportLost(OSError):
+    """The stream transport (TCP) was closed or reset by the peer."""
+
+
 class LinkTimeout(LinkError):
     """A bounded wait ended with nothing received. Retry loops catch this one."""
 
@@ -126,6 +130,9 @@ class Session:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._conn: mavutil.mavfile | None = None
+        self.reconnect_interval_s = 1.0
+        self.reconnects = 0
+        self.link_down = False
         self.packets_in = 0
         self.packets_out = 0
         self.bad_packets = 0
@@ -164,7 +171,7 @@ class Session:
             if old is not None:
                 try:
                     old.close()
-                except OSError:
+                except (OSError, AttributeError):
                     pass
             self._conn = self._open_transport(initial_timestamp=timestamp)
 
@@ -177,12 +184,19 @@ class Session:
     def _open_transport(self, initial_timestamp: int | None) -> mavutil.mavfile:
         conn = open_connection(self.endpoint, self.system_id, self.component_id)
         conn.mav.set_send_callback(self._on_sent)
+        if self.endpoint.scheme == "tcpout":
+            # mavutil prints and returns empty reads on EOF; raise so the loop reconnects.
+            conn.handle_eof = conn.handle_disconnect = self._transport_lost
         if self._signing_key is not None:
             timestamp = max(initial_timestamp or 0, signing_timestamp_now())
             conn.setup_signing(self._signing_key, sign_outgoing=True,
                                allow_unsigned_callback=self._allow_unsigned,
                                initial_timestamp=timestamp, link_id=self._signing_link_id)
         return conn
+
+    @staticmethod
+    def _transport_lost() -> None:
+        raise _TransportLost("connection closed by the vehicle")
 
     def _allow_unsigned(self, _mav: Any, message_id: int) -> bool:
         # RADIO_STATUS comes from the radio, which cannot sign.
@@ -322,10 +336,13 @@ class Session:
                 next_heartbeat = max(next_heartbeat + self.heartbeat_period_s, now)
             try:
                 message = conn.recv_msg()
-            except (OSError, ValueError):
+            except (OSError, ValueError) as error:
                 if self._stop.is_set():
                     break
-                time.sleep(0.05)   # transport hiccup (e.g. TCP reset); keep the loop alive
+                if isinstance(error, _TransportLost) or self.endpoint.scheme == "tcpout":
+                    self._try_reconnect()
+                else:
+                    time.sleep(0.05)   # transport hiccup; keep the loop alive
                 continue
             if message is None:
                 try:
@@ -334,6 +351,18 @@ class Session:
                     time.sleep(0.02)
                 continue
             self._dispatch(message)
+
+    def _try_reconnect(self) -> None:
+        """Reopen a dropped stream transport, at most once per `reconnect_interval_s`."""
+        self.link_down = True
+        if self._stop.wait(self.reconnect_interval_s):
+            return
+        try:
+            self.reconnect()
+        except LinkError:
+            return
+        self.link_down = False
+        self.reconnects += 1
 
     def _dispatch(self, message: Any) -> None:
         message_type = message.get_type()
