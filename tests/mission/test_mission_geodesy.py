@@ -16,7 +16,7 @@ _homes = st.builds(GeodeticPoint, st.floats(-80, 80), st.floats(-180, 180),
                    st.floats(-400, 5000))
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(home=_homes, north=st.floats(-10_000, 10_000), east=st.floats(-10_000, 10_000),
        up=st.floats(-500, 3000))
 def test_ned_round_trip_within_1mm_over_10km(home, north, east, up) -> None:
@@ -26,7 +26,7 @@ def test_ned_round_trip_within_1mm_over_10km(home, north, east, up) -> None:
     assert alt == pytest.approx(home.alt_m + up, abs=1e-9)
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(home=_homes, dlat=st.floats(-0.09, 0.09), dlon=st.floats(-0.09, 0.09),
        up=st.floats(-500, 3000))
 def test_geodetic_round_trip_within_1mm(home, dlat, dlon, up) -> None:

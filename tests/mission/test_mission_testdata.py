@@ -44,7 +44,7 @@ EXPECTED: dict[str, tuple] = {
     "wpl/ardupilot_copter_pause_continue_mission.txt": ("ok", 8, R, [8]),
     "wpl/ardupilot_copter_payload_place.txt":
         ("error", "item 3", "NAV_PAYLOAD_PLACE (94) cannot be flown"),
-    "wpl/ardupilot_copter_terrain_mission.txt": ("error", "item 2", "7489 km from home"),
+    "wpl/ardupilot_copter_terrain_mission.txt": ("error", "item 2", "8006 km from home (limit 100 km)"),
     "wpl/ardupilot_copter_weathervane_mission.txt": ("ok", 3, R, []),
     "wpl/dronekit_mpmission.txt": ("error", "item 1", "484 m below home"),
     "wpl/mavsdk_mission_planner_sample.txt":

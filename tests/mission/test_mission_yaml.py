@@ -63,6 +63,12 @@ def test_global_frame_and_takeoff_alt(tmp_path: Path) -> None:
     assert mission.waypoints[2].position.north_m == pytest.approx(100.0, abs=1e-6)
     assert mission.waypoints[2].position.east_m == pytest.approx(50.0, abs=1e-6)
     assert mission.end_action is EndAction.LAND and mission.name == "m"
+    path_text = (tmp_path / "m.yaml").read_text().replace(
+        f"lat_deg: {lat!r}, lon_deg: {lon!r}", "lat_deg: -47.397742, lon_deg: -171.454406")
+    (tmp_path / "far.yaml").write_text(path_text)
+    with pytest.raises(InputError, match=r"far\.yaml: waypoints\[1\]: 19\d{3} km from "
+                       r"home \(limit 100 km\)"):
+        load_mission(tmp_path / "far.yaml")
     wp = mission.items[2]
     assert (wp.x, wp.y, wp.z) == (pytest.approx(lat, abs=1e-12),
                                   pytest.approx(lon, abs=1e-12), pytest.approx(20.0))

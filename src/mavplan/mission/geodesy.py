@@ -14,6 +14,8 @@ Arrays broadcast: every function accepts floats or numpy arrays of matching shap
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 import pymap3d
@@ -22,6 +24,7 @@ from mavplan.mission.model import GeodeticPoint, PositionNed
 
 ArrayLike = float | npt.NDArray[np.float64]
 
+EARTH_MEAN_RADIUS_M = 6_371_008.8
 _INVERSE_ITERATIONS = 3  # curvature correction converges ~1e-6 per step at 10 km
 
 
@@ -72,12 +75,15 @@ def ned_to_point(position: PositionNed, home: GeodeticPoint) -> GeodeticPoint:
 
 
 def ground_distance_m(lat_deg: float, lon_deg: float, home: GeodeticPoint) -> float:
-    """Straight-line (chord) distance in metres from home to the point at home altitude.
+    """Distance in metres from home to the point along the ground: the great-circle arc
+    of the mean Earth radius over the exact (ellipsoidal) chord. Equal to the geodesic to
+    within 0.1 % up to 1 000 km and 0.5 % up to 10 000 km; it is used for the range check
+    and its message.
 
-    Equal to the ground distance to within 0.1 % up to 500 km and monotonic beyond, which
-    is all the range check needs (the tangent plane alone is not: an antipode has
-    north = east = 0).
+    The tangent plane alone would not do for a range check: an antipode has
+    north = east = 0.
     """
     north, east, drop = pymap3d.geodetic2ned(lat_deg, lon_deg, home.alt_m,
                                              home.lat_deg, home.lon_deg, home.alt_m)
-    return float(np.sqrt(north * north + east * east + drop * drop))
+    chord = float(np.sqrt(north * north + east * east + drop * drop))
+    return 2.0 * EARTH_MEAN_RADIUS_M * math.asin(min(1.0, chord / (2.0 * EARTH_MEAN_RADIUS_M)))

@@ -65,7 +65,7 @@ from mavplan.errors import InputError
 from mavplan.mission import commands as C
 from mavplan.mission.build import (MAX_DISTANCE_FROM_HOME_M, MAX_HEIGHT_ABOVE_HOME_M,
                                    MIN_TAKEOFF_ALT_M, SAME_POINT_M, validate_home)
-from mavplan.mission.geodesy import geodetic_to_ned, ned_to_geodetic
+from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m, ned_to_geodetic
 from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
                                    PositionNed, Waypoint, Weights)
 
@@ -136,7 +136,8 @@ class _Reader:
             up = self.number(keys["alt_m"], f"{where}.alt_m")
             north, east, _ = geodetic_to_ned(lat, lon, home.alt_m, home)
             down = -up
-        distance = math.hypot(north, east)
+        distance = (math.hypot(north, east) if frame == "local"
+                    else ground_distance_m(lat, lon, home))  # an antipode has n = e = 0
         if distance > MAX_DISTANCE_FROM_HOME_M:
             raise self.fail(where, f"{distance / 1000:.0f} km from home (limit "
                             f"{MAX_DISTANCE_FROM_HOME_M / 1000:.0f} km)")
