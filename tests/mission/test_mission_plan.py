@@ -208,3 +208,15 @@ def test_ardupilot_plan_semantics_without_its_terrain_items(testdata: Path,
     assert reasons[4].startswith("DO_SET_ROI (201)")
     land = mission.waypoints[-1]
     assert land.source_seq == 8 and land.position.down_m == -15.0  # lands from 15 m
+
+
+def test_null_latlon_is_zero_like_mavsdk_so_the_current_position(testdata: Path,
+                                                                 tmp_path: Path) -> None:
+    def mutate(d):
+        d["mission"]["items"][3]["params"][4:6] = [None, None]
+    mission = load_mission(_plan(tmp_path, mutate,
+                                 testdata / QGC / "mavsdk_qgroundcontrol_sample.plan"))
+    assert (mission.items[3].x, mission.items[3].y) == (0.0, 0.0)
+    reasons = {n.item.seq: n.reason for n in mission.not_flown}
+    assert "already at the position of item 1" in reasons[3]
+    assert [w.source_seq for w in mission.waypoints] == [0, 1, 4]

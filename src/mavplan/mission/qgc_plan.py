@@ -11,7 +11,8 @@ Reading:
   AMSL-frame items (0, 5) an error, since their height above home is unknown; a home at
   lat = lon = 0 takes the first positioned item's latitude/longitude.
 - SimpleItems: ``command``, ``frame``, ``params`` (7 values: p1..p4, lat, lon, alt;
-  null = NaN as in MAVSDK), ``autoContinue``. ``Mission.items`` is the flattened list in
+  null = NaN as in MAVSDK, except a null latitude/longitude, which is 0 as on the wire),
+  ``autoContinue``. ``Mission.items`` is the flattened list in
   order, numbered from 0 as the vehicle receives it (PX4 numbering, no home item); error
   messages name items by that number. Shared semantics: `mavplan.mission.build`.
 - ComplexItems: "survey" (version 5, like MAVSDK) and "CorridorScan" are flattened into
@@ -72,6 +73,8 @@ def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
         raise InputError(source, "params must be a list of 7 values", item=where)
     try:
         p1, p2, p3, p4, x, y, z = (_number(v) for v in params)
+        # MAVSDK sends a null latitude/longitude as 0 (MISSION_ITEM_INT has no NaN)
+        x, y = (0.0 if math.isnan(v) else v for v in (x, y))
         command, frame = int(raw["command"]), int(raw["frame"])
     except (TypeError, ValueError):
         raise InputError(source, f"params, command and frame must be numbers: {params}",
