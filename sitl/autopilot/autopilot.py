@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -35,6 +36,7 @@ class Autopilot:
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None) -> None:
         self.sim = sim
+        self._state, self._state_time_s = sim.state, sim.time_s
         self.sysid = sysid
         self.home = home
         self.params = params or ParamTable()
@@ -57,6 +59,7 @@ class Autopilot:
         self.active_target: OffboardTarget | None = None
         self.failsafe_events: list[tuple[float, str]] = []
         self.reached_events: list[tuple[float, int]] = []
+        self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
         self._hold: tuple[float, float, float] | None = None
         self._hold_yaw = math.nan
         self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
@@ -70,7 +73,10 @@ class Autopilot:
     # -- snapshot used by telemetry ----------------------------------------------------------
     @property
     def state(self):  # noqa: ANN201 (sitl.core VehicleState)
-        return self.sim.state
+        t = self.sim.time_s
+        if t != self._state_time_s:  # one snapshot per physics instant, however often read
+            self._state, self._state_time_s = self.sim.state, t
+        return self._state
 
     @property
     def now_s(self) -> float:
@@ -144,6 +150,7 @@ class Autopilot:
         self.mav.send(getattr(self.mav, name + "_encode")(**fields))
 
     def statustext(self, severity: int, text: str) -> None:
+        self.statustexts.append((self.now_s, severity, text))
         self.send("statustext", severity=severity, text=text[:50].encode("ascii", "replace"))
 
     def _on_reached(self, seq: int) -> None:

@@ -205,8 +205,8 @@ class MissionProtocol:
         result = validate(item)
         if result != ACCEPTED:
             self._upload = None
-            self._ack(src, mtype, result)
             self._statustext(3, f"Mission item {seq} rejected: command {item.command} frame {item.frame}")
+            self._ack(src, mtype, result)
             return
         up.items.append(replace(item, seq=seq))
         up.retries = 0

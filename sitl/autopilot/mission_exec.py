@@ -19,7 +19,8 @@ from .px4_params import ParamTable
 
 NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5
 MAX_DISTANCE_FROM_HOME_M = 50_000.0
-_HERE_COMMANDS = {17, 19, 21, 22, 31, 84, 85}
+_HERE_COMMANDS = {17, 18, 19, 21, 22, 31, 84, 85}
+_POSITION_COMMANDS = {16, 17, 18, 19, 21, 22, 31, 84, 85}
 _TAKEOFF, _LAND = {22, 84}, {21, 85}
 Vec3 = tuple[float, float, float]
 
@@ -59,15 +60,19 @@ class MissionRunner:
             self._statustext(3, self.invalid_reason)
 
     def _check(self) -> str:
-        """PX4-style feasibility check: every position item within reach of home."""
+        """PX4-style feasibility check: position items within reach of home and not below it."""
         home = self._home()
         for it in self.items:
-            if it.frame in (0, 3, 5, 6) and it.command in (16, 17, 18, 19, 31) or \
-                    (it.command in _TAKEOFF | _LAND and (it.x, it.y) != (0, 0)):
+            if it.frame not in (0, 3, 5, 6) or it.command not in _POSITION_COMMANDS:
+                continue
+            if (it.x, it.y) != (0, 0) or it.command not in _HERE_COMMANDS:
                 n, e, _ = home.to_ned(it.lat_deg, it.lon_deg, home.alt_m)
                 dist = math.hypot(n, e)
                 if dist > MAX_DISTANCE_FROM_HOME_M:
                     return f"Mission rejected: item {it.seq} is {dist / 1000:.0f} km from home"
+            height = it.z if it.frame in (3, 6) else it.z - home.alt_m
+            if it.command not in _LAND | _TAKEOFF and math.isfinite(height) and height < -0.5:
+                return f"Mission rejected: item {it.seq} is {-height:.0f} m below home"
         return ""
 
     @property

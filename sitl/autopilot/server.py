@@ -45,6 +45,7 @@ class SitlConfig:
     sysid: int = 1
     params: dict[str, float] = field(default_factory=dict)
     signing_key: bytes | None = field(default=None, repr=False)
+    physics_rate_hz: float = PHYSICS_RATE_HZ   # must be a multiple of the 500 Hz rate loop
 
 
 class _Fanout:
@@ -72,7 +73,7 @@ class Sitl:
         endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
         params = ParamTable(config.params)
         wind = _wind_params(config)
-        sim = Simulator(wind=wind, seed=config.seed, rate_hz=PHYSICS_RATE_HZ)
+        sim = Simulator(wind=wind, seed=config.seed, rate_hz=config.physics_rate_hz)
         self.links: list[Link] = []
         try:
             make_parser = make_parser_factory(config.signing_key)
@@ -84,7 +85,7 @@ class Sitl:
         self._fanout = _Fanout(self.links)
         self.autopilot = Autopilot(sim, self._fanout, home=config.home, sysid=config.sysid,
                                    params=params, signing_key=config.signing_key)
-        self._steps = int(round(CONTROL_DT_S * PHYSICS_RATE_HZ))
+        self._steps = int(round(CONTROL_DT_S * config.physics_rate_hz))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.lag_rebases = 0
