@@ -5,12 +5,14 @@ Per segment (normalised time τ ∈ [0, 1]) the five quantities are
   1 vertical speed |v_d|               f = x_d'²              stationary where x_d'' = 0 (deg 3)
   2 horizontal acceleration ‖(a_n, a_e)‖  f = ‖x_h''‖²        deg 5
   3 vertical acceleration |a_d|        f = x_d''²             stationary where x_d''' = 0 (deg 2)
-  4 tilt of the thrust (a_n, a_e, a_d − g) from the vertical: tan² = ‖x_h''‖² / u², u = gT² − x_d''
-                                       stationary where f'u + 2f·x_d''' = 0 (deg 8)
+  4 tilt of the thrust (a_n, a_e, a_d − g) from the vertical: f = atan2(‖x_h''‖, u) in degrees,
+    u = gT² − x_d''; stationary where h'u + 2h·x_d''' = 0 (deg 8), h = ‖x_h''‖², for either sign
+    of u, so a thrust turned downward (a_d ≥ g, tilt > 90°) is still exact
 The maximum is the largest f over τ = 0, τ = 1 and the real roots of the stationarity
 polynomial R in (0, 1). Roots are isolated by Bernstein subdivision (Descartes' rule of signs
 on the Bernstein coefficients, exact for 0 or 1 sign change) and refined by Illinois false
-position inside their bracket. The Bernstein basis needs no leading coefficient, so
+position inside their bracket, evaluated in the Bernstein basis of the sub-interval
+(stable where the monomial form cancels, e.g. beside a root at a segment end). The Bernstein basis needs no leading coefficient, so
 near-zero leading coefficients (a degenerate degree) are harmless. A Bernstein-hull upper
 bound first clears segments that can neither exceed the threshold nor hold the global peak.
 """
@@ -31,7 +33,7 @@ QUANTITIES = ("horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_accelera
               "vertical_acceleration_m_s2", "tilt_deg")
 _DEG = 8  # common degree of the value numerators f and of the stationarity polynomials R
 _MAX_DEPTH = 40
-_ILLINOIS_STEPS = 14
+_ILLINOIS_STEPS = 18
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 
 
@@ -126,7 +128,7 @@ def _roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     width = np.ones(m)
     flat_level = _FLAT * np.abs(b).max(axis=0)
     out_cols, out_tau = [], []
-    lo_iso, hi_iso, col_iso = [], [], []
+    lo_iso, w_iso, col_iso, b_iso = [], [], [], []
     for _ in range(_MAX_DEPTH):
         if cols.size == 0:
             break
@@ -137,7 +139,8 @@ def _roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
         out_tau.append(lo[flat] + 0.5 * width[flat])
         col_iso.append(cols[isolated])
         lo_iso.append(lo[isolated])
-        hi_iso.append(lo[isolated] + width[isolated])
+        w_iso.append(width[isolated])
+        b_iso.append(b[:, isolated])
         split = (changes > 1) & ~flat
         bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
         b = np.concatenate([_LEFT @ bs, _RIGHT @ bs], axis=1)
@@ -148,29 +151,62 @@ def _roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     out_tau.append(lo + 0.5 * width)
     ci = np.concatenate(col_iso)
     if ci.size:
+        x = _illinois(np.concatenate(b_iso, axis=1))
         out_cols.append(ci)
-        out_tau.append(_illinois(r[:, ci], np.concatenate(lo_iso), np.concatenate(hi_iso)))
+        out_tau.append(np.concatenate(lo_iso) + x * np.concatenate(w_iso))
     return np.concatenate(out_cols), np.concatenate(out_tau)
 
 
-def _illinois(r: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
-    """Refine one bracketed root per row of ascending polynomials r on [a, b].
+_BINOM = np.array([comb(_DEG, k) for k in range(_DEG + 1)], dtype=float)[:, None]
 
-    A bracket with a zero end value (a root on the sub-interval boundary) returns that end.
+
+def _bernstein_value(b: FloatArray, x: FloatArray) -> FloatArray:
+    """Values of Bernstein polynomials `(n+1, M)` at `(M,)` points x ∈ [0, 1].
+
+    Horner in s = x/(1−x) (or (1−x)/x with reversed coefficients past ½), so s ≤ 1 and no
+    cancellation beyond that of the coefficients themselves, unlike the monomial form.
     """
-    fa, fb = _horner(r, a), _horner(r, b)
-    end_root = np.where(fa == 0, a, b)
-    on_end = (fa == 0) | (fb == 0)
-    for _ in range(_ILLINOIS_STEPS):
-        denom = fb - fa
-        ok = denom != 0
-        c = np.where(ok, (a * fb - b * fa) / np.where(ok, denom, 1.0), 0.5 * (a + b))
-        c = np.clip(c, np.minimum(a, b), np.maximum(a, b))
-        fc = _horner(r, c)
-        cross = fc * fb < 0
-        a, fa = np.where(cross, b, a), np.where(cross, fb, 0.5 * fa)
-        b, fb = c, fc
-    return np.where(on_end, end_root, b)
+    n = b.shape[0] - 1
+    left = x <= 0.5
+    s = np.where(left, x, 1.0 - x) / np.where(left, 1.0 - x, x)
+    coeff = np.where(left, b, b[::-1]) * _BINOM
+    acc = coeff[n].copy()
+    for k in range(n - 1, -1, -1):
+        acc *= s
+        acc += coeff[k]
+    return acc * np.where(left, 1.0 - x, x) ** n
+
+
+def _illinois(b: FloatArray) -> FloatArray:
+    """Local position x ∈ [0, 1] of the one root of each Bernstein polynomial `(n+1, M)`.
+
+    Illinois false position on the bracket [0, 1] (end values b[0], b[n]), every third step from
+    the first a bisection, so a tiny end value (a root beside a segment end that is at rest)
+    cannot stall it. A zero end value (a root on the sub-interval boundary) returns that end.
+    """
+    m = b.shape[1]
+    a, c = np.zeros(m), np.ones(m)
+    fa, fc = b[0].copy(), b[-1].copy()
+    end_root = np.where(fa == 0, 0.0, 1.0)
+    on_end = (fa == 0) | (fc == 0)
+    last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
+    x = 0.5 * (a + c)
+    for step in range(_ILLINOIS_STEPS):
+        if step % 3 == 0:
+            x = 0.5 * (a + c)
+        else:
+            denom = fc - fa
+            ok = denom != 0
+            x = np.where(ok, (a * fc - c * fa) / np.where(ok, denom, 1.0), 0.5 * (a + c))
+            x = np.clip(x, a, c)
+        fx = _bernstein_value(b, x)
+        move_a = np.sign(fx) == np.sign(fa)
+        fc = np.where(move_a & (last == 1), 0.5 * fc, fc)  # Illinois: halve the stale end
+        fa = np.where(~move_a & (last == -1), 0.5 * fa, fa)
+        a, fa = np.where(move_a, x, a), np.where(move_a, fx, fa)
+        c, fc = np.where(move_a, c, x), np.where(move_a, fc, fx)
+        last = np.where(move_a, 1, -1).astype(np.int8)
+    return np.where(on_end, end_root, x)
 
 
 def _quantities(tau_c: FloatArray, durations_s: FloatArray
@@ -195,21 +231,24 @@ def _quantities(tau_c: FloatArray, durations_s: FloatArray
     return [_pad(f) for f in numer], u, [_pad(s) for s in station]
 
 
+def _tilt_deg(h: FloatArray, u: FloatArray) -> FloatArray:
+    """Tilt in degrees from h = ‖x_h''‖² and u = gT² − x_d'' (τ units; the T² cancels)."""
+    return np.degrees(np.arctan2(np.sqrt(np.maximum(h, 0.0)), u))
+
+
 def _to_physical(q: int, f: FloatArray, t: FloatArray) -> FloatArray:
+    """Internal value f of quantity q on segments of duration t → physical unit."""
+    if q == 4:
+        return f
     root = np.sqrt(np.maximum(f, 0.0))
-    if q <= 1:
-        return root / t
-    if q <= 3:
-        return root / t**2
-    return np.degrees(np.arctan(root))
+    return root / t if q <= 1 else root / t**2
 
 
 def _to_f(q: int, value: FloatArray, t: FloatArray) -> FloatArray:
-    if q <= 1:
-        return (value * t) ** 2
-    if q <= 3:
-        return (value * t * t) ** 2
-    return np.tan(np.radians(np.minimum(value, 89.999999))) ** 2
+    """Physical value → internal f (inverse of _to_physical)."""
+    if q == 4:
+        return value + 0.0 * t
+    return (value * t) ** 2 if q <= 1 else (value * t * t) ** 2
 
 
 def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
@@ -235,12 +274,10 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         hull = (_BERN @ f).max(axis=0)
         f0, f1 = f[0], f.sum(axis=0)
         ends = np.maximum(f0, f1)
-        if q == 4:  # tilt: tan² ≤ max f / (min u)² while u stays positive
-            positive = u_min > 0
-            hull = np.where(positive, hull / np.where(positive, u_min, 1.0) ** 2, np.inf)
-            u0, u1 = u[0], u.sum(axis=0)
-            ends = np.maximum(np.where(u0 > 0, f0 / np.where(u0 > 0, u0, 1.0) ** 2, np.inf),
-                              np.where(u1 > 0, f1 / np.where(u1 > 0, u1, 1.0) ** 2, np.inf))
+        if q == 4:  # tilt grows with ‖a_h‖ and shrinks with u: bound by (max ‖a_h‖, min u)
+            hull = _tilt_deg(hull, u_min)
+            f0, f1 = _tilt_deg(f0, u[0]), _tilt_deg(f1, u.sum(axis=0))
+            ends = np.maximum(f0, f1)
         value[q] = _to_physical(q, hull, t)
         need = np.ones(k, bool)
         if prefilter:
@@ -250,13 +287,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         # peak exact when it sits on a junction).
         tight = ~need & (hull <= ends)
         exact[q, tight] = True
-        at_end = f1 >= f0
-        if q == 4:
-            at_end = np.where(u1 > 0, f1 / np.where(u1 > 0, u1, 1.0) ** 2, -1.0) >= ends
-        time[q, tight] = np.where(at_end, t, 0.0)[tight]
-        if q == 4:
-            value[q, need & (u_min <= 0)] = 90.0  # a_d may reach g: thrust may turn sideways
-            need &= u_min > 0
+        time[q, tight] = np.where(f1 >= f0, t, 0.0)[tight]
         todo.append(np.flatnonzero(need))
     seg = np.concatenate(todo)
     qid = np.repeat(np.arange(5), [rows.size for rows in todo])
@@ -272,7 +303,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     tilt = qid[cand_col] == 4
     if np.any(tilt):
         uc = _horner(u[:, seg[cand_col[tilt]]], cand_tau[tilt])
-        cand_f[tilt] = cand_f[tilt] / uc**2
+        cand_f[tilt] = _tilt_deg(cand_f[tilt], uc)
     best = np.full(n, -np.inf)
     np.maximum.at(best, cand_col, cand_f)
     hit = np.flatnonzero(cand_f >= best[cand_col])

@@ -100,6 +100,24 @@ def scale_time(coefficients: FloatArray, durations_s: FloatArray, factor: float
     return coefficients / factor**powers, durations_s * factor
 
 
+def _tighten(c: FloatArray, t: FloatArray, maxima: SegmentMaxima, need: float,
+             thr: FloatArray, rounds: int) -> tuple[FloatArray, FloatArray, SegmentMaxima, int]:
+    """Uniformly speed up a feasible trajectory until its binding limit is met (exact scaling).
+
+    The stretch overshoot leaves every segment a little inside its limits; this recovers that
+    time. Tilt does not scale exactly (g does not), so the result is checked and kept only if
+    it is still within every limit.
+    """
+    factor = need * _FEASIBLE
+    if factor >= 1.0 or factor <= 0.0:
+        return c, t, maxima, rounds
+    c2, t2 = scale_time(c, t, factor)
+    maxima2 = segment_maxima(c2, t2, thr)
+    if stretch_factors(maxima2, thr).max() <= 1.0:
+        return c2, t2, maxima2, rounds + 1
+    return c, t, maxima, rounds + 1
+
+
 def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
                    fixed_velocity_ned_m_s: FloatArray, stop: NDArray[np.bool_], limits: Limits,
                    c3: float, jerk_weight_s2: float, max_rounds: int = MAX_ROUNDS) -> TimedTrajectory:
@@ -118,6 +136,8 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
         maxima = segment_maxima(c, t, thr)
         need = stretch_factors(maxima, thr)
         if need.max() <= 1.0:
+            if not moving_fixed:
+                c, t, maxima, rounds = _tighten(c, t, maxima, float(need.max()), thr, rounds)
             return TimedTrajectory(c, t, maxima, rounds, False)
         window = maximum_filter1d(need, size=2 * STRETCH_WINDOW + 1, mode="nearest")
         t = t * np.where(window > 1.0, window * STRETCH_OVERSHOOT, 1.0)
