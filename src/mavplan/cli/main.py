@@ -17,8 +17,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mavplan.cli.upload_cmd",
     "mavplan.cli.download_cmd",
     "mavplan.cli.clear_cmd",
+    "mavplan.cli.fly_cmd",
     "mavplan.cli.replay_cmd",
     "mavplan.cli.report_cmd",
+    "mavplan.cli.demo_cmd",
 )
 
 

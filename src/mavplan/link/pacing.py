@@ -47,21 +47,25 @@ class VehicleClock:
     """Estimates the vehicle's clock from (wall receive time, vehicle stamp) pairs.
 
     A stamp arrives after it was made (transport and scheduling delay ≥ 0), so every
-    observation lies on or below the true line in the (wall, vehicle) plane. The fit
-    therefore uses, per wall-time bucket, only the observation with the least delay (the
-    upper envelope) and fits a least-squares line through those: delay spikes from a busy
-    machine do not bias it, and the bucket maxima average out the residual jitter.
+    observation lies on or below the true line in the (wall, vehicle) plane. The fit uses,
+    per wall-time bucket, only the observation with the least delay (the upper envelope):
+    - the rate is the median of the slopes between envelope points a few buckets apart, so
+      delay spikes from a busy machine and a step in the vehicle's clock (a simulator that
+      stalled and caught up) do not bias it;
+    - the offset is anchored on the least-delayed stamp of the last `recent_s` seconds, so
+      "vehicle time now" follows such a step within a fraction of a second.
 
     `window_s` (wall seconds) bounds memory and lets a rate change be followed;
     `restart_tolerance_s` is how late (wall seconds, so scaled by the rate in vehicle
     seconds) a stamp may be before going back counts as a reboot rather than a delay.
     """
 
-    def __init__(self, window_s: float = 6.0, bucket_s: float = 0.25,
+    def __init__(self, window_s: float = 3.0, bucket_s: float = 0.1, recent_s: float = 0.3,
                  restart_tolerance_s: float = 1.0, initial_rate: float = 1.0,
-                 refit_interval_s: float = 0.1) -> None:
+                 refit_interval_s: float = 0.05) -> None:
         self.window_s = window_s
         self.bucket_s = bucket_s
+        self.recent_s = recent_s
         self.restart_tolerance_s = restart_tolerance_s
         self.refit_interval_s = refit_interval_s
         self._samples: deque[tuple[float, float]] = deque()
@@ -128,19 +132,19 @@ class VehicleClock:
             starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
             bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
             for _ in range(2):  # the envelope depends on the rate: iterate once more
-                residual = vehicle - rate * dw
-                picks = _envelope(residual, bucket, starts)
+                picks = _envelope(vehicle - rate * dw, bucket, starts)
                 if len(picks) < 2:
                     break
-                slope, _ = np.polyfit(dw[picks], vehicle[picks], 1)
+                gap = max(1, len(picks) // 3)
+                slopes = ((vehicle[picks[gap:]] - vehicle[picks[:-gap]])
+                          / (wall[picks[gap:]] - wall[picks[:-gap]]))
+                slope = float(np.median(slopes))
                 if slope > 0:
-                    rate = float(slope)
+                    rate = slope
             self._rate = rate
-            residual = vehicle - rate * dw
-            picks = _envelope(residual, bucket, starts)
-            intercept = float(np.mean(residual[picks]))
-        else:
-            intercept = float(np.max(vehicle - rate * dw))
+        residual = vehicle - rate * dw
+        recent = dw >= -self.recent_s
+        intercept = float(np.max(residual[recent]))
         self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
 
 

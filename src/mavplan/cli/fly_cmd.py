@@ -1,0 +1,124 @@
+"""`mavplan fly PLAN`: take off, stream the plan's setpoints, end as the mission says."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from mavplan.errors import InputError
+
+MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "fly", help="fly a compiled plan by streaming setpoints (PX4 OFFBOARD / ArduPilot GUIDED)",
+        description="Arm, take off to the plan's first altitude, stream the plan's setpoints "
+                    "(position, velocity, acceleration, yaw) at its rate on the vehicle's "
+                    "clock, and end with hold, land or RTL as the mission says. Ctrl-C stops "
+                    "streaming and commands hold. Every packet is recorded in a tlog.")
+    parser.add_argument("plan", help="compiled plan (.json from `mavplan compile`) or a mission "
+                                     "file (.yaml, .plan, .waypoints), compiled first")
+    parser.add_argument("--connect", default=None, metavar="URL",
+                        help="vehicle endpoint (default udpin://0.0.0.0:14540)")
+    parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
+                        help="reference: stream the quintic's p/v/a (default); guidance: close "
+                             "the loop with the plan's optimal law and re-plan on deviation")
+    parser.add_argument("--tlog", type=Path, default=None, metavar="FILE",
+                        help="tlog to record (default flight-YYYYMMDD-HHMMSS.tlog here)")
+    parser.add_argument("--force", action="store_true",
+                        help="fly even if the vehicle is unhealthy, away from home or busy")
+    parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+                        help="seconds without telemetry before the link counts as lost (3)")
+    parser.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                        help="seconds to wait for the vehicle (10)")
+    parser.add_argument("--replan-threshold", type=float, default=0.5, metavar="M",
+                        help="guidance mode: deviation that triggers a re-plan (0.5 m)")
+    parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                        help="MAVLink 2 signing key file (64 hex characters)")
+    parser.add_argument("--quiet", action="store_true", help="no live progress line")
+    parser.set_defaults(func=run)
+
+
+def load_flyable(path: str | Path) -> Any:
+    """A Plan from a plan file, or compiled from a mission file (by suffix)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    if path.suffix.lower() in MISSION_SUFFIXES:
+        from mavplan.compiler import compile_mission
+        from mavplan.mission import load_mission
+        return compile_mission(load_mission(path))
+    from mavplan.plan import load_plan
+    return load_plan(path)
+
+
+class ProgressPrinter:
+    """The live progress line: rewritten in place on a terminal, one line every few
+    seconds otherwise (logs, pipes)."""
+
+    def __init__(self, stream: TextIO = sys.stderr, quiet: bool = False) -> None:
+        self.stream = stream
+        self.quiet = quiet
+        self.tty = stream.isatty()
+        self._next = 0.0
+        self._open = False
+
+    def progress(self, reading: Any) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            self.stream.write("\r" + reading.line() + "\x1b[K")
+            self._open = True
+        elif time.monotonic() >= self._next:
+            self._next = time.monotonic() + 2.0
+            self.stream.write(reading.line() + "\n")
+        self.stream.flush()
+
+    def event(self, text: str) -> None:
+        self.finish()
+        self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self._open:
+            self.stream.write("\n")
+            self._open = False
+
+
+def default_tlog_path() -> Path:
+    return Path(time.strftime("flight-%Y%m%d-%H%M%S.tlog"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from mavplan.link.endpoints import DEFAULT_ENDPOINT
+    from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.link.session import Session
+    from mavplan.link.signing import load_signing_key
+
+    plan = load_flyable(args.plan)
+    key = load_signing_key(args.signing_key)
+    if not args.link_timeout > 0:
+        raise InputError(None, f"--link-timeout must be > 0, got {args.link_timeout}")
+    tlog = args.tlog or default_tlog_path()
+    if tlog.exists():
+        raise InputError(tlog, "already exists (a tlog is never overwritten)")
+    printer = ProgressPrinter(sys.stderr, args.quiet)
+    options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
+                         connect_timeout_s=args.connect_timeout,
+                         replan_threshold_m=args.replan_threshold, tlog_path=tlog,
+                         progress=printer.progress, events=printer.event)
+    with Session(args.connect or DEFAULT_ENDPOINT, signing_key=key) as session:
+        try:
+            summary = fly_plan(session, plan, options)
+        finally:
+            printer.finish()
+    for line in summary.lines():
+        print(line)
+    if summary.completed:
+        return 0
+    print(f"mavplan: {summary.outcome}: {summary.message}", file=sys.stderr)
+    return 130 if summary.outcome == "interrupted" else 1

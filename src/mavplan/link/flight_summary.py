@@ -1,0 +1,220 @@
+"""What a flight achieved: tracking error, miss distance per waypoint, energy, failsafes.
+
+The figures are pure numpy over recorded arrays (plan time in seconds, positions in the
+plan's home-relative NED metres), so tests and the report code can call them on any track;
+`FlightRecorder` collects those arrays from a session during the flight.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FlightSummary:
+    """The end-of-flight figures.
+
+    outcome: "completed", "interrupted", "link lost", "vehicle restarted", "failsafe" or
+    "refused"; message says what happened in one line. Tracking error compares each
+    LOCAL_POSITION_NED sample with the plan's reference at the same plan time (vehicle
+    clock); `waypoint_miss_m[i]` is the closest approach of the flown track to waypoint i;
+    energy is ∫‖a_commanded‖² dt over the streamed setpoints (m²/s³).
+    """
+
+    plan_name: str
+    mode: str
+    outcome: str
+    message: str
+    duration_s: float
+    wall_duration_s: float
+    rms_tracking_error_m: float
+    max_tracking_error_m: float
+    track_samples: int
+    waypoint_miss_m: tuple[float, ...]
+    energy_m2_s3: float
+    setpoints_sent: int
+    missed_ticks: int
+    vehicle_clock_rate: float
+    failsafes: tuple[str, ...] = ()
+    replans: tuple[str, ...] = ()
+    tlog_path: str | None = None
+    extra: dict[str, float] = field(default_factory=dict)
+    # (N, 4): plan time s, north, east, down m in the plan's frame (not in the JSON).
+    track: FloatArray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def completed(self) -> bool:
+        return self.outcome == "completed"
+
+    @property
+    def max_waypoint_miss_m(self) -> float:
+        finite = [m for m in self.waypoint_miss_m if math.isfinite(m)]
+        return max(finite) if finite else math.nan
+
+    def lines(self) -> list[str]:
+        """Human-readable summary, one figure per line."""
+        misses = ", ".join(f"{m:.3f}" if math.isfinite(m) else "not reached"
+                           for m in self.waypoint_miss_m)
+        out = [f"flight {self.outcome}: {self.message}",
+               f"  plan {self.plan_name}, mode {self.mode}, {self.duration_s:.2f} s of plan "
+               f"flown in {self.wall_duration_s:.2f} s wall (vehicle clock "
+               f"{self.vehicle_clock_rate:.2f}x)",
+               f"  tracking error RMS {self.rms_tracking_error_m:.3f} m, max "
+               f"{self.max_tracking_error_m:.3f} m over {self.track_samples} samples",
+               f"  waypoint miss distance (m): {misses}",
+               f"  energy of the commanded acceleration {self.energy_m2_s3:.2f} m^2/s^3",
+               f"  setpoints sent {self.setpoints_sent}, ticks missed {self.missed_ticks}"]
+        out += [f"  re-planned: {text}" for text in self.replans]
+        out += [f"  failsafe/vehicle message: {text}" for text in self.failsafes]
+        if self.tlog_path:
+            out.append(f"  tlog: {self.tlog_path}")
+        return out
+
+    def to_json(self) -> str:
+        data = asdict(self)
+        data.pop("track", None)
+        data["waypoint_miss_m"] = [m if math.isfinite(m) else None for m in self.waypoint_miss_m]
+        for key, value in list(data.items()):
+            if isinstance(value, float) and not math.isfinite(value):
+                data[key] = None
+        return json.dumps(data, indent=2)
+
+
+def tracking_errors(time_s: ArrayLike, position_ned_m: ArrayLike,
+                    reference: Callable[[FloatArray], FloatArray]) -> FloatArray:
+    """`(N,)` distance (m) between flown positions `(N, 3)` and `reference(time_s)` `(N, 3)`."""
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(position_ned_m, dtype=float).reshape(-1, 3)
+    if len(t) == 0:
+        return np.zeros(0)
+    return np.linalg.norm(p - reference(t), axis=1)
+
+
+def closest_approach_m(track_ned_m: ArrayLike, point_ned_m: ArrayLike) -> float:
+    """Distance (m) from `point` `(3,)` to the polyline through `track` `(N, 3)` (inf if empty).
+
+    Uses the segments between samples, so a track sampled at 50 Hz passing through the
+    point at speed is not penalised by the sample spacing."""
+    p = np.asarray(track_ned_m, dtype=float).reshape(-1, 3)
+    q = np.asarray(point_ned_m, dtype=float)
+    if len(p) == 0:
+        return math.inf
+    if len(p) == 1:
+        return float(np.linalg.norm(p[0] - q))
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(length2 > 0, np.einsum("ij,ij->i", q - a, ab) / length2, 0.0)
+    closest = a + np.clip(s, 0.0, 1.0)[:, None] * ab
+    return float(np.min(np.linalg.norm(closest - q, axis=1)))
+
+
+def waypoint_misses(time_s: ArrayLike, position_ned_m: ArrayLike, waypoints_ned_m: ArrayLike,
+                    waypoint_times_s: ArrayLike) -> tuple[float, ...]:
+    """Closest approach (m) to each waypoint `(W, 3)` within its window of the track.
+
+    Waypoint i's window runs from halfway to the previous waypoint's time to halfway to the
+    next one's (so a path crossing itself is not credited with a later pass). Waypoints whose
+    window holds no sample give inf ("not reached")."""
+    t = np.asarray(time_s, dtype=float)
+    p = np.asarray(position_ned_m, dtype=float).reshape(-1, 3)
+    w = np.asarray(waypoints_ned_m, dtype=float).reshape(-1, 3)
+    tw = np.asarray(waypoint_times_s, dtype=float)
+    edges = np.concatenate([[-np.inf], 0.5 * (tw[1:] + tw[:-1]), [np.inf]])
+    out = []
+    for i in range(len(w)):
+        inside = np.flatnonzero((t >= edges[i]) & (t <= edges[i + 1]))
+        if len(inside) == 0:
+            out.append(math.inf)
+            continue
+        lo, hi = max(inside[0] - 1, 0), min(inside[-1] + 2, len(t))  # keep the bridging segments
+        out.append(closest_approach_m(p[lo:hi], w[i]))
+    return tuple(out)
+
+
+def acceleration_energy(time_s: ArrayLike, acceleration_ned_m_s2: ArrayLike) -> float:
+    """∫‖a‖² dt (m²/s³) of commanded accelerations `(N, 3)` at times `(N,)`, trapezoidal."""
+    t = np.asarray(time_s, dtype=float)
+    a = np.asarray(acceleration_ned_m_s2, dtype=float).reshape(-1, 3)
+    if len(t) < 2:
+        return 0.0
+    return float(np.trapezoid(np.einsum("ij,ij->i", a, a), t))
+
+
+def rms(values: ArrayLike) -> float:
+    v = np.asarray(values, dtype=float)
+    return float(np.sqrt(np.mean(v * v))) if v.size else math.nan
+
+
+class FlightRecorder:
+    """Collects what the summary needs from the session's receive thread.
+
+    track: LOCAL_POSITION_NED as (vehicle time s, x, y, z, vx, vy, vz) in the vehicle's
+    local frame; messages: STATUSTEXT lines with severity ≤ WARNING; mode changes the
+    ground station did not ask for (compare with `expected_modes`, set before commanding).
+    `mode_name(base_mode, custom_mode)` names modes for the messages.
+    """
+
+    def __init__(self, session: Any, mode_of: Callable[[Any], Any],
+                 mode_name: Callable[[int, int], str]) -> None:
+        self._mode_of = mode_of
+        self._mode_name = mode_name
+        self._lock = threading.Lock()
+        self.track: list[tuple[float, float, float, float, float, float, float]] = []
+        self.failsafes: list[str] = []
+        self.expected_modes: set[Any] = set()
+        self.uncommanded = threading.Event()
+        self._last_mode: Any = None
+        self._unregister = [
+            session.on_message(("LOCAL_POSITION_NED",), self._on_position),
+            session.on_message(("STATUSTEXT",), self._on_text),
+            session.on_message(("HEARTBEAT",), self._on_heartbeat),
+        ]
+
+    def close(self) -> None:
+        for unregister in self._unregister:
+            unregister()
+
+    def latest_state(self) -> tuple[float, tuple[float, float, float],
+                                    tuple[float, float, float]] | None:
+        with self._lock:
+            if not self.track:
+                return None
+            t, x, y, z, vx, vy, vz = self.track[-1]
+        return t, (x, y, z), (vx, vy, vz)
+
+    def track_array(self) -> FloatArray:
+        with self._lock:
+            return np.asarray(self.track, dtype=float).reshape(-1, 7)
+
+    def _on_position(self, m: Any) -> None:
+        with self._lock:
+            self.track.append((m.time_boot_ms / 1000.0, m.x, m.y, m.z, m.vx, m.vy, m.vz))
+
+    def _on_text(self, m: Any) -> None:
+        if m.severity <= 4:  # MAV_SEVERITY_WARNING or worse
+            text = m.text if isinstance(m.text, str) else bytes(m.text).decode("ascii", "replace")
+            with self._lock:
+                self.failsafes.append(text.rstrip("\x00"))
+
+    def _on_heartbeat(self, m: Any) -> None:
+        mode = self._mode_of(m)
+        if mode == self._last_mode:
+            return
+        previous, self._last_mode = self._last_mode, mode
+        if previous is not None and self.expected_modes and mode not in self.expected_modes:
+            with self._lock:
+                self.failsafes.append(f"mode changed to {self._mode_name(m.base_mode, m.custom_mode)}"
+                                      f" (not commanded)")
+            self.uncommanded.set()

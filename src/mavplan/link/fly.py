@@ -1,0 +1,391 @@
+"""Fly a compiled plan by streaming SET_POSITION_TARGET_LOCAL_NED on the vehicle's clock.
+
+Sequence (`fly_plan`): wait for the vehicle and its telemetry; refuse to start if it is
+unhealthy, away from the plan's home or already flying a mission (unless forced); find
+where the plan's home lies in the vehicle's local frame; take off to the plan's first
+altitude (per-autopilot sequence in px4.py / ardupilot.py); stream the start point for the
+lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED), fly the
+plan, then end as the mission says (hold, land, RTL) and stop streaming.
+
+Safety: Ctrl-C (KeyboardInterrupt), a lost link (no time stamps for `link_timeout_s`),
+a vehicle restart or a mode change the ground station did not ask for all stop the
+stream; on Ctrl-C the vehicle is commanded to hold (land if hold fails). The streamer
+never outlives its source, so a dead ground station leaves the vehicle's own offboard-loss
+failsafe in charge.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mavplan.errors import InputError, LinkError
+from mavplan.link._mavlink import mavlink
+from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
+from mavplan.link.commands import CommandSender
+from mavplan.link.flight_summary import (FlightRecorder, FlightSummary, acceleration_energy, rms,
+                                         tracking_errors, waypoint_misses)
+from mavplan.link.pacing import VehicleClock
+from mavplan.link.streamer import LinkLostError, PlanSource, SetpointStreamer, attach_clock
+from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
+from mavplan.mission.model import EndAction, GeodeticPoint
+from mavplan.tlog import TlogWriter
+
+_REQUIRED_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                     | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+                     | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+
+
+class PreflightError(LinkError):
+    """The vehicle is not in a state to fly the plan (and --force was not given)."""
+
+
+@dataclass(frozen=True)
+class FlightProgress:
+    """One live progress reading; times in plan seconds, distances in metres."""
+
+    phase: str
+    segment: int
+    segments: int
+    plan_time_s: float
+    duration_s: float
+    distance_to_next_m: float
+    tracking_error_m: float
+
+    def line(self) -> str:
+        return (f"{self.phase:8s} segment {self.segment}/{self.segments}  "
+                f"t {self.plan_time_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
+                f"{self.distance_to_next_m:6.2f} m  tracking error {self.tracking_error_m:5.2f} m")
+
+
+@dataclass(frozen=True)
+class FlyOptions:
+    """How to fly. Times are vehicle-clock seconds unless they say wall."""
+
+    mode: str = "reference"             # or "guidance"
+    force: bool = False                 # skip the health / range / busy checks
+    link_timeout_s: float = 3.0         # wall seconds without telemetry = link lost
+    connect_timeout_s: float = 10.0     # wall seconds to find the vehicle and its telemetry
+    home_range_m: float = 10.0          # max distance between vehicle and plan home
+    lead_in_s: float = 1.0              # setpoints streamed before switching mode
+    settle_s: float = 0.5               # hold the start after the switch
+    end_settle_s: float = 1.0           # hold the last point before the end action
+    takeoff_timeout_s: float = 60.0
+    takeoff_tolerance_m: float = 0.3
+    replan_threshold_m: float = 0.5     # guidance mode
+    tlog_path: Path | None = None
+    progress: Callable[[FlightProgress], None] | None = None
+    progress_interval_s: float = 0.25   # wall
+    events: Callable[[str], None] | None = None
+
+
+def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
+    """Fly `plan` (mavplan.plan.Plan) on the session's vehicle and return the summary.
+
+    Raises LinkError (PreflightError, no vehicle, command refused) before take-off; once
+    flying, problems end the flight and are reported in the summary's outcome/message.
+    """
+    return _Flight(session, plan, options).run()
+
+
+class _Flight:
+    def __init__(self, session: Any, plan: Any, options: FlyOptions) -> None:
+        self.session, self.plan, self.options = session, plan, options
+        self.clock = VehicleClock()
+        self.source: PlanSource | None = None
+        self.streamer: SetpointStreamer | None = None
+        self.origin = (0.0, 0.0, 0.0)
+        self.outcome, self.message = "completed", "plan flown"
+        self.airborne = False   # from the take-off command on, trouble ends in a summary
+        self.wall_start_s = time.monotonic()
+
+    # ------------------------------------------------------------------ top level
+    def run(self) -> FlightSummary:
+        writer = None
+        if self.options.tlog_path is not None:
+            try:
+                writer = TlogWriter(self.options.tlog_path)
+            except OSError as error:
+                raise InputError(self.options.tlog_path, f"cannot create the tlog: "
+                                 f"{error.strerror or error}") from None
+        hook = (lambda packet, direction: writer.write(packet, outgoing=direction == "out")
+                ) if writer else None
+        if hook:
+            self.session.add_raw_hook(hook)
+        try:
+            self.vehicle = self.session.wait_vehicle(self.options.connect_timeout_s)
+            self.autopilot: Autopilot = self.session.autopilot
+            unregister_clock, self.last_stamp, self.restarted = attach_clock(self.session,
+                                                                             self.clock)
+            self.recorder = FlightRecorder(
+                self.session, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
+                self.autopilot.mode_name)
+            try:
+                self._fly()
+            except KeyboardInterrupt:
+                if not self.airborne:
+                    raise
+                self.outcome = "interrupted"
+                self.message = "interrupted by the user: " + self._safe_stop(command_hold=True)
+            except LinkError as error:
+                if not self.airborne:
+                    raise  # nothing flown yet: a plain error for the caller
+                lost = isinstance(error, LinkLostError) or "restarted" not in str(error)
+                self.outcome = "link lost" if lost else "vehicle restarted"
+                self.message = f"{error}; " + self._safe_stop(command_hold=False)
+            finally:
+                if self.streamer is not None:
+                    self.streamer.stop()
+                self.recorder.close()
+                unregister_clock()
+            return self._summary(writer)
+        finally:
+            if hook:
+                self.session.remove_raw_hook(hook)
+            if writer:
+                writer.close()
+
+    def _event(self, text: str) -> None:
+        if self.options.events:
+            self.options.events(text)
+
+    # ------------------------------------------------------------------ the flight
+    def _fly(self) -> None:
+        self._wait_telemetry()
+        self._preflight()
+        self.origin = self._origin()
+        self._takeoff()
+        plan = self.plan
+        rate = float(plan.stream_rate_hz)
+        self.source = PlanSource(plan, self.origin, mode=self.options.mode,
+                                 state=self.recorder.latest_state,
+                                 replan_threshold_m=self.options.replan_threshold_m,
+                                 on_replan=self._event)
+        self.streamer = SetpointStreamer(
+            mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
+            target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
+            rate_hz=rate, link_timeout_s=self.options.link_timeout_s,
+            last_telemetry_wall_s=self.last_stamp).start()
+        lead_end = self._now_vehicle_s() + self.options.lead_in_s
+        self._monitor(until_vehicle_s=lead_end, phase="lead-in")
+        self._event(f"switching {self.autopilot.name} to its setpoint-following mode")
+        self.recorder.expected_modes = {self.autopilot.current_mode(), FlightMode.OFFBOARD}
+        self.autopilot.start_offboard()
+        self.recorder.expected_modes = {FlightMode.OFFBOARD}
+        self.source.start_vehicle_s = self._now_vehicle_s() + self.options.settle_s
+        end = self.source.start_vehicle_s + plan.duration_s + self.options.end_settle_s
+        self._monitor(until_vehicle_s=end, phase="flying")
+        if self.outcome == "completed":
+            self._end_action()
+
+    def _monitor(self, until_vehicle_s: float, phase: str) -> None:
+        """Watch the stream until a vehicle time; report progress; raise on trouble."""
+        next_progress = 0.0
+        while self._now_vehicle_s() < until_vehicle_s:
+            assert self.streamer is not None
+            if self.restarted.is_set():
+                raise LinkError(str(getattr(self.restarted, "error", "vehicle restarted")))
+            if not self.streamer.running:
+                raise self.streamer.error or LinkError("setpoint stream ended")
+            if self.recorder.uncommanded.is_set():
+                self.streamer.stop()
+                self.outcome = "failsafe"
+                self.message = (f"{self.recorder.failsafes[-1]}: stopped streaming, the "
+                                f"vehicle is in charge")
+                return
+            now = time.monotonic()
+            if self.options.progress and now >= next_progress:
+                next_progress = now + self.options.progress_interval_s
+                self.options.progress(self._progress(phase))
+            time.sleep(0.02)
+
+    def _end_action(self) -> None:
+        action = EndAction(self.plan.end_action)
+        target = {EndAction.HOLD: FlightMode.HOLD, EndAction.LAND: FlightMode.LAND,
+                  EndAction.RTL: FlightMode.RTL}[action]
+        self.recorder.expected_modes = {FlightMode.OFFBOARD, target}
+        self._event(f"plan flown; ending with {action.value}")
+        # Keep streaming until the vehicle shows the new mode, so offboard is never lost.
+        {EndAction.HOLD: self.autopilot.hold, EndAction.LAND: self.autopilot.land,
+         EndAction.RTL: self.autopilot.return_to_launch}[action]()
+        self.recorder.expected_modes = {target}
+        assert self.source is not None and self.streamer is not None
+        self.source.stop()
+        self.streamer.join(2.0)
+        self.message = f"plan flown, vehicle in {action.value}"
+
+    def _safe_stop(self, *, command_hold: bool) -> str:
+        """Stop streaming, then (if the link may still work) command hold, else land."""
+        if self.source is not None:
+            self.source.stop()
+        if self.streamer is not None:
+            self.streamer.stop()
+        if not command_hold:
+            return "stopped streaming; the vehicle's own failsafe is in charge"
+        quick = autopilot_for(self.session, CommandSender(self.session, timeout_s=0.5, retries=2))
+        self.recorder.expected_modes = set()
+        for name, action in (("hold", quick.hold), ("land", quick.land)):
+            try:
+                action(timeout_s=2.0)
+                return f"stopped streaming; vehicle commanded to {name}"
+            except LinkError as error:
+                last = error
+        return f"stopped streaming; could not command hold or land ({last})"
+
+    # ------------------------------------------------------------------ before flight
+    def _wait_telemetry(self) -> None:
+        deadline = time.monotonic() + self.options.connect_timeout_s
+        needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
+        while True:
+            missing = [t for t in needed if self.session.latest(t) is None]
+            if not missing and self.clock.ready:
+                return
+            if time.monotonic() > deadline:
+                what = ", ".join(missing) if missing else "enough time stamps"
+                raise LinkError(f"vehicle {self.vehicle.system_id} on {self.session.endpoint} "
+                                f"sent no {what} within {self.options.connect_timeout_s:g} s")
+            time.sleep(0.05)
+
+    def _preflight(self) -> None:
+        problems = []
+        status = self.session.latest("SYS_STATUS")
+        bad = (_REQUIRED_SENSORS & status.onboard_control_sensors_present
+               & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
+        if bad:
+            names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in
+                     mavlink.enums["MAV_SYS_STATUS_SENSOR"].items() if bit & bad]
+            problems.append(f"unhealthy: {', '.join(names)}")
+        position = self.session.latest("GLOBAL_POSITION_INT")
+        home: GeodeticPoint = self.plan.home
+        distance = ground_distance_m(position.lat / 1e7, position.lon / 1e7, home)
+        if distance > self.options.home_range_m:
+            problems.append(f"{distance:.0f} m from the plan's home (limit "
+                            f"{self.options.home_range_m:g} m)")
+        mode = self.autopilot.current_mode()
+        if self.autopilot.is_armed() and mode in (FlightMode.MISSION, FlightMode.OFFBOARD):
+            problems.append(f"already flying (armed, mode {mode.value})")
+        if problems and not self.options.force:
+            raise PreflightError("refusing to fly: vehicle " + "; ".join(problems)
+                                 + " (use --force to fly anyway)")
+        for problem in problems:
+            self._event(f"warning (forced): {problem}")
+
+    def _origin(self) -> tuple[float, float, float]:
+        """The plan's home in the vehicle's local NED frame (HOME_POSITION, else here)."""
+        home = self.session.latest("HOME_POSITION")
+        if home is None:
+            try:
+                with self.session.subscribe("HOME_POSITION") as sub:
+                    self.autopilot.commands.long(mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                                 (mavlink.MAVLINK_MSG_ID_HOME_POSITION,),
+                                                 timeout_s=0.5, retries=2)
+                    home = sub.get(2.0)
+            except LinkError:
+                home = None
+        if home is not None:
+            vehicle_home = GeodeticPoint(home.latitude / 1e7, home.longitude / 1e7,
+                                         home.altitude / 1e3)
+            local = (home.x, home.y, home.z)
+        else:
+            position = self.session.latest("GLOBAL_POSITION_INT")
+            here = self.session.latest("LOCAL_POSITION_NED")
+            vehicle_home = GeodeticPoint(position.lat / 1e7, position.lon / 1e7, position.alt / 1e3)
+            local = (here.x, here.y, here.z)
+            self._event("no HOME_POSITION: using the current position as the plan's home")
+        plan_home = self.plan.home
+        north, east, _ = geodetic_to_ned(plan_home.lat_deg, plan_home.lon_deg,
+                                         vehicle_home.alt_m, vehicle_home)
+        # Heights stay relative to the vehicle's home (missions fly relative altitudes).
+        return (local[0] + float(north), local[1] + float(east), local[2])
+
+    def _takeoff(self) -> None:
+        extended = self.session.latest("EXTENDED_SYS_STATE")
+        in_air = extended is not None and extended.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+        if self.autopilot.is_armed() and in_air:
+            self._event("vehicle already airborne: no take-off")
+            self.airborne = True
+            return
+        altitude_m = -float(self.plan.waypoints_ned_m[0][2])
+        target_z = self.origin[2] - altitude_m
+        self._event(f"arming and taking off to {altitude_m:.1f} m")
+        self.airborne = True
+        self.autopilot.takeoff(altitude_m)
+        wall_timeout = self.options.takeoff_timeout_s / max(self.clock.rate, 1e-3) + 5.0
+        deadline = time.monotonic() + wall_timeout
+        while True:
+            here = self.session.latest("LOCAL_POSITION_NED")
+            if abs(here.z - target_z) < self.options.takeoff_tolerance_m and abs(here.vz) < 0.3:
+                return
+            if time.monotonic() > deadline:
+                raise LinkError(f"take-off did not reach {altitude_m:.1f} m within "
+                                f"{self.options.takeoff_timeout_s:g} s (at {-here.z:.1f} m)")
+            if self.restarted.is_set():
+                raise LinkError("vehicle restarted during take-off")
+            if time.monotonic() - self.last_stamp() > self.options.link_timeout_s:
+                raise LinkLostError("link lost during take-off")
+            if self.options.progress:
+                self.options.progress(FlightProgress("take-off", 0, self.plan.segment_count, 0.0,
+                                                     self.plan.duration_s, abs(here.z - target_z),
+                                                     0.0))
+            time.sleep(0.05)
+
+    # ------------------------------------------------------------------ helpers
+    def _now_vehicle_s(self) -> float:
+        return self.clock.vehicle_s(time.monotonic())
+
+    def _plan_state(self) -> tuple[float, np.ndarray | None]:
+        assert self.source is not None
+        state = self.recorder.latest_state()
+        if state is None:
+            return self.source.plan_time_s(self._now_vehicle_s()), None
+        t, p, _ = state
+        return self.source.plan_time_s(t), np.subtract(p, self.origin)
+
+    def _progress(self, phase: str) -> FlightProgress:
+        plan, source = self.plan, self.source
+        assert source is not None
+        t, p = self._plan_state()
+        t_clamped = min(max(t, 0.0), plan.duration_s)
+        times = np.asarray(plan.waypoint_times_s)
+        upcoming = int(np.searchsorted(times, t_clamped, side="right"))
+        target = plan.waypoints_ned_m[min(upcoming, len(times) - 1)]
+        ref = source.reference(t_clamped)[0]
+        distance = float(np.linalg.norm(p - target)) if p is not None else math.nan
+        error = float(np.linalg.norm(p - ref)) if p is not None else math.nan
+        return FlightProgress(phase, source.segment_at(t_clamped) + 1, plan.segment_count,
+                              t, plan.duration_s, distance, error)
+
+    def _summary(self, writer: TlogWriter | None) -> FlightSummary:
+        plan, source = self.plan, self.source
+        track = self.recorder.track_array()
+        start = source.start_vehicle_s if source is not None else math.inf
+        t = track[:, 0] - start
+        p = track[:, 1:4] - np.asarray(self.origin)
+        inside = (t >= 0) & (t <= plan.duration_s)
+        errors = tracking_errors(t[inside], p[inside], lambda ts: plan.evaluate(ts, 0))
+        after_start = t >= -self.options.settle_s
+        misses = waypoint_misses(t[after_start], p[after_start], plan.waypoints_ned_m,
+                                 plan.waypoint_times_s)
+        commanded = np.asarray(source.commanded if source else [], dtype=float).reshape(-1, 4)
+        flown = float(np.clip(t[inside][-1], 0, plan.duration_s)) if inside.any() else 0.0
+        return FlightSummary(
+            plan_name=plan.name, mode=self.options.mode, outcome=self.outcome,
+            message=self.message, duration_s=flown,
+            wall_duration_s=time.monotonic() - self.wall_start_s,
+            rms_tracking_error_m=rms(errors),
+            max_tracking_error_m=float(errors.max()) if errors.size else math.nan,
+            track_samples=int(errors.size), waypoint_miss_m=misses,
+            energy_m2_s3=acceleration_energy(commanded[:, 0], commanded[:, 1:]),
+            setpoints_sent=self.streamer.sent if self.streamer else 0,
+            missed_ticks=self.streamer.missed if self.streamer else 0,
+            vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,
+            failsafes=tuple(self.recorder.failsafes),
+            replans=tuple(source.replans if source else ()),
+            tlog_path=str(writer.path) if writer else None,
+            track=np.column_stack([t[after_start], p[after_start]]))
