@@ -189,10 +189,12 @@ def sample_times(duration_s: float, rate_hz: float) -> NDArray[np.float64]:
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate must be positive, not {rate_hz!r}")
     n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
-    t = np.arange(n) / rate_hz
+    t = np.minimum(np.arange(n) / rate_hz, duration_s)
     if duration_s - t[-1] > 1e-9:
         t = np.append(t, duration_s)
-    return np.minimum(t, duration_s)
+    else:  # a tick within a nanosecond of the end is the end
+        t[-1] = duration_s
+    return t
 
 
 @dataclass(frozen=True, eq=False, repr=False)

@@ -141,3 +141,11 @@ def test_tracking_error_in_segment_frames():
     f = PLAN.frames
     assert np.allclose(np.cross(f.rotations_local_to_ned[:, :, 0], [0, 0, -1.0]),
                        f.rotations_local_to_ned[:, :, 2])
+
+
+def test_sample_times_end_exactly_at_the_duration():
+    from mavplan.plan import sample_times
+    for duration, rate, count in ((1.0 - 1e-12, 10.0, 11), (1.0 + 1e-12, 10.0, 11), (0.95, 10.0, 11),
+                                  (2.0, 4.0, 9), (0.01, 50.0, 2)):
+        t = sample_times(duration, rate)
+        assert t[-1] == duration and t.size == count and np.all(np.diff(t) > 0), (duration, t)

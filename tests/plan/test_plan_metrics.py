@@ -24,7 +24,7 @@ def test_energy_equals_quadrature():
     b = PLAN.trajectory.breakpoints_s
     total = sum(quad(lambda t: float(np.sum(PLAN.evaluate(t, 2) ** 2)), b[k], b[k + 1],
                      epsabs=1e-12, epsrel=1e-12)[0] for k in range(b.size - 1))
-    assert M.energy_m2_s3 == np.float64(total) or abs(M.energy_m2_s3 - total) <= 1e-9 * total
+    assert abs(M.energy_m2_s3 - total) <= 1e-10 * total
 
 
 def test_path_length_equals_quadrature():
@@ -94,5 +94,4 @@ def test_given_yaw_is_held_through_the_hold():
     np.testing.assert_allclose(np.degrees(wrapped), GIVEN_YAW_DEG, atol=1e-9)
     np.testing.assert_allclose(rate[1:-1], 0.0, atol=1e-12)
     sp = PLAN.setpoint_at(t0 + 1.0)
-    assert math.degrees(sp.yaw_rad) == np.float64(GIVEN_YAW_DEG) or \
-        abs(math.degrees(sp.yaw_rad) - GIVEN_YAW_DEG) < 1e-9
+    assert abs(math.degrees(sp.yaw_rad) - GIVEN_YAW_DEG) < 1e-9
