@@ -20,6 +20,8 @@ import numpy as np
 from sitl.core.params import ControllerParams, VehicleParams
 from sitl.core.rotation import Quat, quat_from_rotation_columns
 
+_INV_400_DEG = 1.0 / math.radians(400.0)
+
 
 def thrust_to_attitude(thr_n: float, thr_e: float, thr_d: float, yaw_sp_rad: float) -> tuple[Quat, float]:
     """Normalised NED thrust vector and yaw → (attitude setpoint quaternion, collective ≥ 0)."""
@@ -121,23 +123,34 @@ class RateControl:
         self.accel = [0.0, 0.0, 0.0]
 
     def update(self, rate: tuple[float, float, float], rate_sp: tuple[float, float, float], landed: bool) -> tuple[float, float, float]:
+        # unrolled over the three axes: this runs at the rate-loop rate
         dt = self.dt_s
-        if self.prev_rate is not None:
+        wx, wy, wz = rate
+        ex, ey, ez = rate_sp[0] - wx, rate_sp[1] - wy, rate_sp[2] - wz
+        acc = self.accel
+        prev = self.prev_rate
+        if prev is not None:
             a = self.d_alpha
-            for i in range(3):
-                self.accel[i] += ((rate[i] - self.prev_rate[i]) / dt - self.accel[i]) * a
+            acc[0] += ((wx - prev[0]) / dt - acc[0]) * a
+            acc[1] += ((wy - prev[1]) / dt - acc[1]) * a
+            acc[2] += ((wz - prev[2]) / dt - acc[2]) * a
         self.prev_rate = rate
-        out = [0.0, 0.0, 0.0]
-        lim = self.int_lim
-        for i in range(3):
-            err = rate_sp[i] - rate[i]
-            out[i] = self.kp[i] * err + self.integ[i] - self.kd[i] * self.accel[i]
-            if not landed:
-                # fade integration for large errors (PX4: zero at 400°/s)
-                f = err / math.radians(400.0)
-                i_factor = max(0.0, 1.0 - f * f)
-                self.integ[i] = max(-lim, min(lim, self.integ[i] + i_factor * self.ki[i] * err * dt))
-        return out[0], out[1], out[2]
+        kp, ki, kd, ig = self.kp, self.ki, self.kd, self.integ
+        out = (
+            kp[0] * ex + ig[0] - kd[0] * acc[0],
+            kp[1] * ey + ig[1] - kd[1] * acc[1],
+            kp[2] * ez + ig[2] - kd[2] * acc[2],
+        )
+        if not landed:
+            lim = self.int_lim
+            # fade integration for large errors (PX4: zero at 400°/s)
+            for k, e in ((0, ex), (1, ey), (2, ez)):
+                f = e * _INV_400_DEG
+                i_factor = 1.0 - f * f
+                if i_factor > 0.0:
+                    v = ig[k] + i_factor * ki[k] * e * dt
+                    ig[k] = lim if v > lim else (-lim if v < -lim else v)
+        return out
 
 
 class Mixer:
@@ -158,23 +171,33 @@ class Mixer:
 
     def mix(self, collective: float, roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
         t_max = self.t_max
+        (a0, b0, c0, d0), (a1, b1, c1, d1), (a2, b2, c2, d2), (a3, b3, c3, d3) = self.rows
+        u0 = a0 * collective + b0 * roll + c0 * pitch
+        u1 = a1 * collective + b1 * roll + c1 * pitch
+        u2 = a2 * collective + b2 * roll + c2 * pitch
+        u3 = a3 * collective + b3 * roll + c3 * pitch
+        y0, y1, y2, y3 = d0 * yaw, d1 * yaw, d2 * yaw, d3 * yaw
+        v0, v1, v2, v3 = u0 + y0, u1 + y1, u2 + y2, u3 + y3
+        if 0.0 <= v0 <= t_max and 0.0 <= v1 <= t_max and 0.0 <= v2 <= t_max and 0.0 <= v3 <= t_max:
+            return v0, v1, v2, v3
+        return self._desaturate(collective, roll, pitch, [u0, u1, u2, u3], [y0, y1, y2, y3])
+
+    def _desaturate(self, collective: float, roll: float, pitch: float, u: list[float], yw: list[float]) -> tuple[float, float, float, float]:
+        """Keep roll/pitch (shifting thrust if need be), then give yaw the room left."""
+        t_max = self.t_max
         rows = self.rows
-        base = [r[0] * collective for r in rows]
-        rp = [r[1] * roll + r[2] * pitch for r in rows]
-        yw = [r[3] * yaw for r in rows]
-        u = [base[i] + rp[i] for i in range(4)]
         lo, hi = min(u), max(u)
         if lo < 0.0 or hi > t_max:
+            rp = [r[1] * roll + r[2] * pitch for r in rows]
             spread = max(rp) - min(rp)
             if spread > t_max:
                 k = t_max / spread
-                u = [base[i] + rp[i] * k for i in range(4)]
+                u = [rows[i][0] * collective + rp[i] * k for i in range(4)]
                 lo, hi = min(u), max(u)
             if lo < 0.0:
                 u = [x - lo for x in u]
             elif hi > t_max:
                 u = [x - (hi - t_max) for x in u]
-        # yaw gets what room is left
         k = 1.0
         for i in range(4):
             y = yw[i]
