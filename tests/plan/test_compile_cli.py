@@ -177,3 +177,18 @@ def test_subprocess_end_to_end(missions_dir, tmp_path):
                           capture_output=True, text=True, timeout=60, cwd=REPO)
     assert done.returncode == 0, done.stderr
     assert "duration" in done.stdout and load_plan(out).duration_s > 0
+
+
+def test_compile_output_problems_are_refused_before_anything_is_written(missions_dir, tmp_path, capsys):
+    mission = tmp_path / "m.waypoints"
+    mission.write_bytes((missions_dir / "campus_loop.waypoints").read_bytes())
+    before = ["m.waypoints"]
+    for argv, words in (([mission, "-o", mission], "overwrite the mission"),
+                        ([mission, "-o", tmp_path / "no" / "p.json"], "does not exist"),
+                        ([mission, "-o", tmp_path / "p.json", "--plot", tmp_path / "no" / "p.png"],
+                         "does not exist"),
+                        ([mission, "-o", tmp_path], "is a directory")):
+        code, out, err = run(["compile", *argv], capsys)
+        assert code == 2 and words in err and len(err.splitlines()) == 1 and out == ""
+        assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert mission.read_bytes() == (missions_dir / "campus_loop.waypoints").read_bytes()
