@@ -12,22 +12,23 @@ Reading:
   lat = lon = 0 takes the first positioned item's latitude/longitude.
 - SimpleItems: ``command``, ``frame``, ``params`` (7 values: p1..p4, lat, lon, alt;
   null = NaN as in MAVSDK, except a null latitude/longitude, which is 0 as on the wire),
-  ``autoContinue``. ``Mission.items`` is the flattened list in
-  order, numbered from 0 as the vehicle receives it (PX4 numbering, no home item); error
-  messages name items by that number. Shared semantics: `mavplan.mission.build`.
+  ``autoContinue``. ``Mission.items`` is the flattened list in order, numbered from 0 as
+  the vehicle receives it (PX4 numbering, no home item); error messages name items by
+  that number. Shared semantics: `mavplan.mission.build`.
 - ComplexItems: "survey" (version 5, like MAVSDK) and "CorridorScan" are flattened into
   their pre-computed ``TransectStyleComplexItem.Items``. Other types (StructureScan,
   landing patterns) are refused naming the item: QGC computes their path only when it
   uploads, so the file holds no waypoints to fly.
 - ``hoverSpeed`` (the multicopter speed QGC plans with) caps the horizontal speed limit:
-  ``min(default limit, hoverSpeed)``. ``cruiseSpeed`` is the fixed-wing speed and is not
+  ``min(default limit, hoverSpeed)`` for multirotor ``vehicleType``s (2, 3, 4, 13-15). ``cruiseSpeed`` is the fixed-wing speed and is not
   used (mavplan plans multicopters).
 - Geofence -> FENCE items (mission type 1) as MAVSDK converts them: each polygon vertex a
   NAV_FENCE_POLYGON_VERTEX_INCLUSION (5001) / _EXCLUSION (5002) item with param1 = vertex
   count (polygons without "inclusion" are inclusion), each circle a
   NAV_FENCE_CIRCLE_INCLUSION (5003) / _EXCLUSION (5004) with param1 = radius m; frame
   GLOBAL (0). Rally points -> NAV_RALLY_POINT (5100) items, frame GLOBAL_RELATIVE_ALT (3),
-  mission type 2. Polygons come first, then circles, each list numbered from 0.
+  mission type 2. Fence items: polygons first, then circles; fence and rally items are
+  each numbered from 0 with the first marked current, as MAVSDK does.
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
 SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
@@ -144,6 +145,9 @@ def _latlon(source: Path, point: Any, where: str, size: int = 2) -> list[float]:
                        and math.isfinite(v) for v in point[:size])):
         raise InputError(source, f"expected [lat, lon{', alt' * (size == 3)}], got "
                          f"{point!r:.60}", item=where)
+    if abs(point[0]) > 90 or abs(point[1]) > 180:
+        raise InputError(source, f"latitude/longitude out of range: {point[0]}, {point[1]}",
+                         item=where)
     return [float(v) for v in point[:size]]
 
 
