@@ -27,6 +27,16 @@ def _divider(fast_hz: float, slow_hz: float, what: str) -> int:
     return int(round(k))
 
 
+def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    """Element-wise equality with NaN equal to NaN."""
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):
+        if x != y and not (x != x and y != y):
+            return False
+    return True
+
+
 def setpoint_valid(pos: tuple[float, float, float], vel: tuple[float, float, float], acc: tuple[float, float, float]) -> bool:
     """PX4 ``PositionControl::_inputValid``: every axis controlled, x/y given in pairs."""
     for i in range(3):
@@ -77,6 +87,8 @@ class Controller:
         self.rate_sp = (0.0, 0.0, 0.0)
         self.rate_ff = (0.0, 0.0, 0.0)
         self._ff_prev: tuple[int, tuple[float, float, float, float]] | None = None
+        self._ff_until = 0
+        self._last_key: tuple[float, ...] = ()
         self.idle = True
         self.command_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
@@ -100,7 +112,11 @@ class Controller:
             self.pos_sp, self.vel_sp, self.acc_sp = (_NAN,) * 3, (0.0, 0.0, 0.0), (_NAN,) * 3  # type: ignore[assignment]
             self.yaw_sp_rad = self.yawspeed_sp_rad_s = _NAN
         self.setpoint_ok = ok
-        self._update_rate_feedforward()
+        key = (*self.pos_sp, *self.vel_sp, *self.acc_sp, self.yaw_sp_rad, self.yawspeed_sp_rad_s)
+        if not _same(key, self._last_key):
+            # only a change moves the feedforward: callers may repeat a setpoint every cycle
+            self._last_key = key
+            self._update_rate_feedforward()
         return ok
 
     def set_limits(
@@ -125,7 +141,8 @@ class Controller:
         """Body rates that turn the reference thrust direction as the setpoints do (not in PX4).
 
         Computed from the setpoints alone (acceleration feedforward plus expected drag, no
-        feedback terms) at each new setpoint, differenced against the previous one. Without
+        feedback terms) at each changed setpoint, differenced against the previous one, and
+        held for as long as the last interval between changes. Without
         it the attitude loop lags a turning thrust vector by ~1/MC_ROLL_P seconds. Yaw is
         left to the yaw-rate feedforward; the result is clamped to the rate limits.
         """
@@ -156,6 +173,8 @@ class Controller:
         ex = pw * dx - px * dw - py * dz + pz * dy
         ey = pw * dy + px * dz - py * dw - pz * dx
         gain = (2.0 if ew >= 0.0 else -2.0) * k * self.params.rate_rate_hz / (now - prev[0])
+        # held until the next change is due at the same interval, then dropped
+        self._ff_until = now + (now - prev[0])
         lim = self.attitude.rate_limit
         self.rate_ff = (max(-lim[0], min(lim[0], ex * gain)), max(-lim[1], min(lim[1], ey * gain)), 0.0)
 
@@ -199,6 +218,8 @@ class Controller:
             return self.command_n
         if tick % self.att_div == 0:
             rx, ry, rz = self.attitude.update(q, self.qd, self.position.yawspeed_sp_rad_s)
+            if tick > self._ff_until:
+                self.rate_ff = (0.0, 0.0, 0.0)
             fx, fy, fz = self.rate_ff
             self.rate_sp = (rx + fx, ry + fy, rz + fz)
         roll, pitch, yaw_t = self.rate.update((veh.wx, veh.wy, veh.wz), self.rate_sp, landed)

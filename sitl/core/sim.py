@@ -124,6 +124,7 @@ class Simulator:
         self._initial = (pos, yaw, hovering)
         self.vehicle.reset(pos, yaw)  # type: ignore[arg-type]
         self.controller.reset()
+        self.controller.tick = 0  # the loop phases restart with the physics clock
         self.controller.armed = False
         self.controller.set_setpoint(_NAN3, (0.0, 0.0, 0.0), _NAN3, _NAN, _NAN)
         self.wind.reset()

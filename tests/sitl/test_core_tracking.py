@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from sitl.core.sim import Setpoint, SimResult, SimStatus, simulate
+from sitl.core.sim import Setpoint, SimResult, SimStatus, Simulator, simulate
 
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -135,3 +135,18 @@ def test_random_quintic_is_tracked_within_5_cm_rms() -> None:
         assert result.status is SimStatus.COMPLETED
         assert math.sqrt(np.mean(err**2)) <= 0.05, seed
         assert err.max() <= 0.2, seed
+
+
+def test_repeating_each_setpoint_every_control_cycle_tracks_as_well() -> None:
+    # an autopilot re-applies the latest offboard setpoint every cycle: only changes count
+    ref, duration = circle_reference(radius_m=20.0, speed_m_s=8.0, ramp_s=3.0, hold_s=3.0)
+    sim = Simulator(initial_position_ned_m=tuple(ref(0.0)[0]), hovering=True)
+    err = []
+    for k in range(int(duration * 500)):
+        p, v, a = ref(math.floor(k / 5) / 100.0)  # the stream changes at 100 Hz
+        sim.set_setpoint(Setpoint(tuple(p), tuple(v), tuple(a)))
+        sim.step(2)
+        if k % 5 == 4:
+            err.append(math.dist(sim.state.position_ned_m, ref(sim.time_s)[0]))
+    assert math.sqrt(np.mean(np.square(err))) <= 0.05
+    assert max(err) <= 0.2
