@@ -71,7 +71,9 @@ class Vehicle:
         y0, y1, y2, y3 = p.rotor_y_m
         s0, s1, s2, s3 = self._spin
         a_up, a_dn = self._alpha_up, self._alpha_dn
-        c0, c1, c2, c3 = command_n
+        # saturation: a rotor makes between zero and full thrust whatever it is told
+        t_max = p.rotor_thrust_max_n
+        c0, c1, c2, c3 = (t_max if c > t_max else (c if c > 0.0 else 0.0) for c in command_n)
         wn, we, wd = wind_ned_m_s
         ground = self.ground_down_m
         pn, pe, pd = self.pn, self.pe, self.pd

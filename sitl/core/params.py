@@ -33,7 +33,10 @@ class VehicleParams:
 
     Rotor i sits at (rotor_x_m[i], rotor_y_m[i]) in body FRD and spins clockwise seen from
     above when rotor_spin_cw[i] is true. PX4 quad-X order: 1 front right (CCW), 2 rear left
-    (CCW), 3 front left (CW), 4 rear right (CW).
+    (CCW), 3 front left (CW), 4 rear right (CW). Rotor thrust is k·ω², saturating at the
+    maximum rotor speed; its reaction torque is rotor_torque_per_thrust_m × thrust. The
+    first-order lag acts on thrust (up and down time constants differ, as in Gazebo's motor
+    model, which lags rotor speed: the same to first order about hover).
     """
 
     mass_kg: float = 1.5
@@ -43,7 +46,8 @@ class VehicleParams:
     rotor_x_m: tuple[float, float, float, float] = (0.13, -0.13, 0.13, -0.13)
     rotor_y_m: tuple[float, float, float, float] = (0.22, -0.20, -0.22, 0.20)
     rotor_spin_cw: tuple[bool, bool, bool, bool] = (False, False, True, True)
-    rotor_thrust_max_n: float = 5.84e-6 * 1100.0**2
+    rotor_thrust_coefficient_n_per_rad2_s2: float = 5.84e-6
+    rotor_speed_max_rad_s: float = 1100.0
     rotor_torque_per_thrust_m: float = 0.06
     motor_time_constant_up_s: float = 0.0125
     motor_time_constant_down_s: float = 0.025
@@ -53,6 +57,11 @@ class VehicleParams:
     gravity_m_s2: float = GRAVITY_M_S2
     crash_speed_m_s: float = 3.0
     crash_tilt_deg: float = 60.0
+
+    @property
+    def rotor_thrust_max_n(self) -> float:
+        """Thrust of one rotor at full speed (saturation), N."""
+        return self.rotor_thrust_coefficient_n_per_rad2_s2 * self.rotor_speed_max_rad_s**2
 
     @property
     def hover_thrust_fraction(self) -> float:

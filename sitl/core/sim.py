@@ -237,34 +237,46 @@ class Simulator:
 
     def step(self, n: int = 1) -> None:
         """Advance n physics steps (controller and wind run at their own rates inside)."""
+        if self._status is not SimStatus.RUNNING:
+            # terminal: time runs on, the wreck does not move
+            self._steps += int(n)
+            return
         veh = self.vehicle
         ctl = self.controller
+        advance = veh.advance
+        update = ctl.update
         rate_div = ctl.rate_div
+        wind_div = self._wind_div
+        gusty = self.wind_params.turbulence_w20_m_s > 0.0
+        steps, phase = self._steps, self._phase
         remaining = int(n)
+        ticks = 0
         while remaining > 0:
-            if self._status is not SimStatus.RUNNING and self._status is not SimStatus.COMPLETED:
-                # terminal: time runs on, the wreck does not move
-                self._steps += remaining
-                return
-            if self._phase == 0:
-                if self._steps % self._wind_div == 0 and self.wind_params.turbulence_w20_m_s > 0.0:
+            if phase == 0:
+                if gusty and steps % wind_div == 0:
                     sn, se, sd = self.wind.steady_ned_m_s
                     airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
-                    self._air = self.wind.step(self._wind_div * self.dt_s, self.ground_down_m - veh.pd, airspeed)
-                ctl.update(veh)
-            k = rate_div - self._phase
+                    self._air = self.wind.step(wind_div * self.dt_s, self.ground_down_m - veh.pd, airspeed)
+                update(veh)
+                ticks += 1
+            k = rate_div - phase
             if k > remaining:
                 k = remaining
-            veh.advance(k, ctl.command_n, self._air)
-            self._phase = (self._phase + k) % rate_div
-            self._steps += k
+            advance(k, ctl.command_n, self._air)
+            phase = (phase + k) % rate_div
+            steps += k
             remaining -= k
-            if veh.crashed:
-                self._status = SimStatus.CRASHED
-                self.disarm()
-            elif not self._sane(veh):
-                self._status = SimStatus.DIVERGED
-                self.disarm()
+            if veh.crashed or (ticks % 16 == 0 and not self._sane(veh)):
+                break
+        self._steps, self._phase = steps, phase
+        if veh.crashed:
+            self._status = SimStatus.CRASHED
+            self.disarm()
+        elif not self._sane(veh):
+            self._status = SimStatus.DIVERGED
+            self.disarm()
+        if remaining > 0:
+            self._steps += remaining
 
     @staticmethod
     def _sane(v: Vehicle) -> bool:

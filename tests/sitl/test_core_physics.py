@@ -74,6 +74,9 @@ def test_motor_lag_is_first_order_with_exact_discretisation() -> None:
     veh.advance(2000, cmd)
     veh.advance(25, (0.0,) * 4)
     assert veh.thrust_n[0] == pytest.approx(4.0 * math.exp(-0.025 / P.motor_time_constant_down_s), rel=1e-9)
+    # saturation: full rotor speed (k·ω²) caps thrust, and a rotor cannot pull downwards
+    veh.advance(1000, (100.0, -5.0, 100.0, -5.0))
+    assert veh.thrust_n[0] == pytest.approx(5.84e-6 * 1100.0**2) and veh.thrust_n[1] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_yaw_torque_step_spins_the_right_way() -> None:
