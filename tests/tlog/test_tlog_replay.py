@@ -74,9 +74,13 @@ def test_replay_reproduces_bytes_and_spacing(listener: Listener, real_slice: Tlo
     assert [p for _, p in listener.received] == [real_slice.packet(int(i)) for i in rows]
     arrival = np.array([t for t, _ in listener.received])
     expected = replay_schedule(real_slice.time_us[rows]) / speed
-    error = (arrival - arrival[0]) - expected
+    # Relative to the median offset (the first packet may wait for the listener to wake up).
+    error = arrival - expected
+    error -= np.median(error)
     assert np.median(np.abs(error)) < 0.005
-    assert np.max(np.abs(error)) < 0.1
+    assert np.percentile(np.abs(error), 95) < 0.03
+    slope = np.polyfit(expected, arrival, 1)[0]  # no drift: spacing scaled by exactly 1/speed
+    assert abs(slope - 1.0) < 0.01
     assert abs(result.wall_s - expected[-1]) < 0.1
 
 

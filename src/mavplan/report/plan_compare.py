@@ -86,13 +86,15 @@ def waypoint_misses(plan_t_s: np.ndarray, flown_ned_m: np.ndarray, waypoints_ned
     return tuple(out)
 
 
-def _best_start(cost: Any, lo: float, hi: float, step: float) -> float:
+def _best_start(cost: Any, lo: float, hi: float, step: float, coarse: Any = None) -> float:
+    """Minimise cost(start) over [lo, hi]: grid search (with the cheaper `coarse` cost if
+    given), then a bounded scalar refinement around the best grid point."""
     grid = np.arange(lo, hi + step, step)
-    values = np.array([cost(s) for s in grid])
+    values = np.array([(coarse or cost)(s) for s in grid])
     k = int(np.argmin(values))
     result = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]),
                              method="bounded", options={"xatol": 1e-4})
-    return float(result.x) if result.fun <= values[k] else float(grid[k])
+    return float(result.x) if result.fun <= cost(float(grid[k])) else float(grid[k])
 
 
 def _setpoint_alignment(flight: Flight, plan: Any) -> tuple[float, np.ndarray] | None:
@@ -104,12 +106,14 @@ def _setpoint_alignment(flight: Flight, plan: Any) -> tuple[float, np.ndarray] |
     pos = sp[:, 1:4]
     duration = plan.duration_s
 
-    def spread(start: float) -> float:
-        residual = pos - plan.evaluate(t - start, 0, outside="hold")
+    def spread(start: float, every: int = 1) -> float:
+        residual = pos[::every] - plan.evaluate(t[::every] - start, 0, outside="hold")
         return float(np.mean(np.sum((residual - np.median(residual, axis=0)) ** 2, axis=1)))
 
     span = max(duration, t[-1] - t[0])
-    start = _best_start(spread, t[0] - span, t[-1], max(span / 400, 0.02))
+    every = max(1, t.size // 500)
+    start = _best_start(spread, t[0] - span, t[-1], max(span / 400, 0.02),
+                        coarse=lambda s: spread(s, every))
     offset = np.median(pos - plan.evaluate(t - start, 0, outside="hold"), axis=0)
     return start, offset
 
@@ -188,8 +192,7 @@ def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[st
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"Planned against flown ({comparison.alignment})")
-    fig.tight_layout()
-    out["plan_track"] = png_bytes(fig)
+    out["plan_track"] = png_bytes(fig, (0.12, 0.97, 0.93, 0.09))
 
     fig = Figure(figsize=(9, 4))
     ax = fig.add_subplot()
@@ -200,8 +203,7 @@ def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[st
     ax.set_ylabel("tracking error [m]")
     ax.grid(True, alpha=0.3)
     ax.set_title("Distance from the planned position at the same plan time")
-    fig.tight_layout()
-    out["tracking_error"] = png_bytes(fig)
+    out["tracking_error"] = png_bytes(fig, (0.08, 0.98, 0.9, 0.13))
 
     fig = Figure(figsize=(9, 4))
     ax = fig.add_subplot()
@@ -212,8 +214,7 @@ def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[st
     ax.set_ylabel("closest approach [m]")
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_title("Miss distance at each waypoint (missing bar: not reached)")
-    fig.tight_layout()
-    out["waypoint_miss"] = png_bytes(fig)
+    out["waypoint_miss"] = png_bytes(fig, (0.08, 0.98, 0.9, 0.13))
 
     fig = Figure(figsize=(9, 5))
     ax_h, ax_v = fig.subplots(2, 1, sharex=True)
@@ -232,6 +233,5 @@ def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[st
     for ax in (ax_h, ax_v):
         ax.grid(True, alpha=0.3)
     ax_h.set_title("Acceleration: plan's optimal profile against flown (differentiated velocity)")
-    fig.tight_layout()
-    out["acceleration"] = png_bytes(fig)
+    out["acceleration"] = png_bytes(fig, (0.09, 0.98, 0.93, 0.1))
     return out

@@ -14,10 +14,15 @@ from mavplan.report.summary import armed_intervals, mode_spans
 DPI = 100
 
 
-def png_bytes(fig: Figure) -> bytes:
+def png_bytes(fig: Figure, margins: tuple[float, float, float, float] = (0.1, 0.97, 0.92, 0.1)
+              ) -> bytes:
+    """Render at fixed margins (left, right, top, bottom; tight_layout costs more than the
+    drawing) with fast zlib compression."""
+    left, right, top, bottom = margins
+    fig.subplots_adjust(left=left, right=right, top=top, bottom=bottom)
     FigureCanvasAgg(fig)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI)
+    fig.savefig(buffer, format="png", dpi=DPI, pil_kwargs={"compress_level": 1})
     return buffer.getvalue()
 
 
@@ -44,8 +49,7 @@ def track_plot(flight: Flight, planned_ne_m: np.ndarray | None = None,
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"Track ({flight.track.source}, origin "
                  f"{'home/first fix' if flight.track.origin else 'local frame'})")
-    fig.tight_layout()
-    return png_bytes(fig)
+    return png_bytes(fig, (0.12, 0.97, 0.93, 0.09))
 
 
 def _shade_armed(ax: object, flight: Flight) -> None:
@@ -72,8 +76,7 @@ def altitude_speed_plot(flight: Flight) -> bytes:
         ax.grid(True, alpha=0.3)
         ax.set_xlim(0, max(flight.end_s, 1e-3))
     ax_alt.set_title("Altitude and speed (armed shaded)")
-    fig.tight_layout()
-    return png_bytes(fig)
+    return png_bytes(fig, (0.08, 0.98, 0.94, 0.08))
 
 
 def mode_timeline_plot(flight: Flight) -> bytes:
@@ -99,5 +102,5 @@ def mode_timeline_plot(flight: Flight) -> bytes:
     ax.set_xlabel("time since log start [s] (thin lines: mission items reached)")
     ax.grid(True, axis="x", alpha=0.3)
     ax.set_title(f"Flight modes ({flight.autopilot.removeprefix('MAV_AUTOPILOT_')})")
-    fig.tight_layout()
-    return png_bytes(fig)
+    height = fig.get_figheight()
+    return png_bytes(fig, (0.14, 0.98, 1 - 0.45 / height, 0.6 / height))
