@@ -22,9 +22,27 @@ LOG_START_US = 1_750_000_000_000_000
 PX4_OFFBOARD = 6 << 16
 
 
+# A loop near PX4 SITL's home: take-off, DO_CHANGE_SPEED, five waypoints (one 2 s hold),
+# LOITER_TIME, RTL.
+MISSION = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t15.0\t1
+2\t0\t3\t178\t1\t5\t-1\t0\t0\t0\t0\t1
+3\t0\t3\t16\t0\t0\t0\t0\t47.3981917\t8.5453291\t20.0\t1
+4\t0\t3\t16\t0\t0\t0\t0\t47.3987313\t8.5457265\t25.0\t1
+5\t0\t3\t16\t2\t0\t0\t0\t47.3988213\t8.5467861\t25.0\t1
+6\t0\t3\t16\t0\t0\t0\t0\t47.3982816\t8.5473160\t25.0\t1
+7\t0\t3\t16\t0\t0\t0\t0\t47.3976521\t8.5469186\t20.0\t1
+8\t0\t3\t19\t5\t0\t0\t0\t47.3974722\t8.5461238\t15.0\t1
+9\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1
+"""
+
+
 @pytest.fixture(scope="module")
-def plan(missions_dir: Path):  # type: ignore[no-untyped-def]
-    return compile_mission(load_mission(missions_dir / "campus_loop.waypoints"))
+def plan(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    path = tmp_path_factory.mktemp("mission") / "loop.waypoints"
+    path.write_text(MISSION)
+    return compile_mission(load_mission(path))
 
 
 def _flight_log(path: Path, plan, *, start_s: float, east_offset_m: float = 0.0,  # type: ignore[no-untyped-def]
