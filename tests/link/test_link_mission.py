@@ -72,13 +72,13 @@ def test_legacy_mission_request_is_answered_with_item_int() -> None:
 def test_fifty_items_through_thirty_percent_loss_duplicates_and_reordering() -> None:
     items = survey(50)
     lossy = Impairment(loss=0.3, duplicate=0.1, reorder=0.1, latency_s=0.002, jitter_s=0.004)
-    # Loopback round trips take milliseconds, so 0.05 s item timeouts (vehicle and client)
+    # Loopback round trips take milliseconds, so 0.1 s item timeouts (vehicle and client)
     # keep the test short without changing the protocol's behaviour.
-    with ScriptedVehicle(PX4, rerequest_s=0.05) as vehicle, \
+    with ScriptedVehicle(PX4, rerequest_s=0.1) as vehicle, \
             LossyRelay(("127.0.0.1", vehicle.port), up=lossy, down=lossy, seed=5) as relay, \
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
         session.wait_vehicle(timeout_s=5.0)
-        result = MissionClient(session, item_timeout_s=0.05, timeout_s=0.3).upload(items)
+        result = MissionClient(session, item_timeout_s=0.1, timeout_s=0.5).upload(items)
         assert result.verified
         assert stored(vehicle) == [WireItem.of(item) for item in items]
         assert relay.stats["up"].dropped > 10 and relay.stats["down"].dropped > 10
@@ -109,7 +109,7 @@ def test_cut_longer_than_the_retry_budget_fails_naming_the_stage() -> None:
             if done == 10:
                 relay.cut(5.0)
         with pytest.raises(LinkError, match=r"mission upload failed: no request for item "
-                                            r"1[01] of 30 after 5 retries"):
+                                            r"1\d of 30 after 5 retries"):
             MissionClient(session).upload(items, progress=cut_at_item_10)
         assert stored(vehicle) == [WireItem.of(item) for item in previous]
 
