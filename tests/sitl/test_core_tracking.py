@@ -6,6 +6,7 @@ import math
 from typing import Callable
 
 import numpy as np
+from scipy.interpolate import PPoly
 
 from sitl.core.sim import Setpoint, SimResult, SimStatus, Simulator, simulate
 
@@ -91,19 +92,15 @@ def random_quintic_reference(seed: int, n_knots: int = 6) -> tuple[Reference, fl
         durations[bad] *= 1.15
     breaks = np.concatenate([[0.0], np.cumsum(durations)])
     max_speed = max(vm for vm, _ in peak)
+    pp = PPoly(np.stack(coefs, axis=1), breaks, extrapolate=False)  # (6, K, 3), highest power first
+    dpp, ddpp = pp.derivative(1), pp.derivative(2)
+    end = float(breaks[-1])
 
     def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = int(min(max(np.searchsorted(breaks, t, side="right") - 1, 0), n_knots - 2))
-        tau = min(max(t - breaks[k], 0.0), durations[k])
-        c = coefs[k]
-        p = np.array([np.polyval(c[:, i], tau) for i in range(3)])
-        dc = np.array([5, 4, 3, 2, 1])[:, None] * c[:5]
-        v = np.array([np.polyval(dc[:, i], tau) for i in range(3)])
-        ddc = np.array([4, 3, 2, 1])[:, None] * dc[:4]
-        a = np.array([np.polyval(ddc[:, i], tau) for i in range(3)])
-        return p, v, a
+        tc = min(max(t, 0.0), end)
+        return pp(tc), dpp(tc), ddpp(tc)
 
-    return ref, float(breaks[-1]), float(max_speed)
+    return ref, end, float(max_speed)
 
 
 def fly(ref: Reference, duration_s: float) -> tuple[SimResult, np.ndarray]:
