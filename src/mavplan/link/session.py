@@ -20,86 +20,29 @@ every packet in both directions, as sent or received (signature included).
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink, mavutil
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, Endpoint, open_connection, parse_endpoint
 from mavplan.link.signing import signing_timestamp_now
+from mavplan.link.subscription import (LinkTimeout, MessageFilter, Subscription, Vehicle,
+                                       TransportLost)
+
+__all__ = ["AUTOPILOT_COMPONENT_ID", "LinkTimeout", "RawHook", "Session", "Subscription",
+           "Vehicle"]
 
 RawHook = Callable[[bytes, str], None]
 """Called with (packet bytes, "in" | "out") for every packet; runs in the sending or
 receiving thread, so it must not block (the tlog writer appends one record)."""
 
-MessageFilter = Callable[[Any], bool]
-
 AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 # HEARTBEAT types that are never the vehicle itself.
 _NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                   mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA}
-
-
-class _TransportLost(OSError):
-    """The stream transport (TCP) was closed or reset by the peer."""
-
-
-class LinkTimeout(LinkError):
-    """A bounded wait ended with nothing received. Retry loops catch this one."""
-
-
-@dataclass(frozen=True)
-class Vehicle:
-    """The discovered vehicle: ids and what its HEARTBEAT says it is."""
-
-    system_id: int
-    component_id: int
-    autopilot: int      # MAV_AUTOPILOT (3 ArduPilot, 12 PX4, 0 generic)
-    vehicle_type: int   # MAV_TYPE
-
-
-class Subscription:
-    """A queue of vehicle messages of some types, filled by the receive thread."""
-
-    def __init__(self, session: "Session", types: frozenset[str], condition: MessageFilter | None,
-                 any_component: bool) -> None:
-        self._session = session
-        self.types = types
-        self.condition = condition
-        self.any_component = any_component
-        self._queue: queue.Queue[Any] = queue.Queue()
-
-    def offer(self, message: Any) -> None:
-        if message.get_type() in self.types and (self.condition is None or self.condition(message)):
-            self._queue.put(message)
-
-    def get(self, timeout_s: float, what: str | None = None) -> Any:
-        """The next message; LinkTimeout naming `what` after `timeout_s` seconds."""
-        try:
-            return self._queue.get(timeout=max(timeout_s, 0.0))
-        except queue.Empty:
-            raise LinkTimeout(f"no {what or '/'.join(sorted(self.types))} from the vehicle "
-                              f"within {timeout_s:g} s") from None
-
-    def poll(self) -> Any | None:
-        """The next queued message, or None if none is queued (never waits)."""
-        try:
-            return self._queue.get_nowait()
-        except queue.Empty:
-            return None
-
-    def close(self) -> None:
-        self._session._remove_subscription(self)
-
-    def __enter__(self) -> "Subscription":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 class Session:
@@ -196,7 +139,7 @@ class Session:
 
     @staticmethod
     def _transport_lost() -> None:
-        raise _TransportLost("connection closed by the vehicle")
+        raise TransportLost("connection closed by the vehicle")
 
     def _allow_unsigned(self, _mav: Any, message_id: int) -> bool:
         # RADIO_STATUS comes from the radio, which cannot sign.
@@ -339,7 +282,7 @@ class Session:
             except (OSError, ValueError) as error:
                 if self._stop.is_set():
                     break
-                if isinstance(error, _TransportLost) or self.endpoint.scheme == "tcpout":
+                if isinstance(error, TransportLost) or self.endpoint.scheme == "tcpout":
                     self._try_reconnect()
                 else:
                     time.sleep(0.05)   # transport hiccup; keep the loop alive

@@ -1,0 +1,73 @@
+"""Vehicle identity, the timeout error, and message subscriptions used by Session."""
+
+from __future__ import annotations
+
+import queue
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from mavplan.errors import LinkError
+
+if TYPE_CHECKING:
+    from mavplan.link.session import Session
+
+MessageFilter = Callable[[Any], bool]
+
+
+class TransportLost(OSError):
+    """The stream transport (TCP) was closed or reset by the peer."""
+
+
+class LinkTimeout(LinkError):
+    """A bounded wait ended with nothing received. Retry loops catch this one."""
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """The discovered vehicle: ids and what its HEARTBEAT says it is."""
+
+    system_id: int
+    component_id: int
+    autopilot: int      # MAV_AUTOPILOT (3 ArduPilot, 12 PX4, 0 generic)
+    vehicle_type: int   # MAV_TYPE
+
+
+class Subscription:
+    """A queue of vehicle messages of some types, filled by the receive thread."""
+
+    def __init__(self, session: "Session", types: frozenset[str], condition: MessageFilter | None,
+                 any_component: bool) -> None:
+        self._session = session
+        self.types = types
+        self.condition = condition
+        self.any_component = any_component
+        self._queue: queue.Queue[Any] = queue.Queue()
+
+    def offer(self, message: Any) -> None:
+        if message.get_type() in self.types and (self.condition is None or self.condition(message)):
+            self._queue.put(message)
+
+    def get(self, timeout_s: float, what: str | None = None) -> Any:
+        """The next message; LinkTimeout naming `what` after `timeout_s` seconds."""
+        try:
+            return self._queue.get(timeout=max(timeout_s, 0.0))
+        except queue.Empty:
+            raise LinkTimeout(f"no {what or '/'.join(sorted(self.types))} from the vehicle "
+                              f"within {timeout_s:g} s") from None
+
+    def poll(self) -> Any | None:
+        """The next queued message, or None if none is queued (never waits)."""
+        try:
+            return self._queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def close(self) -> None:
+        self._session._remove_subscription(self)
+
+    def __enter__(self) -> "Subscription":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
