@@ -8,6 +8,7 @@ Outgoing messages go through one pymavlink MAVLink encoder whose `file` is the t
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections import deque
 from typing import Any
@@ -69,6 +70,8 @@ class Autopilot:
         self._airborne_since_arm = False
         self._limits: tuple[float, float, float, float] | None = None
         self._last_current_sent = -1
+        self.telemetry_errors = 0
+        self.last_telemetry_error = ""
 
     # -- snapshot used by telemetry ----------------------------------------------------------
     @property
@@ -238,7 +241,12 @@ class Autopilot:
         self.battery.step(dt_s)
         self._auto_disarm()
         for msg_id in self.scheduler.due(self.now_s):
-            telemetry.BUILDERS[msg_id](self)
+            try:
+                telemetry.BUILDERS[msg_id](self)
+            except (struct.error, ValueError, OverflowError) as error:  # never let a value stop the loop
+                self.telemetry_errors += 1
+                self.last_telemetry_error = f"{msg_id}: {error}"
+
 
     def _guidance(self) -> Guidance | OffboardTarget | None:
         if not self.armed:

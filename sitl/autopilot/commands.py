@@ -4,19 +4,21 @@ offboard setpoints, TIMESYNC, PING, MAVLink FTP refusal, and the mission protoco
 from __future__ import annotations
 
 import math
+import struct
 from typing import TYPE_CHECKING, Any
 
 from . import telemetry
-from .mission import MISSION
+from .mission_exec import MAX_DISTANCE_FROM_HOME_M
 from .modes import Mode, ModeRequest, decode_custom_mode, decode_mode
 from .offboard import OffboardTarget, decode_local_ned
-from .px4_params import decode_wire, encode_wire
+from .px4_params import decode_wire, encode_wire, in_range
 
 if TYPE_CHECKING:
     from .autopilot import Autopilot
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
 FORCE_MAGIC = 21196
+MAX_HEIGHT_M = 10_000.0
 _MISSION_MSGS = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
                  "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT",
                  "MISSION_ACK"}
@@ -132,7 +134,7 @@ def _param(ap: Autopilot, kind: str, msg: Any) -> None:
             return
         p = ap.params.at(index)
         value = decode_wire(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
-        if value is not None:
+        if value is not None and in_range(name, value):
             ap.params.set(name, value)
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
@@ -155,7 +157,7 @@ def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         p += [msg.param5, msg.param6, msg.param7]
     try:
         result = _execute(ap, cmd, p, src)
-    except (ValueError, OverflowError, TypeError):  # absurd parameters are refused, never fatal
+    except (ValueError, OverflowError, TypeError, struct.error):  # absurd parameters: refused, never fatal
         result = DENIED
     ap.send("command_ack", command=cmd, result=result, target_system=src[0], target_component=src[1])
     followup = getattr(ap, "_followup", None)
@@ -200,6 +202,8 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         return _switch(ap, mode)
     if cmd == 22:  # NAV_TAKEOFF: p7 altitude AMSL, NaN = MIS_TAKEOFF_ALT
         alt = p[6] - ap.home.alt_m if math.isfinite(p[6]) else None
+        if alt is not None and not 0.0 < alt <= MAX_HEIGHT_M:
+            return DENIED
         return _switch(ap, Mode.TAKEOFF, takeoff_alt_m=alt)
     if cmd == 21:  # NAV_LAND
         return _switch(ap, Mode.LAND)
@@ -223,12 +227,15 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         lat = p[4] if math.isfinite(p[4]) else lat
         lon = p[5] if math.isfinite(p[5]) else lon
         alt = p[6] if math.isfinite(p[6]) else alt
-        if not (abs(lat) <= 90 and abs(lon) <= 180):
+        if not (abs(lat) <= 90 and abs(lon) <= 180 and abs(alt - ap.home.alt_m) <= MAX_HEIGHT_M):
             return DENIED
-        ap.hold_at(ap.home.to_ned(lat, lon, alt), p[3] if math.isfinite(p[3]) else math.nan)
+        target = ap.home.to_ned(lat, lon, alt)
+        if math.hypot(target[0], target[1]) > MAX_DISTANCE_FROM_HOME_M:
+            return DENIED
+        ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan)
         return ACCEPTED
     if cmd == 178:  # DO_CHANGE_SPEED: p2 speed
-        if math.isfinite(p[1]) and p[1] > 0:
+        if math.isfinite(p[1]) and 0 < p[1] <= 100.0:
             ap.runner.speed_m_s = p[1]
             return ACCEPTED
         return DENIED
@@ -236,7 +243,8 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         from .geo import Home
         if p[0] == 1.0:
             ap.home = Home(*ap.geodetic)
-        elif all(math.isfinite(v) for v in p[4:7]) and abs(p[4]) <= 90 and abs(p[5]) <= 180:
+        elif all(math.isfinite(v) for v in p[4:7]) and abs(p[4]) <= 90 and abs(p[5]) <= 180 \
+                and -500.0 < p[6] < 10_000.0:
             ap.home = Home(p[4], p[5], p[6])
         else:
             return DENIED
@@ -248,6 +256,8 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         return ACCEPTED if ok else DENIED
     if cmd == 510:  # GET_MESSAGE_INTERVAL
         msg_id = int(p[0])
+        if not 0 <= msg_id <= 0xFFFF:
+            return DENIED
         _later(ap, lambda: ap.send("message_interval", message_id=msg_id,
                                    interval_us=ap.scheduler.interval_us(msg_id)))
         return ACCEPTED
@@ -257,10 +267,6 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         if builder is None:
             return DENIED
         _later(ap, lambda: builder(ap))
-        return ACCEPTED
-    if cmd == 519:  # REQUEST_PROTOCOL_VERSION
-        _later(ap, lambda: ap.send("protocol_version", version=200, min_version=100, max_version=200,
-                                   spec_version_hash=[0] * 8, library_version_hash=[0] * 8))
         return ACCEPTED
     return UNSUPPORTED
 

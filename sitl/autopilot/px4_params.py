@@ -57,6 +57,25 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
 }
 
 
+# Accepted ranges (PX4's parameter metadata); a PARAM_SET outside is refused (the reply
+# carries the unchanged value), so a bad client cannot make the vehicle unflyable.
+RANGES: dict[str, tuple[float, float]] = {
+    "MIS_TAKEOFF_ALT": (0.0, 80.0), "MPC_XY_VEL_MAX": (0.0, 20.0), "MPC_XY_CRUISE": (0.5, 20.0),
+    "MPC_Z_VEL_MAX_UP": (0.5, 8.0), "MPC_Z_VEL_MAX_DN": (0.5, 4.0), "MPC_TILTMAX_AIR": (20.0, 89.0),
+    "MPC_TKO_SPEED": (1.0, 5.0), "MPC_LAND_SPEED": (0.3, 4.0), "NAV_ACC_RAD": (0.05, 200.0),
+    "NAV_MC_ALT_RAD": (0.05, 5.0), "RTL_RETURN_ALT": (0.0, 150.0), "COM_OF_LOSS_T": (0.0, 60.0),
+    "COM_OBL_ACT": (-1.0, 4.0), "COM_DISARM_LAND": (-1.0, 20.0), "COM_DISARM_PRFLT": (-1.0, 60.0),
+    "BAT1_CAPACITY": (-1.0, 100000.0), "MAV_SYS_ID": (1.0, 250.0),
+}
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+_FLOAT32_MAX = 3.4028234e38
+
+
+def in_range(name: str, value: float) -> bool:
+    lo, hi = RANGES.get(name, (-_FLOAT32_MAX, _FLOAT32_MAX))
+    return lo <= value <= hi
+
+
 def _to_float32(value: float) -> float:
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
@@ -77,10 +96,10 @@ def decode_wire(wire_value: float, wire_type: int, table_type: int) -> float | N
     if table_type == MAV_PARAM_TYPE_INT32:
         if wire_type in (MAV_PARAM_TYPE_INT32, 5, 4, 3, 2, 1):  # int flavours: byte-wise
             return float(struct.unpack("<i", struct.pack("<f", wire_value))[0])
-        if not math.isfinite(wire_value):
+        if not math.isfinite(wire_value) or not _INT32_MIN <= round(wire_value) <= _INT32_MAX:
             return None
         return float(round(wire_value))
-    if not math.isfinite(wire_value):
+    if not math.isfinite(wire_value) or abs(wire_value) > _FLOAT32_MAX:
         return None
     return _to_float32(wire_value)
 
@@ -101,6 +120,9 @@ class ParamTable:
         for name, value in (overrides or {}).items():
             if name not in self._index:
                 raise KeyError(f"unknown parameter {name}")
+            if not in_range(name, value):
+                lo, hi = RANGES[name]
+                raise KeyError(f"parameter {name} must be within {lo:g}..{hi:g}")
             self.set(name, value)
 
     def __len__(self) -> int:

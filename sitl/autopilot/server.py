@@ -134,9 +134,10 @@ class Sitl:
     # -- inbound ---------------------------------------------------------------------------------
     def feed(self, data: bytes, address: Any = ("127.0.0.1", 9), link_index: int = 0) -> int:
         """Hand raw bytes to a link's parser as if they came from `address`; returns msgs handled."""
-        msgs = self.links[link_index].feed(data, address)
-        for msg, _peer in msgs:
-            self._handle(msg)
+        with self.lock:
+            msgs = self.links[link_index].feed(data, address)
+            for msg, _peer in msgs:
+                self._handle(msg)
         return len(msgs)
 
     def _handle(self, msg: Any) -> None:
@@ -144,7 +145,7 @@ class Sitl:
             self.autopilot.handle(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
         except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
             self.autopilot.handler_errors = getattr(self.autopilot, "handler_errors", 0) + 1
-            self.autopilot.last_handler_error = repr(error)
+            self.autopilot.last_handler_error = f"{msg.get_type()}: {error!r}"
 
     def _serve(self, timeout_s: float) -> None:
         socks = [s for link in self.links for s in link.sockets()]

@@ -40,8 +40,8 @@ class Scheduler:
 
     def set_interval_us(self, msg_id: int, interval_us: float, now_s: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 off, 0 default, >0 period in µs."""
-        if msg_id not in BUILDERS:
-            return False
+        if msg_id not in self.intervals_s or msg_id == HEARTBEAT:
+            return False  # the heartbeat is the link's life sign: always 1 Hz, as PX4 keeps it
         if interval_us < 0:
             self.intervals_s[msg_id] = None
         elif interval_us == 0:

@@ -98,12 +98,13 @@ class Link:
             while len(self.peers) > MAX_PEERS:
                 oldest = next(iter(self.peers))
                 self.peers.pop(oldest)
+        if not isinstance(address, socket.socket):
+            _reset(peer.parser)  # UDP: a datagram never continues the previous one's frame
         try:
             msgs = peer.parser.parse_buffer(data) or []
         except Exception:  # noqa: BLE001 (pymavlink raises many kinds on hostile input)
             self.rx_errors += 1
-            peer.parser.buf = bytearray()
-            peer.parser.buf_index = 0
+            _reset(peer.parser)
             return []
         good = []
         for m in msgs:
@@ -168,6 +169,13 @@ class Link:
                     self.sock.sendto(data, address)
                 except OSError:
                     pass
+
+
+def _reset(parser: Any) -> None:
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
 
 
 def make_parser_factory(signing_key: bytes | None) -> Callable[[], Any]:
