@@ -1,2 +1,19 @@
-"""The only place that speaks MAVLink for the planner: transports, session, commands,
-mission protocol, setpoint streaming, per-autopilot behaviour."""
+"""The only place that speaks MAVLink for the planner.
+
+    endpoints       MAVSDK-style URLs (udpin://, udpout://, tcpout://, serial://) → mavutil
+    session         Session: transport, 1 Hz GCS heartbeat, receive thread, vehicle
+                    discovery, subscriptions, raw-bytes hook (tlog), signing, reconnect
+    subscription    Vehicle, LinkTimeout, Subscription (used through Session)
+    commands        CommandSender: COMMAND_LONG/INT, COMMAND_ACK matching, retries, IN_PROGRESS
+    autopilot       Autopilot base class, FlightMode, autopilot_for(session)
+    px4, ardupilot  the per-autopilot behaviour (modes, take-off, offboard/GUIDED, item 0)
+    params          read/set one parameter
+    mission_wire    MissionItem ↔ MISSION_ITEM_INT, wire-precision comparison
+    mission_client  MissionClient: upload/download/clear with retries and verification
+    transfer        what `mavplan upload | download | clear` do, as functions
+    options         the shared --connect/--sysid/--compid/--target-system/--timeout/--signing-key
+    signing         MAVLink 2 signing keys (file or $MAVPLAN_SIGNING_KEY)
+    pacing, streamer, fly, flight_summary   `mavplan fly`
+
+MAVLink 2 is forced (see _mavlink); import pymavlink through `mavplan.link._mavlink`.
+"""
