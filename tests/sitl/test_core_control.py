@@ -179,3 +179,25 @@ def test_too_aggressive_setpoint_saturates_without_flipping() -> None:
     assert tilt.max() < 60.0  # tilt limit 45° plus transients, never inverted
     assert np.abs(r.body_rates_frd_rad_s).max() < math.radians(300.0)
     assert np.isfinite(r.position_ned_m).all()
+
+
+def test_roll_rate_loop_step_settles() -> None:
+    # the innermost loop alone: rate PID + mixer on the airframe, collective at hover
+    from sitl.core.attitude_control import Mixer, RateControl
+    from sitl.core.dynamics import Vehicle
+    from sitl.core.params import VehicleParams
+
+    vp, cp = VehicleParams(), ControllerParams()
+    veh = Vehicle(vp, 0.001)
+    veh.reset((0.0, 0.0, -50.0), 0.0)
+    veh.set_rotor_thrust((vp.mass_kg * vp.gravity_m_s2 / 4,) * 4)
+    rate, mixer = RateControl(cp, 1.0 / cp.rate_rate_hz), Mixer(vp)
+    t, wx = [], []
+    for k in range(250):  # 0.5 s at the 500 Hz rate loop
+        torque = rate.update((veh.wx, veh.wy, veh.wz), (1.0, 0.0, 0.0), False)
+        veh.advance(2, mixer.mix(vp.hover_thrust_fraction, *torque))
+        t.append(0.002 * (k + 1))
+        wx.append(veh.wx)
+    overshoot, crossings, settle = step_metrics(np.array(t), np.array(wx), 1.0)
+    assert overshoot < 0.1 and crossings <= 1 and settle < 0.35
+    assert wx[-1] == pytest.approx(1.0, abs=0.05)
