@@ -61,3 +61,13 @@ def test_upload_densify_via_cli(missions_dir: Path, capsys) -> None:
         stored = vehicle.missions[0]
         assert stored[0].command == 22 and sum(m.command == 16 for m in stored) > 5
     assert "(verified)" in capsys.readouterr().out
+
+
+def test_upload_a_compiled_plan_file_sends_its_items(plan, tmp_path: Path) -> None:
+    from mavplan.link.mission_wire import WireItem, decode_item
+    from mavplan.plan import save_plan
+    path = save_plan(plan, tmp_path / "loop.mavplan.json")
+    with ScriptedVehicle() as vehicle:
+        assert main(["upload", str(path), "--connect", vehicle.url]) == 0
+        assert [WireItem.of(decode_item(m)) for m in vehicle.missions[0]] == \
+            [WireItem.of(i) for i in plan.items]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import socket
 import threading
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -83,10 +84,16 @@ def test_mavsdk_server_receives_exactly_the_items_sent(autopilot: MavsdkAutopilo
         down = client.download()
         assert [i.command for i in down.items] == [i.command for i in items]
         client.clear()
+        assert autopilot.cleared
 
 
 def test_mavsdk_server_acks_arm_and_mode_change(autopilot: MavsdkAutopilot) -> None:
-    with Session(f"udpout://127.0.0.1:{autopilot.port}") as session:
+    sent_heartbeats: list[float] = []
+
+    def record(packet: bytes, direction: str) -> None:
+        if direction == "out" and packet[7:10] == b"\0\0\0":   # MAVLink 2 msgid 0
+            sent_heartbeats.append(time.monotonic())
+    with Session(f"udpout://127.0.0.1:{autopilot.port}", raw_hook=record) as session:
         session.wait_vehicle(timeout_s=5.0)
         pilot = session.autopilot
         assert pilot.name == "PX4"     # MAV_AUTOPILOT_GENERIC gets PX4 behaviour, as in MAVSDK
@@ -97,3 +104,5 @@ def test_mavsdk_server_acks_arm_and_mode_change(autopilot: MavsdkAutopilot) -> N
         pilot.return_to_launch()
         assert pilot.mode_name(session.heartbeat.base_mode,
                                session.heartbeat.custom_mode) == "AUTO.RTL"
+    intervals = [b - a for a, b in zip(sent_heartbeats, sent_heartbeats[1:])]
+    assert intervals and all(0.8 < dt < 1.2 for dt in intervals)   # 1 Hz GCS heartbeat
