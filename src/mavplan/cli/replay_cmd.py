@@ -35,9 +35,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _wait_for_peer(conn: object, url: str, timeout_s: float) -> None:
-    """A udpin endpoint can only answer once a peer has sent to it."""
+    """A udpin endpoint can only answer once a peer has sent to it (pymavlink then keeps the
+    peer in `clients`; older versions used `last_address`)."""
     deadline = time.monotonic() + timeout_s
-    while getattr(conn, "last_address", None) is None:
+    while not getattr(conn, "clients", None) and getattr(conn, "last_address", None) is None:
         if time.monotonic() > deadline:
             raise LinkError(f"{url}: no peer sent a packet within {timeout_s:.0f} s")
         conn.recv_msg()  # type: ignore[attr-defined]
