@@ -142,14 +142,19 @@ class RateControl:
             kp[2] * ez + ig[2] - kd[2] * acc[2],
         )
         if not landed:
+            # fade integration for large errors (PX4: zero at 400°/s); unrolled for speed
             lim = self.int_lim
-            # fade integration for large errors (PX4: zero at 400°/s)
-            for k, e in ((0, ex), (1, ey), (2, ez)):
-                f = e * _INV_400_DEG
-                i_factor = 1.0 - f * f
-                if i_factor > 0.0:
-                    v = ig[k] + i_factor * ki[k] * e * dt
-                    ig[k] = lim if v > lim else (-lim if v < -lim else v)
+            fx, fy, fz = ex * _INV_400_DEG, ey * _INV_400_DEG, ez * _INV_400_DEG
+            gx, gy, gz = 1.0 - fx * fx, 1.0 - fy * fy, 1.0 - fz * fz
+            if gx > 0.0:
+                v = ig[0] + gx * ki[0] * ex * dt
+                ig[0] = lim if v > lim else (-lim if v < -lim else v)
+            if gy > 0.0:
+                v = ig[1] + gy * ki[1] * ey * dt
+                ig[1] = lim if v > lim else (-lim if v < -lim else v)
+            if gz > 0.0:
+                v = ig[2] + gz * ki[2] * ez * dt
+                ig[2] = lim if v > lim else (-lim if v < -lim else v)
         return out
 
 

@@ -32,6 +32,7 @@ class Vehicle:
         self._alpha_up = 1.0 - math.exp(-dt_s / p.motor_time_constant_up_s)
         self._alpha_dn = 1.0 - math.exp(-dt_s / p.motor_time_constant_down_s)
         self._spin = tuple(1.0 if cw else -1.0 for cw in p.rotor_spin_cw)
+        self._thrust_max_n = p.rotor_thrust_max_n
         self.reset((0.0, 0.0, ground_down_m), 0.0)
 
     def reset(self, position_ned_m: tuple[float, float, float], yaw_rad: float) -> None:
@@ -72,8 +73,10 @@ class Vehicle:
         s0, s1, s2, s3 = self._spin
         a_up, a_dn = self._alpha_up, self._alpha_dn
         # saturation: a rotor makes between zero and full thrust whatever it is told
-        t_max = p.rotor_thrust_max_n
-        c0, c1, c2, c3 = (t_max if c > t_max else (c if c > 0.0 else 0.0) for c in command_n)
+        t_max = self._thrust_max_n
+        c0, c1, c2, c3 = command_n
+        if not (0.0 <= c0 <= t_max and 0.0 <= c1 <= t_max and 0.0 <= c2 <= t_max and 0.0 <= c3 <= t_max):
+            c0, c1, c2, c3 = (t_max if c > t_max else (c if c > 0.0 else 0.0) for c in command_n)
         wn, we, wd = wind_ned_m_s
         ground = self.ground_down_m
         pn, pe, pd = self.pn, self.pe, self.pd
