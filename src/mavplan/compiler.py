@@ -34,6 +34,7 @@ from mavplan.trajectory.quintic import acceleration_energy
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
 _YAW_SAMPLES = 8  # intervals per segment for direction-of-travel keyframes
+Peaks = dict[str, tuple[float, int]]  # quantity name → (exact peak, trajectory segment)
 
 
 def compile_mission(mission: Mission) -> Plan:
@@ -62,16 +63,16 @@ def compile_mission(mission: Mission) -> Plan:
         velocities = bisector_velocities(positions, speeds)
         trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
                                               c3=mission.weights.c3)
-        verify_limits(trajectory, mission.limits, report.motion_segment_index)
+        peaks = verify_limits(trajectory, mission.limits, report.motion_segment_index)
     except InfeasibleError as error:
         raise _located(error, mission) from None
     except ValueError as error:  # malformed arrays: a mission the model should not allow
         raise InputError(source, str(error), item="mission") from None
-    return plan_from_trajectory(mission, trajectory, report.waypoint_times_s)
+    return plan_from_trajectory(mission, trajectory, report.waypoint_times_s, peaks)
 
 
 def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
-                         waypoint_times_s: NDArray[np.float64]) -> Plan:
+                         waypoint_times_s: NDArray[np.float64], peaks: Peaks | None = None) -> Plan:
     """The Plan of `trajectory` flying `mission`'s waypoints, arriving at `waypoint_times_s`
     `(N,)`: yaw schedule, metrics, and the mission's metadata and items."""
     wps = mission.waypoints
@@ -84,7 +85,7 @@ def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
                 waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
                 waypoint_source_seq=tuple(w.source_seq for w in wps),
                 yaw=yaw_schedule(trajectory, times, holds, yaw_deg), limits=mission.limits,
-                weights=mission.weights, metrics=plan_metrics(trajectory, len(wps)),
+                weights=mission.weights, metrics=plan_metrics(trajectory, len(wps), mission.limits, peaks),
                 stream_rate_hz=float(mission.stream_rate_hz), end_action=mission.end_action,
                 name=mission.name, source=None if source is None else str(source),
                 autopilot=mission.autopilot, items=mission.items, not_flown=mission.not_flown,
@@ -164,17 +165,24 @@ def path_length_m(trajectory: PiecewiseQuintic, chunk: int = 20_000) -> float:
     return total
 
 
-def _peaks(trajectory: PiecewiseQuintic) -> tuple[dict[str, float], dict[str, int]]:
-    """Exact peak of every limited quantity, and the trajectory segment holding it."""
-    maxima = segment_maxima(trajectory.coefficients, trajectory.durations_s, prefilter=False)
-    where = maxima.value.argmax(axis=1)
-    return ({name: float(maxima.value[q, where[q]]) for q, name in enumerate(QUANTITIES)},
-            {name: int(where[q]) for q, name in enumerate(QUANTITIES)})
+def limit_peaks(trajectory: PiecewiseQuintic, limits: Limits) -> Peaks:
+    """Exact global peak of every limited quantity and the trajectory segment holding it.
+
+    Segments whose Bernstein-hull bound is below both the limit and a lower bound of the
+    global peak are not solved exactly; the global peak stays exact (extrema.segment_maxima).
+    """
+    maxima = segment_maxima(trajectory.coefficients, trajectory.durations_s, limit_vector(limits))
+    out: Peaks = {}
+    for q, name in enumerate(QUANTITIES):
+        value, segment, _ = maxima.peak(q)
+        out[name] = (float(value), int(segment))
+    return out
 
 
-def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int) -> PlanMetrics:
+def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int, limits: Limits,
+                 peaks: Peaks | None = None) -> PlanMetrics:
     """Duration, path length, energy and exact peaks of `trajectory`."""
-    peak, _ = _peaks(trajectory)
+    peak = {name: value for name, (value, _) in (peaks or limit_peaks(trajectory, limits)).items()}
     return PlanMetrics(
         segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
         duration_s=float(trajectory.duration_s), path_length_m=path_length_m(trajectory),
@@ -188,19 +196,22 @@ def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int) -> PlanMetri
 
 def verify_limits(trajectory: PiecewiseQuintic, limits: Limits,
                   motion_segment_index: NDArray[np.intp] | None = None,
-                  source: str | Path | None = None, rel_tol: float = 1e-9) -> None:
+                  source: str | Path | None = None, rel_tol: float = 1e-9,
+                  peaks: Peaks | None = None) -> Peaks:
     """Independent exact check of every limit; InfeasibleError naming the segment (motion
-    segment, i.e. waypoint k → k+1, when `motion_segment_index` maps them) and the limit."""
-    peak, where = _peaks(trajectory)
+    segment, i.e. waypoint k → k+1, when `motion_segment_index` maps them) and the limit.
+    Returns the peaks."""
+    peaks = peaks or limit_peaks(trajectory, limits)
     for q, name in enumerate(QUANTITIES):
         limit = float(limit_vector(limits)[q])
-        if peak[name] > limit * (1.0 + rel_tol):
-            seg = where[name]
+        value, seg = peaks[name]
+        if value > limit * (1.0 + rel_tol):
             if motion_segment_index is not None:
                 hits = np.flatnonzero(np.asarray(motion_segment_index) == seg)
                 seg = int(hits[0]) if hits.size else seg
-            raise InfeasibleError(f"the trajectory reaches {peak[name]:.4f}, above the limit "
+            raise InfeasibleError(f"the trajectory reaches {value:.4f}, above the limit "
                                   f"{limit:.4f}", segment=seg, limit=name, source=source)
+    return peaks
 
 
 def compile_file(path: str | Path) -> Plan:
