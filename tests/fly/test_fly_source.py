@@ -104,3 +104,17 @@ def test_energy_is_the_integral_of_squared_acceleration() -> None:
     t = np.linspace(0.0, 2.0, 2001)
     a = np.stack([np.full_like(t, 3.0), np.zeros_like(t), np.full_like(t, 4.0)], axis=1)
     assert acceleration_energy(t, a) == pytest.approx(50.0)
+
+
+def test_guidance_law_is_the_plans_law_away_from_the_segment_end(paper_plan) -> None:
+    state = {"value": None}
+    source = PlanSource(paper_plan, (0.0, 0.0, 0.0), mode="guidance",
+                        state=lambda: state["value"], replan_threshold_m=10.0)
+    source.start_vehicle_s = 0.0
+    t = 20.0   # 11.8 s before the segment's end: above the time-to-go floor
+    ref = paper_plan.setpoint_at(t)
+    p = (ref.position_ned_m[0] + 0.2, ref.position_ned_m[1] - 0.1, ref.position_ned_m[2])
+    v = (ref.velocity_ned_m_s[0], ref.velocity_ned_m_s[1] + 0.3, ref.velocity_ned_m_s[2])
+    state["value"] = (t, p, v)
+    assert source(t).acceleration_ned_m_s2 == pytest.approx(
+        paper_plan.guidance_acceleration(t, p, v), abs=1e-12)

@@ -17,6 +17,7 @@ failsafe in charge.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -91,7 +92,14 @@ def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> Fli
     Raises LinkError (PreflightError, no vehicle, command refused) before take-off; once
     flying, problems end the flight and are reported in the summary's outcome/message.
     """
-    return _Flight(session, plan, options).run()
+    # Wake the streamer thread promptly: with the default 5 ms GIL switch interval a busy
+    # receive thread can delay a tick by 5 ms, 50 ms of vehicle time at 10x.
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(min(previous, 0.0005))
+    try:
+        return _Flight(session, plan, options).run()
+    finally:
+        sys.setswitchinterval(previous)
 
 
 class _Flight:

@@ -229,6 +229,11 @@ def attach_clock(session: Any, clock: VehicleClock,
     return unregister, (lambda: last[0]), restarted
 
 
+MIN_GUIDANCE_TIME_TO_GO_S = 1.0   # floor on the law's time-to-go (caps its gains)
+MAX_EXTRAPOLATION_S = 0.25        # how far a position sample is carried forward
+REPLAN_COOLDOWN_S = 1.0           # plan seconds between two re-plans
+
+
 class PlanSource:
     """The setpoint source that flies a plan: vehicle time → SetpointNed in LOCAL_NED.
 
@@ -241,7 +246,8 @@ class PlanSource:
     mode "reference": the quintic's position, velocity and acceleration.
     mode "guidance": position and velocity of the reference, and as acceleration the plan's
     closed-form optimal law applied to the measured state (`state()` returns the latest
-    (vehicle time s, local position, velocity) or None). When the measured position is more
+    (vehicle time s, local position, velocity) or None), the correction limited to the
+    plan's acceleration limits. When the measured position is more
     than `replan_threshold_m` from the reference, the rest of the current segment is
     re-planned from the measured state: a new quintic reaching the plan's state at the
     segment's end, and `on_replan(text)` is told.
@@ -269,6 +275,7 @@ class PlanSource:
         self.replans: list[str] = []
         self._replan: tuple[int, float, float, list[list[float]]] | None = None  # k, t0, t1, coef
         self._stopped = False
+        self._last_replan_s = -math.inf
         self._weights = inverse_weights(plan.weights.c1, plan.weights.c2, plan.weights.c3)
 
     def stop(self) -> None:
@@ -310,20 +317,31 @@ class PlanSource:
         if measured is None:
             return a
         t_m, p_local, v_m = measured
-        lag = min(max(vehicle_s - t_m, 0.0), 0.1)  # extrapolate the last sample to now
+        lag = min(max(vehicle_s - t_m, 0.0), MAX_EXTRAPOLATION_S)  # the sample's age
         o = self.origin
         p_m = tuple(p_local[i] - o[i] + v_m[i] * lag for i in range(3))
         k = self.segment_at(plan_s)
         t_end = self.breaks[k + 1]
         deviation = math.dist(p_m, p)
-        if deviation > self.replan_threshold_m and t_end - plan_s > self.replan_min_time_s:
+        if (deviation > self.replan_threshold_m and t_end - plan_s > self.replan_min_time_s
+                and plan_s - self._last_replan_s >= REPLAN_COOLDOWN_S):
             self._start_replan(k, plan_s, t_end, p_m, v_m, a, deviation)
             p, v, a, _ = self.reference(plan_s)
-        if self._replan is not None and self._replan[1] <= plan_s < self._replan[2]:
-            a_v, a_z = gains_scalar(t_end - plan_s, *self._weights, 1.0 / self.plan.stream_rate_hz)
-            return tuple(a[i] - a_v * (v_m[i] - v[i]) - a_z * (p_m[i] - p[i])
-                         for i in range(3))  # type: ignore[return-value]
-        return self.plan.guidance_acceleration(plan_s, p_m, v_m)
+        # The plan's closed-form law (eqs 27-30 in error coordinates, its weights), with
+        # time-to-go floored: the telemetry loop has delay, and the hard-constraint gains
+        # grow without bound as the segment's end nears.
+        tau = max(t_end - plan_s, MIN_GUIDANCE_TIME_TO_GO_S)
+        a_v, a_z = gains_scalar(tau, *self._weights)
+        correction = [-a_v * (v_m[i] - v[i]) - a_z * (p_m[i] - p[i]) for i in range(3)]
+        # Never ask for more than the plan's own acceleration limits on top of the reference.
+        horizontal = math.hypot(correction[0], correction[1])
+        limit_h = self.plan.limits.effective_horizontal_acceleration_m_s2
+        if horizontal > limit_h:
+            correction[0] *= limit_h / horizontal
+            correction[1] *= limit_h / horizontal
+        limit_v = self.plan.limits.vertical_acceleration_m_s2
+        correction[2] = min(max(correction[2], -limit_v), limit_v)
+        return (a[0] + correction[0], a[1] + correction[1], a[2] + correction[2])
 
     def _start_replan(self, k: int, t0: float, t1: float, p0: Vec3, v0: Vec3, a0: Vec3,
                       deviation: float) -> None:
@@ -331,6 +349,7 @@ class PlanSource:
         coef = quintic_coefficients([p0], [v0], [a0], [end.position_ned_m],
                                     [end.velocity_ned_m_s], [end.acceleration_ned_m_s2], [t1 - t0])
         self._replan = (k, t0, t1, np.transpose(coef[:, 0, :]).tolist())
+        self._last_replan_s = t0
         text = (f"segment {k + 1}: deviation {deviation:.2f} m > {self.replan_threshold_m:g} m "
                 f"at t={t0:.2f} s; re-planned the remaining {t1 - t0:.2f} s to waypoint "
                 f"{k + 2} from the measured state")
