@@ -127,20 +127,24 @@ def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.floa
     t_free, yaw_free = t_free[moving], np.arctan2(v[moving, 1], v[moving, 0])
     arrive = np.asarray(waypoint_times_s, dtype=float)
     depart = arrive + np.asarray(hold_s, dtype=float)
-    given = np.isfinite(yaw_deg)
-    t_given, yaw_given = [], []
-    for i in np.flatnonzero(given):
-        lo = 0.5 * (depart[i - 1] + arrive[i]) if i > 0 else -math.inf
-        hi = 0.5 * (depart[i] + arrive[i + 1]) if i + 1 < arrive.size else math.inf
-        keep = (t_free < lo) | (t_free > hi)
-        t_free, yaw_free = t_free[keep], yaw_free[keep]
-        t_given += [arrive[i], depart[i]] if depart[i] > arrive[i] else [arrive[i]]
-        yaw_given += [math.radians(yaw_deg[i])] * (2 if depart[i] > arrive[i] else 1)
-    t_all = np.concatenate([np.array(t_given, dtype=float), t_free])
-    y_all = np.concatenate([np.array(yaw_given, dtype=float), yaw_free])
+    given = np.flatnonzero(np.isfinite(yaw_deg))
+    # Each given yaw owns the window from the middle of its incoming segment to the middle
+    # of its outgoing one; windows are sorted and do not overlap.
+    lo = np.where(given > 0, 0.5 * (depart[given - 1] + arrive[given]), -np.inf)
+    hi = np.where(given + 1 < arrive.size,
+                  0.5 * (depart[given] + arrive[np.minimum(given + 1, arrive.size - 1)]), np.inf)
+    if given.size:
+        w = np.searchsorted(lo, t_free, side="right") - 1
+        owned = (w >= 0) & (t_free <= hi[np.maximum(w, 0)])
+        t_free, yaw_free = t_free[~owned], yaw_free[~owned]
+    held = depart[given] > arrive[given]
+    t_given = np.concatenate([arrive[given], depart[given][held]])
+    yaw_given = np.radians(np.concatenate([yaw_deg[given], yaw_deg[given][held]]))
+    t_all = np.concatenate([t_given, t_free])
+    y_all = np.concatenate([yaw_given, yaw_free])
     if t_all.size == 0:
         return YawSchedule(np.array([0.0]), np.array([0.0]))
-    t_key, first = np.unique(t_all, return_index=True)  # given keyframes win ties
+    t_key, first = np.unique(t_all, return_index=True)  # given keyframes come first: win ties
     y_key = np.unwrap(y_all[first])
     start, end = b[0], b[-1]
     if t_key[0] > start:
