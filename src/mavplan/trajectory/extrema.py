@@ -35,6 +35,7 @@ _DEG = 8  # common degree of the value numerators f and of the stationarity poly
 _MAX_DEPTH = 40
 _ILLINOIS_STEPS = 18
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
+_CHUNK = 4096  # segments per block: working arrays stay in cache and memory is reused
 
 
 def limit_vector(limits: Limits) -> FloatArray:
@@ -81,7 +82,9 @@ def _deriv(p: FloatArray) -> FloatArray:
 
 
 def _pad(p: FloatArray, size: int = _DEG + 1) -> FloatArray:
-    return np.pad(p, ((0, size - p.shape[0]), (0, 0)))
+    out = np.zeros((size, p.shape[1]))
+    out[:p.shape[0]] = p
+    return out
 
 
 def _bernstein_matrix(n: int) -> FloatArray:
@@ -252,37 +255,56 @@ def _to_f(q: int, value: FloatArray, t: FloatArray) -> FloatArray:
 
 
 def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
-                   thresholds: ArrayLike | None = None, prefilter: bool = True) -> SegmentMaxima:
-    """Exact maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
+                   thresholds: ArrayLike | None = None, prefilter: bool = True,
+                   global_peak: bool = True, estimate: bool = False,
+                   quantities: tuple[int, ...] = (0, 1, 2, 3, 4)) -> SegmentMaxima:
+    """Maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
 
     coefficients `(6, K, 3)` (highest power first, local time s); durations_s `(K,)`;
     thresholds `(5,)` physical (e.g. `limit_vector(limits)`), None = no limit. With
-    `prefilter`, segments whose hull bound is at most min(threshold, a lower bound of the
-    global peak) keep the bound instead of the exact value; `prefilter=False` computes all.
+    `prefilter`, segments whose hull bound is at most the threshold (and, with `global_peak`,
+    at most a lower bound of the global peak, so `SegmentMaxima.peak` stays exact) keep the
+    bound instead of the exact value; `prefilter=False` computes every segment exactly.
+    `estimate=True` replaces the root search on the remaining segments by the largest of
+    _ESTIMATE_POINTS samples (a slight under-estimate, marked not exact): cheap stretch
+    factors during time allocation, never a verification. `quantities` restricts the work to
+    those rows (indices into QUANTITIES); the other rows are NaN.
     """
     t = np.asarray(durations_s, dtype=float)
     k = t.size
+    if k > _CHUNK:  # blocks that stay in cache; each block's peak is exact, so the max is too
+        parts = [segment_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK], thresholds,
+                                prefilter, global_peak, estimate, quantities)
+                 for i in range(0, k, _CHUNK)]
+        return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
+                               for name in ("value", "time_s", "exact")))
     numer, u, station = _quantities(local_to_tau(coefficients, t), t)
     u_min = (_BERN3 @ u).min(axis=0)
-    value = np.empty((5, k))
+    value = np.full((5, k), np.nan)
     time = np.full((5, k), np.nan)
     exact = np.zeros((5, k), bool)
     todo = []
     thr = np.full(5, np.inf) if thresholds is None else np.asarray(thresholds, float)
-    for q in range(5):
+    half = np.full(k, 0.5)
+    for q in quantities:
         f = numer[q]
         hull = (_BERN @ f).max(axis=0)
         f0, f1 = f[0], f.sum(axis=0)
-        ends = np.maximum(f0, f1)
         if q == 4:  # tilt grows with ‖a_h‖ and shrinks with u: bound by (max ‖a_h‖, min u)
             hull = _tilt_deg(hull, u_min)
             f0, f1 = _tilt_deg(f0, u[0]), _tilt_deg(f1, u.sum(axis=0))
-            ends = np.maximum(f0, f1)
+        ends = np.maximum(f0, f1)
         value[q] = _to_physical(q, hull, t)
         need = np.ones(k, bool)
         if prefilter:
-            lower = _to_physical(q, ends, t).max(initial=0.0)
-            need = hull > _to_f(q, np.minimum(thr[q], lower), t)
+            level = _to_f(q, np.full(k, thr[q]), t)
+            if global_peak:
+                mid = _horner(f, half)
+                if q == 4:
+                    mid = _tilt_deg(mid, _horner(u, half))
+                lower = _to_physical(q, np.maximum(ends, mid), t).max(initial=0.0)
+                level = np.minimum(level, _to_f(q, np.full(k, lower), t))
+            need = hull > level
         # A cleared segment whose bound is met at an end is exact there (this keeps the global
         # peak exact when it sits on a junction).
         tight = ~need & (hull <= ends)
@@ -290,29 +312,59 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         time[q, tight] = np.where(f1 >= f0, t, 0.0)[tight]
         todo.append(np.flatnonzero(need))
     seg = np.concatenate(todo)
-    qid = np.repeat(np.arange(5), [rows.size for rows in todo])
+    qid = np.repeat(np.asarray(quantities), [rows.size for rows in todo])
     if seg.size == 0:
         return SegmentMaxima(value, time, exact)
-    r_all = np.concatenate([station[q][:, rows] for q, rows in enumerate(todo)], axis=1)
-    f_all = np.concatenate([numer[q][:, rows] for q, rows in enumerate(todo)], axis=1)
-    root_col, root_tau = _roots(r_all)
+    f_all = np.concatenate([numer[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
     n = seg.size
+    if estimate:
+        best, best_tau = _sampled_best(f_all, u[:, seg], qid == 4)
+    else:
+        r_all = np.concatenate([station[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
+        best, best_tau = _exact_best(f_all, u[:, seg], qid == 4, r_all)
+    for q in quantities:
+        sel = qid == q
+        rows = seg[sel]
+        value[q, rows] = best[sel] if q == 4 else _to_physical(q, best[sel], t[rows])
+        time[q, rows] = best_tau[sel] * t[rows]
+        exact[q, rows] = not estimate
+    return SegmentMaxima(value, time, exact)
+
+
+_ESTIMATE_POINTS = np.linspace(0.0, 1.0, 17)
+
+
+def _sampled_best(f: FloatArray, u: FloatArray, tilt: NDArray[np.bool_]
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Largest of f (tilt in degrees where `tilt`) over _ESTIMATE_POINTS, per column."""
+    tau = _ESTIMATE_POINTS[:, None]
+    vals = f[-1] + 0.0 * tau
+    for j in range(f.shape[0] - 2, -1, -1):
+        vals = vals * tau + f[j]
+    if np.any(tilt):
+        uu = u[-1, tilt] + 0.0 * tau
+        for j in range(u.shape[0] - 2, -1, -1):
+            uu = uu * tau + u[j, tilt]
+        vals[:, tilt] = _tilt_deg(vals[:, tilt], uu)
+    idx = np.argmax(vals, axis=0)
+    return vals[idx, np.arange(f.shape[1])], _ESTIMATE_POINTS[idx]
+
+
+def _exact_best(f: FloatArray, u: FloatArray, tilt: NDArray[np.bool_], r: FloatArray
+                ) -> tuple[FloatArray, FloatArray]:
+    """Exact maximum of f (tilt in degrees where `tilt`) per column: ends and roots of r."""
+    n = f.shape[1]
+    root_col, root_tau = _roots(r)
     cand_col = np.concatenate([np.arange(n), np.arange(n), root_col])
     cand_tau = np.concatenate([np.zeros(n), np.ones(n), root_tau])
-    cand_f = _horner(f_all[:, cand_col], cand_tau)
-    tilt = qid[cand_col] == 4
-    if np.any(tilt):
-        uc = _horner(u[:, seg[cand_col[tilt]]], cand_tau[tilt])
-        cand_f[tilt] = _tilt_deg(cand_f[tilt], uc)
+    cand_f = _horner(f[:, cand_col], cand_tau)
+    is_tilt = tilt[cand_col]
+    if np.any(is_tilt):  # tilt in degrees; atan2 stays exact where a_d ≥ g turns the thrust down
+        uc = _horner(u[:, cand_col[is_tilt]], cand_tau[is_tilt])
+        cand_f[is_tilt] = _tilt_deg(cand_f[is_tilt], uc)
     best = np.full(n, -np.inf)
     np.maximum.at(best, cand_col, cand_f)
     hit = np.flatnonzero(cand_f >= best[cand_col])
     best_tau = np.empty(n)
     best_tau[cand_col[hit]] = cand_tau[hit]
-    for q in range(5):
-        sel = qid == q
-        rows = seg[sel]
-        value[q, rows] = _to_physical(q, best[sel], t[rows])
-        time[q, rows] = best_tau[sel] * t[rows]
-        exact[q, rows] = True
-    return SegmentMaxima(value, time, exact)
+    return best, best_tau

@@ -93,9 +93,10 @@ def junction_states(waypoints_ned_m: ArrayLike, durations_s: ArrayLike,
         rhs[a:a + 2 * (n - 1):2] -= q[:, la, 0, None] * p[:-1] + q[:, la, 3, None] * p[1:]
     # Jacobi scaling: v and a unknowns differ by powers of T in magnitude.
     scale = 1.0 / np.sqrt(ab[_BAND])
+    m = 2 * n
     for o in range(-_BAND, _BAND + 1):  # ab[BAND + o, j] holds H[j + o, j]
-        j = np.arange(max(0, -o), min(2 * n, 2 * n - o))
-        ab[_BAND + o, j] *= scale[j + o] * scale[j]
+        lo, hi = max(0, -o), min(m, m - o)
+        ab[_BAND + o, lo:hi] *= scale[lo + o:hi + o] * scale[lo:hi]
     rhs *= scale[:, None]
 
     values = np.full((2 * n, 3), np.nan)  # fixed unknowns; NaN = solved

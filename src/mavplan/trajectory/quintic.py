@@ -64,7 +64,7 @@ def quintic_tau_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: Ar
     t = np.asarray(durations_s, dtype=float)[:, None]
     y = np.stack([np.asarray(p0, float), np.asarray(v0, float) * t, np.asarray(a0, float) * t * t,
                   np.asarray(p1, float), np.asarray(v1, float) * t, np.asarray(a1, float) * t * t])
-    return np.einsum("jb,bka->jka", BOUNDARY_TO_COEFFICIENTS, y)
+    return (BOUNDARY_TO_COEFFICIENTS @ y.reshape(6, -1)).reshape(y.shape)
 
 
 def tau_to_local(tau_coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
@@ -125,7 +125,12 @@ def segment_cost_matrices(durations_s: ArrayLike, c3: float, jerk_weight: float)
     one (K, 7) × (7, 36) product over the powers T^-5 … T^1.
     """
     t = np.asarray(durations_s, dtype=float)
-    powers = t[:, None] ** np.arange(-5, 2)[None, :]
+    powers = np.empty((t.size, 7))
+    powers[:, 6] = t
+    powers[:, 5] = 1.0
+    powers[:, 4] = 1.0 / t
+    for col in range(3, -1, -1):  # T^-2 … T^-5 by products: cheaper than pow
+        powers[:, col] = powers[:, col + 1] * powers[:, 4]
     return (powers @ _cost_table(c3, jerk_weight)).reshape(-1, 6, 6)
 
 

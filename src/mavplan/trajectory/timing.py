@@ -100,22 +100,19 @@ def scale_time(coefficients: FloatArray, durations_s: FloatArray, factor: float
     return coefficients / factor**powers, durations_s * factor
 
 
-def _tighten(c: FloatArray, t: FloatArray, maxima: SegmentMaxima, need: float,
-             thr: FloatArray, rounds: int) -> tuple[FloatArray, FloatArray, SegmentMaxima, int]:
-    """Uniformly speed up a feasible trajectory until its binding limit is met (exact scaling).
-
-    The stretch overshoot leaves every segment a little inside its limits; this recovers that
-    time. Tilt does not scale exactly (g does not), so the result is checked and kept only if
-    it is still within every limit.
-    """
-    factor = need * _FEASIBLE
-    if factor >= 1.0 or factor <= 0.0:
-        return c, t, maxima, rounds
+def _rescaled(c: FloatArray, t: FloatArray, maxima: SegmentMaxima, factor: float,
+              thr: FloatArray) -> tuple[FloatArray, FloatArray, SegmentMaxima]:
+    """Uniform time scaling with its maxima: speeds and accelerations rescale exactly (same
+    places, v/λ and a/λ²); tilt does not (g does not scale) and is recomputed exactly."""
     c2, t2 = scale_time(c, t, factor)
-    maxima2 = segment_maxima(c2, t2, thr)
-    if stretch_factors(maxima2, thr).max() <= 1.0:
-        return c2, t2, maxima2, rounds + 1
-    return c, t, maxima, rounds + 1
+    tilt = segment_maxima(c2, t2, thr, quantities=(4,))
+    value = maxima.value / np.array([factor, factor, factor**2, factor**2, 1.0])[:, None]
+    value[4] = tilt.value[4]
+    time = maxima.time_s * factor
+    time[4] = tilt.time_s[4]
+    exact = maxima.exact.copy()
+    exact[4] = tilt.exact[4]
+    return c2, t2, SegmentMaxima(value, time, exact)
 
 
 def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
@@ -133,14 +130,23 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     rounds = 0
     for rounds in range(1, max_rounds + 1):
         c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
-        maxima = segment_maxima(c, t, thr)
-        need = stretch_factors(maxima, thr)
+        # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
+        need = stretch_factors(segment_maxima(c, t, thr, global_peak=False, estimate=True), thr)
         if need.max() <= 1.0:
-            if not moving_fixed:
-                c, t, maxima, rounds = _tighten(c, t, maxima, float(need.max()), thr, rounds)
-            return TimedTrajectory(c, t, maxima, rounds, False)
+            if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
+                c, t = scale_time(c, t, float(need.max()))
+            maxima = segment_maxima(c, t, thr)
+            need = stretch_factors(maxima, thr)
+            if need.max() <= 1.0:
+                return TimedTrajectory(c, t, maxima, rounds, False)
+            if not moving_fixed:  # the estimate was a hair low: exact uniform correction
+                c2, t2, maxima2 = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
+                if stretch_factors(maxima2, thr).max() <= 1.0:
+                    return TimedTrajectory(c2, t2, maxima2, rounds, False)
         window = maximum_filter1d(need, size=2 * STRETCH_WINDOW + 1, mode="nearest")
         t = t * np.where(window > 1.0, window * STRETCH_OVERSHOOT, 1.0)
+    maxima = segment_maxima(c, t, thr)
+    need = stretch_factors(maxima, thr)
     if moving_fixed:
         k, name, value, limit = worst_violation(maxima, thr)
         raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} and the fixed waypoint "
@@ -149,9 +155,7 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     # Uniform scaling of the last solve: exact for speeds and accelerations; tilt is checked
     # again because g does not scale.
     for _ in range(20):
-        factor = float(need.max()) * _FEASIBLE
-        c, t = scale_time(c, t, factor)
-        maxima = segment_maxima(c, t, thr)
+        c, t, maxima = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
         rounds += 1
         need = stretch_factors(maxima, thr)
         if need.max() <= 1.0:

@@ -1,0 +1,238 @@
+"""Benchmark: trajectory building with exact limit checks, beside baselines run in the same process.
+
+Part 1, scaling: `build_trajectory` (junction solve + exact extrema + time stretching) on
+10 … 100 000 seeded random waypoints, beside
+  * scipy `make_interp_spline(k=5)` through the same points at mavplan's waypoint times
+    (clamped end derivatives: the min-jerk curve, no limit checks), and
+  * ruckig segment by segment (current → target position/velocity/acceleration per segment,
+    targets = mavplan's junction states; never `intermediate_positions`).
+Part 2, example missions (missions/): duration and energy ∫‖a‖²dt of mavplan's plan against the
+ruckig chain run at the same segment durations (`minimum_duration`) through the same junction
+states, and against make_interp_spline(k=5) at the same waypoint times.
+
+Prints medians of repeated runs and ratios; asserts nothing. Run: python bench/bench_compile.py
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import make_interp_spline
+
+from mavplan.mission.model import Limits
+from mavplan.trajectory import bisector_velocities, build_trajectory
+from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
+from mavplan.trajectory.quintic import acceleration_energy
+
+try:
+    from ruckig import InputParameter, Result, Ruckig, Trajectory
+except ImportError:  # the bench extra is not installed
+    Ruckig = None
+
+LIMITS = Limits()
+RUCKIG_JERK_M_S3 = 20.0  # ruckig needs a jerk limit; the Limits model has none
+REPO = Path(__file__).resolve().parents[1]
+
+
+def random_waypoints(n: int, seed: int = 0) -> np.ndarray:
+    """`(n, 3)` NED random walk: legs of 10–80 m in random headings, altitude 5–60 m."""
+    rng = np.random.default_rng(seed)
+    heading = rng.uniform(0, 2 * np.pi, n - 1)
+    length = rng.uniform(10.0, 80.0, n - 1)
+    north = np.r_[0.0, np.cumsum(length * np.cos(heading))]
+    east = np.r_[0.0, np.cumsum(length * np.sin(heading))]
+    down = -np.clip(20.0 + np.cumsum(rng.normal(0, 3.0, n)), 5.0, 60.0)
+    return np.c_[north, east, down]
+
+
+def median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def ruckig_chain(states: tuple[np.ndarray, np.ndarray, np.ndarray], limits: Limits,
+                 durations_s: np.ndarray | None = None) -> list:
+    """One ruckig trajectory per segment from state k to state k+1 (optionally at least T_k)."""
+    p, v, a = states
+    otg, inp = Ruckig(3), InputParameter(3)
+    ah = limits.effective_horizontal_acceleration_m_s2
+    inp.max_velocity = [limits.horizontal_speed_m_s] * 2 + [limits.vertical_speed_m_s]
+    inp.max_acceleration = [ah, ah, limits.vertical_acceleration_m_s2]
+    inp.max_jerk = [RUCKIG_JERK_M_S3] * 3
+    out = []
+    for k in range(p.shape[0] - 1):
+        inp.current_position, inp.current_velocity = p[k].tolist(), v[k].tolist()
+        inp.current_acceleration = a[k].tolist()
+        inp.target_position, inp.target_velocity = p[k + 1].tolist(), v[k + 1].tolist()
+        inp.target_acceleration = a[k + 1].tolist()
+        if durations_s is not None:
+            inp.minimum_duration = float(durations_s[k])
+        traj = Trajectory(3)
+        result = otg.calculate(inp, traj)
+        if result not in (Result.Working, Result.Finished):
+            raise RuntimeError(f"ruckig segment {k}: {result}")
+        out.append(traj)
+    return out
+
+
+def ruckig_energy(trajectories: list, samples: int = 2001) -> float:
+    """∫‖a‖²dt of a ruckig chain by Simpson's rule on each segment (a is piecewise linear)."""
+    total = 0.0
+    for traj in trajectories:
+        t = np.linspace(0.0, traj.duration, samples)
+        acc = np.array([traj.at_time(float(s))[2] for s in t])
+        sq = np.sum(acc**2, axis=1)
+        h = t[1] - t[0]
+        total += h / 3 * (sq[0] + sq[-1] + 4 * sq[1:-1:2].sum() + 2 * sq[2:-1:2].sum())
+    return total
+
+
+def spline_through(points: np.ndarray, times_s: np.ndarray):
+    rest = [(1, np.zeros(3)), (2, np.zeros(3))]
+    return make_interp_spline(times_s, points, k=5, bc_type=(rest, rest))
+
+
+def junction_states(points: np.ndarray, report) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return points, report.junction_velocity_ned_m_s, report.junction_acceleration_ned_m_s2
+
+
+def part_scaling() -> None:
+    print("Part 1: build with exact limit checks (ms per run, median)")
+    header = (f"{'N':>7} {'mavplan':>10} {'rounds':>6} {'spline k=5':>11} {'ruckig chain':>13}"
+              f" {'mav/spline':>10} {'mav/ruckig':>10} {'growth/decade':>13}")
+    print(header)
+    previous = None
+    for n in (10, 100, 1_000, 10_000, 100_000):
+        points = random_waypoints(n, seed=n)
+        repeats = 9 if n <= 1_000 else (5 if n <= 10_000 else 3)
+        traj, report = build_trajectory(points, limits=LIMITS)  # warm-up and states
+        mav = median_ms(lambda: build_trajectory(points, limits=LIMITS), repeats)
+        times = report.waypoint_times_s
+        spl = median_ms(lambda: spline_through(points, times), repeats)
+        if Ruckig is not None:
+            states = junction_states(points, report)
+            ruck = median_ms(lambda: ruckig_chain(states, LIMITS), 1 if n >= 10_000 else 3)
+            ruck_text, ratio_r = f"{ruck:13.1f}", f"{mav / ruck:10.2f}"
+        else:
+            ruck_text, ratio_r = f"{'n/a':>13}", f"{'n/a':>10}"
+        growth = "" if previous is None else f"{mav / previous:13.1f}"
+        print(f"{n:7d} {mav:10.1f} {report.rounds:6d} {spl:11.1f} {ruck_text} {mav / spl:10.2f}"
+              f" {ratio_r} {growth}")
+        previous = mav
+        worst = max(report.peaks[q].value / report.peaks[q].limit for q in QUANTITIES)
+        if worst > 1.0:
+            print(f"        LIMIT VIOLATED: peak/limit {worst:.6f}")
+    print()
+
+
+def _missions() -> list[tuple[str, object, object]]:
+    """(name, mission, plan-or-None) for each example mission that loads."""
+    found = []
+    try:
+        from mavplan.mission import load_mission
+    except ImportError:
+        return found
+    try:
+        from mavplan.compiler import compile_mission
+    except ImportError:
+        compile_mission = None
+    for path in sorted((REPO / "missions").glob("*")):
+        if path.suffix not in (".yaml", ".yml", ".plan", ".waypoints", ".txt"):
+            continue
+        try:
+            mission = load_mission(path)
+        except Exception as error:  # a bench reports, it does not stop
+            print(f"  {path.name}: skipped ({error})")
+            continue
+        plan = None
+        if compile_mission is not None:
+            try:
+                plan = compile_mission(mission)
+            except Exception as error:
+                print(f"  {path.name}: compile_mission failed ({type(error).__name__}: {error}); "
+                      "building the trajectory from its waypoints instead")
+        found.append((path.name, mission, plan))
+    return found
+
+
+def _mission_trajectory(mission):
+    """The trajectory build_trajectory makes from a mission's waypoints, speeds and holds."""
+    points = np.array([w.position.as_tuple() for w in mission.waypoints])
+    speeds = np.array([np.nan if w.speed_m_s is None else w.speed_m_s for w in mission.waypoints])
+    holds = np.array([w.hold_s for w in mission.waypoints])
+    fixed = bisector_velocities(points, speeds)
+    return build_trajectory(points, fixed, holds, mission.limits, c3=mission.weights.c3)
+
+
+def part_missions() -> None:
+    print("Part 2: example missions, equal segment durations (energy ∫‖a‖²dt in m²/s³)")
+    print(f"{'mission':<28} {'duration s':>10} {'mavplan':>10} {'ruckig':>10} {'spline k=5':>10}"
+          f" {'spline ok':>9}")
+    missions = _missions()
+    if not missions:
+        print("  no example missions found")
+    for name, mission, plan in missions:
+        limits = mission.limits
+        traj = plan.trajectory if plan is not None else _mission_trajectory(mission)[0]
+        coefficients, durations = traj.coefficients, traj.durations_s
+        energy = float(acceleration_energy(coefficients, durations).sum())
+        moving = np.any(coefficients[:5] != 0, axis=(0, 2))  # holds are stationary segments
+        starts = traj.breakpoints_s[:-1][moving]
+        ends = traj.breakpoints_s[1:][moving]
+        p0, v0, a0 = (traj.evaluate(starts, d) for d in range(3))
+        p = np.r_[p0, traj.evaluate(ends[-1:])]
+        v = np.r_[v0, np.zeros((1, 3))]
+        a = np.r_[a0, np.zeros((1, 3))]
+        ruck_text = "n/a"
+        if Ruckig is not None:
+            chain = ruckig_chain((p, v, a), limits, durations[moving])
+            longer = sum(c.duration for c in chain) - durations[moving].sum()
+            ruck_text = f"{ruckig_energy(chain):10.3f}" + (f" (+{longer:.2f} s)" if longer > 1e-6 else "")
+        # Min-jerk spline at the same waypoint times (holds become slow passes, so the spline
+        # is evaluated only for missions without holds).
+        spline_text, ok_text = "n/a", ""
+        if moving.all():
+            spl = spline_through(p, traj.breakpoints_s)
+            acc = spl.derivative(2)
+            grid = np.linspace(0, traj.duration_s, 200_001)
+            sq = np.sum(acc(grid) ** 2, axis=1)
+            spline_text = f"{np.trapezoid(sq, grid):10.3f}"
+            peaks = _spline_peaks(spl, traj.breakpoints_s)
+            ok_text = "yes" if np.all(peaks <= limit_vector(limits) * (1 + 1e-9)) else "no"
+        print(f"{name:<28} {traj.duration_s:10.2f} {energy:10.3f} {ruck_text:>10} "
+              f"{spline_text:>10} {ok_text:>9}")
+    print("  ruckig: same junction states, minimum_duration = mavplan's segment durations, "
+          f"jerk limit {RUCKIG_JERK_M_S3:g} m/s³;")
+    print("  spline: make_interp_spline(k=5) at the same waypoint times (missions without "
+          "holds); 'spline ok' = within every limit.")
+
+
+def _spline_peaks(spline, knots: np.ndarray) -> np.ndarray:
+    """Exact peaks `(5,)` of a make_interp_spline(k=5) curve via its per-axis PPoly form."""
+    from scipy.interpolate import BSpline, PPoly
+
+    axes = [PPoly.from_spline(BSpline(spline.t, spline.c[:, ax], spline.k)) for ax in range(3)]
+    x = axes[0].x
+    keep = np.diff(x) > 0
+    c = np.stack([pp.c[:, keep] for pp in axes], axis=-1)
+    return segment_maxima(c, np.diff(x)[keep], prefilter=False).value.max(axis=1)
+
+
+def main() -> int:
+    print(f"python {sys.version.split()[0]}, numpy {np.__version__}; limits {LIMITS}")
+    print()
+    part_scaling()
+    part_missions()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
