@@ -15,6 +15,7 @@ from sitl.core.attitude_control import AttitudeControl, Mixer, RateControl, thru
 from sitl.core.dynamics import Vehicle
 from sitl.core.params import ControllerParams, VehicleParams
 from sitl.core.position_control import PositionControl
+from sitl.core.rotation import quat_conjugate, quat_rotate
 
 _NAN = float("nan")
 _isfinite = math.isfinite
@@ -86,7 +87,7 @@ class Controller:
         self.collective = 0.0
         self.rate_sp = (0.0, 0.0, 0.0)
         self.rate_ff = (0.0, 0.0, 0.0)
-        self._ff_prev: tuple[int, tuple[float, float, float, float]] | None = None
+        self._ff_prev: tuple[int, tuple[float, float, float]] | None = None
         self._ff_until = 0
         self._last_key: tuple[float, ...] = ()
         self.idle = True
@@ -160,23 +161,27 @@ class Controller:
         a = [(acc[i] if _isfinite(acc[i]) else 0.0) + drag * v[i] for i in range(3)]
         yaw = self.yaw_sp_rad if _isfinite(self.yaw_sp_rad) else pc.yaw_sp_rad
         tn, te, td = pc.acceleration_to_thrust(a[0], a[1], a[2])
-        qd, _ = thrust_to_attitude(tn, te, td, yaw)
+        qd, collective = thrust_to_attitude(tn, te, td, yaw)
+        # desired body down axis (NED); only its turning is fed forward
+        bz = (-tn / collective, -te / collective, -td / collective) if collective > 1e-9 else (0.0, 0.0, 1.0)
         prev = self._ff_prev
-        self._ff_prev = (now, qd)
+        self._ff_prev = (now, bz)
         if prev is None or now <= prev[0] or (now - prev[0]) > self.params.rate_rate_hz * 0.5:
             self.rate_ff = (0.0, 0.0, 0.0)
             return
-        pw, px, py, pz = prev[1]
-        dw, dx, dy, dz = qd
-        # e = q_prev⁻¹ ⊗ q, rate ≈ 2·imag(e)/dt
-        ew = pw * dw + px * dx + py * dy + pz * dz
-        ex = pw * dx - px * dw - py * dz + pz * dy
-        ey = pw * dy + px * dz - py * dw - pz * dx
-        gain = (2.0 if ew >= 0.0 else -2.0) * k * self.params.rate_rate_hz / (now - prev[0])
+        px, py, pz = prev[1]
+        # smallest world angular velocity turning the axis: z × ż ≈ (z_prev × z) / dt, less what
+        # the yaw-rate feedforward's turn about down already does: ψ̇ z × (e_d × z) = ψ̇ (e_d - z z_d)
+        rate = k * self.params.rate_rate_hz / (now - prev[0])
+        yr = self.yawspeed_sp_rad_s if _isfinite(self.yawspeed_sp_rad_s) else 0.0
+        wn = (py * bz[2] - pz * bz[1]) * rate + yr * bz[0] * bz[2]
+        we = (pz * bz[0] - px * bz[2]) * rate + yr * bz[1] * bz[2]
+        wd = (px * bz[1] - py * bz[0]) * rate - yr * (1.0 - bz[2] * bz[2])
+        bx, by, _ = quat_rotate(quat_conjugate(qd), (wn, we, wd))
         # held until the next change is due at the same interval, then dropped
         self._ff_until = now + (now - prev[0])
         lim = self.attitude.rate_limit
-        self.rate_ff = (max(-lim[0], min(lim[0], ex * gain)), max(-lim[1], min(lim[1], ey * gain)), 0.0)
+        self.rate_ff = (max(-lim[0], min(lim[0], bx)), max(-lim[1], min(lim[1], by)), 0.0)
 
     def _want_takeoff(self, veh: Vehicle) -> bool:
         pz, vz, az = self.pos_sp[2], self.vel_sp[2], self.acc_sp[2]

@@ -6,10 +6,12 @@ import math
 from typing import Callable
 
 import numpy as np
+import pytest
 from scipy.interpolate import PPoly
 
 from sitl.core.sim import Setpoint, SimResult, SimStatus, Simulator, simulate
 
+NAN = math.nan
 Reference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
@@ -103,20 +105,29 @@ def random_quintic_reference(seed: int, n_knots: int = 6) -> tuple[Reference, fl
     return ref, end, float(max_speed)
 
 
-def fly(ref: Reference, duration_s: float) -> tuple[SimResult, np.ndarray]:
+def fly(ref: Reference, duration_s: float, face_along_path: bool = False) -> tuple[SimResult, np.ndarray]:
+    """Fly the reference; optionally with the nose along the velocity (yaw and yaw rate given)."""
+
+    def heading(t: float) -> tuple[float, float]:
+        _, v, a = ref(min(max(t, 0.05), duration_s - 0.05))  # defined while moving
+        return math.atan2(v[1], v[0]), (v[0] * a[1] - v[1] * a[0]) / max(v[0] ** 2 + v[1] ** 2, 1e-6)
+
     def setpoint(t: float) -> Setpoint:
         p, v, a = ref(t)
-        return Setpoint(tuple(p), tuple(v), tuple(a))
+        yaw, yaw_rate = heading(t) if face_along_path else (NAN, NAN)
+        return Setpoint(tuple(p), tuple(v), tuple(a), yaw, yaw_rate)
 
     p0 = tuple(ref(0.0)[0])
-    result = simulate(setpoint, duration_s, hovering=True, initial_position_ned_m=p0)
+    yaw0 = heading(0.0)[0] if face_along_path else 0.0
+    result = simulate(setpoint, duration_s, hovering=True, initial_position_ned_m=p0, initial_yaw_rad=yaw0)
     reference = np.array([ref(t)[0] for t in result.time_s])
     return result, np.linalg.norm(result.position_ned_m - reference, axis=1)
 
 
-def test_circle_at_8_m_s_is_tracked_within_5_cm_rms() -> None:
+@pytest.mark.parametrize("face_along_path", [False, True])
+def test_circle_at_8_m_s_is_tracked_within_5_cm_rms(face_along_path: bool) -> None:
     ref, duration = circle_reference(radius_m=20.0, speed_m_s=8.0, ramp_s=4.0, hold_s=8.0)
-    result, err = fly(ref, duration + 1.0)
+    result, err = fly(ref, duration + 1.0, face_along_path)
     assert result.status is SimStatus.COMPLETED
     speed = np.linalg.norm(result.velocity_ned_m_s, axis=1)
     assert speed.max() > 7.9  # the vehicle really flew at 8 m/s
