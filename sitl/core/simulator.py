@@ -105,6 +105,11 @@ class Simulator:
         return self._setpoint
 
     @property
+    def air_velocity_ned_m_s(self) -> tuple[float, float, float]:
+        """Wind at the vehicle now (steady plus turbulence), m/s NED, the air's own velocity."""
+        return self._air  # type: ignore[return-value]
+
+    @property
     def hover_thrust(self) -> float:
         """Collective (0..1) that balances the weight, as PX4's MPC_THR_HOVER."""
         return self.controller.hover_thrust

@@ -117,6 +117,10 @@ def test_hover_in_turbulence_stays_close() -> None:
                  hovering=True, initial_position_ned_m=HOME)
     dev = np.linalg.norm(r.position_ned_m - np.array(HOME), axis=1)
     assert r.status is SimStatus.COMPLETED and 0.005 < dev.max() < 1.0
+    sim = Simulator(wind=GUSTY, initial_position_ned_m=HOME, hovering=True)
+    sim.run_for(1.0)
+    assert sim.air_velocity_ned_m_s != GUSTY.steady_ned_m_s  # steady plus a gust
+    assert math.dist(sim.air_velocity_ned_m_s, GUSTY.steady_ned_m_s) < 4.0
 
 
 _vec = st.tuples(*[st.floats(-15.0, 15.0)] * 3)
@@ -131,9 +135,13 @@ _setpoints = st.one_of(
 
 
 @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(_setpoints, st.floats(0.05, 1.0)), min_size=1, max_size=5), st.booleans())
-def test_random_setpoint_sequences_never_give_nan_or_go_underground(plan: list, start_on_ground: bool) -> None:
-    sim = Simulator(initial_position_ned_m=(0.0, 0.0, 0.0 if start_on_ground else -5.0), hovering=not start_on_ground)
+@given(st.lists(st.tuples(_setpoints, st.floats(0.05, 1.0)), min_size=1, max_size=5), st.booleans(),
+       st.sampled_from([None, GUSTY]), st.integers(0, 2**16))
+def test_random_setpoint_sequences_never_give_nan_or_go_underground(
+    plan: list, start_on_ground: bool, wind: WindParams | None, seed: int
+) -> None:
+    sim = Simulator(wind=wind, seed=seed, initial_position_ned_m=(0.0, 0.0, 0.0 if start_on_ground else -5.0),
+                    hovering=not start_on_ground)
     sim.arm()
     for setpoint, duration in plan:
         sim.set_setpoint(setpoint)
