@@ -21,6 +21,7 @@ value says so.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -135,3 +136,51 @@ class ControllerParams:
     @property
     def tilt_max_rad(self) -> float:
         return math.radians(self.tilt_max_deg)
+
+
+# PX4 parameter name → ControllerParams field (same units: m/s, m/s², deg, deg/s, normalised)
+PX4_PARAMETER_FIELDS: dict[str, str] = {
+    "MPC_XY_P": "xy_p",
+    "MPC_Z_P": "z_p",
+    "MPC_XY_VEL_P_ACC": "xy_vel_p",
+    "MPC_XY_VEL_I_ACC": "xy_vel_i",
+    "MPC_XY_VEL_D_ACC": "xy_vel_d",
+    "MPC_Z_VEL_P_ACC": "z_vel_p",
+    "MPC_Z_VEL_I_ACC": "z_vel_i",
+    "MPC_Z_VEL_D_ACC": "z_vel_d",
+    "MPC_VELD_LP": "vel_derivative_cutoff_hz",
+    "MPC_THR_MIN": "thrust_min",
+    "MPC_THR_MAX": "thrust_max",
+    "MPC_THR_XY_MARG": "thrust_xy_margin",
+    "MPC_TILTMAX_AIR": "tilt_max_deg",
+    "MPC_XY_VEL_MAX": "horizontal_speed_max_m_s",
+    "MPC_Z_VEL_MAX_UP": "up_speed_max_m_s",
+    "MPC_Z_VEL_MAX_DN": "down_speed_max_m_s",
+    "MC_ROLL_P": "roll_p",
+    "MC_PITCH_P": "pitch_p",
+    "MC_YAW_P": "yaw_p",
+    "MC_YAW_WEIGHT": "yaw_weight",
+    "MC_ROLLRATE_MAX": "roll_rate_max_deg_s",
+    "MC_PITCHRATE_MAX": "pitch_rate_max_deg_s",
+    "MC_YAWRATE_MAX": "yaw_rate_max_deg_s",
+    "MC_ROLLRATE_P": "roll_rate_p",
+    "MC_ROLLRATE_I": "roll_rate_i",
+    "MC_ROLLRATE_D": "roll_rate_d",
+    "MC_PITCHRATE_P": "pitch_rate_p",
+    "MC_PITCHRATE_I": "pitch_rate_i",
+    "MC_PITCHRATE_D": "pitch_rate_d",
+    "MC_YAWRATE_P": "yaw_rate_p",
+    "MC_YAWRATE_I": "yaw_rate_i",
+    "MC_YAWRATE_D": "yaw_rate_d",
+    "MC_RR_INT_LIM": "rate_integral_limit",
+    "IMU_DGYRO_CUTOFF": "rate_derivative_cutoff_hz",
+}
+
+
+def controller_params_from_px4(px4: dict[str, float], base: ControllerParams | None = None) -> ControllerParams:
+    """ControllerParams with the PX4 parameters given (names as in PX4); others from base.
+
+    Unknown names raise KeyError so a typo is not silently ignored.
+    """
+    changes = {PX4_PARAMETER_FIELDS[name]: float(value) for name, value in px4.items()}
+    return dataclasses.replace(base or ControllerParams(), **changes)

@@ -152,3 +152,14 @@ def test_random_setpoint_sequences_never_give_nan_or_go_underground(
             assert s.position_ned_m[2] <= 0.0
             assert abs(math.fsum(c * c for c in s.attitude_wxyz) - 1.0) < 1e-9
     assert sim.status in (SimStatus.RUNNING, SimStatus.CRASHED)
+
+
+def test_px4_parameter_names_map_onto_the_controller() -> None:
+    from sitl.core.params import PX4_PARAMETER_FIELDS, ControllerParams, controller_params_from_px4
+
+    cp = controller_params_from_px4({"MPC_XY_P": 1.2, "MC_ROLLRATE_P": 0.2, "MPC_TILTMAX_AIR": 30})
+    assert (cp.xy_p, cp.roll_rate_p, cp.tilt_max_deg) == (1.2, 0.2, 30.0)
+    assert cp.z_p == ControllerParams().z_p
+    assert set(PX4_PARAMETER_FIELDS.values()) <= set(ControllerParams.__dataclass_fields__)
+    with pytest.raises(KeyError):
+        controller_params_from_px4({"MPC_XY_PP": 1.0})
