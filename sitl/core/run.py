@@ -78,6 +78,8 @@ def simulate(
         done = sim._steps - t0_steps
         if done % rec_div == 0:
             record()
+    if rows[-1][0] != sim.time_s:
+        record()  # the end is always in the history
     status = SimStatus.COMPLETED if sim.status is SimStatus.RUNNING else sim.status
     a = np.array(rows, dtype=float)
     return SimResult(
