@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from mavplan.errors import InputError, LinkError
 from mavplan.link.endpoints import open_connection, parse_endpoint
@@ -31,6 +32,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--sysid", type=int, metavar="N", help="only packets from system N")
     parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect for CRCs")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    refly = parser.add_argument_group(
+        "re-fly (--setpoints)",
+        "Send only the recorded SET_POSITION_TARGET_LOCAL_NED stream to a vehicle at --to, "
+        "through `mavplan fly`'s sequence and safety rules: health and home-range checks, "
+        "take-off, lead-in, OFFBOARD/GUIDED, stop on Ctrl-C (hold), link loss, vehicle restart "
+        "or an uncommanded mode change. The vehicle must be near the recording's home.")
+    refly.add_argument("--setpoints", action="store_true", help="re-fly the recorded setpoints")
+    refly.add_argument("--record", type=Path, default=None, metavar="FILE",
+                       help="tlog of the re-flight (default refly-YYYYMMDD-HHMMSS.tlog here)")
+    refly.add_argument("--force", action="store_true",
+                       help="fly even if the vehicle is unhealthy, away from home or busy")
     parser.set_defaults(func=run)
 
 
@@ -45,10 +57,46 @@ def _wait_for_peer(conn: object, url: str, timeout_s: float) -> None:
         time.sleep(0.01)
 
 
+def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
+    """Fly the recorded setpoint stream with `fly`'s sequence and safety stops."""
+    from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.link.session import Session
+    from mavplan.tlog.refly import recorded_plan
+
+    if args.speed != 1.0 or args.types:
+        raise InputError(None, "--setpoints re-flies on the vehicle's clock: no --speed/--type")
+    plan = recorded_plan(tlog, args.sysid)
+    record = args.record or Path(time.strftime("refly-%Y%m%d-%H%M%S.tlog"))
+    if record.exists():
+        raise InputError(record, "already exists (a tlog is never overwritten)")
+    parse_endpoint(args.to)
+    shown = [0.0]
+
+    def progress(reading: object) -> None:
+        if not args.quiet and time.monotonic() >= shown[0]:
+            shown[0] = time.monotonic() + 1.0
+            print(reading.line(), file=sys.stderr)  # type: ignore[attr-defined]
+
+    options = FlyOptions(force=args.force, tlog_path=record, progress=progress,
+                         events=lambda text: print(text, file=sys.stderr))
+    print(f"re-flying {plan.duration_s:.1f} s of recorded setpoints from {args.tlog}",
+          file=sys.stderr)
+    with Session(args.to) as session:
+        summary = fly_plan(session, plan, options)
+    for line in summary.lines():
+        print(line)
+    if summary.completed:
+        return 0
+    print(f"mavplan: {summary.outcome}: {summary.message}", file=sys.stderr)
+    return 130 if summary.outcome == "interrupted" else 1
+
+
 def run(args: argparse.Namespace) -> int:
     if not args.speed > 0:
         raise InputError(None, f"--speed must be > 0, got {args.speed}")
     tlog = Tlog.open(args.tlog, args.dialect)
+    if args.setpoints:
+        return _refly(args, tlog)
     if args.types:
         for name in args.types:
             tlog.dialect.msgid(name)
