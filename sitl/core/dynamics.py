@@ -1,9 +1,12 @@
 """Rigid-body 6-DOF quadrotor: NED translation, FRD rotation, lagged rotors, ground contact.
 
-Integration is semi-implicit Euler at a fixed step: motor thrust first (exact discretisation
+Integration is semi-implicit Euler at a fixed step: rotor thrust first (exact discretisation
 of the first-order lag with the command held over the step), then velocity and body rates
-from the forces at the start of the step, then position and attitude from the new
-velocities. The hot loop is plain floats held in locals; numpy would be ~20× slower for
+from the forces at the current attitude and velocity, then position and attitude from the
+new velocities (the quaternion renormalised every step). Ground contact: the plane
+pd = ground_down_m stops the vehicle (no sinking, no bounce), levels it at its heading and
+holds it while the net force presses it down; touching down faster than crash_speed_m_s or
+tilted beyond crash_tilt_deg is a crash. The hot loop is plain floats held in locals; numpy would be ~20× slower for
 vectors of three.
 """
 
