@@ -73,11 +73,12 @@ class SitlProcess:
 
 def start_sitl(*, speed: float = 5.0, home: GeodeticPoint | None = None,
                wind_ned_m_s: tuple[float, float, float] | None = None, gusts_m_s: float = 0.0,
-               seed: int = 0, params: dict[str, float] | None = None,
+               seed: int = 0, params: dict[str, float] | None = None, port: int = 0,
                timeout_s: float = 15.0) -> SitlProcess:
-    """Start the simulator on a free loopback port; LinkError if it does not come up."""
+    """Start the simulator on loopback (`port` 0: a free one); LinkError if it does not
+    come up."""
     command = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}",
-               "--mavlink", "udpin://127.0.0.1:0", "--seed", str(seed)]
+               "--mavlink", f"udpin://127.0.0.1:{port}", "--seed", str(seed)]
     if home is not None:
         command += ["--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}"]
     if wind_ned_m_s is not None:

@@ -122,3 +122,25 @@ def test_restart_is_detected_and_reordering_is_not() -> None:
     clock.observe(102.01, 51_950)  # a stamp 30 ms late: reordering, fine
     with pytest.raises(VehicleRestartError, match="time_boot_ms went back"):
         clock.observe(102.02, 120)
+
+
+def test_estimate_follows_a_vehicle_that_stalls_and_catches_up() -> None:
+    """A simulator starved of CPU stops for 0.3 s and then carries on from where it was
+    (its clock now 1.5 s behind the old line): "vehicle now" must follow within a fraction
+    of a second, and the rate stay right."""
+    clock = VehicleClock()
+    rng = np.random.default_rng(3)
+    speed, wall, period = 5.0, 0.0, 0.004
+    vehicle = 0.0
+    errors = []
+    while wall < 8.0:
+        stalled = 3.0 <= wall < 3.3
+        if not stalled:
+            target = speed * wall - (0.0 if wall < 3.0 else 0.3 * speed)
+            vehicle = max(vehicle, target)
+            clock.observe(wall + 0.0002 + rng.exponential(0.0005), int(vehicle * 1000))
+        if wall > 1.0 and not 3.0 <= wall < 3.6:
+            errors.append(abs(clock.vehicle_s(wall) - vehicle))
+        wall += period
+    assert max(errors) < 0.05 * speed            # < 50 ms of wall time, outside the event
+    assert clock.rate == pytest.approx(speed, rel=0.01)

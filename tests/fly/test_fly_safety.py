@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import select
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -12,6 +12,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
+from mavplan.cli.main import main
 from mavplan.compiler import compile_mission
 from mavplan.demo import start_sitl, vehicle_params_for
 from mavplan.link.fly import FlyOptions, PreflightError, fly_plan
@@ -36,11 +37,6 @@ def read_tlog(path):
     while (message := log.recv_msg()) is not None:
         messages.append(message)
     return messages
-
-
-def cli(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "mavplan", *args], capture_output=True,
-                          text=True, timeout=timeout_s)
 
 
 def test_ctrl_c_stops_streaming_and_commands_hold(plan, tmp_path) -> None:
@@ -101,6 +97,7 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
     assert "no telemetry from the vehicle" in summary.message
+    assert "could not command hold or land" in summary.message
     assert ended_after_s < 1.0 + 3.0
     messages = read_tlog(tlog)
     assert len(messages) > 500
@@ -111,6 +108,27 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     assert data[-1 - (len(messages[-1].get_msgbuf()) - 1):] == messages[-1].get_msgbuf()
 
 
+def test_vehicle_restart_mid_flight_is_reported_and_stops_the_stream(plan, tmp_path) -> None:
+    sitls = [start_sitl(speed=SPEED, home=plan.home, params=vehicle_params_for(plan))]
+
+    def progress(reading) -> None:
+        if reading.phase == "flying" and reading.plan_time_s > 1.0 and len(sitls) == 1:
+            sitls[0].kill()                  # reboot: a new vehicle on the same port
+            sitls.append(start_sitl(speed=SPEED, home=plan.home, port=sitls[0].port))
+
+    try:
+        with Session(sitls[0].url) as session:
+            summary = fly_plan(session, plan, FlyOptions(progress=progress,
+                                                         progress_interval_s=0.05))
+    finally:
+        for sitl in sitls:
+            sitl.stop()
+    print(f"\n{summary.outcome}: {summary.message}")
+    assert len(sitls) == 2
+    assert summary.outcome == "vehicle restarted"
+    assert "time_boot_ms went back" in summary.message and "stopped streaming" in summary.message
+
+
 def test_refuses_a_vehicle_far_from_the_plans_home(plan) -> None:
     away = GeodeticPoint(plan.home.lat_deg + 0.01, plan.home.lon_deg, plan.home.alt_m)  # 1.1 km
     with start_sitl(speed=SPEED, home=away) as sitl, Session(sitl.url) as session:
@@ -118,28 +136,30 @@ def test_refuses_a_vehicle_far_from_the_plans_home(plan) -> None:
             fly_plan(session, plan, FlyOptions(connect_timeout_s=10.0))
 
 
-def test_bad_plan_file_is_one_line_and_exit_2(tmp_path) -> None:
+def test_bad_plan_file_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     bad = tmp_path / "broken.mavplan.json"
     bad.write_text("{ not a plan")
-    result = cli("fly", str(bad), "--connect", "udpout://127.0.0.1:9")
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
+    status = main(["fly", str(bad), "--connect", "udpout://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("mavplan: error: ") and str(bad) in lines[0]
-    assert "Traceback" not in result.stderr and not list(tmp_path.glob("*.tlog"))
+    assert "Traceback" not in err and not list(tmp_path.glob("*.tlog"))
+    assert main(["fly", str(tmp_path / "missing.json")]) == 2
+    assert "no such file" in capsys.readouterr().err
 
 
-def test_wrong_endpoint_is_a_clear_error_within_the_timeout(plan, tmp_path) -> None:
+def test_wrong_endpoint_is_a_clear_error_within_the_timeout(plan, tmp_path, capsys) -> None:
     plan_path = save_plan(plan, tmp_path / "loop.mavplan.json")
-    import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]          # a port where nothing answers
     started = time.monotonic()
-    result = cli("fly", str(plan_path), "--connect", f"udpout://127.0.0.1:{port}",
-                 "--connect-timeout", "1.5", "--tlog", str(tmp_path / "none.tlog"))
+    status = main(["fly", str(plan_path), "--connect", f"udpout://127.0.0.1:{port}",
+                   "--connect-timeout", "1.5", "--tlog", str(tmp_path / "none.tlog")])
     elapsed = time.monotonic() - started
-    lines = result.stderr.strip().splitlines()
+    lines = capsys.readouterr().err.strip().splitlines()
     print("\n" + lines[-1], f"({elapsed:.1f} s)")
-    assert result.returncode == 1
+    assert status == 1
     assert len(lines) == 1 and "no vehicle heartbeat" in lines[0] and str(port) in lines[0]
-    assert elapsed < 1.5 + 5.0   # interpreter start-up plus the timeout
+    assert 1.5 <= elapsed < 1.5 + 1.0

@@ -120,5 +120,5 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     if summary.completed:
         return 0
-    print(f"mavplan: {summary.outcome}: {summary.message}", file=sys.stderr)
+    print(f"mavplan: {summary.headline}", file=sys.stderr)
     return 130 if summary.outcome == "interrupted" else 1

@@ -61,11 +61,18 @@ class FlightSummary:
         finite = [m for m in self.waypoint_miss_m if math.isfinite(m)]
         return max(finite) if finite else math.nan
 
+    @property
+    def headline(self) -> str:
+        """'OUTCOME: MESSAGE', without repeating an outcome the message starts with."""
+        if self.message.startswith(self.outcome):
+            return self.message
+        return f"{self.outcome}: {self.message}"
+
     def lines(self) -> list[str]:
         """Human-readable summary, one figure per line."""
         misses = ", ".join(f"{m:.3f}" if math.isfinite(m) else "not reached"
                            for m in self.waypoint_miss_m)
-        out = [f"flight {self.outcome}: {self.message}",
+        out = [f"flight {self.headline}",
                f"  plan {self.plan_name}, mode {self.mode}, {self.duration_s:.2f} s of plan "
                f"flown in {self.wall_duration_s:.2f} s wall (vehicle clock "
                f"{self.vehicle_clock_rate:.2f}x)",

@@ -140,13 +140,14 @@ class _Flight:
                 if not self.airborne:
                     raise
                 self.outcome = "interrupted"
-                self.message = "interrupted by the user: " + self._safe_stop(command_hold=True)
+                self.message = "interrupted by the user: " + self._safe_stop(try_s=0.5)
             except LinkError as error:
                 if not self.airborne:
                     raise  # nothing flown yet: a plain error for the caller
                 lost = isinstance(error, LinkLostError) or "restarted" not in str(error)
                 self.outcome = "link lost" if lost else "vehicle restarted"
-                self.message = f"{error}; " + self._safe_stop(command_hold=False)
+                # The uplink may still work when telemetry stopped: try briefly to hold.
+                self.message = f"{error}; " + self._safe_stop(try_s=0.3 if lost else 0.0)
             finally:
                 if self.streamer is not None:
                     self.streamer.stop()
@@ -228,23 +229,26 @@ class _Flight:
         self.streamer.join(2.0)
         self.message = f"plan flown, vehicle in {action.value}"
 
-    def _safe_stop(self, *, command_hold: bool) -> str:
-        """Stop streaming, then (if the link may still work) command hold, else land."""
+    def _safe_stop(self, *, try_s: float) -> str:
+        """Stop streaming, then command hold (land if hold fails), each command tried for
+        about 2 × `try_s` seconds; `try_s` 0 commands nothing."""
         if self.source is not None:
             self.source.stop()
         if self.streamer is not None:
             self.streamer.stop()
-        if not command_hold:
+        if try_s <= 0:
             return "stopped streaming; the vehicle's own failsafe is in charge"
-        quick = autopilot_for(self.session, CommandSender(self.session, timeout_s=0.5, retries=2))
+        quick = autopilot_for(self.session, CommandSender(self.session, timeout_s=try_s, retries=1))
         self.recorder.expected_modes = set()
+        errors = []
         for name, action in (("hold", quick.hold), ("land", quick.land)):
             try:
-                action(timeout_s=2.0)
+                action(timeout_s=4 * try_s)
                 return f"stopped streaming; vehicle commanded to {name}"
             except LinkError as error:
-                last = error
-        return f"stopped streaming; could not command hold or land ({last})"
+                errors.append(f"{name}: {error}")
+        return ("stopped streaming; could not command hold or land, the vehicle's own "
+                f"failsafe is in charge ({errors[0]})")
 
     # ------------------------------------------------------------------ before flight
     def _wait_telemetry(self) -> None:
