@@ -144,10 +144,11 @@ class MissionClient:
                                         f"(on {session.endpoint})") from None
                     retries_used += 1
                     for _ in range(_copies(retries_used)):
-                        if last_sent < 0:
+                        if highest_requested < 0:
                             send_count()
-                        else:
-                            session.send(encode_item(session.mav, wire[last_sent], *target))
+                        else:   # answer the newest request again, not a late duplicate
+                            session.send(encode_item(session.mav, wire[highest_requested],
+                                                     *target))
                     continue
                 if message.get_type() == "MISSION_ACK":
                     if message.type != ACCEPTED:
