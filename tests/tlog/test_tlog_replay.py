@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -162,3 +163,36 @@ def test_udpin_waits_for_a_peer_then_answers_it(real_slice: Tlog, tmp_path: Path
     assert got == expected
     err = capsys.readouterr().err
     assert "packets" in err and err.count("\n") >= 2  # progress bar line, then the summary
+
+
+@pytest.mark.peers
+def test_mavsdk_watches_a_replayed_flight(real_slice: Tlog) -> None:
+    """MAVSDK (a real MAVLink stack) takes the replayed ArduCopter log for a live vehicle."""
+    import socket
+
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.telemetry import Telemetry
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
+        m.add_any_connection(f"udpin://127.0.0.1:{port}")
+        conn = open_connection(parse_endpoint(f"udpout://127.0.0.1:{port}"), 255, 190)
+        sender = threading.Thread(target=replay, args=(real_slice, conn.write),
+                                  kwargs={"speed": 8.0}, daemon=True)
+        sender.start()
+        try:
+            system = m.first_autopilot(5.0)
+            assert system is not None
+            telemetry = Telemetry(system)
+            deadline = time.monotonic() + 5.0
+            lat = math.nan
+            while time.monotonic() < deadline and not abs(lat) > 1.0:  # NaN until a fix
+                lat = telemetry.position().latitude_deg
+                time.sleep(0.05)
+            assert abs(lat - (-15.84)) < 0.01  # the Brasilia flight, as if live
+        finally:
+            sender.join(timeout=10.0)
+            conn.close()

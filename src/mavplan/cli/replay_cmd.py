@@ -29,7 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="time compression: 2 plays twice as fast (default 1)")
     parser.add_argument("--type", dest="types", action="append", metavar="NAME",
                         help="only this message type (repeatable), e.g. --type HEARTBEAT")
-    parser.add_argument("--sysid", type=int, metavar="N", help="only packets from system N")
+    parser.add_argument("--sysid", type=int, metavar="N",
+                        help="only packets from system N (with --setpoints: the vehicle whose "
+                             "recorded setpoints to re-fly)")
     parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect for CRCs")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     refly = parser.add_argument_group(
