@@ -15,8 +15,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from lossy_relay import Impairment, LossyRelay  # noqa: E402
-from mission_samples import survey  # noqa: E402
-from scripted_vehicle import PX4, ScriptedVehicle  # noqa: E402
+from link_mission_samples import survey  # noqa: E402
+from link_scripted_vehicle import PX4, ScriptedVehicle  # noqa: E402
 
 from mavplan.link.mission_client import MissionClient  # noqa: E402
 from mavplan.link.session import Session  # noqa: E402

@@ -8,8 +8,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from mission_samples import survey
-from scripted_vehicle import ARDUPILOT, ScriptedVehicle
+from link_mission_samples import survey
+from link_scripted_vehicle import ARDUPILOT, ScriptedVehicle
 
 from mavplan.cli.main import main
 from mavplan.link.mission_client import MissionClient
@@ -137,7 +137,7 @@ def test_upload_fence_and_rally_types(tmp_path: Path) -> None:
     with ScriptedVehicle() as vehicle, Session(vehicle.url) as session:
         session.wait_vehicle(timeout_s=3.0)
         from mavplan.link.transfer import upload_source
-        from mission_samples import fence, rally
+        from link_mission_samples import fence, rally
 
         class Source:
             home = None

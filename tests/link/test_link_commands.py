@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
+from link_scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
 
 from mavplan.errors import LinkError
 from mavplan.link import ardupilot, px4

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scripted_vehicle import ScriptedVehicle
+from link_scripted_vehicle import ScriptedVehicle
 
 from mavplan.cli.main import main
 from mavplan.densify import chord_error_m, densified_mission_items, densify

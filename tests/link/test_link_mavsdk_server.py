@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from mission_samples import survey
+from link_mission_samples import survey
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
@@ -42,9 +42,14 @@ class MavsdkAutopilot:
         self.cleared: list[Any] = []
         self.mission_arrived = threading.Event()
         self.missions.subscribe_incoming_mission(self._on_mission)
-        self.missions.subscribe_clear_all(lambda *args: self.cleared.append(args))
+        self.cleared_event = threading.Event()
+        self.missions.subscribe_clear_all(self._on_clear)
         self.action.set_allowable_flight_modes(AllowableFlightModes(*[True] * 7))
         self.action.set_armable(True, True)
+
+    def _on_clear(self, *args: Any) -> None:
+        self.cleared.append(args)
+        self.cleared_event.set()
 
     def _on_mission(self, result: Any, plan: Any, *_: Any) -> None:
         self.incoming.append(plan)
@@ -84,7 +89,7 @@ def test_mavsdk_server_receives_exactly_the_items_sent(autopilot: MavsdkAutopilo
         down = client.download()
         assert [i.command for i in down.items] == [i.command for i in items]
         client.clear()
-        assert autopilot.cleared
+        assert autopilot.cleared_event.wait(3.0)   # MAVSDK reports it after the ACK
 
 
 def test_mavsdk_server_acks_arm_and_mode_change(autopilot: MavsdkAutopilot) -> None:

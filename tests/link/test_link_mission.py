@@ -6,8 +6,8 @@ import math
 
 import pytest
 from lossy_relay import Impairment, LossyRelay
-from mission_samples import fence, rally, survey
-from scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
+from link_mission_samples import fence, rally, survey
+from link_scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
 
 from mavplan.errors import LinkError
 from mavplan.link.mission_client import MissionClient

@@ -6,7 +6,7 @@ import socket
 import time
 
 import pytest
-from scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
+from link_scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
 
 from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink, mavutil
