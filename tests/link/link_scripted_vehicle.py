@@ -49,6 +49,7 @@ class ScriptedVehicle:
         self.armed = False
         self.custom_mode = (4 << 16) | (3 << 24) if autopilot == PX4 else 0
         self.params: dict[str, float] = {"MIS_TAKEOFF_ALT": 2.5}
+        self.params_supported = True
         self.command_script: dict[int, list[Any]] = {}
         self.commands_received: list[Any] = []
         self.received_types: list[str] = []
@@ -88,6 +89,10 @@ class ScriptedVehicle:
             now = time.monotonic()
             if self.gcs_seen.is_set() and now >= next_heartbeat:
                 self._heartbeat()
+                lat, lon, alt = self.home
+                self._send(self.conn.mav.home_position_encode(
+                    int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0, 0, 0, [1, 0, 0, 0],
+                    0, 0, 0))
                 next_heartbeat = now + 0.25
             self._upload_tick(now)
             message = self.conn.recv_msg()
@@ -135,6 +140,8 @@ class ScriptedVehicle:
                                                     len(self.params), 0))
 
     def _on_param_set(self, message: Any) -> None:
+        if not self.params_supported:
+            return
         self.params[message.param_id] = message.param_value
         self._param_value(message.param_id)
 

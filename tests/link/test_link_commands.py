@@ -117,3 +117,16 @@ def test_command_int_is_acked_and_carries_scaled_position() -> None:
         assert sent.get_type() == "COMMAND_INT" and (sent.x, sent.y, sent.z) == \
             (473977420, 85455940, 20.0)
         assert math.isnan(sent.param4)     # unset → NaN for PX4
+
+
+def test_px4_takeoff_without_the_parameter_uses_an_absolute_altitude() -> None:
+    with ScriptedVehicle(PX4, home=(47.39, 8.54, 488.0)) as vehicle, \
+            Session(vehicle.url) as session:
+        session.wait_vehicle(timeout_s=3.0)
+        vehicle.params_supported = False
+        session.wait_message("HOME_POSITION", timeout_s=2.0)
+        session.autopilot.commands.timeout_s = 0.3
+        session.autopilot.takeoff(5.0)
+        takeoff = vehicle.commands_received[-1]
+        assert takeoff.command == mavlink.MAV_CMD_NAV_TAKEOFF
+        assert takeoff.param7 == pytest.approx(493.0) and math.isnan(takeoff.param1)

@@ -83,8 +83,27 @@ class Px4(Autopilot):
 
     def takeoff(self, altitude_m: float) -> None:
         """MIS_TAKEOFF_ALT ← altitude, arm, NAV_TAKEOFF with unset params (PX4 then climbs
-        to MIS_TAKEOFF_ALT above home in AUTO.TAKEOFF)."""
-        set_param(self.session, "MIS_TAKEOFF_ALT", altitude_m)
+        to MIS_TAKEOFF_ALT above home in AUTO.TAKEOFF). A vehicle without the parameter
+        gets NAV_TAKEOFF with p7 = home AMSL altitude + `altitude_m` instead."""
+        params: tuple[float | None, ...] = ()
+        try:
+            set_param(self.session, "MIS_TAKEOFF_ALT", altitude_m, retries=1)
+        except LinkError as error:
+            home_alt_m = self._home_altitude_m()
+            if home_alt_m is None:
+                raise LinkError(f"take-off: {error}, and no HOME_POSITION or "
+                                f"GLOBAL_POSITION_INT to give an absolute altitude") from None
+            params = (None, None, None, None, None, None, home_alt_m + altitude_m)
         if not self.is_armed():
             self.arm()
-        self.commands.long(mavlink.MAV_CMD_NAV_TAKEOFF, ())
+        self.commands.long(mavlink.MAV_CMD_NAV_TAKEOFF, params)
+
+    def _home_altitude_m(self) -> float | None:
+        """Home altitude AMSL (m) from HOME_POSITION, else GLOBAL_POSITION_INT."""
+        home = self.session.latest("HOME_POSITION")
+        if home is not None:
+            return home.altitude / 1000.0
+        position = self.session.latest("GLOBAL_POSITION_INT")
+        if position is not None:
+            return (position.alt - position.relative_alt) / 1000.0
+        return None
