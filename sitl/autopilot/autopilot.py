@@ -69,7 +69,7 @@ class Autopilot:
         self._landed_since_s: float | None = None
         self._airborne_since_arm = False
         self._limits: tuple[float, float, float, float] | None = None
-        self._last_current_sent = -1
+        self._last_current_sent: tuple[int, int] = (-1, -1)
         self.telemetry_errors = 0
         self.last_telemetry_error = ""
 
@@ -161,8 +161,9 @@ class Autopilot:
         self.send("mission_item_reached", seq=seq)
 
     def _on_current(self, seq: int) -> None:
-        if seq != self._last_current_sent:
-            self._last_current_sent = seq
+        key = (seq, self.runner.state if hasattr(self, "runner") else 0)
+        if key != self._last_current_sent:  # PX4 broadcasts MISSION_CURRENT on every change
+            self._last_current_sent = key
             telemetry.mission_current(self)
 
     def _on_plan_changed(self, mission_type: int) -> None:

@@ -97,6 +97,7 @@ class MissionRunner:
     def start(self) -> None:
         if self.state in (NOT_STARTED, PAUSED):
             self.state = ACTIVE
+            self._on_current(self.current)
         elif self.state == COMPLETE:  # PX4 restarts a finished mission from the top
             self._set_index(0)
             self._jumps.clear()
@@ -117,6 +118,7 @@ class MissionRunner:
             if self.current >= len(self.items):
                 self.state = COMPLETE
                 self._statustext(6, "Mission finished")
+                self._on_current(self.current)
                 return None
             item = self.items[self.current]
             result = self._nav(item, position, landed, now_s)

@@ -89,6 +89,8 @@ class Sitl:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.lag_rebases = 0
+        self.loop_errors = 0
+        self.last_loop_error = ""
         self.wall_elapsed_s = 0.0
         self.lock = threading.Lock()   # held while the loop mutates state; tests read under it
 
@@ -187,7 +189,14 @@ class Sitl:
                 else:
                     self._serve(0.0)
                 with self.lock:
-                    ap.tick(CONTROL_DT_S, self._steps)
+                    try:
+                        ap.tick(CONTROL_DT_S, self._steps)
+                    except Exception as error:  # noqa: BLE001 (keep flying and heartbeating; record it)
+                        self.loop_errors += 1
+                        self.last_loop_error = f"{type(error).__name__}: {error}"
+                        if self.loop_errors == 1:
+                            import traceback
+                            self.last_loop_error += "\n" + traceback.format_exc()
         finally:
             self.wall_elapsed_s = time.monotonic() - start_wall
 

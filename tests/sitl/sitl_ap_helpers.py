@@ -51,15 +51,19 @@ class Gcs:
         self.heartbeat()
 
     def heartbeat(self) -> None:
+        self._last_heartbeat = time.monotonic()
         self.mav.heartbeat_send(6, 8, 0, 0, 0)
 
     def recv(self, types: str | list[str], timeout_s: float = 2.0, cond: Callable[[Any], bool] | None = None) -> Any:
         """Next message of `types` (satisfying `cond`) within timeout_s, else None."""
         deadline = time.monotonic() + timeout_s
         while True:
-            left = deadline - time.monotonic()
+            now = time.monotonic()
+            left = deadline - now
             if left <= 0:
                 return None
+            if now - self._last_heartbeat > 1.0:  # a ground station heartbeats at 1 Hz
+                self.heartbeat()
             msg = self.conn.recv_match(type=types, blocking=True, timeout=min(left, 0.2))
             if msg is not None and (cond is None or cond(msg)):
                 return msg

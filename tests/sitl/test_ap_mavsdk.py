@@ -55,7 +55,8 @@ def test_mavsdk_full_flight() -> None:
             mis.subscribe_mission_progress(lambda p, *_: progress.append((p.current, p.total)))
             mis.start_mission()
             wait_until(mis.is_mission_finished, 30)
-            assert (3, 3) in progress
+            wait_until(lambda: (3, 3) in progress, 3)  # callbacks arrive on MAVSDK's own thread
+            assert (mis.mission_progress().current, mis.mission_progress().total) == (3, 3)
             assert [seq for _, seq in sitl.autopilot.reached_events] == [0, 2, 4]  # WPs (DO items between)
             pos = tel.position_velocity_ned().position
             assert math.hypot(pos.north_m - 0.0, pos.east_m - 20.0) < 1.5

@@ -114,6 +114,7 @@ def test_garbage_never_stops_the_vehicle() -> None:
             finally:
                 blaster.close()
             assert handled > N_DATAGRAMS // 5  # many hostile-but-valid messages got through to handlers
+            assert sitl.loop_errors == 0, sitl.last_loop_error
             with gcs_for(sitl) as gcs:
                 t0 = gcs.recv("HEARTBEAT", 3.0).get_srcSystem()
                 assert t0 == 1
@@ -128,6 +129,7 @@ def test_garbage_never_stops_the_vehicle() -> None:
             errors = getattr(sitl.autopilot, "handler_errors", 0)
             assert errors == 0, sitl.autopilot.last_handler_error
             assert sitl.autopilot.telemetry_errors == 0, sitl.autopilot.last_telemetry_error
+            assert sitl.loop_errors == 0, sitl.last_loop_error
             assert sitl.links[0].rx_errors > N_DATAGRAMS // 10
     finally:
         sink.close()
