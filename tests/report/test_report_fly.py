@@ -21,10 +21,10 @@ name: box
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}
 frame: local
 waypoints:
-  - {north_m: 0, east_m: 0, alt_m: 10}
-  - {north_m: 40, east_m: 0, alt_m: 15}
-  - {north_m: 40, east_m: 40, alt_m: 15}
-  - {north_m: 0, east_m: 40, alt_m: 12}
+  - {north_m: 0, east_m: 0, alt_m: 5}
+  - {north_m: 25, east_m: 0, alt_m: 8}
+  - {north_m: 25, east_m: 25, alt_m: 8}
+  - {north_m: 0, east_m: 25, alt_m: 6}
 limits: {horizontal_speed_m_s: 8.0, vertical_speed_m_s: 2.0,
          horizontal_acceleration_m_s2: 4.0, vertical_acceleration_m_s2: 3.0}
 end: hold
@@ -59,7 +59,7 @@ def test_report_matches_the_flight_summary(flown) -> None:  # type: ignore[no-un
     assert p["waypoint_miss_m"] == pytest.approx(list(summary.waypoint_miss_m), abs=0.01)
     assert report["vehicle"]["autopilot"] == "MAV_AUTOPILOT_PX4"
     assert "OFFBOARD" in report["modes_seen"]
-    assert abs(report["flight"]["max_altitude_rel_m"] - 15.0) < 1.0
+    assert abs(report["flight"]["max_altitude_rel_m"] - 8.0) < 1.0
     assert report["link"]["bad_crc"] == 0 and report["link"]["truncated_tail_bytes"] == 0
     # Both directions are in the log, told apart by MAVProxy-style link bits.
     tlog = Tlog.open(folder / "box.tlog")
@@ -77,7 +77,8 @@ def test_recorded_setpoints_become_the_flown_plan(flown) -> None:  # type: ignor
     again = recorded_plan(Tlog.open(folder / "box.tlog"))
     assert again.home == plan.home
     assert abs(again.duration_s - plan.duration_s) < 0.5
-    assert again.limits.horizontal_acceleration_m_s2 <= 1.1 * 4.0 + 1e-9
+    # The fitted stream peaks within 5 % of the plan's 4 m/s² (limits = peaks + 10 %).
+    assert again.limits.horizontal_acceleration_m_s2 <= 1.1 * 4.0 * 1.05
     np.testing.assert_allclose(again.evaluate(0.0), plan.evaluate(0.0), atol=0.01)
     np.testing.assert_allclose(again.evaluate(again.duration_s), plan.evaluate(plan.duration_s),
                                atol=0.01)

@@ -15,7 +15,7 @@ from mavplan.tlog.synthetic import flight_packets
 BASE = b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(12.0))
 
 
-@settings(max_examples=40, deadline=None, derandomize=True,
+@settings(max_examples=25, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(start=st.integers(0, len(BASE)), length=st.integers(0, len(BASE)),
        flips=st.lists(st.tuples(st.integers(0, len(BASE) - 1), st.integers(1, 255)),

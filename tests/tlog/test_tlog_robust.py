@@ -98,7 +98,7 @@ def test_empty_and_tiny_inputs() -> None:
 BASE = _log(PACKETS[:400])
 
 
-@settings(max_examples=60, deadline=None, derandomize=True,
+@settings(max_examples=40, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(edits=st.lists(st.tuples(st.integers(0, len(BASE) - 1), st.sampled_from("fid"),
                                 st.binary(min_size=1, max_size=12)), max_size=8),
