@@ -32,6 +32,7 @@ from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.flight_summary import (FlightRecorder, FlightSummary, acceleration_energy, rms,
                                          tracking_errors, waypoint_misses)
+from mavplan.link.params import get_param
 from mavplan.link.pacing import VehicleClock
 from mavplan.link.streamer import LinkLostError, PlanSource, SetpointStreamer, attach_clock
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
@@ -41,6 +42,14 @@ from mavplan.tlog import TlogWriter
 _REQUIRED_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                      | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
                      | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+
+
+# Parameters capping what the vehicle will follow, per autopilot: (name, what, plan figure).
+_FOLLOW_LIMIT_PARAMS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "PX4": (("MPC_XY_VEL_MAX", "moves horizontally", "horizontal"),
+            ("MPC_Z_VEL_MAX_UP", "climbs", "up"),
+            ("MPC_Z_VEL_MAX_DN", "descends", "down")),
+}
 
 
 class PreflightError(LinkError):
@@ -126,8 +135,10 @@ class _Flight:
                 ) if writer else None
         if hook:
             self.session.add_raw_hook(hook)
+        found = False
         try:
             self.vehicle = self.session.wait_vehicle(self.options.connect_timeout_s)
+            found = True
             self.autopilot: Autopilot = self.session.autopilot
             unregister_clock, self.last_stamp, self.restarted = attach_clock(self.session,
                                                                              self.clock)
@@ -159,6 +170,8 @@ class _Flight:
                 self.session.remove_raw_hook(hook)
             if writer:
                 writer.close()
+                if not found:   # only our own heartbeats: no log of a flight that never was
+                    writer.path.unlink(missing_ok=True)
 
     def _event(self, text: str) -> None:
         if self.options.events:
@@ -282,11 +295,29 @@ class _Flight:
         mode = self.autopilot.current_mode()
         if self.autopilot.is_armed() and mode in (FlightMode.MISSION, FlightMode.OFFBOARD):
             problems.append(f"already flying (armed, mode {mode.value})")
+        self._check_follow_limits()
         if problems and not self.options.force:
             raise PreflightError("refusing to fly: vehicle " + "; ".join(problems)
                                  + " (use --force to fly anyway)")
         for problem in problems:
             self._event(f"warning (forced): {problem}")
+
+    def _check_follow_limits(self) -> None:
+        """Warn when the vehicle's own speed limits would clip the plan (not fatal)."""
+        params = _FOLLOW_LIMIT_PARAMS.get(self.autopilot.name, ())
+        if not params:
+            return
+        velocity = self.plan.sample().velocity_ned_m_s
+        peaks = {"horizontal": float(np.max(np.hypot(velocity[:, 0], velocity[:, 1]))),
+                 "up": float(np.max(-velocity[:, 2])), "down": float(np.max(velocity[:, 2]))}
+        for name, verb, key in params:
+            try:
+                value = get_param(self.session, name, timeout_s=0.3, retries=1)
+            except LinkError:
+                return   # the vehicle does not answer parameter reads: nothing to compare
+            if peaks[key] > value + 1e-6:
+                self._event(f"warning: the plan {verb} at up to {peaks[key]:.2f} m/s but the "
+                            f"vehicle's {name} is {value:g} m/s: it will lag the plan")
 
     def _origin(self) -> tuple[float, float, float]:
         """The plan's home in the vehicle's local NED frame (HOME_POSITION, else here)."""
