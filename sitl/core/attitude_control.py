@@ -82,8 +82,9 @@ class AttitudeControl:
         mz = rw * dz - rx * dy + ry * dx - rz * dw
         if mw < 0.0:
             mw, mz = -mw, -mz
-        mw = max(-1.0, min(1.0, mw))
-        mz = max(-1.0, min(1.0, mz))
+        # keep acos/asin in their domain despite rounding
+        mw = 1.0 if mw > 1.0 else mw
+        mz = 1.0 if mz > 1.0 else (-1.0 if mz < -1.0 else mz)
         yw = self.yaw_weight
         cw, cz = math.cos(yw * math.acos(mw)), math.sin(yw * math.asin(mz))
         # qd = qd_red ⊗ (cw, 0, 0, cz)
@@ -102,7 +103,11 @@ class AttitudeControl:
             rsy += 2.0 * (qy * qz + qw * qx) * yawspeed_sp_rad_s
             rsz += ezz * yawspeed_sp_rad_s
         lx, ly, lz = self.rate_limit
-        return (max(-lx, min(lx, rsx)), max(-ly, min(ly, rsy)), max(-lz, min(lz, rsz)))
+        return (
+            lx if rsx > lx else (-lx if rsx < -lx else rsx),
+            ly if rsy > ly else (-ly if rsy < -ly else rsy),
+            lz if rsz > lz else (-lz if rsz < -lz else rsz),
+        )
 
 
 class RateControl:

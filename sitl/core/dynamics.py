@@ -36,6 +36,14 @@ class Vehicle:
         self._alpha_dn = 1.0 - math.exp(-dt_s / p.motor_time_constant_down_s)
         self._spin = tuple(1.0 if cw else -1.0 for cw in p.rotor_spin_cw)
         self._thrust_max_n = p.rotor_thrust_max_n
+        # everything the hot loop reads, unpacked once per call
+        self._constants = (
+            dt_s, 1.0 / p.mass_kg, p.gravity_m_s2,
+            p.inertia_xx_kg_m2, p.inertia_yy_kg_m2, p.inertia_zz_kg_m2,
+            p.rotational_damping_n_m_per_rad_s, p.drag_linear_n_per_m_s, p.drag_quadratic_n_per_m2_s2,
+            p.rotor_torque_per_thrust_m, *p.rotor_x_m, *p.rotor_y_m, *self._spin,
+            self._alpha_up, self._alpha_dn,
+        )
         self.reset((0.0, 0.0, ground_down_m), 0.0)
 
     def reset(self, position_ned_m: tuple[float, float, float], yaw_rad: float) -> None:
@@ -63,18 +71,8 @@ class Vehicle:
     ) -> None:
         """Integrate n steps with rotor thrust commands (N) and the air velocity held."""
         p = self.params
-        dt = self.dt_s
-        m = p.mass_kg
-        g = p.gravity_m_s2
-        ixx, iyy, izz = p.inertia_xx_kg_m2, p.inertia_yy_kg_m2, p.inertia_zz_kg_m2
-        kdw = p.rotational_damping_n_m_per_rad_s
-        kl = p.drag_linear_n_per_m_s
-        kq = p.drag_quadratic_n_per_m2_s2
-        km = p.rotor_torque_per_thrust_m
-        x0, x1, x2, x3 = p.rotor_x_m
-        y0, y1, y2, y3 = p.rotor_y_m
-        s0, s1, s2, s3 = self._spin
-        a_up, a_dn = self._alpha_up, self._alpha_dn
+        (dt, inv_m, g, ixx, iyy, izz, kdw, kl, kq, km, x0, x1, x2, x3, y0, y1, y2, y3,
+         s0, s1, s2, s3, a_up, a_dn) = self._constants
         # saturation: a rotor makes between zero and full thrust whatever it is told
         t_max = self._thrust_max_n
         c0, c1, c2, c3 = command_n
@@ -89,7 +87,6 @@ class Vehicle:
         t0, t1, t2, t3 = self.thrust_n
         an = ae = ad = 0.0
         landed = self.landed
-        inv_m = 1.0 / m
         for _ in range(n):
             # rotor lag, exact for a command held over the step
             t0 += (c0 - t0) * (a_up if c0 > t0 else a_dn)
