@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 from mavplan.cli.main import main
 from mavplan.compiler import compile_mission
 from mavplan.mission import load_mission
-from mavplan.plan import save_plan
+from mavplan.plan import Plan, save_plan
 from mavplan.report.build import build_report
 from mavplan.tlog import TlogWriter
 
@@ -39,13 +39,13 @@ MISSION = """QGC WPL 110
 
 
 @pytest.fixture(scope="module")
-def plan(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+def plan(tmp_path_factory: pytest.TempPathFactory) -> Plan:
     path = tmp_path_factory.mktemp("mission") / "loop.waypoints"
     path.write_text(MISSION)
     return compile_mission(load_mission(path))
 
 
-def _flight_log(path: Path, plan, *, start_s: float, east_offset_m: float = 0.0,  # type: ignore[no-untyped-def]
+def _flight_log(path: Path, plan: Plan, *, start_s: float, east_offset_m: float = 0.0,
                 lag_s: float = 0.0, setpoints: bool = False,
                 local_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
     """A PX4 quad that flies `plan` starting `start_s` into the log, `lag_s` behind it.
@@ -87,7 +87,7 @@ def _flight_log(path: Path, plan, *, start_s: float, east_offset_m: float = 0.0,
                 log.write(bytes(msg.pack(gcs)), t_us + 2, outgoing=True)
 
 
-def test_track_fit_finds_start_and_offset(tmp_path: Path, plan) -> None:  # type: ignore[no-untyped-def]
+def test_track_fit_finds_start_and_offset(tmp_path: Path, plan: Plan) -> None:
     log = tmp_path / "auto.tlog"
     _flight_log(log, plan, start_s=7.3, east_offset_m=0.5)
     report = build_report(log, tmp_path / "r", plan_path=_saved(plan, tmp_path))
@@ -102,14 +102,14 @@ def test_track_fit_finds_start_and_offset(tmp_path: Path, plan) -> None:  # type
         assert (tmp_path / "r" / f"{key}.png").stat().st_size > 10_000
 
 
-def _saved(plan, folder: Path) -> Path:  # type: ignore[no-untyped-def]
+def _saved(plan: Plan, folder: Path) -> Path:
     path = folder / "flight.mavplan.json"
     if not path.exists():
         save_plan(plan, path)
     return path
 
 
-def test_setpoint_alignment_on_vehicle_clock(tmp_path: Path, plan,  # type: ignore[no-untyped-def]
+def test_setpoint_alignment_on_vehicle_clock(tmp_path: Path, plan: Plan,
                                             capsys: pytest.CaptureFixture[str]) -> None:
     log = tmp_path / "fly.tlog"
     _flight_log(log, plan, start_s=4.0, lag_s=0.4, setpoints=True, local_offset=(3.0, -2.0, 0.5))
@@ -129,7 +129,7 @@ def test_setpoint_alignment_on_vehicle_clock(tmp_path: Path, plan,  # type: igno
 
 
 def test_bad_plan_file_is_an_input_error(tmp_path: Path, capsys: pytest.CaptureFixture[str],
-                                         plan) -> None:  # type: ignore[no-untyped-def]
+                                         plan: Plan) -> None:
     log = tmp_path / "auto.tlog"
     _flight_log(log, plan, start_s=1.0)
     bad = tmp_path / "bad.mavplan.json"

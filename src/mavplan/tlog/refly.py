@@ -107,7 +107,8 @@ def recorded_plan(tlog: Tlog, sysid: int | None = None):  # type: ignore[no-unty
     limits = Limits(
         horizontal_speed_m_s=max(base.horizontal_speed_m_s,
                                  LIMIT_MARGIN * float(np.hypot(v[:, 0], v[:, 1]).max())),
-        vertical_speed_m_s=max(base.vertical_speed_m_s, LIMIT_MARGIN * float(np.abs(v[:, 2]).max())),
+        vertical_speed_m_s=max(base.vertical_speed_m_s,
+                               LIMIT_MARGIN * float(np.abs(v[:, 2]).max())),
         horizontal_acceleration_m_s2=max(base.horizontal_acceleration_m_s2, LIMIT_MARGIN
                                          * float(np.hypot(a[:, 0], a[:, 1]).max())),
         vertical_acceleration_m_s2=max(base.vertical_acceleration_m_s2,

@@ -41,7 +41,8 @@ def flight_packets(duration_s: float = 120.0, *, radius_m: float = 50.0,
         t = k / 50.0
         t_us = start_us + int(round(t * 1e6))
         phase = t / duration_s
-        climb = min(1.0, t / 5.0) if phase < 0.9 else max(0.0, (duration_s - t) / (0.1 * duration_s))
+        landing = max(0.0, (duration_s - t) / (0.1 * duration_s))
+        climb = min(1.0, t / 5.0) if phase < 0.9 else landing
         alt = altitude_m * climb
         ang = omega * max(0.0, t - 5.0)
         north = radius_m * math.sin(ang) if phase < 0.9 else 0.0
