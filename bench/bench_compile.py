@@ -49,13 +49,16 @@ def random_waypoints(n: int, seed: int = 0) -> np.ndarray:
     return np.c_[north, east, down]
 
 
-def median_ms(fn, repeats: int) -> float:
-    times = []
+def median_ms(fn, repeats: int) -> tuple[float, float]:
+    """(wall-clock, process CPU) medians in ms. The CPU time is the steadier figure on a
+    machine shared with other jobs; both baselines are measured the same way."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
 def ruckig_chain(states: tuple[np.ndarray, np.ndarray, np.ndarray], limits: Limits,
@@ -105,10 +108,9 @@ def junction_states(points: np.ndarray, report) -> tuple[np.ndarray, np.ndarray,
 
 
 def part_scaling() -> None:
-    print("Part 1: build with exact limit checks (ms per run, median)")
-    header = (f"{'N':>7} {'mavplan':>10} {'rounds':>6} {'spline k=5':>11} {'ruckig chain':>13}"
-              f" {'mav/spline':>10} {'mav/ruckig':>10} {'growth/decade':>13}")
-    print(header)
+    print("Part 1: build with exact limit checks, ms per run (median; wall clock / process CPU)")
+    print(f"{'N':>7} {'mavplan':>15} {'rounds':>6} {'spline k=5':>13} {'ruckig chain':>15}"
+          f" {'mav/spline':>10} {'mav/ruckig':>10} {'growth/decade':>13}")
     previous = None
     for n in (10, 100, 1_000, 10_000, 100_000):
         points = random_waypoints(n, seed=n)
@@ -120,16 +122,18 @@ def part_scaling() -> None:
         if Ruckig is not None:
             states = junction_states(points, report)
             ruck = median_ms(lambda: ruckig_chain(states, LIMITS), 1 if n >= 10_000 else 3)
-            ruck_text, ratio_r = f"{ruck:13.1f}", f"{mav / ruck:10.2f}"
+            ruck_text, ratio_r = f"{ruck[0]:7.1f}/{ruck[1]:7.1f}", f"{mav[1] / ruck[1]:10.2f}"
         else:
-            ruck_text, ratio_r = f"{'n/a':>13}", f"{'n/a':>10}"
-        growth = "" if previous is None else f"{mav / previous:13.1f}"
-        print(f"{n:7d} {mav:10.1f} {report.rounds:6d} {spl:11.1f} {ruck_text} {mav / spl:10.2f}"
-              f" {ratio_r} {growth}")
-        previous = mav
+            ruck_text, ratio_r = f"{'n/a':>15}", f"{'n/a':>10}"
+        growth = "" if previous is None else f"{mav[1] / previous:13.1f}"
+        print(f"{n:7d} {mav[0]:7.1f}/{mav[1]:7.1f} {report.rounds:6d} {spl[0]:6.1f}/{spl[1]:6.1f}"
+              f" {ruck_text} {mav[1] / spl[1]:10.2f} {ratio_r} {growth}")
+        previous = mav[1]
         worst = max(report.peaks[q].value / report.peaks[q].limit for q in QUANTITIES)
         if worst > 1.0:
             print(f"        LIMIT VIOLATED: peak/limit {worst:.6f}")
+    print("  ratios and growth from CPU time; spline: no limit checks; ruckig: per-axis box "
+          "limits, one call per segment")
     print()
 
 

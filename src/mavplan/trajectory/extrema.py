@@ -193,7 +193,7 @@ def _illinois(b: FloatArray) -> FloatArray:
     end_root = np.where(fa == 0, 0.0, 1.0)
     on_end = (fa == 0) | (fc == 0)
     last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
-    x = 0.5 * (a + c)
+    x = secant = 0.5 * (a + c)
     for step in range(_ILLINOIS_STEPS):
         if step % 3 == 0:
             x = 0.5 * (a + c)
@@ -201,7 +201,7 @@ def _illinois(b: FloatArray) -> FloatArray:
             denom = fc - fa
             ok = denom != 0
             x = np.where(ok, (a * fc - c * fa) / np.where(ok, denom, 1.0), 0.5 * (a + c))
-            x = np.clip(x, a, c)
+            x = secant = np.clip(x, a, c)
         fx = _bernstein_value(b, x)
         move_a = np.sign(fx) == np.sign(fa)
         fc = np.where(move_a & (last == 1), 0.5 * fc, fc)  # Illinois: halve the stale end
@@ -209,7 +209,7 @@ def _illinois(b: FloatArray) -> FloatArray:
         a, fa = np.where(move_a, x, a), np.where(move_a, fx, fa)
         c, fc = np.where(move_a, c, x), np.where(move_a, fc, fx)
         last = np.where(move_a, 1, -1).astype(np.int8)
-    return np.where(on_end, end_root, x)
+    return np.where(on_end, end_root, secant)  # the last false-position point, not a midpoint
 
 
 def _quantities(tau_c: FloatArray, durations_s: FloatArray
@@ -256,7 +256,7 @@ def _to_f(q: int, value: FloatArray, t: FloatArray) -> FloatArray:
 
 def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
                    thresholds: ArrayLike | None = None, prefilter: bool = True,
-                   global_peak: bool = True, estimate: bool = False,
+                   global_peak: bool = True,
                    quantities: tuple[int, ...] = (0, 1, 2, 3, 4)) -> SegmentMaxima:
     """Maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
 
@@ -265,16 +265,13 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     `prefilter`, segments whose hull bound is at most the threshold (and, with `global_peak`,
     at most a lower bound of the global peak, so `SegmentMaxima.peak` stays exact) keep the
     bound instead of the exact value; `prefilter=False` computes every segment exactly.
-    `estimate=True` replaces the root search on the remaining segments by the largest of
-    _ESTIMATE_POINTS samples (a slight under-estimate, marked not exact): cheap stretch
-    factors during time allocation, never a verification. `quantities` restricts the work to
-    those rows (indices into QUANTITIES); the other rows are NaN.
+    `quantities` restricts the work to those rows (indices into QUANTITIES); the others are NaN.
     """
     t = np.asarray(durations_s, dtype=float)
     k = t.size
     if k > _CHUNK:  # blocks that stay in cache; each block's peak is exact, so the max is too
         parts = [segment_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK], thresholds,
-                                prefilter, global_peak, estimate, quantities)
+                                prefilter, global_peak, quantities)
                  for i in range(0, k, _CHUNK)]
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
@@ -316,38 +313,47 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     if seg.size == 0:
         return SegmentMaxima(value, time, exact)
     f_all = np.concatenate([numer[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
-    n = seg.size
-    if estimate:
-        best, best_tau = _sampled_best(f_all, u[:, seg], qid == 4)
-    else:
-        r_all = np.concatenate([station[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
-        best, best_tau = _exact_best(f_all, u[:, seg], qid == 4, r_all)
+    r_all = np.concatenate([station[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
+    best, best_tau = _exact_best(f_all, u[:, seg], qid == 4, r_all)
     for q in quantities:
         sel = qid == q
         rows = seg[sel]
         value[q, rows] = best[sel] if q == 4 else _to_physical(q, best[sel], t[rows])
         time[q, rows] = best_tau[sel] * t[rows]
-        exact[q, rows] = not estimate
+        exact[q, rows] = True
     return SegmentMaxima(value, time, exact)
 
 
-_ESTIMATE_POINTS = np.linspace(0.0, 1.0, 17)
+_SAMPLE_TAU = np.linspace(0.0, 1.0, 17)
+_POWERS = np.arange(6)
+# d/dτ and d²/dτ² of the monomials τ^j at the sample points: (17, 6) each.
+_VEL_BASIS = np.where(_POWERS > 0, _POWERS * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 1, 0), 0.0)
+_ACC_BASIS = np.where(_POWERS > 1, _POWERS * (_POWERS - 1)
+                      * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 2, 0), 0.0)
 
 
-def _sampled_best(f: FloatArray, u: FloatArray, tilt: NDArray[np.bool_]
-                  ) -> tuple[FloatArray, FloatArray]:
-    """Largest of f (tilt in degrees where `tilt`) over _ESTIMATE_POINTS, per column."""
-    tau = _ESTIMATE_POINTS[:, None]
-    vals = f[-1] + 0.0 * tau
-    for j in range(f.shape[0] - 2, -1, -1):
-        vals = vals * tau + f[j]
-    if np.any(tilt):
-        uu = u[-1, tilt] + 0.0 * tau
-        for j in range(u.shape[0] - 2, -1, -1):
-            uu = uu * tau + u[j, tilt]
-        vals[:, tilt] = _tilt_deg(vals[:, tilt], uu)
-    idx = np.argmax(vals, axis=0)
-    return vals[idx, np.arange(f.shape[1])], _ESTIMATE_POINTS[idx]
+def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike) -> SegmentMaxima:
+    """Largest of 17 evenly spaced samples per segment of each quantity (an under-estimate).
+
+    Cheap stretch factors for time allocation (two small matrix products, no roots); never a
+    verification: every value is marked not exact, times are NaN.
+    """
+    t = np.asarray(durations_s, dtype=float)
+    if t.size > _CHUNK:
+        parts = [sampled_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK])
+                 for i in range(0, t.size, _CHUNK)]
+        return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
+                               for name in ("value", "time_s", "exact")))
+    c = local_to_tau(coefficients, t).reshape(6, -1)
+    vel = (_VEL_BASIS @ c).reshape(-1, t.size, 3)
+    acc = (_ACC_BASIS @ c).reshape(-1, t.size, 3)
+    hvel = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)  # τ units until the per-segment scale
+    hacc = np.sqrt(acc[..., 0] ** 2 + acc[..., 1] ** 2)
+    u = GRAVITY_M_S2 * t * t - acc[..., 2]
+    value = np.stack([hvel.max(axis=0) / t, np.abs(vel[..., 2]).max(axis=0) / t,
+                      hacc.max(axis=0) / (t * t), np.abs(acc[..., 2]).max(axis=0) / (t * t),
+                      np.degrees(np.arctan2(hacc, u).max(axis=0))])
+    return SegmentMaxima(value, np.full_like(value, np.nan), np.zeros_like(value, dtype=bool))
 
 
 def _exact_best(f: FloatArray, u: FloatArray, tilt: NDArray[np.bool_], r: FloatArray

@@ -3,7 +3,8 @@
 Each axis is independent. The cost of segment k is a quadratic form in its end states
 (`quintic.segment_cost_matrices`), so the Hessian in the junction unknowns
 z = [v_0, a_0, v_1, a_1, …] is block-tridiagonal with 2×2 blocks: one banded solve
-(bandwidth 3, `scipy.linalg.solve_banded`), O(N) time and memory. Fixed unknowns
+(bandwidth 3, LAPACK gbsv as in `scipy.linalg.solve_banded`, called directly so the band is
+built in place), O(N) time and memory. Fixed unknowns
 (ends at rest, stops, user-fixed velocities) replace their row by the identity.
 
 Pure c3‖a‖² with free v, a gives the clamped cubic spline (jerk jumps at every junction); a
@@ -15,14 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import solve_banded
+from scipy.linalg import get_lapack_funcs
 
 from mavplan.errors import InfeasibleError
-from mavplan.trajectory.quintic import quintic_coefficients, segment_cost_matrices
+from mavplan.trajectory.quintic import junction_cost_rows, quintic_coefficients
 
 FloatArray = NDArray[np.float64]
 _BAND = 3  # lower = upper bandwidth of the 2N×2N junction system
 _LOCAL = (1, 2, 4, 5)  # v0, a0, v1, a1 within y = [p0, v0, a0, p1, v1, a1]
+_gbsv = get_lapack_funcs("gbsv", (np.zeros(1),))  # banded LU solve (what solve_banded calls)
 
 
 def bisector_velocities(waypoints_ned_m: ArrayLike, speed_m_s: ArrayLike) -> FloatArray:
@@ -58,13 +60,18 @@ def bisector_velocities(waypoints_ned_m: ArrayLike, speed_m_s: ArrayLike) -> Flo
 
 
 def _banded_hessian(q: FloatArray, n: int) -> FloatArray:
-    """Banded storage `(7, 2N)` of H = Σ_k blocks of Q_k over junction unknowns (v_i, a_i)."""
+    """LAPACK gbsv storage `(10, 2N)` (Fortran order) of H = Σ_k Q_k over the unknowns (v_i, a_i).
+
+    q: `(K, 4, 6)` cost rows v0, a0, v1, a1 of each segment (`junction_cost_rows`). Rows 3…9
+    hold the band (H[i, j] at row 6 + i − j, column j); rows 0…2 are gbsv's room for the
+    LU fill-in, so the solve needs no copy.
+    """
     k = q.shape[0]
-    ab = np.zeros((2 * _BAND + 1, 2 * n))
-    for a, la in enumerate(_LOCAL):
+    ab = np.zeros((3 * _BAND + 1, 2 * n), order="F")
+    for a in range(4):
         for b, lb in enumerate(_LOCAL):
             # row 2k+a, column 2k+b: columns are distinct across k (stride 2), so slices add.
-            ab[_BAND + a - b, b:b + 2 * k:2] += q[:, la, lb]
+            ab[2 * _BAND + a - b, b:b + 2 * k:2] += q[:, a, lb]
     return ab
 
 
@@ -81,44 +88,47 @@ def junction_states(waypoints_ned_m: ArrayLike, durations_s: ArrayLike,
     p = np.asarray(waypoints_ned_m, dtype=float)
     t = np.asarray(durations_s, dtype=float)
     n = p.shape[0]
-    fixed_v = np.full((n, 3), np.nan) if fixed_velocity_ned_m_s is None else np.array(
-        fixed_velocity_ned_m_s, dtype=float)
-    stops = np.zeros(n, bool) if stop is None else np.asarray(stop, bool).copy()
-    stops[[0, -1]] = True
-    q = segment_cost_matrices(t, c3, jerk_weight_s2)
-    ab = _banded_hessian(q, n)
-    # Right-hand side −∂/∂z of the cross terms with the known positions, per axis.
-    rhs = np.zeros((2 * n, 3))
-    for a, la in enumerate(_LOCAL):
-        rhs[a:a + 2 * (n - 1):2] -= q[:, la, 0, None] * p[:-1] + q[:, la, 3, None] * p[1:]
-    # Jacobi scaling: v and a unknowns differ by powers of T in magnitude.
-    scale = 1.0 / np.sqrt(ab[_BAND])
     m = 2 * n
-    for o in range(-_BAND, _BAND + 1):  # ab[BAND + o, j] holds H[j + o, j]
+    q = junction_cost_rows(t, c3, jerk_weight_s2)
+    ab = _banded_hessian(q, n)
+    band = ab[_BAND:]  # band[BAND + o, j] holds H[j + o, j]
+    # Right-hand side −∂/∂z of the cross terms with the known positions, per axis.
+    cross = q[:, :, 0, None] * p[:-1, None, :] + q[:, :, 3, None] * p[1:, None, :]  # (K, 4, 3)
+    rhs = np.zeros((n, 2, 3))
+    rhs[:-1] -= cross[:, :2]
+    rhs[1:] -= cross[:, 2:]
+    rhs = rhs.reshape(m, 3)
+    # Jacobi scaling: v and a unknowns differ by powers of T in magnitude.
+    scale = 1.0 / np.sqrt(band[_BAND])
+    for o in range(-_BAND, _BAND + 1):
         lo, hi = max(0, -o), min(m, m - o)
-        ab[_BAND + o, lo:hi] *= scale[lo + o:hi + o] * scale[lo:hi]
+        band[_BAND + o, lo:hi] *= scale[lo + o:hi + o] * scale[lo:hi]
     rhs *= scale[:, None]
 
-    values = np.full((2 * n, 3), np.nan)  # fixed unknowns; NaN = solved
-    values[0::2] = fixed_v
-    values[0::2][stops] = 0.0
-    values[1::2][stops] = 0.0
+    values = np.full((n, 2, 3), np.nan)  # fixed unknowns; NaN = solved
+    if fixed_velocity_ned_m_s is not None:
+        values[:, 0] = fixed_velocity_ned_m_s
+    stops = np.zeros(n, bool) if stop is None else np.asarray(stop, bool).copy()
+    stops[[0, -1]] = True
+    values[stops] = 0.0
+    values = values.reshape(m, 3)
     fixed = ~np.isnan(values)
-    solution = np.empty((2 * n, 3))
-    masks = [fixed[:, 0]] if np.all(fixed == fixed[:, :1]) else [fixed[:, a] for a in range(3)]
-    for axis, mask in enumerate(masks):
-        cols = slice(None) if len(masks) == 1 else slice(axis, axis + 1)
-        abm = ab.copy()
-        rows = np.flatnonzero(mask)
-        for o in range(-_BAND, _BAND + 1):  # clear row i: entries H[i, i - o] at ab[BAND + o, i - o]
+    solution = np.empty((m, 3), order="F")
+    same = bool(np.all(fixed == fixed[:, :1]))
+    for axis in ([slice(None)] if same else [slice(a, a + 1) for a in range(3)]):
+        abm = ab if same else ab.copy(order="F")
+        rows = np.flatnonzero(fixed[:, axis][:, 0])
+        for o in range(-_BAND, _BAND + 1):  # clear row i: H[i, i − o] sits at band[BAND + o, i − o]
             j = rows - o
-            ok = (j >= 0) & (j < 2 * n)
-            abm[_BAND + o, j[ok]] = 0.0
-        abm[_BAND, rows] = 1.0
-        b = rhs[:, cols].copy()
-        b[rows] = values[rows][:, cols] / scale[rows, None]
-        solution[:, cols] = solve_banded((_BAND, _BAND), abm, b, overwrite_ab=True,
-                                         overwrite_b=True, check_finite=False)
+            ok = (j >= 0) & (j < m)
+            abm[2 * _BAND + o, j[ok]] = 0.0
+        abm[2 * _BAND, rows] = 1.0
+        b = np.asfortranarray(rhs[:, axis])
+        b[rows] = values[rows][:, axis] / scale[rows, None]
+        lu, piv, x, info = _gbsv(_BAND, _BAND, abm, b, overwrite_ab=True, overwrite_b=True)
+        if info != 0:
+            raise ValueError(f"junction system is singular (LAPACK gbsv info {info})")
+        solution[:, axis] = x
     solution *= scale[:, None]
     return solution[0::2], solution[1::2]
 

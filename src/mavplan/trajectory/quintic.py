@@ -134,6 +134,19 @@ def segment_cost_matrices(durations_s: ArrayLike, c3: float, jerk_weight: float)
     return (powers @ _cost_table(c3, jerk_weight)).reshape(-1, 6, 6)
 
 
+def junction_cost_rows(durations_s: ArrayLike, c3: float, jerk_weight: float) -> FloatArray:
+    """`(K, 4, 6)` rows v0, a0, v1, a1 of `segment_cost_matrices` (all the junction solve uses)."""
+    t = np.asarray(durations_s, dtype=float)
+    powers = np.empty((t.size, 7))
+    powers[:, 6] = t
+    powers[:, 5] = 1.0
+    powers[:, 4] = 1.0 / t
+    for col in range(3, -1, -1):
+        powers[:, col] = powers[:, col + 1] * powers[:, 4]
+    table = _cost_table(c3, jerk_weight).reshape(7, 6, 6)[:, [1, 2, 4, 5], :].reshape(7, 24)
+    return (powers @ table).reshape(-1, 4, 6)
+
+
 def _cost_table(c3: float, jerk_weight: float) -> FloatArray:
     m = BOUNDARY_TO_COEFFICIENTS
     ga = m.T @ ACCELERATION_GRAM @ m

@@ -16,18 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import maximum_filter1d
 
 from mavplan.errors import InfeasibleError
 from mavplan.mission.model import GRAVITY_M_S2, Limits
-from mavplan.trajectory.extrema import QUANTITIES, SegmentMaxima, limit_vector, segment_maxima
+from mavplan.trajectory.extrema import (QUANTITIES, SegmentMaxima, limit_vector, sampled_maxima,
+                                        segment_maxima)
 from mavplan.trajectory.junctions import solve_quintics
 
 FloatArray = NDArray[np.float64]
 STRETCH_WINDOW = 2  # segments stretched on each side of a violator
 STRETCH_OVERSHOOT = 1.02  # aim slightly past the limit so one round usually clears it
 MAX_ROUNDS = 12
-_FEASIBLE = 1.0 + 1e-12
+_FEASIBLE = 1.0 + 1e-9  # uniform scaling lands this far inside the binding limit
 
 
 def _rest_to_rest_s(distance_m: FloatArray, speed_m_s: float, accel_m_s2: float) -> FloatArray:
@@ -75,11 +75,28 @@ def stretch_factors(maxima: SegmentMaxima, thresholds: FloatArray) -> FloatArray
     return np.maximum.reduce([speed, accel, tilt])
 
 
+def within_limits(maxima: SegmentMaxima, thresholds: FloatArray) -> bool:
+    """Every segment maximum (exact, or a bound) at or below its limit."""
+    return bool(np.all(maxima.value <= thresholds[:, None]))
+
+
 def worst_violation(maxima: SegmentMaxima, thresholds: FloatArray) -> tuple[int, str, float, float]:
     """(segment, quantity name, value, limit) of the largest relative excess."""
     ratio = maxima.value / thresholds[:, None]
     q, k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     return int(k), QUANTITIES[q], float(maxima.value[q, k]), float(thresholds[q])
+
+
+def window_factors(need: FloatArray) -> FloatArray:
+    """`(K,)` duration multipliers: each violator's factor λ > 1 (with overshoot) on itself and
+    λ^(2^-d) on the segments d ≤ STRETCH_WINDOW away; the largest claim on a segment wins."""
+    excess = np.log(np.maximum(need, 1.0) * np.where(need > 1.0, STRETCH_OVERSHOOT, 1.0))
+    spread = excess.copy()
+    for d in range(1, STRETCH_WINDOW + 1):
+        share = excess * 0.5**d
+        spread[d:] = np.maximum(spread[d:], share[:-d])
+        spread[:-d] = np.maximum(spread[:-d], share[d:])
+    return np.exp(spread)
 
 
 @dataclass(frozen=True)
@@ -131,20 +148,19 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     for rounds in range(1, max_rounds + 1):
         c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
-        need = stretch_factors(segment_maxima(c, t, thr, global_peak=False, estimate=True), thr)
+        need = stretch_factors(sampled_maxima(c, t), thr)
         if need.max() <= 1.0:
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
                 c, t = scale_time(c, t, float(need.max()))
             maxima = segment_maxima(c, t, thr)
-            need = stretch_factors(maxima, thr)
-            if need.max() <= 1.0:
+            if within_limits(maxima, thr):
                 return TimedTrajectory(c, t, maxima, rounds, False)
+            need = stretch_factors(maxima, thr)
             if not moving_fixed:  # the estimate was a hair low: exact uniform correction
                 c2, t2, maxima2 = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
-                if stretch_factors(maxima2, thr).max() <= 1.0:
+                if within_limits(maxima2, thr):
                     return TimedTrajectory(c2, t2, maxima2, rounds, False)
-        window = maximum_filter1d(need, size=2 * STRETCH_WINDOW + 1, mode="nearest")
-        t = t * np.where(window > 1.0, window * STRETCH_OVERSHOOT, 1.0)
+        t = t * window_factors(need)
     maxima = segment_maxima(c, t, thr)
     need = stretch_factors(maxima, thr)
     if moving_fixed:
@@ -155,12 +171,11 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     # Uniform scaling of the last solve: exact for speeds and accelerations; tilt is checked
     # again because g does not scale.
     for _ in range(20):
-        c, t, maxima = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
+        c, t, maxima = _rescaled(c, t, maxima, max(float(need.max()), 1.0) * _FEASIBLE, thr)
         rounds += 1
-        need = stretch_factors(maxima, thr)
-        if need.max() <= 1.0:
+        if within_limits(maxima, thr):
             return TimedTrajectory(c, t, maxima, rounds, True)
-        need = np.maximum(need, 1.01)
+        need = np.maximum(stretch_factors(maxima, thr), 1.01)
     k, name, value, limit = worst_violation(maxima, thr)
     raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} after uniform time scaling",
                           segment=k, limit=name)
