@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl.core.sim import Setpoint, Simulator
 
-from . import commands, telemetry
+from . import commands, failsafe, telemetry
 from .battery import Battery
 from .geo import Home
 from .mission import MISSION, MissionProtocol
@@ -66,8 +66,8 @@ class Autopilot:
         self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
         self._rtl: Rtl | None = None
         self._land_xy: tuple[float, float, float] | None = None
-        self._landed_since_s: float | None = None
-        self._airborne_since_arm = False
+        self.landed_since_s: float | None = None
+        self.airborne_since_arm = False
         self._limits: tuple[float, float, float, float] | None = None
         self._last_current_sent: tuple[int, int] = (-1, -1)
         self.telemetry_errors = 0
@@ -208,8 +208,8 @@ class Autopilot:
 
     def arm(self) -> None:
         self.armed = True
-        self._airborne_since_arm = False
-        self._landed_since_s = None
+        self.airborne_since_arm = False
+        self.landed_since_s = None
         self.battery.armed = True
         self.sim.arm()
         self._hold = self.state.position_ned_m
@@ -236,18 +236,17 @@ class Autopilot:
     # -- control period --------------------------------------------------------------------------
     def tick(self, dt_s: float, steps: int) -> None:
         """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
-        self._failsafes()
+        failsafe.offboard_loss(self)
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
-        self._auto_disarm()
+        failsafe.auto_disarm(self)
         for msg_id in self.scheduler.due(self.now_s):
             try:
                 telemetry.BUILDERS[msg_id](self)
             except (struct.error, ValueError, OverflowError) as error:  # never let a value stop the loop
                 self.telemetry_errors += 1
                 self.last_telemetry_error = f"{msg_id}: {error}"
-
 
     def _guidance(self) -> Guidance | OffboardTarget | None:
         if not self.armed:
@@ -263,8 +262,7 @@ class Autopilot:
             else:
                 return climb(self.params, self._hold or pos, self._takeoff_alt_m, yaw)
         if self.mode is Mode.MISSION:
-            g = self.runner.guidance(pos, s_yaw if math.isfinite(s_yaw := self.yaw_rad) else 0.0,
-                                     s.landed, self.now_s)
+            g = self.runner.guidance(pos, self.yaw_rad, s.landed, self.now_s)
             if g is not None:
                 self._hold = g.position_ned_m if not g.landing else pos
                 return g
@@ -301,35 +299,3 @@ class Autopilot:
             self.sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
                                 down_speed_m_s=limits[2], tilt_max_deg=limits[3])
         self.sim.set_setpoint(sp)
-
-    def _failsafes(self) -> None:
-        if self.mode is Mode.OFFBOARD and self.armed and not self.offboard_signal:
-            action = int(self.params["COM_OBL_ACT"])
-            if action == -1:
-                return
-            names = {0: Mode.LAND, 1: Mode.LOITER, 2: Mode.RTL}
-            self.failsafe_events.append((self.now_s, "offboard"))
-            self.statustext(2, "Failsafe: offboard control lost")
-            if action in (3, 4):
-                self.disarm("Failsafe: terminate")
-            else:
-                self.set_mode(names.get(action, Mode.LAND))
-
-    def _auto_disarm(self) -> None:
-        s = self.state
-        if not self.armed:
-            return
-        if not s.landed:
-            self._airborne_since_arm = True
-            self._landed_since_s = None
-            return
-        if self._landed_since_s is None:
-            self._landed_since_s = self.now_s
-        if self._airborne_since_arm:
-            limit = self.params["COM_DISARM_LAND"]
-            why = "Landing detected, disarming"
-        else:
-            limit = self.params["COM_DISARM_PRFLT"]
-            why = "Disarmed: no take-off after arming"
-        if limit > 0 and self.now_s - self._landed_since_s >= limit:
-            self.disarm(why)
