@@ -136,6 +136,18 @@ def test_refuses_a_vehicle_far_from_the_plans_home(plan) -> None:
             fly_plan(session, plan, FlyOptions(connect_timeout_s=10.0))
 
 
+def test_refuses_a_vehicle_already_flying_a_mission(plan) -> None:
+    from mavplan.link.mission_client import MissionClient
+    with start_sitl(speed=SPEED, home=plan.home) as sitl, Session(sitl.url) as session:
+        session.wait_vehicle(5.0)
+        MissionClient(session).upload([i for i in plan.items if i.mission_type == 0],
+                                      home=plan.home)
+        session.autopilot.arm()
+        session.autopilot.start_mission()
+        with pytest.raises(PreflightError, match=r"already flying \(armed, mode mission\)"):
+            fly_plan(session, plan, FlyOptions())
+
+
 def test_bad_plan_file_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     bad = tmp_path / "broken.mavplan.json"
     bad.write_text("{ not a plan")
