@@ -20,7 +20,7 @@ GOLDEN = {
     "bruno_20211202-132614.tlog": (10, "MAV_TYPE_QUADROTOR",
                                    ["STABILIZE", "ALT_HOLD", "LOITER", "AUTO"], 36, 31, 479, 0),
     "codelever_2013-10-13_18-50-10.tlog": (1, "MAV_TYPE_QUADROTOR",
-                                           ["STABILIZE", "LOITER", "AUTO"], 0, 101, 630, 0),
+                                           ["STABILIZE", "LOITER", "AUTO"], 26, 101, 630, 0),
     "dronekit_flight.tlog": (1, "MAV_TYPE_QUADROTOR", ["STABILIZE", "LOITER", "AUTO", "RTL"], 0,
                              13, 1377, 1314),
     "uavlogviewer_vtol.tlog": (1, "MAV_TYPE_FIXED_WING", ["QLOITER", "CIRCLE", "GUIDED", "QLAND"],
@@ -75,6 +75,12 @@ def test_real_flight_figures(reports: dict[str, Any]) -> None:
     assert any("Failsafe" in f["what"] for f in bruno["failsafes"])
     assert all(w["severity"] in ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING")
                for w in bruno["warnings"])
+    assert bruno["mission"]["source"] == "MISSION_ITEM_REACHED"
+    # The 2013 firmware announced progress only as STATUSTEXT "Reached Command #n".
+    codelever = reports["codelever_2013-10-13_18-50-10.tlog"][0]
+    assert codelever["mission"]["source"] == "STATUSTEXT"
+    assert [r["seq"] for r in codelever["mission"]["items_reached"]] == list(range(1, 27))
+    assert all("\x00" not in w["text"] for w in codelever["warnings"])
     dronekit = reports["dronekit_flight.tlog"][0]
     assert dronekit["link"]["bad_crc_by_msgid"] == {"142": 1314}
     assert dronekit["link"]["max_gap_s"] > 5.0

@@ -7,6 +7,7 @@ if the vehicle sent one, else the first valid GLOBAL_POSITION_INT fix).
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -24,6 +25,7 @@ ARMED_FLAG = 128
 CUSTOM_MODE_FLAG = 1
 SEVERITY_WARNING = 4
 GAP_S = 1.0
+REACHED_TEXT = re.compile(r"reached (?:command|waypoint) #(\d+)", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,7 @@ class Flight:
     modes: list[tuple[float, str]]            # (t_s, mode) at each change
     arming: list[tuple[float, bool]]          # (t_s, armed) at each change
     mission_reached: list[tuple[float, int]]  # (t_s, seq)
+    mission_reached_source: str               # MISSION_ITEM_REACHED, STATUSTEXT or none
     statustext: list[tuple[float, int, str]]  # (t_s, severity, text), all severities
     system_status: list[tuple[float, str]]    # (t_s, MAV_STATE name) at each change
     telemetry_gaps: list[tuple[float, float]]  # (t_s at gap start, gap length s)
@@ -205,15 +208,24 @@ def extract_flight(tlog: Tlog) -> Flight:
     big = np.flatnonzero(gaps > GAP_S)
     lost, expected = _seq_loss(tlog, sysid, compid)
     local, setpoints, clock_fit = _vehicle_clock(tlog, sysid, compid, t0)
+    # char[50] is a C string: firmware leaves old bytes after the terminating NUL.
+    statustext = [(float((t - t0) * 1e-6), int(sev),
+                   raw.split(b"\x00", 1)[0].decode("utf-8", "replace"))
+                  for t, sev, raw in zip(text.time_us.tolist(), text["severity"].tolist(),
+                                         text["text"].tolist())]
+    mission_reached = [(float((t - t0) * 1e-6), int(s))
+                       for t, s in zip(reached.time_us.tolist(), reached["seq"].tolist())]
+    reached_source = "MISSION_ITEM_REACHED"
+    if not mission_reached:
+        # Older ArduPilot announced it only as text: "Reached Command #3" / "Reached command #3".
+        mission_reached = [(t, int(m.group(1))) for t, _, line in statustext
+                           if (m := REACHED_TEXT.match(line))]
+        reached_source = "STATUSTEXT" if mission_reached else "none"
     return Flight(
         stats=stats, start_time_us=t0, sysid=sysid, compid=compid,
         vehicle_type=vehicle_type, autopilot=autopilot, track=_track(tlog, sysid, compid, t0),
-        modes=modes, arming=arming,
-        mission_reached=[(float((t - t0) * 1e-6), int(s))
-                         for t, s in zip(reached.time_us.tolist(), reached["seq"].tolist())],
-        statustext=[(float((t - t0) * 1e-6), int(sev), raw.decode("utf-8", "replace"))
-                    for t, sev, raw in zip(text.time_us.tolist(), text["severity"].tolist(),
-                                           text["text"].tolist())],
+        modes=modes, arming=arming, mission_reached=mission_reached,
+        mission_reached_source=reached_source, statustext=statustext,
         system_status=system_status,
         telemetry_gaps=[(float((times[i] - t0) * 1e-6), float(gaps[i])) for i in big],
         seq_lost=lost, seq_expected=expected, end_s=stats.duration_s,

@@ -113,7 +113,8 @@ def summarise(flight: Flight, source: str) -> dict[str, Any]:
         "modes_seen": modes_seen,
         "arming": [{"t_s": t, "armed": bool(a)} for t, a in flight.arming],
         "mission": {"items_reached": [{"t_s": t, "seq": s} for t, s in flight.mission_reached],
-                    "reached_count": len(flight.mission_reached)},
+                    "reached_count": len(flight.mission_reached),
+                    "source": flight.mission_reached_source},
         "failsafes": failsafes,
         "warnings": [{"t_s": t, "severity": SEVERITY_NAMES[sev] if sev < 8 else str(sev),
                       "text": text} for t, sev, text in flight.statustext
