@@ -30,7 +30,9 @@ def render_markdown(report: dict[str, Any]) -> str:
               f"{f['min_altitude_rel_m']:.1f} m; farthest {f['max_distance_from_origin_m']:.1f} m"
               f" from the origin (track from {f['track_source']}, {f['track_samples']} samples)",
               f"- Modes seen: {', '.join(report['modes_seen']) or 'none'}",
-              f"- Mission items reached: {report['mission']['reached_count']}", ""]
+              f"- Mission items reached: {report['mission']['reached_count']}"
+              + (f" (from {report['mission']['source']})"
+                 if report["mission"].get("source") not in (None, "none") else ""), ""]
     for title, key in (("Track", "track"), ("Altitude and speed", "altitude_speed"),
                        ("Flight modes", "modes"), ("Planned against flown", "plan_track"),
                        ("Tracking error", "tracking_error"), ("Waypoint miss distance",
