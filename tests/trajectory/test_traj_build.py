@@ -34,7 +34,7 @@ def missions(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, Limit
                     tilt_max_deg=draw(st.floats(10, 45)))
     speed = np.where(rng.random(n) < 0.2, rng.uniform(0.0, 0.9, n), np.nan)
     speed[[0, -1]] = np.nan
-    speed[hold > 0] = np.nan  # a hold stops the vehicle: it overrides a fixed speed
+    speed[hold > 0] = np.where(rng.random(n) < 0.5, 2.0, np.nan)[hold > 0]  # holds override
     # Fixed speeds as a fraction of what the limits allow along the bisector.
     try:
         unit = bisector_velocities(points, np.where(np.isnan(speed), np.nan, 1.0))
@@ -66,8 +66,10 @@ def _check(points, fixed, hold, limits) -> None:
     for i in (0, -1):
         np.testing.assert_allclose(traj.evaluate(report.waypoint_times_s[i], 1), 0.0, atol=1e-9)
     v_at = traj.evaluate(report.waypoint_times_s, 1)
-    given = ~np.isnan(fixed)
+    given = ~np.isnan(fixed) & (hold == 0)[:, None]
     np.testing.assert_allclose(v_at[given], fixed[given], rtol=0, atol=1e-9)
+    assert set(report.rest_overrides) == set(np.flatnonzero((hold > 0) & np.any(
+        np.nan_to_num(fixed) != 0, axis=1)))
     for i in np.flatnonzero(hold > 0):
         seg = report.waypoint_breakpoint_index[i]
         assert report.durations_s[seg] == hold[i]
@@ -133,8 +135,11 @@ def test_degenerate_geometry_is_refused() -> None:
     # With a hold at both coincident waypoints it is a rest, not an error.
     traj, report = build_trajectory(points, hold_s=[0, 2.0, 1.0, 0])
     np.testing.assert_allclose(traj.evaluate(report.waypoint_times_s), points, atol=1e-9)
-    with pytest.raises(InfeasibleError):
-        build_trajectory(points, np.array([[np.nan] * 3, [np.nan] * 3, [np.nan] * 3, [1.0, 0, 0]]))
+    # A fixed speed at an end gives way to the rest there, and the report says so.
+    fixed = np.array([[np.nan] * 3, [np.nan] * 3, [np.nan] * 3, [1.0, 0, 0]])
+    traj, report = build_trajectory(points, fixed, hold_s=[0, 2.0, 1.0, 0])
+    assert report.rest_overrides == (3,)
+    np.testing.assert_allclose(traj.evaluate(traj.duration_s, 1), 0.0, atol=1e-9)
     with pytest.raises(ValueError):
         build_trajectory(np.array([[0.0, 0, 0], [np.nan, 0, 0]]))
 

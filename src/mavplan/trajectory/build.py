@@ -13,7 +13,7 @@ differ from motion-segment indices; `TrajectoryReport` maps between them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,8 +55,10 @@ class TrajectoryReport:
     waypoint_breakpoint_index `(N,)` breakpoint at which each waypoint is reached (a hold starts
     there); waypoint_times_s `(N,)` the matching times; junction velocities/accelerations
     `(N, 3)` at the waypoints; peaks keyed by extrema.QUANTITIES names; energy ∫‖a‖²dt in m²/s³,
-    per segment `(K,)` and total; rounds: junction solves with exact checks; uniformly_scaled:
-    the uniform time-scaling fallback was needed.
+    per segment `(K,)` and total; rounds: junction solves (each with a sampled check, the
+    last with the exact check); uniformly_scaled: the uniform time-scaling fallback was needed;
+    rest_overrides: waypoints whose fixed non-zero velocity gave way to a stop (the two ends,
+    which are at rest, and holds).
     """
 
     durations_s: FloatArray
@@ -71,6 +73,8 @@ class TrajectoryReport:
     jerk_energy_m2_s5: float
     rounds: int
     uniformly_scaled: bool
+    rest_overrides: tuple[int, ...] = ()
+
 
     @property
     def duration_s(self) -> float:
@@ -94,15 +98,8 @@ def _validate(waypoints: ArrayLike, fixed: ArrayLike | None, hold: ArrayLike | N
     return p, v, h
 
 
-def _check_fixed(p: FloatArray, v: FloatArray, stop: NDArray[np.bool_], limits: Limits) -> None:
-    """Refuse fixed velocities no duration can honour: at the ends, or above a speed limit."""
-    n = p.shape[0]
-    moving = np.any(np.nan_to_num(v) != 0, axis=1)
-    for i in (0, n - 1):
-        if moving[i]:
-            raise InfeasibleError(f"waypoint {i} is an end of the trajectory, which starts and "
-                                  "ends at rest, but has a fixed non-zero velocity",
-                                  segment=min(i, max(n - 2, 0)), limit="rest at the ends")
+def _check_fixed(v: FloatArray, limits: Limits) -> None:
+    """Refuse fixed velocities no duration can honour: above a speed limit."""
     horizontal = np.hypot(np.nan_to_num(v[:, 0]), np.nan_to_num(v[:, 1]))
     vertical = np.abs(np.nan_to_num(v[:, 2]))
     for values, limit, name in ((horizontal, limits.horizontal_speed_m_s, QUANTITIES[0]),
@@ -124,6 +121,8 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
     (per component); an all-zero row is a stop (v = a = 0); use
     `junctions.bisector_velocities` to turn fixed speeds into velocities. hold_s `(N,)` ≥ 0:
     a positive hold stops at the waypoint and rests there that long (a stationary segment).
+    The trajectory starts and ends at rest; there and at holds a fixed velocity gives way to
+    the stop (listed in `TrajectoryReport.rest_overrides`).
     Junction velocities and accelerations minimise Σ∫ c3‖a‖² + jerk_weight_s2·‖jerk‖² dt;
     durations are stretched until every limit holds at the exact maxima.
     Raises InfeasibleError (segment = motion segment, limit = quantity name) for limits that
@@ -134,7 +133,10 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
     n = p.shape[0]
     stop = (hold > 0) | np.all(fixed == 0, axis=1)
     stop[[0, -1]] = True
-    _check_fixed(p, fixed, stop, limits)
+    # Rest wins over a fixed speed at the two ends and at holds; the report lists where.
+    overridden = np.flatnonzero(stop & np.any(np.nan_to_num(fixed) != 0, axis=1))
+    fixed = np.where(stop[:, None], np.nan, fixed)  # stops are imposed through `stop`
+    _check_fixed(fixed, limits)
     if n == 1:
         if hold[0] <= 0:
             raise InfeasibleError("a single waypoint without a hold has no trajectory", segment=0,
@@ -153,7 +155,8 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
         timed = enforce_limits(p, t0, fixed, stop, limits, c3, jerk_weight_s2)
         motion_c, motion_t = timed.coefficients, timed.durations_s
         rounds, scaled, peaks_src = timed.rounds, timed.uniformly_scaled, timed.maxima
-    return _assemble(p, hold, motion_c, motion_t, limits, peaks_src, rounds, scaled)
+    trajectory, report = _assemble(p, hold, motion_c, motion_t, limits, peaks_src, rounds, scaled)
+    return trajectory, replace(report, rest_overrides=tuple(int(i) for i in overridden))
 
 
 def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_t: FloatArray,

@@ -257,7 +257,8 @@ def _to_f(q: int, value: FloatArray, t: FloatArray) -> FloatArray:
 def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
                    thresholds: ArrayLike | None = None, prefilter: bool = True,
                    global_peak: bool = True,
-                   quantities: tuple[int, ...] = (0, 1, 2, 3, 4)) -> SegmentMaxima:
+                   quantities: tuple[int, ...] = (0, 1, 2, 3, 4),
+                   lower_bounds: ArrayLike | None = None) -> SegmentMaxima:
     """Maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
 
     coefficients `(6, K, 3)` (highest power first, local time s); durations_s `(K,)`;
@@ -266,12 +267,14 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     at most a lower bound of the global peak, so `SegmentMaxima.peak` stays exact) keep the
     bound instead of the exact value; `prefilter=False` computes every segment exactly.
     `quantities` restricts the work to those rows (indices into QUANTITIES); the others are NaN.
+    `lower_bounds` `(5,)`: values each quantity is known to reach somewhere (e.g. the largest
+    samples of `sampled_maxima`); they tighten the global-peak filter.
     """
     t = np.asarray(durations_s, dtype=float)
     k = t.size
     if k > _CHUNK:  # blocks that stay in cache; each block's peak is exact, so the max is too
         parts = [segment_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK], thresholds,
-                                prefilter, global_peak, quantities)
+                                prefilter, global_peak, quantities, lower_bounds)
                  for i in range(0, k, _CHUNK)]
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
@@ -300,6 +303,8 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
                 if q == 4:
                     mid = _tilt_deg(mid, _horner(u, half))
                 lower = _to_physical(q, np.maximum(ends, mid), t).max(initial=0.0)
+                if lower_bounds is not None:
+                    lower = max(lower, float(np.asarray(lower_bounds)[q]))
                 level = np.minimum(level, _to_f(q, np.full(k, lower), t))
             need = hull > level
         # A cleared segment whose bound is met at an end is exact there (this keeps the global

@@ -148,11 +148,16 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     for rounds in range(1, max_rounds + 1):
         c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
-        need = stretch_factors(sampled_maxima(c, t), thr)
+        sampled = sampled_maxima(c, t)
+        need = stretch_factors(sampled, thr)
         if need.max() <= 1.0:
+            reached = sampled.value.max(axis=1)
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
-                c, t = scale_time(c, t, float(need.max()))
-            maxima = segment_maxima(c, t, thr)
+                factor = float(need.max())
+                c, t = scale_time(c, t, factor)
+                # Samples rescale exactly; tilt only grows when speeding up (factor ≤ 1).
+                reached = reached / np.array([factor, factor, factor**2, factor**2, 1.0])
+            maxima = segment_maxima(c, t, thr, lower_bounds=reached)
             if within_limits(maxima, thr):
                 return TimedTrajectory(c, t, maxima, rounds, False)
             need = stretch_factors(maxima, thr)
