@@ -1,7 +1,7 @@
 """A scripted MAVLink vehicle on loopback UDP for link tests (pymavlink only).
 
 It listens on 127.0.0.1:<port> (a GCS connects with udpout://127.0.0.1:<port>), sends
-HEARTBEAT at 4 Hz once a GCS has spoken, and implements:
+HEARTBEAT at 4 Hz and HOME_POSITION at 20 Hz once a GCS has spoken, and implements:
 - commands: DO_SET_MODE, COMPONENT_ARM_DISARM, NAV_TAKEOFF, plus `command_script`
   entries (command id → list of (result, progress) ACKs to send, "drop" to ignore one
   send) for protocol tests;
@@ -84,16 +84,18 @@ class ScriptedVehicle:
                                                   mavlink.MAV_STATE_STANDBY))
 
     def _run(self) -> None:
-        next_heartbeat = 0.0
+        next_heartbeat = next_home = 0.0
         while not self._stop.is_set():
             now = time.monotonic()
             if self.gcs_seen.is_set() and now >= next_heartbeat:
                 self._heartbeat()
+                next_heartbeat = now + 0.25
+            if self.gcs_seen.is_set() and now >= next_home:
                 lat, lon, alt = self.home
                 self._send(self.conn.mav.home_position_encode(
                     int(lat * 1e7), int(lon * 1e7), int(alt * 1000), 0, 0, 0, [1, 0, 0, 0],
                     0, 0, 0))
-                next_heartbeat = now + 0.25
+                next_home = now + 0.05
             self._upload_tick(now)
             message = self.conn.recv_msg()
             if message is None:
