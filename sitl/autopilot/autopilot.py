@@ -193,7 +193,7 @@ class Autopilot:
             self._takeoff_alt_m = max(takeoff_alt_m if takeoff_alt_m is not None
                                       else self.params["MIS_TAKEOFF_ALT"], -pos[2])
         elif mode is Mode.RTL:
-            self._rtl = Rtl(self.params, pos)
+            self._rtl = Rtl(self.params, pos, landed=self.state.landed)
         elif mode is Mode.LAND:
             self._land_xy = pos
         elif mode is Mode.MISSION and self.armed:

@@ -196,7 +196,7 @@ class MissionRunner:
             return descend(p, target, position, self._yaw)
         if cmd == 20:
             if self._rtl is None:
-                self._rtl = Rtl(p, position)
+                self._rtl = Rtl(p, position, landed=landed)
             if landed and self._rtl.phase.name == "LAND":
                 self._advance(item.seq)
             return self._rtl.guidance(position, self._yaw)

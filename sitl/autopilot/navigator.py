@@ -76,10 +76,12 @@ class RtlPhase(Enum):
 class Rtl:
     """PX4 RTL: climb to RTL_RETURN_ALT if lower, fly home at that altitude, land."""
 
-    def __init__(self, params: ParamTable, position: Vec3) -> None:
+    def __init__(self, params: ParamTable, position: Vec3, landed: bool = False) -> None:
         self.params = params
         self.altitude_m = max(-position[2], params["RTL_RETURN_ALT"])
         self.phase = RtlPhase.CLIMB if -position[2] < self.altitude_m - 0.5 else RtlPhase.RETURN
+        if landed:  # PX4: "already landed", RTL does not take off again
+            self.phase = RtlPhase.LAND
         self.start = position
 
     def guidance(self, position: Vec3, yaw: float) -> Guidance:
