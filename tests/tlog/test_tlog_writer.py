@@ -84,6 +84,20 @@ def test_rejects_what_is_not_one_whole_packet(tmp_path: Path) -> None:
         log.write(packet)
 
 
+def test_setup_signing_with_its_key_is_never_logged(tmp_path: Path) -> None:
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    mav = apm.MAVLink(None, srcSystem=255, srcComponent=190)
+    secret = bytes(range(32))
+    setup = bytes(mav.setup_signing_encode(1, 1, secret, 123).pack(mav))
+    with TlogWriter(tmp_path / "s.tlog") as log:
+        assert log.write(setup) is False
+        assert log.write(PACKETS[0][1]) is True
+        assert (log.records, log.withheld_setup_signing) == (1, 1)
+    data = (tmp_path / "s.tlog").read_bytes()
+    assert secret not in data and len(Tlog(data)) == 1
+
+
 def test_default_time_is_now(tmp_path: Path) -> None:
     before = time.time_ns() // 1000
     with TlogWriter(tmp_path / "now.tlog") as log:

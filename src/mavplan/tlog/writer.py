@@ -9,6 +9,10 @@ Durability and "atomic" for a log that grows during a flight:
 - `close()` fsyncs. Writes are serialised by a lock, so a receive thread and a send thread can
   share one writer.
 
+Signing: packets are logged as they went over the wire, signature included, so a replay is
+byte-exact; but SETUP_SIGNING (msgid 256, it carries the secret key) is never written, as the
+MAVLink signing guide asks of logs (`write` returns False for it and counts it).
+
 Link bits, as MAVProxy stores them: MAVProxy keeps the link number in the low 2 bits of the
 timestamp, `(t & ~3) | link` for packets received on link 0..2 and `| 3` for packets it sent.
 `write(..., outgoing=True)` sets 3, `outgoing=False` sets `link`; `outgoing=None` (default)
@@ -27,6 +31,7 @@ from types import TracebackType
 MAGIC_V1 = 0xFE
 MAGIC_V2 = 0xFD
 LINK_OUTGOING = 3
+MSG_ID_SETUP_SIGNING = 256
 
 
 def packet_length(packet: bytes) -> int:
@@ -52,18 +57,24 @@ class TlogWriter:
         self._lock = threading.Lock()
         self.records = 0
         self.bytes_written = 0
+        self.withheld_setup_signing = 0
 
     def write(self, packet: bytes, time_us: int | None = None, *,
-              outgoing: bool | None = None, link: int = 0) -> None:
+              outgoing: bool | None = None, link: int = 0) -> bool:
         """Append one record; `time_us` defaults to now (µs since the Unix epoch).
 
         packet: one whole MAVLink 1 or 2 packet (signature included if signed); ValueError if
         its header length disagrees with its size, so the log always stays walkable.
+        Returns False (and writes nothing) for SETUP_SIGNING.
         """
         packet = bytes(packet)
         if packet_length(packet) != len(packet):
             raise ValueError(f"MAVLink packet of {len(packet)} bytes declares "
                              f"{packet_length(packet)}")
+        if packet[0] == MAGIC_V2 and packet[7] | packet[8] << 8 | packet[9] << 16 == \
+                MSG_ID_SETUP_SIGNING:
+            self.withheld_setup_signing += 1
+            return False
         stamp = time.time_ns() // 1000 if time_us is None else int(time_us)
         if outgoing is not None:
             if not 0 <= link <= 2:
@@ -76,6 +87,7 @@ class TlogWriter:
             self._file.write(record)
             self.records += 1
             self.bytes_written += len(record)
+        return True
 
     def close(self) -> None:
         with self._lock:
