@@ -120,3 +120,14 @@ def test_signing_with_the_right_key_links_and_a_wrong_key_does_not(tmp_path, mon
         with pytest.raises(LinkError, match="no vehicle heartbeat"):
             session.wait_vehicle(timeout_s=1.0)
         assert not vehicle.gcs_seen.is_set()  # the vehicle rejected our signatures too
+
+
+def test_a_failing_hook_or_callback_does_not_stop_the_link() -> None:
+    def broken(*_args: object) -> None:
+        raise OSError("disk full")
+    with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url, raw_hook=broken) as session:
+        session.on_message(["HEARTBEAT"], broken)
+        session.wait_vehicle(timeout_s=3.0)
+        session.wait_message("HEARTBEAT", timeout_s=2.0)
+        session.wait_message("HEARTBEAT", timeout_s=2.0)
+        assert session.callback_errors >= 3 and "disk full" in session.last_callback_error

@@ -79,6 +79,8 @@ class Session:
         self.packets_in = 0
         self.packets_out = 0
         self.bad_packets = 0
+        self.callback_errors = 0            # exceptions raised by hooks and callbacks
+        self.last_callback_error = ""
 
     # ----------------------------------------------------------------- lifecycle
     def open(self) -> "Session":
@@ -188,7 +190,14 @@ class Session:
 
     def _call_raw_hooks(self, packet: bytes, direction: str) -> None:
         for hook in tuple(self._raw_hooks):
-            hook(bytes(packet), direction)
+            try:
+                hook(bytes(packet), direction)
+            except Exception as error:  # noqa: BLE001 (a failing recorder must not cut the link)
+                self._note_callback_error(error)
+
+    def _note_callback_error(self, error: Exception) -> None:
+        self.callback_errors += 1
+        self.last_callback_error = repr(error)
 
     # ---------------------------------------------------------------- vehicle
     def wait_vehicle(self, timeout_s: float = 5.0) -> Vehicle:
@@ -341,7 +350,10 @@ class Session:
         if own_component:
             for types, callback in callbacks:
                 if message_type in types:
-                    callback(message)
+                    try:
+                        callback(message)
+                    except Exception as error:  # noqa: BLE001 (keep receiving)
+                        self._note_callback_error(error)
 
     def _is_vehicle_heartbeat(self, source: tuple[int, int], message: Any) -> bool:
         if self.target_system is not None and source[0] != self.target_system:
