@@ -93,6 +93,7 @@ def _refuse_ftp(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     payload = bytes(msg.payload)
     if len(payload) < 12:
         return
+    ap.ftp_refusals = getattr(ap, "ftp_refusals", 0) + 1
     reply = bytearray(251)
     reply[0:2] = payload[0:2]          # seq: echo (clients match on it)
     reply[2] = payload[2]              # session
@@ -120,6 +121,7 @@ def _param_name(raw: Any) -> str:
 
 def _param(ap: Autopilot, kind: str, msg: Any) -> None:
     if kind == "PARAM_REQUEST_LIST":
+        ap.param_list_requests = getattr(ap, "param_list_requests", 0) + 1
         for i in range(len(ap.params)):
             _param_value(ap, i)
     elif kind == "PARAM_REQUEST_READ":

@@ -1,4 +1,5 @@
-"""MAVProxy (non-interactive) loads a QGC WPL 110 mission into the simulated PX4."""
+"""MAVProxy (non-interactive) loads a QGC WPL 110 mission into the simulated PX4 and, refused
+MAVLink-FTP, falls back to PARAM_REQUEST_LIST."""
 
 from __future__ import annotations
 
@@ -34,6 +35,9 @@ def test_mavproxy_wp_load(tmp_path: Path) -> None:
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
         try:
             wait_until(lambda: len(sitl.autopilot.protocol.plans[0]) == 5, 25, step_s=0.1)
+            # MAVProxy asks for parameters over MAVLink-FTP first; the NAK makes it fall back
+            wait_until(lambda: getattr(sitl.autopilot, "param_list_requests", 0) > 0, 15, step_s=0.1)
+            assert getattr(sitl.autopilot, "ftp_refusals", 0) > 0
         finally:
             proc.terminate()
             try:
