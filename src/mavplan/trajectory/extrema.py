@@ -9,32 +9,25 @@ Per segment (normalised time τ ∈ [0, 1]) the five quantities are
     u = gT² − x_d''; stationary where h'u + 2h·x_d''' = 0 (deg 8), h = ‖x_h''‖², for either sign
     of u, so a thrust turned downward (a_d ≥ g, tilt > 90°) is still exact
 The maximum is the largest f over τ = 0, τ = 1 and the real roots of the stationarity
-polynomial R in (0, 1). Roots are isolated by Bernstein subdivision (Descartes' rule of signs
-on the Bernstein coefficients, exact for 0 or 1 sign change) and refined by Illinois false
-position inside their bracket, evaluated in the Bernstein basis of the sub-interval
-(stable where the monomial form cancels, e.g. beside a root at a segment end). The Bernstein basis needs no leading coefficient, so
-near-zero leading coefficients (a degenerate degree) are harmless. A Bernstein-hull upper
-bound first clears segments that can neither exceed the threshold nor hold the global peak.
+polynomial R in (0, 1) (`roots.real_roots`: Bernstein subdivision and bracketed refinement).
+A Bernstein-hull upper bound first clears segments that can neither exceed the threshold nor
+hold the global peak.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
 from mavplan.trajectory.quintic import local_to_tau
+from mavplan.trajectory.roots import BERN, BERN3, deriv, horner, pad, poly_mul, real_roots
 
 FloatArray = NDArray[np.float64]
 QUANTITIES = ("horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
               "vertical_acceleration_m_s2", "tilt_deg")
-_DEG = 8  # common degree of the value numerators f and of the stationarity polynomials R
-_MAX_DEPTH = 40
-_ILLINOIS_STEPS = 18
-_FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 _CHUNK = 4096  # segments per block: working arrays stay in cache and memory is reused
 
 
@@ -65,153 +58,6 @@ class SegmentMaxima:
         return float(self.value[quantity, k]), k, float(self.time_s[quantity, k])
 
 
-# Polynomials are stored coefficient-major: `(d+1, M)` ascending powers, one column per row
-# of work, so every step below is a contiguous vector operation.
-
-def _poly_mul(p: FloatArray, q: FloatArray) -> FloatArray:
-    """Product of ascending polynomials `(m+1, M)`, `(n+1, M)` → `(m+n+1, M)`."""
-    m, n = p.shape[0], q.shape[0]
-    out = np.zeros((m + n - 1, p.shape[1]))
-    for i in range(m):  # m ≤ 9 powers: a short loop, vectorised over the M polynomials
-        out[i:i + n] += p[i] * q
-    return out
-
-
-def _deriv(p: FloatArray) -> FloatArray:
-    return p[1:] * np.arange(1, p.shape[0])[:, None]
-
-
-def _pad(p: FloatArray, size: int = _DEG + 1) -> FloatArray:
-    out = np.zeros((size, p.shape[1]))
-    out[:p.shape[0]] = p
-    return out
-
-
-def _bernstein_matrix(n: int) -> FloatArray:
-    """M with bernstein = M.T @ monomial (coefficient-major) for degree n on [0, 1]."""
-    m = np.zeros((n + 1, n + 1))
-    for k in range(n + 1):
-        for j in range(k + 1):
-            m[j, k] = comb(k, j) / comb(n, j)
-    return m
-
-
-def _halving_matrices(n: int) -> tuple[FloatArray, FloatArray]:
-    """Bernstein coefficients on [0, ½] and [½, 1]: left.T @ b, right.T @ b (de Casteljau)."""
-    left = np.zeros((n + 1, n + 1))
-    right = np.zeros((n + 1, n + 1))
-    for r in range(n + 1):
-        for i in range(r + 1):
-            left[i, r] = comb(r, i) / 2.0**r
-        for i in range(r, n + 1):
-            right[i, r] = comb(n - r, i - r) / 2.0 ** (n - r)
-    return left, right
-
-
-_BERN = np.ascontiguousarray(_bernstein_matrix(_DEG).T)
-_LEFT, _RIGHT = (np.ascontiguousarray(m.T) for m in _halving_matrices(_DEG))
-_BERN3 = np.ascontiguousarray(_bernstein_matrix(3).T)
-
-
-def _horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
-    """Values of ascending polynomials `(d+1, M)` at `(M,)` points."""
-    out = coefficients[-1].copy()
-    for j in range(coefficients.shape[0] - 2, -1, -1):
-        out *= tau
-        out += coefficients[j]
-    return out
-
-
-def _roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
-    """Real roots in (0, 1) of ascending polynomials `(_DEG+1, M)`: (column index, τ), flat."""
-    b = _BERN @ r
-    m = r.shape[1]
-    cols = np.arange(m)
-    lo = np.zeros(m)
-    width = np.ones(m)
-    flat_level = _FLAT * np.abs(b).max(axis=0)
-    out_cols, out_tau = [], []
-    lo_iso, w_iso, col_iso, b_iso = [], [], [], []
-    for _ in range(_MAX_DEPTH):
-        if cols.size == 0:
-            break
-        flat = np.abs(b).max(axis=0) <= flat_level[cols]
-        changes = (b[:-1] * b[1:] <= 0).sum(axis=0)
-        isolated = (changes == 1) & ~flat
-        out_cols.append(cols[flat])
-        out_tau.append(lo[flat] + 0.5 * width[flat])
-        col_iso.append(cols[isolated])
-        lo_iso.append(lo[isolated])
-        w_iso.append(width[isolated])
-        b_iso.append(b[:, isolated])
-        split = (changes > 1) & ~flat
-        bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
-        b = np.concatenate([_LEFT @ bs, _RIGHT @ bs], axis=1)
-        cols = np.concatenate([cols, cols])
-        lo = np.concatenate([lo, lo + width])
-        width = np.concatenate([width, width])
-    out_cols.append(cols)  # depth exhausted (clustered roots): midpoints stand for them
-    out_tau.append(lo + 0.5 * width)
-    ci = np.concatenate(col_iso)
-    if ci.size:
-        x = _illinois(np.concatenate(b_iso, axis=1))
-        out_cols.append(ci)
-        out_tau.append(np.concatenate(lo_iso) + x * np.concatenate(w_iso))
-    return np.concatenate(out_cols), np.concatenate(out_tau)
-
-
-_BINOM = np.array([comb(_DEG, k) for k in range(_DEG + 1)], dtype=float)[:, None]
-
-
-def _bernstein_value(b: FloatArray, x: FloatArray) -> FloatArray:
-    """Values of Bernstein polynomials `(n+1, M)` at `(M,)` points x ∈ [0, 1].
-
-    Horner in s = x/(1−x) (or (1−x)/x with reversed coefficients past ½), so s ≤ 1 and no
-    cancellation beyond that of the coefficients themselves, unlike the monomial form.
-    """
-    n = b.shape[0] - 1
-    left = x <= 0.5
-    s = np.where(left, x, 1.0 - x) / np.where(left, 1.0 - x, x)
-    coeff = np.where(left, b, b[::-1]) * _BINOM
-    acc = coeff[n].copy()
-    for k in range(n - 1, -1, -1):
-        acc *= s
-        acc += coeff[k]
-    return acc * np.where(left, 1.0 - x, x) ** n
-
-
-def _illinois(b: FloatArray) -> FloatArray:
-    """Local position x ∈ [0, 1] of the one root of each Bernstein polynomial `(n+1, M)`.
-
-    Illinois false position on the bracket [0, 1] (end values b[0], b[n]), every third step from
-    the first a bisection, so a tiny end value (a root beside a segment end that is at rest)
-    cannot stall it. A zero end value (a root on the sub-interval boundary) returns that end.
-    """
-    m = b.shape[1]
-    a, c = np.zeros(m), np.ones(m)
-    fa, fc = b[0].copy(), b[-1].copy()
-    end_root = np.where(fa == 0, 0.0, 1.0)
-    on_end = (fa == 0) | (fc == 0)
-    last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
-    x = secant = 0.5 * (a + c)
-    for step in range(_ILLINOIS_STEPS):
-        if step % 3 == 0:
-            x = 0.5 * (a + c)
-        else:
-            denom = fc - fa
-            ok = denom != 0
-            x = np.where(ok, (a * fc - c * fa) / np.where(ok, denom, 1.0), 0.5 * (a + c))
-            x = secant = np.clip(x, a, c)
-        fx = _bernstein_value(b, x)
-        move_a = np.sign(fx) == np.sign(fa)
-        fc = np.where(move_a & (last == 1), 0.5 * fc, fc)  # Illinois: halve the stale end
-        fa = np.where(~move_a & (last == -1), 0.5 * fa, fa)
-        a, fa = np.where(move_a, x, a), np.where(move_a, fx, fa)
-        c, fc = np.where(move_a, c, x), np.where(move_a, fc, fx)
-        last = np.where(move_a, 1, -1).astype(np.int8)
-    return np.where(on_end, end_root, secant)  # the last false-position point, not a midpoint
-
-
 def _quantities(tau_c: FloatArray, durations_s: FloatArray
                 ) -> tuple[list[FloatArray], FloatArray, list[FloatArray]]:
     """Per-quantity numerators f, tilt denominator u and stationarity polynomials R.
@@ -224,14 +70,14 @@ def _quantities(tau_c: FloatArray, durations_s: FloatArray
     jd = acc[1:, :, 2] * np.arange(1, 4)[:, None]
     vn, ve, vd = vel[..., 0], vel[..., 1], vel[..., 2]
     an, ae, ad = acc[..., 0], acc[..., 1], acc[..., 2]
-    hs = _poly_mul(vn, vn) + _poly_mul(ve, ve)
-    ha = _poly_mul(an, an) + _poly_mul(ae, ae)
+    hs = poly_mul(vn, vn) + poly_mul(ve, ve)
+    ha = poly_mul(an, an) + poly_mul(ae, ae)
     u = -ad
     u[0] += GRAVITY_M_S2 * durations_s**2
-    tilt_r = _poly_mul(_deriv(ha), u) + 2.0 * _poly_mul(ha, jd)
-    numer = [hs, _poly_mul(vd, vd), ha, _poly_mul(ad, ad), ha]
-    station = [_deriv(hs), ad, _deriv(ha), jd, tilt_r]
-    return [_pad(f) for f in numer], u, [_pad(s) for s in station]
+    tilt_r = poly_mul(deriv(ha), u) + 2.0 * poly_mul(ha, jd)
+    numer = [hs, poly_mul(vd, vd), ha, poly_mul(ad, ad), ha]
+    station = [deriv(hs), ad, deriv(ha), jd, tilt_r]
+    return [pad(f) for f in numer], u, [pad(s) for s in station]
 
 
 def _tilt_deg(h: FloatArray, u: FloatArray) -> FloatArray:
@@ -279,7 +125,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
     numer, u, station = _quantities(local_to_tau(coefficients, t), t)
-    u_min = (_BERN3 @ u).min(axis=0)
+    u_min = (BERN3 @ u).min(axis=0)
     value = np.full((5, k), np.nan)
     time = np.full((5, k), np.nan)
     exact = np.zeros((5, k), bool)
@@ -288,7 +134,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     half = np.full(k, 0.5)
     for q in quantities:
         f = numer[q]
-        hull = (_BERN @ f).max(axis=0)
+        hull = (BERN @ f).max(axis=0)
         f0, f1 = f[0], f.sum(axis=0)
         if q == 4:  # tilt grows with ‖a_h‖ and shrinks with u: bound by (max ‖a_h‖, min u)
             hull = _tilt_deg(hull, u_min)
@@ -299,9 +145,9 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         if prefilter:
             level = _to_f(q, np.full(k, thr[q]), t)
             if global_peak:
-                mid = _horner(f, half)
+                mid = horner(f, half)
                 if q == 4:
-                    mid = _tilt_deg(mid, _horner(u, half))
+                    mid = _tilt_deg(mid, horner(u, half))
                 lower = _to_physical(q, np.maximum(ends, mid), t).max(initial=0.0)
                 if lower_bounds is not None:
                     lower = max(lower, float(np.asarray(lower_bounds)[q]))
@@ -365,13 +211,13 @@ def _exact_best(f: FloatArray, u: FloatArray, tilt: NDArray[np.bool_], r: FloatA
                 ) -> tuple[FloatArray, FloatArray]:
     """Exact maximum of f (tilt in degrees where `tilt`) per column: ends and roots of r."""
     n = f.shape[1]
-    root_col, root_tau = _roots(r)
+    root_col, root_tau = real_roots(r)
     cand_col = np.concatenate([np.arange(n), np.arange(n), root_col])
     cand_tau = np.concatenate([np.zeros(n), np.ones(n), root_tau])
-    cand_f = _horner(f[:, cand_col], cand_tau)
+    cand_f = horner(f[:, cand_col], cand_tau)
     is_tilt = tilt[cand_col]
     if np.any(is_tilt):  # tilt in degrees; atan2 stays exact where a_d ≥ g turns the thrust down
-        uc = _horner(u[:, cand_col[is_tilt]], cand_tau[is_tilt])
+        uc = horner(u[:, cand_col[is_tilt]], cand_tau[is_tilt])
         cand_f[is_tilt] = _tilt_deg(cand_f[is_tilt], uc)
     best = np.full(n, -np.inf)
     np.maximum.at(best, cand_col, cand_f)

@@ -1,13 +1,16 @@
 """Time allocation: initial segment durations from distance and limits, then limit enforcement.
 
-Enforcement re-solves the junctions for the current durations, takes the exact maxima of every
-segment (`extrema.segment_maxima`) and, for each violating segment, stretches a window of
-segments around it by the factor that would clear the violation (speed scales as 1/λ,
-acceleration as 1/λ²). Stretching only the violator diverges, because a segment's peak speed
-is set by the junction velocities its neighbours impose; the window moves those too. After a
-bounded number of rounds the last trajectory is scaled uniformly in time, which is exact and
-always clears every limit — unless a waypoint's velocity is fixed and non-zero (it would not
-scale), in which case the mission is refused.
+Each round re-solves the junctions for the current durations and estimates every segment's
+peaks from 17 samples (`extrema.sampled_maxima`, cheap). A violating segment k asks for the
+factor λ_k that would clear it (speed scales as 1/λ, acceleration as 1/λ²); it is stretched
+by λ_k and its neighbours d ≤ STRETCH_WINDOW away by λ_k^(2^-d). Stretching only the violator
+diverges, because a segment's peak speed is set by the junction velocities its neighbours
+impose; the window moves those too. When the samples pass, the trajectory is sped up
+uniformly to the binding limit (exact scaling) and checked exactly (`extrema.segment_maxima`,
+polynomial roots); a last hair of excess is removed by exact uniform scaling. After
+MAX_ROUNDS the last trajectory is scaled uniformly in time, which always clears every
+limit — unless a waypoint's velocity is fixed and non-zero (it would not scale), in which case
+the mission is refused naming the segment and the limit.
 """
 
 from __future__ import annotations

@@ -1,0 +1,171 @@
+"""Polynomial helpers for exact extrema: products, Bernstein form, real-root isolation.
+
+Polynomials are stored coefficient-major: `(d+1, M)` ascending powers of τ ∈ [0, 1], one
+column per polynomial, so every step is a contiguous vector operation over the M columns.
+
+`real_roots` isolates the real roots in (0, 1) by Bernstein subdivision — Descartes' rule of
+signs on the Bernstein coefficients is exact for 0 or 1 sign change — and refines each in its
+bracket by Illinois false position evaluated in the sub-interval's Bernstein basis (stable
+where the monomial form cancels, e.g. beside a root at a segment end). The Bernstein basis
+needs no leading coefficient, so a near-zero leading coefficient (a degenerate degree) is
+harmless.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+DEG = 8  # common degree of the polynomials handed to real_roots
+_MAX_DEPTH = 40
+_ILLINOIS_STEPS = 18
+_FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
+
+
+def poly_mul(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Product of ascending polynomials `(m+1, M)`, `(n+1, M)` → `(m+n+1, M)`."""
+    m, n = p.shape[0], q.shape[0]
+    out = np.zeros((m + n - 1, p.shape[1]))
+    for i in range(m):  # m ≤ 9 powers: a short loop, vectorised over the M polynomials
+        out[i:i + n] += p[i] * q
+    return out
+
+
+def deriv(p: FloatArray) -> FloatArray:
+    """Derivative `(d, M)` of ascending polynomials `(d+1, M)`."""
+    return p[1:] * np.arange(1, p.shape[0])[:, None]
+
+
+def pad(p: FloatArray, size: int = DEG + 1) -> FloatArray:
+    """The same polynomials with zero high-order coefficients up to `size` rows."""
+    out = np.zeros((size, p.shape[1]))
+    out[:p.shape[0]] = p
+    return out
+
+
+def bernstein_matrix(n: int) -> FloatArray:
+    """M with bernstein = M.T @ monomial (coefficient-major) for degree n on [0, 1]."""
+    m = np.zeros((n + 1, n + 1))
+    for k in range(n + 1):
+        for j in range(k + 1):
+            m[j, k] = comb(k, j) / comb(n, j)
+    return m
+
+
+def _halving_matrices(n: int) -> tuple[FloatArray, FloatArray]:
+    """Bernstein coefficients on [0, ½] and [½, 1]: left.T @ b, right.T @ b (de Casteljau)."""
+    left = np.zeros((n + 1, n + 1))
+    right = np.zeros((n + 1, n + 1))
+    for r in range(n + 1):
+        for i in range(r + 1):
+            left[i, r] = comb(r, i) / 2.0**r
+        for i in range(r, n + 1):
+            right[i, r] = comb(n - r, i - r) / 2.0 ** (n - r)
+    return left, right
+
+
+BERN = np.ascontiguousarray(bernstein_matrix(DEG).T)  # BERN @ p: Bernstein coefficients
+BERN3 = np.ascontiguousarray(bernstein_matrix(3).T)
+_LEFT, _RIGHT = (np.ascontiguousarray(m.T) for m in _halving_matrices(DEG))
+
+
+def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
+    """Values of ascending polynomials `(d+1, M)` at `(M,)` points."""
+    out = coefficients[-1].copy()
+    for j in range(coefficients.shape[0] - 2, -1, -1):
+        out *= tau
+        out += coefficients[j]
+    return out
+
+
+def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
+    """Real roots in (0, 1) of ascending polynomials `(DEG+1, M)`: (column index, τ), flat."""
+    b = BERN @ r
+    m = r.shape[1]
+    cols = np.arange(m)
+    lo = np.zeros(m)
+    width = np.ones(m)
+    flat_level = _FLAT * np.abs(b).max(axis=0)
+    out_cols, out_tau = [], []
+    lo_iso, w_iso, col_iso, b_iso = [], [], [], []
+    for _ in range(_MAX_DEPTH):
+        if cols.size == 0:
+            break
+        flat = np.abs(b).max(axis=0) <= flat_level[cols]
+        changes = (b[:-1] * b[1:] <= 0).sum(axis=0)
+        isolated = (changes == 1) & ~flat
+        out_cols.append(cols[flat])
+        out_tau.append(lo[flat] + 0.5 * width[flat])
+        col_iso.append(cols[isolated])
+        lo_iso.append(lo[isolated])
+        w_iso.append(width[isolated])
+        b_iso.append(b[:, isolated])
+        split = (changes > 1) & ~flat
+        bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
+        b = np.concatenate([_LEFT @ bs, _RIGHT @ bs], axis=1)
+        cols = np.concatenate([cols, cols])
+        lo = np.concatenate([lo, lo + width])
+        width = np.concatenate([width, width])
+    out_cols.append(cols)  # depth exhausted (clustered roots): midpoints stand for them
+    out_tau.append(lo + 0.5 * width)
+    ci = np.concatenate(col_iso)
+    if ci.size:
+        x = _illinois(np.concatenate(b_iso, axis=1))
+        out_cols.append(ci)
+        out_tau.append(np.concatenate(lo_iso) + x * np.concatenate(w_iso))
+    return np.concatenate(out_cols), np.concatenate(out_tau)
+
+
+_BINOM = np.array([comb(DEG, k) for k in range(DEG + 1)], dtype=float)[:, None]
+
+
+def _bernstein_value(b: FloatArray, x: FloatArray) -> FloatArray:
+    """Values of Bernstein polynomials `(n+1, M)` at `(M,)` points x ∈ [0, 1].
+
+    Horner in s = x/(1−x) (or (1−x)/x with reversed coefficients past ½), so s ≤ 1 and no
+    cancellation beyond that of the coefficients themselves, unlike the monomial form.
+    """
+    n = b.shape[0] - 1
+    left = x <= 0.5
+    s = np.where(left, x, 1.0 - x) / np.where(left, 1.0 - x, x)
+    coeff = np.where(left, b, b[::-1]) * _BINOM
+    acc = coeff[n].copy()
+    for k in range(n - 1, -1, -1):
+        acc *= s
+        acc += coeff[k]
+    return acc * np.where(left, 1.0 - x, x) ** n
+
+
+def _illinois(b: FloatArray) -> FloatArray:
+    """Local position x ∈ [0, 1] of the one root of each Bernstein polynomial `(n+1, M)`.
+
+    Illinois false position on the bracket [0, 1] (end values b[0], b[n]), every third step from
+    the first a bisection, so a tiny end value (a root beside a segment end that is at rest)
+    cannot stall it. A zero end value (a root on the sub-interval boundary) returns that end.
+    """
+    m = b.shape[1]
+    a, c = np.zeros(m), np.ones(m)
+    fa, fc = b[0].copy(), b[-1].copy()
+    end_root = np.where(fa == 0, 0.0, 1.0)
+    on_end = (fa == 0) | (fc == 0)
+    last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
+    x = secant = 0.5 * (a + c)
+    for step in range(_ILLINOIS_STEPS):
+        if step % 3 == 0:
+            x = 0.5 * (a + c)
+        else:
+            denom = fc - fa
+            ok = denom != 0
+            x = np.where(ok, (a * fc - c * fa) / np.where(ok, denom, 1.0), 0.5 * (a + c))
+            x = secant = np.clip(x, a, c)
+        fx = _bernstein_value(b, x)
+        move_a = np.sign(fx) == np.sign(fa)
+        fc = np.where(move_a & (last == 1), 0.5 * fc, fc)  # Illinois: halve the stale end
+        fa = np.where(~move_a & (last == -1), 0.5 * fa, fa)
+        a, fa = np.where(move_a, x, a), np.where(move_a, fx, fa)
+        c, fc = np.where(move_a, c, x), np.where(move_a, fc, fx)
+        last = np.where(move_a, 1, -1).astype(np.int8)
+    return np.where(on_end, end_root, secant)  # the last false-position point, not a midpoint
