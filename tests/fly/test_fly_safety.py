@@ -15,6 +15,7 @@ from pymavlink import mavutil
 from mavplan.cli.main import main
 from mavplan.compiler import compile_mission
 from mavplan.demo import start_sitl, vehicle_params_for
+from mavplan.link.commands import CommandError
 from mavplan.link.fly import FlyOptions, PreflightError, fly_plan
 from mavplan.link.session import Session
 from mavplan.mission import load_mission
@@ -142,7 +143,14 @@ def test_refuses_a_vehicle_already_flying_a_mission(plan) -> None:
         session.wait_vehicle(5.0)
         MissionClient(session).upload([i for i in plan.items if i.mission_type == 0],
                                       home=plan.home)
-        session.autopilot.arm()
+        deadline = time.monotonic() + 5.0
+        while True:   # the simulated GPS needs a moment after boot before arming is allowed
+            try:
+                session.autopilot.arm()
+                break
+            except CommandError:
+                assert time.monotonic() < deadline
+                time.sleep(0.1)
         session.autopilot.start_mission()
         with pytest.raises(PreflightError, match=r"already flying \(armed, mode mission\)"):
             fly_plan(session, plan, FlyOptions())

@@ -277,11 +277,17 @@ class _Flight:
                                 f"sent no {what} within {self.options.connect_timeout_s:g} s")
             time.sleep(0.05)
 
+    def _unhealthy_sensors(self) -> int:
+        status = self.session.latest("SYS_STATUS")
+        return (_REQUIRED_SENSORS & status.onboard_control_sensors_present
+                & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
+
     def _preflight(self) -> None:
         problems = []
-        status = self.session.latest("SYS_STATUS")
-        bad = (_REQUIRED_SENSORS & status.onboard_control_sensors_present
-               & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
+        # A vehicle that just booted needs a moment for its GPS fix and pre-arm checks.
+        deadline = self.wall_start_s + self.options.connect_timeout_s
+        while (bad := self._unhealthy_sensors()) and time.monotonic() < deadline:
+            time.sleep(0.05)
         if bad:
             names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in
                      mavlink.enums["MAV_SYS_STATUS_SENSOR"].items() if bit & bad]
