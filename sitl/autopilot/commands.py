@@ -194,13 +194,14 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         ap.disarm("Disarmed by command")
         return ACCEPTED
     if cmd == 176:  # DO_SET_MODE: p1 base mode, p2 main, p3 sub
+        # PX4 answers every refused switch with TEMPORARILY_REJECTED (Commander.cpp DO_SET_MODE)
         if not (math.isfinite(p[0]) and int(p[0]) & 1 and math.isfinite(p[1])):
-            return DENIED
+            return TEMPORARILY_REJECTED
         request, mode = decode_mode(int(p[1]), int(p[2]) if math.isfinite(p[2]) else 0)
         if mode is None:
             ap.statustext(4, "Switching to this mode is not possible" if request is ModeRequest.NEEDS_RC
                           else "Unknown mode")
-            return TEMPORARILY_REJECTED if request is ModeRequest.NEEDS_RC else DENIED
+            return TEMPORARILY_REJECTED
         return _switch(ap, mode)
     if cmd == 22:  # NAV_TAKEOFF: p7 altitude AMSL, NaN = MIS_TAKEOFF_ALT
         alt = p[6] - ap.home.alt_m if math.isfinite(p[6]) else None

@@ -109,6 +109,7 @@ def test_command_results_and_requests() -> None:
         assert gcs.command(31000).result == 3                    # unknown command: UNSUPPORTED
         assert gcs.command(176, 1, 1, 0).result == 1             # MANUAL: needs RC
         assert gcs.command(176, 1, 4, 4).result == 1             # MISSION without a mission
+        assert gcs.command(176, 1, 12, 0).result == 1            # no such mode
         assert gcs.command(400, 0).result == 0                   # disarm while disarmed
         wait_until(lambda: sitl.autopilot.prearm_ok, 5)
         assert gcs.command(400, 1).result == 0
