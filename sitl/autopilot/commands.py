@@ -33,8 +33,8 @@ def _for_us(ap: Autopilot, msg: Any) -> bool:
 
 def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     kind = msg.get_type()
-    if kind in ("HEARTBEAT", "BAD_DATA", "UNKNOWN"):
-        return
+    if kind in ("HEARTBEAT", "BAD_DATA", "UNKNOWN") or src == (ap.sysid, 1):
+        return  # (our own packets reflected back by a shared port are not commands)
     if not _for_us(ap, msg):
         return
     if kind in ("COMMAND_LONG", "COMMAND_INT"):
