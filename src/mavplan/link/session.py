@@ -28,9 +28,10 @@ from typing import Any
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink, mavutil
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, Endpoint, open_connection, parse_endpoint
-from mavplan.link.signing import signing_timestamp_now
-from mavplan.link.subscription import (LinkTimeout, MessageFilter, Subscription, Vehicle,
-                                       TransportLost)
+from mavplan.link.signing import apply_signing
+from mavplan.link.subscription import (AUTOPILOT_COMPONENT_ID, LinkTimeout, MessageFilter,
+                                       Subscription, TransportLost, Vehicle,
+                                       is_vehicle_heartbeat)
 
 __all__ = ["AUTOPILOT_COMPONENT_ID", "LinkTimeout", "RawHook", "Session", "Subscription",
            "Vehicle"]
@@ -38,12 +39,6 @@ __all__ = ["AUTOPILOT_COMPONENT_ID", "LinkTimeout", "RawHook", "Session", "Subsc
 RawHook = Callable[[bytes, str], None]
 """Called with (packet bytes, "in" | "out") for every packet; runs in the sending or
 receiving thread, so it must not block (the tlog writer appends one record)."""
-
-AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
-# HEARTBEAT types that are never the vehicle itself.
-_NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
-                  mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA}
-
 
 class Session:
     """One ground-station link to one vehicle. Use as a context manager or call close()."""
@@ -133,19 +128,14 @@ class Session:
             # mavutil prints and returns empty reads on EOF; raise so the loop reconnects.
             conn.handle_eof = conn.handle_disconnect = self._transport_lost
         if self._signing_key is not None:
-            timestamp = max(initial_timestamp or 0, signing_timestamp_now())
-            conn.setup_signing(self._signing_key, sign_outgoing=True,
-                               allow_unsigned_callback=self._allow_unsigned,
-                               initial_timestamp=timestamp, link_id=self._signing_link_id)
+            apply_signing(conn, self._signing_key, link_id=self._signing_link_id,
+                          initial_timestamp=initial_timestamp,
+                          allow_unsigned=lambda: self.allow_unsigned)
         return conn
 
     @staticmethod
     def _transport_lost() -> None:
         raise TransportLost("connection closed by the vehicle")
-
-    def _allow_unsigned(self, _mav: Any, message_id: int) -> bool:
-        # RADIO_STATUS comes from the radio, which cannot sign.
-        return self.allow_unsigned or message_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS
 
     @property
     def signing(self) -> bool:
@@ -327,7 +317,7 @@ class Session:
         if source == (self.system_id, self.component_id):
             return
         if self._vehicle is None:
-            if message_type != "HEARTBEAT" or not self._is_vehicle_heartbeat(source, message):
+            if message_type != "HEARTBEAT" or not is_vehicle_heartbeat(message, source, self.target_system):
                 if message_type == "HEARTBEAT":
                     self._heartbeats_seen[source] = (message.type, message.autopilot)
                 return
@@ -354,10 +344,3 @@ class Session:
                         callback(message)
                     except Exception as error:  # noqa: BLE001 (keep receiving)
                         self._note_callback_error(error)
-
-    def _is_vehicle_heartbeat(self, source: tuple[int, int], message: Any) -> bool:
-        if self.target_system is not None and source[0] != self.target_system:
-            return False
-        return (source[1] == AUTOPILOT_COMPONENT_ID
-                and message.autopilot != mavlink.MAV_AUTOPILOT_INVALID
-                and message.type not in _NOT_A_VEHICLE)

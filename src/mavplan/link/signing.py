@@ -10,7 +10,9 @@ from __future__ import annotations
 import os
 import re
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from mavplan.errors import InputError
 
@@ -47,3 +49,20 @@ def load_signing_key(path: str | Path | None = None) -> bytes | None:
 def signing_timestamp_now() -> int:
     """The MAVLink signing clock: units of 10 µs since 2015-01-01 00:00 UTC."""
     return int((max(time.time(), _EPOCH_2015_S) - _EPOCH_2015_S) * 100_000)
+
+
+RADIO_STATUS_ID = 109  # from the radio, which cannot sign
+
+
+def apply_signing(conn: Any, key: bytes, *, link_id: int, initial_timestamp: int | None,
+                  allow_unsigned: Callable[[], bool]) -> None:
+    """Sign everything `conn` (a mavutil connection) sends; accept only good signatures,
+    plus RADIO_STATUS and, while `allow_unsigned()` is true, unsigned packets. The
+    timestamp never goes below `initial_timestamp` (kept across reconnects)."""
+    timestamp = max(initial_timestamp or 0, signing_timestamp_now())
+
+    def accept_unsigned(_mav: Any, message_id: int) -> bool:
+        return allow_unsigned() or message_id == RADIO_STATUS_ID
+
+    conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=accept_unsigned,
+                       initial_timestamp=timestamp, link_id=link_id)

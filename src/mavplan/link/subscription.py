@@ -8,11 +8,28 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from mavplan.errors import LinkError
+from mavplan.link._mavlink import mavlink
 
 if TYPE_CHECKING:
     from mavplan.link.session import Session
 
 MessageFilter = Callable[[Any], bool]
+
+AUTOPILOT_COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+# HEARTBEAT types that are never the vehicle itself.
+_NOT_A_VEHICLE = {mavlink.MAV_TYPE_GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                  mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_TYPE_ADSB, mavlink.MAV_TYPE_CAMERA}
+
+
+def is_vehicle_heartbeat(message: Any, source: tuple[int, int],
+                         target_system: int | None) -> bool:
+    """A HEARTBEAT from an autopilot (component 1, a real autopilot and vehicle type),
+    from `target_system` if one is required."""
+    if target_system is not None and source[0] != target_system:
+        return False
+    return (source[1] == AUTOPILOT_COMPONENT_ID
+            and message.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+            and message.type not in _NOT_A_VEHICLE)
 
 
 class TransportLost(OSError):
