@@ -212,6 +212,9 @@ class MissionRunner:
         if self._arrived_s is not None and cmd != 17 and now_s - self._arrived_s >= max(0.0, hold_s):
             self._advance(item.seq)
             return None
+        if cmd in (16, 17, 19, 31) and math.isfinite(item.param4):
+            self._yaw = math.radians(item.param4)  # the item's yaw (p4, degrees); NaN = face the leg
+            return goto(p, target, self._yaw, self.speed_m_s)
         return goto(p, target, self._heading(position, target), self.speed_m_s)
 
     def _heading(self, position: Vec3, target: Vec3) -> float:

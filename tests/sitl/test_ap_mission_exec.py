@@ -118,6 +118,14 @@ def test_frames_amsl_and_relative_agree_and_ground_start_takes_off() -> None:
     assert not bad.runner.valid and "below home" in bad.runner.invalid_reason
 
 
+def test_waypoint_yaw_is_flown() -> None:
+    wp = _wp(0, 15, 0, 6, p2=1.0)
+    wp = MissionItem(wp.seq, wp.frame, wp.command, 1, 1, 2.0, 1.0, 0.0, 90.0, wp.x, wp.y, wp.z)
+    ap, _, _ = _fly([wp])
+    assert ap.runner.state == COMPLETE
+    assert math.degrees(ap.yaw_rad) == pytest.approx(90.0, abs=3.0)  # east, as p4 asked
+
+
 def test_auto_disarm_without_takeoff() -> None:
     ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
     while not ap.prearm_ok:
