@@ -196,3 +196,60 @@ def test_mavsdk_watches_a_replayed_flight(real_slice: Tlog) -> None:
         finally:
             sender.join(timeout=10.0)
             conn.close()
+
+
+@pytest.mark.peers
+def test_mavproxy_watches_a_replay_and_its_tlog_reads_back(real_slice: Tlog,
+                                                            tmp_path: Path) -> None:
+    """replay -> MAVProxy (non-interactive) -> MAVProxy's own tlog -> our reader."""
+    import socket
+    import subprocess
+    import sys
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    mavproxy = subprocess.Popen(
+        [sys.executable, str(Path(sys.executable).parent / "mavproxy.py"),
+         f"--master=udpin:127.0.0.1:{port}", "--non-interactive",
+         f"--state-basedir={tmp_path}", "--aircraft=replayed",
+         "--cmd=set requireexit True; repeat add 3 exit"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(mavproxy.stdout.readline, "")),
+                              daemon=True)  # type: ignore[union-attr]
+    reader.start()
+    try:
+        deadline = time.monotonic() + 20.0  # MAVProxy imports its modules before it listens
+        while not any("Waiting for heartbeat" in line for line in lines):
+            assert time.monotonic() < deadline and mavproxy.poll() is None, lines
+            time.sleep(0.05)
+        conn = open_connection(parse_endpoint(f"udpout://127.0.0.1:{port}"), 255, 190)
+        try:
+            sent = replay(real_slice, conn.write, speed=20.0).sent
+        finally:
+            conn.close()
+        mavproxy.wait(timeout=30)
+        reader.join(timeout=5)
+        output = "".join(lines)
+    finally:
+        if mavproxy.poll() is None:
+            mavproxy.kill()
+            mavproxy.wait(timeout=10)
+    assert "Detected vehicle 10:1" in output
+    logs = sorted(tmp_path.glob("replayed/logs/*/flight*/flight.tlog"))
+    assert len(logs) == 1
+    theirs = Tlog.open(logs[0])
+    incoming = theirs.rows()[(theirs.time_us[theirs.rows()] & 3) == 0]
+    outgoing = theirs.rows()[(theirs.time_us[theirs.rows()] & 3) == 3]
+    # MAVProxy may leave out packets while it sets itself up (its first second of vehicle
+    # traffic); it never reorders or alters one.
+    ours = [real_slice.packet(int(i)) for i in real_slice.rows()]
+    got = [theirs.packet(int(i)) for i in incoming]
+    assert len(got) >= 0.8 * sent
+    position = iter(ours)
+    assert all(any(packet == candidate for candidate in position) for packet in got), \
+        "MAVProxy's log is not an in-order subsequence of the replayed packets"
+    assert outgoing.size > 0 and set(theirs.sysid[outgoing].tolist()) == {255}
+    assert theirs.stats().bad_crc == 0
