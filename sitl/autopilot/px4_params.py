@@ -57,15 +57,16 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
 }
 
 
-# Accepted ranges (PX4's parameter metadata); a PARAM_SET outside is refused (the reply
-# carries the unchanged value), so a bad client cannot make the vehicle unflyable.
+# Sanity ranges. PX4 itself does not enforce its parameter metadata (QGC does), so these are
+# wider than PX4's min/max; they only keep a bad client from making the vehicle unflyable.
+# A PARAM_SET outside is refused (the reply carries the unchanged value).
 RANGES: dict[str, tuple[float, float]] = {
-    "MIS_TAKEOFF_ALT": (0.0, 80.0), "MPC_XY_VEL_MAX": (0.0, 20.0), "MPC_XY_CRUISE": (0.5, 20.0),
-    "MPC_Z_VEL_MAX_UP": (0.5, 8.0), "MPC_Z_VEL_MAX_DN": (0.5, 4.0), "MPC_TILTMAX_AIR": (20.0, 89.0),
-    "MPC_TKO_SPEED": (1.0, 5.0), "MPC_LAND_SPEED": (0.3, 4.0), "NAV_ACC_RAD": (0.05, 200.0),
-    "NAV_MC_ALT_RAD": (0.05, 5.0), "RTL_RETURN_ALT": (0.0, 150.0), "COM_OF_LOSS_T": (0.0, 60.0),
-    "COM_OBL_ACT": (-1.0, 4.0), "COM_DISARM_LAND": (-1.0, 20.0), "COM_DISARM_PRFLT": (-1.0, 60.0),
-    "BAT1_CAPACITY": (-1.0, 100000.0), "MAV_SYS_ID": (1.0, 250.0),
+    "MIS_TAKEOFF_ALT": (0.0, 1000.0), "MPC_XY_VEL_MAX": (0.0, 100.0), "MPC_XY_CRUISE": (0.1, 100.0),
+    "MPC_Z_VEL_MAX_UP": (0.1, 50.0), "MPC_Z_VEL_MAX_DN": (0.1, 50.0), "MPC_TILTMAX_AIR": (5.0, 89.0),
+    "MPC_TKO_SPEED": (0.1, 20.0), "MPC_LAND_SPEED": (0.1, 20.0), "NAV_ACC_RAD": (0.01, 1000.0),
+    "NAV_MC_ALT_RAD": (0.01, 100.0), "RTL_RETURN_ALT": (0.0, 1000.0), "COM_OF_LOSS_T": (0.0, 60.0),
+    "COM_OBL_ACT": (-1.0, 4.0), "COM_DISARM_LAND": (-1.0, 600.0), "COM_DISARM_PRFLT": (-1.0, 600.0),
+    "BAT1_CAPACITY": (-1.0, 1.0e6), "MAV_SYS_ID": (1.0, 250.0),
 }
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _FLOAT32_MAX = 3.4028234e38

@@ -94,7 +94,7 @@ def test_cli_runs_and_stops_cleanly(tmp_path: Path) -> None:
     (["--mavlink", "serial:///dev/null"], "scheme"),
     (["--home", "95,8,500"], "out of range"),
     (["--param", "NOPE=1"], "unknown parameter"),
-    (["--param", "MIS_TAKEOFF_ALT=500"], "within"),
+    (["--param", "MPC_TILTMAX_AIR=95"], "within"),
     (["--speed", "-1"], "speed"),
     (["--signing-key", "/nonexistent/key"], "cannot read"),
 ])
