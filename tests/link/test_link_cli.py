@@ -46,6 +46,22 @@ def test_upload_then_download_round_trip_against_sitl(sitl_url: str, missions_di
         assert MissionClient(session).download().items == ()
 
 
+def test_udpin_finds_a_sitl_that_sends_to_us() -> None:
+    import socket
+    server = pytest.importorskip("sitl.autopilot.server")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with Session(f"udpin://127.0.0.1:{port}") as session:
+        vehicle = server.Sitl(server.SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"]))
+        vehicle.start()
+        try:
+            assert session.wait_vehicle(timeout_s=5.0).autopilot == 12
+            MissionClient(session).upload(survey(5)[:-1])   # replies reach the sender
+        finally:
+            vehicle.stop()
+
+
 def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
     server = pytest.importorskip("sitl.autopilot.server")
     vehicle = server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0))
