@@ -130,6 +130,26 @@ def test_vehicle_restart_mid_flight_is_reported_and_stops_the_stream(plan, tmp_p
     assert "time_boot_ms went back" in summary.message and "stopped streaming" in summary.message
 
 
+def test_mode_change_by_someone_else_is_a_failsafe_that_stops_the_stream(plan) -> None:
+    """Another ground station (system 254) commands LAND mid-flight."""
+    with start_sitl(speed=SPEED, home=plan.home, params=vehicle_params_for(plan)) as sitl, \
+            Session(sitl.url) as session, Session(sitl.url, system_id=254) as other:
+        other.wait_vehicle(5.0)
+
+        def progress(reading) -> None:
+            if reading.phase == "flying" and reading.plan_time_s > 1.0 and not done:
+                done.append(True)
+                other.autopilot.land()
+
+        done: list[bool] = []
+        summary = fly_plan(session, plan, FlyOptions(progress=progress, progress_interval_s=0.05))
+    print(f"\n{summary.headline}")
+    assert summary.outcome == "failsafe"
+    assert "mode changed to AUTO.LAND (not commanded)" in summary.failsafes
+    assert "stopped streaming" in summary.message
+    assert summary.duration_s < 0.5 * plan.duration_s
+
+
 def test_refuses_a_vehicle_far_from_the_plans_home(plan) -> None:
     away = GeodeticPoint(plan.home.lat_deg + 0.01, plan.home.lon_deg, plan.home.alt_m)  # 1.1 km
     with start_sitl(speed=SPEED, home=away) as sitl, Session(sitl.url) as session:

@@ -25,7 +25,7 @@ class FlightSummary:
     """The end-of-flight figures.
 
     outcome: "completed", "interrupted", "link lost", "vehicle restarted", "failsafe" or
-    "refused"; message says what happened in one line. Tracking error compares each
+    "aborted"; message says what happened in one line. Tracking error compares each
     LOCAL_POSITION_NED sample with the plan's reference at the same plan time (vehicle
     clock); `waypoint_miss_m[i]` is the closest approach of the flown track to waypoint i;
     energy is ∫‖a_commanded‖² dt over the streamed setpoints (m²/s³).

@@ -33,7 +33,7 @@ from mavplan.link.commands import CommandSender
 from mavplan.link.flight_summary import (FlightRecorder, FlightSummary, acceleration_energy, rms,
                                          tracking_errors, waypoint_misses)
 from mavplan.link.params import get_param
-from mavplan.link.pacing import VehicleClock
+from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.streamer import LinkLostError, PlanSource, SetpointStreamer, attach_clock
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
 from mavplan.mission.model import EndAction, GeodeticPoint
@@ -98,8 +98,9 @@ class FlyOptions:
 def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
     """Fly `plan` (mavplan.plan.Plan) on the session's vehicle and return the summary.
 
-    Raises LinkError (PreflightError, no vehicle, command refused) before take-off; once
-    flying, problems end the flight and are reported in the summary's outcome/message.
+    Raises LinkError (PreflightError, no vehicle, command refused) before take-off; from
+    the take-off command on, problems end the flight and the summary says how
+    (outcome "interrupted", "link lost", "vehicle restarted", "failsafe" or "aborted").
     """
     # Wake the streamer thread promptly: with the default 5 ms GIL switch interval a busy
     # receive thread can delay a tick by 5 ms, 50 ms of vehicle time at 10x.
@@ -155,10 +156,14 @@ class _Flight:
             except LinkError as error:
                 if not self.airborne:
                     raise  # nothing flown yet: a plain error for the caller
-                lost = isinstance(error, LinkLostError) or "restarted" not in str(error)
-                self.outcome = "link lost" if lost else "vehicle restarted"
-                # The uplink may still work when telemetry stopped: try briefly to hold.
-                self.message = f"{error}; " + self._safe_stop(try_s=0.3 if lost else 0.0)
+                if isinstance(error, VehicleRestartError):
+                    self.outcome, try_s = "vehicle restarted", 0.0
+                elif isinstance(error, LinkLostError):
+                    # The uplink may still work when telemetry stopped: try briefly to hold.
+                    self.outcome, try_s = "link lost", 0.3
+                else:   # e.g. a mode switch refused
+                    self.outcome, try_s = "aborted", 0.5
+                self.message = f"{error}; " + self._safe_stop(try_s=try_s)
             finally:
                 if self.streamer is not None:
                     self.streamer.stop()
@@ -196,6 +201,8 @@ class _Flight:
             last_telemetry_wall_s=self.last_stamp).start()
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
+        if self.outcome != "completed":
+            return
         self._event(f"switching {self.autopilot.name} to its setpoint-following mode")
         self.recorder.expected_modes = {self.autopilot.current_mode(), FlightMode.OFFBOARD}
         self.autopilot.start_offboard()
@@ -212,7 +219,7 @@ class _Flight:
         while self._now_vehicle_s() < until_vehicle_s:
             assert self.streamer is not None
             if self.restarted.is_set():
-                raise LinkError(str(getattr(self.restarted, "error", "vehicle restarted")))
+                raise self._restart_error()
             if not self.streamer.running:
                 raise self.streamer.error or LinkError("setpoint stream ended")
             if self.recorder.uncommanded.is_set():
@@ -375,7 +382,7 @@ class _Flight:
                 raise LinkError(f"take-off did not reach {altitude_m:.1f} m within "
                                 f"{self.options.takeoff_timeout_s:g} s (at {-here.z:.1f} m)")
             if self.restarted.is_set():
-                raise LinkError("vehicle restarted during take-off")
+                raise self._restart_error()
             if time.monotonic() - self.last_stamp() > self.options.link_timeout_s:
                 raise LinkLostError("link lost during take-off")
             if self.options.progress:
@@ -385,6 +392,11 @@ class _Flight:
             time.sleep(0.05)
 
     # ------------------------------------------------------------------ helpers
+    def _restart_error(self) -> VehicleRestartError:
+        error = getattr(self.restarted, "error", None)
+        return error if isinstance(error, VehicleRestartError) else VehicleRestartError(
+            "vehicle restarted")
+
     def _now_vehicle_s(self) -> float:
         return self.clock.vehicle_s(time.monotonic())
 
