@@ -22,7 +22,7 @@ from mavplan.errors import InfeasibleError
 from mavplan.mission.model import Limits
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector
 from mavplan.trajectory.piecewise import PiecewiseQuintic
-from mavplan.trajectory.quintic import acceleration_energy, jerk_energy, stationary_coefficients
+from mavplan.trajectory.quintic import energies, stationary_coefficients
 from mavplan.trajectory.timing import enforce_limits, initial_durations
 
 FloatArray = NDArray[np.float64]
@@ -194,11 +194,11 @@ def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_t: F
             seg = int(motion_index[k])
         peaks[name] = LimitPeak(value, float(thr[q]), float(thr[q] - value), seg,
                                 float(breakpoints[seg] + local))
-    seg_energy = acceleration_energy(coefficients, durations)
+    seg_energy, seg_jerk = energies(coefficients, durations)
     return trajectory, TrajectoryReport(
         durations_s=durations, motion_segment_index=motion_index,
         waypoint_breakpoint_index=start, waypoint_times_s=breakpoints[start],
         junction_velocity_ned_m_s=vel, junction_acceleration_ned_m_s2=acc, peaks=peaks,
         segment_energy_m2_s3=seg_energy, energy_m2_s3=float(seg_energy.sum()),
-        jerk_energy_m2_s5=float(jerk_energy(coefficients, durations).sum()),
+        jerk_energy_m2_s5=float(seg_jerk.sum()),
         rounds=rounds, uniformly_scaled=scaled)

@@ -58,11 +58,12 @@ class SegmentMaxima:
         return float(self.value[quantity, k]), k, float(self.time_s[quantity, k])
 
 
-def _quantities(tau_c: FloatArray, durations_s: FloatArray
-                ) -> tuple[list[FloatArray], FloatArray, list[FloatArray]]:
-    """Per-quantity numerators f, tilt denominator u and stationarity polynomials R.
+def _quantities(tau_c: FloatArray, durations_s: FloatArray, wanted: tuple[int, ...]
+                ) -> tuple[dict[int, FloatArray], FloatArray, dict[int, FloatArray]]:
+    """Numerators f, tilt denominator u and stationarity polynomials R of the `wanted` quantities.
 
-    tau_c: `(6, K, 3)` ascending τ-coefficients; every output is coefficient-major `(d+1, K)`.
+    tau_c: `(6, K, 3)` ascending τ-coefficients; every output is coefficient-major `(d+1, K)`,
+    f and R padded to degree DEG.
     """
     c = tau_c
     vel = c[1:] * np.arange(1, 6)[:, None, None]
@@ -70,14 +71,24 @@ def _quantities(tau_c: FloatArray, durations_s: FloatArray
     jd = acc[1:, :, 2] * np.arange(1, 4)[:, None]
     vn, ve, vd = vel[..., 0], vel[..., 1], vel[..., 2]
     an, ae, ad = acc[..., 0], acc[..., 1], acc[..., 2]
-    hs = poly_mul(vn, vn) + poly_mul(ve, ve)
-    ha = poly_mul(an, an) + poly_mul(ae, ae)
     u = -ad
     u[0] += GRAVITY_M_S2 * durations_s**2
-    tilt_r = poly_mul(deriv(ha), u) + 2.0 * poly_mul(ha, jd)
-    numer = [hs, poly_mul(vd, vd), ha, poly_mul(ad, ad), ha]
-    station = [deriv(hs), ad, deriv(ha), jd, tilt_r]
-    return [pad(f) for f in numer], u, [pad(s) for s in station]
+    numer, station = {}, {}
+    if 0 in wanted:
+        hs = poly_mul(vn, vn) + poly_mul(ve, ve)
+        numer[0], station[0] = hs, deriv(hs)
+    if 1 in wanted:
+        numer[1], station[1] = poly_mul(vd, vd), ad
+    if 2 in wanted or 4 in wanted:
+        ha = poly_mul(an, an) + poly_mul(ae, ae)
+        if 2 in wanted:
+            numer[2], station[2] = ha, deriv(ha)
+        if 4 in wanted:
+            numer[4], station[4] = ha, poly_mul(deriv(ha), u) + 2.0 * poly_mul(ha, jd)
+    if 3 in wanted:
+        numer[3], station[3] = poly_mul(ad, ad), jd
+    return ({q: pad(f) for q, f in numer.items()}, u,
+            {q: pad(r) for q, r in station.items()})
 
 
 def _tilt_deg(h: FloatArray, u: FloatArray) -> FloatArray:
@@ -124,7 +135,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
                  for i in range(0, k, _CHUNK)]
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
-    numer, u, station = _quantities(local_to_tau(coefficients, t), t)
+    numer, u, station = _quantities(local_to_tau(coefficients, t), t, tuple(quantities))
     u_min = (BERN3 @ u).min(axis=0)
     value = np.full((5, k), np.nan)
     time = np.full((5, k), np.nan)

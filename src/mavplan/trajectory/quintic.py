@@ -99,6 +99,15 @@ def _quadratic_energy(coefficients: FloatArray, durations_s: ArrayLike, gram: Fl
     return per_axis.sum(axis=1) / t**power
 
 
+def energies(coefficients: FloatArray, durations_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """`(K,)` exact ∫‖a‖²dt (m²/s³) and ∫‖jerk‖²dt (m²/s⁵) per segment, in one pass."""
+    t = np.asarray(durations_s, dtype=float)
+    c = local_to_tau(coefficients, t).reshape(6, -1)
+    acc = np.einsum("ij,ik,jk->k", ACCELERATION_GRAM, c, c, optimize=True)
+    jerk = np.einsum("ij,ik,jk->k", JERK_GRAM, c, c, optimize=True)
+    return acc.reshape(-1, 3).sum(axis=1) / t**3, jerk.reshape(-1, 3).sum(axis=1) / t**5
+
+
 def acceleration_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
     """`(K,)` exact ∫₀ᵀ ‖a‖² dt per segment in m²/s³, from PiecewiseQuintic coefficients."""
     return _quadratic_energy(coefficients, durations_s, ACCELERATION_GRAM, 3)

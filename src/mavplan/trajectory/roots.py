@@ -122,16 +122,17 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
 _BINOM = np.array([comb(DEG, k) for k in range(DEG + 1)], dtype=float)[:, None]
 
 
-def _bernstein_value(b: FloatArray, x: FloatArray) -> FloatArray:
-    """Values of Bernstein polynomials `(n+1, M)` at `(M,)` points x ∈ [0, 1].
+def _bernstein_value(forward: FloatArray, backward: FloatArray, x: FloatArray) -> FloatArray:
+    """Values at `(M,)` points x ∈ [0, 1] of Bernstein polynomials given as
+    forward = b·C(n, k) and backward = (reversed b)·C(n, k), each `(n+1, M)`.
 
-    Horner in s = x/(1−x) (or (1−x)/x with reversed coefficients past ½), so s ≤ 1 and no
+    Horner in s = x/(1−x) (or (1−x)/x with the reversed coefficients past ½), so s ≤ 1 and no
     cancellation beyond that of the coefficients themselves, unlike the monomial form.
     """
-    n = b.shape[0] - 1
+    n = forward.shape[0] - 1
     left = x <= 0.5
     s = np.where(left, x, 1.0 - x) / np.where(left, 1.0 - x, x)
-    coeff = np.where(left, b, b[::-1]) * _BINOM
+    coeff = np.where(left, forward, backward)
     acc = coeff[n].copy()
     for k in range(n - 1, -1, -1):
         acc *= s
@@ -152,6 +153,7 @@ def _illinois(b: FloatArray) -> FloatArray:
     end_root = np.where(fa == 0, 0.0, 1.0)
     on_end = (fa == 0) | (fc == 0)
     last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
+    forward, backward = b * _BINOM, b[::-1] * _BINOM
     x = secant = 0.5 * (a + c)
     for step in range(_ILLINOIS_STEPS):
         if step % 3 == 0:
@@ -161,7 +163,7 @@ def _illinois(b: FloatArray) -> FloatArray:
             ok = denom != 0
             x = np.where(ok, (a * fc - c * fa) / np.where(ok, denom, 1.0), 0.5 * (a + c))
             x = secant = np.clip(x, a, c)
-        fx = _bernstein_value(b, x)
+        fx = _bernstein_value(forward, backward, x)
         move_a = np.sign(fx) == np.sign(fa)
         fc = np.where(move_a & (last == 1), 0.5 * fc, fc)  # Illinois: halve the stale end
         fa = np.where(~move_a & (last == -1), 0.5 * fa, fa)

@@ -3,7 +3,7 @@
 Each round re-solves the junctions for the current durations and estimates every segment's
 peaks from 17 samples (`extrema.sampled_maxima`, cheap). A violating segment k asks for the
 factor λ_k that would clear it (speed scales as 1/λ, acceleration as 1/λ²); it is stretched
-by λ_k and its neighbours d ≤ STRETCH_WINDOW away by λ_k^(2^-d). Stretching only the violator
+by λ_k^STRETCH_GAIN and its neighbours d ≤ STRETCH_WINDOW away by that to the power 2^-d. Stretching only the violator
 diverges, because a segment's peak speed is set by the junction velocities its neighbours
 impose; the window moves those too. When the samples pass, the trajectory is sped up
 uniformly to the binding limit (exact scaling) and checked exactly (`extrema.segment_maxima`,
@@ -29,7 +29,13 @@ from mavplan.trajectory.junctions import solve_quintics
 FloatArray = NDArray[np.float64]
 STRETCH_WINDOW = 2  # segments stretched on each side of a violator
 STRETCH_OVERSHOOT = 1.02  # aim slightly past the limit so one round usually clears it
+# λ^1.25 on the violator: its neighbours are stretched less, so its own peak falls by less
+# than λ; over-correcting converges in ~2 rounds (λ^1 takes ~4, for ~5 % shorter plans).
+STRETCH_GAIN = 1.25
 MAX_ROUNDS = 12
+# Samples under-read a peak by up to ~0.5 %; speeding up to 0.3 % short of the sampled binding
+# limit lets the exact check pass first time (else an exact rescale and a tilt recheck follow).
+SAMPLED_MARGIN = 1.003
 _FEASIBLE = 1.0 + 1e-9  # uniform scaling lands this far inside the binding limit
 
 
@@ -91,9 +97,11 @@ def worst_violation(maxima: SegmentMaxima, thresholds: FloatArray) -> tuple[int,
 
 
 def window_factors(need: FloatArray) -> FloatArray:
-    """`(K,)` duration multipliers: each violator's factor λ > 1 (with overshoot) on itself and
-    λ^(2^-d) on the segments d ≤ STRETCH_WINDOW away; the largest claim on a segment wins."""
-    excess = np.log(np.maximum(need, 1.0) * np.where(need > 1.0, STRETCH_OVERSHOOT, 1.0))
+    """`(K,)` duration multipliers: each violator with factor λ > 1 is stretched by
+    λ^STRETCH_GAIN·STRETCH_OVERSHOOT and the segments d ≤ STRETCH_WINDOW away by that to the
+    power 2^-d; the largest claim on a segment wins."""
+    excess = STRETCH_GAIN * np.log(np.maximum(need, 1.0)) + np.where(
+        need > 1.0, np.log(STRETCH_OVERSHOOT), 0.0)
     spread = excess.copy()
     for d in range(1, STRETCH_WINDOW + 1):
         share = excess * 0.5**d
@@ -156,7 +164,7 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
         if need.max() <= 1.0:
             reached = sampled.value.max(axis=1)
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
-                factor = float(need.max())
+                factor = float(need.max()) * SAMPLED_MARGIN
                 c, t = scale_time(c, t, factor)
                 # Samples rescale exactly; tilt only grows when speeding up (factor ≤ 1).
                 reached = reached / np.array([factor, factor, factor**2, factor**2, 1.0])
