@@ -71,13 +71,20 @@ def replay(tlog: Tlog, send: Callable[[bytes], object], *, speed: float = 1.0,
     return ReplayResult(total, float(schedule[-1]) if total else 0.0, clock() - start, max_late)
 
 
-def progress_bar(stream: TextIO = sys.stderr, width: int = 30) -> Callable[[int, int, float], None]:
-    """A one-line text progress bar: `[#####.....]  1234/5678 packets  12.3 s`."""
+def progress_bar(stream: TextIO = sys.stderr, width: int = 30,
+                 log_interval_s: float = 5.0) -> Callable[[int, int, float], None]:
+    """A text progress bar `[#####.....] 1234/5678 packets   12.3 s`: redrawn in place on a
+    terminal, one line every `log_interval_s` otherwise (logs, pipes)."""
+    tty = stream.isatty()
+    next_line = [0.0]
+
     def show(done: int, total: int, log_s: float) -> None:
+        finished = done >= total
+        if not tty and not finished and time.monotonic() < next_line[0]:
+            return
+        next_line[0] = time.monotonic() + log_interval_s
         filled = width * done // total if total else width
-        stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} packets "
-                     f"{log_s:7.1f} s")
-        if done >= total:
-            stream.write("\n")
+        bar = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} packets {log_s:7.1f} s"
+        stream.write(("\r" + bar + ("\n" if finished else "")) if tty else bar + "\n")
         stream.flush()
     return show
