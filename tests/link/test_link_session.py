@@ -97,6 +97,12 @@ def test_signing_with_the_right_key_links_and_a_wrong_key_does_not(tmp_path, mon
     assert load_signing_key(key_file) == KEY
     monkeypatch.setenv("MAVPLAN_SIGNING_KEY", KEY.hex())
     assert load_signing_key(None) == KEY
+    monkeypatch.setenv("MAVPLAN_SIGNING_KEY", str(key_file))
+    assert load_signing_key(None) == KEY
+    monkeypatch.setenv("MAVPLAN_SIGNING_KEY", KEY.hex()[:-1])
+    with pytest.raises(InputError, match=r"\$MAVPLAN_SIGNING_KEY: must hold 64") as caught:
+        load_signing_key(None)
+    assert KEY.hex()[:20] not in str(caught.value)
     bad = tmp_path / "bad"
     bad.write_text("zz" * 32)
     with pytest.raises(InputError, match="64 hexadecimal") as caught:

@@ -43,6 +43,9 @@ def load_signing_key(path: str | Path | None = None) -> bytes | None:
         return None
     if _HEX_KEY.match(value.strip()):
         return parse_key_text(value, f"${SIGNING_KEY_ENV}")
+    if not Path(value).is_file():   # never echo the value: it may be a mistyped key
+        raise InputError(f"${SIGNING_KEY_ENV}", "must hold 64 hexadecimal characters or the "
+                                                "path of a key file")
     return load_signing_key(value)
 
 
