@@ -10,7 +10,7 @@ objects for everything else.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +72,6 @@ class ScanStats:
     signed: int
     first_time_us: int | None
     last_time_us: int | None
-    extra: dict[str, object] = field(default_factory=dict)
 
     @property
     def duration_s(self) -> float:
@@ -223,7 +222,8 @@ class Tlog:
                  sysid: int | None = None) -> Iterator[tuple[int, object]]:
         """Yield (time_us, pymavlink message) for good records, decoded by pymavlink.
 
-        Each message also gets `_timestamp` (seconds) as pymavlink's own log reader sets it.
+        Each message also gets `_timestamp` (seconds) and `_link` (the low 2 timestamp bits,
+        MAVProxy's link number) as pymavlink's own log reader sets them.
         """
         mav = self.dialect.module.MAVLink(None)
         error = self.dialect.module.MAVError
@@ -234,6 +234,7 @@ class Tlog:
                 continue
             stamp = int(self.time_us[i])
             msg._timestamp = stamp * 1e-6
+            msg._link = stamp & 3
             yield stamp, msg
 
     def stats(self) -> ScanStats:
