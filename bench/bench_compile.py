@@ -114,14 +114,14 @@ def part_scaling() -> None:
     previous = None
     for n in (10, 100, 1_000, 10_000, 100_000):
         points = random_waypoints(n, seed=n)
-        repeats = 9 if n <= 1_000 else (5 if n <= 10_000 else 3)
+        repeats = 9 if n <= 1_000 else (7 if n <= 10_000 else 3)
         traj, report = build_trajectory(points, limits=LIMITS)  # warm-up and states
         mav = median_ms(lambda: build_trajectory(points, limits=LIMITS), repeats)
         times = report.waypoint_times_s
         spl = median_ms(lambda: spline_through(points, times), repeats)
         if Ruckig is not None:
             states = junction_states(points, report)
-            ruck = median_ms(lambda: ruckig_chain(states, LIMITS), 1 if n >= 10_000 else 3)
+            ruck = median_ms(lambda: ruckig_chain(states, LIMITS), 1 if n >= 100_000 else 3)
             ruck_text, ratio_r = f"{ruck[0]:7.1f}/{ruck[1]:7.1f}", f"{mav[1] / ruck[1]:10.2f}"
         else:
             ruck_text, ratio_r = f"{'n/a':>15}", f"{'n/a':>10}"

@@ -15,7 +15,7 @@ from mavplan.trajectory.extrema import QUANTITIES, limit_vector
 
 from test_traj_extrema import sampled_quantities
 
-SETTINGS = settings(max_examples=25, derandomize=True, deadline=None)
+SETTINGS = settings(max_examples=80, derandomize=True, deadline=None)
 
 
 @st.composite
@@ -125,6 +125,22 @@ def test_fixed_speed_above_the_limit_is_refused_naming_the_segment() -> None:
     assert info.value.segment == 1
     assert info.value.limit == "horizontal_speed_m_s"
     assert "waypoint 2" in str(info.value) and "segment 1" in str(info.value)
+
+
+def test_fixed_speed_at_the_limit_on_a_curve_is_refused() -> None:
+    """Passing a waypoint at exactly the speed limit on a curve overshoots on one side at any
+    duration: refused naming the segment and the limit, while slightly below it flies."""
+    points = np.array([[0, 0, -10], [60, 0, -10], [120, 30, -10], [200, 0, -12], [260, 40, -10.0]])
+    at_limit = bisector_velocities(points, [np.nan, 8.0, 8.0, 8.0, np.nan])
+    with pytest.raises(InfeasibleError) as info:
+        build_trajectory(points, at_limit, limits=Limits(horizontal_speed_m_s=8.0))
+    assert info.value.limit == "horizontal_speed_m_s" and info.value.segment is not None
+    assert "fixed velocity at waypoint" in str(info.value)
+    below = bisector_velocities(points, [np.nan, 7.9, 7.9, 7.9, np.nan])
+    traj, report = build_trajectory(points, below, limits=Limits(horizontal_speed_m_s=8.0))
+    assert report.peaks["horizontal_speed_m_s"].value <= 8.0
+    np.testing.assert_allclose(traj.evaluate(report.waypoint_times_s[1:4], 1), below[1:4],
+                               atol=1e-9)
 
 
 def test_degenerate_geometry_is_refused() -> None:

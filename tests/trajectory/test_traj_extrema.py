@@ -9,7 +9,7 @@ from mavplan.mission.model import GRAVITY_M_S2
 from mavplan.trajectory.extrema import QUANTITIES, segment_maxima
 from mavplan.trajectory.quintic import quintic_coefficients
 
-SETTINGS = settings(max_examples=20, derandomize=True, deadline=None)
+SETTINGS = settings(max_examples=40, derandomize=True, deadline=None)
 SAMPLES = 4001
 
 

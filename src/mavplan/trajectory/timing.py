@@ -181,8 +181,13 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     need = stretch_factors(maxima, thr)
     if moving_fixed:
         k, name, value, limit = worst_violation(maxima, thr)
-        raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} and the fixed waypoint "
-                              f"velocities keep it so after {max_rounds} stretching rounds",
+        fixed_here = [i for i in (k, k + 1)
+                      if np.any(np.nan_to_num(fixed_velocity_ned_m_s[i]) != 0)]
+        where = (f"the fixed velocity at waypoint {' and '.join(map(str, fixed_here))}"
+                 if fixed_here else "fixed waypoint velocities")
+        raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} after {max_rounds} "
+                              f"stretching rounds: {where} leaves no room under the limit "
+                              "(a fixed speed at or near a limit cannot be met on a curve)",
                               segment=k, limit=name)
     # Uniform scaling of the last solve: exact for speeds and accelerations; tilt is checked
     # again because g does not scale.
