@@ -7,11 +7,15 @@ import tempfile
 from pathlib import Path
 
 
-def _default_file_mode() -> int:
-    """0o666 less the process umask: what `open()` would have given the file."""
+def _read_umask() -> int:
+    # os.umask can only be read by setting it; do it once, at import, before threads start.
     umask = os.umask(0)
     os.umask(umask)
-    return 0o666 & ~umask
+    return umask
+
+
+# 0o666 less the umask: the mode `open()` would have given a new file.
+_DEFAULT_FILE_MODE = 0o666 & ~_read_umask()
 
 
 def write_atomic(path: str | Path, data: bytes | str) -> Path:
@@ -28,7 +32,7 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
             handle.write(payload)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp_name, _default_file_mode())
+        os.chmod(tmp_name, _DEFAULT_FILE_MODE)
         os.replace(tmp_name, target)
     except BaseException:
         try:
