@@ -24,9 +24,10 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from mavplan.mission.model import Limits
-from mavplan.trajectory import bisector_velocities, build_trajectory
+from mavplan.trajectory import DEFAULT_JERK_WEIGHT_S2, bisector_velocities, build_trajectory
+from mavplan.trajectory.junctions import solve_quintics
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
-from mavplan.trajectory.quintic import acceleration_energy
+from mavplan.trajectory.quintic import acceleration_energy, energies
 
 try:
     from ruckig import InputParameter, Result, Ruckig, Trajectory
@@ -178,8 +179,8 @@ def _mission_trajectory(mission):
 
 def part_missions() -> None:
     print("Part 2: example missions, equal segment durations (energy ∫‖a‖²dt in m²/s³)")
-    print(f"{'mission':<28} {'duration s':>10} {'mavplan':>10} {'ruckig':>10} {'spline k=5':>10}"
-          f" {'spline ok':>9}")
+    print(f"{'mission':<28} {'duration s':>10} {'mavplan':>10} {'ruckig':>10} {'mav free':>10}"
+          f" {'spline k=5':>10} {'spline ok':>9}")
     missions = _missions()
     if not missions:
         print("  no example missions found")
@@ -200,34 +201,46 @@ def part_missions() -> None:
             chain = ruckig_chain((p, v, a), limits, durations[moving])
             longer = sum(c.duration for c in chain) - durations[moving].sum()
             ruck_text = f"{ruckig_energy(chain):10.3f}" + (f" (+{longer:.2f} s)" if longer > 1e-6 else "")
-        # Min-jerk spline at the same waypoint times (holds become slow passes, so the spline
-        # is evaluated only for missions without holds).
-        spline_text, ok_text = "n/a", ""
-        if moving.all():
-            spl = spline_through(p, traj.breakpoints_s)
-            acc = spl.derivative(2)
-            grid = np.linspace(0, traj.duration_s, 200_001)
-            sq = np.sum(acc(grid) ** 2, axis=1)
-            spline_text = f"{np.trapezoid(sq, grid):10.3f}"
-            peaks = _spline_peaks(spl, traj.breakpoints_s)
-            ok_text = "yes" if np.all(peaks <= limit_vector(limits) * (1 + 1e-9)) else "no"
+        # Min-jerk spline at the same waypoint times, one clamped spline per run between
+        # rests (the plan rests at holds too).
+        spline_energy, spline_peaks, free_energy = 0.0, np.zeros(5), 0.0
+        for run in _runs(moving):
+            knots = np.r_[traj.breakpoints_s[run], traj.breakpoints_s[run[-1] + 1]]
+            points = np.r_[traj.evaluate(knots[:-1]), traj.evaluate(knots[-1:])]
+            c, t = _spline_pieces(spline_through(points, knots - knots[0]))
+            spline_energy += float(energies(c, t)[0].sum())
+            free = solve_quintics(points, np.diff(knots), None, None, mission.weights.c3,
+                                  DEFAULT_JERK_WEIGHT_S2)
+            free_energy += float(energies(free, np.diff(knots))[0].sum())
+            spline_peaks = np.maximum(spline_peaks,
+                                      segment_maxima(c, t, prefilter=False).value.max(axis=1))
+        spline_text = f"{spline_energy:10.3f}"
+        free_text = f"{free_energy:10.3f}"
+        ok_text = "yes" if np.all(spline_peaks <= limit_vector(limits)) else "no"
         print(f"{name:<28} {traj.duration_s:10.2f} {energy:10.3f} {ruck_text:>10} "
-              f"{spline_text:>10} {ok_text:>9}")
+              f"{free_text:>10} {spline_text:>10} {ok_text:>9}")
     print("  ruckig: same junction states, minimum_duration = mavplan's segment durations, "
           f"jerk limit {RUCKIG_JERK_M_S3:g} m/s³;")
-    print("  spline: make_interp_spline(k=5) at the same waypoint times (missions without "
-          "holds); 'spline ok' = within every limit.")
+    print("  spline: make_interp_spline(k=5) at the same waypoint times, clamped at rest at the "
+          "ends and holds, no fixed speeds; 'spline ok' = within every limit;")
+    print("  mav free: mavplan's junction solve with the spline's constraints (rest at ends and "
+          "holds only), same times.")
 
 
-def _spline_peaks(spline, knots: np.ndarray) -> np.ndarray:
-    """Exact peaks `(5,)` of a make_interp_spline(k=5) curve via its per-axis PPoly form."""
+def _runs(moving: np.ndarray) -> list[np.ndarray]:
+    """Index arrays of consecutive moving segments (runs between stationary holds)."""
+    idx = np.flatnonzero(moving)
+    return [r for r in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if r.size]
+
+
+def _spline_pieces(spline) -> tuple[np.ndarray, np.ndarray]:
+    """(coefficients (6, K, 3), durations (K,)) of a vector make_interp_spline(k=5) curve."""
     from scipy.interpolate import BSpline, PPoly
 
     axes = [PPoly.from_spline(BSpline(spline.t, spline.c[:, ax], spline.k)) for ax in range(3)]
     x = axes[0].x
     keep = np.diff(x) > 0
-    c = np.stack([pp.c[:, keep] for pp in axes], axis=-1)
-    return segment_maxima(c, np.diff(x)[keep], prefilter=False).value.max(axis=1)
+    return np.stack([pp.c[:, keep] for pp in axes], axis=-1), np.diff(x)[keep]
 
 
 def main() -> int:
