@@ -25,9 +25,9 @@ def _item(lat: float, lon: float, alt_m: float) -> MissionItem:
 
 
 def test_mavsdk_full_flight() -> None:
-    # speed 8: MAVSDK's 20 Hz (wall) setpoint stream is then 2.5 Hz of vehicle time, still
-    # above PX4's 2 Hz proof-of-life, and its 0.5 s command timeouts are 4 s of vehicle time.
-    with running_sitl(speed=8.0) as sitl:
+    # speed 5: MAVSDK's 20 Hz (wall) setpoint stream is then 4 Hz of vehicle time, above PX4's
+    # 2 Hz proof-of-life with margin, and its 0.5 s command timeouts are 2.5 s of vehicle time.
+    with running_sitl(speed=5.0) as sitl:
         with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
             m.add_any_connection(f"udpout://127.0.0.1:{sitl.ports[0]}")
             system = m.first_autopilot(5.0)
