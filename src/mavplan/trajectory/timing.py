@@ -32,6 +32,7 @@ STRETCH_OVERSHOOT = 1.02  # aim slightly past the limit so one round usually cle
 # λ^1.25 on the violator: its neighbours are stretched less, so its own peak falls by less
 # than λ; over-correcting converges in ~2 rounds (λ^1 takes ~4, for ~5 % shorter plans).
 STRETCH_GAIN = 1.25
+PERSISTENT_STRETCH = 1.25
 MAX_ROUNDS = 12
 # Samples under-read a peak by up to ~0.5 %; speeding up to 0.3 % short of the sampled binding
 # limit lets the exact check pass first time (else an exact rescale and a tilt recheck follow).
@@ -96,12 +97,21 @@ def worst_violation(maxima: SegmentMaxima, thresholds: FloatArray) -> tuple[int,
     return int(k), QUANTITIES[q], float(maxima.value[q, k]), float(thresholds[q])
 
 
-def window_factors(need: FloatArray) -> FloatArray:
+def window_factors(need: FloatArray, persistence: NDArray[np.intp] | None = None) -> FloatArray:
     """`(K,)` duration multipliers: each violator with factor λ > 1 is stretched by
     λ^STRETCH_GAIN·STRETCH_OVERSHOOT and the segments d ≤ STRETCH_WINDOW away by that to the
-    power 2^-d; the largest claim on a segment wins."""
+    power 2^-d; the largest claim on a segment wins.
+
+    persistence `(K,)`: consecutive rounds each segment has violated. From the second, a
+    violator is stretched at least PERSISTENT_STRETCH^(rounds − 1): beside a fixed velocity the
+    excess shrinks more slowly than 1/λ (only the overshoot above the fixed speed scales), so
+    the 1/λ model alone would crawl.
+    """
     excess = STRETCH_GAIN * np.log(np.maximum(need, 1.0)) + np.where(
         need > 1.0, np.log(STRETCH_OVERSHOOT), 0.0)
+    if persistence is not None:
+        floor = np.log(PERSISTENT_STRETCH) * np.maximum(persistence - 1, 0)
+        excess = np.where(need > 1.0, np.maximum(excess, floor), excess)
     spread = excess.copy()
     for d in range(1, STRETCH_WINDOW + 1):
         share = excess * 0.5**d
@@ -117,7 +127,7 @@ class TimedTrajectory:
     coefficients: FloatArray  # (6, N-1, 3) PiecewiseQuintic layout
     durations_s: FloatArray  # (N-1,)
     maxima: SegmentMaxima
-    rounds: int  # junction solves + exact checks performed
+    rounds: int  # junction solves (plus uniform rescales in the fallback)
     uniformly_scaled: bool  # the uniform time-scaling fallback was used
 
 
@@ -156,6 +166,7 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     t = np.asarray(durations_s, dtype=float).copy()
     moving_fixed = bool(np.any(np.nan_to_num(fixed_velocity_ned_m_s) != 0))
     rounds = 0
+    persistence = np.zeros(t.size, np.intp)
     for rounds in range(1, max_rounds + 1):
         c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
@@ -166,8 +177,11 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
                 factor = float(need.max()) * SAMPLED_MARGIN
                 c, t = scale_time(c, t, factor)
-                # Samples rescale exactly; tilt only grows when speeding up (factor ≤ 1).
+                # Samples rescale exactly; tilt only grows when speeding up (factor ≤ 1), so its
+                # samples stay lower bounds only then.
                 reached = reached / np.array([factor, factor, factor**2, factor**2, 1.0])
+                if factor > 1.0:
+                    reached[4] = 0.0
             maxima = segment_maxima(c, t, thr, lower_bounds=reached)
             if within_limits(maxima, thr):
                 return TimedTrajectory(c, t, maxima, rounds, False)
@@ -176,7 +190,8 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
                 c2, t2, maxima2 = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
                 if within_limits(maxima2, thr):
                     return TimedTrajectory(c2, t2, maxima2, rounds, False)
-        t = t * window_factors(need)
+        persistence = np.where(need > 1.0, persistence + 1, 0)
+        t = t * window_factors(need, persistence)
     maxima = segment_maxima(c, t, thr)
     need = stretch_factors(maxima, thr)
     if moving_fixed:
