@@ -63,6 +63,7 @@ class Autopilot:
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
         self._hold: tuple[float, float, float] | None = None
         self._hold_yaw = math.nan
+        self._hold_speed_m_s: float | None = None
         self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
         self._rtl: Rtl | None = None
         self._land_xy: tuple[float, float, float] | None = None
@@ -188,7 +189,7 @@ class Autopilot:
         if self.mode is Mode.MISSION and mode is not Mode.MISSION:
             self.runner.pause()
         self.mode = mode
-        self._hold, self._hold_yaw = pos, self.yaw_rad
+        self._hold, self._hold_yaw, self._hold_speed_m_s = self._stopping_point(), self.yaw_rad, None
         if mode is Mode.TAKEOFF:
             self._takeoff_alt_m = max(takeoff_alt_m if takeoff_alt_m is not None
                                       else self.params["MIS_TAKEOFF_ALT"], -pos[2])
@@ -200,9 +201,20 @@ class Autopilot:
             self.runner.start()
         telemetry.heartbeat(self)
 
-    def hold_at(self, position: tuple[float, float, float], yaw: float) -> None:
+    def _stopping_point(self) -> tuple[float, float, float]:
+        """Where a hold entered now ends up: PX4 brakes at MPC_ACC_HOR rather than snapping back."""
+        s = self.state
+        pos, v = s.position_ned_m, s.velocity_ned_m_s
+        if s.landed:
+            return pos
+        speed = math.hypot(v[0], v[1])
+        k = speed / (2.0 * max(self.params["MPC_ACC_HOR"], 0.5))
+        return (pos[0] + v[0] * k, pos[1] + v[1] * k, pos[2])
+
+    def hold_at(self, position: tuple[float, float, float], yaw: float,
+                speed_m_s: float | None = None) -> None:
         self.set_mode(Mode.LOITER)
-        self._hold = position
+        self._hold, self._hold_speed_m_s = position, speed_m_s
         if math.isfinite(yaw):
             self._hold_yaw = yaw
 
@@ -275,8 +287,8 @@ class Autopilot:
         hold = self._hold or pos
         if s.landed and hold[2] >= pos[2] - 0.3:
             return None  # hold on the ground = stay landed with motors at idle
-        return Guidance(hold, yaw, self.params["MPC_XY_CRUISE"], self.params["MPC_Z_VEL_MAX_UP"],
-                        self.params["MPC_Z_VEL_MAX_DN"])
+        return Guidance(hold, yaw, self._hold_speed_m_s or self.params["MPC_XY_CRUISE"],
+                        self.params["MPC_Z_VEL_MAX_UP"], self.params["MPC_Z_VEL_MAX_DN"])
 
     def _apply(self, g: Guidance | OffboardTarget | None) -> None:
         p = self.params

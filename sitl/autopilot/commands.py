@@ -235,7 +235,8 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         target = ap.home.to_ned(lat, lon, alt)
         if math.hypot(target[0], target[1]) > MAX_DISTANCE_FROM_HOME_M:
             return DENIED
-        ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan)
+        speed = p[0] if math.isfinite(p[0]) and 0.0 < p[0] <= 100.0 else None  # p1 ground speed
+        ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan, speed)
         return ACCEPTED
     if cmd == 178:  # DO_CHANGE_SPEED: p2 speed
         if math.isfinite(p[1]) and 0 < p[1] <= 100.0:

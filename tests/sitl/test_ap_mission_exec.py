@@ -126,6 +126,31 @@ def test_waypoint_yaw_is_flown() -> None:
     assert math.degrees(ap.yaw_rad) == pytest.approx(90.0, abs=3.0)  # east, as p4 asked
 
 
+def test_hold_brakes_to_a_stop_ahead() -> None:
+    from sitl.autopilot.offboard import OffboardTarget
+
+    ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
+    while not ap.prearm_ok:
+        ap.tick(CONTROL_DT_S, 5)
+    ap.offboard_target = OffboardTarget(velocity_ned_m_s=(8.0, 0.0, -1.0))
+    ap.offboard_time_s = ap.now_s
+    ap.set_mode(Mode.OFFBOARD)
+    ap.arm()
+    while ap.state.velocity_ned_m_s[0] < 7.9:
+        ap.offboard_time_s = ap.now_s
+        ap.tick(CONTROL_DT_S, 5)
+    switch_north = ap.state.position_ned_m[0]
+    ap.set_mode(Mode.LOITER)
+    norths = []
+    for _ in range(1000):
+        ap.tick(CONTROL_DT_S, 5)
+        norths.append(ap.state.position_ned_m[0])
+    expected = 8.0**2 / (2 * ap.params["MPC_ACC_HOR"])
+    assert norths[-1] - switch_north == pytest.approx(expected, abs=1.5)
+    assert max(norths) - norths[-1] < 1.0  # no big overshoot and snap back
+    assert abs(ap.state.velocity_ned_m_s[0]) < 0.1
+
+
 def test_auto_disarm_without_takeoff() -> None:
     ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
     while not ap.prearm_ok:
