@@ -168,3 +168,22 @@ def test_holds_add_stationary_segments_and_shift_waypoint_breakpoints() -> None:
     np.testing.assert_array_equal(report.motion_segment_index, [1, 3])
     assert report.durations_s[0] == 3.0 and report.durations_s[2] == 5.0
     np.testing.assert_allclose(traj.evaluate([0.0, 1.5, 3.0]), points[[0, 0, 0]], atol=1e-12)
+
+
+def test_uniform_scaling_fallback_meets_every_limit() -> None:
+    """With the stretching rounds cut to one, the exact uniform time scaling must finish."""
+    from mavplan.trajectory.timing import enforce_limits, initial_durations
+
+    rng = np.random.default_rng(4)
+    points = np.cumsum(rng.normal(0, 30, (40, 3)) * [1, 1, 0.2], axis=0)
+    stop = np.zeros(40, bool)
+    stop[[0, -1]] = True
+    limits = Limits(tilt_max_deg=20.0)
+    first = initial_durations(points, stop, limits) * 0.5  # far too fast: every segment violates
+    timed = enforce_limits(points, first, np.full((40, 3), np.nan), stop, limits, 1.0, 0.1,
+                           max_rounds=1)
+    assert timed.uniformly_scaled
+    thr = limit_vector(limits)
+    assert np.all(timed.maxima.value <= thr[:, None])
+    sampled = sampled_quantities(timed.coefficients, timed.durations_s).max(axis=2)
+    assert np.all(sampled <= thr[:, None])
