@@ -158,6 +158,8 @@ def test_degenerate_geometry_is_refused() -> None:
     np.testing.assert_allclose(traj.evaluate(traj.duration_s, 1), 0.0, atol=1e-9)
     with pytest.raises(ValueError):
         build_trajectory(np.array([[0.0, 0, 0], [np.nan, 0, 0]]))
+    with pytest.raises(ValueError):
+        build_trajectory(points[:2], c3=0.0, jerk_weight_s2=0.0)
 
 
 def test_holds_add_stationary_segments_and_shift_waypoint_breakpoints() -> None:
