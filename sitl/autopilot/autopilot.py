@@ -73,6 +73,13 @@ class Autopilot:
         self._last_current_sent: tuple[int, int] = (-1, -1)
         self.telemetry_errors = 0
         self.last_telemetry_error = ""
+        # counters the tests and `status` read: what was refused or went wrong, never fatal
+        self.handler_errors = 0
+        self.last_handler_error = ""
+        self.rejected_setpoints = 0
+        self.last_setpoint_rejection = ""
+        self.param_list_requests = 0
+        self.ftp_refusals = 0
 
     # -- snapshot used by telemetry ----------------------------------------------------------
     @property

@@ -66,8 +66,9 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
 
 
 def _offboard(ap: Autopilot, target: OffboardTarget | None, reason: str) -> None:
-    if target is None:
-        ap.rejected_setpoints = getattr(ap, "rejected_setpoints", 0) + 1
+    if target is None:  # PX4 drops it: no proof of life, no new setpoint
+        ap.rejected_setpoints += 1
+        ap.last_setpoint_rejection = reason
         return
     ap.offboard_target = target
     ap.offboard_time_s = ap.now_s
@@ -93,7 +94,7 @@ def _refuse_ftp(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     payload = bytes(msg.payload)
     if len(payload) < 12:
         return
-    ap.ftp_refusals = getattr(ap, "ftp_refusals", 0) + 1
+    ap.ftp_refusals += 1
     reply = bytearray(251)
     reply[0:2] = payload[0:2]          # seq: echo (clients match on it)
     reply[2] = payload[2]              # session
@@ -121,7 +122,7 @@ def _param_name(raw: Any) -> str:
 
 def _param(ap: Autopilot, kind: str, msg: Any) -> None:
     if kind == "PARAM_REQUEST_LIST":
-        ap.param_list_requests = getattr(ap, "param_list_requests", 0) + 1
+        ap.param_list_requests += 1
         for i in range(len(ap.params)):
             _param_value(ap, i)
     elif kind == "PARAM_REQUEST_READ":
@@ -141,10 +142,6 @@ def _param(ap: Autopilot, kind: str, msg: Any) -> None:
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
         _param_value(ap, index)
-
-
-def _finite(v: float) -> bool:
-    return isinstance(v, float) and math.isfinite(v) or isinstance(v, int)
 
 
 def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:

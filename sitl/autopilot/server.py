@@ -146,7 +146,7 @@ class Sitl:
         try:
             self.autopilot.handle(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
         except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
-            self.autopilot.handler_errors = getattr(self.autopilot, "handler_errors", 0) + 1
+            self.autopilot.handler_errors += 1
             self.autopilot.last_handler_error = f"{msg.get_type()}: {error!r}"
 
     def _serve(self, timeout_s: float) -> None:

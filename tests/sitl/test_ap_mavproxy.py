@@ -36,8 +36,8 @@ def test_mavproxy_wp_load(tmp_path: Path) -> None:
         try:
             wait_until(lambda: len(sitl.autopilot.protocol.plans[0]) == 5, 25, step_s=0.1)
             # MAVProxy asks for parameters over MAVLink-FTP first; the NAK makes it fall back
-            wait_until(lambda: getattr(sitl.autopilot, "param_list_requests", 0) > 0, 15, step_s=0.1)
-            assert getattr(sitl.autopilot, "ftp_refusals", 0) > 0
+            wait_until(lambda: sitl.autopilot.param_list_requests > 0, 15, step_s=0.1)
+            assert sitl.autopilot.ftp_refusals > 0
         finally:
             proc.terminate()
             try:

@@ -90,4 +90,4 @@ def test_mavsdk_full_flight() -> None:
             wait_until(lambda: tel.flight_mode() == FlightMode.LAND, 3)
             wait_until(lambda: not tel.in_air(), 30)
             wait_until(lambda: not tel.armed(), 10)
-            assert getattr(sitl.autopilot, "handler_errors", 0) == 0
+            assert sitl.autopilot.handler_errors == 0

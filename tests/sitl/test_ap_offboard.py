@@ -117,6 +117,7 @@ def test_offboard_entry_masks_and_loss_failsafe() -> None:
             # FORCE with acceleration: ignored (no proof of life): the failsafe fires
             streamer.set(2048 | FORCE_SET, 1, (0, 0, -5), (0, 0, 0), (0, 0, 0))
             wait_until(lambda: ap.mode is Mode.LAND, 5)
+            assert ap.rejected_setpoints > 0 and "force" in ap.last_setpoint_rejection
         finally:
             streamer.stop()
         t_fail, kind = ap.failsafe_events[0]

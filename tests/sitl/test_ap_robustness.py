@@ -126,7 +126,7 @@ def test_garbage_never_stops_the_vehicle() -> None:
                 assert stamps[0] < stamps[1] < stamps[2]      # simulated time still runs
                 assert gcs.command(512, 148).result == 0       # and it still answers
                 wait_until(lambda: sitl.autopilot.sim.status.name in ("RUNNING", "CRASHED"), 1)
-            errors = getattr(sitl.autopilot, "handler_errors", 0)
+            errors = sitl.autopilot.handler_errors
             assert errors == 0, sitl.autopilot.last_handler_error
             assert sitl.autopilot.telemetry_errors == 0, sitl.autopilot.last_telemetry_error
             assert sitl.loop_errors == 0, sitl.last_loop_error

@@ -98,7 +98,7 @@ def _fly(home: Home, items: list) -> tuple[str, str]:
             time.sleep(0.02)
         missing = nav_seqs - reached - skipped
         assert not missing, (missing, list(ap.statustexts))
-        assert getattr(ap, "handler_errors", 0) == 0
+        assert ap.handler_errors == 0
         assert ap.sim.status.name == "RUNNING"
         return "flown", f"{len(reached & nav_seqs)} reached, {len(skipped & nav_seqs)} skipped in {ap.now_s:.0f} s"
 
