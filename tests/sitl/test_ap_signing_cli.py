@@ -113,3 +113,26 @@ def test_mavplan_sitl_subcommand_has_the_same_options() -> None:
     args = build_parser().parse_args(["sitl", "--speed", "3", "--mavlink", "udpin://127.0.0.1:0",
                                       "--param", "NAV_ACC_RAD=2"])
     assert args.speed == 3.0 and args.mavlink == ["udpin://127.0.0.1:0"] and args.param == ["NAV_ACC_RAD=2"]
+
+
+def test_cli_options_reach_the_vehicle() -> None:
+    import argparse
+
+    from sitl.autopilot import Sitl
+    from sitl.cli import add_arguments, config_from_args
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--mavlink", "udpin://127.0.0.1:0", "--wind", "3,-1", "--gusts", "7.7",
+                              "--seed", "5", "--sysid", "9", "--param", "nav_acc_rad=2.5", "--home", "10,20,30"])
+    sitl = Sitl(config_from_args(args))
+    try:
+        sim = sitl.autopilot.sim
+        assert sim.wind_params.steady_ned_m_s == (3.0, -1.0, 0.0)
+        assert sim.wind_params.turbulence_w20_m_s == 7.7 and sim.seed == 5
+        assert sitl.autopilot.sysid == 9 and sitl.autopilot.mav.srcSystem == 9
+        assert sitl.autopilot.params["NAV_ACC_RAD"] == 2.5 and sitl.autopilot.params["MAV_SYS_ID"] == 9
+        assert (sitl.autopilot.home.lat_deg, sitl.autopilot.home.lon_deg, sitl.autopilot.home.alt_m) == (10, 20, 30)
+        assert sitl.ports[0] > 0
+    finally:
+        sitl.close()
