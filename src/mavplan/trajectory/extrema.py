@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
 from mavplan.trajectory.quintic import local_to_tau
-from mavplan.trajectory.roots import BERN, BERN3, deriv, horner, pad, poly_mul, real_roots
+from mavplan.trajectory.roots import BERN, BERN3, DEG, deriv, horner, pad, poly_mul, real_roots
 
 FloatArray = NDArray[np.float64]
 QUANTITIES = ("horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
@@ -74,21 +74,23 @@ def _quantities(tau_c: FloatArray, durations_s: FloatArray, wanted: tuple[int, .
     u = -ad
     u[0] += GRAVITY_M_S2 * durations_s**2
     numer, station = {}, {}
+    size = DEG + 1
     if 0 in wanted:
-        hs = poly_mul(vn, vn) + poly_mul(ve, ve)
-        numer[0], station[0] = hs, deriv(hs)
+        hs = poly_mul(vn, vn, size) + poly_mul(ve, ve, size)
+        numer[0], station[0] = hs, pad(deriv(hs))
     if 1 in wanted:
-        numer[1], station[1] = poly_mul(vd, vd), ad
+        numer[1], station[1] = poly_mul(vd, vd, size), pad(ad)
     if 2 in wanted or 4 in wanted:
-        ha = poly_mul(an, an) + poly_mul(ae, ae)
+        ha = poly_mul(an, an, size) + poly_mul(ae, ae, size)
         if 2 in wanted:
-            numer[2], station[2] = ha, deriv(ha)
+            numer[2], station[2] = ha, pad(deriv(ha))
         if 4 in wanted:
-            numer[4], station[4] = ha, poly_mul(deriv(ha), u) + 2.0 * poly_mul(ha, jd)
+            dha = deriv(ha)[:6]  # ‖x_h''‖² has degree 6
+            numer[4] = ha
+            station[4] = poly_mul(dha, u, size) + 2.0 * poly_mul(ha[:7], jd, size)
     if 3 in wanted:
-        numer[3], station[3] = poly_mul(ad, ad), jd
-    return ({q: pad(f) for q, f in numer.items()}, u,
-            {q: pad(r) for q, r in station.items()})
+        numer[3], station[3] = poly_mul(ad, ad, size), pad(jd)
+    return numer, u, station
 
 
 def _tilt_deg(h: FloatArray, u: FloatArray) -> FloatArray:

@@ -103,8 +103,8 @@ def energies(coefficients: FloatArray, durations_s: ArrayLike) -> tuple[FloatArr
     """`(K,)` exact ∫‖a‖²dt (m²/s³) and ∫‖jerk‖²dt (m²/s⁵) per segment, in one pass."""
     t = np.asarray(durations_s, dtype=float)
     c = local_to_tau(coefficients, t).reshape(6, -1)
-    acc = np.einsum("ij,ik,jk->k", ACCELERATION_GRAM, c, c, optimize=True)
-    jerk = np.einsum("ij,ik,jk->k", JERK_GRAM, c, c, optimize=True)
+    acc = (c * (ACCELERATION_GRAM @ c)).sum(axis=0)  # cᵀGc per column, via one small matmul
+    jerk = (c * (JERK_GRAM @ c)).sum(axis=0)
     return acc.reshape(-1, 3).sum(axis=1) / t**3, jerk.reshape(-1, 3).sum(axis=1) / t**5
 
 

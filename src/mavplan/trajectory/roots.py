@@ -25,10 +25,11 @@ _ILLINOIS_STEPS = 18
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 
 
-def poly_mul(p: FloatArray, q: FloatArray) -> FloatArray:
-    """Product of ascending polynomials `(m+1, M)`, `(n+1, M)` → `(m+n+1, M)`."""
+def poly_mul(p: FloatArray, q: FloatArray, size: int | None = None) -> FloatArray:
+    """Product of ascending polynomials `(m+1, M)`, `(n+1, M)` → `(m+n+1, M)`, or zero-padded
+    to `size` rows."""
     m, n = p.shape[0], q.shape[0]
-    out = np.zeros((m + n - 1, p.shape[1]))
+    out = np.zeros((max(m + n - 1, size or 0), p.shape[1]))
     for i in range(m):  # m ≤ 9 powers: a short loop, vectorised over the M polynomials
         out[i:i + n] += p[i] * q
     return out
