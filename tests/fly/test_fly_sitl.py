@@ -113,7 +113,7 @@ def test_demo_flies_the_paper_mission_within_10_cm_and_writes_its_results(tmp_pa
 
 
 def test_campus_loop_is_tracked_within_10_cm_without_wind(flights, missions_dir) -> None:
-    speed = SPEED
+    speed = 6.0
     plan = compile_mission(load_mission(missions_dir / "campus_loop.waypoints"))
     check_tracked_within_10_cm(plan, flights.fly(plan, speed=speed), speed)
 
