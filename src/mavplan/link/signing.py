@@ -7,6 +7,7 @@ Error messages name the file, never the key.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import time
@@ -69,3 +70,37 @@ def apply_signing(conn: Any, key: bytes, *, link_id: int, initial_timestamp: int
 
     conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=accept_unsigned,
                        initial_timestamp=timestamp, link_id=link_id)
+    mav = conn.mav
+    mav.check_signature = lambda buf, system, component: check_signature(mav, buf, system,
+                                                                         component)
+
+
+_NEW_STREAM_WINDOW = 6_000_000   # 1 min in 10 µs units: how old a new stream may start
+
+
+def check_signature(mav: Any, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+    """Accept a signed packet (devguide message_signing.md) without letting a forged one
+    touch the replay clocks.
+
+    pymavlink's own check records a packet's timestamp before checking its signature, so
+    one forged packet stamped far in the future makes every later genuine packet of that
+    (link id, system, component) stream look like a replay. Here the signature comes
+    first; the timestamp must then be newer than the stream's last, or, for a new stream,
+    at most a minute behind our clock."""
+    signing = mav.signing
+    if len(msgbuf) < 13 or signing.secret_key is None:
+        return False
+    digest = hashlib.sha256(signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+    if digest != bytes(msgbuf[-6:]):
+        return False
+    low, high = mav.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+    timestamp = low + (high << 32)
+    stream = (msgbuf[-13], src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if last is not None and timestamp <= last:
+        return False
+    if last is None and timestamp + _NEW_STREAM_WINDOW < signing.timestamp:
+        return False
+    signing.stream_timestamps[stream] = timestamp
+    signing.timestamp = max(signing.timestamp, timestamp)
+    return True
