@@ -32,7 +32,7 @@ def plan(missions_dir):
 
 
 def read_tlog(path):
-    """Every message of a tlog read with pymavlink, with its direction (True = sent)."""
+    """Every message of a tlog, read with pymavlink (the reference reader)."""
     log = mavutil.mavlink_connection(str(path), dialect="common")
     messages = []
     while (message := log.recv_msg()) is not None:
