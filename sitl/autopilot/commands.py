@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 from . import telemetry
 from .mission_exec import MAX_DISTANCE_FROM_HOME_M
 from .modes import Mode, ModeRequest, decode_custom_mode, decode_mode
-from .offboard import OffboardTarget, decode_local_ned
+from .offboard import OffboardTarget, decode_attitude_target, decode_local_ned
 from .px4_params import decode_wire, encode_wire, in_range
 
 if TYPE_CHECKING:
@@ -46,6 +46,9 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         _offboard(ap, target, reason)
     elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
         _offboard_global(ap, msg)
+    elif kind == "SET_ATTITUDE_TARGET":
+        target, reason = decode_attitude_target(msg.type_mask, tuple(msg.q), msg.thrust, ap.sim.hover_thrust)
+        _offboard(ap, target, reason)
     elif kind in _MISSION_MSGS:
         ap.protocol.handle(msg, src)
     elif kind.startswith("PARAM_"):

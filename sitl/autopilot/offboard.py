@@ -101,3 +101,28 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
     if all(math.isnan(v) for v in pos + vel + acc):
         return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
     return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""
+
+
+ATTITUDE_IGNORE = 128
+GRAVITY_M_S2 = 9.80665
+
+
+def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, float], thrust: float,
+                           hover_thrust: float) -> tuple[OffboardTarget | None, str]:
+    """SET_ATTITUDE_TARGET (q + collective thrust 0..1) as the equivalent acceleration setpoint.
+
+    The thrust vector along body -z, scaled so that hover_thrust balances gravity, plus gravity,
+    gives the NED acceleration the attitude and thrust would produce; yaw comes from q.
+    Body-rate setpoints (ATTITUDE_IGNORE) are not supported by the simulator's controller.
+    """
+    if type_mask & ATTITUDE_IGNORE:
+        return None, "SET_ATTITUDE_TARGET body rates unsupported"
+    w, x, y, z = q_wxyz
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not (math.isfinite(norm) and norm > 0.5 and math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
+        return None, "SET_ATTITUDE_TARGET invalid"
+    q = (w / norm, x / norm, y / norm, z / norm)
+    specific = thrust / max(hover_thrust, 1e-3) * GRAVITY_M_S2
+    ax, ay, az = rotate(q, (0.0, 0.0, -specific))
+    yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
+    return OffboardTarget(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2), yaw_rad=yaw), ""

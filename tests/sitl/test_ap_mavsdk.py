@@ -48,6 +48,11 @@ def test_mavsdk_full_flight() -> None:
 
             home = tel.home()
             metres_per_deg_lon = 111_111.0 * math.cos(math.radians(home.latitude_deg))
+            # goto_location: Hold, then DO_REPOSITION as COMMAND_INT (AMSL altitude)
+            act.goto_location(home.latitude_deg + 8.0 / 111_111.0, home.longitude_deg,
+                              home.absolute_altitude_m + 6.0, 0.0)
+            wait_until(lambda: abs(tel.position_velocity_ned().position.north_m - 8.0) < 0.5
+                       and abs(tel.position().relative_altitude_m - 6.0) < 0.5, 15)
             items = [_item(home.latitude_deg + n / 111_111.0, home.longitude_deg + e / metres_per_deg_lon, 8.0)
                      for n, e in ((20, 0), (20, 20), (0, 20))]
             mis.upload_mission(MissionPlan(items))

@@ -53,6 +53,20 @@ def test_body_frame_rotates_and_bad_input_is_ignored() -> None:
     assert decode_local_ned(1, 2503, (0, 0, 0), (math.inf, 0, 0), (0, 0, 0), 0, 0, LEVEL)[0] is None
 
 
+def test_attitude_target_becomes_the_equivalent_acceleration() -> None:
+    from sitl.autopilot.offboard import decode_attitude_target
+
+    level, _ = decode_attitude_target(7, LEVEL, 0.5, 0.5)
+    assert level.acceleration_ned_m_s2 == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    pitch = math.radians(-10.0)  # nose down: accelerate north
+    q = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
+    fwd, _ = decode_attitude_target(7, q, 0.5, 0.5)
+    assert fwd.acceleration_ned_m_s2[0] == pytest.approx(9.80665 * math.sin(math.radians(10)), rel=1e-9)
+    assert decode_attitude_target(128, LEVEL, 0.5, 0.5)[0] is None      # body rates: unsupported
+    assert decode_attitude_target(7, (0, 0, 0, 0), 0.5, 0.5)[0] is None  # not a rotation
+    assert decode_attitude_target(7, LEVEL, 1.5, 0.5)[0] is None          # thrust beyond 0..1
+
+
 class _Streamer:
     """Sends one setpoint at 20 Hz (wall clock), like MAVSDK's offboard plugin."""
 
