@@ -208,17 +208,17 @@ def attach_clock(session: Any, clock: VehicleClock,
     last = [now()]
     restarted = threading.Event()
     lock = threading.Lock()
-    types = ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYSTEM_TIME",
-             "ATTITUDE_QUATERNION", "HIGHRES_IMU", "SCALED_IMU", "NAV_CONTROLLER_OUTPUT",
-             "POSITION_TARGET_LOCAL_NED")
+    types = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+             "SYSTEM_TIME", "SCALED_IMU", "POSITION_TARGET_LOCAL_NED")   # all have time_boot_ms
 
     def on_stamp(message: Any) -> None:
-        if restarted.is_set():
+        stamp = getattr(message, "time_boot_ms", None)
+        if restarted.is_set() or stamp is None:
             return
         wall_s = now()
         with lock:
             try:
-                clock.observe(wall_s, message.time_boot_ms)
+                clock.observe(wall_s, stamp)
             except VehicleRestartError as error:
                 restarted.error = error  # type: ignore[attr-defined]
                 restarted.set()
