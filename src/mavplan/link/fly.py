@@ -132,8 +132,14 @@ class _Flight:
             except OSError as error:
                 raise InputError(self.options.tlog_path, f"cannot create the tlog: "
                                  f"{error.strerror or error}") from None
-        hook = (lambda packet, direction: writer.write(packet, outgoing=direction == "out")
-                ) if writer else None
+        self.tlog_errors = 0
+
+        def record(packet: bytes, direction: str) -> None:
+            try:
+                writer.write(packet, outgoing=direction == "out")   # type: ignore[union-attr]
+            except (OSError, ValueError):   # never let logging stop the receive thread
+                self.tlog_errors += 1
+        hook = record if writer else None
         if hook:
             self.session.add_raw_hook(hook)
         found = False
