@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
-from mavplan.trajectory.quintic import local_to_tau
+from mavplan.trajectory.quintic import local_to_tau, small_matmul
 from mavplan.trajectory.roots import BERN, BERN3, DEG, deriv, horner, pad, poly_mul, real_roots
 
 FloatArray = NDArray[np.float64]
@@ -138,7 +138,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
     numer, u, station = _quantities(local_to_tau(coefficients, t), t, tuple(quantities))
-    u_min = (BERN3 @ u).min(axis=0)
+    u_min = small_matmul(BERN3, u).min(axis=0)
     value = np.full((5, k), np.nan)
     time = np.full((5, k), np.nan)
     exact = np.zeros((5, k), bool)
@@ -147,7 +147,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     half = np.full(k, 0.5)
     for q in quantities:
         f = numer[q]
-        hull = (BERN @ f).max(axis=0)
+        hull = small_matmul(BERN, f).max(axis=0)
         f0, f1 = f[0], f.sum(axis=0)
         if q == 4:  # tilt grows with ‖a_h‖ and shrinks with u: bound by (max ‖a_h‖, min u)
             hull = _tilt_deg(hull, u_min)
@@ -209,8 +209,8 @@ def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike) -> SegmentM
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
     c = local_to_tau(coefficients, t).reshape(6, -1)
-    vel = (_VEL_BASIS @ c).reshape(-1, t.size, 3)
-    acc = (_ACC_BASIS @ c).reshape(-1, t.size, 3)
+    vel = small_matmul(_VEL_BASIS, c).reshape(-1, t.size, 3)
+    acc = small_matmul(_ACC_BASIS, c).reshape(-1, t.size, 3)
     hvel = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)  # τ units until the per-segment scale
     hacc = np.sqrt(acc[..., 0] ** 2 + acc[..., 1] ** 2)
     u = GRAVITY_M_S2 * t * t - acc[..., 2]

@@ -14,6 +14,15 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 
+def small_matmul(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a @ b for a small constant matrix `a` (rows ≤ 17, inner ≤ 9) and a wide `b`.
+
+    einsum's own loop, single-threaded: BLAS would thread these thin products, which only
+    costs CPU on a machine whose cores are shared (measured 2× slower at 10 000 segments).
+    """
+    return np.einsum("ij,jk->ik", a, b)
+
+
 def _boundary_matrix() -> FloatArray:
     """B with [x(0), x'(0), x''(0), x(1), x'(1), x''(1)] = B @ c, c ascending powers of τ."""
     b = np.zeros((6, 6))
@@ -64,7 +73,7 @@ def quintic_tau_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: Ar
     t = np.asarray(durations_s, dtype=float)[:, None]
     y = np.stack([np.asarray(p0, float), np.asarray(v0, float) * t, np.asarray(a0, float) * t * t,
                   np.asarray(p1, float), np.asarray(v1, float) * t, np.asarray(a1, float) * t * t])
-    return (BOUNDARY_TO_COEFFICIENTS @ y.reshape(6, -1)).reshape(y.shape)
+    return small_matmul(BOUNDARY_TO_COEFFICIENTS, y.reshape(6, -1)).reshape(y.shape)
 
 
 def tau_to_local(tau_coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
@@ -103,8 +112,8 @@ def energies(coefficients: FloatArray, durations_s: ArrayLike) -> tuple[FloatArr
     """`(K,)` exact ∫‖a‖²dt (m²/s³) and ∫‖jerk‖²dt (m²/s⁵) per segment, in one pass."""
     t = np.asarray(durations_s, dtype=float)
     c = local_to_tau(coefficients, t).reshape(6, -1)
-    acc = (c * (ACCELERATION_GRAM @ c)).sum(axis=0)  # cᵀGc per column, via one small matmul
-    jerk = (c * (JERK_GRAM @ c)).sum(axis=0)
+    acc = (c * small_matmul(ACCELERATION_GRAM, c)).sum(axis=0)  # cᵀGc per column
+    jerk = (c * small_matmul(JERK_GRAM, c)).sum(axis=0)
     return acc.reshape(-1, 3).sum(axis=1) / t**3, jerk.reshape(-1, 3).sum(axis=1) / t**5
 
 
@@ -140,7 +149,7 @@ def segment_cost_matrices(durations_s: ArrayLike, c3: float, jerk_weight: float)
     powers[:, 4] = 1.0 / t
     for col in range(3, -1, -1):  # T^-2 … T^-5 by products: cheaper than pow
         powers[:, col] = powers[:, col + 1] * powers[:, 4]
-    return (powers @ _cost_table(c3, jerk_weight)).reshape(-1, 6, 6)
+    return small_matmul(powers, _cost_table(c3, jerk_weight)).reshape(-1, 6, 6)
 
 
 def junction_cost_rows(durations_s: ArrayLike, c3: float, jerk_weight: float) -> FloatArray:
@@ -153,7 +162,7 @@ def junction_cost_rows(durations_s: ArrayLike, c3: float, jerk_weight: float) ->
     for col in range(3, -1, -1):
         powers[:, col] = powers[:, col + 1] * powers[:, 4]
     table = _cost_table(c3, jerk_weight).reshape(7, 6, 6)[:, [1, 2, 4, 5], :].reshape(7, 24)
-    return (powers @ table).reshape(-1, 4, 6)
+    return small_matmul(powers, table).reshape(-1, 4, 6)
 
 
 def _cost_table(c3: float, jerk_weight: float) -> FloatArray:

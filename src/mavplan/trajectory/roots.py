@@ -18,6 +18,8 @@ from math import comb
 import numpy as np
 from numpy.typing import NDArray
 
+from mavplan.trajectory.quintic import small_matmul
+
 FloatArray = NDArray[np.float64]
 DEG = 8  # common degree of the polynomials handed to real_roots
 _MAX_DEPTH = 40
@@ -84,7 +86,7 @@ def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
 
 def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     """Real roots in (0, 1) of ascending polynomials `(DEG+1, M)`: (column index, τ), flat."""
-    b = BERN @ r
+    b = small_matmul(BERN, r)
     m = r.shape[1]
     cols = np.arange(m)
     lo = np.zeros(m)
@@ -106,7 +108,7 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
         b_iso.append(b[:, isolated])
         split = (changes > 1) & ~flat
         bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
-        b = np.concatenate([_LEFT @ bs, _RIGHT @ bs], axis=1)
+        b = np.concatenate([small_matmul(_LEFT, bs), small_matmul(_RIGHT, bs)], axis=1)
         cols = np.concatenate([cols, cols])
         lo = np.concatenate([lo, lo + width])
         width = np.concatenate([width, width])
