@@ -455,4 +455,5 @@ class _Flight:
             failsafes=tuple(self.recorder.failsafes),
             replans=tuple(source.replans if source else ()),
             tlog_path=str(writer.path) if writer else None,
+            extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {},
             track=np.column_stack([t[after_start], p[after_start]]))
