@@ -1,15 +1,17 @@
 """Junction velocities and accelerations minimising Σ ∫ c3‖a‖² + w‖jerk‖² dt for fixed durations.
 
 Each axis is independent. The cost of segment k is a quadratic form in its end states
-(`quintic.segment_cost_matrices`), so the Hessian in the junction unknowns
+(`quintic.segment_cost_matrices`; the solve uses its junction rows), so the Hessian in the junction unknowns
 z = [v_0, a_0, v_1, a_1, …] is block-tridiagonal with 2×2 blocks: one banded solve
 (bandwidth 3, LAPACK gbsv as in `scipy.linalg.solve_banded`, called directly so the band is
 built in place), O(N) time and memory. Fixed unknowns
 (ends at rest, stops, user-fixed velocities) replace their row by the identity.
 
-Pure c3‖a‖² with free v, a gives the clamped cubic spline (jerk jumps at every junction); a
-small jerk weight w (s²) spreads those jumps and costs little energy; w alone gives the
-clamped quintic spline (`scipy.interpolate.make_interp_spline(k=5)`).
+Pure c3‖a‖² with free v, a is the cubic-spline problem: the optimum's interior pieces are
+cubics (a jerk jump at every junction; the ends, held at a = 0, stay quintic). A small jerk
+weight w (s²) evens those jumps for little energy (`build.DEFAULT_JERK_WEIGHT_S2`); w alone gives
+the clamped quintic spline, the same curve as `scipy.interpolate.make_interp_spline(k=5)` with
+v = a = 0 at both ends (a test oracle).
 """
 
 from __future__ import annotations
