@@ -104,16 +104,20 @@ class Session:
 
     def reconnect(self) -> None:
         """Reopen the transport (e.g. after a serial or TCP drop). Signing continues with
-        the same key and link id and a timestamp that never goes backwards."""
+        the same key and link id and a timestamp that never goes backwards; the last
+        timestamp seen on each incoming stream is kept, so packets captured before the
+        reconnect cannot be replayed after it."""
         with self._send_lock:
             old = self._conn
             timestamp = old.mav.signing.timestamp + 1 if old is not None else None
+            streams = dict(old.mav.signing.stream_timestamps) if old is not None else {}
             if old is not None:
                 try:
                     old.close()
                 except (OSError, AttributeError):
                     pass
-            self._conn = self._open_transport(initial_timestamp=timestamp)
+            self._conn = self._open_transport(initial_timestamp=timestamp,
+                                              stream_timestamps=streams)
 
     def __enter__(self) -> "Session":
         return self.open()
@@ -121,7 +125,8 @@ class Session:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def _open_transport(self, initial_timestamp: int | None) -> mavutil.mavfile:
+    def _open_transport(self, initial_timestamp: int | None,
+                        stream_timestamps: dict | None = None) -> mavutil.mavfile:
         conn = open_connection(self.endpoint, self.system_id, self.component_id)
         conn.mav.set_send_callback(self._on_sent)
         if self.endpoint.scheme == "tcpout":
@@ -130,7 +135,8 @@ class Session:
         if self._signing_key is not None:
             apply_signing(conn, self._signing_key, link_id=self._signing_link_id,
                           initial_timestamp=initial_timestamp,
-                          allow_unsigned=lambda: self.allow_unsigned)
+                          allow_unsigned=lambda: self.allow_unsigned,
+                          stream_timestamps=stream_timestamps)
         return conn
 
     @staticmethod

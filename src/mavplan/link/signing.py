@@ -59,10 +59,13 @@ RADIO_STATUS_ID = 109  # from the radio, which cannot sign
 
 
 def apply_signing(conn: Any, key: bytes, *, link_id: int, initial_timestamp: int | None,
-                  allow_unsigned: Callable[[], bool]) -> None:
+                  allow_unsigned: Callable[[], bool],
+                  stream_timestamps: dict | None = None) -> None:
     """Sign everything `conn` (a mavutil connection) sends; accept only good signatures,
     plus RADIO_STATUS and, while `allow_unsigned()` is true, unsigned packets. The
-    timestamp never goes below `initial_timestamp` (kept across reconnects)."""
+    timestamp never goes below `initial_timestamp`, and `stream_timestamps` (the last
+    timestamp per incoming (link id, system, component) stream) carries the replay
+    protection over from a previous connection."""
     timestamp = max(initial_timestamp or 0, signing_timestamp_now())
 
     def accept_unsigned(_mav: Any, message_id: int) -> bool:
@@ -71,6 +74,7 @@ def apply_signing(conn: Any, key: bytes, *, link_id: int, initial_timestamp: int
     conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=accept_unsigned,
                        initial_timestamp=timestamp, link_id=link_id)
     mav = conn.mav
+    mav.signing.stream_timestamps.update(stream_timestamps or {})
     mav.check_signature = lambda buf, system, component: check_signature(mav, buf, system,
                                                                          component)
 
