@@ -7,8 +7,8 @@ z = [v_0, a_0, v_1, a_1, …] is block-tridiagonal with 2×2 blocks: one banded 
 built in place), O(N) time and memory. Fixed unknowns
 (ends at rest, stops, user-fixed velocities) replace their row by the identity.
 
-Pure c3‖a‖² with free v, a is the cubic-spline problem: the optimum's interior pieces are
-cubics (a jerk jump at every junction; the ends, held at a = 0, stay quintic). A small jerk
+Pure c3‖a‖² with free v, a approaches the cubic spline away from the ends (a jerk jump at every
+junction; the quintic terms come from a = 0 at the ends and decay along the path). A small jerk
 weight w (s²) evens those jumps for little energy (`build.DEFAULT_JERK_WEIGHT_S2`); w alone gives
 the clamped quintic spline, the same curve as `scipy.interpolate.make_interp_spline(k=5)` with
 v = a = 0 at both ends (a test oracle).
