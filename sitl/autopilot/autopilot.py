@@ -15,7 +15,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl.core.sim import Setpoint, Simulator
+from sitl.core.sim import Simulator
 
 from . import commands, failsafe, telemetry
 from .battery import Battery
@@ -23,7 +23,7 @@ from .geo import Home
 from .mission import MISSION, MissionProtocol
 from .mission_exec import MissionRunner
 from .modes import Mode
-from .navigator import Guidance, Rtl, climb, descend
+from .navigator import Guidance, Rtl, climb, descend, to_setpoint
 from .offboard import OffboardTarget
 from .px4_params import ParamTable
 
@@ -298,23 +298,9 @@ class Autopilot:
                         self.params["MPC_Z_VEL_MAX_UP"], self.params["MPC_Z_VEL_MAX_DN"])
 
     def _apply(self, g: Guidance | OffboardTarget | None) -> None:
-        p = self.params
-        if isinstance(g, OffboardTarget):
-            limits = (p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
-            sp = Setpoint(g.position_ned_m, g.velocity_ned_m_s, g.acceleration_ned_m_s2, g.yaw_rad,
-                          g.yaw_rate_rad_s)
-            self.active_target = g
-        elif g is None:
-            pos = self.state.position_ned_m
-            limits = (p["MPC_XY_CRUISE"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
-            sp = Setpoint(position_ned_m=(pos[0], pos[1], pos[2] + 1.0))  # idle: press on the ground
-            self.active_target = None
-        else:
-            limits = (g.horizontal_speed_m_s, g.up_speed_m_s, g.down_speed_m_s, p["MPC_TILTMAX_AIR"])
-            sp = Setpoint(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad)
-            self.active_target = OffboardTarget(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad)
+        setpoint, limits, self.active_target = to_setpoint(g, self.params, self.state.position_ned_m)
         if limits != self._limits:
             self._limits = limits
             self.sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
                                 down_speed_m_s=limits[2], tilt_max_deg=limits[3])
-        self.sim.set_setpoint(sp)
+        self.sim.set_setpoint(setpoint)

@@ -11,6 +11,9 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from sitl.core.sim import Setpoint
+
+from .offboard import OffboardTarget
 from .px4_params import ParamTable
 
 Vec3 = tuple[float, float, float]
@@ -98,3 +101,23 @@ class Rtl:
             else:
                 return goto(p, home_high, heading_to(position, home_high, yaw))
         return descend(p, (0.0, 0.0, 0.0), position, yaw)
+
+
+Limits = tuple[float, float, float, float]  # horizontal, up, down speed (m/s), tilt (deg)
+
+
+def to_setpoint(g: Guidance | OffboardTarget | None, params: ParamTable,
+                position: Vec3) -> tuple[Setpoint, Limits, OffboardTarget | None]:
+    """The simulator setpoint and limits for this tick, and the target to report in
+    POSITION_TARGET_LOCAL_NED (None when idle on the ground)."""
+    p = params
+    if isinstance(g, OffboardTarget):
+        limits = (p["MPC_XY_VEL_MAX"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
+        return (Setpoint(g.position_ned_m, g.velocity_ned_m_s, g.acceleration_ned_m_s2, g.yaw_rad,
+                         g.yaw_rate_rad_s), limits, g)
+    if g is None:  # idle: press on the ground
+        limits = (p["MPC_XY_CRUISE"], p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"], p["MPC_TILTMAX_AIR"])
+        return Setpoint(position_ned_m=(position[0], position[1], position[2] + 1.0)), limits, None
+    limits = (g.horizontal_speed_m_s, g.up_speed_m_s, g.down_speed_m_s, p["MPC_TILTMAX_AIR"])
+    return (Setpoint(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad), limits,
+            OffboardTarget(position_ned_m=g.position_ned_m, yaw_rad=g.yaw_rad))
