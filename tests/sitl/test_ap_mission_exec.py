@@ -151,6 +151,36 @@ def test_hold_brakes_to_a_stop_ahead() -> None:
     assert abs(ap.state.velocity_ned_m_s[0]) < 0.1
 
 
+def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
+    from sitl.autopilot.offboard import OffboardTarget
+    from sitl.autopilot.px4_params import ParamTable
+
+    params = ParamTable({"MPC_XY_VEL_MAX": 3.0, "MPC_Z_VEL_MAX_UP": 1.0, "MPC_TILTMAX_AIR": 15.0})
+    ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME, params=params)
+    while not ap.prearm_ok:
+        ap.tick(CONTROL_DT_S, 5)
+    ap.arm()
+    ap.set_mode(Mode.TAKEOFF, takeoff_alt_m=6.0)
+    climb = []
+    while ap.mode is Mode.TAKEOFF and ap.now_s < 30:
+        ap.tick(CONTROL_DT_S, 5)
+        climb.append(-ap.state.velocity_ned_m_s[2])
+    assert max(climb) == pytest.approx(1.0, abs=0.15)  # MPC_Z_VEL_MAX_UP below MPC_TKO_SPEED
+    ap.offboard_target = OffboardTarget(velocity_ned_m_s=(10.0, 0.0, 0.0))
+    ap.offboard_time_s = ap.now_s
+    ap.set_mode(Mode.OFFBOARD)
+    speeds, tilts = [], []
+    for _ in range(800):
+        ap.offboard_time_s = ap.now_s
+        ap.tick(CONTROL_DT_S, 5)
+        speeds.append(math.hypot(*ap.state.velocity_ned_m_s[:2]))
+        roll, pitch, _ = ap.euler_rad
+        tilts.append(math.degrees(math.acos(math.cos(roll) * math.cos(pitch))))
+    # MPC_XY_VEL_MAX caps a 10 m/s request (the velocity loop overshoots a little on the way)
+    assert sum(speeds[-100:]) / 100 == pytest.approx(3.0, abs=0.3) and max(speeds) < 3.0 * 1.25
+    assert max(tilts) <= 15.0 + 2.0                    # MPC_TILTMAX_AIR
+
+
 def test_auto_disarm_without_takeoff() -> None:
     ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
     while not ap.prearm_ok:
