@@ -1,0 +1,152 @@
+"""Once mavplan has chosen its vehicle (system 1, component 1), packets from any other
+system or component never steer it: a third party answers every request mavplan makes,
+at once, with HEARTBEATs, COMMAND_ACKs, mission-protocol replies and positions, and the
+upload still verifies, commands complete only on the vehicle's own ACK, and the vehicle
+state mavplan keeps comes from the vehicle alone."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from mavplan.errors import LinkError
+from mavplan.link.commands import CommandSender
+from mavplan.link.mission_client import MissionClient
+from mavplan.link.session import Session
+from mavplan.mission.model import MissionItem
+from sitl.autopilot import Sitl, SitlConfig
+
+IMPOSTORS = ((42, 1), (1, 99), (42, 99))   # another system; the vehicle's id, another part
+OFFBOARD_CUSTOM_MODE = 6 << 16             # a mode the vehicle is never put in here
+MARK_X_M = 999.0                           # position nobody but an impostor reports
+
+
+class Impostor:
+    """Answers everything the ground station sends, from the wrong ids, within microseconds
+    (it runs in the sending thread through the session's raw hook)."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.encoders = {src: mavlink2.MAVLink(None, srcSystem=src[0], srcComponent=src[1])
+                         for src in IMPOSTORS}
+        self.parser = mavlink2.MAVLink(None)
+        self.sent = 0
+        self.heard = 0          # impostor packets that reached the session's receiver
+        self.lock = threading.Lock()
+
+    def __call__(self, packet: bytes, direction: str) -> None:
+        if direction != "out":
+            if packet[0] == 0xFD and (packet[5], packet[6]) in IMPOSTORS:
+                self.heard += 1
+            return
+        with self.lock:
+            try:
+                message = self.parser.decode(bytearray(packet))
+            except mavlink2.MAVError:
+                return
+            address = ("127.0.0.1", self.session._conn.port.getsockname()[1])
+            for mav in self.encoders.values():
+                for reply in self.replies(mav, message):
+                    self.sock.sendto(bytes(reply.pack(mav)), address)
+                    self.sent += 1
+
+    @staticmethod
+    def replies(mav: Any, message: Any) -> list[Any]:
+        kind = message.get_type()
+        gcs = (message.get_srcSystem(), message.get_srcComponent())
+        out = [mav.heartbeat_encode(2, 12, 128 | 1, OFFBOARD_CUSTOM_MODE, 4),
+               mav.local_position_ned_encode(1, MARK_X_M, MARK_X_M, -MARK_X_M, 9, 9, 9)]
+        if kind == "COMMAND_LONG":
+            out += [mav.command_ack_encode(message.command, 2, 0, 0, *gcs),          # DENIED
+                    mav.command_ack_encode(message.command, 0, 0, 0, *gcs)]          # ACCEPTED
+        elif kind == "MISSION_COUNT":
+            out += [mav.mission_request_int_encode(*gcs, message.count + 5, message.mission_type),
+                    mav.mission_ack_encode(*gcs, 1, message.mission_type)]            # ERROR
+        elif kind == "MISSION_ITEM_INT":
+            out += [mav.mission_ack_encode(*gcs, 0, message.mission_type),            # early done
+                    mav.mission_request_int_encode(*gcs, 0, message.mission_type)]
+        elif kind == "MISSION_REQUEST_LIST":
+            out += [mav.mission_count_encode(*gcs, 7, message.mission_type)]
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            out += [mav.mission_item_int_encode(*gcs, message.seq, 3, 16, 0, 1, 0, 0, 0, 0,
+                                                10, 20, 99.0, message.mission_type)]
+        return out
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@contextlib.contextmanager
+def vehicle_and_gcs() -> Iterator[tuple[Sitl, Session, Impostor, list[Any]]]:
+    sitl = Sitl(SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=5.0))
+    sitl.start()
+    session = Session(f"udpout://127.0.0.1:{sitl.ports[0]}")
+    impostor = Impostor(session)
+    delivered: list[Any] = []   # what reached callbacks (vehicle state consumers)
+    try:
+        session.open()
+        session.wait_vehicle(timeout_s=5.0)
+        session.on_message(["HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_ACK", "MISSION_ACK"],
+                           delivered.append)
+        session.add_raw_hook(impostor)
+        yield sitl, session, impostor, delivered
+    finally:
+        session.close()
+        impostor.close()
+        sitl.stop()
+
+
+def items(n: int) -> list[MissionItem]:
+    return [MissionItem(seq=k, frame=3, command=22 if k == 0 else 16,
+                        x=47.397742 + 9e-5 * k, y=8.545594, z=10.0 + k) for k in range(n)]
+
+
+def assert_only_the_vehicle_was_heard(session: Session, delivered: list[Any]) -> None:
+    assert (session.vehicle.system_id, session.vehicle.component_id) == (1, 1)
+    assert delivered
+    assert {(m.get_srcSystem(), m.get_srcComponent()) for m in delivered} == {(1, 1)}
+    assert session.heartbeat.custom_mode != OFFBOARD_CUSTOM_MODE
+    position = session.latest("LOCAL_POSITION_NED")
+    assert position is None or position.x != MARK_X_M
+
+
+def test_security_upload_and_download_ignore_impostors() -> None:
+    with vehicle_and_gcs() as (sitl, session, impostor, delivered):
+        mission = items(6)
+        result = MissionClient(session).upload(mission)   # downloads and compares
+        assert result.verified and result.item_count == 6
+        with sitl.lock:
+            stored = list(sitl.autopilot.protocol.plans[0])
+        assert [(s.command, s.x, s.z) for s in stored] == \
+            [(i.command, round(i.x * 1e7), i.z) for i in mission]
+        downloaded = MissionClient(session).download()
+        assert [d.x for d in downloaded.items] == pytest.approx([i.x for i in mission], abs=1e-7)
+        assert [d.z for d in downloaded.items] == [i.z for i in mission]
+        assert impostor.sent > 100 and impostor.heard > 100
+        assert_only_the_vehicle_was_heard(session, delivered)
+
+
+def test_security_commands_complete_only_on_the_vehicles_own_ack() -> None:
+    with vehicle_and_gcs() as (sitl, session, impostor, delivered):
+        while sitl.autopilot.now_s < 0.6:      # GPS fix: arming allowed
+            session.wait_message("HEARTBEAT", timeout_s=2.0)
+        session.autopilot.arm()                 # impostors answer DENIED first: ignored
+        with sitl.lock:
+            assert sitl.autopilot.armed
+        session.autopilot.disarm()
+        # Nobody is at component 5 of the vehicle; the impostors' ACCEPTED never counts.
+        sender = CommandSender(session, timeout_s=0.2, retries=1)
+        with pytest.raises(LinkError, match="no COMMAND_ACK from 1/5 after 2 sends"):
+            sender.long(512, (148,), target_component=5)
+        with sitl.lock:
+            assert not sitl.autopilot.armed and sitl.autopilot.mode.name != "OFFBOARD"
+        assert impostor.sent > 20 and impostor.heard > 20
+        assert_only_the_vehicle_was_heard(session, delivered)
