@@ -73,7 +73,7 @@ class Autopilot:
         self._last_current_sent: tuple[int, int] = (-1, -1)
         self.telemetry_errors = 0
         self.last_telemetry_error = ""
-        # counters the tests and `status` read: what was refused or went wrong, never fatal
+        # counters of what was refused or went wrong (never fatal), for tests and diagnostics
         self.handler_errors = 0
         self.last_handler_error = ""
         self.rejected_setpoints = 0
