@@ -213,3 +213,28 @@ def test_geodesy_matches_pymap3d() -> None:
         ref = pymap3d.ned2geodetic(*ned, home.lat_deg, home.lon_deg, home.alt_m)
         assert abs(lat - ref[0]) < 1e-9 and abs(lon - ref[1]) < 1e-9 and abs(alt - ref[2]) < 1e-4
         assert math.dist(home.to_ned(lat, lon, alt), ned) < 1e-4
+
+
+def test_global_setpoints_and_legacy_mission_items_in_process() -> None:
+    rec = _Recorder()
+    ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME)
+    gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    lat, lon, _ = HOME.to_geodetic(12.0, -4.0, 0.0)
+    msg = gcs.set_position_target_global_int_encode(0, 1, 1, 6, 2552, int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                    7.0, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
+    ap.handle(mavlink2.MAVLink(None).parse_buffer(msg.pack(gcs))[0], (255, 190))
+    target = ap.offboard_target
+    assert target is not None and target.position_ned_m == pytest.approx((12.0, -4.0, -7.0), abs=0.02)
+    bad = gcs.set_position_target_global_int_encode(0, 1, 1, 1, 2552, 0, 0, 7.0, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
+    ap.handle(mavlink2.MAVLink(None).parse_buffer(bad.pack(gcs))[0], (255, 190))
+    assert ap.offboard_target is target and ap.rejected_setpoints == 1  # frame 1 is not a global frame
+
+    # legacy float MISSION_ITEM upload is accepted and stored as MISSION_ITEM_INT
+    parse = mavlink2.MAVLink(None)
+    ap.handle(parse.parse_buffer(gcs.mission_count_encode(1, 1, 1, 0).pack(gcs))[0], (255, 190))
+    item = gcs.mission_item_encode(1, 1, 0, 3, 16, 1, 1, 0.0, 1.0, 0.0, NAN, lat, lon, 9.0, 0)
+    ap.handle(parse.parse_buffer(item.pack(gcs))[0], (255, 190))
+    assert rec.of("MISSION_ACK")[-1].type == 0
+    stored = ap.protocol.plans[0][0]
+    # float32 lat/lon hold ~7 digits: the legacy message is good to ~0.5 m (why it is deprecated)
+    assert abs(stored.x - lat * 1e7) <= 50 and abs(stored.y - lon * 1e7) <= 50 and stored.z == 9.0
