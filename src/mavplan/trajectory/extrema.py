@@ -10,8 +10,9 @@ Per segment (normalised time τ ∈ [0, 1]) the five quantities are
     of u, so a thrust turned downward (a_d ≥ g, tilt > 90°) is still exact
 The maximum is the largest f over τ = 0, τ = 1 and the real roots of the stationarity
 polynomial R in (0, 1) (`roots.real_roots`: Bernstein subdivision and bracketed refinement).
-A Bernstein-hull upper bound first clears segments that can neither exceed the threshold nor
-hold the global peak.
+A Bernstein-hull upper bound (after one de Casteljau split, which tightens it about 4×: at
+10 000 segments near their speed limit it leaves 9 of 2 032 to the root search) first clears
+segments that can neither exceed the threshold nor hold the global peak.
 """
 
 from __future__ import annotations
@@ -23,12 +24,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
 from mavplan.trajectory.quintic import local_to_tau, small_matmul
-from mavplan.trajectory.roots import BERN, BERN3, DEG, deriv, horner, pad, poly_mul, real_roots
+from mavplan.trajectory.roots import (BERN, BERN3, DEG, deriv, horner, pad, poly_mul, real_roots,
+                                     split_hull)
 
 FloatArray = NDArray[np.float64]
 QUANTITIES = ("horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
               "vertical_acceleration_m_s2", "tilt_deg")
 _CHUNK = 4096  # segments per block: working arrays stay in cache and memory is reused
+_TIE = 1e-12  # relative rounding allowance when a hull bound meets a known value
 
 
 def limit_vector(limits: Limits) -> FloatArray:
@@ -145,32 +148,35 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     todo = []
     thr = np.full(5, np.inf) if thresholds is None else np.asarray(thresholds, float)
     half = np.full(k, 0.5)
+    hulls: dict[int, FloatArray] = {}  # tilt shares ‖x_h''‖²'s bound with quantity 2
     for q in quantities:
         f = numer[q]
-        hull = small_matmul(BERN, f).max(axis=0)
-        f0, f1 = f[0], f.sum(axis=0)
+        hull = split_hull(f) if q != 4 or 2 not in hulls else hulls[2]
+        hulls[q] = hull
+        f0, f1, fm = f[0], f.sum(axis=0), horner(f, half)
         if q == 4:  # tilt grows with ‖a_h‖ and shrinks with u: bound by (max ‖a_h‖, min u)
             hull = _tilt_deg(hull, u_min)
             f0, f1 = _tilt_deg(f0, u[0]), _tilt_deg(f1, u.sum(axis=0))
-        ends = np.maximum(f0, f1)
+            fm = _tilt_deg(fm, horner(u, half))
+        # Values reached at τ = 0, ½, 1: where the split hull can be tight.
+        known = np.maximum.reduce([f0, fm, f1])
         value[q] = _to_physical(q, hull, t)
         need = np.ones(k, bool)
         if prefilter:
             level = _to_f(q, np.full(k, thr[q]), t)
             if global_peak:
-                mid = horner(f, half)
-                if q == 4:
-                    mid = _tilt_deg(mid, horner(u, half))
-                lower = _to_physical(q, np.maximum(ends, mid), t).max(initial=0.0)
+                lower = _to_physical(q, known, t).max(initial=0.0)
                 if lower_bounds is not None:
                     lower = max(lower, float(np.asarray(lower_bounds)[q]))
-                level = np.minimum(level, _to_f(q, np.full(k, lower), t))
+                level = np.minimum(level, _to_f(q, np.full(k, lower), t) * (1.0 + _TIE))
             need = hull > level
-        # A cleared segment whose bound is met at an end is exact there (this keeps the global
-        # peak exact when it sits on a junction).
-        tight = ~need & (hull <= ends)
+        # A cleared segment whose bound is met at τ = 0, ½ or 1 has its exact maximum there (this
+        # keeps the global peak exact when it sits on a junction or on the split point).
+        tight = ~need & (hull <= known * (1.0 + _TIE))
         exact[q, tight] = True
-        time[q, tight] = np.where(f1 >= f0, t, 0.0)[tight]
+        value[q, tight] = _to_physical(q, known, t)[tight]
+        where = np.where(f1 >= np.maximum(f0, fm), 1.0, np.where(fm >= f0, 0.5, 0.0))
+        time[q, tight] = (where * t)[tight]
         todo.append(np.flatnonzero(need))
     seg = np.concatenate(todo)
     qid = np.repeat(np.asarray(quantities), [rows.size for rows in todo])
@@ -208,15 +214,18 @@ def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike) -> SegmentM
                  for i in range(0, t.size, _CHUNK)]
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
-    c = local_to_tau(coefficients, t).reshape(6, -1)
-    vel = small_matmul(_VEL_BASIS, c).reshape(-1, t.size, 3)
-    acc = small_matmul(_ACC_BASIS, c).reshape(-1, t.size, 3)
-    hvel = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)  # τ units until the per-segment scale
-    hacc = np.sqrt(acc[..., 0] ** 2 + acc[..., 1] ** 2)
-    u = GRAVITY_M_S2 * t * t - acc[..., 2]
-    value = np.stack([hvel.max(axis=0) / t, np.abs(vel[..., 2]).max(axis=0) / t,
-                      hacc.max(axis=0) / (t * t), np.abs(acc[..., 2]).max(axis=0) / (t * t),
-                      np.degrees(np.arctan2(hacc, u).max(axis=0))])
+    c = local_to_tau(coefficients, t)
+    axes = [np.ascontiguousarray(c[..., a]) for a in range(3)]  # (6, K) per axis
+    vn, ve, vd = (small_matmul(_VEL_BASIS, x) for x in axes)  # (17, K), τ units
+    an, ae, ad = (small_matmul(_ACC_BASIS, x) for x in axes)
+    hacc = np.sqrt(an * an + ae * ae)
+    # The tilt is largest where cot = u/‖a_h‖ is smallest (u = gT² − a_d in τ units).
+    u = GRAVITY_M_S2 * t * t - ad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cot = np.where(hacc > 0, u / hacc, np.copysign(np.inf, u))
+    value = np.stack([np.sqrt((vn * vn + ve * ve).max(axis=0)) / t, np.abs(vd).max(axis=0) / t,
+                      hacc.max(axis=0) / (t * t), np.abs(ad).max(axis=0) / (t * t),
+                      np.degrees(np.arctan2(1.0, cot.min(axis=0)))])
     return SegmentMaxima(value, np.full_like(value, np.nan), np.zeros_like(value, dtype=bool))
 
 

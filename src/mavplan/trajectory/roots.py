@@ -73,6 +73,14 @@ def _halving_matrices(n: int) -> tuple[FloatArray, FloatArray]:
 BERN = np.ascontiguousarray(bernstein_matrix(DEG).T)  # BERN @ p: Bernstein coefficients
 BERN3 = np.ascontiguousarray(bernstein_matrix(3).T)
 _LEFT, _RIGHT = (np.ascontiguousarray(m.T) for m in _halving_matrices(DEG))
+_HULL_LEFT, _HULL_RIGHT = _LEFT @ BERN, _RIGHT @ BERN  # monomial → Bernstein on each half
+
+
+def split_hull(p: FloatArray) -> FloatArray:
+    """`(M,)` upper bound on [0, 1] of ascending polynomials `(DEG+1, M)`: the largest Bernstein
+    coefficient over the two halves (one de Casteljau split; the bound's excess shrinks ~4×)."""
+    return np.maximum(small_matmul(_HULL_LEFT, p).max(axis=0),
+                      small_matmul(_HULL_RIGHT, p).max(axis=0))
 
 
 def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
