@@ -160,6 +160,8 @@ def test_degenerate_geometry_is_refused() -> None:
         build_trajectory(np.array([[0.0, 0, 0], [np.nan, 0, 0]]))
     with pytest.raises(ValueError):
         build_trajectory(points[:2], c3=0.0, jerk_weight_s2=0.0)
+    with pytest.raises(ValueError):
+        build_trajectory(points[:2], limits=Limits(vertical_speed_m_s=0.0))
 
 
 def test_holds_add_stationary_segments_and_shift_waypoint_breakpoints() -> None:

@@ -134,6 +134,9 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
     if not (c3 >= 0 and jerk_weight_s2 >= 0 and c3 + jerk_weight_s2 > 0):
         raise ValueError(f"weights must be >= 0 and not both zero (c3={c3}, "
                          f"jerk_weight_s2={jerk_weight_s2})")
+    thr = limit_vector(limits)
+    if not (np.all(np.isfinite(thr)) and np.all(thr > 0) and limits.tilt_max_deg < 90):
+        raise ValueError(f"limits must be positive and finite, tilt below 90 deg: {limits}")
     p, fixed, hold = _validate(waypoints_ned_m, fixed_velocity_ned_m_s, hold_s)
     n = p.shape[0]
     stop = (hold > 0) | np.all(fixed == 0, axis=1)
