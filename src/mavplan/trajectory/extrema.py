@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
 from mavplan.trajectory.quintic import local_to_tau, small_matmul
-from mavplan.trajectory.roots import (BERN, BERN3, DEG, deriv, horner, pad, poly_mul, real_roots,
+from mavplan.trajectory.roots import (BERN3, DEG, deriv, horner, pad, poly_mul, real_roots,
                                      split_hull)
 
 FloatArray = NDArray[np.float64]
