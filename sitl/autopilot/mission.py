@@ -26,6 +26,8 @@ GLOBAL_FRAMES = {0, 3, 5, 6}          # GLOBAL, GLOBAL_RELATIVE_ALT and their _I
 FRAME_MISSION = 2
 # Commands PX4 stores (navigator/mission item parsing); others are refused as UNSUPPORTED.
 NAV_COMMANDS = {16, 17, 18, 19, 20, 21, 22, 31, 84, 85, 93}
+# NAV commands without a position (RTL, NAV_DELAY): QGC writes them in MAV_FRAME_MISSION.
+POSITIONLESS_NAV_COMMANDS = {20, 93}
 DO_COMMANDS = {112, 113, 114, 115, 177, 178, 179, 183, 184, 189, 194, 195, 196, 197, 201,
                203, 204, 205, 206, 208, 211, 214, 530, 531, 532, 1000, 1001, 2000, 2001,
                2003, 2004, 2500, 2501, 3000, 42600}
@@ -66,7 +68,8 @@ def validate(item: MissionItem) -> int:
                RALLY: RALLY_COMMANDS}.get(item.mission_type)
     if allowed is None or item.command not in allowed:
         return UNSUPPORTED
-    positional = item.command in NAV_COMMANDS or item.mission_type != MISSION
+    positional = (item.command in NAV_COMMANDS - POSITIONLESS_NAV_COMMANDS
+                  or item.mission_type != MISSION)
     if positional and item.frame not in GLOBAL_FRAMES:
         return UNSUPPORTED_FRAME
     if not positional and item.frame not in GLOBAL_FRAMES | {FRAME_MISSION}:

@@ -130,3 +130,15 @@ def test_legacy_mission_request_is_answered_with_mission_item() -> None:
         item = gcs.recv("MISSION_ITEM", 2.0)
         assert item is not None and item.seq == 1
         assert abs(item.x - items[1]["x"] * 1e-7) < 1e-6 and abs(item.y - items[1]["y"] * 1e-7) < 1e-6
+
+
+def test_positionless_nav_items_are_accepted_in_the_mission_frame() -> None:
+    """QGC writes RTL (and NAV_DELAY) in MAV_FRAME_MISSION; PX4 stores them."""
+    from sitl.autopilot.mission import ACCEPTED, UNSUPPORTED_FRAME, MissionItem, validate
+
+    def item(command: int, frame: int) -> MissionItem:
+        return MissionItem(0, frame, command, 0, 1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0)
+
+    assert validate(item(20, 2)) == ACCEPTED       # NAV_RETURN_TO_LAUNCH
+    assert validate(item(93, 2)) == ACCEPTED       # NAV_DELAY
+    assert validate(item(16, 2)) == UNSUPPORTED_FRAME  # a waypoint needs a global frame
