@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
@@ -14,6 +15,8 @@ from mavplan.demo import SitlProcess, format_figures, run_demo, start_sitl, vehi
 from mavplan.link.fly import FlyOptions, fly_plan
 from mavplan.link.session import Session
 from mavplan.mission import load_mission
+from mavplan.mission.geodesy import geodetic_to_ned, ned_to_geodetic
+from mavplan.mission.model import GeodeticPoint
 from mavplan.plan import load_plan
 
 SPEED = 5.0
@@ -40,13 +43,15 @@ class SitlFlights:
         self.started: list[SitlProcess] = []
 
     def start(self, plan, *, speed: float = SPEED, **kwargs) -> SitlProcess:
-        sitl = start_sitl(speed=speed, home=plan.home, params=vehicle_params_for(plan), **kwargs)
+        sitl = start_sitl(speed=speed, params=vehicle_params_for(plan), **kwargs)
         self.started.append(sitl)
         return sitl
 
     def fly(self, plan, *, speed: float = SPEED, mode: str = "reference",
-            wind: tuple[float, float, float] | None = None, gusts: float = 0.0, **options):
-        sitl = self.start(plan, speed=speed, wind_ned_m_s=wind, gusts_m_s=gusts)
+            wind: tuple[float, float, float] | None = None, gusts: float = 0.0,
+            home: GeodeticPoint | None = None, **options):
+        sitl = self.start(plan, speed=speed, wind_ned_m_s=wind, gusts_m_s=gusts,
+                          home=home or plan.home)
         tlog = self.tmp_path / f"{plan.name}-{mode}-{len(self.started)}.tlog"
         try:
             with Session(sitl.url) as session:
@@ -112,9 +117,26 @@ def test_demo_flies_the_paper_mission_within_10_cm_and_writes_its_results(tmp_pa
 
 
 def test_campus_loop_is_tracked_within_10_cm_without_wind(flights, missions_dir) -> None:
+    """The vehicle's home is 5 m from the plan's: the plan is flown where it was planned."""
     speed = 6.0
     plan = compile_mission(load_mission(missions_dir / "campus_loop.waypoints"))
-    check_tracked_within_10_cm(plan, flights.fly(plan, speed=speed), speed)
+    home = plan.home
+    vehicle_home = GeodeticPoint(*ned_to_geodetic(4.0, 3.0, 0.0, home))
+    summary = flights.fly(plan, speed=speed, home=vehicle_home)
+    check_tracked_within_10_cm(plan, summary, speed)
+    # GLOBAL_POSITION_INT, taken back to the plan's home, agrees with the mapped track.
+    log = mavutil.mavlink_connection(summary.tlog_path, dialect="common")
+    fixes = []
+    while (m := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        fixes.append((m.time_boot_ms / 1000.0, m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0))
+    t, lat, lon, alt = np.asarray(fixes).T
+    north, east, down = geodetic_to_ned(lat, lon, alt, home)
+    track = summary.track
+    inside = (track[:, 0] > 0) & (track[:, 0] < plan.duration_s)
+    when = track[inside, 0] + summary.plan_start_vehicle_s
+    offset = np.hypot(np.interp(when, t, north) - track[inside, 1],
+                      np.interp(when, t, east) - track[inside, 2])
+    assert np.percentile(offset, 95) < 0.15    # GLOBAL_POSITION_INT is in 1e-7 deg (1 cm)
 
 
 def test_wind_and_gusts_reference_against_guidance(flights, tmp_path) -> None:

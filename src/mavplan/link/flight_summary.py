@@ -48,6 +48,7 @@ class FlightSummary:
     failsafes: tuple[str, ...] = ()
     replans: tuple[str, ...] = ()
     tlog_path: str | None = None
+    plan_start_vehicle_s: float = math.nan   # vehicle time (time_boot_ms / 1000) of plan t = 0
     extra: dict[str, float] = field(default_factory=dict)
     # (N, 4): plan time s, north, east, down m in the plan's frame (not in the JSON).
     track: FloatArray | None = field(default=None, repr=False, compare=False)

@@ -213,16 +213,33 @@ class _Flight:
         self.recorder.expected_modes = {self.autopilot.current_mode(), FlightMode.OFFBOARD}
         self.autopilot.start_offboard()
         self.recorder.expected_modes = {FlightMode.OFFBOARD}
+        # The plan starts at rest at its first point: get there first (the vehicle's home,
+        # where it took off, may be a few metres from the plan's).
+        start = np.add(plan.waypoints_ned_m[0], self.origin)
+        self._monitor(until_vehicle_s=self._now_vehicle_s() + self.options.takeoff_timeout_s,
+                      phase="to start", done=lambda: self._at_rest_near(start))
+        if self.outcome != "completed":
+            return
+        if not self._at_rest_near(start):
+            raise LinkError(f"the vehicle did not reach the plan's start within "
+                            f"{self.options.takeoff_timeout_s:g} s")
         self.source.start_vehicle_s = self._now_vehicle_s() + self.options.settle_s
         end = self.source.start_vehicle_s + plan.duration_s + self.options.end_settle_s
         self._monitor(until_vehicle_s=end, phase="flying")
         if self.outcome == "completed":
             self._end_action()
 
-    def _monitor(self, until_vehicle_s: float, phase: str) -> None:
-        """Watch the stream until a vehicle time; report progress; raise on trouble."""
+    def _at_rest_near(self, target: np.ndarray) -> bool:
+        here = self.session.latest("LOCAL_POSITION_NED")
+        return (math.dist((here.x, here.y, here.z), target) < self.options.takeoff_tolerance_m
+                and math.hypot(here.vx, here.vy, here.vz) < 0.3)
+
+    def _monitor(self, until_vehicle_s: float, phase: str,
+                 done: Callable[[], bool] | None = None) -> None:
+        """Watch the stream until a vehicle time (or `done()`); report progress; raise on
+        trouble."""
         next_progress = 0.0
-        while self._now_vehicle_s() < until_vehicle_s:
+        while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
             assert self.streamer is not None
             if self.restarted.is_set():
                 raise self._restart_error()
@@ -426,7 +443,7 @@ class _Flight:
         distance = float(np.linalg.norm(p - target)) if p is not None else math.nan
         error = float(np.linalg.norm(p - ref)) if p is not None else math.nan
         return FlightProgress(phase, source.segment_at(t_clamped) + 1, plan.segment_count,
-                              t, plan.duration_s, distance, error)
+                              max(t, 0.0), plan.duration_s, distance, error)
 
     def _summary(self, writer: TlogWriter | None) -> FlightSummary:
         plan, source = self.plan, self.source
@@ -454,6 +471,6 @@ class _Flight:
             vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,
             failsafes=tuple(self.recorder.failsafes),
             replans=tuple(source.replans if source else ()),
-            tlog_path=str(writer.path) if writer else None,
+            tlog_path=str(writer.path) if writer else None, plan_start_vehicle_s=start,
             extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {},
             track=np.column_stack([t[after_start], p[after_start]]))
