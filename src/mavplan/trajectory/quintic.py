@@ -76,18 +76,25 @@ def quintic_tau_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: Ar
     return small_matmul(BOUNDARY_TO_COEFFICIENTS, y.reshape(6, -1)).reshape(y.shape)
 
 
+def _powers(base: FloatArray) -> FloatArray:
+    """`(6, K)` base^0 … base^5 by repeated products (cheaper than pow)."""
+    out = np.empty((6, base.size))
+    out[0] = 1.0
+    for j in range(1, 6):
+        np.multiply(out[j - 1], base, out=out[j])
+    return out
+
+
 def tau_to_local(tau_coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
     """Ascending τ-coefficients `(6, K, 3)` → PiecewiseQuintic layout (highest power first, s)."""
     t = np.asarray(durations_s, dtype=float)
-    scale = t[None, :] ** -np.arange(6)[:, None]  # c_j / T^j
-    return (tau_coefficients * scale[:, :, None])[::-1]
+    return (tau_coefficients * _powers(1.0 / t)[:, :, None])[::-1]  # c_j / T^j
 
 
 def local_to_tau(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
     """PiecewiseQuintic coefficients `(6, K, 3)` → ascending τ-coefficients (inverse of tau_to_local)."""
     t = np.asarray(durations_s, dtype=float)
-    scale = t[None, :] ** np.arange(6)[:, None]
-    return np.asarray(coefficients, dtype=float)[::-1] * scale[:, :, None]
+    return np.asarray(coefficients, dtype=float)[::-1] * _powers(t)[:, :, None]
 
 
 def quintic_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayLike,
