@@ -6,7 +6,10 @@ with its own `time_boot_ms` (optionally K× faster than the wall clock) and time
 SET_POSITION_TARGET_LOCAL_NED it receives on its own clock. Figures per row: effective rate,
 p50/p99/max interval error and cumulative drift over the run (vehicle-clock seconds).
 
-    python bench/bench_setpoint_timing.py [--duration 10] [--speed 5]
+    python bench/bench_setpoint_timing.py [--duration 10] [--speed 5] [--load N]
+
+`--load N` runs N busy-looping processes during the measurement (a machine under full
+CPU load); the load average before and after is printed either way.
 """
 
 from __future__ import annotations
@@ -141,20 +144,35 @@ def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
     return arrivals
 
 
+def _spin() -> None:
+    while True:
+        pass
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0, help="seconds per row")
     parser.add_argument("--speed", type=float, default=5.0, help="vehicle speed of row 3")
+    parser.add_argument("--load", type=int, default=0, metavar="N",
+                        help="busy-looping processes to run meanwhile (default 0)")
     args = parser.parse_args()
     load_before = os.getloadavg()
-    rows = [("naive send(); sleep(0.02), 1x vehicle", run(1.0, args.duration, True), 1.0),
-            ("deadline on vehicle clock, 1x vehicle", run(1.0, args.duration, False), 2.0),
-            (f"deadline on vehicle clock, {args.speed:g}x vehicle",
-             run(args.speed, args.duration, False), 2.0)]
+    hogs = [mp.get_context("spawn").Process(target=_spin, daemon=True) for _ in range(args.load)]
+    for hog in hogs:
+        hog.start()
+    try:
+        rows = [("naive send(); sleep(0.02), 1x vehicle", run(1.0, args.duration, True), 1.0),
+                ("deadline on vehicle clock, 1x vehicle", run(1.0, args.duration, False), 2.0),
+                (f"deadline on vehicle clock, {args.speed:g}x vehicle",
+                 run(args.speed, args.duration, False), 2.0)]
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.join(5)
     load_after = os.getloadavg()
     print(f"setpoint stream at {RATE_HZ:g} Hz (vehicle clock), loopback UDP, "
           f"{args.duration:g} s wall per row; load average {load_before[0]:.2f} before, "
-          f"{load_after[0]:.2f} after, {os.cpu_count()} CPUs")
+          f"{load_after[0]:.2f} after, {os.cpu_count()} CPUs, {args.load} busy processes added")
     print(f"{'':42s} {'rate Hz':>9s} {'p50 ms':>7s} {'p99 ms':>7s} {'max ms':>7s} "
           f"{'drift ms':>9s} {'missed':>6s}")
     for name, arrivals, phase in rows:
