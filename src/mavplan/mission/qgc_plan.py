@@ -103,7 +103,7 @@ def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
 def _complex_items(source: Path, raw: dict, index: int, seq: int) -> list[MissionItem]:
     kind = raw.get("complexItemType")
     where = f"item {seq}"
-    if kind not in FLATTENED_COMPLEX_TYPES:
+    if not isinstance(kind, str) or kind not in FLATTENED_COMPLEX_TYPES:
         raise InputError(source, f"ComplexItem {kind!r} (mission.items[{index}]) cannot be "
                          "flown: QGC computes its path only at upload, the file holds no "
                          "waypoints (supported: survey, CorridorScan)", item=where)

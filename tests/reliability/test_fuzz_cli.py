@@ -1,0 +1,368 @@
+"""Fuzzing the command line with mutated real files: `mavplan compile` (missions from
+../shared/testdata and missions/), `export` (plan files), `upload` (up to the point it
+would need a vehicle) and `report` (slices of real tlogs).
+
+Properties, for every input: no traceback (only MavplanError reaches the user); a refusal
+is exit status 2 with exactly one stderr line that names the offending file, and the
+output folder is left exactly as it was; a success writes what it says and it reads back.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import socket
+import time
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mavplan.cli.main import main
+from mavplan.compiler import compile_mission
+from mavplan.mission import load_mission
+from mavplan.plan import load_plan, plan_to_json
+
+SECONDS_PER_EXAMPLE = 10.0   # "no hang": far above the few ms each example takes
+FUZZ = dict(deadline=None, derandomize=True, database=None,
+            suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
+                                   HealthCheck.data_too_large])
+NASTY_NUMBERS = ["nan", "NaN", "inf", "-inf", "1e400", "-1e400", "1e308", "0", "-0", "-1",
+                 "99999999999999999999999", "4294967296", "65535", "-2147483649", "0.0000001",
+                 "1e-320", "", "x", "null", "[]", "{}", "true", "\"\""]
+NASTY_JSON = [None, True, False, 0, -1, 1e308, -1e308, 2**64, -(2**63) - 1, 1e-320, "", "nan",
+              "Infinity", [], {}, [[]], [None] * 3, {"a": 1}, "x" * 300, 0.5, 65536]
+
+
+# ------------------------------------------------------------------------- running
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    """`mavplan ARGV` in-process: (exit status, stdout, stderr). Anything but a clean exit
+    (an exception escaping main) fails the test with its traceback."""
+    out, err = io.StringIO(), io.StringIO()
+    started = time.monotonic()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            status = main(argv)
+        except SystemExit as exit_:   # argparse
+            status = int(exit_.code or 0)
+    assert time.monotonic() - started < SECONDS_PER_EXAMPLE, f"mavplan {argv} took too long"
+    return status, out.getvalue(), err.getvalue()
+
+
+def snapshot(folder: Path) -> dict[str, tuple[int, int]]:
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in folder.rglob("*")} if folder.exists() else {}
+
+
+def assert_refusal(status: int, err: str, named: Path | str, out_dir: Path,
+                   before: dict[str, tuple[int, int]]) -> None:
+    lines = err.strip().splitlines()
+    assert status == 2, err
+    assert len(lines) == 1 and lines[0].startswith("mavplan: error: "), err
+    assert str(named) in lines[0], f"refusal does not name {named}: {lines[0]}"
+    assert snapshot(out_dir) == before, "a refused command wrote something"
+
+
+def fresh_dirs(root: Path) -> tuple[Path, Path]:
+    """A new (input folder, output folder) pair under `root` for one example."""
+    k = len(list(root.iterdir()))
+    src, out = root / f"in{k}", root / f"out{k}"
+    src.mkdir()
+    out.mkdir()
+    return src, out
+
+
+# ------------------------------------------------------------------------ mutations
+def _mutate_bytes(data: bytes, draw) -> bytes:
+    buf = bytearray(data)
+    for _ in range(draw(st.integers(1, 4))):
+        op = draw(st.sampled_from(["flip", "insert", "delete", "truncate", "dup_line",
+                                   "drop_line", "number", "swap_lines"]))
+        pos = draw(st.integers(0, max(len(buf) - 1, 0)))
+        if op == "flip" and buf:
+            buf[pos] ^= draw(st.integers(1, 255))
+        elif op == "insert":
+            buf[pos:pos] = draw(st.binary(min_size=1, max_size=8) |
+                                st.text(max_size=6).map(lambda t: t.encode()))
+        elif op == "delete":
+            del buf[pos:pos + draw(st.integers(1, 40))]
+        elif op == "truncate":
+            del buf[pos:]
+        else:
+            lines = bytes(buf).split(b"\n")
+            i = min(pos * len(lines) // max(len(buf), 1), len(lines) - 1)
+            if op == "dup_line":
+                lines.insert(i, lines[i])
+            elif op == "drop_line":
+                del lines[i]
+            elif op == "swap_lines":
+                j = draw(st.integers(0, len(lines) - 1))
+                lines[i], lines[j] = lines[j], lines[i]
+            else:   # replace the n-th number on the line by a nasty token
+                words = lines[i].replace(b"\t", b" \t").split(b" ")
+                numeric = [w for w, text in enumerate(words)
+                           if text.strip(b"\t,[]{}:") and text.strip(b"\t,[]{}:-+.eE0123456789") == b""]
+                if numeric:
+                    w = draw(st.sampled_from(numeric))
+                    words[w] = draw(st.sampled_from(NASTY_NUMBERS)).encode()
+                    lines[i] = b" ".join(words).replace(b" \t", b"\t")
+            buf = bytearray(b"\n".join(lines))
+    return bytes(buf)
+
+
+def _paths(tree, prefix=()):
+    yield prefix
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _paths(value, prefix + (key,))
+    elif isinstance(tree, list):
+        for index, value in enumerate(tree[:6]):
+            yield from _paths(value, prefix + (index,))
+
+
+def _mutate_tree(tree, draw):
+    """Replace, delete or duplicate one node of a parsed JSON/YAML document."""
+    tree = json.loads(json.dumps(tree, allow_nan=True))
+    paths = [p for p in _paths(tree) if p]
+    if not paths:
+        return draw(st.sampled_from(NASTY_JSON))
+    path = draw(st.sampled_from(paths))
+    parent = tree
+    for key in path[:-1]:
+        parent = parent[key]
+    op = draw(st.sampled_from(["replace", "replace", "delete", "duplicate"]))
+    if op == "replace":
+        parent[path[-1]] = draw(st.sampled_from(NASTY_JSON))
+    elif op == "delete":
+        del parent[path[-1]]
+    elif isinstance(parent, list):
+        parent.insert(path[-1], parent[path[-1]])
+    else:
+        parent[path[-1]] = [parent[path[-1]]] * 2
+    return tree
+
+
+def mutated_mission(draw, source: Path) -> bytes:
+    data = source.read_bytes()
+    if draw(st.booleans()):
+        return _mutate_bytes(data, draw)
+    if source.suffix == ".plan":
+        return json.dumps(_mutate_tree(json.loads(data), draw)).encode()
+    if source.suffix in (".yaml", ".yml"):
+        import yaml
+        return json.dumps(_mutate_tree(yaml.safe_load(data), draw)).encode()  # JSON is YAML
+    return _mutate_bytes(data, draw)
+
+
+@pytest.fixture(scope="module")
+def real_missions(testdata: Path, missions_dir: Path) -> list[Path]:
+    files = sorted(p for p in (testdata / "missions").rglob("*") if p.is_file())
+    return files + sorted(missions_dir.iterdir())
+
+
+@pytest.fixture(scope="module")
+def real_plans(missions_dir: Path) -> list[str]:
+    return [plan_to_json(compile_mission(load_mission(p))) for p in sorted(missions_dir.iterdir())]
+
+
+# ---------------------------------------------------------------------------- compile
+@settings(max_examples=120, **FUZZ)
+@given(data=st.data())
+def test_fuzz_compile_mutated_real_missions(real_missions: list[Path], tmp_path: Path,
+                                            data: st.DataObject) -> None:
+    source = data.draw(st.sampled_from(real_missions))
+    src, out = fresh_dirs(tmp_path)
+    mission = src / source.name
+    mission.write_bytes(mutated_mission(data.draw, source))
+    plan = out / "plan.json"
+    before = snapshot(out)
+    status, stdout, err = run_cli(["compile", str(mission), "-o", str(plan), "-q"])
+    if status == 0:
+        assert err == "" and stdout == ""
+        assert sorted(snapshot(out)) == ["plan.json"]
+        reloaded = load_plan(plan)
+        assert math.isfinite(reloaded.duration_s) and reloaded.duration_s > 0
+    else:
+        assert_refusal(status, err, mission, out, before)
+
+
+# ----------------------------------------------------------------------------- export
+@settings(max_examples=80, **FUZZ)
+@given(data=st.data())
+def test_fuzz_export_mutated_plan_files(real_plans: list[str], tmp_path: Path,
+                                        data: st.DataObject) -> None:
+    text = real_plans[data.draw(st.integers(0, len(real_plans) - 1), label="plan")]
+    how = data.draw(st.sampled_from(["tree", "tree", "truncate", "bytes"]))
+    if how == "tree":
+        doc = json.loads(text)
+        for _ in range(data.draw(st.integers(1, 2))):
+            doc = _mutate_tree(doc, data.draw)
+        raw = json.dumps(doc).encode()
+    elif how == "truncate":
+        raw = text.encode()[:data.draw(st.integers(0, len(text) - 1))]
+    else:
+        raw = _mutate_bytes(text.encode(), data.draw)
+    src, out = fresh_dirs(tmp_path)
+    plan = src / "p.mavplan.json"
+    plan.write_bytes(raw)
+    csv = out / "sp.csv"
+    before = snapshot(out)
+    status, stdout, err = run_cli(["export", str(plan), "--csv", str(csv), "--rate", "5"])
+    if status == 0:
+        assert sorted(snapshot(out)) == ["sp.csv"] and err == ""
+        rows = csv.read_text().splitlines()
+        assert rows[0] == "t,x,y,z,vx,vy,vz,ax,ay,az,yaw" and len(rows) >= 2
+        table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+        assert np.all(np.isfinite(table)), "a plan file that loads gave non-finite setpoints"
+        assert np.all(np.abs(table[:, 1:4]) < 1e6), "setpoints far beyond any mission"
+
+    else:
+        assert_refusal(status, err, plan, out, before)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+# ----------------------------------------------------------------------------- upload
+@settings(max_examples=30, **FUZZ)
+@given(data=st.data())
+def test_fuzz_upload_reads_files_before_any_vehicle(real_missions: list[Path], real_plans: list[str],
+                                                    tmp_path: Path, data: st.DataObject) -> None:
+    src, out = fresh_dirs(tmp_path)
+    if data.draw(st.booleans()):
+        source = data.draw(st.sampled_from(real_missions))
+        file = src / source.name
+        file.write_bytes(mutated_mission(data.draw, source))
+    else:
+        file = src / "p.mavplan.json"
+        text = real_plans[data.draw(st.integers(0, len(real_plans) - 1), label="plan")]
+        file.write_text(json.dumps(_mutate_tree(json.loads(text), data.draw)))
+    before = snapshot(src)
+    status, stdout, err = run_cli(["upload", str(file), "--connect",
+                                   f"udpin://127.0.0.1:{_free_udp_port()}", "--timeout", "0.05"])
+    if status == 2:
+        assert_refusal(status, err, file, src, {k: v for k, v in before.items()})
+    else:   # the file was fine: nobody answered, or there was nothing to send
+        lines = err.strip().splitlines()
+        assert (status, len(lines)) in ((1, 1), (0, 1)), err
+        assert "no vehicle heartbeat" in err or "nothing to upload" in err
+        assert snapshot(src) == before
+
+
+def test_fuzz_cli_help_and_argument_errors_are_clean(tmp_path: Path) -> None:
+    for argv in (["upload", "--help"], ["compile", "--help"], ["report", "--help"]):
+        status, stdout, err = run_cli(argv)
+        assert status == 0 and "usage: mavplan" in stdout and err == ""
+    for argv in (["compile"], ["export", "x.json"], ["upload", "m.yaml", "--sysid", "0"],
+                 ["export", "x", "--csv", "y", "--rate", "fast"]):
+        status, stdout, err = run_cli(argv)
+        assert status == 2 and "Traceback" not in err and ": error: " in err.strip().splitlines()[-1]
+    mission = tmp_path / "m.yaml"
+    mission.write_text("home: {lat_deg: 47, lon_deg: 8, alt_m: 400}\nwaypoints: []\n")
+    for argv, named in ((["compile", str(mission), "-o", str(tmp_path / "no" / "p.json")], "no"),
+                        (["compile", str(mission), "-o", str(tmp_path)], str(tmp_path)),
+                        (["compile", str(tmp_path / "absent.yaml"), "-o", str(tmp_path / "p.json")],
+                         "absent.yaml"),
+                        (["export", str(tmp_path), "--csv", str(tmp_path / "x.csv")], str(tmp_path)),
+                        (["report", str(tmp_path / "absent.tlog"), "-o", str(tmp_path / "r")],
+                         "absent.tlog")):
+        before = snapshot(tmp_path)
+        status, stdout, err = run_cli(argv)
+        assert_refusal(status, err, named, tmp_path, before)
+
+
+# ----------------------------------------------------------------------------- report
+@pytest.fixture(scope="module")
+def real_tlogs(testdata: Path) -> list[bytes]:
+    return [p.read_bytes() for p in sorted((testdata / "tlogs").glob("*.tlog"))]
+
+
+@settings(max_examples=40, **FUZZ)
+@given(data=st.data())
+def test_fuzz_report_on_damaged_real_tlogs(real_tlogs: list[bytes], real_plans: list[str],
+                                           tmp_path: Path, data: st.DataObject) -> None:
+    log = real_tlogs[data.draw(st.integers(0, len(real_tlogs) - 1), label="tlog")]
+    start = data.draw(st.integers(0, len(log) - 1))   # usually mid-record
+    piece = log[start:start + data.draw(st.integers(0, 60_000))]
+    if piece and data.draw(st.booleans()):
+        piece = _mutate_bytes(piece, data.draw)
+    src, out = fresh_dirs(tmp_path)
+    tlog = src / "flight.tlog"
+    tlog.write_bytes(piece)
+    argv = ["report", str(tlog), "-o", str(out / "r"), "--no-plots", "--json"]
+    bad_plan = data.draw(st.booleans())
+    if bad_plan:
+        plan = src / "p.mavplan.json"
+        text = real_plans[data.draw(st.integers(0, len(real_plans) - 1), label="plan")]
+        plan.write_text(text[:data.draw(st.integers(0, len(text) - 1))])   # a cut-off plan
+        argv += ["--plan", str(plan)]
+    before = snapshot(out)
+    status, stdout, err = run_cli(argv)
+    if bad_plan:
+        assert_refusal(status, err, plan, out, before)
+        return
+    # A damaged log is skipped over and counted, never refused.
+    assert status == 0, err
+    summary = json.loads(stdout)
+    assert summary == json.loads((out / "r" / "summary.json").read_text())
+    assert summary["link"]["records"] >= summary["link"]["good_packets"] >= 0
+    assert (out / "r" / "summary.md").is_file()
+
+
+# ------------------------------------------------------- inputs the fuzzers once broke on
+_BASE_PLAN = {"fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+              "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2,
+                          "plannedHomePosition": [47.397742, 8.545594, 488.0],
+                          "items": [{"type": "ComplexItem", "complexItemType": [],
+                                     "version": 5}]}}
+
+
+@pytest.mark.parametrize("kind", [[], {}, ["survey"], 5, None])
+def test_fuzz_found_complex_item_type_of_any_json_type(tmp_path: Path, kind) -> None:
+    doc = json.loads(json.dumps(_BASE_PLAN))
+    doc["mission"]["items"][0]["complexItemType"] = kind
+    mission = tmp_path / "m.plan"
+    mission.write_text(json.dumps(doc))
+    out = tmp_path / "out"
+    out.mkdir()
+    status, _, err = run_cli(["compile", str(mission), "-o", str(out / "p.json")])
+    assert_refusal(status, err, mission, out, {})
+    assert "ComplexItem" in err
+
+
+def _edit(doc: dict, path: tuple, value) -> dict:
+    doc = json.loads(json.dumps(doc))
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value(node[path[-1]]) if callable(value) else value
+    return doc
+
+
+@pytest.mark.parametrize("path, value, problem", [
+    (("trajectory", "coefficients", 0, 0, 0), 1e308, "position not finite"),
+    (("trajectory", "coefficients", 0, 1, 2), lambda c: c + 1e-4, "jumps between segments 1 and 2"),
+    (("trajectory", "coefficients", 5, 2, 0), lambda c: c + 3.0, "position jumps between segments"),
+    (("trajectory", "breakpoints_s", -1), 1e308, "duration"),
+    (("trajectory", "breakpoints_s", -1), lambda t: t + 50.0, "does not end"),
+    (("waypoints", 1, "time_s"), lambda t: t + 1.0, "misses waypoint"),
+    (("waypoints", -1, "hold_s"), -5.0, "holds"),
+])
+def test_fuzz_found_plan_files_whose_trajectory_is_not_their_own(
+        real_plans: list[str], tmp_path: Path, path: tuple, value, problem: str) -> None:
+    """Found by the export fuzzer: plan files with absurd or inconsistent trajectories used
+    to load and export infinite setpoints (or hang sampling a near-endless trajectory)."""
+    plan = tmp_path / "p.mavplan.json"
+    plan.write_text(json.dumps(_edit(json.loads(real_plans[0]), path, value)))
+    out = tmp_path / "out"
+    out.mkdir()
+    status, _, err = run_cli(["export", str(plan), "--csv", str(out / "x.csv")])
+    assert_refusal(status, err, plan, out, {})
+    assert problem in err
