@@ -10,6 +10,10 @@ p50/p99/max interval error and cumulative drift over the run (vehicle-clock seco
 
 `--load N` runs N busy-looping processes during the measurement (a machine under full
 CPU load); the load average before and after is printed either way.
+
+`--flights` then shows what the timing buys end to end: a short box mission flown by
+`fly_plan` against `python -m sitl` at 1x, 5x and 10x; the flown tracks, compared at equal
+plan times, are the same trajectory whatever the simulator's speed.
 """
 
 from __future__ import annotations
@@ -144,6 +148,51 @@ def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
     return arrivals
 
 
+BOX_MISSION = """
+name: timing-box
+home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}
+frame: local
+waypoints:
+  - {north_m: 0, east_m: 0, alt_m: 10}
+  - {north_m: 40, east_m: 0, alt_m: 15}
+  - {north_m: 40, east_m: 40, alt_m: 15}
+end: hold
+"""
+
+
+def flights(speeds: tuple[float, ...] = (1.0, 5.0, 10.0)) -> None:
+    """Fly the box at each simulator speed; print tracking and track-to-track differences."""
+    import tempfile
+    from pathlib import Path
+
+    from mavplan.compiler import compile_mission
+    from mavplan.demo import format_figures, start_sitl, vehicle_params_for
+    from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.link.session import Session
+    from mavplan.mission import load_mission
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "box.yaml"
+        path.write_text(BOX_MISSION)
+        plan = compile_mission(load_mission(path))
+    tracks = {}
+    for speed in speeds:
+        with start_sitl(speed=speed, home=plan.home, params=vehicle_params_for(plan)) as sitl, \
+                Session(sitl.url) as session:
+            summary = fly_plan(session, plan, FlyOptions())
+        print(f"fly at {speed:4g}x: {format_figures(summary)}")
+        tracks[speed] = summary.track
+    t = np.linspace(0.0, plan.duration_s, 1000)
+    base = tracks[speeds[0]]
+    for speed in speeds[1:]:
+        track = tracks[speed]
+        gap = np.linalg.norm(np.stack([np.interp(t, track[:, 0], track[:, i])
+                                       - np.interp(t, base[:, 0], base[:, i])
+                                       for i in (1, 2, 3)], axis=1), axis=1)
+        print(f"flown track at {speed:g}x against {speeds[0]:g}x: RMS difference "
+              f"{np.sqrt(np.mean(gap * gap)):.3f} m, max {gap.max():.3f} m")
+
+
 def _spin() -> None:
     while True:
         pass
@@ -155,6 +204,8 @@ def main() -> None:
     parser.add_argument("--speed", type=float, default=5.0, help="vehicle speed of row 3")
     parser.add_argument("--load", type=int, default=0, metavar="N",
                         help="busy-looping processes to run meanwhile (default 0)")
+    parser.add_argument("--flights", action="store_true",
+                        help="also fly a box in the simulator at 1x, 5x and 10x and compare")
     args = parser.parse_args()
     load_before = os.getloadavg()
     hogs = [mp.get_context("spawn").Process(target=_spin, daemon=True) for _ in range(args.load)]
@@ -180,6 +231,8 @@ def main() -> None:
         print(f"{name:42s} {f['rate_hz']:9.3f} {f['p50_ms']:7.3f} {f['p99_ms']:7.3f} "
               f"{f['max_ms']:7.2f} {f['drift_ms']:9.2f} {f['missed']:6d}")
     print("interval error and drift are in vehicle-clock ms; drift = elapsed - ticks x period")
+    if args.flights:
+        flights()
 
 
 if __name__ == "__main__":
