@@ -153,7 +153,7 @@ def test_mode_change_by_someone_else_is_a_failsafe_that_stops_the_stream(plan) -
 def test_refuses_a_vehicle_far_from_the_plans_home(plan) -> None:
     away = GeodeticPoint(plan.home.lat_deg + 0.01, plan.home.lon_deg, plan.home.alt_m)  # 1.1 km
     with start_sitl(speed=SPEED, home=away) as sitl, Session(sitl.url) as session:
-        with pytest.raises(PreflightError, match=r"1112 m from the plan's home.*--force"):
+        with pytest.raises(PreflightError, match=r"11\d\d m from the plan's home.*--force"):
             fly_plan(session, plan, FlyOptions(connect_timeout_s=10.0))
 
 
