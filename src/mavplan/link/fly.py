@@ -4,12 +4,14 @@ Sequence (`fly_plan`): wait for the vehicle and its telemetry; refuse to start i
 unhealthy, away from the plan's home or already flying a mission (unless forced); find
 where the plan's home lies in the vehicle's local frame; take off to the plan's first
 altitude (per-autopilot sequence in px4.py / ardupilot.py); stream the start point for the
-lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED), fly the
-plan, then end as the mission says (hold, land, RTL) and stop streaming.
+lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED), wait
+until the vehicle rests at the plan's start, fly the plan, then end as the mission says
+(hold, land, RTL) and stop streaming.
 
 Safety: Ctrl-C (KeyboardInterrupt), a lost link (no time stamps for `link_timeout_s`),
 a vehicle restart or a mode change the ground station did not ask for all stop the
-stream; on Ctrl-C the vehicle is commanded to hold (land if hold fails). The streamer
+stream; on Ctrl-C (and, briefly, on a lost link) the vehicle is commanded to hold, or to
+land if hold fails. The streamer
 never outlives its source, so a dead ground station leaves the vehicle's own offboard-loss
 failsafe in charge.
 """
