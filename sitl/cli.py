@@ -6,12 +6,15 @@ import argparse
 import signal
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
+from sitl.autopilot.defaults import DEFAULT_ENDPOINTS
 from sitl.autopilot.geo import parse_home
 from sitl.autopilot.px4_params import ParamTable
-from sitl.autopilot.server import DEFAULT_ENDPOINTS, Sitl, SitlConfig
 from sitl.autopilot.signing import SigningKeyError, load_key
-from sitl.autopilot.transport import parse_endpoint
+
+if TYPE_CHECKING:  # the server loads pymavlink: only when the simulator runs
+    from sitl.autopilot.server import SitlConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> SitlConfig:
     """Build the configuration; raises ValueError with a one-line reason on bad options."""
+    from sitl.autopilot.server import SitlConfig
+    from sitl.autopilot.transport import parse_endpoint
+
     config = SitlConfig(seed=args.seed, sysid=args.sysid, speed=args.speed)
     if args.mavlink:
         for url in args.mavlink:
@@ -65,6 +71,8 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
 
 def run(args: argparse.Namespace) -> int:
     """Run until SIGINT/SIGTERM; exit status 2 on bad options, 0 on a clean stop."""
+    from sitl.autopilot.server import Sitl
+
     try:
         config = config_from_args(args)
         sitl = Sitl(config)

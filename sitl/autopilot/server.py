@@ -21,6 +21,7 @@ from sitl.core.sim import Simulator
 from sitl.core.wind import WindParams
 
 from .autopilot import Autopilot
+from .defaults import DEFAULT_ENDPOINTS
 from .geo import Home
 from .px4_params import ParamTable
 from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
@@ -28,7 +29,6 @@ from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
 CONTROL_DT_S = 0.01          # autopilot period (100 Hz), simulated seconds
 PHYSICS_RATE_HZ = 1000.0
 MAX_LAG_S = 0.25             # wall seconds behind schedule before re-basing the pace
-DEFAULT_ENDPOINTS = ("udpout://127.0.0.1:14540", "udpout://127.0.0.1:14550")
 DEFAULT_HOME = Home(47.397742, 8.545594, 488.0)   # PX4 SITL's default home (Zurich)
 
 

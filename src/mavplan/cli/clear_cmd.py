@@ -6,8 +6,7 @@ import argparse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from mavplan.link.options import add_link_arguments
-    from mavplan.link.transfer import TYPE_CHOICES
+    from mavplan.link.options import TYPE_CHOICES, add_link_arguments
     parser = subparsers.add_parser(
         "clear", help="clear the vehicle's mission, fence or rally points",
         description="Send MISSION_CLEAR_ALL for each type and wait for the vehicle's ACK.")

@@ -7,8 +7,6 @@ import io
 import math
 from pathlib import Path
 
-import numpy as np
-
 from mavplan.errors import InputError
 
 CSV_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az,yaw"
@@ -33,6 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def plan_csv(plan, rate_hz: float | None = None) -> str:
     """The CSV text of `plan` sampled at `rate_hz` (default: the plan's stream rate)."""
+    import numpy as np
+
     s = plan.sample(rate_hz)
     table = np.column_stack([s.time_s, s.position_ned_m, s.velocity_ned_m_s,
                              s.acceleration_ned_m_s2, s.yaw_rad])

@@ -6,11 +6,13 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mavplan.errors import InputError, LinkError
-from mavplan.link.endpoints import open_connection, parse_endpoint
-from mavplan.tlog.reader import Tlog
-from mavplan.tlog.replay import progress_bar, replay
+from mavplan.link.endpoints import parse_endpoint
+
+if TYPE_CHECKING:  # the tlog reader loads pymavlink: only when the command runs
+    from mavplan.tlog.reader import Tlog
 
 PEER_WAIT_S = 30.0
 
@@ -94,6 +96,10 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavplan.link.endpoints import open_connection
+    from mavplan.tlog.reader import Tlog
+    from mavplan.tlog.replay import progress_bar, replay
+
     if not args.speed > 0:
         raise InputError(None, f"--speed must be > 0, got {args.speed}")
     tlog = Tlog.open(args.tlog, args.dialect)

@@ -6,8 +6,6 @@ import argparse
 import json
 import sys
 
-from mavplan.report.build import build_report, default_output_dir
-
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -28,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # matplotlib and pymavlink load here, not when `mavplan` starts
+    from mavplan.report.build import build_report, default_output_dir
+
     out = args.output or default_output_dir(args.tlog)
     report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots)
     if args.json:

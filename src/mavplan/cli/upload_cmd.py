@@ -33,8 +33,7 @@ class ProgressBar:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from mavplan.link.options import add_link_arguments
-    from mavplan.link.transfer import TYPE_CHOICES
+    from mavplan.link.options import TYPE_CHOICES, add_link_arguments
     parser = subparsers.add_parser(
         "upload", help="upload a plan's or mission file's items to the vehicle",
         description="Upload mission items (and fence and rally points) with the MAVLink "

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from mavplan.errors import InputError, LinkError
-from mavplan.link._mavlink import mavutil
+
+if TYPE_CHECKING:  # pymavlink is imported on first use: `mavplan --help` stays quick
+    from pymavlink import mavutil
 
 DEFAULT_ENDPOINT = "udpin://0.0.0.0:14540"
 SCHEMES = ("udpin", "udpout", "tcpout", "serial")
@@ -70,6 +73,8 @@ def parse_endpoint(url: str) -> Endpoint:
 def open_connection(endpoint: Endpoint, source_system: int, source_component: int
                     ) -> mavutil.mavfile:
     """Open the transport; an unreachable endpoint is a LinkError naming it."""
+    from mavplan.link._mavlink import mavutil
+
     try:
         if endpoint.scheme == "serial":
             return mavutil.mavlink_connection(endpoint.host, baud=endpoint.baud or 57600,

@@ -12,11 +12,17 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mavplan.errors import InputError, MavplanError
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
-from mavplan.link.session import RawHook, Session
 from mavplan.link.signing import SIGNING_KEY_ENV, load_signing_key
+
+if TYPE_CHECKING:  # the session (and pymavlink) load when a command connects, not at start-up
+    from mavplan.link.session import RawHook, Session
+
+# `--type` of upload, download and clear: one mission type or all of them.
+TYPE_CHOICES = ("mission", "fence", "rally", "all")
 
 
 def _id(text: str) -> int:
@@ -48,6 +54,8 @@ def add_link_arguments(parser: argparse.ArgumentParser, *, timeout_s: float = 10
 
 def session_from_args(args: argparse.Namespace, raw_hook: RawHook | None = None) -> Session:
     """An unopened Session from the parsed options (InputError for a bad URL or key)."""
+    from mavplan.link.session import Session
+
     endpoint = parse_endpoint(args.connect)
     key = load_signing_key(getattr(args, "signing_key", None))
     if args.timeout <= 0:

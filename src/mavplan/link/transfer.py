@@ -17,11 +17,11 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.commands import CommandSender
 from mavplan.link.mission_client import DownloadResult, MissionClient, ProgressCallback, UploadResult
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES
+from mavplan.link.options import TYPE_CHOICES  # noqa: F401  (kept importable from here)
 from mavplan.link.session import Session
 from mavplan.mission.model import GeodeticPoint, MissionItem
 
-TYPE_CODES = {"mission": 0, "fence": 1, "rally": 2}
-TYPE_CHOICES = ("mission", "fence", "rally", "all")
+TYPE_CODES = {name: code for code, name in MISSION_TYPE_NAMES.items()}
 PLAN_FORMAT_KEY = "mavplan.plan"
 
 
