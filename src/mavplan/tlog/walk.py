@@ -53,21 +53,48 @@ def _resync(buf: bytes, start: int, check_time: bool) -> int:
         pos = marker + 1
 
 
+def _record_end(buf: bytes, start: int) -> int:
+    """End of the record at `start` by its MAVLink header (its byte 8 is a start marker)."""
+    if buf[start + 8] == MAGIC_V2:
+        flags = buf[start + 10] if start + 10 < len(buf) else 0
+        return start + 20 + buf[start + 9] + (13 if flags & 1 else 0)
+    return start + 16 + buf[start + 9]
+
+
+def _epoch_timestamps(buf: bytes, candidates: int = 16) -> bool:
+    """Whether the log's timestamps are Unix times, for a buffer that does not start with
+    a plausible record (garbage first, e.g. a damaged log or a slice cut mid-record): some
+    record with a plausible time is followed by another one, or ends the buffer. One such
+    record alone proves nothing: 8 random bytes before a marker can look plausible."""
+    n = len(buf)
+    start = _resync(buf, 0, True)
+    for _ in range(candidates):
+        if start < 0:
+            return False
+        end = _record_end(buf, start) if start + 9 < n else n
+        if end >= n - 8:
+            return True
+        if buf[end + 8] in (MAGIC_V1, MAGIC_V2) and _plausible(buf, end):
+            return True
+        start = _resync(buf, start + 1, True)
+    return False
+
+
 def walk_records(buf: bytes) -> WalkResult:
     """Walk all records of a tlog held in `buf`; never raises on corrupt input."""
     n = len(buf)
     check_time = n >= 9 and buf[8] in (MAGIC_V1, MAGIC_V2) and _plausible(buf, 0)
-    if not check_time and n >= 9 and buf[8] not in (MAGIC_V1, MAGIC_V2):
-        # Garbage first: decide from the first marker whether timestamps are Unix times.
-        first = _resync(buf, 0, True)
-        check_time = first >= 0
+    if not check_time and n >= 9:
+        # Garbage first (even garbage whose byte 8 looks like a start marker): decide from
+        # the first records that look real whether timestamps are Unix times.
+        check_time = _epoch_timestamps(buf)
     offsets: list[int] = []
     append = offsets.append
     garbage = resyncs = truncated = 0
     # Top bytes of the current timestamp: while they stay the same the time is plausible
-    # without converting it (they change every 2^48 µs, about 9 years).
-    hi0 = buf[0] if n else 0
-    hi1 = buf[1] if n > 1 else 0
+    # without converting it (they change every 2^48 µs, about 9 years). They start as no
+    # byte at all, so the first record's own time is checked too.
+    hi0 = hi1 = -1
     limit = n - 16  # 8 timestamp bytes + the smallest packet (v1, empty payload)
     i = 0
     while i <= limit:
