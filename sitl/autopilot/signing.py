@@ -34,12 +34,17 @@ def _reject_unsigned(_mav: object, _msg_id: int) -> bool:
     return False
 
 
-def configure(mav: object, key: bytes, *, sign_outgoing: bool, link_id: int = 0) -> None:
-    """Enable signing on a pymavlink MAVLink object; unsigned and bad packets are dropped."""
+def configure(mav: object, key: bytes, *, sign_outgoing: bool, link_id: int = 0,
+              reset_timestamp: bool = True) -> None:
+    """Enable signing on a pymavlink MAVLink object; unsigned and bad packets are dropped.
+
+    `reset_timestamp=False` keeps the signing state's clock, for parsers sharing one state.
+    """
     signing = mav.signing  # type: ignore[attr-defined]
     signing.secret_key = key
     signing.link_id = link_id
-    signing.timestamp = int((time.time() - _EPOCH_UNIX_S) * 1e5)
+    if reset_timestamp:
+        signing.timestamp = int((time.time() - _EPOCH_UNIX_S) * 1e5)
     signing.sign_outgoing = sign_outgoing
     signing.allow_unsigned_callback = _reject_unsigned
     mav.check_signature = lambda buf, src_sys, src_comp: check_signature_strict(  # type: ignore[attr-defined]

@@ -181,12 +181,23 @@ def _reset(parser: Any) -> None:
 def make_parser_factory(signing_key: bytes | None) -> Callable[[], Any]:
     """A factory of robust pymavlink parsers (with strict signature checks when keyed)."""
 
+    # One signing state for every peer's parser: the devguide keeps the last timestamp per
+    # stream (link_id, sysid, compid), not per address, so a signed packet captured from
+    # one peer and replayed from another address is still a replay.
+    shared_signing: Any = None
+
     def make() -> Any:
+        nonlocal shared_signing
         mav = mavlink2.MAVLink(None)
         mav.robust_parsing = True
         if signing_key is not None:
             from .signing import configure
-            configure(mav, signing_key, sign_outgoing=False)
+            if shared_signing is None:
+                configure(mav, signing_key, sign_outgoing=False)
+                shared_signing = mav.signing
+            else:
+                mav.signing = shared_signing
+                configure(mav, signing_key, sign_outgoing=False, reset_timestamp=False)
         return mav
 
     return make

@@ -149,9 +149,6 @@ def test_security_replayed_arm_through_the_owners_socket_is_rejected() -> None:
         assert sitl.links[0].rx_errors >= errors_before + 3
 
 
-@pytest.mark.xfail(strict=True, reason="sitl keeps signing timestamps per UDP peer "
-                   "(transport.Peer has its own parser), so a signed packet replayed from a "
-                   "new address within a minute is accepted as a new stream and obeyed")
 def test_security_replayed_arm_from_another_address_is_rejected() -> None:
     with vehicle() as sitl, Session(f"udpout://127.0.0.1:{sitl.ports[0]}", signing_key=KEY) as gcs:
         gcs.wait_vehicle(timeout_s=5.0)
