@@ -4,37 +4,64 @@
 bisector), holds, limits and weights to `mavplan.trajectory.build.build_trajectory`,
 then adds what the Plan needs beyond the trajectory:
 
-Yaw schedule (`yaw_schedule`): the vehicle faces its direction of travel (the heading of
-the horizontal velocity, sampled at 9 points per segment wherever the horizontal speed is
-at least `min_speed_m_s`); a waypoint with a given yaw is faced from the middle of the
-incoming segment to the middle of the outgoing one (and during its hold). Keyframes are
-unwrapped (the vehicle turns the short way, no jump at ±180°) and joined by PCHIP, which
-is C1 and never overshoots; yaw is held before the first and after the last keyframe. A
-mission without horizontal motion or given yaw faces north.
+Limits: `build_trajectory` returns only a trajectory that passed its exact check (polynomial
+extrema of the final coefficients, `extrema.segment_maxima`), and its report carries those
+exact peaks. That report is the single source of truth: `compile_mission` checks the
+report's peaks against the mission's limits (cheap, `verify_limits(peaks=...)`) rather than
+solving the extrema a second time. `verify_limits` without `peaks` is the independent exact
+check for trajectories from elsewhere (e.g. `plan_from_trajectory`).
 
-Metrics (`plan_metrics`): energy ∫‖a‖²dt exactly from the coefficients; peaks exactly
-from polynomial extrema (`mavplan.trajectory.extrema`); path length ∫‖v‖dt by
-Gauss–Legendre quadrature (4 × 16 nodes per segment).
+Yaw schedule (`yaw_schedule`): the vehicle faces its direction of travel (the heading of
+the horizontal velocity, sampled at 8 points per segment and at the end wherever the
+horizontal speed is at least `min_speed_m_s`); a waypoint with a given yaw is faced from the
+middle of the incoming segment to the middle of the outgoing one (and during its hold).
+Keyframes are unwrapped (the vehicle turns the short way, no jump at ±180°) and joined by
+PCHIP, which is C1 and never overshoots; yaw is held before the first and after the last
+keyframe. A mission without horizontal motion or given yaw faces north.
+
+Metrics (`plan_metrics`): energy ∫‖a‖²dt exactly from the coefficients (the build report's,
+when given); peaks exactly from polynomial extrema (`mavplan.trajectory.extrema`); path
+length ∫‖v‖dt by Gauss–Legendre quadrature (4 × 16 nodes per segment). Sampling works on
+the normalised-time coefficients of whole blocks of segments (one small matrix product
+each), not through per-time segment lookups.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mavplan.errors import InfeasibleError, InputError
-from mavplan.mission.model import Limits, Mission
+from mavplan.mission.model import Limits, Mission, Waypoint
 from mavplan.plan import Plan, PlanMetrics, YawSchedule
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
-from mavplan.trajectory.quintic import acceleration_energy
+from mavplan.trajectory.roots import poly_mul
+from mavplan.trajectory.quintic import (acceleration_energy, local_to_tau, small_matmul,
+                                        tau_derivative_basis, tau_samples)
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
-_YAW_SAMPLES = 8  # intervals per segment for direction-of-travel keyframes
+# Gauss–Legendre on 4 sub-intervals of τ ∈ [0, 1]: (64,) nodes, weights summing to 1.
+_GL_TAU = (np.arange(4)[:, None] + 0.5 * (_GL_NODES[None, :] + 1.0)).ravel() / 4.0
+_GL_TAU_WEIGHTS = np.tile(_GL_WEIGHTS, 4)[None, :] / 8.0
+_GL_POWERS = _GL_TAU[:, None] ** np.arange(9)  # (64, 9) monomials at the nodes
+_YAW_SAMPLES = 8  # direction-of-travel keyframes per segment
+_YAW_FRACTIONS = np.arange(_YAW_SAMPLES) / _YAW_SAMPLES  # τ = 0 … 7/8; the end is added once
+_YAW_VELOCITY = tau_derivative_basis(_YAW_FRACTIONS, 1)
+_BLOCK = 4096  # segments per sampling block: working arrays stay in cache
 Peaks = dict[str, tuple[float, int]]  # quantity name → (exact peak, trajectory segment)
+
+
+def _waypoint_arrays(wps: Sequence[Waypoint]) -> NDArray[np.float64]:
+    """`(N, 6)`: north, east, down (m), speed (m/s, NaN = free), hold (s), yaw (deg, NaN)."""
+    nan = math.nan
+    return np.array([(w.position.north_m, w.position.east_m, w.position.down_m,
+                      nan if w.speed_m_s is None else w.speed_m_s, w.hold_s,
+                      nan if w.yaw_deg is None else w.yaw_deg) for w in wps], dtype=float)
 
 
 def compile_mission(mission: Mission) -> Plan:
@@ -50,12 +77,11 @@ def compile_mission(mission: Mission) -> Plan:
     wps = mission.waypoints
     if not wps:
         raise InputError(source, "no waypoints to fly", item="mission")
-    positions = np.array([w.position.as_tuple() for w in wps], dtype=float)
+    table = _waypoint_arrays(wps)
+    positions, speeds, holds = table[:, :3], table[:, 3], table[:, 4]
     if not np.all(np.isfinite(positions)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(positions), axis=1))[0])
         raise InputError(source, "waypoint position is not finite", item=_item_name(wps[bad], bad))
-    speeds = np.array([math.nan if w.speed_m_s is None else w.speed_m_s for w in wps])
-    holds = np.array([w.hold_s for w in wps], dtype=float)
     if len(wps) == 1 and holds[0] <= 0:
         raise InputError(source, "the mission has only its take-off point: no path to fly",
                          item=_item_name(wps[0], 0))
@@ -63,29 +89,36 @@ def compile_mission(mission: Mission) -> Plan:
         velocities = bisector_velocities(positions, speeds)
         trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
                                               c3=mission.weights.c3)
-        peaks = verify_limits(trajectory, mission.limits, report.motion_segment_index)
+        # The report's peaks are the exact extrema of this very trajectory (module docstring).
+        peaks = verify_limits(trajectory, mission.limits, report.motion_segment_index,
+                              peaks={name: (p.value, p.segment) for name, p in report.peaks.items()})
     except InfeasibleError as error:
         raise _located(error, mission) from None
     except ValueError as error:  # malformed arrays: a mission the model should not allow
         raise InputError(source, str(error), item="mission") from None
-    return plan_from_trajectory(mission, trajectory, report.waypoint_times_s, peaks)
+    return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
 
 
 def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
                          waypoint_times_s: NDArray[np.float64], peaks: Peaks | None = None) -> Plan:
     """The Plan of `trajectory` flying `mission`'s waypoints, arriving at `waypoint_times_s`
-    `(N,)`: yaw schedule, metrics, and the mission's metadata and items."""
+    `(N,)`: yaw schedule, metrics (peaks solved exactly unless given), and the mission's
+    metadata and items."""
+    return _plan(mission, trajectory, waypoint_times_s, _waypoint_arrays(mission.waypoints), peaks)
+
+
+def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
+          table: NDArray[np.float64], peaks: Peaks | None, energy_m2_s3: float | None = None) -> Plan:
     wps = mission.waypoints
-    positions = np.array([w.position.as_tuple() for w in wps], dtype=float)
-    holds = np.array([w.hold_s for w in wps], dtype=float)
-    yaw_deg = np.array([math.nan if w.yaw_deg is None else w.yaw_deg for w in wps])
+    positions, holds, yaw_deg = table[:, :3].copy(), table[:, 4].copy(), table[:, 5].copy()
     times = np.asarray(waypoint_times_s, dtype=float)
     source = mission.source_path
+    metrics = plan_metrics(trajectory, len(wps), mission.limits, peaks, energy_m2_s3)
     return Plan(home=mission.home, trajectory=trajectory, waypoints_ned_m=positions,
                 waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
                 waypoint_source_seq=tuple(w.source_seq for w in wps),
                 yaw=yaw_schedule(trajectory, times, holds, yaw_deg), limits=mission.limits,
-                weights=mission.weights, metrics=plan_metrics(trajectory, len(wps), mission.limits, peaks),
+                weights=mission.weights, metrics=metrics,
                 stream_rate_hz=float(mission.stream_rate_hz), end_action=mission.end_action,
                 name=mission.name, source=None if source is None else str(source),
                 autopilot=mission.autopilot, items=mission.items, not_flown=mission.not_flown,
@@ -112,6 +145,28 @@ def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
     return InfeasibleError(problem, segment=seg, limit=error.limit, source=mission.source_path)
 
 
+def _travel_headings(trajectory: PiecewiseQuintic, min_speed_m_s: float
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Times `(M,)` (strictly increasing) and headings (rad) of the horizontal velocity at
+    τ = 0, 1/8 … 7/8 of every segment and at the end, where the speed is ≥ min_speed_m_s."""
+    b = trajectory.breakpoints_s
+    dur = np.diff(b)
+    t_parts, y_parts = [], []
+    for lo in range(0, dur.size, _BLOCK):
+        d = dur[lo:lo + _BLOCK]
+        c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK, :2], d)
+        v = tau_samples(c, _YAW_VELOCITY).transpose(1, 0, 2)  # (k, 8, 2), τ units (m)
+        t = b[lo:lo + d.size, None] + d[:, None] * _YAW_FRACTIONS[None, :]
+        moving = np.hypot(v[..., 0], v[..., 1]) >= min_speed_m_s * d[:, None]
+        t_parts.append(t[moving])
+        y_parts.append(np.arctan2(v[..., 1][moving], v[..., 0][moving]))
+    end = trajectory.evaluate(b[-1:], 1)[0]
+    if math.hypot(end[0], end[1]) >= min_speed_m_s:
+        t_parts.append(b[-1:])
+        y_parts.append(np.array([math.atan2(end[1], end[0])]))
+    return np.concatenate(t_parts), np.concatenate(y_parts)
+
+
 def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
                  hold_s: NDArray[np.float64], yaw_deg: NDArray[np.float64], *,
                  min_speed_m_s: float = 0.5) -> YawSchedule:
@@ -120,11 +175,7 @@ def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.floa
     waypoint_times_s, hold_s, yaw_deg: `(N,)`; yaw_deg NaN = face the direction of travel.
     """
     b = trajectory.breakpoints_s
-    fractions = np.arange(_YAW_SAMPLES + 1) / _YAW_SAMPLES
-    t_free = (b[:-1, None] + np.diff(b)[:, None] * fractions[None, :]).ravel()
-    v = trajectory.evaluate(t_free, 1)
-    moving = np.hypot(v[:, 0], v[:, 1]) >= min_speed_m_s
-    t_free, yaw_free = t_free[moving], np.arctan2(v[moving, 1], v[moving, 0])
+    t_free, yaw_free = _travel_headings(trajectory, min_speed_m_s)
     arrive = np.asarray(waypoint_times_s, dtype=float)
     depart = arrive + np.asarray(hold_s, dtype=float)
     given = np.flatnonzero(np.isfinite(yaw_deg))
@@ -140,12 +191,14 @@ def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.floa
     held = depart[given] > arrive[given]
     t_given = np.concatenate([arrive[given], depart[given][held]])
     yaw_given = np.radians(np.concatenate([yaw_deg[given], yaw_deg[given][held]]))
-    t_all = np.concatenate([t_given, t_free])
-    y_all = np.concatenate([yaw_given, yaw_free])
-    if t_all.size == 0:
+    if t_given.size == 0 and t_free.size == 0:
         return YawSchedule(np.array([0.0]), np.array([0.0]))
-    t_key, first = np.unique(t_all, return_index=True)  # given keyframes come first: win ties
-    y_key = np.unwrap(y_all[first])
+    if t_given.size or not np.all(np.diff(t_free) > 0):
+        # Sort and merge; given keyframes come first, so they win ties.
+        t_key, first = np.unique(np.concatenate([t_given, t_free]), return_index=True)
+        y_key = np.unwrap(np.concatenate([yaw_given, yaw_free])[first])
+    else:  # travel headings alone are already strictly increasing in time
+        t_key, y_key = t_free, np.unwrap(yaw_free)
     start, end = b[0], b[-1]
     if t_key[0] > start:
         t_key, y_key = np.insert(t_key, 0, start), np.insert(y_key, 0, y_key[0])
@@ -154,18 +207,20 @@ def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.floa
     return YawSchedule(t_key, y_key)
 
 
-def path_length_m(trajectory: PiecewiseQuintic, chunk: int = 20_000) -> float:
-    """∫‖v‖dt over the trajectory by Gauss–Legendre (4 sub-intervals × 16 nodes per segment)."""
-    b = trajectory.breakpoints_s
+def path_length_m(trajectory: PiecewiseQuintic) -> float:
+    """∫‖v‖dt over the trajectory by Gauss–Legendre (4 sub-intervals × 16 nodes per segment).
+
+    In normalised time ‖v‖dt = ‖dx/dτ‖dτ, so the durations drop out; ‖dx/dτ‖² is one degree-8
+    polynomial per segment, evaluated at the 64 nodes by one small matrix product.
+    """
+    dur = trajectory.durations_s
     total = 0.0
-    sub = (np.arange(4)[:, None] + 0.5 * (_GL_NODES[None, :] + 1.0)).ravel() / 4.0  # (64,) in [0,1]
-    weights = np.tile(_GL_WEIGHTS, 4) / 8.0  # per unit duration
-    for lo in range(0, trajectory.segment_count, chunk):
-        k = np.arange(lo, min(lo + chunk, trajectory.segment_count))
-        dur = b[k + 1] - b[k]
-        t = b[k][:, None] + dur[:, None] * sub[None, :]
-        speed = np.linalg.norm(trajectory.evaluate(np.minimum(t, b[-1]), 1), axis=-1)
-        total += float(np.sum(speed @ weights * dur))
+    for lo in range(0, dur.size, _BLOCK):
+        c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK], dur[lo:lo + _BLOCK])
+        v = c[1:] * np.arange(1.0, 6.0)[:, None, None]  # (5, k, 3) ascending dx/dτ
+        squared = sum(poly_mul(v[..., a], v[..., a]) for a in range(3))  # (9, k)
+        speed = np.sqrt(np.maximum(small_matmul(_GL_POWERS, squared), 0.0))  # (64, k)
+        total += float(small_matmul(_GL_TAU_WEIGHTS, speed).sum())
     return total
 
 
@@ -184,13 +239,17 @@ def limit_peaks(trajectory: PiecewiseQuintic, limits: Limits) -> Peaks:
 
 
 def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int, limits: Limits,
-                 peaks: Peaks | None = None) -> PlanMetrics:
-    """Duration, path length, energy and exact peaks of `trajectory`."""
+                 peaks: Peaks | None = None, energy_m2_s3: float | None = None) -> PlanMetrics:
+    """Duration, path length, energy and exact peaks of `trajectory` (peaks and energy are
+    computed unless given, e.g. from `build_trajectory`'s report)."""
     peak = {name: value for name, (value, _) in (peaks or limit_peaks(trajectory, limits)).items()}
+    if energy_m2_s3 is None:
+        energy_m2_s3 = float(acceleration_energy(trajectory.coefficients,
+                                                 trajectory.durations_s).sum())
     return PlanMetrics(
         segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
         duration_s=float(trajectory.duration_s), path_length_m=path_length_m(trajectory),
-        energy_m2_s3=float(acceleration_energy(trajectory.coefficients, trajectory.durations_s).sum()),
+        energy_m2_s3=float(energy_m2_s3),
         peak_horizontal_speed_m_s=peak["horizontal_speed_m_s"],
         peak_vertical_speed_m_s=peak["vertical_speed_m_s"],
         peak_horizontal_acceleration_m_s2=peak["horizontal_acceleration_m_s2"],
@@ -202,12 +261,16 @@ def verify_limits(trajectory: PiecewiseQuintic, limits: Limits,
                   motion_segment_index: NDArray[np.intp] | None = None,
                   source: str | Path | None = None, rel_tol: float = 1e-9,
                   peaks: Peaks | None = None) -> Peaks:
-    """Independent exact check of every limit; InfeasibleError naming the segment (motion
+    """Check every limit against the exact peaks; InfeasibleError naming the segment (motion
     segment, i.e. waypoint k → k+1, when `motion_segment_index` maps them) and the limit.
-    Returns the peaks."""
+
+    Without `peaks` the peaks are solved exactly here (an independent check); with them
+    (e.g. `build_trajectory`'s report, exact for this trajectory) only compared. Returns the peaks.
+    """
     peaks = peaks or limit_peaks(trajectory, limits)
+    thresholds = limit_vector(limits)
     for q, name in enumerate(QUANTITIES):
-        limit = float(limit_vector(limits)[q])
+        limit = float(thresholds[q])
         value, seg = peaks[name]
         if value > limit * (1.0 + rel_tol):
             if motion_segment_index is not None:

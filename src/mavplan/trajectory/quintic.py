@@ -97,6 +97,23 @@ def local_to_tau(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray
     return np.asarray(coefficients, dtype=float)[::-1] * _powers(t)[:, :, None]
 
 
+def tau_derivative_basis(tau: ArrayLike, order: int) -> FloatArray:
+    """`(P, 6)` matrix B with B @ c = the `order`-th τ-derivative at the points `tau` `(P,)`
+    of ascending τ-coefficients c `(6, M)` (divide by T^order for the physical derivative)."""
+    x = np.asarray(tau, dtype=float)[:, None]
+    j = np.arange(6)
+    falling = np.ones(6)
+    for i in range(order):  # j (j-1) … (j-order+1)
+        falling = falling * (j - i)
+    return np.where(j >= order, falling * x ** np.maximum(j - order, 0), 0.0)
+
+
+def tau_samples(tau_coefficients: FloatArray, basis: FloatArray) -> FloatArray:
+    """`(P, K, A)` = basis `(P, 6)` applied to ascending τ-coefficients `(6, K, A)`."""
+    shape = (basis.shape[0],) + tau_coefficients.shape[1:]
+    return small_matmul(basis, tau_coefficients.reshape(6, -1)).reshape(shape)
+
+
 def quintic_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayLike,
                          v1: ArrayLike, a1: ArrayLike, durations_s: ArrayLike) -> FloatArray:
     """PiecewiseQuintic coefficients `(6, K, 3)` (highest power first, local time in s).
