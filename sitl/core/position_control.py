@@ -33,6 +33,29 @@ def constrain_xy(v0x: float, v0y: float, v1x: float, v1y: float, vmax: float) ->
     return v0x + s * v1x, v0y + s * v1y
 
 
+def limited_feedforward(
+    vel_sp: tuple[float, float, float], vsp: list[float], vsp_pos: list[float]
+) -> tuple[float, float, float]:
+    """The feedforward velocity (m/s, NED) that survives the speed limits.
+
+    ``vel_sp`` is the requested feedforward (NaN = none), ``vsp`` the limited velocity
+    setpoint, ``vsp_pos`` its position-P share. Horizontally the limit scales the feedforward
+    by s in [0, 1] (:func:`constrain_xy`); vertically it is clipped. What is left is never
+    larger than the request nor against it.
+    """
+    fx, fy, fz = (c if _isfinite(c) else 0.0 for c in vel_sp)
+    out_x = out_y = out_z = 0.0
+    n2 = fx * fx + fy * fy
+    if n2 > 0.0 and _isfinite(vsp[0]) and _isfinite(vsp[1]):
+        s = ((vsp[0] - vsp_pos[0]) * fx + (vsp[1] - vsp_pos[1]) * fy) / n2
+        s = min(max(s, 0.0), 1.0)
+        out_x, out_y = s * fx, s * fy
+    if fz != 0.0 and _isfinite(vsp[2]):
+        share = vsp[2] - vsp_pos[2]
+        out_z = min(max(share / fz, 0.0), 1.0) * fz
+    return out_x, out_y, out_z
+
+
 class PositionControl:
     """One position/velocity controller instance; call :meth:`update` at the position rate."""
 
@@ -116,8 +139,10 @@ class PositionControl:
         integ = (self.int_n, self.int_e, self.int_d)
         verr = [0.0, 0.0, 0.0]
         acc = [0.0, 0.0, 0.0]
-        # drag at the feedforward velocity only: drag on the P-made velocity would overshoot steps
-        vff = [c if _isfinite(c) else 0.0 for c in vel_sp]
+        # drag at the feedforward velocity only (drag on the P-made velocity would overshoot
+        # steps), and at its share of the limited setpoint: a request above MPC_XY_VEL_MAX is
+        # flown at the limit, so its drag is too
+        vff = limited_feedforward(vel_sp, vsp, vsp_pos)
         drag = self.drag_ff_lin + self.drag_ff_quad * math.sqrt(vff[0] * vff[0] + vff[1] * vff[1] + vff[2] * vff[2])
         for i in range(3):
             ev = vsp[i] - vel[i]

@@ -176,8 +176,8 @@ def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
         speeds.append(math.hypot(*ap.state.velocity_ned_m_s[:2]))
         roll, pitch, _ = ap.euler_rad
         tilts.append(math.degrees(math.acos(math.cos(roll) * math.cos(pitch))))
-    # MPC_XY_VEL_MAX caps a 10 m/s request (the velocity loop overshoots a little on the way)
-    assert sum(speeds[-100:]) / 100 == pytest.approx(3.0, abs=0.3) and max(speeds) < 3.0 * 1.25
+    # MPC_XY_VEL_MAX caps a 10 m/s request
+    assert sum(speeds[-100:]) / 100 == pytest.approx(3.0, abs=0.1) and max(speeds) < 3.0 * 1.05
     assert max(tilts) <= 15.0 + 2.0                    # MPC_TILTMAX_AIR
 
 

@@ -137,6 +137,39 @@ def test_speed_and_tilt_limits_are_settable_at_run_time() -> None:
     assert top_tilt < 16.5
 
 
+def _speed_history(request_m_s: float, steps: int) -> list[float]:
+    """Ground speed every 10 ms after a velocity request along (0.6, 0.8) under a 3 m/s limit."""
+    sim = Simulator(initial_position_ned_m=HOME, hovering=True)
+    sim.set_limits(horizontal_speed_m_s=3.0, up_speed_m_s=1.0, tilt_max_deg=15.0)
+    sim.set_setpoint(Setpoint(velocity_ned_m_s=(0.6 * request_m_s, 0.8 * request_m_s, 0.0)))
+    speeds = []
+    for _ in range(steps):
+        sim.step(10)
+        speeds.append(math.hypot(*sim.state.velocity_ned_m_s[:2]))
+    return speeds
+
+
+def test_a_request_above_the_speed_limit_is_flown_as_the_limit() -> None:
+    # The drag feedforward follows the limited setpoint: asking 10 m/s under MPC_XY_VEL_MAX 3
+    # flies exactly like asking 3 m/s (it once fed forward the drag of 10 m/s: 3.9 m/s peak).
+    over, at = _speed_history(10.0, 1500), _speed_history(3.0, 1500)
+    assert max(abs(a - b) for a, b in zip(over, at)) < 1e-6
+    assert max(over) < 3.0 * 1.05
+    assert sum(over[-100:]) / 100 == pytest.approx(3.0, abs=0.03)
+
+
+def test_a_vertical_request_above_the_climb_limit_is_flown_as_the_limit() -> None:
+    climbs = []
+    for request in (-5.0, -1.0):
+        sim = Simulator(initial_position_ned_m=HOME, hovering=True)
+        sim.set_limits(horizontal_speed_m_s=3.0, up_speed_m_s=1.0, tilt_max_deg=15.0)
+        sim.set_setpoint(Setpoint(velocity_ned_m_s=(0.0, 0.0, request)))
+        sim.run_for(6.0)
+        climbs.append(-sim.state.velocity_ned_m_s[2])
+    assert climbs[0] == pytest.approx(climbs[1], abs=1e-6)
+    assert climbs[0] == pytest.approx(1.0, abs=0.03)
+
+
 def test_take_off_from_the_ground_to_a_position() -> None:
     sim = Simulator(initial_yaw_rad=0.3)
     sim.arm()
