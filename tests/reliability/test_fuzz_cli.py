@@ -366,3 +366,30 @@ def test_fuzz_found_plan_files_whose_trajectory_is_not_their_own(
     status, _, err = run_cli(["export", str(plan), "--csv", str(out / "x.csv")])
     assert_refusal(status, err, plan, out, {})
     assert problem in err
+
+
+def test_fuzz_refusals_as_separate_processes(real_missions: list[Path], real_plans: list[str],
+                                             tmp_path: Path) -> None:
+    """The same refusals from `python -m mavplan` itself: exit 2, one line, no traceback."""
+    import subprocess
+    import sys
+    src, out = fresh_dirs(tmp_path)
+    cut = src / "cut.mavplan.json"
+    cut.write_text(real_plans[0][: len(real_plans[0]) // 2])
+    flipped = src / "flipped.waypoints"
+    flipped.write_bytes(next(p for p in real_missions if p.suffix == ".waypoints")
+                        .read_bytes().replace(b"\t16\t", b"\t1e400\t", 1))
+    binary = src / "binary.plan"
+    binary.write_bytes(bytes(range(256)) * 4)
+    runs = [(["compile", str(flipped), "-o", str(out / "p.json")], flipped),
+            (["compile", str(binary), "-o", str(out / "p.json")], binary),
+            (["export", str(cut), "--csv", str(out / "x.csv")], cut),
+            (["upload", str(cut), "--connect", "udpout://127.0.0.1:9"], cut),
+            (["report", str(src / "absent.tlog"), "-o", str(out / "r")], src / "absent.tlog")]
+    for argv, named in runs:
+        before = snapshot(out)
+        done = subprocess.run([sys.executable, "-m", "mavplan", *argv], capture_output=True,
+                              text=True, timeout=60)
+        assert "Traceback" not in done.stderr
+        assert_refusal(done.returncode, done.stderr, named, out, before)
+        assert done.stdout == ""
