@@ -13,9 +13,10 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
-import pymap3d
 from pymavlink import mavutil
 
+from mavplan.mission.geodesy import geodetic_to_ned
+from mavplan.mission.model import GeodeticPoint
 from mavplan.tlog.reader import MessageArrays, ScanStats, Tlog
 
 COMP_AUTOPILOT = 1
@@ -125,7 +126,7 @@ def _track(tlog: Tlog, sysid: int | None, compid: int | None, t0: int) -> Track:
             k = int(np.searchsorted(gpi.time_us, fixed[0])) if fixed.size else 0
             k = k if k < lat.size else 0
             origin = (float(lat[k]), float(lon[k]), float(alt[k]))
-        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, *origin)
+        n, e, d = geodetic_to_ned(lat, lon, alt, GeodeticPoint(*origin))  # the mission frame
         vel = np.stack([gpi["vx"], gpi["vy"], gpi["vz"]], axis=1) * 0.01
         return Track((gpi.time_us - t0) * 1e-6, np.stack([n, e, d], axis=1), vel,
                      gpi["relative_alt"] * 1e-3, tuple(float(x) for x in origin),

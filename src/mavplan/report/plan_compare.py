@@ -18,9 +18,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pymap3d
 from scipy.optimize import minimize_scalar
 
+# The same measures `mavplan fly` reports at the end of a flight, so the two agree.
+from mavplan.link.flight_summary import tracking_errors, waypoint_misses
+from mavplan.mission.geodesy import geodetic_to_ned
 from mavplan.report.flight import Flight
 
 POSITION_IGNORED = 0b111  # type_mask bits: x, y, z ignored
@@ -51,39 +53,6 @@ class PlanComparison:
                 "waypoint_miss_m": list(self.waypoint_miss_m),
                 "max_waypoint_miss_m": max((m for m in self.waypoint_miss_m
                                             if math.isfinite(m)), default=math.nan)}
-
-
-def closest_approach_m(track_ned_m: np.ndarray, point_ned_m: np.ndarray) -> float:
-    """Distance (m) from a point (3,) to the polyline through track (k, 3); inf if empty.
-
-    Measured to the segments between samples, so sample spacing does not inflate it."""
-    if len(track_ned_m) == 0:
-        return math.inf
-    if len(track_ned_m) == 1:
-        return float(np.linalg.norm(track_ned_m[0] - point_ned_m))
-    a, ab = track_ned_m[:-1], np.diff(track_ned_m, axis=0)
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    along = np.einsum("ij,ij->i", point_ned_m - a, ab)
-    s = np.clip(np.divide(along, length2, out=np.zeros_like(along), where=length2 > 0), 0, 1)
-    return float(np.min(np.linalg.norm(a + s[:, None] * ab - point_ned_m, axis=1)))
-
-
-def waypoint_misses(plan_t_s: np.ndarray, flown_ned_m: np.ndarray, waypoints_ned_m: np.ndarray,
-                    waypoint_times_s: np.ndarray) -> tuple[float, ...]:
-    """Closest approach (m) of the flown track to each waypoint (W, 3), searched only within
-    the waypoint's time window (halfway to the neighbouring waypoints' times), so a path that
-    crosses itself is not credited with another pass; inf = no sample in the window."""
-    tw = np.asarray(waypoint_times_s, dtype=float)
-    edges = np.concatenate([[-np.inf], 0.5 * (tw[1:] + tw[:-1]), [np.inf]])
-    out = []
-    for i, point in enumerate(np.asarray(waypoints_ned_m, dtype=float)):
-        inside = np.flatnonzero((plan_t_s >= edges[i]) & (plan_t_s <= edges[i + 1]))
-        if inside.size == 0:
-            out.append(math.inf)
-            continue
-        lo, hi = max(int(inside[0]) - 1, 0), min(int(inside[-1]) + 2, len(plan_t_s))
-        out.append(closest_approach_m(flown_ned_m[lo:hi], point))
-    return tuple(out)
 
 
 def _best_start(cost: Any, lo: float, hi: float, step: float, coarse: Any = None) -> float:
@@ -123,9 +92,8 @@ def _flown_in_plan_frame(flight: Flight, plan: Any) -> tuple[np.ndarray, np.ndar
     track = flight.track
     if track.geodetic is None:
         return track.t_s, track.position_ned_m
-    h = plan.home
-    n, e, _ = pymap3d.geodetic2ned(track.geodetic[:, 0], track.geodetic[:, 1],
-                                   track.geodetic[:, 2], h.lat_deg, h.lon_deg, h.alt_m)
+    n, e, _ = geodetic_to_ned(track.geodetic[:, 0], track.geodetic[:, 1], track.geodetic[:, 2],
+                              plan.home)
     return track.t_s, np.stack([n, e, -track.altitude_rel_m], axis=1)
 
 
@@ -162,7 +130,7 @@ def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
         plan_t = t - t0
         how = "track fit"
     inside = (plan_t >= 0) & (plan_t <= plan.duration_s)
-    errors = np.linalg.norm(flown[inside] - plan.evaluate(plan_t[inside], 0), axis=1)
+    errors = tracking_errors(plan_t[inside], flown[inside], lambda ts: plan.evaluate(ts, 0))
     misses = waypoint_misses(plan_t, flown, plan.waypoints_ned_m, plan.waypoint_times_s)
     accel = (np.gradient(velocity, plan_t, axis=0) if plan_t.size > 2
              else np.zeros((plan_t.size, 3)))
