@@ -5,10 +5,15 @@
 
 Impairments, per direction (`Impairment`): uniform loss, bursty loss (Gilbert-Elliott:
 a good and a bad state with their own loss rates), duplication, reordering (a packet is
-held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter.
-`cut(seconds)` drops everything in both directions for that long. All randomness comes
-from one seeded `random.Random`, so the drop pattern depends only on the seed and the
-packet order.
+held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter, and a
+bandwidth cap (bytes per second; packets queue behind each other and are dropped when the
+queue holds more than `max_backlog_s` of traffic). `cut(seconds)` drops everything in both
+directions for that long. All randomness comes from one seeded `random.Random`, so the drop
+pattern depends only on the seed and the packet order.
+
+With `record=True` every datagram is logged (`PacketRecord`: wall time, direction, MAVLink
+message ids, whether it was forwarded), and `cuts` lists the (start, end) wall times of
+each cut, so tests can check what a ground station sent during and after a cut.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ class Impairment:
     latency_s: float = 0.0
     jitter_s: float = 0.0
     reorder_delay_s: float = 0.03   # extra delay of a reordered packet
+    bandwidth_bytes_s: float = 0.0  # 0: unlimited
+    max_backlog_s: float = 1.0      # with a bandwidth cap: drop when the queue is longer
 
 
 @dataclass
@@ -43,14 +50,48 @@ class DirectionStats:
     dropped: int = 0
     duplicated: int = 0
     reordered: int = 0
+    throttled: int = 0   # dropped by the bandwidth cap (also counted in `dropped`)
     sent: int = 0
+
+
+@dataclass(frozen=True)
+class PacketRecord:
+    """One datagram seen by the relay (wall time from time.monotonic())."""
+
+    wall_s: float
+    direction: str                  # "up" (GCS → vehicle) or "down"
+    message_ids: tuple[int, ...]    # MAVLink message ids of the packets in the datagram
+    system_id: int                  # sender's system id of the first packet (-1: unknown)
+    forwarded: bool                 # False when dropped (loss, cut, bandwidth cap)
+
+
+def mavlink_ids(datagram: bytes) -> tuple[tuple[int, ...], int]:
+    """(message ids, first sender system id) of the MAVLink 1/2 packets in a datagram."""
+    ids: list[int] = []
+    system_id = -1
+    i = 0
+    while i + 8 <= len(datagram):
+        magic, length = datagram[i], datagram[i + 1]
+        if magic == 0xFD and i + 10 <= len(datagram):
+            signed = datagram[i + 2] & 0x01
+            msgid = datagram[i + 7] | datagram[i + 8] << 8 | datagram[i + 9] << 16
+            sysid, size = datagram[i + 5], 12 + length + (13 if signed else 0)
+        elif magic == 0xFE:
+            msgid, sysid, size = datagram[i + 5], datagram[i + 3], 8 + length
+        else:
+            break
+        ids.append(msgid)
+        if system_id < 0:
+            system_id = sysid
+        i += size
+    return tuple(ids), system_id
 
 
 class LossyRelay:
     """Relay between a GCS (sends to `front_port`) and a UDP vehicle at `vehicle_addr`."""
 
     def __init__(self, vehicle_addr: tuple[str, int], *, up: Impairment | None = None,
-                 down: Impairment | None = None, seed: int = 0) -> None:
+                 down: Impairment | None = None, seed: int = 0, record: bool = False) -> None:
         self.vehicle_addr = vehicle_addr
         self.up = up or Impairment()      # GCS → vehicle
         self.down = down or Impairment()  # vehicle → GCS
@@ -66,6 +107,10 @@ class LossyRelay:
         self._queue: list[tuple[float, int, str, bytes]] = []
         self._counter = 0
         self._cut_until = 0.0
+        self._link_free_at = {"up": 0.0, "down": 0.0}   # bandwidth cap: when the wire is idle
+        self.record = record
+        self.log: list[PacketRecord] = []
+        self.cuts: list[tuple[float, float]] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="lossy-relay", daemon=True)
@@ -87,17 +132,30 @@ class LossyRelay:
     def cut(self, duration_s: float) -> None:
         """Drop every packet, both ways, for the next `duration_s` seconds."""
         with self._lock:
-            self._cut_until = time.monotonic() + duration_s
+            now = time.monotonic()
+            self._cut_until = now + duration_s
+            self.cuts.append((now, now + duration_s))
+
+    def retarget(self, vehicle_addr: tuple[str, int]) -> None:
+        """Forward the uplink to another vehicle address from now on."""
+        with self._lock:
+            self.vehicle_addr = vehicle_addr
 
     # ------------------------------------------------------------------
     def _impair(self, direction: str, packet: bytes, now: float) -> None:
+        forwarded = self._impair_one(direction, packet, now)
+        if self.record:
+            ids, system_id = mavlink_ids(packet)
+            self.log.append(PacketRecord(now, direction, ids, system_id, forwarded))
+
+    def _impair_one(self, direction: str, packet: bytes, now: float) -> bool:
         rule = self.up if direction == "up" else self.down
         stats = self.stats[direction]
         stats.received += 1
         rng = self._rng
         if now < self._cut_until:
             stats.dropped += 1
-            return
+            return False
         if rule.burst_enter > 0:
             if self._bad[direction]:
                 self._bad[direction] = rng.random() >= rule.burst_exit
@@ -106,25 +164,37 @@ class LossyRelay:
         loss = rule.burst_loss if self._bad[direction] else rule.loss
         if rng.random() < loss:
             stats.dropped += 1
-            return
+            return False
         copies = [packet]
         if rng.random() < rule.duplicate:
             copies.append(packet)
             stats.duplicated += 1
+        queued = False
         for copy in copies:
             delay = rule.latency_s + (rng.uniform(0, rule.jitter_s) if rule.jitter_s else 0.0)
             if rng.random() < rule.reorder:
                 delay += rule.reorder_delay_s   # packets sent after it overtake it
                 stats.reordered += 1
+            if rule.bandwidth_bytes_s > 0:
+                # The packet goes on the wire once the ones before it have left.
+                start = max(now, self._link_free_at[direction])
+                if start - now > rule.max_backlog_s:
+                    stats.throttled += 1
+                    stats.dropped += 1
+                    continue
+                self._link_free_at[direction] = start + len(copy) / rule.bandwidth_bytes_s
+                delay += self._link_free_at[direction] - now
             self._counter += 1
             heapq.heappush(self._queue, (now + delay, self._counter, direction, copy))
+            queued = True
+        return queued
 
     def _flush(self, now: float) -> None:
         while self._queue and self._queue[0][0] <= now:
             _, _, direction, packet = heapq.heappop(self._queue)
             try:
                 if direction == "up":
-                    self._back.sendto(packet, self.vehicle_addr)
+                    self._back.sendto(packet, self.vehicle_addr)  # as of now (retarget)
                 elif self._gcs_addr is not None:
                     self._front.sendto(packet, self._gcs_addr)
                 else:
