@@ -1,0 +1,73 @@
+"""Fault injection: each campaign scenario of bench/reliability.py, once or twice, seeded.
+
+The bench runs each scenario 20+ times for the published table; these runs check the same
+properties on fixed seeds: nothing lost, the figures sane."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+import reliability  # noqa: E402
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_200_item_mission_under_30_percent_loss_is_whole_or_refused(seed, tmp_path) -> None:
+    result = reliability.mission_transfer(seed, tmp_path)
+    print(f"\nseed {seed}: {result.detail} {result.figures}")
+    assert result.lost == [] and result.passed
+    if result.figures["failed_cleanly"]:
+        assert "after 5 retries" in result.detail
+    else:
+        assert result.detail.startswith("vehicle holds the new mission; uploaded, verified")
+    assert result.figures["dropped"] > 100
+
+
+def test_fly_under_loss_and_latency_completes_with_tracking_error(tmp_path) -> None:
+    result = reliability.fly_lossy(3, tmp_path)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert result.detail.startswith("completed: plan flown")
+    # 50 ms of delay at up to 8 m/s: within a metre, never zero
+    assert 0.0 < result.figures["rms_m"] < 1.0
+    assert result.figures["dropped"] > 50
+
+
+def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path) -> None:
+    result = reliability.link_cut(4, tmp_path)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert "link lost" in result.detail or "failsafe" in result.detail
+    assert result.figures["blind_setpoints"] == 0
+    # COM_OF_LOSS_T is 1 s: the failsafe acts about then; streaming stops within the
+    # 1.5 s link timeout plus a tick or two, before the 3 s cut ends
+    assert 0.9 <= result.figures["failsafe_s"] <= 1.6
+    assert result.figures["stopped_s"] < 3.0
+
+
+def test_killed_ground_station_leaves_a_landed_vehicle_and_a_whole_tlog(tmp_path) -> None:
+    result = reliability.gcs_killed(5, tmp_path)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert 0.9 <= result.figures["failsafe_s"] <= 1.6
+    assert result.figures["records"] > 200
+
+
+def test_vehicle_restart_is_reported_and_stops_the_flight(tmp_path) -> None:
+    result = reliability.vehicle_restart(6, tmp_path)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert "time_boot_ms went back" in result.detail
+
+
+def test_table_lists_every_run_and_what_was_lost() -> None:
+    ok = reliability.RunResult(7, True, figures={"rms_m": 0.2, "max_m": 0.4})
+    bad = reliability.RunResult(8, False, ["flight link lost"], figures={"rms_m": 0.3})
+    text = reliability.table({"lossy": [ok, bad]}, "python bench/reliability.py --runs 2")
+    row = text.splitlines()[2]
+    assert row.startswith("| `fly` under loss and latency |") and "| 2 | 1 |" in row
+    assert "seed 8: flight link lost" in row and "| 7, 8 |" in row
+    assert text.rstrip().endswith("`python bench/reliability.py --runs 2`.")
