@@ -111,7 +111,12 @@ class MissionClient:
                                                    .items)):
                 raise
         if verify:
-            stored = self.download(mission_type=mission_type)
+            try:
+                stored = self.download(mission_type=mission_type)
+            except LinkError as error:
+                # The vehicle accepted the upload; only reading it back failed.
+                raise LinkError(f"{kind} upload accepted by the vehicle but not verified: "
+                                f"{error}") from None
             problems = differences(own, list(stored.items))
             if problems:
                 raise LinkError(f"{kind} upload verification failed: " + "; ".join(problems[:3])
