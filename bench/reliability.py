@@ -514,6 +514,12 @@ SCENARIOS: dict[str, Scenario] = {
                     f"{sum(1 for r in rs if r.figures.get('failed_cleanly'))} failed with a "
                     f"clear error; upload median {_median(rs, 'upload_s'):.1f} s, download "
                     f"{_median(rs, 'download_s'):.1f} s")),
+    "clean": Scenario(
+        "`fly` on a clean link (baseline)",
+        "relay in the path, no loss, no added latency, 5x",
+        lambda seed, work: fly_lossy(seed, work, loss=0.0, latency_s=0.0, jitter_s=0.0),
+        lambda rs: (f"tracking error RMS median {_median(rs, 'rms_m'):.3f} m, worst max "
+                    f"{_largest(rs, 'max_m'):.3f} m")),
     "lossy": Scenario(
         "`fly` under loss and latency",
         "10 % loss each way, latency 50 ± 20 ms of vehicle time (10 ± 4 ms wall at 5x)",
