@@ -21,12 +21,8 @@ from mavplan.mission import load_mission
 @pytest.fixture
 def sitl_url() -> Iterator[str]:
     server = pytest.importorskip("sitl.autopilot.server")
-    vehicle = server.Sitl(server.SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=1.0))
-    vehicle.start()
-    try:
+    with server.Sitl(server.SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         yield f"udpout://127.0.0.1:{vehicle.ports[0]}"
-    finally:
-        vehicle.stop()
 
 
 def test_upload_then_download_round_trip_against_sitl(sitl_url: str, missions_dir: Path,
@@ -53,27 +49,19 @@ def test_udpin_finds_a_sitl_that_sends_to_us() -> None:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
     with Session(f"udpin://127.0.0.1:{port}") as session:
-        vehicle = server.Sitl(server.SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"]))
-        vehicle.start()
-        try:
+        with server.Sitl(server.SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"])):
             assert session.wait_vehicle(timeout_s=5.0).autopilot == 12
             MissionClient(session).upload(survey(5)[:-1])   # replies reach the sender
-        finally:
-            vehicle.stop()
 
 
 def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
     server = pytest.importorskip("sitl.autopilot.server")
-    vehicle = server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0))
-    vehicle.start()
-    try:
+    with server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         with Session(f"tcpout://127.0.0.1:{vehicle.ports[0]}") as session:
             found = session.wait_vehicle(timeout_s=5.0)
             assert found.autopilot == 12
             MissionClient(session).upload(survey(6)[:-1])
             assert len(MissionClient(session).download().items) == 5
-    finally:
-        vehicle.stop()
 
 
 def test_signed_tcp_session_survives_a_vehicle_restart() -> None:

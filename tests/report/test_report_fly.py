@@ -37,12 +37,9 @@ def flown(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-
     (folder / "box.yaml").write_text(BOX)
     plan = compile_mission(load_mission(folder / "box.yaml"))
     save_plan(plan, folder / "box.mavplan.json")
-    sitl = start_sitl(speed=8.0, home=plan.home, params=vehicle_params_for(plan))
-    try:
+    with start_sitl(speed=8.0, home=plan.home, params=vehicle_params_for(plan)) as sitl:
         with Session(sitl.url) as session:
             summary = fly_plan(session, plan, FlyOptions(tlog_path=folder / "box.tlog"))
-    finally:
-        sitl.stop()
     return folder, plan, summary
 
 

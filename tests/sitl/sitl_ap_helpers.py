@@ -14,12 +14,8 @@ from sitl.autopilot import Sitl, SitlConfig
 def running_sitl(**config: Any) -> Iterator[Sitl]:
     """A vehicle on udpin://127.0.0.1:<free port> (unless endpoints given), always stopped."""
     config.setdefault("endpoints", ["udpin://127.0.0.1:0"])
-    sitl = Sitl(SitlConfig(**config))
-    sitl.start()
-    try:
+    with Sitl(SitlConfig(**config)) as sitl:
         yield sitl
-    finally:
-        sitl.stop()
 
 
 def wait_until(predicate: Callable[[], Any], timeout_s: float, step_s: float = 0.02) -> Any:
