@@ -1,20 +1,26 @@
-"""Benchmark: trajectory building with exact limit checks, beside baselines run in the same process.
+"""Benchmark: mission compilation with exact limit checks, beside baselines run in the same process.
 
-Part 1, scaling: `build_trajectory` (junction solve + exact extrema + time stretching) on
-10 … 100 000 seeded random waypoints, beside
+Part 1, scaling, on 10 … 100 000 seeded random waypoints:
+  * headline: `compile_mission` — Mission → Plan with every limit verified exactly (junction
+    solve, time stretching, exact polynomial extrema, yaw schedule, metrics), the work behind
+    `mavplan compile`;
+  * `build_trajectory` alone (the trajectory and its exact limit check);
   * scipy `make_interp_spline(k=5)` through the same points at mavplan's waypoint times
-    (clamped end derivatives: the min-jerk curve, no limit checks), and
+    (clamped end derivatives: the min-jerk curve, no limit checks);
   * ruckig segment by segment (current → target position/velocity/acceleration per segment,
     targets = mavplan's junction states; never `intermediate_positions`).
 Part 2, example missions (missions/): duration and energy ∫‖a‖²dt of mavplan's plan against the
 ruckig chain run at the same segment durations (`minimum_duration`) through the same junction
 states, and against make_interp_spline(k=5) at the same waypoint times.
 
-Prints medians of repeated runs and ratios; asserts nothing. Run: python bench/bench_compile.py
+Prints medians of repeated runs (wall clock and process CPU), ratios from CPU time, then the
+scaling table again as Markdown for the README with the load average; asserts nothing.
+Run: python bench/bench_compile.py
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -26,7 +32,7 @@ from scipy.interpolate import make_interp_spline
 from mavplan.mission.model import Limits
 from mavplan.trajectory import DEFAULT_JERK_WEIGHT_S2, bisector_velocities, build_trajectory
 from mavplan.trajectory.junctions import solve_quintics
-from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
+from mavplan.trajectory.extrema import limit_vector, segment_maxima
 from mavplan.trajectory.quintic import acceleration_energy, energies
 
 try:
@@ -108,34 +114,74 @@ def junction_states(points: np.ndarray, report) -> tuple[np.ndarray, np.ndarray,
     return points, report.junction_velocity_ned_m_s, report.junction_acceleration_ned_m_s2
 
 
-def part_scaling() -> None:
-    print("Part 1: build with exact limit checks, ms per run (median; wall clock / process CPU)")
-    print(f"{'N':>7} {'mavplan':>15} {'rounds':>6} {'spline k=5':>13} {'ruckig chain':>15}"
-          f" {'mav/spline':>10} {'mav/ruckig':>10} {'growth/decade':>13}")
-    previous = None
+def random_mission(points: np.ndarray):
+    """A Mission flying `points` (local NED) with the bench limits and default weights."""
+    from mavplan.mission.model import GeodeticPoint, Mission, PositionNed, Waypoint
+
+    return Mission(home=GeodeticPoint(47.397742, 8.545594, 488.0), limits=LIMITS,
+                   waypoints=tuple(Waypoint(PositionNed(*row)) for row in points.tolist()),
+                   name=f"random {len(points)}")
+
+
+def part_scaling() -> list[dict]:
+    """Print the scaling table; return its rows for the Markdown summary."""
+    from mavplan.compiler import compile_mission
+
+    print("Part 1: compile with exact limit checks, ms per run (median; wall clock / process CPU)")
+    print(f"{'N':>7} {'compile_mission':>15} {'build_traj':>15} {'rounds':>6} {'spline k=5':>13}"
+          f" {'ruckig chain':>15} {'cmp/ruckig':>10} {'cmp/spline':>10} {'growth/decade':>13}")
+    rows, previous = [], None
     for n in (10, 100, 1_000, 10_000, 100_000):
         points = random_waypoints(n, seed=n)
+        mission = random_mission(points)
         repeats = 9 if n <= 1_000 else (7 if n <= 10_000 else 3)
-        traj, report = build_trajectory(points, limits=LIMITS)  # warm-up and states
-        mav = median_ms(lambda: build_trajectory(points, limits=LIMITS), repeats)
+        plan = compile_mission(mission)  # warm-up
+        traj, report = build_trajectory(points, limits=LIMITS)
+        full = median_ms(lambda: compile_mission(mission), repeats)
+        build = median_ms(lambda: build_trajectory(points, limits=LIMITS), repeats)
         times = report.waypoint_times_s
         spl = median_ms(lambda: spline_through(points, times), repeats)
+        ruck = None
         if Ruckig is not None:
             states = junction_states(points, report)
             ruck = median_ms(lambda: ruckig_chain(states, LIMITS), 1 if n >= 100_000 else 3)
-            ruck_text, ratio_r = f"{ruck[0]:7.1f}/{ruck[1]:7.1f}", f"{mav[1] / ruck[1]:10.2f}"
-        else:
-            ruck_text, ratio_r = f"{'n/a':>15}", f"{'n/a':>10}"
-        growth = "" if previous is None else f"{mav[1] / previous:13.1f}"
-        print(f"{n:7d} {mav[0]:7.1f}/{mav[1]:7.1f} {report.rounds:6d} {spl[0]:6.1f}/{spl[1]:6.1f}"
-              f" {ruck_text} {mav[1] / spl[1]:10.2f} {ratio_r} {growth}")
-        previous = mav[1]
-        worst = max(report.peaks[q].value / report.peaks[q].limit for q in QUANTITIES)
-        if worst > 1.0:
+        ruck_text = f"{'n/a':>15}" if ruck is None else f"{ruck[0]:7.1f}/{ruck[1]:7.1f}"
+        ratio_r = f"{'n/a':>10}" if ruck is None else f"{full[1] / ruck[1]:10.2f}"
+        growth = None if previous is None else full[1] / previous
+        print(f"{n:7d} {full[0]:7.1f}/{full[1]:7.1f} {build[0]:7.1f}/{build[1]:7.1f} "
+              f"{report.rounds:6d} {spl[0]:6.1f}/{spl[1]:6.1f} {ruck_text} {ratio_r} "
+              f"{full[1] / spl[1]:10.2f} {'' if growth is None else f'{growth:13.1f}'}")
+        previous = full[1]
+        margins = plan.metrics.margins(plan.limits)
+        worst = max(peak / limit for peak, limit, _ in margins.values())
+        if worst > 1.0 + 1e-9:
             print(f"        LIMIT VIOLATED: peak/limit {worst:.6f}")
+        rows.append(dict(n=n, compile=full, build=build, rounds=report.rounds, spline=spl,
+                         ruckig=ruck, growth=growth, worst=worst))
     print("  ratios and growth from CPU time; spline: no limit checks; ruckig: per-axis box "
           "limits, one call per segment")
     print()
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The scaling table as Markdown (CPU ms, wall clock in brackets) with the load average."""
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    lines = [f"CPU ms per run, median (wall clock ms in brackets); {os.cpu_count()} cores, "
+             f"load average {load} at the end of the run; `python bench/bench_compile.py`",
+             "",
+             "| waypoints | compile (Mission → Plan, limits verified) | build_trajectory | "
+             "make_interp_spline k=5 | ruckig chain | compile / ruckig | growth per decade | "
+             "peak / limit |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        cell = lambda m: "n/a" if m is None else f"{m[1]:.1f} ({m[0]:.1f})"
+        ratio = "n/a" if r["ruckig"] is None else f"{r['compile'][1] / r['ruckig'][1]:.2f}"
+        growth = "" if r["growth"] is None else f"{r['growth']:.1f}×"
+        lines.append(f"| {r['n']:,} | {cell(r['compile'])} | {cell(r['build'])} | "
+                     f"{cell(r['spline'])} | {cell(r['ruckig'])} | {ratio} | {growth} | "
+                     f"{r['worst']:.6f} |")
+    return "\n".join(lines)
 
 
 def _missions() -> list[tuple[str, object, object]]:
@@ -246,8 +292,10 @@ def _spline_pieces(spline) -> tuple[np.ndarray, np.ndarray]:
 def main() -> int:
     print(f"python {sys.version.split()[0]}, numpy {np.__version__}; limits {LIMITS}")
     print()
-    part_scaling()
+    rows = part_scaling()
     part_missions()
+    print()
+    print(markdown_table(rows))
     return 0
 
 

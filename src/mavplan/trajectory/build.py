@@ -22,7 +22,7 @@ from mavplan.errors import InfeasibleError
 from mavplan.mission.model import Limits
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector
 from mavplan.trajectory.piecewise import PiecewiseQuintic
-from mavplan.trajectory.quintic import energies, stationary_coefficients
+from mavplan.trajectory.quintic import stationary_coefficients, tau_energies
 from mavplan.trajectory.timing import enforce_limits, initial_durations
 
 FloatArray = NDArray[np.float64]
@@ -150,7 +150,7 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
             raise InfeasibleError("a single waypoint without a hold has no trajectory", segment=0,
                                   limit="geometry")
         motion_c, motion_t, rounds, scaled = np.zeros((6, 0, 3)), np.zeros(0), 0, False
-        peaks_src = None
+        motion_tau, peaks_src = motion_c, None
     else:
         length = np.linalg.norm(np.diff(p, axis=0), axis=1)
         zero = length < ZERO_LENGTH_M
@@ -161,14 +161,15 @@ def build_trajectory(waypoints_ned_m: ArrayLike, fixed_velocity_ned_m_s: ArrayLi
                                   "without a stop at both", segment=k, limit="geometry")
         t0 = np.where(zero, ZERO_LENGTH_STOP_S, np.maximum(initial_durations(p, stop, limits), 1e-3))
         timed = enforce_limits(p, t0, fixed, stop, limits, c3, jerk_weight_s2)
-        motion_c, motion_t = timed.coefficients, timed.durations_s
+        motion_c, motion_tau, motion_t = timed.coefficients, timed.tau_coefficients, timed.durations_s
         rounds, scaled, peaks_src = timed.rounds, timed.uniformly_scaled, timed.maxima
-    trajectory, report = _assemble(p, hold, motion_c, motion_t, limits, peaks_src, rounds, scaled)
+    trajectory, report = _assemble(p, hold, motion_c, motion_tau, motion_t, limits, peaks_src,
+                                   rounds, scaled)
     return trajectory, replace(report, rest_overrides=tuple(int(i) for i in overridden))
 
 
-def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_t: FloatArray,
-              limits: Limits, maxima, rounds: int, scaled: bool
+def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_tau: FloatArray,
+              motion_t: FloatArray, limits: Limits, maxima, rounds: int, scaled: bool
               ) -> tuple[PiecewiseQuintic, TrajectoryReport]:
     n = p.shape[0]
     has_hold = (hold > 0).astype(np.intp)
@@ -202,7 +203,8 @@ def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_t: F
             seg = int(motion_index[k])
         peaks[name] = LimitPeak(value, float(thr[q]), float(thr[q] - value), seg,
                                 float(breakpoints[seg] + local))
-    seg_energy, seg_jerk = energies(coefficients, durations)
+    seg_energy, seg_jerk = np.zeros(total), np.zeros(total)  # holds are stationary: zero
+    seg_energy[motion_index], seg_jerk[motion_index] = tau_energies(motion_tau, motion_t)
     return trajectory, TrajectoryReport(
         durations_s=durations, motion_segment_index=motion_index,
         waypoint_breakpoint_index=start, waypoint_times_s=breakpoints[start],

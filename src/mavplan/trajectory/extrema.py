@@ -62,11 +62,12 @@ class SegmentMaxima:
 
 
 def _quantities(tau_c: FloatArray, durations_s: FloatArray, wanted: tuple[int, ...]
-                ) -> tuple[dict[int, FloatArray], FloatArray, dict[int, FloatArray]]:
-    """Numerators f, tilt denominator u and stationarity polynomials R of the `wanted` quantities.
+                ) -> tuple[dict[int, FloatArray], FloatArray, FloatArray, FloatArray]:
+    """Numerators f of the `wanted` quantities, tilt denominator u, and the vertical
+    acceleration and jerk in τ units (x_d'', x_d''').
 
     tau_c: `(6, K, 3)` ascending τ-coefficients; every output is coefficient-major `(d+1, K)`,
-    f and R padded to degree DEG.
+    f padded to degree DEG.
     """
     c = tau_c
     vel = c[1:] * np.arange(1, 6)[:, None, None]
@@ -76,24 +77,34 @@ def _quantities(tau_c: FloatArray, durations_s: FloatArray, wanted: tuple[int, .
     an, ae, ad = acc[..., 0], acc[..., 1], acc[..., 2]
     u = -ad
     u[0] += GRAVITY_M_S2 * durations_s**2
-    numer, station = {}, {}
+    numer = {}
     size = DEG + 1
     if 0 in wanted:
-        hs = poly_mul(vn, vn, size) + poly_mul(ve, ve, size)
-        numer[0], station[0] = hs, pad(deriv(hs))
+        numer[0] = poly_mul(vn, vn, size) + poly_mul(ve, ve, size)
     if 1 in wanted:
-        numer[1], station[1] = poly_mul(vd, vd, size), pad(ad)
+        numer[1] = poly_mul(vd, vd, size)
     if 2 in wanted or 4 in wanted:
         ha = poly_mul(an, an, size) + poly_mul(ae, ae, size)
-        if 2 in wanted:
-            numer[2], station[2] = ha, pad(deriv(ha))
-        if 4 in wanted:
-            dha = deriv(ha)[:6]  # ‖x_h''‖² has degree 6
-            numer[4] = ha
-            station[4] = poly_mul(dha, u, size) + 2.0 * poly_mul(ha[:7], jd, size)
+        for q in (2, 4):
+            if q in wanted:
+                numer[q] = ha
     if 3 in wanted:
-        numer[3], station[3] = poly_mul(ad, ad, size), pad(jd)
-    return numer, u, station
+        numer[3] = poly_mul(ad, ad, size)
+    return numer, u, ad, jd
+
+
+def _stationarity(q: int, f: FloatArray, u: FloatArray, ad: FloatArray, jd: FloatArray
+                  ) -> FloatArray:
+    """`(DEG+1, M)` polynomial R whose roots in (0, 1) hold the interior extrema of quantity q
+    (module docstring), for the M columns given: numerator f, u, x_d'' and x_d''' of them."""
+    if q in (0, 2):
+        return pad(deriv(f))
+    if q == 1:
+        return pad(ad)
+    if q == 3:
+        return pad(jd)
+    dha = deriv(f)[:6]  # ‖x_h''‖² has degree 6
+    return poly_mul(dha, u, DEG + 1) + 2.0 * poly_mul(f[:7], jd, DEG + 1)
 
 
 def _tilt_deg(h: FloatArray, u: FloatArray) -> FloatArray:
@@ -120,7 +131,7 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
                    thresholds: ArrayLike | None = None, prefilter: bool = True,
                    global_peak: bool = True,
                    quantities: tuple[int, ...] = (0, 1, 2, 3, 4),
-                   lower_bounds: ArrayLike | None = None) -> SegmentMaxima:
+                   lower_bounds: ArrayLike | None = None, tau: bool = False) -> SegmentMaxima:
     """Maxima of the five QUANTITIES on every segment of a PiecewiseQuintic.
 
     coefficients `(6, K, 3)` (highest power first, local time s); durations_s `(K,)`;
@@ -130,23 +141,50 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
     bound instead of the exact value; `prefilter=False` computes every segment exactly.
     `quantities` restricts the work to those rows (indices into QUANTITIES); the others are NaN.
     `lower_bounds` `(5,)`: values each quantity is known to reach somewhere (e.g. the largest
-    samples of `sampled_maxima`); they tighten the global-peak filter.
+    samples of `sampled_maxima`); they tighten the global-peak filter. `tau=True`: the
+    coefficients are already ascending τ-coefficients (`quintic.local_to_tau`).
     """
     t = np.asarray(durations_s, dtype=float)
     k = t.size
-    if k > _CHUNK:  # blocks that stay in cache; each block's peak is exact, so the max is too
-        parts = [segment_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK], thresholds,
-                                prefilter, global_peak, quantities, lower_bounds)
-                 for i in range(0, k, _CHUNK)]
-        return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
-                               for name in ("value", "time_s", "exact")))
-    numer, u, station = _quantities(local_to_tau(coefficients, t), t, tuple(quantities))
-    u_min = small_matmul(BERN3, u).min(axis=0)
     value = np.full((5, k), np.nan)
     time = np.full((5, k), np.nan)
     exact = np.zeros((5, k), bool)
-    todo = []
     thr = np.full(5, np.inf) if thresholds is None else np.asarray(thresholds, float)
+    lower = None if lower_bounds is None else np.asarray(lower_bounds, float)
+    pending: list[tuple[int, NDArray[np.intp], FloatArray, FloatArray, FloatArray]] = []
+    # Blocks that stay in cache; each block's peak is exact, so the max is too. The few
+    # segments left to the root search are collected over all blocks and solved in one call.
+    for lo in range(0, k, _CHUNK):
+        hi = min(lo + _CHUNK, k)
+        c = coefficients[:, lo:hi]
+        _filter_block(c if tau else local_to_tau(c, t[lo:hi]), t[lo:hi], lo, thr, prefilter,
+                      global_peak, tuple(quantities), lower, value, time, exact, pending)
+    if not pending:
+        return SegmentMaxima(value, time, exact)
+    qid = np.concatenate([np.full(item[1].size, item[0]) for item in pending])
+    seg = np.concatenate([item[1] for item in pending])
+    f_all, u_all, r_all = (np.concatenate([item[i] for item in pending], axis=1) for i in (2, 3, 4))
+    best, best_tau = _exact_best(f_all, u_all, qid == 4, r_all)
+    for q in quantities:
+        sel = qid == q
+        rows = seg[sel]
+        value[q, rows] = best[sel] if q == 4 else _to_physical(q, best[sel], t[rows])
+        time[q, rows] = best_tau[sel] * t[rows]
+        exact[q, rows] = True
+    return SegmentMaxima(value, time, exact)
+
+
+def _filter_block(tau_c: FloatArray, t: FloatArray, offset: int, thr: FloatArray,
+                  prefilter: bool, global_peak: bool, quantities: tuple[int, ...],
+                  lower_bounds: FloatArray | None, value: FloatArray, time: FloatArray,
+                  exact: NDArray[np.bool_], pending: list) -> None:
+    """Hull bounds (exact values where a bound is tight) of one block of segments, written into
+    value/time/exact from column `offset`; the segments still needing the root search are
+    appended to `pending` as (quantity, global columns, f, u, R)."""
+    k = t.size
+    cols = slice(offset, offset + k)
+    numer, u, ad, jd = _quantities(tau_c, t, quantities)
+    u_min = small_matmul(BERN3, u).min(axis=0)
     half = np.full(k, 0.5)
     hulls: dict[int, FloatArray] = {}  # tilt shares ‖x_h''‖²'s bound with quantity 2
     for q in quantities:
@@ -160,38 +198,29 @@ def segment_maxima(coefficients: FloatArray, durations_s: ArrayLike,
             fm = _tilt_deg(fm, horner(u, half))
         # Values reached at τ = 0, ½, 1: where the split hull can be tight.
         known = np.maximum.reduce([f0, fm, f1])
-        value[q] = _to_physical(q, hull, t)
+        value[q, cols] = _to_physical(q, hull, t)
         need = np.ones(k, bool)
         if prefilter:
             level = _to_f(q, np.full(k, thr[q]), t)
             if global_peak:
-                lower = _to_physical(q, known, t).max(initial=0.0)
+                reached = _to_physical(q, known, t).max(initial=0.0)
                 if lower_bounds is not None:
-                    lower = max(lower, float(np.asarray(lower_bounds)[q]))
-                level = np.minimum(level, _to_f(q, np.full(k, lower), t) * (1.0 + _TIE))
+                    reached = max(reached, float(lower_bounds[q]))
+                level = np.minimum(level, _to_f(q, np.full(k, reached), t) * (1.0 + _TIE))
             need = hull > level
         # A cleared segment whose bound is met at τ = 0, ½ or 1 has its exact maximum there (this
         # keeps the global peak exact when it sits on a junction or on the split point).
-        tight = ~need & (hull <= known * (1.0 + _TIE))
-        exact[q, tight] = True
-        value[q, tight] = _to_physical(q, known, t)[tight]
+        tight = np.flatnonzero(~need & (hull <= known * (1.0 + _TIE)))
+        exact[q, offset + tight] = True
+        value[q, offset + tight] = _to_physical(q, known[tight], t[tight])
+        f0, f1, fm = f0[tight], f1[tight], fm[tight]
         where = np.where(f1 >= np.maximum(f0, fm), 1.0, np.where(fm >= f0, 0.5, 0.0))
-        time[q, tight] = (where * t)[tight]
-        todo.append(np.flatnonzero(need))
-    seg = np.concatenate(todo)
-    qid = np.repeat(np.asarray(quantities), [rows.size for rows in todo])
-    if seg.size == 0:
-        return SegmentMaxima(value, time, exact)
-    f_all = np.concatenate([numer[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
-    r_all = np.concatenate([station[q][:, rows] for q, rows in zip(quantities, todo)], axis=1)
-    best, best_tau = _exact_best(f_all, u[:, seg], qid == 4, r_all)
-    for q in quantities:
-        sel = qid == q
-        rows = seg[sel]
-        value[q, rows] = best[sel] if q == 4 else _to_physical(q, best[sel], t[rows])
-        time[q, rows] = best_tau[sel] * t[rows]
-        exact[q, rows] = True
-    return SegmentMaxima(value, time, exact)
+        time[q, offset + tight] = where * t[tight]
+        rows = np.flatnonzero(need)
+        if rows.size:
+            fr, ur = f[:, rows], u[:, rows]
+            pending.append((q, offset + rows, fr, ur,
+                            _stationarity(q, fr, ur, ad[:, rows], jd[:, rows])))
 
 
 _SAMPLE_TAU = np.linspace(0.0, 1.0, 17)
@@ -202,19 +231,21 @@ _ACC_BASIS = np.where(_POWERS > 1, _POWERS * (_POWERS - 1)
                       * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 2, 0), 0.0)
 
 
-def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike) -> SegmentMaxima:
+def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike, tau: bool = False
+                   ) -> SegmentMaxima:
     """Largest of 17 evenly spaced samples per segment of each quantity (an under-estimate).
 
     Cheap stretch factors for time allocation (two small matrix products, no roots); never a
-    verification: every value is marked not exact, times are NaN.
+    verification: every value is marked not exact, times are NaN. `tau=True`: ascending
+    τ-coefficients, as in `segment_maxima`.
     """
     t = np.asarray(durations_s, dtype=float)
     if t.size > _CHUNK:
-        parts = [sampled_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK])
+        parts = [sampled_maxima(coefficients[:, i:i + _CHUNK], t[i:i + _CHUNK], tau)
                  for i in range(0, t.size, _CHUNK)]
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
-    c = local_to_tau(coefficients, t)
+    c = coefficients if tau else local_to_tau(coefficients, t)
     axes = [np.ascontiguousarray(c[..., a]) for a in range(3)]  # (6, K) per axis
     vn, ve, vd = (small_matmul(_VEL_BASIS, x) for x in axes)  # (17, K), τ units
     an, ae, ad = (small_matmul(_ACC_BASIS, x) for x in axes)

@@ -21,7 +21,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import get_lapack_funcs
 
 from mavplan.errors import InfeasibleError
-from mavplan.trajectory.quintic import junction_cost_rows, quintic_coefficients
+from mavplan.trajectory.quintic import (junction_cost_rows, quintic_coefficients,
+                                        quintic_tau_coefficients)
 
 FloatArray = NDArray[np.float64]
 _BAND = 3  # lower = upper bandwidth of the 2N×2N junction system
@@ -137,11 +138,13 @@ def junction_states(waypoints_ned_m: ArrayLike, durations_s: ArrayLike,
 
 def solve_quintics(waypoints_ned_m: ArrayLike, durations_s: ArrayLike,
                    fixed_velocity_ned_m_s: ArrayLike | None = None, stop: ArrayLike | None = None,
-                   c3: float = 1.0, jerk_weight_s2: float = 0.0) -> FloatArray:
+                   c3: float = 1.0, jerk_weight_s2: float = 0.0, tau: bool = False) -> FloatArray:
     """PiecewiseQuintic coefficients `(6, N-1, 3)` through the waypoints with optimal junctions.
 
-    Arguments as in `junction_states`; C2 at every junction by construction.
+    Arguments as in `junction_states`; C2 at every junction by construction. `tau=True`
+    returns ascending τ-coefficients instead (`quintic.quintic_tau_coefficients`).
     """
     p = np.asarray(waypoints_ned_m, dtype=float)
     v, a = junction_states(p, durations_s, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
-    return quintic_coefficients(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], durations_s)
+    make = quintic_tau_coefficients if tau else quintic_coefficients
+    return make(p[:-1], v[:-1], a[:-1], p[1:], v[1:], a[1:], durations_s)

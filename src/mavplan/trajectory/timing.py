@@ -25,6 +25,7 @@ from mavplan.mission.model import GRAVITY_M_S2, Limits
 from mavplan.trajectory.extrema import (QUANTITIES, SegmentMaxima, limit_vector, sampled_maxima,
                                         segment_maxima)
 from mavplan.trajectory.junctions import solve_quintics
+from mavplan.trajectory.quintic import tau_to_local
 
 FloatArray = NDArray[np.float64]
 STRETCH_WINDOW = 2  # segments stretched on each side of a violator
@@ -125,6 +126,7 @@ class TimedTrajectory:
     """Result of `enforce_limits` over the motion segments between consecutive waypoints."""
 
     coefficients: FloatArray  # (6, N-1, 3) PiecewiseQuintic layout
+    tau_coefficients: FloatArray  # (6, N-1, 3) the same segments, ascending τ-coefficients
     durations_s: FloatArray  # (N-1,)
     maxima: SegmentMaxima
     rounds: int  # junction solves (plus uniform rescales in the fallback)
@@ -138,19 +140,25 @@ def scale_time(coefficients: FloatArray, durations_s: FloatArray, factor: float
     return coefficients / factor**powers, durations_s * factor
 
 
-def _rescaled(c: FloatArray, t: FloatArray, maxima: SegmentMaxima, factor: float,
-              thr: FloatArray) -> tuple[FloatArray, FloatArray, SegmentMaxima]:
-    """Uniform time scaling with its maxima: speeds and accelerations rescale exactly (same
-    places, v/λ and a/λ²); tilt does not (g does not scale) and is recomputed exactly."""
-    c2, t2 = scale_time(c, t, factor)
-    tilt = segment_maxima(c2, t2, thr, quantities=(4,))
+def _timed(tau_c: FloatArray, t: FloatArray, maxima: SegmentMaxima, rounds: int,
+           scaled: bool) -> TimedTrajectory:
+    return TimedTrajectory(tau_to_local(tau_c, t), tau_c, t, maxima, rounds, scaled)
+
+
+def _rescaled(tau_c: FloatArray, t: FloatArray, maxima: SegmentMaxima, factor: float,
+              thr: FloatArray) -> tuple[FloatArray, SegmentMaxima]:
+    """Durations `factor`× longer with their maxima. The τ-coefficients `tau_c` describe the
+    same path at any duration, so only t changes; speeds and accelerations rescale exactly
+    (same places, v/λ and a/λ²); tilt does not (g does not scale) and is recomputed exactly."""
+    t2 = t * factor
+    tilt = segment_maxima(tau_c, t2, thr, quantities=(4,), tau=True)
     value = maxima.value / np.array([factor, factor, factor**2, factor**2, 1.0])[:, None]
     value[4] = tilt.value[4]
     time = maxima.time_s * factor
     time[4] = tilt.time_s[4]
     exact = maxima.exact.copy()
     exact[4] = tilt.exact[4]
-    return c2, t2, SegmentMaxima(value, time, exact)
+    return t2, SegmentMaxima(value, time, exact)
 
 
 def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
@@ -168,31 +176,33 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     rounds = 0
     persistence = np.zeros(t.size, np.intp)
     for rounds in range(1, max_rounds + 1):
-        c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2)
+        # The loop keeps τ-coefficients: a time scaling changes only the durations.
+        c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2,
+                           tau=True)
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
-        sampled = sampled_maxima(c, t)
+        sampled = sampled_maxima(c, t, tau=True)
         need = stretch_factors(sampled, thr)
         if need.max() <= 1.0:
             reached = sampled.value.max(axis=1)
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
                 factor = float(need.max()) * SAMPLED_MARGIN
-                c, t = scale_time(c, t, factor)
+                t = t * factor
                 # Samples rescale exactly; tilt only grows when speeding up (factor ≤ 1), so its
                 # samples stay lower bounds only then.
                 reached = reached / np.array([factor, factor, factor**2, factor**2, 1.0])
                 if factor > 1.0:
                     reached[4] = 0.0
-            maxima = segment_maxima(c, t, thr, lower_bounds=reached)
+            maxima = segment_maxima(c, t, thr, lower_bounds=reached, tau=True)
             if within_limits(maxima, thr):
-                return TimedTrajectory(c, t, maxima, rounds, False)
+                return _timed(c, t, maxima, rounds, False)
             need = stretch_factors(maxima, thr)
             if not moving_fixed:  # the estimate was a hair low: exact uniform correction
-                c2, t2, maxima2 = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
+                t2, maxima2 = _rescaled(c, t, maxima, float(need.max()) * _FEASIBLE, thr)
                 if within_limits(maxima2, thr):
-                    return TimedTrajectory(c2, t2, maxima2, rounds, False)
+                    return _timed(c, t2, maxima2, rounds, False)
         persistence = np.where(need > 1.0, persistence + 1, 0)
         t = t * window_factors(need, persistence)
-    maxima = segment_maxima(c, t, thr)
+    maxima = segment_maxima(c, t, thr, tau=True)
     need = stretch_factors(maxima, thr)
     if moving_fixed:
         k, name, value, limit = worst_violation(maxima, thr)
@@ -207,10 +217,10 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     # Uniform scaling of the last solve: exact for speeds and accelerations; tilt is checked
     # again because g does not scale.
     for _ in range(20):
-        c, t, maxima = _rescaled(c, t, maxima, max(float(need.max()), 1.0) * _FEASIBLE, thr)
+        t, maxima = _rescaled(c, t, maxima, max(float(need.max()), 1.0) * _FEASIBLE, thr)
         rounds += 1
         if within_limits(maxima, thr):
-            return TimedTrajectory(c, t, maxima, rounds, True)
+            return _timed(c, t, maxima, rounds, True)
         need = np.maximum(stretch_factors(maxima, thr), 1.01)
     k, name, value, limit = worst_violation(maxima, thr)
     raise InfeasibleError(f"{name} {value:.3f} exceeds {limit:.3f} after uniform time scaling",
