@@ -363,9 +363,9 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
     return result
 
 
-def check_tlog(path: Path) -> tuple[int, list[str]]:
-    """(complete records, problems): every record but a partial last one must be whole and
-    CRC-good, read alike by mavplan.tlog and pymavlink."""
+def check_tlog(path: Path) -> tuple[int, float, list[str]]:
+    """(complete records, Unix time of the last one, problems): every record but a partial
+    last one must be whole and CRC-good, read alike by mavplan.tlog and pymavlink."""
     from pymavlink import mavutil
 
     from mavplan.tlog import Tlog
@@ -385,7 +385,8 @@ def check_tlog(path: Path) -> tuple[int, list[str]]:
         reader.close()
     if count != stats.good:
         problems.append(f"pymavlink read {count} messages, mavplan.tlog {stats.good}")
-    return stats.good, problems
+    last_s = (stats.last_time_us or 0) * 1e-6
+    return stats.good, last_s, problems
 
 
 def gcs_killed(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
@@ -409,8 +410,8 @@ def gcs_killed(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
                 return RunResult(seed, False, ["never reached offboard"], "")
             time.sleep(kill_after_s / speed)
             fly.send_signal(signal.SIGKILL)
+            killed, killed_unix_s = time.monotonic(), time.time()
             fly.wait(5.0)
-            killed = time.monotonic()
         finally:
             if fly.poll() is None:
                 fly.kill()
@@ -425,13 +426,15 @@ def gcs_killed(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
     if not tlog.is_file():
         result.lost.append("no tlog")
         return result
-    records, problems = check_tlog(tlog)
+    records, last_s, problems = check_tlog(tlog)
     result.lost += [f"tlog: {p}" for p in problems]
+    if killed_unix_s - last_s > 0.5:   # telemetry arrives at 50+ Hz: nothing held back
+        result.lost.append(f"tlog ends {killed_unix_s - last_s:.1f} s before the kill")
     result.passed = not result.lost
     result.detail = (f"killed {kill_after_s:.1f} s after offboard; tlog {records} records")
     result.figures = {"failsafe_s": ((failsafe or math.nan) - killed) * speed,
                       "disarmed_s": ((disarmed or math.nan) - killed) * speed,
-                      "records": float(records)}
+                      "records": float(records), "tlog_gap_s": killed_unix_s - last_s}
     return result
 
 
@@ -534,14 +537,17 @@ SCENARIOS: dict[str, Scenario] = {
         lambda rs: (f"vehicle failsafe {_median(rs, 'failsafe_s'):.1f} s, ground station "
                     f"stopped streaming {_median(rs, 'stopped_s'):.1f} s after the cut began "
                     f"(median, vehicle time); setpoints after the cut: "
-                    f"{_largest(rs, 'blind_setpoints'):.0f}")),
+                    f"{_largest(rs, 'blind_setpoints'):.0f}; afterwards the ground station "
+                    f"commanded hold in {sum('commanded to hold' in r.detail for r in rs)} "
+                    f"of {len(rs)} runs, else the vehicle kept landing")),
     "kill": Scenario(
         "ground station killed mid-flight",
         "SIGKILL of `mavplan fly` at a seeded moment, 10x; COM_OF_LOSS_T 1 s, Land",
         gcs_killed,
         lambda rs: (f"failsafe {_median(rs, 'failsafe_s'):.1f} s, disarmed on the ground "
                     f"{_median(rs, 'disarmed_s'):.1f} s after the kill (median, vehicle time); "
-                    f"tlogs read to the last record")),
+                    f"every tlog read to its last record, which is at most "
+                    f"{_largest(rs, 'tlog_gap_s') * 1000:.0f} ms (wall) before the kill")),
     "restart": Scenario(
         "vehicle restarted mid-flight",
         "simulator killed and started again on the same port at a seeded moment, 10x",

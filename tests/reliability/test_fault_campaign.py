@@ -53,7 +53,7 @@ def test_killed_ground_station_leaves_a_landed_vehicle_and_a_whole_tlog(tmp_path
     print(f"\n{result.detail} {result.figures}")
     assert result.passed and result.lost == []
     assert 0.9 <= result.figures["failsafe_s"] <= 1.6
-    assert result.figures["records"] > 200
+    assert result.figures["records"] > 200 and result.figures["tlog_gap_s"] < 0.5
 
 
 def test_vehicle_restart_is_reported_and_stops_the_flight(tmp_path) -> None:
