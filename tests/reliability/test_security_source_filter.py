@@ -150,3 +150,39 @@ def test_security_commands_complete_only_on_the_vehicles_own_ack() -> None:
             assert not sitl.autopilot.armed and sitl.autopilot.mode.name != "OFFBOARD"
         assert impostor.sent > 20 and impostor.heard > 20
         assert_only_the_vehicle_was_heard(session, delivered)
+
+
+@pytest.mark.parametrize("signed", [True, False])
+def test_security_listening_ground_station_never_talks_to_strangers(signed: bool) -> None:
+    """udpin: a datagram from elsewhere (garbage, a bad signature, another system's valid
+    HEARTBEAT) does not make the ground station send its traffic there."""
+    key = bytes(range(32)) if signed else None
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    sitl = Sitl(SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"], speed=5.0, signing_key=key))
+    sitl.start()
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stranger.bind(("127.0.0.1", 0))
+    stranger.settimeout(0.8)
+    session = Session(f"udpin://127.0.0.1:{port}", signing_key=key, heartbeat_rate_hz=10.0)
+    try:
+        session.open()
+        session.wait_vehicle(timeout_s=5.0)
+        other = mavlink2.MAVLink(None, srcSystem=42, srcComponent=1)
+        forger = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+        forger.signing.secret_key, forger.signing.sign_outgoing = bytes(32), True
+        datagrams = [b"\x00garbage", bytes(other.heartbeat_encode(2, 12, 0, 0, 4).pack(other))]
+        if signed:   # unsigned, a packet claiming to be the vehicle cannot be told apart
+            datagrams.append(bytes(forger.heartbeat_encode(2, 12, 0, 0, 4).pack(forger)))
+        for datagram in datagrams:
+            stranger.sendto(datagram, ("127.0.0.1", port))
+        # the ground station keeps commanding its vehicle meanwhile (heartbeats at 10 Hz)
+        assert session.autopilot.commands.long(512, (148,)).result == 0
+        with pytest.raises(socket.timeout):
+            stranger.recvfrom(65536)
+    finally:
+        session.close()
+        stranger.close()
+        sitl.stop()

@@ -8,13 +8,11 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from mavplan.errors import InputError, LinkError
+from mavplan.errors import InputError
 from mavplan.link.endpoints import parse_endpoint
 
 if TYPE_CHECKING:  # the tlog reader loads pymavlink: only when the command runs
     from mavplan.tlog.reader import Tlog
-
-PEER_WAIT_S = 30.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,17 +46,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     refly.add_argument("--force", action="store_true",
                        help="fly even if the vehicle is unhealthy, away from home or busy")
     parser.set_defaults(func=run)
-
-
-def _wait_for_peer(conn: object, url: str, timeout_s: float) -> None:
-    """A udpin endpoint can only answer once a peer has sent to it (pymavlink then keeps the
-    peer in `clients`; older versions used `last_address`)."""
-    deadline = time.monotonic() + timeout_s
-    while not getattr(conn, "clients", None) and getattr(conn, "last_address", None) is None:
-        if time.monotonic() > deadline:
-            raise LinkError(f"{url}: no peer sent a packet within {timeout_s:.0f} s")
-        conn.recv_msg()  # type: ignore[attr-defined]
-        time.sleep(0.01)
 
 
 def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
@@ -96,28 +83,18 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.link.endpoints import open_connection
     from mavplan.tlog.reader import Tlog
-    from mavplan.tlog.replay import progress_bar, replay
+    from mavplan.tlog.replay import progress_bar, replay_to
 
     if not args.speed > 0:
         raise InputError(None, f"--speed must be > 0, got {args.speed}")
     tlog = Tlog.open(args.tlog, args.dialect)
     if args.setpoints:
         return _refly(args, tlog)
-    if args.types:
-        for name in args.types:
-            tlog.dialect.msgid(name)
-    endpoint = parse_endpoint(args.to)
-    conn = open_connection(endpoint, 255, 190)
-    try:
-        if endpoint.scheme == "udpin":
-            _wait_for_peer(conn, endpoint.url, PEER_WAIT_S)
-        progress = None if args.quiet else progress_bar(sys.stderr)
-        result = replay(tlog, conn.write, speed=args.speed, types=args.types,
-                        sysid=args.sysid, progress=progress)
-    finally:
-        conn.close()
+    url = parse_endpoint(args.to).url
+    progress = None if args.quiet else progress_bar(sys.stderr)
+    result = replay_to(tlog, args.to, speed=args.speed, types=args.types, sysid=args.sysid,
+                       progress=progress)
     print(f"replayed {result.sent} packets ({result.log_span_s:.1f} s of log) in "
-          f"{result.wall_s:.1f} s to {endpoint.url}", file=sys.stderr)
+          f"{result.wall_s:.1f} s to {url}", file=sys.stderr)
     return 0

@@ -11,7 +11,9 @@ to the standard offboard port is found with no arguments.
 
 from __future__ import annotations
 
+import errno
 import re
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -80,8 +82,42 @@ def open_connection(endpoint: Endpoint, source_system: int, source_component: in
             return mavutil.mavlink_connection(endpoint.host, baud=endpoint.baud or 57600,
                                               source_system=source_system,
                                               source_component=source_component)
-        return mavutil.mavlink_connection(endpoint.mavutil_device(), source_system=source_system,
+        conn = mavutil.mavlink_connection(endpoint.mavutil_device(), source_system=source_system,
                                           source_component=source_component,
                                           retries=0, autoreconnect=False)
     except (OSError, ValueError) as error:
         raise LinkError(f"cannot open {endpoint.url}: {error}") from error
+    if endpoint.scheme == "udpin":
+        _defer_peer_learning(conn)
+    return conn
+
+
+def _defer_peer_learning(conn: mavutil.mavfile) -> None:
+    """udpin: remember each datagram's sender instead of sending to it at once.
+
+    mavutil sends everything to every address a datagram ever came from, so one stray or
+    hostile datagram would receive all our (signed) traffic. The Session adds a sender to
+    `conn.clients` only once a packet from it was accepted (good CRC, good signature when
+    signing, from the chosen vehicle once there is one): see `learn_last_sender`."""
+    sock = conn.port
+    conn.last_sender = None
+
+    def recv(n: int | None = None) -> bytes | str:
+        try:
+            data, address = sock.recvfrom(65535)
+        except OSError as error:
+            if error.errno in (errno.EAGAIN, errno.EWOULDBLOCK, errno.ECONNREFUSED):
+                return ""
+            raise
+        conn.last_sender = address
+        return data
+
+    conn.recv = recv
+
+
+def learn_last_sender(conn: mavutil.mavfile) -> None:
+    """Send to the sender of the datagram just accepted from now on (udpin only)."""
+    address = getattr(conn, "last_sender", None)
+    if address is not None:
+        conn.clients.add(address)
+        conn.clients_last_alive[address] = time.time()

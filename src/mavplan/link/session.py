@@ -27,7 +27,8 @@ from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink, mavutil
-from mavplan.link.endpoints import DEFAULT_ENDPOINT, Endpoint, open_connection, parse_endpoint
+from mavplan.link.endpoints import (DEFAULT_ENDPOINT, Endpoint, learn_last_sender, open_connection,
+                                    parse_endpoint)
 from mavplan.link.signing import apply_signing
 from mavplan.link.subscription import (AUTOPILOT_COMPONENT_ID, LinkTimeout, MessageFilter,
                                        Subscription, TransportLost, Vehicle,
@@ -322,6 +323,9 @@ class Session:
         source = (message.get_srcSystem(), message.get_srcComponent())
         if source == (self.system_id, self.component_id):
             return
+        if self.endpoint.scheme == "udpin" and (self._vehicle is None
+                                                or source[0] == self._vehicle.system_id):
+            learn_last_sender(self._conn)
         if self._vehicle is None:
             if message_type != "HEARTBEAT" or not is_vehicle_heartbeat(message, source, self.target_system):
                 if message_type == "HEARTBEAT":
