@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.model import Limits, Mission, Waypoint
-from mavplan.plan import Plan, PlanMetrics, YawSchedule
+from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics, YawSchedule
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.roots import poly_mul
@@ -96,6 +96,9 @@ def compile_mission(mission: Mission) -> Plan:
         raise _located(error, mission) from None
     except ValueError as error:  # malformed arrays: a mission the model should not allow
         raise InputError(source, str(error), item="mission") from None
+    if trajectory.duration_s > MAX_PLAN_DURATION_S:   # load_plan would refuse the file
+        raise InputError(source, f"the flight would last {trajectory.duration_s:.6g} s, more than "
+                         f"a day ({MAX_PLAN_DURATION_S:.0f} s): shorten the holds", item="mission")
     return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
 
 

@@ -393,3 +393,26 @@ def test_fuzz_refusals_as_separate_processes(real_missions: list[Path], real_pla
         assert "Traceback" not in done.stderr
         assert_refusal(done.returncode, done.stderr, named, out, before)
         assert done.stdout == ""
+
+
+def test_fuzz_found_endless_holds_are_refused_before_anything_is_written(tmp_path: Path) -> None:
+    """Found while fuzzing: a hold of 10⁹ s compiled into a plan whose every export sampled
+    for ever (5·10¹⁰ rows). Now compile refuses flights over a day, and export refuses more
+    than MAX_ROWS setpoints."""
+    mission = tmp_path / "m.yaml"
+    text = ("home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}\nframe: local\n"
+            "waypoints:\n  - {north_m: 0, east_m: 0, alt_m: 5}\n"
+            "  - {north_m: 15, east_m: 0, alt_m: 5, hold_s: HOLD}\n"
+            "  - {north_m: 30, east_m: 0, alt_m: 5}\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    mission.write_text(text.replace("HOLD", "1000000000.0"))
+    status, _, err = run_cli(["compile", str(mission), "-o", str(out / "p.json")])
+    assert_refusal(status, err, mission, out, {})
+    assert "more than a day" in err
+    mission.write_text(text.replace("HOLD", "80000.0"))   # long, but a plan
+    assert run_cli(["compile", str(mission), "-o", str(tmp_path / "p.json"), "-q"])[0] == 0
+    status, _, err = run_cli(["export", str(tmp_path / "p.json"), "--csv", str(out / "x.csv"),
+                              "--rate", "10000"])
+    assert_refusal(status, err, tmp_path / "p.json", out, {})
+    assert "lower --rate" in err

@@ -10,6 +10,7 @@ from pathlib import Path
 from mavplan.errors import InputError
 
 CSV_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az,yaw"
+MAX_ROWS = 10_000_000   # ~2 GB of CSV
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -50,6 +51,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(None, f"must be a rate in Hz in (0, 10000], not {args.rate:g}", item="--rate")
     check_output_path(args.csv, "--csv")
     plan = load_plan(args.plan)
+    rows = plan.duration_s * (args.rate or plan.stream_rate_hz)
+    if rows > MAX_ROWS:   # memory and time grow with it: refuse rather than hang
+        raise InputError(args.plan, f"{rows:.3g} setpoints at {args.rate or plan.stream_rate_hz:g} Hz "
+                                    f"exceed {MAX_ROWS:,} rows: lower --rate", item="--rate")
     text = plan_csv(plan, args.rate)
     try:
         write_atomic(args.csv, text)
