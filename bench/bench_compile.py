@@ -20,6 +20,7 @@ Run: python bench/bench_compile.py
 
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import sys
@@ -135,9 +136,10 @@ def part_scaling() -> list[dict]:
         points = random_waypoints(n, seed=n)
         mission = random_mission(points)
         repeats = 9 if n <= 1_000 else (7 if n <= 10_000 else 3)
-        plan = compile_mission(mission)  # warm-up
+        # Synthetic missions of 100 000 waypoints fly longer than a plan file holds (a day).
+        plan = compile_mission(mission, max_duration_s=math.inf)  # warm-up
         traj, report = build_trajectory(points, limits=LIMITS)
-        full = median_ms(lambda: compile_mission(mission), repeats)
+        full = median_ms(lambda: compile_mission(mission, max_duration_s=math.inf), repeats)
         build = median_ms(lambda: build_trajectory(points, limits=LIMITS), repeats)
         times = report.waypoint_times_s
         spl = median_ms(lambda: spline_through(points, times), repeats)

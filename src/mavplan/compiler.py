@@ -64,11 +64,13 @@ def _waypoint_arrays(wps: Sequence[Waypoint]) -> NDArray[np.float64]:
                       nan if w.yaw_deg is None else w.yaw_deg) for w in wps], dtype=float)
 
 
-def compile_mission(mission: Mission) -> Plan:
+def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATION_S) -> Plan:
     """Compile `mission` into a Plan whose every limit holds.
 
     Raises InfeasibleError naming the segment (with the waypoints' source items) and the
-    limit, or InputError for a mission with nothing to fly.
+    limit, or InputError for a mission with nothing to fly or a flight longer than
+    `max_duration_s` (default: the longest plan a plan file holds; benchmarks of very long
+    synthetic missions pass math.inf).
     """
     from mavplan.trajectory.junctions import bisector_velocities
     from mavplan.trajectory.build import build_trajectory
@@ -96,9 +98,9 @@ def compile_mission(mission: Mission) -> Plan:
         raise _located(error, mission) from None
     except ValueError as error:  # malformed arrays: a mission the model should not allow
         raise InputError(source, str(error), item="mission") from None
-    if trajectory.duration_s > MAX_PLAN_DURATION_S:   # load_plan would refuse the file
+    if trajectory.duration_s > max_duration_s:   # load_plan would refuse the file
         raise InputError(source, f"the flight would last {trajectory.duration_s:.6g} s, more than "
-                         f"a day ({MAX_PLAN_DURATION_S:.0f} s): shorten the holds", item="mission")
+                         f"a day ({max_duration_s:.0f} s): shorten the holds", item="mission")
     return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
 
 

@@ -54,6 +54,8 @@ def _gram(order: int) -> FloatArray:
 
 ACCELERATION_GRAM: FloatArray = _gram(2)
 JERK_GRAM: FloatArray = _gram(3)
+_ENERGY_GRAMS = np.vstack([ACCELERATION_GRAM, JERK_GRAM])  # (12, 6)
+_BLOCK = 4096  # segments per block in the energy sums
 
 
 def boundary_scaling(durations_s: ArrayLike) -> FloatArray:
@@ -135,10 +137,21 @@ def _quadratic_energy(coefficients: FloatArray, durations_s: ArrayLike, gram: Fl
 def energies(coefficients: FloatArray, durations_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """`(K,)` exact ∫‖a‖²dt (m²/s³) and ∫‖jerk‖²dt (m²/s⁵) per segment, in one pass."""
     t = np.asarray(durations_s, dtype=float)
-    c = local_to_tau(coefficients, t).reshape(6, -1)
-    acc = (c * small_matmul(ACCELERATION_GRAM, c)).sum(axis=0)  # cᵀGc per column
-    jerk = (c * small_matmul(JERK_GRAM, c)).sum(axis=0)
-    return acc.reshape(-1, 3).sum(axis=1) / t**3, jerk.reshape(-1, 3).sum(axis=1) / t**5
+    return tau_energies(local_to_tau(coefficients, t), t)
+
+
+def tau_energies(tau_coefficients: FloatArray, durations_s: ArrayLike
+                 ) -> tuple[FloatArray, FloatArray]:
+    """`energies` from ascending τ-coefficients `(6, K, 3)` (blocks of segments stay in cache)."""
+    t = np.asarray(durations_s, dtype=float)
+    acc, jerk = np.empty(t.size), np.empty(t.size)
+    for lo in range(0, t.size, _BLOCK):
+        hi = min(lo + _BLOCK, t.size)
+        c = np.ascontiguousarray(tau_coefficients[:, lo:hi]).reshape(6, -1)
+        both = small_matmul(_ENERGY_GRAMS, c)  # (12, 3k): G_a c over G_j c
+        acc[lo:hi] = (c * both[:6]).sum(axis=0).reshape(-1, 3).sum(axis=1)  # cᵀGc per column
+        jerk[lo:hi] = (c * both[6:]).sum(axis=0).reshape(-1, 3).sum(axis=1)
+    return acc / t**3, jerk / t**5
 
 
 def acceleration_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:

@@ -5,8 +5,10 @@ peaks from 17 samples (`extrema.sampled_maxima`, cheap). A violating segment k a
 factor λ_k that would clear it (speed scales as 1/λ, acceleration as 1/λ²); it is stretched
 by λ_k^STRETCH_GAIN and its neighbours d ≤ STRETCH_WINDOW away by that to the power 2^-d. Stretching only the violator
 diverges, because a segment's peak speed is set by the junction velocities its neighbours
-impose; the window moves those too. When the samples pass, the trajectory is sped up
-uniformly to the binding limit (exact scaling) and checked exactly (`extrema.segment_maxima`,
+impose; the window moves those too. When the samples pass — or exceed by at most
+UNIFORM_TOLERANCE, which a uniform slow-down of that size clears (another round would
+re-solve everything for a few stragglers; the more segments, the likelier one is) — the
+trajectory is scaled uniformly to the binding limit (exact scaling) and checked exactly (`extrema.segment_maxima`,
 polynomial roots); a last hair of excess is removed by exact uniform scaling. After
 MAX_ROUNDS the last trajectory is scaled uniformly in time, which always clears every
 limit — unless a waypoint's velocity is fixed and non-zero (it would not scale), in which case
@@ -38,6 +40,10 @@ MAX_ROUNDS = 12
 # Samples under-read a peak by up to ~0.5 %; speeding up to 0.3 % short of the sampled binding
 # limit lets the exact check pass first time (else an exact rescale and a tilt recheck follow).
 SAMPLED_MARGIN = 1.003
+# Sampled excess (need factor) small enough to clear by slowing the whole plan uniformly rather
+# than by another stretching round: costs the plan at most ~0.5 % in duration. Not with fixed
+# non-zero velocities, which do not scale.
+UNIFORM_TOLERANCE = 1.005
 _FEASIBLE = 1.0 + 1e-9  # uniform scaling lands this far inside the binding limit
 
 
@@ -182,7 +188,7 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
         sampled = sampled_maxima(c, t, tau=True)
         need = stretch_factors(sampled, thr)
-        if need.max() <= 1.0:
+        if need.max() <= 1.0 or (not moving_fixed and need.max() <= UNIFORM_TOLERANCE):
             reached = sampled.value.max(axis=1)
             if not moving_fixed and need.max() > 0:  # speed up to the (estimated) binding limit
                 factor = float(need.max()) * SAMPLED_MARGIN
