@@ -253,3 +253,35 @@ def test_mavproxy_watches_a_replay_and_its_tlog_reads_back(real_slice: Tlog,
         "MAVProxy's log is not an in-order subsequence of the replayed packets"
     assert outgoing.size > 0 and set(theirs.sysid[outgoing].tolist()) == {255}
     assert theirs.stats().bad_crc == 0
+
+
+def test_replay_to_a_url_as_a_library_call(listener: Listener) -> None:
+    from mavplan.errors import InputError
+    from mavplan.tlog.replay import replay_to
+    from mavplan.tlog.synthetic import flight_packets
+
+    log = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(3.0)))
+    with pytest.raises(InputError, match="NOT_A_MESSAGE"):
+        replay_to(log, f"udpout://127.0.0.1:{listener.port}", types=["NOT_A_MESSAGE"])
+    assert listener.received == []  # refused before anything was sent
+    result = replay_to(log, f"udpout://127.0.0.1:{listener.port}", speed=50.0,
+                       types=["HEARTBEAT"], sysid=1)
+    expected = [log.packet(int(i)) for i in log.rows(["HEARTBEAT"], 1)]
+    listener.wait_for(len(expected), 5.0)
+    assert result.sent == len(expected) == 4
+    assert [p for _, p in listener.received] == expected
+
+
+def test_replay_to_udpin_without_a_peer_is_a_link_error() -> None:
+    import socket
+
+    from mavplan.errors import LinkError
+    from mavplan.tlog.replay import replay_to
+    from mavplan.tlog.synthetic import flight_packets
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    log = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(1.0)))
+    with pytest.raises(LinkError, match="no peer sent a packet within 0 s"):
+        replay_to(log, f"udpin://127.0.0.1:{port}", peer_wait_s=0.3)

@@ -12,11 +12,14 @@ import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
+from mavplan.errors import LinkError
 from mavplan.tlog.reader import Tlog
+
+PEER_WAIT_S = 30.0  # how long a udpin endpoint waits for a peer to send first
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,44 @@ def replay(tlog: Tlog, send: Callable[[bytes], object], *, speed: float = 1.0,
     if progress is not None:
         progress(total, total, float(schedule[-1]) if total else 0.0)
     return ReplayResult(total, float(schedule[-1]) if total else 0.0, clock() - start, max_late)
+
+
+def replay_to(tlog: Tlog, url: str, *, speed: float = 1.0, types: Iterable[str] | None = None,
+              sysid: int | None = None, progress: Callable[[int, int, float], None] | None = None,
+              peer_wait_s: float = PEER_WAIT_S) -> ReplayResult:
+    """`replay` to a MAVSDK-style endpoint URL (opened as 255/190 and always closed).
+
+    An unknown type or a bad URL is an InputError before anything is sent; a udpin endpoint
+    first waits up to `peer_wait_s` for a peer to send (LinkError otherwise)."""
+    from mavplan.link.endpoints import open_connection, parse_endpoint
+
+    for name in types or ():
+        tlog.dialect.msgid(name)
+    endpoint = parse_endpoint(url)
+    conn = open_connection(endpoint, 255, 190)
+    try:
+        if endpoint.scheme == "udpin":
+            _wait_for_peer(conn, endpoint.url, peer_wait_s)
+        return replay(tlog, conn.write, speed=speed, types=types, sysid=sysid, progress=progress)
+    finally:
+        conn.close()
+
+
+def _wait_for_peer(conn: Any, url: str, timeout_s: float) -> None:
+    """A udpin endpoint can only answer once a peer has sent to it. The first sender of a
+    packet that parses as MAVLink becomes the peer (mavplan's udpin links learn no address
+    from a stray datagram, see `mavplan.link.endpoints`)."""
+    from mavplan.link.endpoints import learn_last_sender
+
+    deadline = time.monotonic() + timeout_s
+    while not conn.clients:
+        if time.monotonic() > deadline:
+            raise LinkError(f"{url}: no peer sent a packet within {timeout_s:.0f} s")
+        message = conn.recv_msg()
+        if message is not None and message.get_type() != "BAD_DATA":
+            learn_last_sender(conn)
+        else:
+            time.sleep(0.01)
 
 
 def progress_bar(stream: TextIO = sys.stderr, width: int = 30,
