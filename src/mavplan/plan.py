@@ -611,6 +611,8 @@ def load_plan(path: str | Path) -> Plan:
         what = "truncated" if cut else "not valid JSON"
         raise InputError(path, f"plan file {what} (line {error.lineno} column {error.colno}: "
                                f"{error.msg})") from None
+    except RecursionError:
+        raise InputError(path, "not a plan file (JSON nested too deeply)") from None
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
     version = doc.get("version")

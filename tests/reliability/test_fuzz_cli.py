@@ -416,3 +416,26 @@ def test_fuzz_found_endless_holds_are_refused_before_anything_is_written(tmp_pat
                               "--rate", "10000"])
     assert_refusal(status, err, tmp_path / "p.json", out, {})
     assert "lower --rate" in err
+
+
+@pytest.mark.parametrize("command, name, text", [
+    ("compile", "deep.plan", "[" * 5000 + "]" * 5000),
+    ("compile", "deep.yaml", "home: " + "[" * 1100 + "]" * 1100 + "\n"),
+    ("export", "deep.mavplan.json", '{"format": "mavplan.plan", "version": 1, "x": '
+     + "[" * 5000 + "]" * 5000 + "}"),
+    ("upload", "deep.mavplan.json", '{"format": "mavplan.plan", "version": 1, "x": '
+     + "[" * 5000 + "]" * 5000 + "}"),
+])
+def test_fuzz_found_deeply_nested_files(tmp_path: Path, command: str, name: str, text: str) -> None:
+    """Found while fuzzing: nesting beyond Python's recursion limit escaped the readers as a
+    RecursionError traceback."""
+    file = tmp_path / name
+    file.write_text(text)
+    out = tmp_path / "out"
+    out.mkdir()
+    argv = {"compile": ["compile", str(file), "-o", str(out / "p.json")],
+            "export": ["export", str(file), "--csv", str(out / "x.csv")],
+            "upload": ["upload", str(file), "--connect", "udpout://127.0.0.1:9"]}[command]
+    status, _, err = run_cli(argv)
+    assert_refusal(status, err, file, out, {})
+    assert "nested too deeply" in err

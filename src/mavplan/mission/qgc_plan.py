@@ -216,6 +216,8 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
     except json.JSONDecodeError as exc:
         raise InputError(source, f"not valid JSON: {exc.msg} at line {exc.lineno} "
                          f"column {exc.colno}", item="file") from None
+    except RecursionError:
+        raise InputError(source, "JSON nested too deeply", item="file") from None
     if not isinstance(root, dict) or root.get("fileType") != "Plan":
         raise InputError(source, "not a QGroundControl plan (fileType is not 'Plan')",
                          item="file")

@@ -207,6 +207,8 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
         where = f"line {mark.line + 1}" if mark is not None else "file"
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise InputError(source, f"not valid YAML: {problem}", item=where) from None
+    except RecursionError:
+        raise InputError(source, "YAML nested too deeply", item="file") from None
     r = _Reader(source)
     if root is None:
         raise InputError(source, "empty mission", item="file")
