@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sitl.core.rotation import quat_rotate
+
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
 IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
 IGNORE_AX, IGNORE_AY, IGNORE_AZ = 64, 128, 256
@@ -63,19 +65,6 @@ def _sane(values: Vec3) -> bool:
     return all(math.isnan(v) or (math.isfinite(v) and abs(v) < _MAX_ABS) for v in values)
 
 
-def rotate(q_wxyz: tuple[float, float, float, float], v: Vec3) -> Vec3:
-    """Rotate body vector v into NED with the body→NED quaternion (w, x, y, z)."""
-    w, x, y, z = q_wxyz
-    vx, vy, vz = v
-    # v' = v + 2w(q×v) + 2q×(q×v)
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx))
-
-
 def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
                      acceleration: Vec3, yaw: float, yaw_rate: float,
                      attitude_wxyz: tuple[float, float, float, float]) -> tuple[OffboardTarget | None, str]:
@@ -95,9 +84,9 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
     if frame == FRAME_BODY_NED:
         pos = NAN3
         if any(not math.isnan(v) for v in vel):
-            vel = rotate(attitude_wxyz, tuple(0.0 if math.isnan(v) else v for v in vel))  # type: ignore[arg-type]
+            vel = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(v) else v for v in vel))  # type: ignore[arg-type]
         if has_acc:
-            acc = rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
+            acc = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
     if all(math.isnan(v) for v in pos + vel + acc):
         return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
     return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""
@@ -123,6 +112,6 @@ def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, fl
         return None, "SET_ATTITUDE_TARGET invalid"
     q = (w / norm, x / norm, y / norm, z / norm)
     specific = thrust / max(hover_thrust, 1e-3) * GRAVITY_M_S2
-    ax, ay, az = rotate(q, (0.0, 0.0, -specific))
+    ax, ay, az = quat_rotate(q, (0.0, 0.0, -specific))
     yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
     return OffboardTarget(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2), yaw_rad=yaw), ""

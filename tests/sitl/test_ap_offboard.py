@@ -10,7 +10,8 @@ import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
 from sitl.autopilot.modes import Mode
-from sitl.autopilot.offboard import FORCE_SET, IGNORE_YAW, IGNORE_YAW_RATE, decode_local_ned, rotate
+from sitl.autopilot.offboard import FORCE_SET, IGNORE_YAW, IGNORE_YAW_RATE, decode_local_ned
+from sitl.core.rotation import quat_rotate as rotate
 
 LEVEL = (1.0, 0.0, 0.0, 0.0)
 YAW90 = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))
