@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 import threading
 import time
 from pathlib import Path
@@ -15,6 +16,13 @@ from mavplan.cli.main import main
 from mavplan.link.endpoints import open_connection, parse_endpoint
 from mavplan.tlog import Tlog
 from mavplan.tlog.replay import replay, replay_schedule
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port nobody is bound to now (for endpoints that bind it themselves)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
 
 
 class Listener:
@@ -131,12 +139,7 @@ def test_cli_rejects_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_udpin_waits_for_a_peer_then_answers_it(real_slice: Tlog, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    import socket
-
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     path = tmp_path / "slice.tlog"
     path.write_bytes(real_slice.data)
     status: list[int] = []
@@ -168,15 +171,10 @@ def test_udpin_waits_for_a_peer_then_answers_it(real_slice: Tlog, tmp_path: Path
 @pytest.mark.peers
 def test_mavsdk_watches_a_replayed_flight(real_slice: Tlog) -> None:
     """MAVSDK (a real MAVLink stack) takes the replayed ArduCopter log for a live vehicle."""
-    import socket
-
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.telemetry import Telemetry
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
         m.add_any_connection(f"udpin://127.0.0.1:{port}")
         conn = open_connection(parse_endpoint(f"udpout://127.0.0.1:{port}"), 255, 190)
@@ -202,14 +200,10 @@ def test_mavsdk_watches_a_replayed_flight(real_slice: Tlog) -> None:
 def test_mavproxy_watches_a_replay_and_its_tlog_reads_back(real_slice: Tlog,
                                                             tmp_path: Path) -> None:
     """replay -> MAVProxy (non-interactive) -> MAVProxy's own tlog -> our reader."""
-    import socket
     import subprocess
     import sys
 
-    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    probe.bind(("127.0.0.1", 0))
-    port = probe.getsockname()[1]
-    probe.close()
+    port = free_udp_port()
     mavproxy = subprocess.Popen(
         [sys.executable, str(Path(sys.executable).parent / "mavproxy.py"),
          f"--master=udpin:127.0.0.1:{port}", "--non-interactive",
@@ -273,15 +267,11 @@ def test_replay_to_a_url_as_a_library_call(listener: Listener) -> None:
 
 
 def test_replay_to_udpin_without_a_peer_is_a_link_error() -> None:
-    import socket
-
     from mavplan.errors import LinkError
     from mavplan.tlog.replay import replay_to
     from mavplan.tlog.synthetic import flight_packets
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_udp_port()
     log = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(1.0)))
     with pytest.raises(LinkError, match="no peer sent a packet within 0 s"):
         replay_to(log, f"udpin://127.0.0.1:{port}", peer_wait_s=0.3)

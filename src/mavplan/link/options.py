@@ -21,7 +21,7 @@ from mavplan.link.signing import SIGNING_KEY_ENV, load_signing_key
 if TYPE_CHECKING:  # the session (and pymavlink) load when a command connects, not at start-up
     from mavplan.link.session import RawHook, Session
 
-# `--type` of upload, download and clear: one mission type or all of them.
+# `--type` of upload and clear: one mission type or all of them.
 TYPE_CHOICES = ("mission", "fence", "rally", "all")
 
 
