@@ -31,8 +31,11 @@ class Impostor:
     """Answers everything the ground station sends, from the wrong ids, within microseconds
     (it runs in the sending thread through the session's raw hook)."""
 
-    def __init__(self, session: Session) -> None:
+    def __init__(self, session: Session, *, custom_mode: int = OFFBOARD_CUSTOM_MODE,
+                 base_mode: int = 128 | 1, every: int = 1) -> None:
         self.session = session
+        self.custom_mode, self.base_mode, self.every = custom_mode, base_mode, every
+        self.outgoing = 0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.encoders = {src: mavlink2.MAVLink(None, srcSystem=src[0], srcComponent=src[1])
@@ -47,6 +50,9 @@ class Impostor:
             if packet[0] == 0xFD and (packet[5], packet[6]) in IMPOSTORS:
                 self.heard += 1
             return
+        self.outgoing += 1
+        if self.outgoing % self.every:
+            return
         with self.lock:
             try:
                 message = self.parser.decode(bytearray(packet))
@@ -54,15 +60,15 @@ class Impostor:
                 return
             address = ("127.0.0.1", self.session._conn.port.getsockname()[1])
             for mav in self.encoders.values():
-                for reply in self.replies(mav, message):
+                for reply in self.replies(mav, message, self.base_mode, self.custom_mode):
                     self.sock.sendto(bytes(reply.pack(mav)), address)
                     self.sent += 1
 
     @staticmethod
-    def replies(mav: Any, message: Any) -> list[Any]:
+    def replies(mav: Any, message: Any, base_mode: int, custom_mode: int) -> list[Any]:
         kind = message.get_type()
         gcs = (message.get_srcSystem(), message.get_srcComponent())
-        out = [mav.heartbeat_encode(2, 12, 128 | 1, OFFBOARD_CUSTOM_MODE, 4),
+        out = [mav.heartbeat_encode(2, 12, base_mode, custom_mode, 4),
                mav.local_position_ned_encode(1, MARK_X_M, MARK_X_M, -MARK_X_M, 9, 9, 9)]
         if kind == "COMMAND_LONG":
             out += [mav.command_ack_encode(message.command, 2, 0, 0, *gcs),          # DENIED
@@ -186,3 +192,46 @@ def test_security_listening_ground_station_never_talks_to_strangers(signed: bool
         session.close()
         stranger.close()
         sitl.stop()
+
+
+SHORT_MISSION = """
+name: impostor-hop
+home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}
+frame: local
+waypoints:
+  - {north_m: 0, east_m: 0, alt_m: 5}
+  - {north_m: 15, east_m: 5, alt_m: 6}
+limits: {horizontal_speed_m_s: 6.0, vertical_speed_m_s: 2.0,
+         horizontal_acceleration_m_s2: 4.0, vertical_acceleration_m_s2: 3.0}
+end: hold
+"""
+
+
+def test_security_flight_ignores_impostors(tmp_path) -> None:
+    """A whole `fly` while impostors claim the vehicle landed and disarmed (AUTO.LAND,
+    base mode without the armed flag) and report positions 999 m away: the flight
+    completes on the vehicle's own telemetry."""
+    from mavplan.compiler import compile_mission
+    from mavplan.demo import start_sitl, vehicle_params_for
+    from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.mission import load_mission
+
+    mission = tmp_path / "hop.yaml"
+    mission.write_text(SHORT_MISSION)
+    plan = compile_mission(load_mission(mission))
+    sitl = start_sitl(speed=8.0, home=plan.home, params=vehicle_params_for(plan))
+    try:
+        with Session(sitl.url) as session:
+            session.wait_vehicle(timeout_s=10.0)
+            impostor = Impostor(session, custom_mode=(4 << 16) | (6 << 24), base_mode=1, every=5)
+            session.add_raw_hook(impostor)
+            try:
+                summary = fly_plan(session, plan, FlyOptions(tlog_path=tmp_path / "f.tlog"))
+            finally:
+                impostor.close()
+    finally:
+        sitl.stop()
+    assert summary.outcome == "completed", summary.message
+    assert summary.max_tracking_error_m < 3.0 and summary.track_samples > 20
+    assert abs(summary.track[:, 1:]).max() < 100.0          # no 999 m sample got in
+    assert impostor.heard > 100
