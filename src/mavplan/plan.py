@@ -1,121 +1,32 @@
-"""The Plan: a compiled mission, its evaluation, and its file format.
+"""The Plan: a compiled mission and its evaluation.
 
 A Plan holds the quintic trajectory (local NED metres from `home`), the waypoint positions
-and arrival times, a yaw schedule, the per-segment local frames and optimal-law gain
-schedules (derived), the source mission's items, and summary metrics.
+and arrival times, a yaw schedule (`mavplan.plan_yaw`), the per-segment local frames and
+optimal-law gain schedules (derived), the source mission's items, and summary metrics.
 
-Plan file format, version 1
----------------------------
-UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
-
-    {
-      "format": "mavplan.plan",          exact string
-      "version": 1,                       integer; other versions are refused
-      "generator": "mavplan 0.1.0",      informative
-      "name": str, "source": str | null   mission name and the file it was compiled from
-      "home": {"lat_deg", "lon_deg", "alt_m"}            WGS-84, metres AMSL
-      "frame": "local_ned_m_from_home"                    every position below
-      "stream_rate_hz": number, "end_action": "hold" | "land" | "rtl",
-      "autopilot": int | null                             MAV_AUTOPILOT of the source
-      "limits": {"horizontal_speed_m_s", "vertical_speed_m_s",
-                 "horizontal_acceleration_m_s2", "vertical_acceleration_m_s2",
-                 "tilt_max_deg"}
-      "weights": {"c1", "c2", "c3"}        number or the string "inf"
-      "trajectory": {
-        "breakpoints_s": [K+1 numbers, strictly increasing, from 0],
-        "coefficients": [6][K][3]          c[j][k][axis], highest power first, in local
-                                           time s = t − breakpoints_s[k]; axes N, E, D:
-                                           x_axis(t) = Σ_j c[j][k][axis]·s^(5−j)
-                                           (scipy.interpolate.PPoly layout per axis)
-      },
-      "waypoints": [{"position_ned_m": [n, e, d], "time_s": arrival time,
-                     "hold_s": number, "yaw_deg": number | null,
-                     "source_seq": int | null}],
-      "yaw": {"times_s": [M], "yaw_rad": [M]}   keyframes, unwrapped (continuous) radians,
-                                                 0 = north, clockwise; evaluated by PCHIP
-                                                 (scipy PchipInterpolator), held outside
-      "metrics": {name: number}                  see PlanMetrics
-      "items", "fence", "rally": [item]          MISSION_ITEM_INT fields: seq, frame,
-                                                 command, param1..param4, x, y, z,
-                                                 autocontinue, current, mission_type
-      "not_flown": [{"item": item, "reason": str}]
-    }
-
-Item parameters may be the strings "NaN", "inf", "-inf" (QGC leaves parameters unset as
-NaN). Numbers are written with Python's shortest round-trip repr, so load(save(plan))
-reproduces every float bit for bit. Frames, gain schedules and the acceleration profile
-are derived from the stored data on load.
+The versioned JSON file format (`save_plan`, `load_plan`, `plan_to_json`) lives in
+`mavplan.plan_file`, the checks a loaded trajectory must pass in `mavplan.plan_check`; both
+are re-exported here, so `from mavplan.plan import Plan, load_plan, save_plan` keeps working.
 """
 
 from __future__ import annotations
 
 import bisect
-import json
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
 
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.trajectory.frames import SegmentFrames, segment_frames, wrap_angle_rad
 from mavplan.trajectory.optimal_law import gains, gains_scalar, inverse_weights
+from mavplan.plan_yaw import YawSchedule
 from mavplan.trajectory.piecewise import Outside, PiecewiseQuintic
 
 TimeToGo = Literal["schedule", "range"]
-
-
-@dataclass(frozen=True, eq=False)
-class YawSchedule:
-    """Yaw keyframes `(M,)` times (s) and unwrapped yaw (rad, 0 = north, clockwise),
-    joined by PCHIP (C1, no overshoot) and held constant outside the keyframes."""
-
-    times_s: NDArray[np.float64]
-    yaw_rad: NDArray[np.float64]
-
-    def __post_init__(self) -> None:
-        t = np.asarray(self.times_s, dtype=float).reshape(-1)
-        y = np.asarray(self.yaw_rad, dtype=float).reshape(-1)
-        if t.size == 0 or t.shape != y.shape or not np.all(np.diff(t) > 0):
-            raise ValueError("yaw keyframes need M >= 1 strictly increasing times")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
-            raise ValueError("yaw keyframes must be finite")
-        object.__setattr__(self, "times_s", t)
-        object.__setattr__(self, "yaw_rad", y)
-
-    @cached_property
-    def _poly(self) -> tuple[list[float], list[tuple[float, float, float, float]]]:
-        if self.times_s.size == 1:
-            return [float(self.times_s[0])], [(0.0, 0.0, 0.0, float(self.yaw_rad[0]))]
-        c = PchipInterpolator(self.times_s, self.yaw_rad).c  # (4, M-1), highest power first
-        return self.times_s.tolist(), [tuple(col) for col in c.T.tolist()]
-
-    def evaluate(self, t_s: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Unwrapped yaw (rad) and yaw rate (rad/s) at times `t_s` (any shape)."""
-        t = np.asarray(t_s, dtype=float)
-        knots, polys = self._poly
-        c = np.array(polys).T  # (4, M-1)
-        clamped = np.clip(t, knots[0], knots[-1])
-        k = np.clip(np.searchsorted(self.times_s, clamped, side="right") - 1, 0, c.shape[1] - 1)
-        s = clamped - self.times_s[k]
-        yaw = ((c[0][k] * s + c[1][k]) * s + c[2][k]) * s + c[3][k]
-        rate = (3.0 * c[0][k] * s + 2.0 * c[1][k]) * s + c[2][k]
-        return yaw, np.where((t >= knots[0]) & (t <= knots[-1]), rate, 0.0)
-
-    def at(self, t_s: float) -> tuple[float, float]:
-        """Plain-float (yaw_rad, yaw_rate_rad_s) at one time; held outside the keyframes."""
-        knots, polys = self._poly
-        inside = knots[0] <= t_s <= knots[-1]
-        t = t_s if inside else (knots[0] if t_s < knots[0] else knots[-1])
-        k = bisect.bisect_right(knots, t) - 1
-        k = 0 if k < 0 else (len(polys) - 1 if k >= len(polys) else k)
-        a, b, c, d = polys[k]
-        s = t - knots[k]
-        return ((a * s + b) * s + c) * s + d, ((3.0 * a * s + 2.0 * b) * s + c) if inside else 0.0
 
 
 @dataclass(frozen=True)
@@ -372,258 +283,10 @@ class Plan:
         return inverse_weights(self.weights.c1, self.weights.c2, self.weights.c3)
 
 
-# --- file format -------------------------------------------------------------------------
+# Re-exported: the file format and its checks (they import this module only when called).
+from mavplan.plan_check import MAX_PLAN_DURATION_S, check_trajectory  # noqa: E402
+from mavplan.plan_file import PLAN_FORMAT, PLAN_VERSION, load_plan, plan_to_json, save_plan  # noqa: E402
 
-PLAN_FORMAT = "mavplan.plan"
-PLAN_VERSION = 1
-_ITEM_FIELDS = ("seq", "frame", "command", "param1", "param2", "param3", "param4", "x", "y", "z",
-                "autocontinue", "current", "mission_type")
-_INT_ITEM_FIELDS = {"seq", "frame", "command", "autocontinue", "current", "mission_type"}
-_SPECIAL = {"NaN": math.nan, "inf": math.inf, "-inf": -math.inf}
-
-
-def _special(x: float) -> float | str:
-    """Finite floats as numbers, others as "NaN" / "inf" / "-inf" (strict JSON)."""
-    if math.isnan(x):
-        return "NaN"
-    return x if math.isfinite(x) else ("inf" if x > 0 else "-inf")
-
-
-def _item_json(item: MissionItem) -> dict[str, object]:
-    return {f: (getattr(item, f) if f in _INT_ITEM_FIELDS else _special(float(getattr(item, f))))
-            for f in _ITEM_FIELDS}
-
-
-def plan_to_json(plan: Plan) -> str:
-    """The plan as version-1 JSON text (see the module docstring)."""
-    from mavplan import __version__
-    metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
-    doc = {
-        "format": PLAN_FORMAT, "version": PLAN_VERSION, "generator": f"mavplan {__version__}",
-        "name": plan.name, "source": plan.source,
-        "home": {"lat_deg": plan.home.lat_deg, "lon_deg": plan.home.lon_deg, "alt_m": plan.home.alt_m},
-        "frame": "local_ned_m_from_home",
-        "stream_rate_hz": plan.stream_rate_hz, "end_action": EndAction(plan.end_action).value,
-        "autopilot": plan.autopilot,
-        "limits": {name: getattr(plan.limits, name) for name in Limits.__dataclass_fields__},
-        "weights": {name: _special(getattr(plan.weights, name)) for name in ("c1", "c2", "c3")},
-        "trajectory": {"breakpoints_s": plan.trajectory.breakpoints_s.tolist(),
-                       "coefficients": plan.trajectory.coefficients.tolist()},
-        "waypoints": [{"position_ned_m": p, "time_s": t, "hold_s": h,
-                       "yaw_deg": None if math.isnan(y) else y, "source_seq": q}
-                      for p, t, h, y, q in zip(plan.waypoints_ned_m.tolist(),
-                                               plan.waypoint_times_s.tolist(),
-                                               plan.waypoint_hold_s.tolist(),
-                                               plan.waypoint_yaw_deg.tolist(),
-                                               plan.waypoint_source_seq)],
-        "yaw": {"times_s": plan.yaw.times_s.tolist(), "yaw_rad": plan.yaw.yaw_rad.tolist()},
-        "metrics": metrics,
-        "items": [_item_json(i) for i in plan.items],
-        "not_flown": [{"item": _item_json(n.item), "reason": n.reason} for n in plan.not_flown],
-        "fence": [_item_json(i) for i in plan.fence],
-        "rally": [_item_json(i) for i in plan.rally],
-    }
-    return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
-
-
-def save_plan(plan: Plan, path: str | Path) -> Path:
-    """Write `plan` to `path` atomically (temporary file + rename)."""
-    from mavplan.fileio import write_atomic
-    return write_atomic(path, plan_to_json(plan))
-
-
-def _number(value: object, where: str, *, special: bool = False) -> float:
-    if isinstance(value, str) and special and value in _SPECIAL:
-        return _SPECIAL[value]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}: expected a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{where}: not finite")
-    return number
-
-
-def _array(value: object, shape: tuple[int | None, ...], where: str) -> NDArray[np.float64]:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected an array of numbers") from None
-    if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape)):
-        raise ValueError(f"{where}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{where}: not finite")
-    return arr
-
-
-def _item(value: object, where: str) -> MissionItem:
-    if not isinstance(value, dict) or set(value) != set(_ITEM_FIELDS):
-        raise ValueError(f"{where}: expected an item with fields {', '.join(_ITEM_FIELDS)}")
-    kwargs: dict[str, float | int] = {}
-    for f in _ITEM_FIELDS:
-        v = value[f]
-        if f in _INT_ITEM_FIELDS:
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise ValueError(f"{where}.{f}: expected an integer")
-            kwargs[f] = v
-        else:
-            kwargs[f] = _number(v, f"{where}.{f}", special=True)
-    return MissionItem(**kwargs)  # type: ignore[arg-type]
-
-
-MAX_PLAN_DURATION_S = 86_400.0     # a day: longer than any multicopter flight
-_WAYPOINT_TOLERANCE_M = 1e-3
-_SANE_POSITION_M = 1e6             # beyond any mission (missions stay within 100 km)
-_SANE_DERIVATIVE = 1e4             # m/s, m/s²
-
-
-def check_trajectory(plan: Plan) -> None:
-    """ValueError unless the trajectory is the one its waypoints describe: it rests at
-    every waypoint from its arrival time to the end of its hold, ends at the last one, and
-    its positions, velocities and accelerations are finite and of a sane size.
-
-    A plan file is JSON anyone can edit; without this a damaged coefficient or breakpoint
-    would load and stream infinite or absurd setpoints (or a year-long sample table)."""
-    duration = plan.duration_s
-    times, holds = plan.waypoint_times_s, plan.waypoint_hold_s
-    if not 0 < duration <= MAX_PLAN_DURATION_S:
-        raise ValueError(f"trajectory: duration {duration:g} s outside (0, {MAX_PLAN_DURATION_S:g}]")
-    if np.any(holds < 0) or np.any(np.diff(times) < 0):
-        raise ValueError("waypoints: times must increase and holds be ≥ 0")
-    if abs(times[-1] + holds[-1] - duration) > 1e-6 * max(1.0, duration):
-        raise ValueError(f"trajectory: duration {duration:g} s does not end at the last "
-                         f"waypoint's time plus hold ({times[-1] + holds[-1]:g} s)")
-    probe = np.concatenate([times, times + holds, sample_times(duration, 1.0)])
-    if np.any(probe < 0) or np.any(probe > duration * (1 + 1e-12)):
-        raise ValueError("waypoints: time outside the trajectory")
-    probe = np.clip(probe, 0.0, duration)
-    with np.errstate(all="ignore"):
-        values = [plan.evaluate(probe, k) for k in range(3)]
-    for k, (what, bound) in enumerate((("position", _SANE_POSITION_M), ("velocity", _SANE_DERIVATIVE),
-                                       ("acceleration", _SANE_DERIVATIVE))):
-        if not np.all(np.abs(values[k]) <= bound):   # NaN fails too
-            raise ValueError(f"trajectory: {what} not finite or beyond {bound:g}")
-    _check_continuity(plan.trajectory)
-    n = len(times)
-    off = np.maximum(np.abs(values[0][:n] - plan.waypoints_ned_m).max(axis=1),
-                     np.abs(values[0][n:2 * n] - plan.waypoints_ned_m).max(axis=1))
-    worst = int(np.argmax(off))
-    if off[worst] > _WAYPOINT_TOLERANCE_M:
-        raise ValueError(f"trajectory: misses waypoint {worst} by {off[worst]:.3g} m "
-                         "(coefficients do not match the waypoints)")
-
-
-def _check_continuity(trajectory: PiecewiseQuintic) -> None:
-    """ValueError unless position, velocity and acceleration are continuous at every
-    junction and the end (C2, as compiled): each segment's end state, from its own
-    coefficients, meets the next segment's start state."""
-    c, h = trajectory.coefficients, np.diff(trajectory.breakpoints_s)[:, None]
-    with np.errstate(all="ignore"):
-        end = [sum(c[m] * h ** (5 - m) for m in range(6)),
-               sum((5 - m) * c[m] * h ** (4 - m) for m in range(5)),
-               sum((5 - m) * (4 - m) * c[m] * h ** (3 - m) for m in range(4))]
-    start = [c[5], c[4], 2.0 * c[3]]
-    for k, (what, tolerance) in enumerate((("position", 1e-3), ("velocity", 1e-3),
-                                           ("acceleration", 1e-2))):
-        jump = np.abs(end[k][:-1] - start[k][1:])
-        if not np.all(jump <= tolerance * np.maximum(1.0, np.abs(start[k][1:]))):
-            segment = int(np.argmax(np.nan_to_num(jump, nan=np.inf).max(axis=1)))
-            raise ValueError(f"trajectory: {what} jumps between segments {segment} and "
-                             f"{segment + 1} (coefficients do not join up)")
-        if not np.all(np.isfinite(end[k])):
-            raise ValueError(f"trajectory: {what} not finite at a segment end")
-
-
-def _plan_from_doc(doc: dict) -> Plan:
-    t = doc["trajectory"]
-    breaks = _array(t["breakpoints_s"], (None,), "trajectory.breakpoints_s")
-    coef = _array(t["coefficients"], (6, breaks.size - 1, 3), "trajectory.coefficients")
-    wps = doc["waypoints"]
-    if not isinstance(wps, list) or not wps:
-        raise ValueError("waypoints: expected a non-empty list")
-    yaw_deg = [math.nan if w["yaw_deg"] is None else _number(w["yaw_deg"], "waypoints.yaw_deg")
-               for w in wps]
-    seqs = tuple(w["source_seq"] for w in wps)
-    if not all(s is None or (isinstance(s, int) and not isinstance(s, bool)) for s in seqs):
-        raise ValueError("waypoints.source_seq: expected an integer or null")
-    metrics = doc["metrics"]
-    if set(metrics) != set(PlanMetrics.__dataclass_fields__):
-        raise ValueError("metrics: unexpected or missing fields")
-    limits = doc["limits"]
-    if not isinstance(limits, dict):
-        raise ValueError("limits: expected an object")
-    home = doc["home"]
-    name, source = doc["name"], doc["source"]
-    if not isinstance(name, str) or not (source is None or isinstance(source, str)):
-        raise ValueError("name/source: expected strings")
-    autopilot = doc["autopilot"]
-    if autopilot is not None and (isinstance(autopilot, bool) or not isinstance(autopilot, int)):
-        raise ValueError("autopilot: expected an integer or null")
-    if doc["frame"] != "local_ned_m_from_home":
-        raise ValueError(f"frame: unknown frame {doc['frame']!r}")
-    not_flown = []
-    for i, n in enumerate(doc["not_flown"]):
-        if not isinstance(n.get("reason"), str):
-            raise ValueError(f"not_flown[{i}].reason: expected a string")
-        not_flown.append(NotFlown(_item(n["item"], f"not_flown[{i}].item"), n["reason"]))
-    rate = _number(doc["stream_rate_hz"], "stream_rate_hz")
-    if rate <= 0:
-        raise ValueError("stream_rate_hz: must be positive")
-    return Plan(
-        home=GeodeticPoint(*(_number(home[k], f"home.{k}") for k in ("lat_deg", "lon_deg", "alt_m"))),
-        trajectory=PiecewiseQuintic(breaks, coef),
-        waypoints_ned_m=_array([w["position_ned_m"] for w in wps], (len(wps), 3), "waypoints.position_ned_m"),
-        waypoint_times_s=np.array([_number(w["time_s"], "waypoints.time_s") for w in wps]),
-        waypoint_hold_s=np.array([_number(w["hold_s"], "waypoints.hold_s") for w in wps]),
-        waypoint_yaw_deg=np.array(yaw_deg),
-        waypoint_source_seq=seqs,
-        yaw=YawSchedule(_array(doc["yaw"]["times_s"], (None,), "yaw.times_s"),
-                        _array(doc["yaw"]["yaw_rad"], (None,), "yaw.yaw_rad")),
-        limits=Limits(**{k: _number(v, f"limits.{k}") for k, v in limits.items()}),
-        weights=Weights(**{k: _number(doc["weights"][k], f"weights.{k}", special=True)
-                           for k in ("c1", "c2", "c3")}),
-        metrics=PlanMetrics(**{k: (int(v) if k.endswith("_count") else _number(v, f"metrics.{k}"))
-                               for k, v in metrics.items()}),
-        stream_rate_hz=rate,
-        end_action=EndAction(doc["end_action"]),
-        name=name, source=source, autopilot=autopilot,
-        items=tuple(_item(v, f"items[{i}]") for i, v in enumerate(doc["items"])),
-        not_flown=tuple(not_flown),
-        fence=tuple(_item(v, f"fence[{i}]") for i, v in enumerate(doc["fence"])),
-        rally=tuple(_item(v, f"rally[{i}]") for i, v in enumerate(doc["rally"])),
-    )
-
-
-def load_plan(path: str | Path) -> Plan:
-    """Read a plan file; InputError naming the file on any problem (unreadable, not JSON,
-    truncated, wrong format or version, missing or malformed fields)."""
-    from mavplan.errors import InputError
-    try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except OSError as error:
-        raise InputError(path, f"cannot read plan file: {error.strerror or error}") from None
-    except UnicodeDecodeError:
-        raise InputError(path, "not a plan file (not UTF-8 text)") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as error:
-        # An error at the very end, or in a string never closed, is a cut-off file.
-        cut = error.pos >= len(text.rstrip()) - 1 or error.msg.startswith("Unterminated string")
-        what = "truncated" if cut else "not valid JSON"
-        raise InputError(path, f"plan file {what} (line {error.lineno} column {error.colno}: "
-                               f"{error.msg})") from None
-    except RecursionError:
-        raise InputError(path, "not a plan file (JSON nested too deeply)") from None
-    if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
-        raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
-    version = doc.get("version")
-    if version != PLAN_VERSION or isinstance(version, bool):
-        raise InputError(path, f"unsupported plan file version {version!r} "
-                               f"(this mavplan reads version {PLAN_VERSION})")
-    try:
-        plan = _plan_from_doc(doc)
-        check_trajectory(plan)
-        return plan
-    except KeyError as error:
-        raise InputError(path, f"bad plan file: missing field {error.args[0]!r}") from None
-    except (TypeError, ValueError, AttributeError) as error:
-        raise InputError(path, f"bad plan file: {error}") from None
+__all__ = ["GainSchedule", "MAX_PLAN_DURATION_S", "PLAN_FORMAT", "PLAN_VERSION", "Plan",
+           "PlanMetrics", "PlanSamples", "PlanSetpoint", "YawSchedule", "check_trajectory",
+           "load_plan", "plan_to_json", "sample_times", "save_plan"]
