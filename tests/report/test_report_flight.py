@@ -13,6 +13,7 @@ import pytest
 from mavplan.cli.main import main
 from mavplan.report.build import build_report
 from mavplan.tlog.synthetic import flight_packets
+from mavplan.tlog.writer import tlog_bytes
 
 # name: (sysid, vehicle type, modes seen in order, mission items reached, max rel alt m ±1,
 #        duration s, bad packets)
@@ -109,7 +110,7 @@ def _synthetic(path: Path, gap_at_s: float | None = None) -> None:
     if gap_at_s is not None:
         cut = 1_700_000_000_000_000 + int(gap_at_s * 1e6)
         packets = [(t, p) for t, p in packets if not cut <= t < cut + 3_000_000]
-    path.write_bytes(b"".join(t.to_bytes(8, "big") + p for t, p in packets))
+    path.write_bytes(tlog_bytes(packets))
 
 
 def test_cli_json_schema_and_synthetic_figures(tmp_path: Path,

@@ -9,11 +9,12 @@ from mavplan.mission.model import GeodeticPoint
 from mavplan.report.flight import extract_flight
 from mavplan.tlog import Tlog
 from mavplan.tlog.synthetic import flight_packets
+from mavplan.tlog.writer import tlog_bytes
 
 
 def test_track_down_is_height_difference_without_curvature_drop() -> None:
     # A 2 km circle: the tangent plane would put the far side over a metre below home.
-    log = b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(100.0, radius_m=2000.0))
+    log = tlog_bytes(flight_packets(100.0, radius_m=2000.0))
     track = extract_flight(Tlog(log)).track
     assert track.source == "GLOBAL_POSITION_INT" and track.origin is not None
     lat, lon, alt = track.geodetic.T

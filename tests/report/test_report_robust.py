@@ -11,8 +11,9 @@ from mavplan.report.flight import extract_flight
 from mavplan.report.summary import summarise
 from mavplan.tlog import Tlog
 from mavplan.tlog.synthetic import flight_packets
+from mavplan.tlog.writer import tlog_bytes
 
-BASE = b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(12.0))
+BASE = tlog_bytes(flight_packets(12.0))
 
 
 @settings(max_examples=25, deadline=None, derandomize=True,
@@ -33,8 +34,8 @@ def test_summary_of_any_damaged_slice(start: int, length: int,
 
 
 def test_log_without_any_vehicle() -> None:
-    gcs_only = b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(3.0)
-                        if p[0] == 0xFD and p[5] == 255)
+    gcs_only = tlog_bytes((t, p) for t, p in flight_packets(3.0)
+                         if p[0] == 0xFD and p[5] == 255)
     report = summarise(extract_flight(Tlog(gcs_only)), "gcs.tlog")
     assert report["vehicle"]["sysid"] is None and report["modes"] == []
     assert report["flight"]["track_samples"] == 0

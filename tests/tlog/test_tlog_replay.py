@@ -13,9 +13,12 @@ import pytest
 from pymavlink import mavutil
 
 from mavplan.cli.main import main
+from mavplan.errors import InputError, LinkError
 from mavplan.link.endpoints import open_connection, parse_endpoint
 from mavplan.tlog import Tlog
-from mavplan.tlog.replay import replay, replay_schedule
+from mavplan.tlog.replay import replay, replay_schedule, replay_to
+from mavplan.tlog.synthetic import flight_packets
+from mavplan.tlog.writer import tlog_bytes
 
 
 def free_udp_port() -> int:
@@ -111,9 +114,8 @@ def test_cli_replay_filters_type_and_source(listener: Listener, real_slice: Tlog
 def test_deadlines_do_not_drift_and_backward_jumps_add_no_wait() -> None:
     stamps = np.array([0, 100_000, 200_000, 150_000, 250_000, 1_250_000]) + 1_700_000_000_000_000
     assert replay_schedule(stamps).tolist() == pytest.approx([0, 0.1, 0.2, 0.2, 0.3, 1.3])
-    from mavplan.tlog.synthetic import flight_packets
     packets = flight_packets(2.0)
-    tlog = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in packets))
+    tlog = Tlog(tlog_bytes(packets))
     now = [100.0]
     sent_at: list[float] = []
 
@@ -250,11 +252,7 @@ def test_mavproxy_watches_a_replay_and_its_tlog_reads_back(real_slice: Tlog,
 
 
 def test_replay_to_a_url_as_a_library_call(listener: Listener) -> None:
-    from mavplan.errors import InputError
-    from mavplan.tlog.replay import replay_to
-    from mavplan.tlog.synthetic import flight_packets
-
-    log = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(3.0)))
+    log = Tlog(tlog_bytes(flight_packets(3.0)))
     with pytest.raises(InputError, match="NOT_A_MESSAGE"):
         replay_to(log, f"udpout://127.0.0.1:{listener.port}", types=["NOT_A_MESSAGE"])
     assert listener.received == []  # refused before anything was sent
@@ -267,11 +265,7 @@ def test_replay_to_a_url_as_a_library_call(listener: Listener) -> None:
 
 
 def test_replay_to_udpin_without_a_peer_is_a_link_error() -> None:
-    from mavplan.errors import LinkError
-    from mavplan.tlog.replay import replay_to
-    from mavplan.tlog.synthetic import flight_packets
-
     port = free_udp_port()
-    log = Tlog(b"".join(t.to_bytes(8, "big") + p for t, p in flight_packets(1.0)))
+    log = Tlog(tlog_bytes(flight_packets(1.0)))
     with pytest.raises(LinkError, match="no peer sent a packet within 0 s"):
         replay_to(log, f"udpin://127.0.0.1:{port}", peer_wait_s=0.3)

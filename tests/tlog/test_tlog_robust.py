@@ -9,12 +9,13 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 
 from mavplan.tlog import Tlog
 from mavplan.tlog.synthetic import START_US, flight_packets
+from mavplan.tlog.writer import tlog_bytes
 
 PACKETS = flight_packets(20.0)  # ~2 700 records, 20 s
 
 
 def _log(packets: list[tuple[int, bytes]]) -> bytes:
-    return b"".join(t.to_bytes(8, "big") + p for t, p in packets)
+    return tlog_bytes(packets)
 
 
 def test_clean_synthetic_log() -> None:

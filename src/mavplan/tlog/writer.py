@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
 
@@ -41,6 +42,12 @@ def packet_length(packet: bytes) -> int:
     if packet[0] == MAGIC_V2:
         return 12 + packet[1] + (13 if packet[2] & 1 else 0)
     return 8 + packet[1]
+
+
+def tlog_bytes(records: Iterable[tuple[int, bytes]]) -> bytes:
+    """(time_us, packet) records as the bytes of a tlog, in memory (no checks: test logs may be
+    damaged on purpose; a file written for keeps goes through `TlogWriter`)."""
+    return b"".join(int(t).to_bytes(8, "big") + bytes(p) for t, p in records)
 
 
 class TlogWriter:
