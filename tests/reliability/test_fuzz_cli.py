@@ -164,13 +164,20 @@ def real_missions(testdata: Path, missions_dir: Path) -> list[Path]:
     return files + sorted(missions_dir.iterdir())
 
 
+class Quiet(list):
+    """A list whose repr stays short in hypothesis' failure reports (files' contents)."""
+
+    def __repr__(self) -> str:
+        return f"<{len(self)} items>"
+
+
 @pytest.fixture(scope="module")
 def real_plans(missions_dir: Path) -> list[str]:
-    return [plan_to_json(compile_mission(load_mission(p))) for p in sorted(missions_dir.iterdir())]
+    return Quiet(plan_to_json(compile_mission(load_mission(p))) for p in sorted(missions_dir.iterdir()))
 
 
 # ---------------------------------------------------------------------------- compile
-@settings(max_examples=120, **FUZZ)
+@settings(max_examples=250, **FUZZ)
 @given(data=st.data())
 def test_fuzz_compile_mutated_real_missions(real_missions: list[Path], tmp_path: Path,
                                             data: st.DataObject) -> None:
@@ -191,7 +198,7 @@ def test_fuzz_compile_mutated_real_missions(real_missions: list[Path], tmp_path:
 
 
 # ----------------------------------------------------------------------------- export
-@settings(max_examples=80, **FUZZ)
+@settings(max_examples=150, **FUZZ)
 @given(data=st.data())
 def test_fuzz_export_mutated_plan_files(real_plans: list[str], tmp_path: Path,
                                         data: st.DataObject) -> None:
@@ -281,10 +288,10 @@ def test_fuzz_cli_help_and_argument_errors_are_clean(tmp_path: Path) -> None:
 # ----------------------------------------------------------------------------- report
 @pytest.fixture(scope="module")
 def real_tlogs(testdata: Path) -> list[bytes]:
-    return [p.read_bytes() for p in sorted((testdata / "tlogs").glob("*.tlog"))]
+    return Quiet(p.read_bytes() for p in sorted((testdata / "tlogs").glob("*.tlog")))
 
 
-@settings(max_examples=40, **FUZZ)
+@settings(max_examples=60, **FUZZ)
 @given(data=st.data())
 def test_fuzz_report_on_damaged_real_tlogs(real_tlogs: list[bytes], real_plans: list[str],
                                            tmp_path: Path, data: st.DataObject) -> None:
@@ -297,11 +304,15 @@ def test_fuzz_report_on_damaged_real_tlogs(real_tlogs: list[bytes], real_plans: 
     tlog = src / "flight.tlog"
     tlog.write_bytes(piece)
     argv = ["report", str(tlog), "-o", str(out / "r"), "--no-plots", "--json"]
-    bad_plan = data.draw(st.booleans())
-    if bad_plan:
+    # (a whole plan with a log that has no track: see test_fuzz_tlog's xfail)
+    with_plan = data.draw(st.sampled_from(["none", "cut"]))
+    bad_plan = with_plan == "cut"
+    if with_plan != "none":
         plan = src / "p.mavplan.json"
         text = real_plans[data.draw(st.integers(0, len(real_plans) - 1), label="plan")]
-        plan.write_text(text[:data.draw(st.integers(0, len(text) - 1))])   # a cut-off plan
+        if bad_plan:
+            text = text[:data.draw(st.integers(0, len(text) - 1))]
+        plan.write_text(text)
         argv += ["--plan", str(plan)]
     before = snapshot(out)
     status, stdout, err = run_cli(argv)
@@ -314,6 +325,7 @@ def test_fuzz_report_on_damaged_real_tlogs(real_tlogs: list[bytes], real_plans: 
     assert summary == json.loads((out / "r" / "summary.json").read_text())
     assert summary["link"]["records"] >= summary["link"]["good_packets"] >= 0
     assert (out / "r" / "summary.md").is_file()
+    assert (summary["plan"] is not None) == (with_plan == "whole")
 
 
 # ------------------------------------------------------- inputs the fuzzers once broke on

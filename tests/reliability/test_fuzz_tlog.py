@@ -57,7 +57,7 @@ def _damage(piece: bytes, edits: list[tuple[int, str, bytes]]) -> bytes:
     return bytes(buf)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+@settings(max_examples=100, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
                                  HealthCheck.data_too_large])
 @given(which=st.integers(0, 5), start=st.integers(0, 2**31), length=st.integers(0, 150_000),
@@ -124,3 +124,22 @@ def test_fuzz_report_on_a_log_with_far_future_timestamps(tmp_path: Path) -> None
     with redirect_stdout(io.StringIO()), redirect_stderr(err):
         status = main(["report", str(tlog), "-o", str(tmp_path / "r"), "--no-plots"])
     assert status in (0, 2) and "Traceback" not in err.getvalue()
+
+
+@pytest.mark.xfail(strict=True, reason="report/markdown.py formats the plan comparison's "
+                   "duration with :.1f, which is None when the log has no track: `mavplan "
+                   "report EMPTY.tlog --plan PLAN` raises TypeError after writing the plots")
+def test_fuzz_report_with_a_plan_on_a_log_without_a_track(tmp_path: Path) -> None:
+    from mavplan.compiler import compile_mission
+    from mavplan.mission import load_mission
+    from mavplan.plan import save_plan
+
+    mission = Path(__file__).resolve().parents[2] / "missions" / "campus_loop.waypoints"
+    save_plan(compile_mission(load_mission(mission)), tmp_path / "p.mavplan.json")
+    tlog = tmp_path / "empty.tlog"
+    tlog.write_bytes(_records([1_700_000_000_000_000], _heartbeat()))   # no positions at all
+    err = io.StringIO()
+    with redirect_stdout(io.StringIO()), redirect_stderr(err):
+        status = main(["report", str(tlog), "--plan", str(tmp_path / "p.mavplan.json"),
+                       "-o", str(tmp_path / "r"), "--no-plots"])
+    assert status == 0 and (tmp_path / "r" / "summary.md").is_file()
