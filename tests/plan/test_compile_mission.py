@@ -120,3 +120,43 @@ def test_random_missions_compile_exactly_and_round_trip(tmp_path_factory, missio
     assert back.trajectory.coefficients.tobytes() == plan.trajectory.coefficients.tobytes()
     t = float(plan.duration_s) * 0.37
     assert back.setpoint_at(t) == plan.setpoint_at(t)
+
+
+def test_reported_peaks_equal_an_independent_exact_solve_of_every_segment():
+    """compile_mission checks the limits on build_trajectory's report (one exact verification);
+    the peaks it keeps must be those of the plan's own coefficients, every segment solved."""
+    from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
+
+    rng = np.random.default_rng(7)
+    points = np.c_[np.cumsum(rng.uniform(-40, 40, (60, 2)), axis=0), -rng.uniform(5, 40, 60)]
+    mission = _mission(points, waypoint_kwargs={9: {"hold_s": 2.0}, 20: {"speed_m_s": 4.0}})
+    plan = compile_mission(mission)
+    traj = plan.trajectory
+    every = segment_maxima(traj.coefficients, traj.durations_s, prefilter=False).value.max(axis=1)
+    kept = [plan.metrics.peak_horizontal_speed_m_s, plan.metrics.peak_vertical_speed_m_s,
+            plan.metrics.peak_horizontal_acceleration_m_s2,
+            plan.metrics.peak_vertical_acceleration_m_s2, plan.metrics.peak_tilt_deg]
+    np.testing.assert_allclose(kept, every, rtol=1e-9)
+    assert np.all(every <= limit_vector(mission.limits) * (1 + 1e-9))
+    independent = verify_limits(traj, mission.limits)  # no peaks given: solved again here
+    np.testing.assert_allclose([independent[q][0] for q in QUANTITIES], every, rtol=1e-9)
+
+
+def test_path_length_and_headings_match_evaluation_at_the_same_times():
+    """The block sampling of path length and travel headings agrees with Plan.evaluate."""
+    from scipy.integrate import quad
+
+    from mavplan.compiler import path_length_m
+
+    mission = _mission([(0, 0, -10), (40, 10, -15), (60, 60, -15), (20, 80, -12), (0, 0, -10)],
+                       waypoint_kwargs={2: {"hold_s": 3.0}})
+    plan = compile_mission(mission)
+    b = plan.trajectory.breakpoints_s
+    total = sum(quad(lambda t: float(np.linalg.norm(plan.evaluate(t, 1))), b[k], b[k + 1],
+                     epsabs=1e-11, epsrel=1e-11, limit=200)[0] for k in range(b.size - 1))
+    assert path_length_m(plan.trajectory) == pytest.approx(total, rel=1e-8)
+    keys = plan.yaw.times_s[1:-1]  # inner keyframes: headings of the horizontal velocity
+    v = plan.evaluate(keys, 1)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (plan.yaw.yaw_rad[1:-1]
+                                                    - np.arctan2(v[:, 1], v[:, 0])))), 0, atol=1e-9)
+    assert np.all(np.hypot(v[:, 0], v[:, 1]) >= 0.5)

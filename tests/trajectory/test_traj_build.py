@@ -191,3 +191,26 @@ def test_uniform_scaling_fallback_meets_every_limit() -> None:
     assert np.all(timed.maxima.value <= thr[:, None])
     sampled = sampled_quantities(timed.coefficients, timed.durations_s).max(axis=2)
     assert np.all(sampled <= thr[:, None])
+
+
+def test_small_sampled_excess_is_cleared_by_uniform_scaling_in_one_round():
+    """Durations 0.5 % short of a feasible allocation exceed the limits by less than
+    UNIFORM_TOLERANCE: one round, a uniform slow-down, every limit met exactly."""
+    from mavplan.trajectory.extrema import segment_maxima
+    from mavplan.trajectory.timing import UNIFORM_TOLERANCE, enforce_limits
+
+    rng = np.random.default_rng(3)
+    points = np.c_[np.cumsum(rng.uniform(-50, 50, (40, 2)), axis=0), -rng.uniform(5, 30, 40)]
+    limits = Limits()
+    _, report = build_trajectory(points, limits=limits)
+    stop = np.zeros(len(points), bool)
+    stop[[0, -1]] = True
+    free = np.full(points.shape, np.nan)
+    short = report.durations_s * 0.995
+    timed = enforce_limits(points, short, free, stop, limits, 1.0, 0.1)
+    assert timed.rounds == 1 and not timed.uniformly_scaled
+    factor = timed.durations_s / short
+    np.testing.assert_allclose(factor, factor[0], rtol=1e-12)  # one uniform factor
+    assert 1.003 < factor[0] <= UNIFORM_TOLERANCE * 1.003  # sampled need > 1: the tolerance
+    exact = segment_maxima(timed.coefficients, timed.durations_s, prefilter=False).value
+    assert np.all(exact.max(axis=1) <= limit_vector(limits) * (1 + 1e-9))
