@@ -184,6 +184,10 @@ def test_security_forged_signatures_do_not_cut_the_ground_station_off() -> None:
         gcs_address = gcs._conn.port.getsockname()
         attacker = attacker_socket()
         try:
+            unsigned = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
+            for message in (unsigned.heartbeat_encode(2, 12, 129, 0, 4),      # "armed"
+                            unsigned.command_ack_encode(ARM_DISARM, 0, 0, 0, 255, 190)):
+                attacker.sendto(bytes(message.pack(unsigned)), gcs_address)
             for link_id in range(256):   # whatever link id the vehicle signs with
                 attacker.sendto(_forged(lambda m: m.heartbeat_encode(2, 12, 0, 0, 0), link_id),
                                 gcs_address)
@@ -195,6 +199,7 @@ def test_security_forged_signatures_do_not_cut_the_ground_station_off() -> None:
             assert gcs.bad_packets >= 256          # the forgeries arrived and were refused
             later = gcs.wait_message("HEARTBEAT", timeout_s=2.0)
             assert later._signed and later.custom_mode == first.custom_mode
+            assert not gcs.autopilot.is_armed()
             assert gcs.autopilot.commands.long(REQUEST_MESSAGE, (AUTOPILOT_VERSION_ID,)).result == 0
         finally:
             attacker.close()
