@@ -11,13 +11,7 @@ report's peaks against the mission's limits (cheap, `verify_limits(peaks=...)`) 
 solving the extrema a second time. `verify_limits` without `peaks` is the independent exact
 check for trajectories from elsewhere (e.g. `plan_from_trajectory`).
 
-Yaw schedule (`yaw_schedule`): the vehicle faces its direction of travel (the heading of
-the horizontal velocity, sampled at 8 points per segment and at the end wherever the
-horizontal speed is at least `min_speed_m_s`); a waypoint with a given yaw is faced from the
-middle of the incoming segment to the middle of the outgoing one (and during its hold).
-Keyframes are unwrapped (the vehicle turns the short way, no jump at ±180°) and joined by
-PCHIP, which is C1 and never overshoots; yaw is held before the first and after the last
-keyframe. A mission without horizontal motion or given yaw faces north.
+Yaw schedule: `mavplan.plan_yaw.yaw_schedule` (the direction of travel, given yaws held).
 
 Metrics (`plan_metrics`): energy ∫‖a‖²dt exactly from the coefficients (the build report's,
 when given); peaks exactly from polynomial extrema (`mavplan.trajectory.extrema`); path
@@ -37,21 +31,18 @@ from numpy.typing import NDArray
 
 from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.model import Limits, Mission, Waypoint
-from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics, YawSchedule
+from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics
+from mavplan.plan_yaw import yaw_schedule
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.roots import poly_mul
-from mavplan.trajectory.quintic import (acceleration_energy, local_to_tau, small_matmul,
-                                        tau_derivative_basis, tau_samples)
+from mavplan.trajectory.quintic import acceleration_energy, local_to_tau, small_matmul
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
 # Gauss–Legendre on 4 sub-intervals of τ ∈ [0, 1]: (64,) nodes, weights summing to 1.
 _GL_TAU = (np.arange(4)[:, None] + 0.5 * (_GL_NODES[None, :] + 1.0)).ravel() / 4.0
 _GL_TAU_WEIGHTS = np.tile(_GL_WEIGHTS, 4)[None, :] / 8.0
 _GL_POWERS = _GL_TAU[:, None] ** np.arange(9)  # (64, 9) monomials at the nodes
-_YAW_SAMPLES = 8  # direction-of-travel keyframes per segment
-_YAW_FRACTIONS = np.arange(_YAW_SAMPLES) / _YAW_SAMPLES  # τ = 0 … 7/8; the end is added once
-_YAW_VELOCITY = tau_derivative_basis(_YAW_FRACTIONS, 1)
 _BLOCK = 4096  # segments per sampling block: working arrays stay in cache
 Peaks = dict[str, tuple[float, int]]  # quantity name → (exact peak, trajectory segment)
 
@@ -148,68 +139,6 @@ def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
         a, b = mission.waypoints[seg], mission.waypoints[seg + 1]
         problem = f"{problem} (from {_item_name(a, seg)} to {_item_name(b, seg + 1)})"
     return InfeasibleError(problem, segment=seg, limit=error.limit, source=mission.source_path)
-
-
-def _travel_headings(trajectory: PiecewiseQuintic, min_speed_m_s: float
-                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Times `(M,)` (strictly increasing) and headings (rad) of the horizontal velocity at
-    τ = 0, 1/8 … 7/8 of every segment and at the end, where the speed is ≥ min_speed_m_s."""
-    b = trajectory.breakpoints_s
-    dur = np.diff(b)
-    t_parts, y_parts = [], []
-    for lo in range(0, dur.size, _BLOCK):
-        d = dur[lo:lo + _BLOCK]
-        c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK, :2], d)
-        v = tau_samples(c, _YAW_VELOCITY).transpose(1, 0, 2)  # (k, 8, 2), τ units (m)
-        t = b[lo:lo + d.size, None] + d[:, None] * _YAW_FRACTIONS[None, :]
-        moving = np.hypot(v[..., 0], v[..., 1]) >= min_speed_m_s * d[:, None]
-        t_parts.append(t[moving])
-        y_parts.append(np.arctan2(v[..., 1][moving], v[..., 0][moving]))
-    end = trajectory.evaluate(b[-1:], 1)[0]
-    if math.hypot(end[0], end[1]) >= min_speed_m_s:
-        t_parts.append(b[-1:])
-        y_parts.append(np.array([math.atan2(end[1], end[0])]))
-    return np.concatenate(t_parts), np.concatenate(y_parts)
-
-
-def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
-                 hold_s: NDArray[np.float64], yaw_deg: NDArray[np.float64], *,
-                 min_speed_m_s: float = 0.5) -> YawSchedule:
-    """Yaw keyframes for `trajectory` (see the module docstring).
-
-    waypoint_times_s, hold_s, yaw_deg: `(N,)`; yaw_deg NaN = face the direction of travel.
-    """
-    b = trajectory.breakpoints_s
-    t_free, yaw_free = _travel_headings(trajectory, min_speed_m_s)
-    arrive = np.asarray(waypoint_times_s, dtype=float)
-    depart = arrive + np.asarray(hold_s, dtype=float)
-    given = np.flatnonzero(np.isfinite(yaw_deg))
-    # Each given yaw owns the window from the middle of its incoming segment to the middle
-    # of its outgoing one; windows are sorted and do not overlap.
-    lo = np.where(given > 0, 0.5 * (depart[given - 1] + arrive[given]), -np.inf)
-    hi = np.where(given + 1 < arrive.size,
-                  0.5 * (depart[given] + arrive[np.minimum(given + 1, arrive.size - 1)]), np.inf)
-    if given.size:
-        w = np.searchsorted(lo, t_free, side="right") - 1
-        owned = (w >= 0) & (t_free <= hi[np.maximum(w, 0)])
-        t_free, yaw_free = t_free[~owned], yaw_free[~owned]
-    held = depart[given] > arrive[given]
-    t_given = np.concatenate([arrive[given], depart[given][held]])
-    yaw_given = np.radians(np.concatenate([yaw_deg[given], yaw_deg[given][held]]))
-    if t_given.size == 0 and t_free.size == 0:
-        return YawSchedule(np.array([0.0]), np.array([0.0]))
-    if t_given.size or not np.all(np.diff(t_free) > 0):
-        # Sort and merge; given keyframes come first, so they win ties.
-        t_key, first = np.unique(np.concatenate([t_given, t_free]), return_index=True)
-        y_key = np.unwrap(np.concatenate([yaw_given, yaw_free])[first])
-    else:  # travel headings alone are already strictly increasing in time
-        t_key, y_key = t_free, np.unwrap(yaw_free)
-    start, end = b[0], b[-1]
-    if t_key[0] > start:
-        t_key, y_key = np.insert(t_key, 0, start), np.insert(y_key, 0, y_key[0])
-    if t_key[-1] < end:
-        t_key, y_key = np.append(t_key, end), np.append(y_key, y_key[-1])
-    return YawSchedule(t_key, y_key)
 
 
 def path_length_m(trajectory: PiecewiseQuintic) -> float:
