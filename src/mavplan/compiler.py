@@ -23,6 +23,7 @@ each), not through per-time segment lookups.
 from __future__ import annotations
 
 import math
+from itertools import chain
 from pathlib import Path
 from typing import Sequence
 
@@ -50,9 +51,11 @@ Peaks = dict[str, tuple[float, int]]  # quantity name → (exact peak, trajector
 def _waypoint_arrays(wps: Sequence[Waypoint]) -> NDArray[np.float64]:
     """`(N, 6)`: north, east, down (m), speed (m/s, NaN = free), hold (s), yaw (deg, NaN)."""
     nan = math.nan
-    return np.array([(w.position.north_m, w.position.east_m, w.position.down_m,
-                      nan if w.speed_m_s is None else w.speed_m_s, w.hold_s,
-                      nan if w.yaw_deg is None else w.yaw_deg) for w in wps], dtype=float)
+    rows = ((w.position.north_m, w.position.east_m, w.position.down_m,
+             nan if w.speed_m_s is None else w.speed_m_s, w.hold_s,
+             nan if w.yaw_deg is None else w.yaw_deg) for w in wps)
+    # One flat float buffer: cheaper than a list of tuples for np.array to walk.
+    return np.fromiter(chain.from_iterable(rows), float, 6 * len(wps)).reshape(-1, 6)
 
 
 def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATION_S) -> Plan:

@@ -93,7 +93,8 @@ def _travel_headings(trajectory: PiecewiseQuintic, min_speed_m_s: float
         moving = np.hypot(v[..., 0], v[..., 1]) >= min_speed_m_s * d[:, None]
         t_parts.append(t[moving])
         y_parts.append(np.arctan2(v[..., 1][moving], v[..., 0][moving]))
-    end = trajectory.evaluate(b[-1:], 1)[0]
+    last = PiecewiseQuintic(b[-2:], trajectory.coefficients[:, -1:])  # not every segment's
+    end = last.evaluate(b[-1:], 1)[0]
     if math.hypot(end[0], end[1]) >= min_speed_m_s:
         t_parts.append(b[-1:])
         y_parts.append(np.array([math.atan2(end[1], end[0])]))
