@@ -3,16 +3,19 @@
 Each round re-solves the junctions for the current durations and estimates every segment's
 peaks from 17 samples (`extrema.sampled_maxima`, cheap). A violating segment k asks for the
 factor λ_k that would clear it (speed scales as 1/λ, acceleration as 1/λ²); it is stretched
-by λ_k^STRETCH_GAIN and its neighbours d ≤ STRETCH_WINDOW away by that to the power 2^-d. Stretching only the violator
-diverges, because a segment's peak speed is set by the junction velocities its neighbours
-impose; the window moves those too. When the samples pass — or exceed by at most
-UNIFORM_TOLERANCE, which a uniform slow-down of that size clears (another round would
-re-solve everything for a few stragglers; the more segments, the likelier one is) — the
-trajectory is scaled uniformly to the binding limit (exact scaling) and checked exactly (`extrema.segment_maxima`,
-polynomial roots); a last hair of excess is removed by exact uniform scaling. After
-MAX_ROUNDS the last trajectory is scaled uniformly in time, which always clears every
-limit — unless a waypoint's velocity is fixed and non-zero (it would not scale), in which case
-the mission is refused naming the segment and the limit.
+by λ_k^STRETCH_GAIN and its neighbours d ≤ STRETCH_WINDOW away by that to the power 2^-d.
+Stretching only the violator diverges, because a segment's peak speed is set by the junction
+velocities its neighbours impose; the window moves those too. When the samples pass — or
+exceed by at most UNIFORM_TOLERANCE, which a uniform slow-down of that size clears (another
+round would re-solve everything for a few stragglers; the more segments, the likelier one
+is) — the trajectory is scaled uniformly to the binding limit (exact scaling) and checked
+exactly (`extrema.segment_maxima`, polynomial roots); a last hair of excess is removed by
+exact uniform scaling. After MAX_ROUNDS the last trajectory is scaled uniformly in time,
+which always clears every limit — unless a waypoint's velocity is fixed and non-zero (it
+would not scale), in which case the mission is refused naming the segment and the limit.
+
+The rounds keep normalised-time (τ) coefficients: they describe the same path at any
+duration, so a uniform time scaling changes only the durations.
 """
 
 from __future__ import annotations
@@ -182,7 +185,6 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
     rounds = 0
     persistence = np.zeros(t.size, np.intp)
     for rounds in range(1, max_rounds + 1):
-        # The loop keeps τ-coefficients: a time scaling changes only the durations.
         c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2,
                            tau=True)
         # Sampled peaks steer the stretching; only a trajectory they pass is checked exactly.
