@@ -220,6 +220,7 @@ def test_fuzz_sitl_vehicle_still_answers_after_the_fuzzing(vehicle: Vehicle) -> 
     vehicle.drain()
     assert vehicle.replies > before
     # the fuzz reached the handlers and changed the vehicle's state, not just its parser
-    texts = [t for _, _, t in vehicle.sitl.autopilot.statustexts]
-    assert vehicle.handled > vehicle.fed // 2 and vehicle.seen_armed and vehicle.seen_stored, (vehicle.sitl.autopilot.mode, texts[-5:])
+    recent = [text for _, _, text in vehicle.sitl.autopilot.statustexts][-5:]
+    assert vehicle.handled > vehicle.fed // 2, "the frames did not reach the handlers"
+    assert vehicle.seen_armed and vehicle.seen_stored, recent
     assert getattr(vehicle.sitl.autopilot, "handler_errors", 0) == 0

@@ -46,7 +46,7 @@ def leaks(data: bytes) -> list[str]:
 
 @pytest.fixture
 def signed_vehicle(tmp_path: Path):
-    """A signed simulator process on a free loopback port; yields (port, process)."""
+    """A signed simulator process on a free loopback port; yields (port, process, its status line)."""
     key_file = tmp_path / "vehicle.key"
     key_file.write_text(KEY_HEX + "\n")
     plan = compile_mission(load_mission_text(tmp_path))
