@@ -156,7 +156,8 @@ def path_length_m(trajectory: PiecewiseQuintic) -> float:
         c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK], dur[lo:lo + _BLOCK])
         v = c[1:] * np.arange(1.0, 6.0)[:, None, None]  # (5, k, 3) ascending dx/dτ
         squared = sum(poly_mul(v[..., a], v[..., a]) for a in range(3))  # (9, k)
-        speed = np.sqrt(np.maximum(small_matmul(_GL_POWERS, squared), 0.0))  # (64, k)
+        speed = small_matmul(_GL_POWERS, squared)  # (64, k) ‖dx/dτ‖² at the nodes
+        np.sqrt(np.maximum(speed, 0.0, out=speed), out=speed)  # in place: rounding can dip < 0
         total += float(small_matmul(_GL_TAU_WEIGHTS, speed).sum())
     return total
 
