@@ -389,7 +389,7 @@ def check_tlog(path: Path) -> tuple[int, float, list[str]]:
     return stats.good, last_s, problems
 
 
-def gcs_killed(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
+def gcs_killed(seed: int, work_dir: Path, *, speed: float = 5.0) -> RunResult:
     """SIGKILL a `mavplan fly` process a seeded moment into the plan: the vehicle must land
     and disarm by its own failsafe; the tlog must read to its last record."""
     import random
@@ -438,16 +438,18 @@ def gcs_killed(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
     return result
 
 
-def vehicle_restart(seed: int, work_dir: Path, *, speed: float = 10.0) -> RunResult:
-    """Kill the simulator a seeded moment into the plan and start a new one on the same
-    port: the ground station must report a restart and stop; the new vehicle stays on the
-    ground, disarmed."""
+def vehicle_restart(seed: int, work_dir: Path, *, speed: float = 5.0,
+                    restart_at_s: float | None = None) -> RunResult:
+    """Kill the simulator a seeded moment (or `restart_at_s`) into the plan and start a new
+    one on the same port: the ground station must report a restart and stop; the new vehicle
+    stays on the ground, disarmed."""
     import random
 
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.session import Session
     plan = fault_plan(work_dir)
-    restart_at_s = random.Random(seed).uniform(1.0, plan.duration_s - 2.0)
+    if restart_at_s is None:
+        restart_at_s = random.Random(seed).uniform(1.0, plan.duration_s - 2.0)
     vehicles = [start_vehicle(plan, speed=speed, seed=seed)]
     rebooted: list[float] = []
     try:
@@ -542,7 +544,7 @@ SCENARIOS: dict[str, Scenario] = {
                     f"of {len(rs)} runs, else the vehicle kept landing")),
     "kill": Scenario(
         "ground station killed mid-flight",
-        "SIGKILL of `mavplan fly` at a seeded moment, 10x; COM_OF_LOSS_T 1 s, Land",
+        "SIGKILL of `mavplan fly` at a seeded moment, 5x; COM_OF_LOSS_T 1 s, Land",
         gcs_killed,
         lambda rs: (f"failsafe {_median(rs, 'failsafe_s'):.1f} s, disarmed on the ground "
                     f"{_median(rs, 'disarmed_s'):.1f} s after the kill (median, vehicle time); "
@@ -550,20 +552,26 @@ SCENARIOS: dict[str, Scenario] = {
                     f"{_largest(rs, 'tlog_gap_s') * 1000:.0f} ms (wall) before the kill")),
     "restart": Scenario(
         "vehicle restarted mid-flight",
-        "simulator killed and started again on the same port at a seeded moment, 10x",
+        "simulator killed and started again on the same port at a seeded moment, 5x "
+        "(the new vehicle is up about 0.3 s wall, 1.5 s vehicle time, later)",
         vehicle_restart,
         lambda rs: (f"reported and stopped {_median(rs, 'noticed_wall_s'):.1f} s (wall, "
                     f"median) after the kill, including the new vehicle's start-up")),
 }
 
 
-def run_one(name: str, seed: int) -> RunResult:
-    """One run of a scenario in a fresh temporary directory; a crash is a failed run."""
+def run_one(name: str, seed: int, keep: Path | None = None) -> RunResult:
+    """One run of a scenario in a fresh temporary directory; a crash is a failed run. The
+    files of a failed run (tlogs, plan) are copied to `keep`/NAME-SEED when given."""
+    import shutil
     with tempfile.TemporaryDirectory(prefix=f"mavplan-{name}-") as work:
         try:
-            return SCENARIOS[name].run(seed, Path(work))
+            result = SCENARIOS[name].run(seed, Path(work))
         except Exception as error:  # noqa: BLE001 (the table must show it, not stop)
-            return RunResult(seed, False, [f"run failed: {type(error).__name__}: {error}"])
+            result = RunResult(seed, False, [f"run failed: {type(error).__name__}: {error}"])
+        if keep is not None and not result.passed:
+            shutil.copytree(work, keep / f"{name}-{seed}", dirs_exist_ok=True)
+        return result
 
 
 def _seeds(seeds: list[int]) -> str:
@@ -593,6 +601,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="scenario to run (repeatable; default all)")
     parser.add_argument("--seed0", type=int, default=1, help="seed of the first run (1)")
     parser.add_argument("-o", "--output", type=Path, help="also write the table (Markdown)")
+    parser.add_argument("--keep", type=Path, metavar="DIR",
+                        help="copy the files (tlogs) of failed runs to DIR/SCENARIO-SEED")
     args = parser.parse_args(argv)
     command = "python bench/reliability.py " + " ".join(argv if argv is not None else
                                                         sys.argv[1:])
@@ -601,7 +611,7 @@ def main(argv: list[str] | None = None) -> int:
         results[name] = []
         for seed in range(args.seed0, args.seed0 + args.runs):
             started = time.monotonic()
-            result = run_one(name, seed)
+            result = run_one(name, seed, args.keep)
             results[name].append(result)
             print(f"{name:8s} seed {seed:3d} {'pass' if result.passed else 'FAIL'} "
                   f"({time.monotonic() - started:4.1f} s) {result.detail}"
