@@ -148,3 +148,45 @@ def test_security_bad_keys_are_refused_without_echo(tmp_path: Path, capsys: pyte
         assert status == 2 and named in err and len(err.strip().splitlines()) == 1
         assert almost[:16] not in err and KEY_HEX[:16] not in err
     assert sorted(os.listdir(tmp_path)) == ["bad.key", "hop.yaml"]   # nothing written
+
+
+def test_security_command_line_without_the_right_key_changes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`mavplan upload` and `mavplan fly` with no key, a wrong key file or a wrong key in the
+    environment against a signed vehicle: exit 1 with one line, the vehicle (read in
+    process) still disarmed, in its mode, with no mission; no tlog is left behind."""
+    from sitl.autopilot import Sitl, SitlConfig
+
+    plan_path = tmp_path / "hop.mavplan.json"
+    save_plan(compile_mission(load_mission_text(tmp_path)), plan_path)
+    wrong_file = tmp_path / "wrong.key"
+    wrong_file.write_text("ab" * 32)
+    sitl = Sitl(SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=5.0,
+                           signing_key=bytes.fromhex(KEY_HEX)))
+    sitl.start()
+    try:
+        with sitl.lock:
+            before = (sitl.autopilot.armed, sitl.autopilot.mode, len(sitl.autopilot.protocol.plans[0]))
+        url = f"udpout://127.0.0.1:{sitl.ports[0]}"
+        monkeypatch.delenv("MAVPLAN_SIGNING_KEY", raising=False)
+        attempts = [(["upload", str(plan_path), "--connect", url, "--timeout", "0.7"], None),
+                    (["upload", str(plan_path), "--connect", url, "--timeout", "0.7",
+                      "--signing-key", str(wrong_file)], None),
+                    (["upload", str(plan_path), "--connect", url, "--timeout", "0.7"], "cd" * 32),
+                    (["fly", str(plan_path), "--connect", url, "--connect-timeout", "0.7",
+                      "--signing-key", str(wrong_file), "--tlog", str(tmp_path / "w.tlog"),
+                      "--quiet"], None)]
+        for argv, env in attempts:
+            if env is not None:
+                monkeypatch.setenv("MAVPLAN_SIGNING_KEY", env)
+            assert main(argv) == 1
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and err[0].startswith("mavplan: error: "), err
+            assert any("no vehicle" in line or "heartbeat" in line for line in err), err
+            monkeypatch.delenv("MAVPLAN_SIGNING_KEY", raising=False)
+        with sitl.lock:
+            after = (sitl.autopilot.armed, sitl.autopilot.mode, len(sitl.autopilot.protocol.plans[0]))
+        assert after == before == (False, before[1], 0)
+        assert not (tmp_path / "w.tlog").exists()
+    finally:
+        sitl.stop()
