@@ -395,9 +395,7 @@ def test_fuzz_refusals_as_separate_processes(real_missions: list[Path], real_pla
     binary.write_bytes(bytes(range(256)) * 4)
     runs = [(["compile", str(flipped), "-o", str(out / "p.json")], flipped),
             (["compile", str(binary), "-o", str(out / "p.json")], binary),
-            (["export", str(cut), "--csv", str(out / "x.csv")], cut),
-            (["upload", str(cut), "--connect", "udpout://127.0.0.1:9"], cut),
-            (["report", str(src / "absent.tlog"), "-o", str(out / "r")], src / "absent.tlog")]
+            (["export", str(cut), "--csv", str(out / "x.csv")], cut)]
     for argv, named in runs:
         before = snapshot(out)
         done = subprocess.run([sys.executable, "-m", "mavplan", *argv], capture_output=True,

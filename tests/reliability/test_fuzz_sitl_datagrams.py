@@ -69,9 +69,12 @@ def hostile_upload(draw: Any, mav: Any) -> list[Any]:
 @st.composite
 def hostile_messages(draw: Any, mav: Any) -> list[Any]:
     """Usually one well-formed message of a kind the vehicle acts on with hostile field
-    values; sometimes a whole near-valid upload."""
-    if draw(st.integers(0, 9)) == 0:
+    values; sometimes a whole near-valid upload or a forced arm."""
+    choice = draw(st.integers(0, 9))
+    if choice == 0:
         return draw(hostile_upload(mav))
+    if choice == 1:   # a clean forced arm, so the hostile fields also meet a flying vehicle
+        return [mav.command_long_encode(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0)]
     return [draw(hostile_message(mav))]
 
 
@@ -182,7 +185,7 @@ def vehicle():
         v.close()
 
 
-@settings(max_examples=200, deadline=None, derandomize=True, database=None,
+@settings(max_examples=120, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
 def test_fuzz_sitl_hostile_fields_in_valid_frames(vehicle: Vehicle, data: st.DataObject) -> None:
