@@ -16,7 +16,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavplan.errors import LinkError
-from mavplan.link.commands import CommandSender
+from mavplan.link.commands import CommandError, CommandSender
 from mavplan.link.mission_client import MissionClient
 from mavplan.link.session import Session
 from mavplan.mission.model import MissionItem
@@ -148,6 +148,10 @@ def test_security_commands_complete_only_on_the_vehicles_own_ack() -> None:
         with sitl.lock:
             assert sitl.autopilot.armed
         session.autopilot.disarm()
+        # The vehicle refuses MISSION without a mission; the impostors' instant ACCEPTED
+        # must not turn that into success.
+        with pytest.raises(CommandError, match="TEMPORARILY_REJECTED|DENIED|FAILED"):
+            session.autopilot.commands.long(176, (1, 4, 4))
         # Nobody is at component 5 of the vehicle; the impostors' ACCEPTED never counts.
         sender = CommandSender(session, timeout_s=0.2, retries=1)
         with pytest.raises(LinkError, match="no COMMAND_ACK from 1/5 after 2 sends"):
