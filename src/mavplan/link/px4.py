@@ -97,6 +97,15 @@ class Px4(Autopilot):
         if not self.is_armed():
             self.arm()
         self.commands.long(mavlink.MAV_CMD_NAV_TAKEOFF, params)
+        # PX4 disarms COM_DISARM_PRFLT s after arming without a take-off, yet accepts
+        # NAV_TAKEOFF while disarmed and then waits on the ground. When a lossy link delayed
+        # the command that long, arm again: armed in AUTO.TAKEOFF, PX4 climbs.
+        try:
+            self.session.wait_message("HEARTBEAT", timeout_s=1.5)   # one sent after the ACK
+        except LinkError:
+            return
+        if not self.is_armed():
+            self.arm()
 
     def _home_altitude_m(self) -> float | None:
         """Home altitude AMSL (m) from HOME_POSITION, else GLOBAL_POSITION_INT."""
