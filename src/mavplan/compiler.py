@@ -82,7 +82,8 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
         raise InputError(source, "the mission has only its take-off point: no path to fly",
                          item=_item_name(wps[0], 0))
     try:
-        velocities = bisector_velocities(positions, speeds)
+        # No fixed speed: nothing to orient (build_trajectory takes None as all free).
+        velocities = bisector_velocities(positions, speeds) if np.isfinite(speeds).any() else None
         trajectory, report = build_trajectory(positions, velocities, holds, mission.limits,
                                               c3=mission.weights.c3)
         # The report's peaks are the exact extrema of this very trajectory (module docstring).
