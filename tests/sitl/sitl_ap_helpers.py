@@ -64,6 +64,15 @@ class Gcs:
             if msg is not None and (cond is None or cond(msg)):
                 return msg
 
+    def drain(self) -> int:
+        """Discard what arrived while nobody read: at a fast simulator speed the socket buffer
+        fills within a second or so, and a full buffer drops the next packet (an ACK, say)."""
+        count = 0
+        deadline = time.monotonic() + 1.0  # bounded even if packets keep arriving
+        while time.monotonic() < deadline and self.conn.recv_match(blocking=False) is not None:
+            count += 1
+        return count
+
     def command(self, command: int, *params: float, timeout_s: float = 2.0) -> Any:
         p = list(params) + [0.0] * (7 - len(params))
         self.mav.command_long_send(1, 1, command, 0, *p)

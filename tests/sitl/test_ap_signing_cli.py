@@ -38,6 +38,7 @@ def test_signed_link(tmp_path: Path) -> None:
             # never answered, and never even sent to: the vehicle only talks to proven peers
             assert unsigned.recv(["HEARTBEAT", "COMMAND_ACK"], 0.5) is None
             assert wrong.recv(["HEARTBEAT", "COMMAND_ACK"], 0.5) is None
+            good.drain()  # not read for over a second: its socket buffer is full
             assert good.command(512, 242).result == 0
         finally:
             for gcs in (unsigned, wrong, good):
