@@ -3,8 +3,9 @@ limits and end actions, sane and absurd) through load_mission and compile_missio
 
 Either the mission is refused with one line naming the file (InputError, InfeasibleError),
 or the plan really holds: sampled independently of the compiler's own peak computation,
-speeds and accelerations stay within the limits, the trajectory passes through every
-waypoint, and the plan file reads back as the same plan.
+speeds and accelerations stay within the limits, the streamer's scalar setpoints equal the
+vectorised evaluation, the trajectory passes through every waypoint, and the plan file
+reads back as the same plan.
 """
 
 from __future__ import annotations
@@ -93,6 +94,15 @@ def test_fuzz_generated_missions_compile_within_limits_or_are_refused(tmp_path: 
     assert np.hypot(a[:, 0], a[:, 1]).max() <= \
         limits.effective_horizontal_acceleration_m_s2 * (1 + slack) + slack
     assert np.abs(a[:, 2]).max() <= limits.vertical_acceleration_m_s2 * (1 + slack) + slack
+    # the streamer's scalar path gives the same finite setpoints as the vectorised one
+    times = np.linspace(0.0, plan.duration_s, 15)
+    expected = [plan.evaluate(times, k) for k in range(3)]
+    for k, t in enumerate(times):
+        sp = plan.setpoint_at(float(t))
+        for got, want in zip((sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2),
+                             expected):
+            np.testing.assert_allclose(got, want[k], rtol=1e-9, atol=1e-9)
+        assert np.isfinite(sp.yaw_rad) and np.isfinite(sp.yaw_rate_rad_s)
     at_waypoints = plan.evaluate(plan.waypoint_times_s)
     np.testing.assert_allclose(at_waypoints, plan.waypoints_ned_m, atol=1e-6)
     save_plan(plan, tmp_path / "p.mavplan.json")
