@@ -89,7 +89,9 @@ def test_replay_setpoints_refly_through_fly(flown) -> None:  # type: ignore[no-u
     from mavplan.cli.main import main
 
     folder, plan, summary = flown
-    sitl = start_sitl(speed=8.0, home=plan.home, params=vehicle_params_for(plan))
+    # 4x, not 8x: re-flying streams from the tlog on the vehicle clock, and on a loaded machine
+    # 400 setpoints per wall second fell behind (0.6 m RMS once in a full suite run)
+    sitl = start_sitl(speed=4.0, home=plan.home, params=vehicle_params_for(plan))
     try:
         status = main(["replay", str(folder / "box.tlog"), "--to", sitl.url, "--setpoints",
                        "--record", str(folder / "refly.tlog"), "--quiet"])
