@@ -5,7 +5,8 @@
 
 Impairments, per direction (`Impairment`): uniform loss, bursty loss (Gilbert-Elliott:
 a good and a bad state with their own loss rates), duplication, reordering (a packet is
-held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter, and a
+held back `reorder_delay_s` so later ones overtake it), latency with uniform jitter, the loss
+of every datagram carrying given MAVLink message ids (`drop_message_ids`), and a
 bandwidth cap (bytes per second; packets queue behind each other and are dropped when the
 queue holds more than `max_backlog_s` of traffic). `cut(seconds)` drops everything in both
 directions for that long. All randomness comes from one seeded `random.Random`, so the drop
@@ -40,6 +41,7 @@ class Impairment:
     latency_s: float = 0.0
     jitter_s: float = 0.0
     reorder_delay_s: float = 0.03   # extra delay of a reordered packet
+    drop_message_ids: frozenset[int] = frozenset()   # datagrams carrying these always lost
     bandwidth_bytes_s: float = 0.0  # 0: unlimited
     max_backlog_s: float = 1.0      # with a bandwidth cap: drop when the queue is longer
 
@@ -162,6 +164,8 @@ class LossyRelay:
             else:
                 self._bad[direction] = rng.random() < rule.burst_enter
         loss = rule.burst_loss if self._bad[direction] else rule.loss
+        if rule.drop_message_ids and rule.drop_message_ids.intersection(mavlink_ids(packet)[0]):
+            loss = 1.0
         if rng.random() < loss:
             stats.dropped += 1
             return False

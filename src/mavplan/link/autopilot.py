@@ -92,7 +92,17 @@ class Autopilot:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.is_armed():
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        self.commands.long(mavlink.MAV_CMD_DO_SET_MODE, (base, p2, p3))
+        from mavplan.link.commands import CommandError
+        try:
+            self.commands.long(mavlink.MAV_CMD_DO_SET_MODE, (base, p2, p3))
+        except CommandError:
+            raise
+        except LinkError:
+            # On a lossy link every ACK can be lost although the switch happened: the
+            # vehicle's HEARTBEAT has the last word on its mode.
+            if self.current_mode() != mode:
+                raise
+            return
         self._wait_heartbeat(lambda: self.current_mode() == mode, timeout_s,
                              f"mode {mode.value}")
 
