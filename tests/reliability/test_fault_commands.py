@@ -1,4 +1,5 @@
-"""Mode switches whose every COMMAND_ACK is lost succeed when the HEARTBEAT shows the mode."""
+"""Arming and mode switches whose every COMMAND_ACK is lost succeed when the HEARTBEAT
+shows the result; a switch that did not happen is still an error."""
 
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from mavplan.link.session import Session  # noqa: E402
 COMMAND_ACK = 77
 
 
-def test_set_mode_with_every_ack_lost_trusts_the_heartbeat_and_still_fails_on_no_switch() -> None:
+def test_arm_and_set_mode_with_every_ack_lost_trust_the_heartbeat() -> None:
     no_acks = Impairment(drop_message_ids=frozenset({COMMAND_ACK}))
     with start_sitl(speed=5.0) as sitl, \
             LossyRelay(("127.0.0.1", sitl.port), down=no_acks, seed=1, record=True) as relay, \
@@ -28,7 +29,9 @@ def test_set_mode_with_every_ack_lost_trusts_the_heartbeat_and_still_fails_on_no
         session.wait_vehicle(5.0)
         time.sleep(0.3)                                   # the simulated GPS fix
         autopilot = autopilot_for(session, CommandSender(session, timeout_s=0.2, retries=1))
-        autopilot.set_mode(FlightMode.LAND)               # no ACK ever arrives
+        autopilot.arm()                                   # no ACK ever arrives
+        assert autopilot.is_armed()
+        autopilot.set_mode(FlightMode.LAND)
         assert autopilot.current_mode() is FlightMode.LAND
         # A switch the vehicle refuses (OFFBOARD without a setpoint stream) stays an error.
         with pytest.raises(LinkError, match="no COMMAND_ACK"):

@@ -92,29 +92,34 @@ class Autopilot:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if self.is_armed():
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        self._command_then(mavlink.MAV_CMD_DO_SET_MODE, (base, p2, p3),
+                           lambda: self.current_mode() == mode, timeout_s, f"mode {mode.value}")
+
+    def _command_then(self, command: int, params: tuple[float, ...], done: Any,
+                      timeout_s: float, what: str) -> None:
+        """Send a command, then wait until the HEARTBEAT shows `done()`. On a lossy link
+        every ACK can be lost although the command took effect: the HEARTBEAT has the last
+        word then (a refusal the vehicle did send is still an error)."""
         from mavplan.link.commands import CommandError
         try:
-            self.commands.long(mavlink.MAV_CMD_DO_SET_MODE, (base, p2, p3))
+            self.commands.long(command, params)
         except CommandError:
             raise
         except LinkError:
-            # On a lossy link every ACK can be lost although the switch happened: the
-            # vehicle's HEARTBEAT has the last word on its mode.
-            if self.current_mode() != mode:
+            if not done():
                 raise
             return
-        self._wait_heartbeat(lambda: self.current_mode() == mode, timeout_s,
-                             f"mode {mode.value}")
+        self._wait_heartbeat(done, timeout_s, what)
 
     # ------------------------------------------------------- arming, flight
     def arm(self, *, force: bool = False, timeout_s: float = 3.0) -> None:
         """Arm (force skips pre-arm checks) and wait for the armed flag."""
-        self.commands.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196 if force else 0))
-        self._wait_heartbeat(self.is_armed, timeout_s, "armed")
+        self._command_then(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, 21196 if force else 0),
+                           self.is_armed, timeout_s, "armed")
 
     def disarm(self, *, force: bool = False, timeout_s: float = 3.0) -> None:
-        self.commands.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196 if force else 0))
-        self._wait_heartbeat(lambda: not self.is_armed(), timeout_s, "disarmed")
+        self._command_then(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196 if force else 0),
+                           lambda: not self.is_armed(), timeout_s, "disarmed")
 
     def takeoff(self, altitude_m: float) -> None:
         """Arm and climb to `altitude_m` above home (returns once the command is accepted;
