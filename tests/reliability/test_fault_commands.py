@@ -39,3 +39,18 @@ def test_arm_and_set_mode_with_every_ack_lost_trust_the_heartbeat() -> None:
         assert autopilot.current_mode() is FlightMode.LAND
     dropped = [r for r in relay.log if COMMAND_ACK in r.message_ids]
     assert len(dropped) >= 2 and not any(r.forwarded for r in dropped)
+
+
+def test_takeoff_with_every_ack_lost_climbs() -> None:
+    no_acks = Impairment(drop_message_ids=frozenset({COMMAND_ACK}))
+    with start_sitl(speed=5.0) as sitl, \
+            LossyRelay(("127.0.0.1", sitl.port), down=no_acks, seed=2) as relay, \
+            Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
+        session.wait_vehicle(5.0)
+        time.sleep(0.3)
+        autopilot = autopilot_for(session, CommandSender(session, timeout_s=0.2, retries=1))
+        autopilot.takeoff(5.0)
+        deadline = time.monotonic() + 5.0
+        while -session.latest("LOCAL_POSITION_NED").z < 4.5:
+            assert time.monotonic() < deadline, "no climb"
+            time.sleep(0.05)

@@ -9,6 +9,7 @@ import math
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode
+from mavplan.link.commands import CommandError
 from mavplan.link.params import set_param
 
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
@@ -96,7 +97,13 @@ class Px4(Autopilot):
             params = (None, None, None, None, None, None, home_alt_m + altitude_m)
         if not self.is_armed():
             self.arm()
-        self.commands.long(mavlink.MAV_CMD_NAV_TAKEOFF, params)
+        try:
+            self.commands.long(mavlink.MAV_CMD_NAV_TAKEOFF, params)
+        except CommandError:
+            raise
+        except LinkError:   # every ACK lost: the HEARTBEAT says whether it took
+            if self.current_mode() is not FlightMode.TAKEOFF:
+                raise
         # PX4 disarms COM_DISARM_PRFLT s after arming without a take-off, yet accepts
         # NAV_TAKEOFF while disarmed and then waits on the ground. When a lossy link delayed
         # the command that long, arm again: armed in AUTO.TAKEOFF, PX4 climbs.
