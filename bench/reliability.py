@@ -626,4 +626,6 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("MAVLINK20", "1")
+    # On SIGTERM unwind through the finally blocks, so no simulator is left running.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     sys.exit(main())
