@@ -389,7 +389,8 @@ def check_tlog(path: Path) -> tuple[int, float, list[str]]:
     return stats.good, last_s, problems
 
 
-def gcs_killed(seed: int, work_dir: Path, *, speed: float = 5.0) -> RunResult:
+def gcs_killed(seed: int, work_dir: Path, *, speed: float = 5.0,
+               kill_after_s: float | None = None) -> RunResult:
     """SIGKILL a `mavplan fly` process a seeded moment into the plan: the vehicle must land
     and disarm by its own failsafe; the tlog must read to its last record."""
     import random
@@ -398,7 +399,8 @@ def gcs_killed(seed: int, work_dir: Path, *, speed: float = 5.0) -> RunResult:
     plan = fault_plan(work_dir)
     plan_path = save_plan(plan, work_dir / f"fault-box-{seed}.mavplan.json")
     tlog = work_dir / f"killed-{seed}.tlog"
-    kill_after_s = random.Random(seed).uniform(1.0, plan.duration_s)
+    if kill_after_s is None:
+        kill_after_s = random.Random(seed).uniform(1.0, plan.duration_s)
     result = RunResult(seed, passed=False)
     with flight_rig(plan, speed, seed) as (vehicle, observer):
         fly = subprocess.Popen([sys.executable, "-m", "mavplan", "fly", str(plan_path),
