@@ -47,7 +47,7 @@ def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path)
 
 
 def test_killed_ground_station_leaves_a_landed_vehicle_and_a_whole_tlog(tmp_path) -> None:
-    result = reliability.gcs_killed(5, tmp_path)
+    result = reliability.gcs_killed(5, tmp_path, kill_after_s=1.5)
     print(f"\n{result.detail} {result.figures}")
     assert result.passed and result.lost == []
     assert 0.9 <= result.figures["failsafe_s"] <= 1.6
