@@ -58,6 +58,9 @@ def _waypoint_arrays(wps: Sequence[Waypoint]) -> NDArray[np.float64]:
     return np.fromiter(chain.from_iterable(rows), float, 6 * len(wps)).reshape(-1, 6)
 
 
+SNAP_M = 1e-9   # waypoint coordinates closer to 0 than this are 0
+
+
 def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATION_S) -> Plan:
     """Compile `mission` into a Plan whose every limit holds.
 
@@ -81,6 +84,9 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     if len(wps) == 1 and holds[0] <= 0:
         raise InputError(source, "the mission has only its take-off point: no path to fly",
                          item=_item_name(wps[0], 0))
+    # Sub-nanometre offsets are the same mission as exact zeros, but their squares (~1e-300)
+    # underflow into noise that the exact-extrema root isolation splits without end.
+    positions[np.abs(positions) < SNAP_M] = 0.0
     try:
         # No fixed speed: nothing to orient (build_trajectory takes None as all free).
         velocities = bisector_velocities(positions, speeds) if np.isfinite(speeds).any() else None

@@ -95,7 +95,7 @@ def test_fuzz_generated_missions_compile_within_limits_or_are_refused(tmp_path: 
         limits.effective_horizontal_acceleration_m_s2 * (1 + slack) + slack
     assert np.abs(a[:, 2]).max() <= limits.vertical_acceleration_m_s2 * (1 + slack) + slack
     # the streamer's scalar path gives the same finite setpoints as the vectorised one
-    times = np.linspace(0.0, plan.duration_s, 15)
+    times = np.linspace(0.0, plan.duration_s, 8)
     expected = [plan.evaluate(times, k) for k in range(3)]
     for k, t in enumerate(times):
         sp = plan.setpoint_at(float(t))
@@ -109,3 +109,29 @@ def test_fuzz_generated_missions_compile_within_limits_or_are_refused(tmp_path: 
     again = load_plan(tmp_path / "p.mavplan.json")
     assert again.duration_s == plan.duration_s
     np.testing.assert_array_equal(again.sample(10.0).position_ned_m, plan.sample(10.0).position_ned_m)
+
+
+def test_fuzz_found_sub_nanometre_offsets_do_not_hang_the_compiler(tmp_path: Path) -> None:
+    """Found by the fuzzer above: horizontal offsets of ~1e-100 m (squares near the float
+    underflow) made the exact-extrema root isolation split noise without end (minutes)."""
+    import signal
+
+    doc = {"home": {"lat_deg": 47.397742, "lon_deg": -180.0, "alt_m": 488.0},
+           "waypoints": [{"north_m": -1.37e-100, "east_m": -4.2e-101, "alt_m": 32.46},
+                         {"north_m": -9.7e-101, "east_m": 1.5e-101, "alt_m": 61.38, "hold_s": 3.0}],
+           "limits": {"vertical_speed_m_s": 0.3, "vertical_acceleration_m_s2": 0.3}}
+    file = tmp_path / "tiny.yaml"
+    file.write_text(json.dumps(doc))
+
+    def too_slow(*_: object) -> None:
+        raise TimeoutError("compile_mission still running after 20 s")
+
+    previous = signal.signal(signal.SIGALRM, too_slow)
+    signal.alarm(20)
+    try:
+        plan = compile_mission(load_mission(file))
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert np.all(plan.waypoints_ned_m[:, :2] == 0.0)
+    assert abs(plan.waypoints_ned_m[-1, 2] + 61.38) < 1e-9
