@@ -81,10 +81,9 @@ def test_fuzz_tlog_reader_on_cut_and_damaged_real_logs(real_tlogs: list[bytes], 
         assert EPOCH_MIN_US <= int(tlog.time_us.min()) and int(tlog.time_us.max()) <= EPOCH_MAX_US
     decoded = sum(1 for _ in tlog.messages())
     assert decoded <= stats.good
-    if epoch or stats.good == 0:   # see the xfail below for the other case
-        report = summarise(extract_flight(tlog), "piece.tlog")
-        json.dumps(report)
-        render_markdown(report)
+    report = summarise(extract_flight(tlog), "piece.tlog")   # also without Unix times
+    json.dumps(report)
+    render_markdown(report)
 
 
 def _records(times_us: list[int], packet: bytes) -> bytes:
@@ -114,9 +113,6 @@ def test_fuzz_found_a_cut_log_whose_first_bytes_look_like_a_record() -> None:
     assert relative.stats().good == 3 and relative.time_us.tolist() == [5_000_000, 5_000_001, 5_000_002]
 
 
-@pytest.mark.xfail(strict=True, reason="report/summary.py turns the first record time into a "
-                   "datetime unguarded: a log whose (non-Unix) timestamps are near 2^63 µs "
-                   "raises ValueError 'year is out of range' through `mavplan report`")
 def test_fuzz_report_on_a_log_with_far_future_timestamps(tmp_path: Path) -> None:
     tlog = tmp_path / "future.tlog"
     tlog.write_bytes(_records([2**63 - 1 - k for k in range(3)][::-1], _heartbeat()))
@@ -126,9 +122,6 @@ def test_fuzz_report_on_a_log_with_far_future_timestamps(tmp_path: Path) -> None
     assert status in (0, 2) and "Traceback" not in err.getvalue()
 
 
-@pytest.mark.xfail(strict=True, reason="report/markdown.py formats the plan comparison's "
-                   "duration with :.1f, which is None when the log has no track: `mavplan "
-                   "report EMPTY.tlog --plan PLAN` raises TypeError after writing the plots")
 def test_fuzz_report_with_a_plan_on_a_log_without_a_track(tmp_path: Path) -> None:
     from mavplan.compiler import compile_mission
     from mavplan.mission import load_mission

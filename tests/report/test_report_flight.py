@@ -91,7 +91,8 @@ def test_real_flight_figures(reports: dict[str, Any]) -> None:
 
 
 SCHEMA = {
-    "schema": str, "tlog": str, "start_utc": str, "duration_s": float, "vehicle": dict,
+    "schema": str, "tlog": str, "start_utc": (str, type(None)), "duration_s": float,
+    "vehicle": dict,
     "flight": dict, "modes": list, "modes_seen": list, "arming": list, "mission": dict,
     "failsafes": list, "warnings": list, "link": dict, "message_counts": dict, "plan": type(None),
     "files": dict,

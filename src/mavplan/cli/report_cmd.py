@@ -28,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     # matplotlib and pymavlink load here, not when `mavplan` starts
     from mavplan.report.build import build_report, default_output_dir
+    from mavplan.report.markdown import format_number
 
     out = args.output or default_output_dir(args.tlog)
     report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots)
@@ -44,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
           f"{len(link['telemetry_gaps'])} telemetry gaps > 1 s")
     if report.get("plan"):
         p = report["plan"]
-        print(f"plan {p['name']}: tracking error RMS {p['rms_tracking_error_m']:.2f} m, "
-              f"max {p['max_tracking_error_m']:.2f} m")
+        print(f"plan {p['name']}: tracking error RMS "
+              f"{format_number(p['rms_tracking_error_m'], '.2f')} m, "
+              f"max {format_number(p['max_tracking_error_m'], '.2f')} m")
     print(f"report written to {out}/summary.md")
     return 0

@@ -7,6 +7,11 @@ from typing import Any
 MAX_ROWS = 40
 
 
+def format_number(value: float | None, spec: str) -> str:
+    """`value` formatted with `spec`, or "n/a" where JSON made an unknown (NaN) a None."""
+    return "n/a" if value is None else format(value, spec)
+
+
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     shown = rows[:MAX_ROWS]
@@ -21,7 +26,7 @@ def render_markdown(report: dict[str, Any]) -> str:
     lines = [f"# Flight report: {report['tlog']}", ""]
     lines += [f"- Vehicle: {v['type']} / {v['autopilot']} (system {v['sysid']}, "
               f"component {v['compid']})",
-              f"- Start: {report['start_utc']}; log duration {report['duration_s']:.1f} s; "
+              f"- Start: {report['start_utc'] or 'unknown (not Unix times)'}; log duration {report['duration_s']:.1f} s; "
               f"armed {f['armed_time_s']:.1f} s",
               f"- Distance flown ({f['distance_scope']}): {f['distance_m']:.1f} m; "
               f"max ground speed {f['max_ground_speed_m_s']:.2f} m/s; max vertical speed "
@@ -68,10 +73,10 @@ def render_markdown(report: dict[str, Any]) -> str:
     plan = report.get("plan")
     if plan:
         lines += ["", "## Against the plan", "",
-                  f"- Plan {plan['name']}: {plan['duration_s']:.1f} s, aligned at log time "
-                  f"{plan['t0_s']:.2f} s ({plan['alignment']})",
-                  f"- Tracking error: RMS {plan['rms_tracking_error_m']:.2f} m, max "
-                  f"{plan['max_tracking_error_m']:.2f} m",
+                  f"- Plan {plan['name']}: {format_number(plan['duration_s'], '.1f')} s, aligned "
+                  f"at log time {format_number(plan['t0_s'], '.2f')} s ({plan['alignment']})",
+                  f"- Tracking error: RMS {format_number(plan['rms_tracking_error_m'], '.2f')} m, "
+                  f"max {format_number(plan['max_tracking_error_m'], '.2f')} m",
                   "- Miss distance per waypoint [m]: " + ", ".join(
-                      f"{m:.2f}" for m in plan["waypoint_miss_m"])]
+                      format_number(m, ".2f") for m in plan["waypoint_miss_m"])]
     return "\n".join(lines) + "\n"

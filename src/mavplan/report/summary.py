@@ -91,7 +91,11 @@ def link_figures(flight: Flight) -> dict[str, Any]:
 
 def summarise(flight: Flight, source: str) -> dict[str, Any]:
     """Everything `mavplan report --json` prints, except plan comparison and file names."""
-    start = dt.datetime.fromtimestamp(flight.start_time_us * 1e-6, dt.timezone.utc)
+    try:
+        start_utc: str | None = dt.datetime.fromtimestamp(
+            flight.start_time_us * 1e-6, dt.timezone.utc).isoformat(timespec="seconds")
+    except (OverflowError, ValueError, OSError):  # timestamps that are not Unix times
+        start_utc = None
     modes_seen: list[str] = []
     for _, mode in flight.modes:
         if mode not in modes_seen:
@@ -104,7 +108,7 @@ def summarise(flight: Flight, source: str) -> dict[str, Any]:
     return {
         "schema": SCHEMA,
         "tlog": source,
-        "start_utc": start.isoformat(timespec="seconds"),
+        "start_utc": start_utc,
         "duration_s": flight.stats.duration_s,
         "vehicle": {"sysid": flight.sysid, "compid": flight.compid,
                     "type": flight.vehicle_type, "autopilot": flight.autopilot},
