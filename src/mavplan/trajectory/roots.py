@@ -25,6 +25,11 @@ DEG = 8  # common degree of the polynomials handed to real_roots
 _MAX_DEPTH = 40
 _ILLINOIS_STEPS = 18
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
+_TINY = 1e-280  # |R| below this everywhere is flat too (_FLAT·max|R| would underflow)
+# A polynomial of degree DEG has at most DEG real roots, so a column with more live
+# sub-intervals than this is sign noise (values near underflow): its midpoints stand for
+# them, which bounds the work per column instead of letting it double at every level.
+_MAX_LIVE = 4 * DEG
 
 
 def poly_mul(p: FloatArray, q: FloatArray, size: int | None = None) -> FloatArray:
@@ -99,7 +104,7 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     cols = np.arange(m)
     lo = np.zeros(m)
     width = np.ones(m)
-    flat_level = _FLAT * np.abs(b).max(axis=0)
+    flat_level = np.maximum(_FLAT * np.abs(b).max(axis=0), _TINY)
     out_cols, out_tau = [], []
     lo_iso, w_iso, col_iso, b_iso = [], [], [], []
     for _ in range(_MAX_DEPTH):
@@ -115,6 +120,10 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
         w_iso.append(width[isolated])
         b_iso.append(b[:, isolated])
         split = (changes > 1) & ~flat
+        crowded = split & (np.bincount(cols[split], minlength=m)[cols] > _MAX_LIVE)
+        out_cols.append(cols[crowded])
+        out_tau.append(lo[crowded] + 0.5 * width[crowded])
+        split &= ~crowded
         bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
         b = np.concatenate([small_matmul(_LEFT, bs), small_matmul(_RIGHT, bs)], axis=1)
         cols = np.concatenate([cols, cols])

@@ -1,0 +1,63 @@
+"""Root isolation: exact on ordinary polynomials, bounded on sign noise near underflow."""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+
+from mavplan.mission.model import Limits
+from mavplan.trajectory.build import build_trajectory
+from mavplan.trajectory.roots import DEG, real_roots
+
+
+@contextmanager
+def _within(seconds: int) -> Iterator[None]:
+    """Fail (instead of hanging the suite) if the block runs longer than `seconds`."""
+    def too_slow(*_: object) -> None:
+        raise TimeoutError(f"still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, too_slow)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _ascending_from_roots(roots: list[float]) -> np.ndarray:
+    """Ascending coefficients (DEG+1,) of prod(t - r), padded with zeros."""
+    descending = np.poly(roots)
+    ascending = descending[::-1]
+    return np.pad(ascending, (0, DEG + 1 - ascending.size))
+
+
+def test_roots_of_ordinary_polynomials_are_found_exactly() -> None:
+    wanted = [0.1, 0.35, 0.5, 0.9]
+    cols, tau = real_roots(_ascending_from_roots(wanted)[:, None])
+    assert np.all(cols == 0)
+    assert np.allclose(np.sort(tau), wanted, atol=1e-12)
+
+
+def test_sign_noise_near_underflow_is_bounded_work() -> None:
+    # Alternating signs of magnitude ~1e-300: no meaningful root, but every Bernstein
+    # sub-interval keeps sign changes; isolation must stop instead of doubling 40 times.
+    rng = np.random.default_rng(0)
+    noise = rng.choice([-1.0, 1.0], size=(DEG + 1, 3)) * 1e-300 * rng.uniform(1, 2, (DEG + 1, 3))
+    with _within(20):
+        cols, tau = real_roots(noise)
+    assert np.all((tau >= 0) & (tau <= 1))
+    assert np.bincount(cols, minlength=3).max() <= 8 * DEG
+
+
+def test_sub_nanometre_offsets_build_without_hanging() -> None:
+    """The trajectory itself (not only the compiler's rounding) copes with ~1e-100 m."""
+    waypoints = np.array([[-1.37e-100, -4.2e-101, -32.46], [-9.7e-101, 1.5e-101, -61.38]])
+    with _within(20):
+        trajectory, _ = build_trajectory(
+            waypoints, np.full((2, 3), np.nan), np.array([0.0, 3.0]),
+            Limits(vertical_speed_m_s=0.3, vertical_acceleration_m_s2=0.3))
+    assert abs(trajectory.evaluate(trajectory.breakpoints_s[-1], 0)[2] + 61.38) < 1e-9
