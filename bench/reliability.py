@@ -155,6 +155,10 @@ class Observer:
         with self._lock:
             self.events.append((time.monotonic(), text))
 
+    def last(self, key: str) -> Any:
+        """The latest "mode", "armed" or "landed" value seen (None before the first)."""
+        return self._last.get(key)
+
     def seen(self, text: str, after_s: float = -math.inf) -> float | None:
         """Wall time of the first event containing `text` after `after_s` (None if none)."""
         with self._lock:
@@ -346,7 +350,7 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
         blind = setpoints_after(relay, cut_end)
         last_setpoint = max((r.wall_s for r in relay.log if r.direction == "up"
                              and SET_POSITION_TARGET_LOCAL_NED in r.message_ids), default=math.nan)
-        final_mode = observer._last.get("mode")
+        final_mode = observer.last("mode")
     result = RunResult(seed, passed=False, detail=f"cut at plan t={cut_at_s:.1f} s; "
                        f"{summary.headline}; vehicle then in {final_mode}")
     if failsafe is None or landing is None:
@@ -472,7 +476,7 @@ def vehicle_restart(seed: int, work_dir: Path, *, speed: float = 5.0,
         if len(vehicles) == 2:
             observer = Observer(vehicles[1])
             time.sleep(0.5)
-            after = dict(observer._last)
+            after = {key: observer.last(key) for key in ("mode", "armed", "landed")}
             observer.close()
     finally:
         for vehicle in vehicles:
