@@ -119,11 +119,14 @@ def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDAr
     positions, holds, yaw_deg = table[:, :3].copy(), table[:, 4].copy(), table[:, 5].copy()
     times = np.asarray(waypoint_times_s, dtype=float)
     source = mission.source_path
-    metrics = plan_metrics(trajectory, len(wps), mission.limits, peaks, energy_m2_s3)
+    # Path length and yaw both sample the normalised-time coefficients: convert once.
+    tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
+    metrics = plan_metrics(trajectory, len(wps), mission.limits, peaks, energy_m2_s3, tau)
     return Plan(home=mission.home, trajectory=trajectory, waypoints_ned_m=positions,
                 waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
                 waypoint_source_seq=tuple(w.source_seq for w in wps),
-                yaw=yaw_schedule(trajectory, times, holds, yaw_deg), limits=mission.limits,
+                yaw=yaw_schedule(trajectory, times, holds, yaw_deg, tau_coefficients=tau),
+                limits=mission.limits,
                 weights=mission.weights, metrics=metrics,
                 stream_rate_hz=float(mission.stream_rate_hz), end_action=mission.end_action,
                 name=mission.name, source=None if source is None else str(source),
@@ -151,16 +154,19 @@ def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
     return InfeasibleError(problem, segment=seg, limit=error.limit, source=mission.source_path)
 
 
-def path_length_m(trajectory: PiecewiseQuintic) -> float:
+def path_length_m(trajectory: PiecewiseQuintic,
+                  tau_coefficients: NDArray[np.float64] | None = None) -> float:
     """∫‖v‖dt over the trajectory by Gauss–Legendre (4 sub-intervals × 16 nodes per segment).
 
     In normalised time ‖v‖dt = ‖dx/dτ‖dτ, so the durations drop out; ‖dx/dτ‖² is one degree-8
     polynomial per segment, evaluated at the 64 nodes by one small matrix product.
+    `tau_coefficients`: `local_to_tau` of the trajectory, when the caller has it.
     """
     dur = trajectory.durations_s
     total = 0.0
     for lo in range(0, dur.size, _BLOCK):
-        c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK], dur[lo:lo + _BLOCK])
+        c = (local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK], dur[lo:lo + _BLOCK])
+             if tau_coefficients is None else tau_coefficients[:, lo:lo + _BLOCK])
         v = c[1:] * np.arange(1.0, 6.0)[:, None, None]  # (5, k, 3) ascending dx/dτ
         squared = sum(poly_mul(v[..., a], v[..., a]) for a in range(3))  # (9, k)
         speed = small_matmul(_GL_POWERS, squared)  # (64, k) ‖dx/dτ‖² at the nodes
@@ -184,16 +190,19 @@ def limit_peaks(trajectory: PiecewiseQuintic, limits: Limits) -> Peaks:
 
 
 def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int, limits: Limits,
-                 peaks: Peaks | None = None, energy_m2_s3: float | None = None) -> PlanMetrics:
+                 peaks: Peaks | None = None, energy_m2_s3: float | None = None,
+                 tau_coefficients: NDArray[np.float64] | None = None) -> PlanMetrics:
     """Duration, path length, energy and exact peaks of `trajectory` (peaks and energy are
-    computed unless given, e.g. from `build_trajectory`'s report)."""
+    computed unless given, e.g. from `build_trajectory`'s report; `tau_coefficients` as in
+    `path_length_m`)."""
     peak = {name: value for name, (value, _) in (peaks or limit_peaks(trajectory, limits)).items()}
     if energy_m2_s3 is None:
         energy_m2_s3 = float(acceleration_energy(trajectory.coefficients,
                                                  trajectory.durations_s).sum())
     return PlanMetrics(
         segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
-        duration_s=float(trajectory.duration_s), path_length_m=path_length_m(trajectory),
+        duration_s=float(trajectory.duration_s),
+        path_length_m=path_length_m(trajectory, tau_coefficients),
         energy_m2_s3=float(energy_m2_s3),
         peak_horizontal_speed_m_s=peak["horizontal_speed_m_s"],
         peak_vertical_speed_m_s=peak["vertical_speed_m_s"],

@@ -78,16 +78,19 @@ class YawSchedule:
         return ((a * s + b) * s + c) * s + d, ((3.0 * a * s + 2.0 * b) * s + c) if inside else 0.0
 
 
-def _travel_headings(trajectory: PiecewiseQuintic, min_speed_m_s: float
+def _travel_headings(trajectory: PiecewiseQuintic, min_speed_m_s: float,
+                     tau_coefficients: NDArray[np.float64] | None = None
                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Times `(M,)` (strictly increasing) and headings (rad) of the horizontal velocity at
-    τ = 0, 1/8 … 7/8 of every segment and at the end, where the speed is ≥ min_speed_m_s."""
+    τ = 0, 1/8 … 7/8 of every segment and at the end, where the speed is ≥ min_speed_m_s.
+    `tau_coefficients`: the trajectory's `local_to_tau` coefficients, if already at hand."""
     b = trajectory.breakpoints_s
     dur = np.diff(b)
     t_parts, y_parts = [], []
     for lo in range(0, dur.size, _BLOCK):
         d = dur[lo:lo + _BLOCK]
-        c = local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK, :2], d)
+        c = (local_to_tau(trajectory.coefficients[:, lo:lo + _BLOCK, :2], d)
+             if tau_coefficients is None else tau_coefficients[:, lo:lo + _BLOCK, :2])
         v = tau_samples(c, _YAW_VELOCITY).transpose(1, 0, 2)  # (k, 8, 2), τ units (m)
         t = b[lo:lo + d.size, None] + d[:, None] * _YAW_FRACTIONS[None, :]
         moving = np.hypot(v[..., 0], v[..., 1]) >= min_speed_m_s * d[:, None]
@@ -113,13 +116,16 @@ def _unwrap(yaw_rad: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def yaw_schedule(trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
                  hold_s: NDArray[np.float64], yaw_deg: NDArray[np.float64], *,
-                 min_speed_m_s: float = 0.5) -> YawSchedule:
+                 min_speed_m_s: float = 0.5,
+                 tau_coefficients: NDArray[np.float64] | None = None) -> YawSchedule:
     """Yaw keyframes for `trajectory` (see the module docstring).
 
     waypoint_times_s, hold_s, yaw_deg: `(N,)`; yaw_deg NaN = face the direction of travel.
+    tau_coefficients `(6, K, 3)`: `quintic.local_to_tau` of the trajectory, when the caller
+    has it (saves recomputing it; same values).
     """
     b = trajectory.breakpoints_s
-    t_free, yaw_free = _travel_headings(trajectory, min_speed_m_s)
+    t_free, yaw_free = _travel_headings(trajectory, min_speed_m_s, tau_coefficients)
     arrive = np.asarray(waypoint_times_s, dtype=float)
     depart = arrive + np.asarray(hold_s, dtype=float)
     given = np.flatnonzero(np.isfinite(yaw_deg))

@@ -177,13 +177,17 @@ def _assemble(p: FloatArray, hold: FloatArray, motion_c: FloatArray, motion_tau:
     start = np.r_[0, np.cumsum(pieces)[:-1]]  # first piece (= arrival breakpoint) per waypoint
     total = int(pieces.sum())
     motion_index = start[:-1] + has_hold[:-1]
-    coefficients = np.zeros((6, total, 3))
-    durations = np.zeros(total)
-    coefficients[:, motion_index] = motion_c
-    durations[motion_index] = motion_t
     held = np.flatnonzero(has_hold)
-    coefficients[:, start[held]] = stationary_coefficients(p[held])
-    durations[start[held]] = hold[held]
+    if held.size:
+        coefficients = np.zeros((6, total, 3))
+        durations = np.zeros(total)
+        coefficients[:, motion_index] = motion_c
+        durations[motion_index] = motion_t
+        coefficients[:, start[held]] = stationary_coefficients(p[held])
+        durations[start[held]] = hold[held]
+    else:  # no holds: the motion segments are the trajectory (one copy, no scatter)
+        coefficients = np.ascontiguousarray(motion_c)
+        durations = np.array(motion_t, dtype=float)
     breakpoints = np.r_[0.0, np.cumsum(durations)]
     trajectory = PiecewiseQuintic(breakpoints, coefficients)
 

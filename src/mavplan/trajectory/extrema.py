@@ -229,6 +229,10 @@ _POWERS = np.arange(6)
 _VEL_BASIS = np.where(_POWERS > 0, _POWERS * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 1, 0), 0.0)
 _ACC_BASIS = np.where(_POWERS > 1, _POWERS * (_POWERS - 1)
                       * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 2, 0), 0.0)
+# Without their all-zero columns (τ^0 for velocity, τ^0 and τ^1 for acceleration): the same
+# sums of products, fewer of them.
+_VEL_BASIS_1 = np.ascontiguousarray(_VEL_BASIS[:, 1:])
+_ACC_BASIS_2 = np.ascontiguousarray(_ACC_BASIS[:, 2:])
 
 
 def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike, tau: bool = False
@@ -246,15 +250,21 @@ def sampled_maxima(coefficients: FloatArray, durations_s: ArrayLike, tau: bool =
         return SegmentMaxima(*(np.concatenate([getattr(p, name) for p in parts], axis=1)
                                for name in ("value", "time_s", "exact")))
     c = coefficients if tau else local_to_tau(coefficients, t)
-    axes = [np.ascontiguousarray(c[..., a]) for a in range(3)]  # (6, K) per axis
-    vn, ve, vd = (small_matmul(_VEL_BASIS, x) for x in axes)  # (17, K), τ units
-    an, ae, ad = (small_matmul(_ACC_BASIS, x) for x in axes)
-    hacc = np.sqrt(an * an + ae * ae)
-    # The tilt is largest where cot = u/‖a_h‖ is smallest (u = gT² − a_d in τ units).
+    axes = [np.ascontiguousarray(c[1:, :, a]) for a in range(3)]  # (5, K) per axis, τ¹…τ⁵
+    vn, ve, vd = (small_matmul(_VEL_BASIS_1, x) for x in axes)  # (17, K), τ units
+    an, ae, ad = (small_matmul(_ACC_BASIS_2, x[1:]) for x in axes)
+    hacc = an * an
+    hacc += ae * ae
+    np.sqrt(hacc, out=hacc)  # ≥ +0
+    # The tilt is largest where cot = u/‖a_h‖ is smallest (u = gT² − a_d in τ units). Where
+    # ‖a_h‖ = 0, u/+0 is ±∞ by the sign of u, and 0/0 (u = +0) counts as +∞.
     u = GRAVITY_M_S2 * t * t - ad
     with np.errstate(divide="ignore", invalid="ignore"):
-        cot = np.where(hacc > 0, u / hacc, np.copysign(np.inf, u))
-    value = np.stack([np.sqrt((vn * vn + ve * ve).max(axis=0)) / t, np.abs(vd).max(axis=0) / t,
+        cot = u / hacc
+    cot[np.isnan(cot)] = np.inf
+    speed2 = vn * vn
+    speed2 += ve * ve
+    value = np.stack([np.sqrt(speed2.max(axis=0)) / t, np.abs(vd).max(axis=0) / t,
                       hacc.max(axis=0) / (t * t), np.abs(ad).max(axis=0) / (t * t),
                       np.degrees(np.arctan2(1.0, cot.min(axis=0)))])
     return SegmentMaxima(value, np.full_like(value, np.nan), np.zeros_like(value, dtype=bool))

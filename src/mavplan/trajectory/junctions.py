@@ -96,9 +96,9 @@ def junction_states(waypoints_ned_m: ArrayLike, durations_s: ArrayLike,
     ab = _banded_hessian(q, n)
     band = ab[_BAND:]  # band[BAND + o, j] holds H[j + o, j]
     # Right-hand side −∂/∂z of the cross terms with the known positions, per axis.
-    # (K, 4, 3) = q[k, r, p0]·p[k] + q[k, r, p1]·p[k+1], as outer products (no sum: exact).
-    cross = np.einsum("kr,kd->krd", np.ascontiguousarray(q[:, :, 0]), p[:-1])
-    cross += np.einsum("kr,kd->krd", np.ascontiguousarray(q[:, :, 3]), p[1:])
+    # (K, 4, 3) = q[k, r, p0]·p[k] + q[k, r, p1]·p[k+1], as broadcast outer products (exact).
+    cross = q[:, :, 0, None] * p[:-1, None, :]
+    cross += q[:, :, 3, None] * p[1:, None, :]
     rhs = np.zeros((n, 2, 3))
     rhs[:-1] -= cross[:, :2]
     rhs[1:] -= cross[:, 2:]
