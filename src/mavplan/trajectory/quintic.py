@@ -14,13 +14,30 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 
-def small_matmul(a: FloatArray, b: FloatArray) -> FloatArray:
-    """a @ b for a small constant matrix `a` (rows ≤ 17, inner ≤ 9) and a wide `b`.
+_MATMUL_BLOCK = 1024  # columns (or rows) per BLAS call
 
-    einsum's own loop, single-threaded: BLAS would thread these thin products, which only
-    costs CPU on a machine whose cores are shared (measured 2× slower at 10 000 segments).
+
+def small_matmul(a: FloatArray, b: FloatArray) -> FloatArray:
+    """a @ b for a thin product: a small constant matrix and a wide one, either way round
+    (`(m, j) @ (j, K)` or `(K, j) @ (j, n)`, with m, j, n ≤ 64 and K large).
+
+    BLAS in blocks of _MATMUL_BLOCK along the wide side: a product that small stays on one
+    thread (measured CPU = wall clock), where whole 10 000-segment products make OpenBLAS
+    start threads that only cost CPU on shared cores (2× slower), and it is ~4× faster than
+    einsum's loop.
     """
-    return np.einsum("ij,jk->ik", a, b)
+    wide_rows = a.shape[0] > b.shape[1]
+    size = a.shape[0] if wide_rows else b.shape[1]
+    if size <= _MATMUL_BLOCK:
+        return a @ b
+    out = np.empty((a.shape[0], b.shape[1]))
+    for lo in range(0, size, _MATMUL_BLOCK):
+        block = slice(lo, lo + _MATMUL_BLOCK)
+        if wide_rows:
+            np.matmul(a[block], b, out=out[block])
+        else:
+            np.matmul(a, b[:, block], out=out[:, block])
+    return out
 
 
 def _boundary_matrix() -> FloatArray:
