@@ -91,7 +91,8 @@ def test_bursty_loss_upload_completes() -> None:
             LossyRelay(("127.0.0.1", vehicle.port), up=bursty, down=bursty, seed=2) as relay, \
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
         session.wait_vehicle(timeout_s=5.0)
-        MissionClient(session, item_timeout_s=0.1, timeout_s=0.5).upload(items)
+        # the devguide's per-item timeout: 0.1 s was too short on a loaded machine
+        MissionClient(session, item_timeout_s=0.25, timeout_s=1.0).upload(items)
         assert stored(vehicle) == [WireItem.of(item) for item in items]
 
 
