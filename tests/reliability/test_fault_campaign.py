@@ -69,3 +69,13 @@ def test_table_lists_every_run_and_what_was_lost() -> None:
     assert row.startswith("| `fly` under loss and latency |") and "| 2 | 1 |" in row
     assert "seed 8: flight link lost" in row and "| 7, 8 |" in row
     assert text.rstrip().endswith("`python bench/reliability.py --runs 2`.")
+
+
+def test_vehicle_restart_during_the_end_action_is_reported_as_a_restart(tmp_path) -> None:
+    """The new vehicle answers the end-of-plan LAND with a refusal: still a restart, and
+    nothing is commanded to the rebooted vehicle."""
+    plan = reliability.fault_plan(tmp_path)
+    result = reliability.vehicle_restart(7, tmp_path, restart_at_s=plan.duration_s - 0.3)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert "vehicle restarted" in result.detail and "failsafe is in charge" in result.detail

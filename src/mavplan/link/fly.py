@@ -164,6 +164,8 @@ class _Flight:
             except LinkError as error:
                 if not self.airborne:
                     raise  # nothing flown yet: a plain error for the caller
+                if self.restarted.is_set() and not isinstance(error, VehicleRestartError):
+                    error = self._restart_error()   # e.g. the rebooted vehicle refused a command
                 if isinstance(error, VehicleRestartError):
                     self.outcome, try_s = "vehicle restarted", 0.0
                 elif isinstance(error, LinkLostError):
