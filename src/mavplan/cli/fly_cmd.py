@@ -116,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
             summary = fly_plan(session, plan, options)
         finally:
             printer.finish()
+    return print_flight_summary(summary)
+
+
+def print_flight_summary(summary: Any) -> int:
+    """Print a FlightSummary's lines; exit status 0 completed, 130 Ctrl-C, 1 otherwise."""
     for line in summary.lines():
         print(line)
     if summary.completed:

@@ -50,6 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
     """Fly the recorded setpoint stream with `fly`'s sequence and safety stops."""
+    from mavplan.cli.fly_cmd import print_flight_summary
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.session import Session
     from mavplan.tlog.refly import recorded_plan
@@ -74,12 +75,7 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
           file=sys.stderr)
     with Session(args.to) as session:
         summary = fly_plan(session, plan, options)
-    for line in summary.lines():
-        print(line)
-    if summary.completed:
-        return 0
-    print(f"mavplan: {summary.outcome}: {summary.message}", file=sys.stderr)
-    return 130 if summary.outcome == "interrupted" else 1
+    return print_flight_summary(summary)
 
 
 def run(args: argparse.Namespace) -> int:
