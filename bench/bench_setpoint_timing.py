@@ -106,7 +106,8 @@ def figures(arrivals: np.ndarray, phase: float) -> dict[str, float]:
 def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
     from mavplan.link.pacing import VehicleClock
     from mavplan.link.session import Session
-    from mavplan.link.streamer import SetpointNed, SetpointStreamer, attach_clock, encode_setpoint
+    from mavplan.link.streamer import SetpointNed, SetpointStreamer, encode_setpoint
+    from mavplan.link.telemetry_watch import TelemetryWatch
 
     process, pipe, port = start_vehicle(speed)
     try:
@@ -122,7 +123,7 @@ def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
                     time.sleep(PERIOD_S)
             else:
                 clock = VehicleClock()
-                unregister, last_stamp, _ = attach_clock(session, clock)
+                watch = TelemetryWatch(session, clock)
                 deadline = time.monotonic() + 5.0
                 while not clock.ready or clock.span_s < 1.0:
                     if time.monotonic() > deadline:
@@ -130,7 +131,7 @@ def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
                     time.sleep(0.05)
                 streamer = SetpointStreamer(mav=session.mav, send=session.send, clock=clock,
                                             source=lambda t: None, target_system=1,
-                                            rate_hz=RATE_HZ, last_telemetry_wall_s=last_stamp)
+                                            rate_hz=RATE_HZ, watch=watch)
                 end_s = clock.vehicle_s(time.monotonic()) + duration_s * speed
 
                 def source(t_s: float) -> SetpointNed | None:
@@ -140,7 +141,7 @@ def run(speed: float, duration_s: float, naive: bool) -> np.ndarray:
                 streamer.source = source
                 streamer.start()
                 streamer.join(duration_s * 2 + 5)
-                unregister()
+                watch.close()
                 if streamer.error:
                     raise streamer.error
     finally:

@@ -41,9 +41,9 @@ from link_mission_samples import survey  # noqa: E402
 
 from mavplan.demo import vehicle_params_for  # noqa: E402
 from mavplan.errors import LinkError  # noqa: E402
-from mavplan.mission.model import GeodeticPoint  # noqa: E402
 
 SET_POSITION_TARGET_LOCAL_NED = 84
+MODE_COMMAND_IDS = {11, 75, 76}   # SET_MODE, COMMAND_INT, COMMAND_LONG
 FAULT_MISSION = """\
 name: fault-box
 home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}
@@ -317,14 +317,13 @@ def fly_lossy(seed: int, work_dir: Path, *, speed: float = 5.0, loss: float = 0.
     return result
 
 
-def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.0,
-             link_timeout_s: float = 1.5) -> RunResult:
-    """Cut the link both ways for `cut_s` (vehicle time) a seeded moment into the plan.
+def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.0) -> RunResult:
+    """Cut the link both ways for `cut_s` (vehicle time) a seeded moment into the plan;
+    `fly` runs with its default options.
 
-    The ground station's link timeout is `link_timeout_s` of vehicle time, shorter than the
-    cut, so it notices before the link returns. Checked: the vehicle's offboard-loss failsafe
-    acted (seen on the observer link), the ground station reported the loss and sent no
-    setpoint after the cut ended."""
+    Checked: the vehicle's offboard-loss failsafe acted (seen on the observer link); the
+    ground station reported the loss, sent no setpoint after the cut ended and no command
+    after it began (it leaves the vehicle's failsafe landing alone)."""
     import random
 
     from mavplan.link.fly import FlyOptions, fly_plan
@@ -338,8 +337,7 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
             if reading.phase == "flying" and reading.plan_time_s >= cut_at_s and not relay.cuts:
                 relay.cut(cut_s / speed)
         summary = fly_plan(session, plan, FlyOptions(
-            link_timeout_s=link_timeout_s / speed, progress=progress, progress_interval_s=0.01,
-            tlog_path=work_dir / f"cut-{seed}.tlog"))
+            progress=progress, progress_interval_s=0.01, tlog_path=work_dir / f"cut-{seed}.tlog"))
         returned = time.monotonic()
         if not relay.cuts:
             return RunResult(seed, False, [f"no cut: flight {summary.outcome}"], summary.headline)
@@ -348,6 +346,8 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
         landing = observer.wait("mode AUTO.LAND", 2.0, after_s=cut_start)
         time.sleep(max(0.0, cut_end + 1.0 / speed - time.monotonic()))
         blind = setpoints_after(relay, cut_end)
+        commands = sum(1 for r in list(relay.log) if r.direction == "up"
+                       and r.wall_s >= cut_start and set(r.message_ids) & MODE_COMMAND_IDS)
         last_setpoint = max((r.wall_s for r in relay.log if r.direction == "up"
                              and SET_POSITION_TARGET_LOCAL_NED in r.message_ids), default=math.nan)
         final_mode = observer.last("mode")
@@ -359,11 +359,45 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
         result.lost.append(f"not reported (outcome {summary.outcome})")
     if blind:
         result.lost.append(f"{blind} setpoints streamed after the cut")
+    if commands or final_mode != "AUTO.LAND":
+        result.lost.append(f"failsafe landing overridden ({commands} commands, vehicle in "
+                           f"{final_mode})")
     result.passed = not result.lost
     result.figures = {"stopped_s": (last_setpoint - cut_start) * speed,
                       "returned_s": (returned - cut_start) * speed,
                       "failsafe_s": ((failsafe or math.nan) - cut_start) * speed,
-                      "blind_setpoints": float(blind)}
+                      "blind_setpoints": float(blind), "commands": float(commands)}
+    return result
+
+
+def link_dropout(seed: int, work_dir: Path, *, speed: float = 5.0,
+                 dropout_s: float = 0.5) -> RunResult:
+    """Cut the link both ways for `dropout_s` (vehicle time, under the vehicle's 1 s
+    setpoint timeout) a seeded moment into the plan: the flight must ride it out."""
+    import random
+
+    from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.link.session import Session
+    plan = fault_plan(work_dir)
+    cut_at_s = random.Random(seed).uniform(1.0, plan.duration_s - 3.0)
+    with flight_rig(plan, speed, seed) as (vehicle, observer), \
+            LossyRelay(("127.0.0.1", vehicle.ports[0]), seed=seed) as relay, \
+            Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
+        def progress(reading: Any) -> None:
+            if reading.phase == "flying" and reading.plan_time_s >= cut_at_s and not relay.cuts:
+                relay.cut(dropout_s / speed)
+        summary = fly_plan(session, plan, FlyOptions(progress=progress, progress_interval_s=0.01))
+        failsafe = observer.seen("Failsafe: offboard control lost")
+    result = RunResult(seed, passed=False, detail=f"dropout at plan t={cut_at_s:.1f} s; "
+                       f"{summary.headline}", figures={"rms_m": summary.rms_tracking_error_m,
+                                                       "max_m": summary.max_tracking_error_m})
+    if not relay.cuts:
+        result.lost.append("no dropout")
+    if not summary.completed:
+        result.lost.append(f"flight {summary.outcome}")
+    if failsafe is not None:
+        result.lost.append("vehicle failsafe")
+    result.passed = not result.lost
     return result
 
 
@@ -539,15 +573,21 @@ SCENARIOS: dict[str, Scenario] = {
                     f"{_largest(rs, 'max_m'):.3f} m")),
     "cut": Scenario(
         "3 s link cut mid-flight",
-        "both ways, 3 s of vehicle time (0.6 s wall at 5x); ground-station link timeout "
-        "1.5 s; vehicle COM_OF_LOSS_T 1 s, COM_OBL_ACT Land",
+        "both ways, 3 s of vehicle time (0.6 s wall at 5x); `fly` defaults; vehicle "
+        "COM_OF_LOSS_T 1 s, COM_OBL_ACT Land",
         link_cut,
         lambda rs: (f"vehicle failsafe {_median(rs, 'failsafe_s'):.1f} s, ground station "
                     f"stopped streaming {_median(rs, 'stopped_s'):.1f} s after the cut began "
                     f"(median, vehicle time); setpoints after the cut: "
-                    f"{_largest(rs, 'blind_setpoints'):.0f}; afterwards the ground station "
-                    f"commanded hold in {sum('commanded to hold' in r.detail for r in rs)} "
-                    f"of {len(rs)} runs, else the vehicle kept landing")),
+                    f"{_largest(rs, 'blind_setpoints'):.0f}; commands after the cut began: "
+                    f"{_largest(rs, 'commands'):.0f}; the vehicle kept landing")),
+    "dropout": Scenario(
+        "0.5 s link dropout mid-flight",
+        "both ways, 0.5 s of vehicle time (0.1 s wall at 5x), under the vehicle's 1 s "
+        "COM_OF_LOSS_T; `fly` defaults",
+        link_dropout,
+        lambda rs: (f"flight completed without a failsafe; tracking error RMS median "
+                    f"{_median(rs, 'rms_m'):.3f} m, worst max {_largest(rs, 'max_m'):.3f} m")),
     "kill": Scenario(
         "ground station killed mid-flight",
         "SIGKILL of `mavplan fly` at a seeded moment, 5x; COM_OF_LOSS_T 1 s, Land",

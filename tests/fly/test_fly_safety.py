@@ -98,7 +98,8 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
     assert "no telemetry from the vehicle" in summary.message
-    assert "could not command hold or land" in summary.message
+    # Nothing is commanded to a vehicle the ground station cannot hear.
+    assert "the vehicle's own failsafe is in charge" in summary.message
     assert ended_after_s < 1.0 + 3.0
     messages = read_tlog(tlog)
     assert len(messages) > 500

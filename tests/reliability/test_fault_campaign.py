@@ -39,11 +39,19 @@ def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path)
     print(f"\n{result.detail} {result.figures}")
     assert result.passed and result.lost == []
     assert "link lost" in result.detail or "failsafe" in result.detail
-    assert result.figures["blind_setpoints"] == 0
-    # COM_OF_LOSS_T is 1 s: the failsafe acts about then; streaming stops within the
-    # 1.5 s link timeout plus a tick or two, before the 3 s cut ends
+    assert result.figures["blind_setpoints"] == 0 and result.figures["commands"] == 0
+    assert "vehicle then in AUTO.LAND" in result.detail
+    # COM_OF_LOSS_T is 1 s: the failsafe acts about then, and the ground station pauses
+    # its stream after as long a silence (plus a tick or two), with fly's defaults
     assert 0.9 <= result.figures["failsafe_s"] <= 1.6
-    assert result.figures["stopped_s"] < 3.0
+    assert 0.9 <= result.figures["stopped_s"] < 1.6
+
+
+def test_link_dropout_under_the_setpoint_timeout_is_ridden_out(tmp_path) -> None:
+    result = reliability.link_dropout(4, tmp_path)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert result.detail.startswith("dropout at plan t=") and "completed: plan flown" in result.detail
 
 
 def test_killed_ground_station_leaves_a_landed_vehicle_and_a_whole_tlog(tmp_path) -> None:

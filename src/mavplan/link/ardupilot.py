@@ -44,6 +44,8 @@ class ArduPilot(Autopilot):
     setpoint_combinations = frozenset({(True, False, False), (False, True, False),
                                        (False, False, True), (True, True, False),
                                        (True, True, True), (False, True, True)})
+    # Copter GUIDED stops following velocity/acceleration targets after GUID_TIMEOUT.
+    setpoint_timeout_param = "GUID_TIMEOUT"
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         return _DECODE.get(custom_mode, FlightMode.UNKNOWN)

@@ -59,6 +59,10 @@ class Autopilot:
     home_is_mission_item0 = False         # ArduPilot stores home as mission item 0
     # (position, velocity, acceleration) combinations the vehicle follows.
     setpoint_combinations: frozenset[tuple[bool, bool, bool]] = frozenset()
+    # Parameter holding how long (s) the vehicle follows a setpoint stream that stopped.
+    setpoint_timeout_param: str | None = None
+    # Parameters capping what the vehicle will follow: (name, what, plan figure).
+    follow_limit_params: tuple[tuple[str, str, str], ...] = ()
 
     def __init__(self, session: "Session", commands: "CommandSender | None" = None) -> None:
         from mavplan.link.commands import CommandSender

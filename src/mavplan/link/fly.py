@@ -8,12 +8,13 @@ lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED),
 until the vehicle rests at the plan's start, fly the plan, then end as the mission says
 (hold, land, RTL) and stop streaming.
 
-Safety: Ctrl-C (KeyboardInterrupt), a lost link (no time stamps for `link_timeout_s`),
-a vehicle restart or a mode change the ground station did not ask for all stop the
-stream; on Ctrl-C (and, briefly, on a lost link) the vehicle is commanded to hold, or to
-land if hold fails. The streamer
-never outlives its source, so a dead ground station leaves the vehicle's own offboard-loss
-failsafe in charge.
+Safety: Ctrl-C (KeyboardInterrupt), a lost link, a vehicle restart or a mode change the
+ground station did not ask for all stop the stream. On Ctrl-C or a refused command the
+vehicle is commanded to hold, or to land if hold fails. A lost link (telemetry silent past
+the vehicle's own setpoint timeout, see streamer.py) and a restart command nothing: the
+vehicle's failsafe has acted or is about to, and the ground station, having been blind,
+does not override it. The streamer never outlives its source, so a dead ground station
+also leaves the vehicle's offboard-loss failsafe in charge.
 """
 
 from __future__ import annotations
@@ -34,29 +35,16 @@ from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.flight_summary import (FlightRecorder, FlightSummary, acceleration_energy, rms,
                                          tracking_errors, waypoint_misses)
-from mavplan.link.params import get_param
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
-from mavplan.link.streamer import LinkLostError, PlanSource, SetpointStreamer, attach_clock
-from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
-from mavplan.mission.model import EndAction, GeodeticPoint
+from mavplan.link.plan_source import PlanSource
+from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError, check_vehicle,
+                                    plan_origin_ned, setpoint_timeout_s, wait_telemetry)
+from mavplan.link.streamer import LinkLostError, SetpointStreamer
+from mavplan.link.telemetry_watch import TelemetryWatch
+from mavplan.mission.model import EndAction
 from mavplan.tlog import TlogWriter
 
-_REQUIRED_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                     | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-                     | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-
-
-# Parameters capping what the vehicle will follow, per autopilot: (name, what, plan figure).
-_FOLLOW_LIMIT_PARAMS: dict[str, tuple[tuple[str, str, str], ...]] = {
-    "PX4": (("MPC_XY_VEL_MAX", "moves horizontally", "horizontal"),
-            ("MPC_Z_VEL_MAX_UP", "climbs", "up"),
-            ("MPC_Z_VEL_MAX_DN", "descends", "down")),
-}
-
-
-class PreflightError(LinkError):
-    """The vehicle is not in a state to fly the plan (and --force was not given)."""
-
+__all__ = ["FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
 
 @dataclass(frozen=True)
 class FlightProgress:
@@ -82,7 +70,10 @@ class FlyOptions:
 
     mode: str = "reference"             # or "guidance"
     force: bool = False                 # skip the health / range / busy checks
-    link_timeout_s: float = 3.0         # wall seconds without telemetry = link lost
+    link_timeout_s: float = 3.0         # wall seconds a silent vehicle is waited for
+    # How long the vehicle follows a stream that stopped (its COM_OF_LOSS_T / GUID_TIMEOUT);
+    # None: read it from the vehicle. Silence this long pauses the stream.
+    setpoint_timeout_s: float | None = None
     connect_timeout_s: float = 10.0     # wall seconds to find the vehicle and its telemetry
     home_range_m: float = 10.0          # max distance between vehicle and plan home
     lead_in_s: float = 1.0              # setpoints streamed before switching mode
@@ -123,6 +114,7 @@ class _Flight:
         self.origin = (0.0, 0.0, 0.0)
         self.outcome, self.message = "completed", "plan flown"
         self.airborne = False   # from the take-off command on, trouble ends in a summary
+        self.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S   # vehicle s, read before take-off
         self.wall_start_s = time.monotonic()
 
     # ------------------------------------------------------------------ top level
@@ -149,8 +141,8 @@ class _Flight:
             self.vehicle = self.session.wait_vehicle(self.options.connect_timeout_s)
             found = True
             self.autopilot: Autopilot = self.session.autopilot
-            unregister_clock, self.last_stamp, self.restarted = attach_clock(self.session,
-                                                                             self.clock)
+            self.watch = TelemetryWatch(self.session, self.clock)
+            self.restarted = self.watch.restarted
             self.recorder = FlightRecorder(
                 self.session, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
                 self.autopilot.mode_name)
@@ -166,11 +158,11 @@ class _Flight:
                     raise  # nothing flown yet: a plain error for the caller
                 if self.restarted.is_set() and not isinstance(error, VehicleRestartError):
                     error = self._restart_error()   # e.g. the rebooted vehicle refused a command
+                error = self._explain(error)
                 if isinstance(error, VehicleRestartError):
                     self.outcome, try_s = "vehicle restarted", 0.0
                 elif isinstance(error, LinkLostError):
-                    # The uplink may still work when telemetry stopped: try briefly to hold.
-                    self.outcome, try_s = "link lost", 0.3
+                    self.outcome, try_s = "link lost", 0.0
                 else:   # e.g. a mode switch refused
                     self.outcome, try_s = "aborted", 0.5
                 self.message = f"{error}; " + self._safe_stop(try_s=try_s)
@@ -178,7 +170,7 @@ class _Flight:
                 if self.streamer is not None:
                     self.streamer.stop()
                 self.recorder.close()
-                unregister_clock()
+                self.watch.close()
             return self._summary(writer)
         finally:
             if hook:
@@ -194,9 +186,19 @@ class _Flight:
 
     # ------------------------------------------------------------------ the flight
     def _fly(self) -> None:
-        self._wait_telemetry()
-        self._preflight()
-        self.origin = self._origin()
+        options = self.options
+        wait_telemetry(self.session, self.clock, options.connect_timeout_s)
+        check_vehicle(self.session, self.autopilot, self.plan, home_range_m=options.home_range_m,
+                      health_deadline_wall_s=self.wall_start_s + options.connect_timeout_s,
+                      force=options.force, warn=self._event)
+        if options.setpoint_timeout_s is not None:
+            timeout_s, read_from = options.setpoint_timeout_s, "given"
+        else:
+            timeout_s, read_from = setpoint_timeout_s(self.session, self.autopilot)
+        self.setpoint_timeout_s = timeout_s
+        self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
+                    f"silence pauses the stream")
+        self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
         self._takeoff()
         plan = self.plan
         rate = float(plan.stream_rate_hz)
@@ -207,8 +209,8 @@ class _Flight:
         self.streamer = SetpointStreamer(
             mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
-            rate_hz=rate, link_timeout_s=self.options.link_timeout_s,
-            last_telemetry_wall_s=self.last_stamp).start()
+            rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
+            give_up_wall_s=options.link_timeout_s, on_event=self._event).start()
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
         if self.outcome != "completed":
@@ -297,96 +299,6 @@ class _Flight:
         return ("stopped streaming; could not command hold or land, the vehicle's own "
                 f"failsafe is in charge ({errors[0]})")
 
-    # ------------------------------------------------------------------ before flight
-    def _wait_telemetry(self) -> None:
-        deadline = time.monotonic() + self.options.connect_timeout_s
-        needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
-        while True:
-            missing = [t for t in needed if self.session.latest(t) is None]
-            if not missing and self.clock.ready:
-                return
-            if time.monotonic() > deadline:
-                what = ", ".join(missing) if missing else "enough time stamps"
-                raise LinkError(f"vehicle {self.vehicle.system_id} on {self.session.endpoint} "
-                                f"sent no {what} within {self.options.connect_timeout_s:g} s")
-            time.sleep(0.05)
-
-    def _unhealthy_sensors(self) -> int:
-        status = self.session.latest("SYS_STATUS")
-        return (_REQUIRED_SENSORS & status.onboard_control_sensors_present
-                & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
-
-    def _preflight(self) -> None:
-        problems = []
-        # A vehicle that just booted needs a moment for its GPS fix and pre-arm checks.
-        deadline = self.wall_start_s + self.options.connect_timeout_s
-        while (bad := self._unhealthy_sensors()) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        if bad:
-            names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in
-                     mavlink.enums["MAV_SYS_STATUS_SENSOR"].items() if bit & bad]
-            problems.append(f"unhealthy: {', '.join(names)}")
-        position = self.session.latest("GLOBAL_POSITION_INT")
-        home: GeodeticPoint = self.plan.home
-        distance = ground_distance_m(position.lat / 1e7, position.lon / 1e7, home)
-        if distance > self.options.home_range_m:
-            problems.append(f"{distance:.0f} m from the plan's home (limit "
-                            f"{self.options.home_range_m:g} m)")
-        mode = self.autopilot.current_mode()
-        if self.autopilot.is_armed() and mode in (FlightMode.MISSION, FlightMode.OFFBOARD):
-            problems.append(f"already flying (armed, mode {mode.value})")
-        self._check_follow_limits()
-        if problems and not self.options.force:
-            raise PreflightError("refusing to fly: vehicle " + "; ".join(problems)
-                                 + " (use --force to fly anyway)")
-        for problem in problems:
-            self._event(f"warning (forced): {problem}")
-
-    def _check_follow_limits(self) -> None:
-        """Warn when the vehicle's own speed limits would clip the plan (not fatal)."""
-        params = _FOLLOW_LIMIT_PARAMS.get(self.autopilot.name, ())
-        if not params:
-            return
-        velocity = self.plan.sample().velocity_ned_m_s
-        peaks = {"horizontal": float(np.max(np.hypot(velocity[:, 0], velocity[:, 1]))),
-                 "up": float(np.max(-velocity[:, 2])), "down": float(np.max(velocity[:, 2]))}
-        for name, verb, key in params:
-            try:
-                value = get_param(self.session, name, timeout_s=0.3, retries=1)
-            except LinkError:
-                return   # the vehicle does not answer parameter reads: nothing to compare
-            if peaks[key] > value + 1e-6:
-                self._event(f"warning: the plan {verb} at up to {peaks[key]:.2f} m/s but the "
-                            f"vehicle's {name} is {value:g} m/s: it will lag the plan")
-
-    def _origin(self) -> tuple[float, float, float]:
-        """The plan's home in the vehicle's local NED frame (HOME_POSITION, else here)."""
-        home = self.session.latest("HOME_POSITION")
-        if home is None:
-            try:
-                with self.session.subscribe("HOME_POSITION") as sub:
-                    self.autopilot.commands.long(mavlink.MAV_CMD_REQUEST_MESSAGE,
-                                                 (mavlink.MAVLINK_MSG_ID_HOME_POSITION,),
-                                                 timeout_s=0.5, retries=2)
-                    home = sub.get(2.0)
-            except LinkError:
-                home = None
-        if home is not None:
-            vehicle_home = GeodeticPoint(home.latitude / 1e7, home.longitude / 1e7,
-                                         home.altitude / 1e3)
-            local = (home.x, home.y, home.z)
-        else:
-            position = self.session.latest("GLOBAL_POSITION_INT")
-            here = self.session.latest("LOCAL_POSITION_NED")
-            vehicle_home = GeodeticPoint(position.lat / 1e7, position.lon / 1e7, position.alt / 1e3)
-            local = (here.x, here.y, here.z)
-            self._event("no HOME_POSITION: using the current position as the plan's home")
-        plan_home = self.plan.home
-        north, east, _ = geodetic_to_ned(plan_home.lat_deg, plan_home.lon_deg,
-                                         vehicle_home.alt_m, vehicle_home)
-        # Heights stay relative to the vehicle's home (missions fly relative altitudes).
-        return (local[0] + float(north), local[1] + float(east), local[2])
-
     def _takeoff(self) -> None:
         extended = self.session.latest("EXTENDED_SYS_STATE")
         in_air = extended is not None and extended.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
@@ -410,7 +322,7 @@ class _Flight:
                                 f"{self.options.takeoff_timeout_s:g} s (at {-here.z:.1f} m)")
             if self.restarted.is_set():
                 raise self._restart_error()
-            if time.monotonic() - self.last_stamp() > self.options.link_timeout_s:
+            if self.watch.silence_wall_s() > self.options.link_timeout_s:
                 raise LinkLostError("link lost during take-off")
             if self.options.progress:
                 self.options.progress(FlightProgress("take-off", 0, self.plan.segment_count, 0.0,
@@ -420,9 +332,29 @@ class _Flight:
 
     # ------------------------------------------------------------------ helpers
     def _restart_error(self) -> VehicleRestartError:
-        error = getattr(self.restarted, "error", None)
-        return error if isinstance(error, VehicleRestartError) else VehicleRestartError(
-            "vehicle restarted")
+        return self.watch.restart_error or VehicleRestartError("vehicle restarted")
+
+    def _explain(self, error: LinkError) -> LinkError:
+        """What a failure mid-flight really was. A command that failed while the vehicle was
+        silent failed for the link's sake, or because the vehicle rebooted (a rebooted
+        vehicle may refuse before its first time stamp shows the reboot): wait, at most the
+        link timeout, for the vehicle to tell which."""
+        if self.restarted.is_set():
+            return self._restart_error()
+        if isinstance(error, (VehicleRestartError, LinkLostError)):
+            return error
+        silence_s = self.watch.silence_wall_s()
+        if silence_s * self.clock.rate <= self.setpoint_timeout_s:
+            return error
+        last = self.watch.last_wall_s
+        deadline = time.monotonic() + max(self.options.link_timeout_s - silence_s, 0.0)
+        while (self.watch.last_wall_s == last and not self.restarted.is_set()
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
+        if self.restarted.is_set():
+            return self._restart_error()
+        return LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
+                             f"when a command failed ({error})")
 
     def _now_vehicle_s(self) -> float:
         return self.clock.vehicle_s(time.monotonic())

@@ -62,6 +62,10 @@ class Px4(Autopilot):
     setpoint_combinations = frozenset({(True, False, False), (False, True, False),
                                        (False, False, True), (True, True, False),
                                        (True, True, True)})
+    setpoint_timeout_param = "COM_OF_LOSS_T"   # then COM_OBL_ACT (offboard-loss failsafe)
+    follow_limit_params = (("MPC_XY_VEL_MAX", "moves horizontally", "horizontal"),
+                           ("MPC_Z_VEL_MAX_UP", "climbs", "up"),
+                           ("MPC_Z_VEL_MAX_DN", "descends", "down"))
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         main, sub = split_custom_mode(custom_mode)

@@ -1,10 +1,17 @@
 """Setpoint streaming: SET_POSITION_TARGET_LOCAL_NED at a fixed rate on the vehicle clock.
 
 A `SetpointStreamer` runs one thread that, at each deadline of a `DeadlinePacer` (vehicle
-time), asks its source for a setpoint and sends it. It stops when the source returns None,
-when `stop()` is called, or when the vehicle's time stamps stop arriving for
-`link_timeout_s` (wall seconds): it never keeps feeding a stale setpoint, so the vehicle's
-own offboard-loss failsafe can act once the stream ends.
+time), asks its source for a setpoint and sends it. It stops when the source returns None or
+`stop()` is called.
+
+Link loss: the vehicle gives up on an offboard stream after its own setpoint timeout (PX4
+COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) and falls back to its failsafe. Once telemetry has
+been silent for that long (in vehicle time), the streamer pauses: anything sent now could
+reach a vehicle that has already failed safe. When telemetry returns it resumes only if the
+vehicle's own stamps show no gap of that length (the silence was a stall, on the ground or
+in a simulator, and the vehicle kept receiving); otherwise, and when the vehicle stays
+silent for `give_up_wall_s`, it ends with LinkLostError and never resumes. A vehicle reboot
+(`time_boot_ms` going back) ends it with VehicleRestartError.
 
 `time_boot_ms` in each setpoint carries the vehicle-clock time it was computed for, so a tlog
 pairs every setpoint with the vehicle's own LOCAL_POSITION_NED stamps.
@@ -12,7 +19,6 @@ pairs every setpoint with the vehicle's own LOCAL_POSITION_NED stamps.
 
 from __future__ import annotations
 
-import bisect
 import math
 import threading
 import time
@@ -20,13 +26,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.pacing import DeadlinePacer, VehicleClock, VehicleRestartError, pace
-from mavplan.trajectory.optimal_law import gains_scalar, inverse_weights
-from mavplan.trajectory.quintic import quintic_coefficients
+from mavplan.link.telemetry_watch import TelemetryWatch
 
 NAN = math.nan
 Vec3 = tuple[float, float, float]
@@ -101,18 +104,81 @@ SetpointSource = Callable[[float], "SetpointNed | None"]
 Sender = Callable[[Any], None]
 
 
+class LinkLossGuard:
+    """Decides, before each setpoint, whether the link allows sending it (module docstring).
+
+    `check(wall_s)` returns True to send, False while paused for silence, and raises
+    LinkLostError (silent past `give_up_wall_s`, or back after a gap in the vehicle's own
+    time longer than `setpoint_timeout_s`) or VehicleRestartError when the stream must end.
+    """
+
+    def __init__(self, watch: TelemetryWatch, clock: VehicleClock, *, setpoint_timeout_s: float,
+                 give_up_wall_s: float, on_event: Callable[[str], None] | None = None) -> None:
+        self.watch = watch
+        self.clock = clock
+        self.setpoint_timeout_s = setpoint_timeout_s
+        self.give_up_wall_s = give_up_wall_s
+        self._on_event = on_event
+        self.pauses = 0
+        self.paused_since_wall_s: float | None = None
+
+    def _event(self, text: str) -> None:
+        if self._on_event is not None:
+            self._on_event(text)
+
+    def check(self, now: float) -> bool:
+        """False while paused for silence; raises when the stream must end for good."""
+        watch = self.watch
+        if watch.restarted.is_set():
+            raise watch.restart_error or VehicleRestartError("vehicle restarted")
+        last_stamp_wall_s = watch.last_wall_s
+        silent_wall_s = now - last_stamp_wall_s
+        if self.paused_since_wall_s is None:
+            if silent_wall_s * self.clock.rate <= self.setpoint_timeout_s:
+                return True
+            watch.reset_gap()
+            if watch.last_wall_s != last_stamp_wall_s:
+                return True   # a stamp arrived just now: the silence is over
+            self.paused_since_wall_s = now
+            self.pauses += 1
+            self._event(f"no telemetry for {silent_wall_s * self.clock.rate:.1f} s (vehicle "
+                        f"time), past the vehicle's {self.setpoint_timeout_s:g} s setpoint "
+                        f"timeout: streaming paused")
+            return False
+        if watch.last_wall_s <= self.paused_since_wall_s:   # still nothing new
+            if silent_wall_s > self.give_up_wall_s:
+                raise LinkLostError(f"link lost: no telemetry from the vehicle for "
+                                    f"{silent_wall_s:.1f} s; stopped streaming")
+            return False
+        gap_s = watch.largest_gap_vehicle_s
+        if gap_s > self.setpoint_timeout_s:
+            raise LinkLostError(f"link lost: no telemetry from the vehicle for {gap_s:.1f} s "
+                                f"of its time, past its {self.setpoint_timeout_s:g} s setpoint "
+                                f"timeout; not resuming the stream")
+        self.paused_since_wall_s = None
+        self._event(f"telemetry back, the vehicle's clock ran {gap_s:.2f} s without reaching "
+                    f"us (under its setpoint timeout): streaming resumed")
+        return True
+
+
 class SetpointStreamer:
     """Streams `source(vehicle_time_s)` at `rate_hz` (vehicle clock) in a background thread.
 
     `send` takes a pymavlink message (usually `Session.send`); `mav` is the encoder.
-    `last_telemetry_wall_s` returns the wall time of the last vehicle stamp (for the
-    link-loss check). After the thread ends, `error` holds why, if it was not a normal end.
+    `watch` (optional) tells the last vehicle stamp, for the link-loss pause described in
+    the module docstring: `setpoint_timeout_s` is the vehicle's setpoint timeout (vehicle
+    seconds), `give_up_wall_s` how long a paused stream waits for the vehicle (wall
+    seconds). `lead_s()` (vehicle seconds, optional) is how far ahead of the estimated
+    vehicle time each setpoint is computed, so that it is current when it arrives.
+    `on_event(text)` hears pauses and resumptions. After the thread ends, `error` holds
+    why, if it was not a normal end.
     """
 
     def __init__(self, *, mav: Any, send: Sender, clock: VehicleClock, source: SetpointSource,
                  target_system: int, target_component: int = 1, rate_hz: float = 50.0,
-                 link_timeout_s: float = 3.0,
-                 last_telemetry_wall_s: Callable[[], float] | None = None,
+                 watch: TelemetryWatch | None = None, setpoint_timeout_s: float = 1.0,
+                 give_up_wall_s: float = 3.0, lead_s: Callable[[], float] | None = None,
+                 on_event: Callable[[str], None] | None = None,
                  now: Callable[[], float] = time.monotonic) -> None:
         self._mav = mav
         self._send = send
@@ -121,8 +187,10 @@ class SetpointStreamer:
         self.target_system = target_system
         self.target_component = target_component
         self.rate_hz = rate_hz
-        self.link_timeout_s = link_timeout_s
-        self._last_telemetry = last_telemetry_wall_s
+        self.guard = (LinkLossGuard(watch, clock, setpoint_timeout_s=setpoint_timeout_s,
+                                    give_up_wall_s=give_up_wall_s, on_event=on_event)
+                      if watch is not None else None)
+        self.lead_s = lead_s
         self._now = now
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -162,6 +230,10 @@ class SetpointStreamer:
     def missed(self) -> int:
         return self.pacer.missed if self.pacer else 0
 
+    @property
+    def pauses(self) -> int:
+        return self.guard.pauses if self.guard else 0
+
     # ------------------------------------------------------------------ thread
     def _run(self) -> None:
         assert self.pacer is not None
@@ -178,13 +250,13 @@ class SetpointStreamer:
         if self._stop.is_set():
             return False
         now = self._now()
-        if self._last_telemetry is not None:
-            silent_s = now - self._last_telemetry()
-            if silent_s > self.link_timeout_s:
-                raise LinkLostError(f"link lost: no telemetry from the vehicle for "
-                                    f"{silent_s:.1f} s")
-        # Evaluate at the vehicle time of sending (a late wake-up still sends the right point).
+        if self.guard is not None and not self.guard.check(now):
+            return True   # paused: skip this tick
+        # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
+        # plus the lead, so the setpoint is current when it reaches the vehicle.
         vehicle_s = max(deadline_s, self.clock.vehicle_s(now))
+        if self.lead_s is not None:
+            vehicle_s += max(self.lead_s(), 0.0)
         setpoint = self.source(vehicle_s)
         if setpoint is None or self._stop.is_set():
             return False
@@ -194,176 +266,3 @@ class SetpointStreamer:
         self.last_setpoint = setpoint
         self.last_vehicle_s = vehicle_s
         return True
-
-
-def attach_clock(session: Any, clock: VehicleClock,
-                 now: Callable[[], float] = time.monotonic) -> tuple[Callable[[], None],
-                                                                      Callable[[], float],
-                                                                      threading.Event]:
-    """Feed `clock` from every vehicle message carrying `time_boot_ms`.
-
-    Returns (unregister, last_stamp_wall_s, restarted): `restarted` is set (and stamps are
-    no longer fed) once `time_boot_ms` went back.
-    """
-    last = [now()]
-    restarted = threading.Event()
-    lock = threading.Lock()
-    types = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
-             "SYSTEM_TIME", "SCALED_IMU", "POSITION_TARGET_LOCAL_NED")   # all have time_boot_ms
-
-    def on_stamp(message: Any) -> None:
-        stamp = getattr(message, "time_boot_ms", None)
-        if restarted.is_set() or stamp is None:
-            return
-        wall_s = now()
-        with lock:
-            try:
-                clock.observe(wall_s, stamp)
-            except VehicleRestartError as error:
-                restarted.error = error  # type: ignore[attr-defined]
-                restarted.set()
-                return
-            last[0] = wall_s
-
-    unregister = session.on_message(types, on_stamp)
-    return unregister, (lambda: last[0]), restarted
-
-
-MIN_GUIDANCE_TIME_TO_GO_S = 1.0   # floor on the law's time-to-go (caps its gains)
-MAX_EXTRAPOLATION_S = 0.25        # how far a position sample is carried forward
-REPLAN_COOLDOWN_S = 1.0           # plan seconds between two re-plans
-
-
-class PlanSource:
-    """The setpoint source that flies a plan: vehicle time → SetpointNed in LOCAL_NED.
-
-    Before `start_vehicle_s` it holds the plan's first point (the lead-in before and just
-    after the mode switch); from then on it follows the plan (plan time = vehicle time −
-    start); after the end it holds the last point. `origin_ned_m` is where the plan's home
-    lies in the vehicle's LOCAL_POSITION_NED frame. `stop()` makes it return None (the
-    streamer then stops).
-
-    mode "reference": the quintic's position, velocity and acceleration.
-    mode "guidance": position and velocity of the reference, and as acceleration the plan's
-    closed-form optimal law applied to the measured state (`state()` returns the latest
-    (vehicle time s, local position, velocity) or None), the correction limited to the
-    plan's acceleration limits. When the measured position is more
-    than `replan_threshold_m` from the reference, the rest of the current segment is
-    re-planned from the measured state: a new quintic reaching the plan's state at the
-    segment's end, and `on_replan(text)` is told.
-    """
-
-    def __init__(self, plan: Any, origin_ned_m: Vec3, *, mode: str = "reference",
-                 state: Callable[[], tuple[float, Vec3, Vec3] | None] | None = None,
-                 replan_threshold_m: float = 0.5, replan_min_time_s: float = 0.5,
-                 on_replan: Callable[[str], None] | None = None) -> None:
-        if mode not in ("reference", "guidance"):
-            raise ValueError(f"mode must be 'reference' or 'guidance', not {mode!r}")
-        if mode == "guidance" and state is None:
-            raise ValueError("guidance mode needs the measured state")
-        self.plan = plan
-        self.origin = origin_ned_m
-        self.mode = mode
-        self.state = state
-        self.replan_threshold_m = replan_threshold_m
-        self.replan_min_time_s = replan_min_time_s
-        self.on_replan = on_replan
-        self.start_vehicle_s = math.inf
-        self.duration_s = float(plan.duration_s)
-        self.breaks = [float(b) for b in plan.trajectory.breakpoints_s]
-        self.commanded: list[tuple[float, float, float, float]] = []  # (plan t, ax, ay, az)
-        self.replans: list[str] = []
-        self._replan: tuple[int, float, float, list[list[float]]] | None = None  # k, t0, t1, coef
-        self._stopped = False
-        self._last_replan_s = -math.inf
-        self._weights = inverse_weights(plan.weights.c1, plan.weights.c2, plan.weights.c3)
-
-    def stop(self) -> None:
-        self._stopped = True
-
-    def plan_time_s(self, vehicle_s: float) -> float:
-        return vehicle_s - self.start_vehicle_s
-
-    def segment_at(self, plan_s: float) -> int:
-        k = bisect.bisect_right(self.breaks, plan_s) - 1
-        return min(max(k, 0), len(self.breaks) - 2)
-
-    def reference(self, plan_s: float) -> tuple[Vec3, Vec3, Vec3, float]:
-        """(position, velocity, acceleration, yaw) of the flown reference, plan frame."""
-        sp = self.plan.setpoint_at(min(max(plan_s, 0.0), self.duration_s))
-        replan = self._replan
-        if replan is not None and replan[1] <= plan_s < replan[2]:
-            return (*_horner(replan[3], plan_s - replan[1]), sp.yaw_rad)
-        return sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2, sp.yaw_rad
-
-    def __call__(self, vehicle_s: float) -> SetpointNed | None:
-        if self._stopped:
-            return None
-        plan_s = self.plan_time_s(vehicle_s)
-        flying = 0.0 <= plan_s <= self.duration_s
-        p, v, a, yaw = self.reference(plan_s)
-        if not flying:
-            v, a = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        elif self.mode == "guidance":
-            a = self._guidance(vehicle_s, plan_s, p, v, a)
-            p, v, _, _ = self.reference(plan_s)   # a re-plan may have moved the reference
-        if flying:
-            self.commanded.append((plan_s, a[0], a[1], a[2]))
-        o = self.origin
-        return SetpointNed((p[0] + o[0], p[1] + o[1], p[2] + o[2]), v, a, yaw)
-
-    def _guidance(self, vehicle_s: float, plan_s: float, p: Vec3, v: Vec3, a: Vec3) -> Vec3:
-        measured = self.state() if self.state else None
-        if measured is None:
-            return a
-        t_m, p_local, v_m = measured
-        lag = min(max(vehicle_s - t_m, 0.0), MAX_EXTRAPOLATION_S)  # the sample's age
-        o = self.origin
-        p_m = tuple(p_local[i] - o[i] + v_m[i] * lag for i in range(3))
-        k = self.segment_at(plan_s)
-        t_end = self.breaks[k + 1]
-        deviation = math.dist(p_m, p)
-        if (deviation > self.replan_threshold_m and t_end - plan_s > self.replan_min_time_s
-                and plan_s - self._last_replan_s >= REPLAN_COOLDOWN_S):
-            self._start_replan(k, plan_s, t_end, p_m, v_m, a, deviation)
-            p, v, a, _ = self.reference(plan_s)
-        # The plan's closed-form law (eqs 27-30 in error coordinates, its weights), with
-        # time-to-go floored: the telemetry loop has delay, and the hard-constraint gains
-        # grow without bound as the segment's end nears.
-        tau = max(t_end - plan_s, MIN_GUIDANCE_TIME_TO_GO_S)
-        a_v, a_z = gains_scalar(tau, *self._weights)
-        correction = [-a_v * (v_m[i] - v[i]) - a_z * (p_m[i] - p[i]) for i in range(3)]
-        # Never ask for more than the plan's own acceleration limits on top of the reference.
-        horizontal = math.hypot(correction[0], correction[1])
-        limit_h = self.plan.limits.effective_horizontal_acceleration_m_s2
-        if horizontal > limit_h:
-            correction[0] *= limit_h / horizontal
-            correction[1] *= limit_h / horizontal
-        limit_v = self.plan.limits.vertical_acceleration_m_s2
-        correction[2] = min(max(correction[2], -limit_v), limit_v)
-        return (a[0] + correction[0], a[1] + correction[1], a[2] + correction[2])
-
-    def _start_replan(self, k: int, t0: float, t1: float, p0: Vec3, v0: Vec3, a0: Vec3,
-                      deviation: float) -> None:
-        end = self.plan.setpoint_at(t1)
-        coef = quintic_coefficients([p0], [v0], [a0], [end.position_ned_m],
-                                    [end.velocity_ned_m_s], [end.acceleration_ned_m_s2], [t1 - t0])
-        self._replan = (k, t0, t1, np.transpose(coef[:, 0, :]).tolist())
-        self._last_replan_s = t0
-        text = (f"segment {k + 1}: deviation {deviation:.2f} m > {self.replan_threshold_m:g} m "
-                f"at t={t0:.2f} s; re-planned the remaining {t1 - t0:.2f} s to waypoint "
-                f"{k + 2} from the measured state")
-        self.replans.append(text)
-        if self.on_replan:
-            self.on_replan(text)
-
-
-def _horner(coef: list[list[float]], s: float) -> tuple[Vec3, Vec3, Vec3]:
-    """Position, velocity, acceleration of one quintic (per axis 6 coefficients, highest
-    power first) at local time s."""
-    pos, vel, acc = [], [], []
-    for c0, c1, c2, c3, c4, c5 in coef:
-        pos.append(((((c0 * s + c1) * s + c2) * s + c3) * s + c4) * s + c5)
-        vel.append((((5.0 * c0 * s + 4.0 * c1) * s + 3.0 * c2) * s + 2.0 * c3) * s + c4)
-        acc.append(((20.0 * c0 * s + 12.0 * c1) * s + 6.0 * c2) * s + 2.0 * c3)
-    return (pos[0], pos[1], pos[2]), (vel[0], vel[1], vel[2]), (acc[0], acc[1], acc[2])

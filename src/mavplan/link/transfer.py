@@ -17,7 +17,6 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.commands import CommandSender
 from mavplan.link.mission_client import DownloadResult, MissionClient, ProgressCallback, UploadResult
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES
-from mavplan.link.options import TYPE_CHOICES  # noqa: F401  (kept importable from here)
 from mavplan.link.session import Session
 from mavplan.mission.model import GeodeticPoint, MissionItem
 
