@@ -294,8 +294,10 @@ def mission_transfer(seed: int, work_dir: Path, *, loss: float = 0.3, count: int
 
 # --------------------------------------------------------------------------- flights
 def fly_lossy(seed: int, work_dir: Path, *, speed: float = 5.0, loss: float = 0.1,
-              latency_s: float = 0.05, jitter_s: float = 0.02) -> RunResult:
-    """Fly the plan through `loss` each way and latency_s ± jitter_s (vehicle time)."""
+              latency_s: float = 0.05, jitter_s: float = 0.02,
+              latency_lead: bool = True) -> RunResult:
+    """Fly the plan through `loss` each way and latency_s ± jitter_s (vehicle time);
+    `latency_lead` False flies without computing setpoints ahead by the measured delay."""
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.session import Session
     plan = fault_plan(work_dir)
@@ -304,11 +306,14 @@ def fly_lossy(seed: int, work_dir: Path, *, speed: float = 5.0, loss: float = 0.
     with flight_rig(plan, speed, seed) as (vehicle, _observer), \
             LossyRelay(("127.0.0.1", vehicle.ports[0]), up=rule, down=rule, seed=seed) as relay, \
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
-        summary = fly_plan(session, plan, FlyOptions(tlog_path=work_dir / f"lossy-{seed}.tlog"))
+        summary = fly_plan(session, plan, FlyOptions(tlog_path=work_dir / f"lossy-{seed}.tlog",
+                                                     latency_lead=latency_lead))
         dropped = relay.stats["up"].dropped + relay.stats["down"].dropped
     result = RunResult(seed, passed=summary.completed, detail=summary.headline,
                        figures={"rms_m": summary.rms_tracking_error_m,
-                                "max_m": summary.max_tracking_error_m, "dropped": dropped})
+                                "max_m": summary.max_tracking_error_m, "dropped": dropped,
+                                "round_trip_ms": summary.round_trip_ms,
+                                "lead_ms": summary.setpoint_lead_ms})
     if not summary.completed:
         result.lost.append(f"flight {summary.outcome}")
     if not math.isfinite(summary.rms_tracking_error_m):
@@ -569,6 +574,15 @@ SCENARIOS: dict[str, Scenario] = {
         "`fly` under loss and latency",
         "10 % loss each way, latency 50 ± 20 ms of vehicle time (10 ± 4 ms wall at 5x)",
         fly_lossy,
+        lambda rs: (f"tracking error RMS median {_median(rs, 'rms_m'):.3f} m, worst max "
+                    f"{_largest(rs, 'max_m'):.3f} m; round trip median "
+                    f"{_median(rs, 'round_trip_ms'):.0f} ms wall, setpoints computed "
+                    f"{_median(rs, 'lead_ms'):.0f} ms (vehicle) ahead")),
+    "lossy-nolead": Scenario(
+        "`fly` under loss and latency, no lead (baseline)",
+        "as above, with setpoints computed for the estimated vehicle time now "
+        "(`FlyOptions(latency_lead=False)`)",
+        lambda seed, work: fly_lossy(seed, work, latency_lead=False),
         lambda rs: (f"tracking error RMS median {_median(rs, 'rms_m'):.3f} m, worst max "
                     f"{_largest(rs, 'max_m'):.3f} m")),
     "cut": Scenario(

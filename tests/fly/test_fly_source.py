@@ -9,11 +9,10 @@ import pytest
 
 from mavplan.compiler import compile_mission
 from mavplan.link._mavlink import mavlink
-from mavplan.link.flight_summary import (acceleration_energy, closest_approach_m,
-                                         waypoint_misses)
 from mavplan.link.plan_source import PlanSource
 from mavplan.link.streamer import SetpointNed, encode_setpoint, type_mask_for
 from mavplan.mission import load_mission
+from mavplan.report.measures import acceleration_energy, closest_approach_m, waypoint_misses
 
 
 @pytest.fixture(scope="module")

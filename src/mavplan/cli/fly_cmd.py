@@ -32,7 +32,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--force", action="store_true",
                         help="fly even if the vehicle is unhealthy, away from home or busy")
     parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
-                        help="seconds without telemetry before the link counts as lost (3)")
+                        help="seconds a silent vehicle is waited for before the link counts "
+                             "as lost (3); streaming pauses sooner, after the vehicle's own "
+                             "setpoint timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT)")
+    parser.add_argument("--no-lead", action="store_true",
+                        help="compute setpoints for the vehicle's time now, not ahead by the "
+                             "link delay measured with TIMESYNC")
     parser.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                         help="seconds to wait for the vehicle (10)")
     parser.add_argument("--replan-threshold", type=float, default=0.5, metavar="M",
@@ -110,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
     options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
                          connect_timeout_s=args.connect_timeout,
                          replan_threshold_m=args.replan_threshold, tlog_path=tlog,
+                         latency_lead=not args.no_lead,
                          progress=printer.progress, events=printer.event)
     with Session(args.connect or DEFAULT_ENDPOINT, signing_key=key) as session:
         try:

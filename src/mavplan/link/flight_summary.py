@@ -1,8 +1,7 @@
-"""What a flight achieved: tracking error, miss distance per waypoint, energy, failsafes.
+"""What a flight achieved (`FlightSummary`) and the recorder that collects its track.
 
-The figures are pure numpy over recorded arrays (plan time in seconds, positions in the
-plan's home-relative NED metres), so tests and the report code can call them on any track;
-`FlightRecorder` collects those arrays from a session during the flight.
+The figures come from the pure measures in `mavplan.report.measures`; `FlightRecorder`
+collects the arrays they need from a session during the flight.
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -49,6 +48,9 @@ class FlightSummary:
     replans: tuple[str, ...] = ()
     tlog_path: str | None = None
     plan_start_vehicle_s: float = math.nan   # vehicle time (time_boot_ms / 1000) of plan t = 0
+    round_trip_ms: float = math.nan          # link round trip (TIMESYNC median), wall ms
+    setpoint_lead_ms: float = math.nan       # how far ahead setpoints were computed, vehicle ms
+    stream_pauses: int = 0                   # pauses for telemetry silence
     extra: dict[str, float] = field(default_factory=dict)
     # (N, 4): plan time s, north, east, down m in the plan's frame (not in the JSON).
     track: FloatArray | None = field(default=None, repr=False, compare=False)
@@ -81,7 +83,11 @@ class FlightSummary:
                f"{self.max_tracking_error_m:.3f} m over {self.track_samples} samples",
                f"  waypoint miss distance (m): {misses}",
                f"  energy of the commanded acceleration {self.energy_m2_s3:.2f} m^2/s^3",
-               f"  setpoints sent {self.setpoints_sent}, ticks missed {self.missed_ticks}"]
+               f"  setpoints sent {self.setpoints_sent}, ticks missed {self.missed_ticks}"
+               + (f", stream paused {self.stream_pauses} times" if self.stream_pauses else "")]
+        if math.isfinite(self.round_trip_ms):
+            out.append(f"  link round trip {self.round_trip_ms:.1f} ms (TIMESYNC); setpoints "
+                       f"computed {self.setpoint_lead_ms:.0f} ms of vehicle time ahead")
         out += [f"  re-planned: {text}" for text in self.replans]
         out += [f"  failsafe/vehicle message: {text}" for text in self.failsafes]
         if self.tlog_path:
@@ -96,73 +102,6 @@ class FlightSummary:
             if isinstance(value, float) and not math.isfinite(value):
                 data[key] = None
         return json.dumps(data, indent=2)
-
-
-def tracking_errors(time_s: ArrayLike, position_ned_m: ArrayLike,
-                    reference: Callable[[FloatArray], FloatArray]) -> FloatArray:
-    """`(N,)` distance (m) between flown positions `(N, 3)` and `reference(time_s)` `(N, 3)`."""
-    t = np.asarray(time_s, dtype=float)
-    p = np.asarray(position_ned_m, dtype=float).reshape(-1, 3)
-    if len(t) == 0:
-        return np.zeros(0)
-    return np.linalg.norm(p - reference(t), axis=1)
-
-
-def closest_approach_m(track_ned_m: ArrayLike, point_ned_m: ArrayLike) -> float:
-    """Distance (m) from `point` `(3,)` to the polyline through `track` `(N, 3)` (inf if empty).
-
-    Uses the segments between samples, so a track sampled at 50 Hz passing through the
-    point at speed is not penalised by the sample spacing."""
-    p = np.asarray(track_ned_m, dtype=float).reshape(-1, 3)
-    q = np.asarray(point_ned_m, dtype=float)
-    if len(p) == 0:
-        return math.inf
-    if len(p) == 1:
-        return float(np.linalg.norm(p[0] - q))
-    a, b = p[:-1], p[1:]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(length2 > 0, np.einsum("ij,ij->i", q - a, ab) / length2, 0.0)
-    closest = a + np.clip(s, 0.0, 1.0)[:, None] * ab
-    return float(np.min(np.linalg.norm(closest - q, axis=1)))
-
-
-def waypoint_misses(time_s: ArrayLike, position_ned_m: ArrayLike, waypoints_ned_m: ArrayLike,
-                    waypoint_times_s: ArrayLike) -> tuple[float, ...]:
-    """Closest approach (m) to each waypoint `(W, 3)` within its window of the track.
-
-    Waypoint i's window runs from halfway to the previous waypoint's time to halfway to the
-    next one's (so a path crossing itself is not credited with a later pass). Waypoints whose
-    window holds no sample give inf ("not reached")."""
-    t = np.asarray(time_s, dtype=float)
-    p = np.asarray(position_ned_m, dtype=float).reshape(-1, 3)
-    w = np.asarray(waypoints_ned_m, dtype=float).reshape(-1, 3)
-    tw = np.asarray(waypoint_times_s, dtype=float)
-    edges = np.concatenate([[-np.inf], 0.5 * (tw[1:] + tw[:-1]), [np.inf]])
-    out = []
-    for i in range(len(w)):
-        inside = np.flatnonzero((t >= edges[i]) & (t <= edges[i + 1]))
-        if len(inside) == 0:
-            out.append(math.inf)
-            continue
-        lo, hi = max(inside[0] - 1, 0), min(inside[-1] + 2, len(t))  # keep the bridging segments
-        out.append(closest_approach_m(p[lo:hi], w[i]))
-    return tuple(out)
-
-
-def acceleration_energy(time_s: ArrayLike, acceleration_ned_m_s2: ArrayLike) -> float:
-    """∫‖a‖² dt (m²/s³) of commanded accelerations `(N, 3)` at times `(N,)`, trapezoidal."""
-    t = np.asarray(time_s, dtype=float)
-    a = np.asarray(acceleration_ned_m_s2, dtype=float).reshape(-1, 3)
-    if len(t) < 2:
-        return 0.0
-    return float(np.trapezoid(np.einsum("ij,ij->i", a, a), t))
-
-
-def rms(values: ArrayLike) -> float:
-    v = np.asarray(values, dtype=float)
-    return float(np.sqrt(np.mean(v * v))) if v.size else math.nan
 
 
 class FlightRecorder:

@@ -33,15 +33,16 @@ from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
-from mavplan.link.flight_summary import (FlightRecorder, FlightSummary, acceleration_energy, rms,
-                                         tracking_errors, waypoint_misses)
+from mavplan.link.flight_summary import FlightRecorder, FlightSummary
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.plan_source import PlanSource
 from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError, check_vehicle,
                                     plan_origin_ned, setpoint_timeout_s, wait_telemetry)
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
+from mavplan.link.timesync import RoundTripMeter
 from mavplan.mission.model import EndAction
+from mavplan.report.measures import acceleration_energy, rms, tracking_errors, waypoint_misses
 from mavplan.tlog import TlogWriter
 
 __all__ = ["FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
@@ -74,6 +75,7 @@ class FlyOptions:
     # How long the vehicle follows a stream that stopped (its COM_OF_LOSS_T / GUID_TIMEOUT);
     # None: read it from the vehicle. Silence this long pauses the stream.
     setpoint_timeout_s: float | None = None
+    latency_lead: bool = True           # compute setpoints ahead by the measured link delay
     connect_timeout_s: float = 10.0     # wall seconds to find the vehicle and its telemetry
     home_range_m: float = 10.0          # max distance between vehicle and plan home
     lead_in_s: float = 1.0              # setpoints streamed before switching mode
@@ -115,6 +117,7 @@ class _Flight:
         self.outcome, self.message = "completed", "plan flown"
         self.airborne = False   # from the take-off command on, trouble ends in a summary
         self.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S   # vehicle s, read before take-off
+        self.meter: RoundTripMeter | None = None
         self.wall_start_s = time.monotonic()
 
     # ------------------------------------------------------------------ top level
@@ -171,6 +174,8 @@ class _Flight:
                     self.streamer.stop()
                 self.recorder.close()
                 self.watch.close()
+                if self.meter is not None:
+                    self.meter.stop()
             return self._summary(writer)
         finally:
             if hook:
@@ -199,6 +204,8 @@ class _Flight:
         self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
                     f"silence pauses the stream")
         self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
+        if options.latency_lead:   # measuring from now gives it the take-off to settle
+            self.meter = RoundTripMeter(self.session).start()
         self._takeoff()
         plan = self.plan
         rate = float(plan.stream_rate_hz)
@@ -210,7 +217,8 @@ class _Flight:
             mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
             rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
-            give_up_wall_s=options.link_timeout_s, on_event=self._event).start()
+            give_up_wall_s=options.link_timeout_s, on_event=self._event,
+            lead_s=self._lead_s if self.meter else None).start()
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
         if self.outcome != "completed":
@@ -356,6 +364,10 @@ class _Flight:
         return LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
                              f"when a command failed ({error})")
 
+    def _lead_s(self) -> float:
+        assert self.meter is not None
+        return self.meter.lead_vehicle_s(self.clock.rate)
+
     def _now_vehicle_s(self) -> float:
         return self.clock.vehicle_s(time.monotonic())
 
@@ -408,5 +420,12 @@ class _Flight:
             failsafes=tuple(self.recorder.failsafes),
             replans=tuple(source.replans if source else ()),
             tlog_path=str(writer.path) if writer else None, plan_start_vehicle_s=start,
+            round_trip_ms=_ms(self.meter.round_trip_s if self.meter else None),
+            setpoint_lead_ms=_ms(self.streamer.lead_now_s if self.streamer else None),
+            stream_pauses=self.streamer.pauses if self.streamer else 0,
             extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {},
             track=np.column_stack([t[after_start], p[after_start]]))
+
+
+def _ms(seconds: float | None) -> float:
+    return seconds * 1000.0 if seconds is not None else math.nan

@@ -43,6 +43,11 @@ _YAW_IGNORE = 1024
 _YAW_RATE_IGNORE = 2048
 
 
+# How fast the lead may change: vehicle seconds of lead per vehicle second. A step in the
+# measured delay then bends the plan's time by at most 10 % instead of jumping the setpoint.
+LEAD_SLEW = 0.1
+
+
 class LinkLostError(LinkError):
     """No telemetry from the vehicle for longer than the link timeout."""
 
@@ -169,7 +174,8 @@ class SetpointStreamer:
     the module docstring: `setpoint_timeout_s` is the vehicle's setpoint timeout (vehicle
     seconds), `give_up_wall_s` how long a paused stream waits for the vehicle (wall
     seconds). `lead_s()` (vehicle seconds, optional) is how far ahead of the estimated
-    vehicle time each setpoint is computed, so that it is current when it arrives.
+    vehicle time each setpoint should be computed, so that it is current when it arrives;
+    the lead applied (`lead_now_s`) starts there and follows it at most `LEAD_SLEW`.
     `on_event(text)` hears pauses and resumptions. After the thread ends, `error` holds
     why, if it was not a normal end.
     """
@@ -191,6 +197,7 @@ class SetpointStreamer:
                                     give_up_wall_s=give_up_wall_s, on_event=on_event)
                       if watch is not None else None)
         self.lead_s = lead_s
+        self.lead_now_s = math.nan
         self._now = now
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -246,6 +253,16 @@ class SetpointStreamer:
         # Event.wait so stop() interrupts the sleep at once.
         self._stop.wait(seconds)
 
+    def _lead(self) -> float:
+        if self.lead_s is None:
+            return 0.0
+        wanted = max(self.lead_s(), 0.0)
+        if math.isnan(self.lead_now_s):
+            self.lead_now_s = wanted
+        step = LEAD_SLEW / self.rate_hz
+        self.lead_now_s += min(max(wanted - self.lead_now_s, -step), step)
+        return self.lead_now_s
+
     def _tick(self, deadline_s: float, _k: int) -> bool:
         if self._stop.is_set():
             return False
@@ -254,9 +271,7 @@ class SetpointStreamer:
             return True   # paused: skip this tick
         # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
         # plus the lead, so the setpoint is current when it reaches the vehicle.
-        vehicle_s = max(deadline_s, self.clock.vehicle_s(now))
-        if self.lead_s is not None:
-            vehicle_s += max(self.lead_s(), 0.0)
+        vehicle_s = max(deadline_s, self.clock.vehicle_s(now)) + self._lead()
         setpoint = self.source(vehicle_s)
         if setpoint is None or self._stop.is_set():
             return False

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 # The same measures `mavplan fly` reports at the end of a flight, so the two agree.
-from mavplan.link.flight_summary import tracking_errors, waypoint_misses
+from mavplan.report.measures import tracking_errors, waypoint_misses
 from mavplan.mission.geodesy import geodetic_to_ned
 from mavplan.report.flight import Flight
 
