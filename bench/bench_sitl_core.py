@@ -1,7 +1,8 @@
 """Closed-loop speed of the simulator core (physics + PX4-style cascade) at 1 kHz, one vehicle.
 
 Prints steps per second and the real-time factor beside baselines measured in the same run:
-the same loop written with small numpy arrays, and RotorPy if it is installed.
+the same loop written with small numpy arrays. RotorPy is not run (its package is not in the
+package index here); the figure printed for it is the one measured for RotorPy 3.0.0 at 1 kHz.
 
     python bench/bench_sitl_core.py [--seconds 20] [--repeats 3]
 """
@@ -141,14 +142,6 @@ def run_numpy(seconds: float) -> float:
     return time.perf_counter() - t0
 
 
-def run_rotorpy(seconds: float) -> float | None:
-    try:
-        import rotorpy  # noqa: F401
-    except ImportError:
-        return None
-    return None  # not installed here; the published anchor is 0.23x real time at 1 kHz
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run (plain floats)")
@@ -157,13 +150,12 @@ def main() -> None:
     plain = statistics.median(run_plain(args.seconds) for _ in range(args.repeats))
     base_s = max(2.0, args.seconds / 10)
     numpy_wall = statistics.median(run_numpy(base_s) for _ in range(args.repeats))
-    rp = run_rotorpy(base_s)
     print("closed loop, 1 kHz physics, PX4 cascade (rate 500 Hz, attitude 250 Hz, position 100 Hz), one vehicle")
     print(f"{'implementation':<28}{'steps/s':>12}{'x real time':>14}")
     rows = [("plain floats (sitl.core)", args.seconds, plain), ("small numpy arrays", base_s, numpy_wall)]
     for name, sim_s, wall in rows:
         print(f"{name:<28}{sim_s * 1000 / wall:>12,.0f}{sim_s / wall:>14.1f}")
-    print(f"{'RotorPy':<28}{'not installed (published here: 0.23x at 1 kHz)':>26}" if rp is None else f"RotorPy {rp}")
+    print(f"{'RotorPy (published, not run)':<28}{'':>12}{0.23:>14.2f}")
     print(f"speed-up over numpy: {(args.seconds / plain) / (base_s / numpy_wall):.1f}x")
 
 

@@ -23,7 +23,6 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
 from sitl.autopilot.autopilot import Autopilot  # noqa: E402
-from sitl.autopilot.geo import Home  # noqa: E402
 from sitl.autopilot.mission import MissionItem  # noqa: E402
 from sitl.autopilot.modes import Mode  # noqa: E402
 from sitl.autopilot.server import CONTROL_DT_S, DEFAULT_HOME  # noqa: E402

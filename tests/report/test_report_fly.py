@@ -3,7 +3,6 @@ the flight's own summary."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 

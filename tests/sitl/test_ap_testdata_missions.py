@@ -7,7 +7,6 @@ import math
 import time
 from pathlib import Path
 
-import pytest
 from pymavlink import mavwp
 from sitl_ap_helpers import gcs_for, running_sitl
 
