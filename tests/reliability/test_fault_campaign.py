@@ -29,9 +29,14 @@ def test_fly_under_loss_and_latency_completes_with_tracking_error(tmp_path) -> N
     print(f"\n{result.detail} {result.figures}")
     assert result.passed and result.lost == []
     assert result.detail.startswith("completed: plan flown")
-    # 50 ms of delay at up to 8 m/s: within a metre, never zero
-    assert 0.0 < result.figures["rms_m"] < 1.0
     assert result.figures["dropped"] > 50
+    # The relay adds 30-70 ms of vehicle time each way (6-14 ms wall at 5x): TIMESYNC
+    # measures a round trip of about twice that, and setpoints are computed ahead by
+    # about the mean delay of both ways (roughly 80 ms of vehicle time).
+    assert 12.0 < result.figures["round_trip_ms"] < 40.0
+    assert 50.0 < result.figures["lead_ms"] < 150.0
+    # Without the lead this flight tracks at about 0.57 m RMS (the "lossy-nolead" row).
+    assert 0.0 < result.figures["rms_m"] < 0.2
 
 
 def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path) -> None:

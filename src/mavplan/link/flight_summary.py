@@ -1,7 +1,9 @@
-"""What a flight achieved (`FlightSummary`) and the recorder that collects its track.
+"""What a flight achieved (`FlightSummary`), how it is going (`FlightProgress`), and the
+recorder that collects its track.
 
-The figures come from the pure measures in `mavplan.report.measures`; `FlightRecorder`
-collects the arrays they need from a session during the flight.
+`track_figures` turns the recorded arrays into the summary's figures with the pure measures
+of `mavplan.report.measures`; `FlightRecorder` collects the arrays from a session during the
+flight.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+from mavplan.report.measures import acceleration_energy, rms, tracking_errors, waypoint_misses
 
 FloatArray = NDArray[np.float64]
 
@@ -102,6 +106,53 @@ class FlightSummary:
             if isinstance(value, float) and not math.isfinite(value):
                 data[key] = None
         return json.dumps(data, indent=2)
+
+
+@dataclass(frozen=True)
+class FlightProgress:
+    """One live progress reading; times in plan seconds, distances in metres."""
+
+    phase: str
+    segment: int
+    segments: int
+    plan_time_s: float
+    duration_s: float
+    distance_to_next_m: float
+    tracking_error_m: float
+
+    def line(self) -> str:
+        return (f"{self.phase:8s} segment {self.segment}/{self.segments}  "
+                f"t {self.plan_time_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
+                f"{self.distance_to_next_m:6.2f} m  tracking error {self.tracking_error_m:5.2f} m")
+
+
+def track_figures(plan: Any, track_vehicle: ArrayLike, origin_ned_m: ArrayLike,
+                  start_vehicle_s: float, settle_s: float,
+                  commanded: ArrayLike) -> dict[str, Any]:
+    """The FlightSummary fields computed from a recorded flight.
+
+    track_vehicle `(N, 7)`: vehicle time s, LOCAL_NED position m, velocity m/s (as
+    `FlightRecorder.track_array()`); origin_ned_m `(3,)`: the plan's home in that frame;
+    start_vehicle_s: vehicle time of plan t = 0 (inf if the plan never started);
+    commanded `(M, 4)`: plan time s and commanded acceleration m/s². The track from
+    `settle_s` before the start is kept for the miss distances and `track`."""
+    track = np.asarray(track_vehicle, dtype=float).reshape(-1, 7)
+    t = track[:, 0] - start_vehicle_s
+    p = track[:, 1:4] - np.asarray(origin_ned_m, dtype=float)
+    inside = (t >= 0) & (t <= plan.duration_s)
+    errors = tracking_errors(t[inside], p[inside], lambda ts: plan.evaluate(ts, 0))
+    after_start = t >= -settle_s
+    acceleration = np.asarray(commanded, dtype=float).reshape(-1, 4)
+    return {
+        "duration_s": float(np.clip(t[inside][-1], 0, plan.duration_s)) if inside.any() else 0.0,
+        "rms_tracking_error_m": rms(errors),
+        "max_tracking_error_m": float(errors.max()) if errors.size else math.nan,
+        "track_samples": int(errors.size),
+        "waypoint_miss_m": waypoint_misses(t[after_start], p[after_start], plan.waypoints_ned_m,
+                                           plan.waypoint_times_s),
+        "energy_m2_s3": acceleration_energy(acceleration[:, 0], acceleration[:, 1:]),
+        "track": np.column_stack([t[after_start], p[after_start]]),
+    }
 
 
 class FlightRecorder:

@@ -33,7 +33,8 @@ from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
-from mavplan.link.flight_summary import FlightRecorder, FlightSummary
+from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
+                                         track_figures)
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.plan_source import PlanSource
 from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError, check_vehicle,
@@ -42,28 +43,9 @@ from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
 from mavplan.link.timesync import RoundTripMeter
 from mavplan.mission.model import EndAction
-from mavplan.report.measures import acceleration_energy, rms, tracking_errors, waypoint_misses
 from mavplan.tlog import TlogWriter
 
 __all__ = ["FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
-
-@dataclass(frozen=True)
-class FlightProgress:
-    """One live progress reading; times in plan seconds, distances in metres."""
-
-    phase: str
-    segment: int
-    segments: int
-    plan_time_s: float
-    duration_s: float
-    distance_to_next_m: float
-    tracking_error_m: float
-
-    def line(self) -> str:
-        return (f"{self.phase:8s} segment {self.segment}/{self.segments}  "
-                f"t {self.plan_time_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
-                f"{self.distance_to_next_m:6.2f} m  tracking error {self.tracking_error_m:5.2f} m")
-
 
 @dataclass(frozen=True)
 class FlyOptions:
@@ -395,25 +377,12 @@ class _Flight:
 
     def _summary(self, writer: TlogWriter | None) -> FlightSummary:
         plan, source = self.plan, self.source
-        track = self.recorder.track_array()
         start = source.start_vehicle_s if source is not None else math.inf
-        t = track[:, 0] - start
-        p = track[:, 1:4] - np.asarray(self.origin)
-        inside = (t >= 0) & (t <= plan.duration_s)
-        errors = tracking_errors(t[inside], p[inside], lambda ts: plan.evaluate(ts, 0))
-        after_start = t >= -self.options.settle_s
-        misses = waypoint_misses(t[after_start], p[after_start], plan.waypoints_ned_m,
-                                 plan.waypoint_times_s)
-        commanded = np.asarray(source.commanded if source else [], dtype=float).reshape(-1, 4)
-        flown = float(np.clip(t[inside][-1], 0, plan.duration_s)) if inside.any() else 0.0
         return FlightSummary(
             plan_name=plan.name, mode=self.options.mode, outcome=self.outcome,
-            message=self.message, duration_s=flown,
-            wall_duration_s=time.monotonic() - self.wall_start_s,
-            rms_tracking_error_m=rms(errors),
-            max_tracking_error_m=float(errors.max()) if errors.size else math.nan,
-            track_samples=int(errors.size), waypoint_miss_m=misses,
-            energy_m2_s3=acceleration_energy(commanded[:, 0], commanded[:, 1:]),
+            message=self.message, wall_duration_s=time.monotonic() - self.wall_start_s,
+            **track_figures(plan, self.recorder.track_array(), self.origin, start,
+                            self.options.settle_s, source.commanded if source else []),
             setpoints_sent=self.streamer.sent if self.streamer else 0,
             missed_ticks=self.streamer.missed if self.streamer else 0,
             vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,
@@ -423,8 +392,7 @@ class _Flight:
             round_trip_ms=_ms(self.meter.round_trip_s if self.meter else None),
             setpoint_lead_ms=_ms(self.streamer.lead_now_s if self.streamer else None),
             stream_pauses=self.streamer.pauses if self.streamer else 0,
-            extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {},
-            track=np.column_stack([t[after_start], p[after_start]]))
+            extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {})
 
 
 def _ms(seconds: float | None) -> float:

@@ -153,13 +153,13 @@ class LinkLossGuard:
         if watch.last_wall_s <= self.paused_since_wall_s:   # still nothing new
             if silent_wall_s > self.give_up_wall_s:
                 raise LinkLostError(f"link lost: no telemetry from the vehicle for "
-                                    f"{silent_wall_s:.1f} s; stopped streaming")
+                                    f"{silent_wall_s:.1f} s")
             return False
         gap_s = watch.largest_gap_vehicle_s
         if gap_s > self.setpoint_timeout_s:
             raise LinkLostError(f"link lost: no telemetry from the vehicle for {gap_s:.1f} s "
                                 f"of its time, past its {self.setpoint_timeout_s:g} s setpoint "
-                                f"timeout; not resuming the stream")
+                                f"timeout: not resuming")
         self.paused_since_wall_s = None
         self._event(f"telemetry back, the vehicle's clock ran {gap_s:.2f} s without reaching "
                     f"us (under its setpoint timeout): streaming resumed")
