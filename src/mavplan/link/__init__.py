@@ -13,7 +13,11 @@
     transfer        what `mavplan upload | download | clear` do, as functions
     options         the shared --connect/--sysid/--compid/--target-system/--timeout/--signing-key
     signing         MAVLink 2 signing keys (file or $MAVPLAN_SIGNING_KEY)
-    pacing, streamer, fly, flight_summary   `mavplan fly`
+    timesync        RoundTripMeter: the link's round trip with TIMESYNC, the setpoint lead
+    `mavplan fly`:  preflight (checks, setpoint timeout, plan origin), telemetry_watch (stamps,
+                    silences, reboots), pacing (vehicle clock, deadline pacer), streamer
+                    (SetpointStreamer, LinkLossGuard), plan_source (reference / guidance),
+                    flight_summary, fly (the sequence)
 
 MAVLink 2 is forced (see _mavlink); import pymavlink through `mavplan.link._mavlink`.
 """
