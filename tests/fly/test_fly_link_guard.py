@@ -1,30 +1,33 @@
-"""The link-loss guard of the setpoint stream on synthetic stamps: a cut that outlasts the
-vehicle's setpoint timeout ends the stream for good, a stall (no gap in the vehicle's own
-clock) resumes it, a short silence never pauses it, a reboot ends it as a restart."""
+"""The link-loss guard of the setpoint stream, on synthetic stamps and a synthetic wall clock:
+a silence or a stalled ground station longer than the vehicle's setpoint timeout ends the
+stream for good; shorter ones and stale packets do not; a reboot ends it as a restart. And
+the lead's slew limit."""
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import pytest
 
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
-from mavplan.link.streamer import LinkLossGuard, LinkLostError
+from mavplan.link.streamer import LinkLossGuard, LinkLostError, slew_toward
 from mavplan.link.telemetry_watch import TelemetryWatch
 
-SPEED = 5.0            # vehicle seconds per wall second, as `sitl --speed 5`
-STAMP_PERIOD_S = 0.004  # wall seconds between stamped messages (50 Hz of vehicle time at 5x)
-TIMEOUT_S = 1.0        # vehicle's setpoint timeout (COM_OF_LOSS_T), vehicle seconds
+SPEED = 5.0              # vehicle seconds per wall second, as `sitl --speed 5`
+STAMP_PERIOD_S = 0.004   # wall seconds between stamped messages (50 Hz of vehicle time at 5x)
+TIMEOUT_S = 1.0          # vehicle's setpoint timeout (COM_OF_LOSS_T), vehicle seconds
 
 
 class Vehicle:
-    """Stands for the session's dispatch: hands stamped messages to the registered watcher,
-    on a synthetic wall clock."""
+    """Stands in for the session's dispatch: hands stamped messages to the registered
+    watcher on a synthetic wall clock; the guard's ground station sends at each stamp."""
 
     def __init__(self) -> None:
         self.wall_s = 100.0
         self.vehicle_s = 20.0
         self.callbacks: list = []
+        self.guard: LinkLossGuard | None = None
 
     def on_message(self, types, callback):
         assert "LOCAL_POSITION_NED" in types
@@ -34,80 +37,94 @@ class Vehicle:
     def now(self) -> float:
         return self.wall_s
 
-    def run(self, wall_s: float, *, clock_runs: bool = True, sends: bool = True) -> None:
-        """Let `wall_s` pass; the vehicle's clock runs at SPEED (or stands still) and its
-        stamps reach us (or not)."""
+    def stamp(self, vehicle_s: float) -> None:
+        message = SimpleNamespace(time_boot_ms=int(round(vehicle_s * 1000)))
+        for callback in list(self.callbacks):
+            callback(message)
+
+    def run(self, wall_s: float, *, sends: bool = True, ground_sends: bool = True) -> None:
+        """Let `wall_s` pass at SPEED; the vehicle's stamps reach us (or not); the ground
+        station checks and sends a setpoint each period (or is stalled)."""
         for _ in range(round(wall_s / STAMP_PERIOD_S)):
             self.wall_s += STAMP_PERIOD_S
-            if clock_runs:
-                self.vehicle_s += STAMP_PERIOD_S * SPEED
+            self.vehicle_s += STAMP_PERIOD_S * SPEED
             if sends:
-                stamp = SimpleNamespace(time_boot_ms=int(self.vehicle_s * 1000))
-                for callback in list(self.callbacks):
-                    callback(stamp)
+                self.stamp(self.vehicle_s)
+            if ground_sends and self.guard is not None:
+                self.guard.check(self.wall_s)
+                self.guard.note_sent(self.wall_s)
 
 
-def guard_for(vehicle: Vehicle, events: list[str]) -> LinkLossGuard:
+def guard_for(vehicle: Vehicle) -> LinkLossGuard:
     clock = VehicleClock()
     watch = TelemetryWatch(vehicle, clock, now=vehicle.now)
     vehicle.run(1.0)
     assert clock.ready and clock.rate == pytest.approx(SPEED, rel=0.01)
-    return LinkLossGuard(watch, clock, setpoint_timeout_s=TIMEOUT_S, give_up_wall_s=3.0,
-                         on_event=events.append)
+    vehicle.guard = LinkLossGuard(watch, clock, setpoint_timeout_s=TIMEOUT_S)
+    vehicle.guard.note_sent(vehicle.now())    # the stream's first setpoint
+    return vehicle.guard
 
 
-def test_silence_shorter_than_the_setpoint_timeout_never_pauses() -> None:
-    vehicle, events = Vehicle(), []
-    guard = guard_for(vehicle, events)
-    vehicle.run(0.15, sends=False)            # 0.75 s of vehicle time
-    assert guard.check(vehicle.now())
-    vehicle.run(0.1)
-    assert guard.check(vehicle.now()) and guard.pauses == 0 and events == []
+def test_a_silence_shorter_than_the_setpoint_timeout_is_ridden_out() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    vehicle.run(0.19, sends=False)            # 0.95 s of vehicle time without telemetry
+    vehicle.run(0.5)
+    guard.check(vehicle.now())                # still streaming
 
 
-def test_a_cut_past_the_timeout_pauses_and_never_resumes() -> None:
-    vehicle, events = Vehicle(), []
-    guard = guard_for(vehicle, events)
-    vehicle.run(0.25, sends=False)            # 1.25 s of vehicle time without telemetry
-    assert not guard.check(vehicle.now())
-    assert guard.pauses == 1 and "streaming paused" in events[0]
-    vehicle.run(0.35, sends=False)            # the cut lasts 3 s of vehicle time in all
-    assert not guard.check(vehicle.now())
-    vehicle.run(0.02)                          # link back: the vehicle's clock jumped 3 s
-    with pytest.raises(LinkLostError, match=r"for 3\.0 s of its time.*not resuming"):
+def test_a_cut_past_the_timeout_ends_the_stream_and_it_stays_ended() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    with pytest.raises(LinkLostError, match=r"no telemetry for 1\.0 s of vehicle time, past "
+                                            r"its 1 s setpoint timeout: the stream will not resume"):
+        vehicle.run(0.6, sends=False)         # the 3 s cut (vehicle time)
+    vehicle.guard = None
+    vehicle.run(0.1)                          # the link is back: the stream stays ended,
+    assert guard.watch.silence_wall_s(vehicle.now()) < 0.01   # though telemetry is fresh
+
+
+def test_stale_packets_during_a_cut_do_not_end_the_silence() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    newest_s = vehicle.vehicle_s
+    vehicle.run(0.1, sends=False)
+    vehicle.stamp(newest_s)                   # a duplicate of the last packet before the cut
+    vehicle.stamp(newest_s - 0.3)             # and a reordered older one
+    with pytest.raises(LinkLostError, match="no telemetry"):
+        vehicle.run(0.15, sends=False)        # 1.25 s in all: past the timeout
+
+
+def test_a_stalled_ground_station_ends_the_stream_even_when_the_stamps_look_fresh() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    # The ground station sends nothing for 0.3 s wall (1.5 s of vehicle time) while the
+    # vehicle's messages keep arriving: the vehicle went past its timeout without a setpoint.
+    vehicle.run(0.3, ground_sends=False)
+    assert guard.watch.silence_wall_s(vehicle.now()) < 0.01
+    with pytest.raises(LinkLostError, match=r"no setpoint sent for 1\.5 s .*stalled"):
         guard.check(vehicle.now())
 
 
-def test_a_stall_without_a_gap_in_the_vehicle_clock_resumes() -> None:
-    vehicle, events = Vehicle(), []
-    guard = guard_for(vehicle, events)
-    # The simulator stalls: its clock stands still and nothing is sent for 0.4 s wall.
-    vehicle.run(0.4, clock_runs=False, sends=False)
-    assert not guard.check(vehicle.now())
-    vehicle.run(0.02)
-    assert guard.check(vehicle.now())
-    assert guard.paused_since_wall_s is None and "streaming resumed" in events[-1]
-    assert "0.02 s without reaching us" in events[-1]
-
-
-def test_a_vehicle_that_stays_silent_ends_the_stream_after_the_give_up_time() -> None:
-    vehicle, events = Vehicle(), []
-    guard = guard_for(vehicle, events)
-    vehicle.run(0.3, sends=False)
-    assert not guard.check(vehicle.now())
-    vehicle.run(2.6, sends=False)
-    assert not guard.check(vehicle.now())     # 2.9 s wall: still waiting
-    vehicle.run(0.2, sends=False)
-    with pytest.raises(LinkLostError, match=r"no telemetry from the vehicle for 3\.1 s"):
-        guard.check(vehicle.now())
-
-
-def test_a_reboot_during_the_silence_ends_the_stream_as_a_restart() -> None:
-    vehicle, events = Vehicle(), []
-    guard = guard_for(vehicle, events)
-    vehicle.run(0.3, sends=False)
-    assert not guard.check(vehicle.now())
-    vehicle.vehicle_s = 0.5                    # the new vehicle's clock starts again
-    vehicle.run(0.05)
+def test_a_reboot_ends_the_stream_as_a_restart() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    vehicle.run(0.1, sends=False)
+    vehicle.vehicle_s = 0.5                   # the new vehicle's clock starts again
     with pytest.raises(VehicleRestartError, match="time_boot_ms went back"):
-        guard.check(vehicle.now())
+        vehicle.run(0.05)
+    assert guard.watch.restarted.is_set()
+
+
+def test_stamp_interval_counts_fresh_stamps_only() -> None:
+    vehicle = Vehicle()
+    guard = guard_for(vehicle)
+    vehicle.stamp(vehicle.vehicle_s)          # duplicates do not count
+    assert guard.watch.stamp_interval_s() == pytest.approx(STAMP_PERIOD_S * SPEED, rel=1e-3)
+
+
+def test_the_lead_starts_at_its_value_then_moves_at_most_one_step_per_tick() -> None:
+    assert slew_toward(math.nan, 0.35, 0.002) == 0.35
+    assert slew_toward(0.35, 0.5, 0.002) == pytest.approx(0.352)
+    assert slew_toward(0.35, 0.349, 0.002) == pytest.approx(0.349)
+    assert slew_toward(0.35, 0.0, 0.002) == pytest.approx(0.348)

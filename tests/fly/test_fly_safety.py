@@ -97,7 +97,8 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     ended_after_s = time.monotonic() - killed_at[0]
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
-    assert "no telemetry from the vehicle" in summary.message
+    assert "no telemetry for 1.0 s of vehicle time" in summary.message
+    assert "not heard from for 1 s (wall)" in summary.message
     # Nothing is commanded to a vehicle the ground station cannot hear.
     assert "the vehicle's own failsafe is in charge" in summary.message
     assert ended_after_s < 1.0 + 3.0

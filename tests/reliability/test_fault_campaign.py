@@ -44,10 +44,11 @@ def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path)
     print(f"\n{result.detail} {result.figures}")
     assert result.passed and result.lost == []
     assert "link lost" in result.detail or "failsafe" in result.detail
+    assert "heard again after 3." in result.detail or "failsafe" in result.detail
     assert result.figures["blind_setpoints"] == 0 and result.figures["commands"] == 0
     assert "vehicle then in AUTO.LAND" in result.detail
-    # COM_OF_LOSS_T is 1 s: the failsafe acts about then, and the ground station pauses
-    # its stream after as long a silence (plus a tick or two), with fly's defaults
+    # COM_OF_LOSS_T is 1 s: the failsafe acts about then, and the ground station ends its
+    # stream after as long a silence (plus a tick or two), with fly's defaults
     assert 0.9 <= result.figures["failsafe_s"] <= 1.6
     assert 0.9 <= result.figures["stopped_s"] < 1.6
 

@@ -32,9 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--force", action="store_true",
                         help="fly even if the vehicle is unhealthy, away from home or busy")
     parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
-                        help="seconds a silent vehicle is waited for before the link counts "
-                             "as lost (3); streaming pauses sooner, after the vehicle's own "
-                             "setpoint timeout (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT)")
+                        help="seconds, from when the vehicle fell silent, to wait for it to "
+                             "be heard again before reporting the link lost (3); streaming "
+                             "stops for good sooner, after the vehicle's own setpoint timeout "
+                             "(PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT)")
     parser.add_argument("--no-lead", action="store_true",
                         help="compute setpoints for the vehicle's time now, not ahead by the "
                              "link delay measured with TIMESYNC")

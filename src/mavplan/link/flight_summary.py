@@ -54,7 +54,6 @@ class FlightSummary:
     plan_start_vehicle_s: float = math.nan   # vehicle time (time_boot_ms / 1000) of plan t = 0
     round_trip_ms: float = math.nan          # link round trip (TIMESYNC median), wall ms
     setpoint_lead_ms: float = math.nan       # how far ahead setpoints were computed, vehicle ms
-    stream_pauses: int = 0                   # pauses for telemetry silence
     extra: dict[str, float] = field(default_factory=dict)
     # (N, 4): plan time s, north, east, down m in the plan's frame (not in the JSON).
     track: FloatArray | None = field(default=None, repr=False, compare=False)
@@ -87,11 +86,11 @@ class FlightSummary:
                f"{self.max_tracking_error_m:.3f} m over {self.track_samples} samples",
                f"  waypoint miss distance (m): {misses}",
                f"  energy of the commanded acceleration {self.energy_m2_s3:.2f} m^2/s^3",
-               f"  setpoints sent {self.setpoints_sent}, ticks missed {self.missed_ticks}"
-               + (f", stream paused {self.stream_pauses} times" if self.stream_pauses else "")]
-        if math.isfinite(self.round_trip_ms):
-            out.append(f"  link round trip {self.round_trip_ms:.1f} ms (TIMESYNC); setpoints "
-                       f"computed {self.setpoint_lead_ms:.0f} ms of vehicle time ahead")
+               f"  setpoints sent {self.setpoints_sent}, ticks missed {self.missed_ticks}"]
+        if math.isfinite(self.round_trip_ms) and math.isfinite(self.setpoint_lead_ms):
+            out.append(f"  link round trip {self.round_trip_ms:.1f} ms (TIMESYNC, wall); "
+                       f"setpoints computed {self.setpoint_lead_ms:.0f} ms of vehicle time "
+                       f"ahead")
         out += [f"  re-planned: {text}" for text in self.replans]
         out += [f"  failsafe/vehicle message: {text}" for text in self.failsafes]
         if self.tlog_path:

@@ -53,9 +53,11 @@ class FlyOptions:
 
     mode: str = "reference"             # or "guidance"
     force: bool = False                 # skip the health / range / busy checks
-    link_timeout_s: float = 3.0         # wall seconds a silent vehicle is waited for
+    # Wall seconds, from when the vehicle fell silent, to wait for it to be heard again (to
+    # tell a lost link from a reboot in the report); also the take-off's silence limit.
+    link_timeout_s: float = 3.0
     # How long the vehicle follows a stream that stopped (its COM_OF_LOSS_T / GUID_TIMEOUT);
-    # None: read it from the vehicle. Silence this long pauses the stream.
+    # None: read it from the vehicle. Silence this long ends the stream for good.
     setpoint_timeout_s: float | None = None
     latency_lead: bool = True           # compute setpoints ahead by the measured link delay
     connect_timeout_s: float = 10.0     # wall seconds to find the vehicle and its telemetry
@@ -141,8 +143,6 @@ class _Flight:
             except LinkError as error:
                 if not self.airborne:
                     raise  # nothing flown yet: a plain error for the caller
-                if self.restarted.is_set() and not isinstance(error, VehicleRestartError):
-                    error = self._restart_error()   # e.g. the rebooted vehicle refused a command
                 error = self._explain(error)
                 if isinstance(error, VehicleRestartError):
                     self.outcome, try_s = "vehicle restarted", 0.0
@@ -184,7 +184,13 @@ class _Flight:
             timeout_s, read_from = setpoint_timeout_s(self.session, self.autopilot)
         self.setpoint_timeout_s = timeout_s
         self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
-                    f"silence pauses the stream")
+                    f"silence ends the stream")
+        interval_s = self.watch.stamp_interval_s()
+        if interval_s > timeout_s / 3:
+            self._event(f"warning: the vehicle's time-stamped telemetry comes every "
+                        f"{interval_s:.2f} s, too seldom for its {timeout_s:g} s setpoint "
+                        f"timeout: streaming may stop in mid-flight (raise its "
+                        f"LOCAL_POSITION_NED rate)")
         self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
         if options.latency_lead:   # measuring from now gives it the take-off to settle
             self.meter = RoundTripMeter(self.session).start()
@@ -199,7 +205,6 @@ class _Flight:
             mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
             rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
-            give_up_wall_s=options.link_timeout_s, on_event=self._event,
             lead_s=self._lead_s if self.meter else None).start()
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
@@ -325,26 +330,36 @@ class _Flight:
         return self.watch.restart_error or VehicleRestartError("vehicle restarted")
 
     def _explain(self, error: LinkError) -> LinkError:
-        """What a failure mid-flight really was. A command that failed while the vehicle was
-        silent failed for the link's sake, or because the vehicle rebooted (a rebooted
-        vehicle may refuse before its first time stamp shows the reboot): wait, at most the
-        link timeout, for the vehicle to tell which."""
+        """What a failure mid-flight really was. A lost link, or a command that failed while
+        the vehicle was silent, may be a reboot (a rebooted vehicle may refuse a command
+        before its first time stamp shows the reboot). Streaming stops; then the vehicle
+        gets until `link_timeout_s` (wall) after it fell silent to be heard again."""
         if self.restarted.is_set():
             return self._restart_error()
-        if isinstance(error, (VehicleRestartError, LinkLostError)):
+        if isinstance(error, VehicleRestartError):
             return error
         silence_s = self.watch.silence_wall_s()
-        if silence_s * self.clock.rate <= self.setpoint_timeout_s:
-            return error
-        last = self.watch.last_wall_s
-        deadline = time.monotonic() + max(self.options.link_timeout_s - silence_s, 0.0)
-        while (self.watch.last_wall_s == last and not self.restarted.is_set()
+        if not isinstance(error, LinkLostError):
+            if silence_s * self.clock.rate <= self.setpoint_timeout_s:
+                return error
+            error = LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
+                                  f"(wall) when a command failed ({error})")
+        if self.source is not None:
+            self.source.stop()
+        if self.streamer is not None:
+            self.streamer.stop()
+        last_wall_s, last_vehicle_s = self.watch.last_wall_s, self.watch.last_vehicle_s
+        deadline = last_wall_s + self.options.link_timeout_s
+        while (self.watch.last_wall_s == last_wall_s and not self.restarted.is_set()
                and time.monotonic() < deadline):
             time.sleep(0.01)
         if self.restarted.is_set():
             return self._restart_error()
-        return LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
-                             f"when a command failed ({error})")
+        if self.watch.last_wall_s == last_wall_s:
+            return LinkLostError(f"{error}; not heard from for {self.options.link_timeout_s:g} s "
+                                 f"(wall)")
+        gap_s = self.watch.last_vehicle_s - last_vehicle_s
+        return LinkLostError(f"{error}; heard again after {gap_s:.1f} s of its time")
 
     def _lead_s(self) -> float:
         assert self.meter is not None
@@ -391,7 +406,6 @@ class _Flight:
             tlog_path=str(writer.path) if writer else None, plan_start_vehicle_s=start,
             round_trip_ms=_ms(self.meter.round_trip_s if self.meter else None),
             setpoint_lead_ms=_ms(self.streamer.lead_now_s if self.streamer else None),
-            stream_pauses=self.streamer.pauses if self.streamer else 0,
             extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {})
 
 

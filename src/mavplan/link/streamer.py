@@ -5,13 +5,14 @@ time), asks its source for a setpoint and sends it. It stops when the source ret
 `stop()` is called.
 
 Link loss: the vehicle gives up on an offboard stream after its own setpoint timeout (PX4
-COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) and falls back to its failsafe. Once telemetry has
-been silent for that long (in vehicle time), the streamer pauses: anything sent now could
-reach a vehicle that has already failed safe. When telemetry returns it resumes only if the
-vehicle's own stamps show no gap of that length (the silence was a stall, on the ground or
-in a simulator, and the vehicle kept receiving); otherwise, and when the vehicle stays
-silent for `give_up_wall_s`, it ends with LinkLostError and never resumes. A vehicle reboot
-(`time_boot_ms` going back) ends it with VehicleRestartError.
+COM_OF_LOSS_T, then its offboard-loss failsafe; ArduPilot GUID_TIMEOUT, then it stops). The
+stream ends for good, with LinkLostError, once the ground station has been blind that long
+(no fresh telemetry for the timeout, in vehicle time) or has itself sent nothing that long
+(a stalled ground station): from then on a setpoint could reach a vehicle that has already
+failed safe, or move one that stopped to a point far along the plan. Shorter silences are
+ridden out. A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
+Downlink silence alone also ends the stream, even if the uplink still works: the ground
+station does not fly a vehicle it cannot see.
 
 `time_boot_ms` in each setpoint carries the vehicle-clock time it was computed for, so a tlog
 pairs every setpoint with the vehicle's own LOCAL_POSITION_NED stamps.
@@ -48,8 +49,16 @@ _YAW_RATE_IGNORE = 2048
 LEAD_SLEW = 0.1
 
 
+def slew_toward(current: float, wanted: float, max_step: float) -> float:
+    """`wanted` if `current` is NaN (the first call), else `current` moved toward `wanted`
+    by at most `max_step`."""
+    if math.isnan(current):
+        return wanted
+    return current + min(max(wanted - current, -max_step), max_step)
+
+
 class LinkLostError(LinkError):
-    """No telemetry from the vehicle for longer than the link timeout."""
+    """The vehicle went unheard, or unserved, for longer than it follows a silent stream."""
 
 
 @dataclass(frozen=True)
@@ -110,81 +119,60 @@ Sender = Callable[[Any], None]
 
 
 class LinkLossGuard:
-    """Decides, before each setpoint, whether the link allows sending it (module docstring).
+    """Decides before each setpoint whether the stream may go on (module docstring).
 
-    `check(wall_s)` returns True to send, False while paused for silence, and raises
-    LinkLostError (silent past `give_up_wall_s`, or back after a gap in the vehicle's own
-    time longer than `setpoint_timeout_s`) or VehicleRestartError when the stream must end.
+    `check(wall_s)` returns when it may; it raises LinkLostError once the vehicle has been
+    silent, or `note_sent` has not been called, for longer than `setpoint_timeout_s` of
+    vehicle time, and VehicleRestartError on a reboot. A stream it ended never resumes.
     """
 
-    def __init__(self, watch: TelemetryWatch, clock: VehicleClock, *, setpoint_timeout_s: float,
-                 give_up_wall_s: float, on_event: Callable[[str], None] | None = None) -> None:
+    def __init__(self, watch: TelemetryWatch, clock: VehicleClock, *,
+                 setpoint_timeout_s: float) -> None:
         self.watch = watch
         self.clock = clock
         self.setpoint_timeout_s = setpoint_timeout_s
-        self.give_up_wall_s = give_up_wall_s
-        self._on_event = on_event
-        self.pauses = 0
-        self.paused_since_wall_s: float | None = None
+        self.last_sent_wall_s: float | None = None
 
-    def _event(self, text: str) -> None:
-        if self._on_event is not None:
-            self._on_event(text)
+    def note_sent(self, wall_s: float) -> None:
+        self.last_sent_wall_s = wall_s
 
-    def check(self, now: float) -> bool:
-        """False while paused for silence; raises when the stream must end for good."""
+    def check(self, wall_s: float) -> None:
         watch = self.watch
         if watch.restarted.is_set():
             raise watch.restart_error or VehicleRestartError("vehicle restarted")
-        last_stamp_wall_s = watch.last_wall_s
-        silent_wall_s = now - last_stamp_wall_s
-        if self.paused_since_wall_s is None:
-            if silent_wall_s * self.clock.rate <= self.setpoint_timeout_s:
-                return True
-            watch.reset_gap()
-            if watch.last_wall_s != last_stamp_wall_s:
-                return True   # a stamp arrived just now: the silence is over
-            self.paused_since_wall_s = now
-            self.pauses += 1
-            self._event(f"no telemetry for {silent_wall_s * self.clock.rate:.1f} s (vehicle "
-                        f"time), past the vehicle's {self.setpoint_timeout_s:g} s setpoint "
-                        f"timeout: streaming paused")
-            return False
-        if watch.last_wall_s <= self.paused_since_wall_s:   # still nothing new
-            if silent_wall_s > self.give_up_wall_s:
-                raise LinkLostError(f"link lost: no telemetry from the vehicle for "
-                                    f"{silent_wall_s:.1f} s")
-            return False
-        gap_s = watch.largest_gap_vehicle_s
-        if gap_s > self.setpoint_timeout_s:
-            raise LinkLostError(f"link lost: no telemetry from the vehicle for {gap_s:.1f} s "
-                                f"of its time, past its {self.setpoint_timeout_s:g} s setpoint "
-                                f"timeout: not resuming")
-        self.paused_since_wall_s = None
-        self._event(f"telemetry back, the vehicle's clock ran {gap_s:.2f} s without reaching "
-                    f"us (under its setpoint timeout): streaming resumed")
-        return True
+        rate = self.clock.rate
+        timeout_s = self.setpoint_timeout_s
+        silent_s = watch.silence_wall_s(wall_s) * rate
+        if silent_s > timeout_s:
+            raise LinkLostError(f"link lost: no telemetry for {silent_s:.1f} s of vehicle time, "
+                                f"past its {timeout_s:g} s setpoint timeout: the stream will "
+                                f"not resume")
+        if self.last_sent_wall_s is not None:
+            unsent_s = (wall_s - self.last_sent_wall_s) * rate
+            if unsent_s > timeout_s:
+                raise LinkLostError(f"link lost: no setpoint sent for {unsent_s:.1f} s of "
+                                    f"vehicle time (the ground station stalled), past its "
+                                    f"{timeout_s:g} s setpoint timeout: the stream will not "
+                                    f"resume")
 
 
 class SetpointStreamer:
     """Streams `source(vehicle_time_s)` at `rate_hz` (vehicle clock) in a background thread.
 
     `send` takes a pymavlink message (usually `Session.send`); `mav` is the encoder.
-    `watch` (optional) tells the last vehicle stamp, for the link-loss pause described in
-    the module docstring: `setpoint_timeout_s` is the vehicle's setpoint timeout (vehicle
-    seconds), `give_up_wall_s` how long a paused stream waits for the vehicle (wall
+    `watch` (optional) tells the last vehicle stamp, for the link-loss check described in
+    the module docstring; `setpoint_timeout_s` is the vehicle's setpoint timeout (vehicle
     seconds). `lead_s()` (vehicle seconds, optional) is how far ahead of the estimated
     vehicle time each setpoint should be computed, so that it is current when it arrives;
     the lead applied (`lead_now_s`) starts there and follows it at most `LEAD_SLEW`.
-    `on_event(text)` hears pauses and resumptions. After the thread ends, `error` holds
+    After the thread ends, `error` holds
     why, if it was not a normal end.
     """
 
     def __init__(self, *, mav: Any, send: Sender, clock: VehicleClock, source: SetpointSource,
                  target_system: int, target_component: int = 1, rate_hz: float = 50.0,
                  watch: TelemetryWatch | None = None, setpoint_timeout_s: float = 1.0,
-                 give_up_wall_s: float = 3.0, lead_s: Callable[[], float] | None = None,
-                 on_event: Callable[[str], None] | None = None,
+                 lead_s: Callable[[], float] | None = None,
                  now: Callable[[], float] = time.monotonic) -> None:
         self._mav = mav
         self._send = send
@@ -193,8 +181,7 @@ class SetpointStreamer:
         self.target_system = target_system
         self.target_component = target_component
         self.rate_hz = rate_hz
-        self.guard = (LinkLossGuard(watch, clock, setpoint_timeout_s=setpoint_timeout_s,
-                                    give_up_wall_s=give_up_wall_s, on_event=on_event)
+        self.guard = (LinkLossGuard(watch, clock, setpoint_timeout_s=setpoint_timeout_s)
                       if watch is not None else None)
         self.lead_s = lead_s
         self.lead_now_s = math.nan
@@ -237,10 +224,6 @@ class SetpointStreamer:
     def missed(self) -> int:
         return self.pacer.missed if self.pacer else 0
 
-    @property
-    def pauses(self) -> int:
-        return self.guard.pauses if self.guard else 0
-
     # ------------------------------------------------------------------ thread
     def _run(self) -> None:
         assert self.pacer is not None
@@ -256,19 +239,16 @@ class SetpointStreamer:
     def _lead(self) -> float:
         if self.lead_s is None:
             return 0.0
-        wanted = max(self.lead_s(), 0.0)
-        if math.isnan(self.lead_now_s):
-            self.lead_now_s = wanted
-        step = LEAD_SLEW / self.rate_hz
-        self.lead_now_s += min(max(wanted - self.lead_now_s, -step), step)
+        self.lead_now_s = slew_toward(self.lead_now_s, max(self.lead_s(), 0.0),
+                                      LEAD_SLEW / self.rate_hz)
         return self.lead_now_s
 
     def _tick(self, deadline_s: float, _k: int) -> bool:
         if self._stop.is_set():
             return False
         now = self._now()
-        if self.guard is not None and not self.guard.check(now):
-            return True   # paused: skip this tick
+        if self.guard is not None:
+            self.guard.check(now)
         # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
         # plus the lead, so the setpoint is current when it reaches the vehicle.
         vehicle_s = max(deadline_s, self.clock.vehicle_s(now)) + self._lead()
@@ -278,6 +258,8 @@ class SetpointStreamer:
         self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
                                    self.target_system, self.target_component))
         self.sent += 1
+        if self.guard is not None:
+            self.guard.note_sent(now)
         self.last_setpoint = setpoint
         self.last_vehicle_s = vehicle_s
         return True

@@ -1,13 +1,9 @@
-"""Watching the vehicle's time stamps: clock feed, silence, telemetry gaps and reboots.
+"""Watching the vehicle's time stamps: clock feed, silence and reboots.
 
 Every vehicle message carrying `time_boot_ms` feeds the `VehicleClock`. The watch also
-remembers when (wall) and at what vehicle time the last stamp arrived, the largest jump in
-vehicle time between consecutive stamps since `reset_gap()` (how long the vehicle's own
-clock ran while nothing reached us), and whether `time_boot_ms` went back (a reboot).
-
-The distinction matters after a silence: a cut link shows a jump as long as the cut in the
-vehicle's stamps; a stalled ground station or simulator shows none (the vehicle's messages
-queued up, or its clock stood still too).
+remembers when (wall) the last *fresh* stamp arrived — one newer than any seen before, so a
+duplicated or reordered old packet does not end a silence — and the vehicle time it
+carried, and whether `time_boot_ms` went back (a reboot).
 """
 
 from __future__ import annotations
@@ -28,9 +24,10 @@ STAMPED_TYPES = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBA
 class TelemetryWatch:
     """Feeds `clock` from the session's stamped messages until `close()`.
 
-    last_wall_s: wall time (s, `now()`) the last accepted stamp arrived (the creation time
-    before any); last_vehicle_s: the largest vehicle time seen (s); restarted: set once
-    `time_boot_ms` went back (stamps are then no longer fed), `restart_error` says how.
+    last_wall_s: wall time (s, `now()`) the last fresh stamp arrived (the creation time
+    before any); last_vehicle_s: the vehicle time it carried (s); fresh_stamps: how many;
+    first_vehicle_s: the first one's vehicle time. restarted is set once `time_boot_ms`
+    went back (stamps are then no longer fed); `restart_error` says how.
     """
 
     def __init__(self, session: Any, clock: VehicleClock,
@@ -39,7 +36,8 @@ class TelemetryWatch:
         self._now = now
         self.last_wall_s = now()
         self.last_vehicle_s = -math.inf
-        self.largest_gap_vehicle_s = 0.0
+        self.first_vehicle_s = math.nan
+        self.fresh_stamps = 0
         self.restarted = threading.Event()
         self.restart_error: VehicleRestartError | None = None
         self._lock = threading.Lock()
@@ -49,13 +47,14 @@ class TelemetryWatch:
         self._unregister()
 
     def silence_wall_s(self, wall_s: float | None = None) -> float:
-        """Wall seconds since the last stamp arrived."""
+        """Wall seconds since the last fresh stamp arrived."""
         return (self._now() if wall_s is None else wall_s) - self.last_wall_s
 
-    def reset_gap(self) -> None:
-        """Start measuring the largest stamp-to-stamp jump afresh."""
-        with self._lock:
-            self.largest_gap_vehicle_s = 0.0
+    def stamp_interval_s(self) -> float:
+        """Mean vehicle seconds between fresh stamps so far (inf before two)."""
+        if self.fresh_stamps < 2:
+            return math.inf
+        return (self.last_vehicle_s - self.first_vehicle_s) / (self.fresh_stamps - 1)
 
     def _on_stamp(self, message: Any) -> None:
         stamp_ms = getattr(message, "time_boot_ms", None)
@@ -71,8 +70,8 @@ class TelemetryWatch:
                 return
             vehicle_s = stamp_ms / 1000.0
             if vehicle_s > self.last_vehicle_s:
-                if math.isfinite(self.last_vehicle_s):
-                    self.largest_gap_vehicle_s = max(self.largest_gap_vehicle_s,
-                                                     vehicle_s - self.last_vehicle_s)
+                if self.fresh_stamps == 0:
+                    self.first_vehicle_s = vehicle_s
+                self.fresh_stamps += 1
                 self.last_vehicle_s = vehicle_s
-            self.last_wall_s = wall_s
+                self.last_wall_s = wall_s
