@@ -91,6 +91,7 @@ def test_stale_packets_during_a_cut_do_not_end_the_silence() -> None:
     vehicle.run(0.1, sends=False)
     vehicle.stamp(newest_s)                   # a duplicate of the last packet before the cut
     vehicle.stamp(newest_s - 0.3)             # and a reordered older one
+    assert guard.watch.silence_wall_s(vehicle.now()) == pytest.approx(0.1)
     with pytest.raises(LinkLostError, match="no telemetry"):
         vehicle.run(0.15, sends=False)        # 1.25 s in all: past the timeout
 

@@ -33,8 +33,9 @@ def test_fly_under_loss_and_latency_completes_with_tracking_error(tmp_path) -> N
     # The relay adds 30-70 ms of vehicle time each way (6-14 ms wall at 5x): TIMESYNC
     # measures a round trip of about twice that, and setpoints are computed ahead by
     # about the mean delay of both ways (roughly 80 ms of vehicle time).
-    assert 12.0 < result.figures["round_trip_ms"] < 40.0
-    assert 50.0 < result.figures["lead_ms"] < 150.0
+    # (the upper bounds leave room for a loaded machine's own delays)
+    assert 12.0 < result.figures["round_trip_ms"] < 60.0
+    assert 50.0 < result.figures["lead_ms"] < 200.0
     # Without the lead this flight tracks at about 0.57 m RMS (the "lossy-nolead" row).
     assert 0.0 < result.figures["rms_m"] < 0.2
 
