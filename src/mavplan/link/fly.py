@@ -47,6 +47,7 @@ from mavplan.tlog import TlogWriter
 
 __all__ = ["FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
 
+
 @dataclass(frozen=True)
 class FlyOptions:
     """How to fly. Times are vehicle-clock seconds unless they say wall."""
