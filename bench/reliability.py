@@ -193,8 +193,9 @@ SCENARIOS: dict[str, Scenario] = {
         lambda rs: (f"vehicle failsafe {_median(rs, 'failsafe_s'):.1f} s, ground station "
                     f"stopped streaming {_median(rs, 'stopped_s'):.1f} s after the cut began "
                     f"(median, vehicle time); setpoints after the cut: "
-                    f"{_largest(rs, 'blind_setpoints'):.0f}; commands after the cut began: "
-                    f"{_largest(rs, 'commands'):.0f}; the vehicle kept landing")),
+                    f"{_largest(rs, 'blind_setpoints'):.0f}; commands reaching the vehicle "
+                    f"after the cut began: {_largest(rs, 'commands'):.0f}; the vehicle kept "
+                    f"landing")),
     "dropout": Scenario(
         "0.5 s link dropout mid-flight",
         "both ways, 0.5 s of vehicle time (0.1 s wall at 5x), under the vehicle's 1 s "

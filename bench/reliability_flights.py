@@ -51,19 +51,22 @@ def fly_lossy(seed: int, work_dir: Path, *, speed: float = 5.0, loss: float = 0.
     return result
 
 
-def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.0) -> RunResult:
-    """Cut the link both ways for `cut_s` (vehicle time) a seeded moment into the plan;
-    `fly` runs with its default options.
+def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.0,
+             cut_at_s: float | None = None) -> RunResult:
+    """Cut the link both ways for `cut_s` (vehicle time) a seeded moment into the plan (or
+    at plan time `cut_at_s`, up to its end + 1 s when the end action is commanded); `fly`
+    runs with its default options.
 
     Checked: the vehicle's offboard-loss failsafe acted (seen on the observer link); the
-    ground station reported the loss, sent no setpoint after the cut ended and no command
-    after it began (it leaves the vehicle's failsafe landing alone)."""
+    ground station reported the loss, sent no setpoint after the cut ended, and no command
+    reached the vehicle after the cut began (its failsafe landing is left alone)."""
     import random
 
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.session import Session
     plan = fault_plan(work_dir)
-    cut_at_s = random.Random(seed).uniform(1.0, plan.duration_s - 5.0)
+    if cut_at_s is None:
+        cut_at_s = random.Random(seed).uniform(1.0, plan.duration_s - 5.0)
     with flight_rig(plan, speed, seed) as (vehicle, observer), \
             LossyRelay(("127.0.0.1", vehicle.ports[0]), seed=seed, record=True) as relay, \
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
@@ -80,7 +83,7 @@ def link_cut(seed: int, work_dir: Path, *, speed: float = 5.0, cut_s: float = 3.
         landing = observer.wait("mode AUTO.LAND", 2.0, after_s=cut_start)
         time.sleep(max(0.0, cut_end + 1.0 / speed - time.monotonic()))
         blind = setpoints_after(relay, cut_end)
-        commands = sum(1 for r in list(relay.log) if r.direction == "up"
+        commands = sum(1 for r in list(relay.log) if r.direction == "up" and r.forwarded
                        and r.wall_s >= cut_start and set(r.message_ids) & MODE_COMMAND_IDS)
         last_setpoint = max((r.wall_s for r in relay.log if r.direction == "up"
                              and SET_POSITION_TARGET_LOCAL_NED in r.message_ids), default=math.nan)

@@ -1,17 +1,22 @@
 """The link-loss guard of the setpoint stream, on synthetic stamps and a synthetic wall clock:
 a silence or a stalled ground station longer than the vehicle's setpoint timeout ends the
-stream for good; shorter ones and stale packets do not; a reboot ends it as a restart. And
-the lead's slew limit."""
+stream; shorter ones and stale packets do not; a reboot ends it as a restart. A real
+streamer on real time sends nothing more once its stream ended, even when the link returns.
+And the lead's slew limit."""
 
 from __future__ import annotations
 
 import math
+import threading
+import time
 from types import SimpleNamespace
 
 import pytest
 
+from mavplan.link._mavlink import mavlink
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
-from mavplan.link.streamer import LinkLossGuard, LinkLostError, slew_toward
+from mavplan.link.streamer import (LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
+                                   slew_toward)
 from mavplan.link.telemetry_watch import TelemetryWatch
 
 SPEED = 5.0              # vehicle seconds per wall second, as `sitl --speed 5`
@@ -73,15 +78,66 @@ def test_a_silence_shorter_than_the_setpoint_timeout_is_ridden_out() -> None:
     guard.check(vehicle.now())                # still streaming
 
 
-def test_a_cut_past_the_timeout_ends_the_stream_and_it_stays_ended() -> None:
+def test_a_cut_past_the_timeout_ends_the_stream() -> None:
     vehicle = Vehicle()
-    guard = guard_for(vehicle)
+    guard_for(vehicle)
     with pytest.raises(LinkLostError, match=r"no telemetry for 1\.0 s of vehicle time, past "
                                             r"its 1 s setpoint timeout: the stream will not resume"):
         vehicle.run(0.6, sends=False)         # the 3 s cut (vehicle time)
-    vehicle.guard = None
-    vehicle.run(0.1)                          # the link is back: the stream stays ended,
-    assert guard.watch.silence_wall_s(vehicle.now()) < 0.01   # though telemetry is fresh
+
+
+class StampFeeder:
+    """A real-time stand-in for the vehicle's stamped telemetry (rate 1), which can be cut."""
+
+    def __init__(self) -> None:
+        self.callbacks: list = []
+        self.cut = threading.Event()
+        self.stop = threading.Event()
+        self.t0 = time.monotonic()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def on_message(self, types, callback):
+        self.callbacks.append(callback)
+        return lambda: self.callbacks.remove(callback)
+
+    def _run(self) -> None:
+        while not self.stop.wait(0.005):
+            if not self.cut.is_set():
+                stamp = SimpleNamespace(time_boot_ms=int((time.monotonic() - self.t0) * 1000))
+                for callback in list(self.callbacks):
+                    callback(stamp)
+
+
+def test_a_streamer_sends_nothing_after_its_stream_ended_even_when_the_link_returns() -> None:
+    feeder = StampFeeder()
+    clock = VehicleClock()
+    watch = TelemetryWatch(feeder, clock)
+    sent: list[tuple[float, object]] = []
+    feeder.thread.start()
+    try:
+        deadline = time.monotonic() + 2.0
+        while not (clock.ready and clock.span_s > 0.3) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        streamer = SetpointStreamer(mav=mavlink.MAVLink(None, srcSystem=255), send=lambda m:
+                                    sent.append((time.monotonic(), m)), clock=clock,
+                                    source=lambda t: SetpointNed((1.0, 2.0, -3.0)),
+                                    target_system=1, rate_hz=50.0, watch=watch,
+                                    setpoint_timeout_s=0.2).start()
+        time.sleep(0.3)
+        cut_at = time.monotonic()
+        feeder.cut.set()
+        assert streamer.join(2.0), "the stream did not end"
+        count = len(sent)
+        feeder.cut.clear()                    # the link returns
+        time.sleep(0.3)
+    finally:
+        feeder.stop.set()
+        feeder.thread.join(1.0)
+    assert isinstance(streamer.error, LinkLostError)
+    assert 10 < count == len(sent) == streamer.sent
+    # the last setpoint left within the timeout (plus a tick) of the last stamp
+    assert sent[-1][0] - cut_at < 0.2 + 0.05
+    assert watch.silence_wall_s() < 0.05     # telemetry is back, the stream is not
 
 
 def test_stale_packets_during_a_cut_do_not_end_the_silence() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import select
 import signal
 import socket
@@ -98,10 +99,10 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
     assert "no telemetry for 1.0 s of vehicle time" in summary.message
-    assert "not heard from for 1 s (wall)" in summary.message
+    assert re.search(r"not heard from for 1\.\d s \(wall\)", summary.message)
     # Nothing is commanded to a vehicle the ground station cannot hear.
     assert "the vehicle's own failsafe is in charge" in summary.message
-    assert ended_after_s < 1.0 + 3.0
+    assert ended_after_s < 1.0 + 1.0     # --link-timeout 1 s, then the summary
     messages = read_tlog(tlog)
     assert len(messages) > 500
     sent = [m for m in messages if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]

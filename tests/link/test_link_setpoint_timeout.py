@@ -22,7 +22,8 @@ def test_the_vehicles_own_parameter_is_read(flavour: int, name: str, value: floa
 def test_a_vehicle_without_the_parameter_or_with_zero_gets_the_px4_default() -> None:
     with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url) as session:
         session.wait_vehicle(3.0)
-        assert setpoint_timeout_s(session, session.autopilot) == (DEFAULT_SETPOINT_TIMEOUT_S,
-                                                                  "default")
+        assert setpoint_timeout_s(session, session.autopilot) == (
+            DEFAULT_SETPOINT_TIMEOUT_S, "COM_OF_LOSS_T unreadable: PX4's default assumed")
         vehicle.params["COM_OF_LOSS_T"] = 0.0     # PX4 allows 0; never stream with no margin
-        assert setpoint_timeout_s(session, session.autopilot) == (1.0, "default")
+        assert setpoint_timeout_s(session, session.autopilot) == (
+            1.0, "COM_OF_LOSS_T is 0: PX4's default assumed")

@@ -54,6 +54,17 @@ def test_link_cut_triggers_the_vehicle_failsafe_and_no_blind_streaming(tmp_path)
     assert 0.9 <= result.figures["stopped_s"] < 1.6
 
 
+def test_link_cut_during_the_end_action_sends_no_command_once_the_stream_ended(tmp_path) -> None:
+    """The end-of-plan LAND goes out just inside the cut and is lost; its re-sends would
+    reach the vehicle after the cut, in its failsafe: none is sent once the stream ended."""
+    plan = reliability.fault_plan(tmp_path)
+    result = reliability.link_cut(8, tmp_path, cut_at_s=plan.duration_s + 0.8)
+    print(f"\n{result.detail} {result.figures}")
+    assert result.passed and result.lost == []
+    assert result.figures["commands"] == 0 and result.figures["blind_setpoints"] == 0
+    assert "link lost" in result.detail and "vehicle then in AUTO.LAND" in result.detail
+
+
 def test_link_dropout_under_the_setpoint_timeout_is_ridden_out(tmp_path) -> None:
     result = reliability.link_dropout(4, tmp_path)
     print(f"\n{result.detail} {result.figures}")

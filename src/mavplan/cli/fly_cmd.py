@@ -33,9 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="fly even if the vehicle is unhealthy, away from home or busy")
     parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
                         help="seconds, from when the vehicle fell silent, to wait for it to "
-                             "be heard again before reporting the link lost (3); streaming "
-                             "stops for good sooner, after the vehicle's own setpoint timeout "
-                             "(PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT)")
+                             "be heard again before reporting the link lost; also the longest "
+                             "silence tolerated in take-off and streaming (3). Streaming stops "
+                             "for good after the vehicle's own setpoint timeout (PX4 "
+                             "COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) when that is shorter")
     parser.add_argument("--no-lead", action="store_true",
                         help="compute setpoints for the vehicle's time now, not ahead by the "
                              "link delay measured with TIMESYNC")

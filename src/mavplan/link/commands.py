@@ -71,11 +71,15 @@ class CommandSender:
 
     Defaults: 1.0 s per try and 3 retries (4 sends), 3 s per IN_PROGRESS update.
     Parameters given as None are "unset": NaN for PX4, 0 for ArduPilot (its convention).
+    `may_send()`, if given, is called before every send and re-send and aborts the command
+    by raising (`mavplan fly` uses it so no command goes out once its stream has ended).
     """
 
     def __init__(self, session: Session, *, timeout_s: float = 1.0, retries: int = 3,
-                 in_progress_timeout_s: float = 3.0) -> None:
+                 in_progress_timeout_s: float = 3.0,
+                 may_send: Callable[[], None] | None = None) -> None:
         self.session = session
+        self.may_send = may_send
         self.timeout_s = timeout_s
         self.retries = retries
         self.in_progress_timeout_s = in_progress_timeout_s
@@ -124,6 +128,11 @@ class CommandSender:
         except LinkError:
             return math.nan
 
+    def _send(self, message: Any) -> None:
+        if self.may_send is not None:
+            self.may_send()
+        self.session.send(message)
+
     def _lock_for(self, command: int) -> threading.Lock:
         with self._busy_lock:
             return self._busy.setdefault(command, threading.Lock())
@@ -147,7 +156,7 @@ class CommandSender:
         with self._lock_for(command), session.subscribe("COMMAND_ACK", condition=matches,
                                                         any_component=True) as acks:
             sends = 1
-            session.send(encode(0))
+            self._send(encode(0))
             wait_s, in_progress = timeout, False
             while True:
                 try:
@@ -160,7 +169,7 @@ class CommandSender:
                         raise LinkError(f"{name}: no COMMAND_ACK from {vehicle.system_id}/"
                                         f"{component} after {sends} sends, {timeout:g} s each "
                                         f"(on {session.endpoint})") from None
-                    session.send(encode(sends))
+                    self._send(encode(sends))
                     sends += 1
                     continue
                 if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:

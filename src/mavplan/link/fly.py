@@ -151,7 +151,10 @@ class _Flight:
                     self.outcome, try_s = "link lost", 0.0
                 else:   # e.g. a mode switch refused
                     self.outcome, try_s = "aborted", 0.5
-                self.message = f"{error}; " + self._safe_stop(try_s=try_s)
+                try:
+                    self.message = f"{error}; " + self._safe_stop(try_s=try_s)
+                except KeyboardInterrupt:   # keep the summary of what went wrong
+                    self.message = f"{error}; interrupted while stopping"
             finally:
                 if self.streamer is not None:
                     self.streamer.stop()
@@ -206,14 +209,19 @@ class _Flight:
             mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
             rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
+            max_silence_wall_s=options.link_timeout_s,
             lead_s=self._lead_s if self.meter else None).start()
+        # Mode commands sent while streaming are never sent, nor re-sent, once the stream
+        # has ended: the vehicle may be in its failsafe by then.
+        self.streaming_autopilot = autopilot_for(
+            self.session, CommandSender(self.session, may_send=self._stream_alive))
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
         if self.outcome != "completed":
             return
         self._event(f"switching {self.autopilot.name} to its setpoint-following mode")
         self.recorder.expected_modes = {self.autopilot.current_mode(), FlightMode.OFFBOARD}
-        self.autopilot.start_offboard()
+        self.streaming_autopilot.start_offboard()
         self.recorder.expected_modes = {FlightMode.OFFBOARD}
         # The plan starts at rest at its first point: get there first (the vehicle's home,
         # where it took off, may be a few metres from the plan's).
@@ -266,10 +274,13 @@ class _Flight:
         self.recorder.expected_modes = {FlightMode.OFFBOARD, target}
         self._event(f"plan flown; ending with {action.value}")
         # Keep streaming until the vehicle shows the new mode, so offboard is never lost.
-        {EndAction.HOLD: self.autopilot.hold, EndAction.LAND: self.autopilot.land,
-         EndAction.RTL: self.autopilot.return_to_launch}[action]()
-        self.recorder.expected_modes = {target}
+        autopilot = self.streaming_autopilot
+        {EndAction.HOLD: autopilot.hold, EndAction.LAND: autopilot.land,
+         EndAction.RTL: autopilot.return_to_launch}[action]()
         assert self.source is not None and self.streamer is not None
+        if isinstance(self.streamer.error, LinkError):
+            raise self.streamer.error   # the mode seen may be the vehicle's failsafe's doing
+        self.recorder.expected_modes = {target}
         self.source.stop()
         self.streamer.join(2.0)
         self.message = f"plan flown, vehicle in {action.value}"
@@ -327,6 +338,12 @@ class _Flight:
             time.sleep(0.05)
 
     # ------------------------------------------------------------------ helpers
+    def _stream_alive(self) -> None:
+        """Raise why the stream ended, if it has."""
+        streamer = self.streamer
+        if streamer is not None and not streamer.running:
+            raise streamer.error or LinkError("setpoint stream ended")
+
     def _restart_error(self) -> VehicleRestartError:
         return self.watch.restart_error or VehicleRestartError("vehicle restarted")
 
@@ -339,6 +356,11 @@ class _Flight:
             return self._restart_error()
         if isinstance(error, VehicleRestartError):
             return error
+        stream_error = self.streamer.error if self.streamer is not None else None
+        if isinstance(stream_error, (LinkLostError, VehicleRestartError)):
+            error = stream_error   # a refusal or timeout that followed is its consequence
+            if isinstance(error, VehicleRestartError):
+                return error
         silence_s = self.watch.silence_wall_s()
         if not isinstance(error, LinkLostError):
             if silence_s * self.clock.rate <= self.setpoint_timeout_s:
@@ -349,18 +371,23 @@ class _Flight:
             self.source.stop()
         if self.streamer is not None:
             self.streamer.stop()
-        last_wall_s, last_vehicle_s = self.watch.last_wall_s, self.watch.last_vehicle_s
+        last_wall_s = self.watch.last_wall_s
         deadline = last_wall_s + self.options.link_timeout_s
-        while (self.watch.last_wall_s == last_wall_s and not self.restarted.is_set()
-               and time.monotonic() < deadline):
-            time.sleep(0.01)
+        interrupted = ""
+        try:
+            while (self.watch.last_wall_s == last_wall_s and not self.restarted.is_set()
+                   and time.monotonic() < deadline):
+                time.sleep(0.01)
+        except KeyboardInterrupt:   # the summary still says what happened
+            interrupted = " (wait interrupted)"
         if self.restarted.is_set():
             return self._restart_error()
         if self.watch.last_wall_s == last_wall_s:
-            return LinkLostError(f"{error}; not heard from for {self.options.link_timeout_s:g} s "
-                                 f"(wall)")
-        gap_s = self.watch.last_vehicle_s - last_vehicle_s
-        return LinkLostError(f"{error}; heard again after {gap_s:.1f} s of its time")
+            return LinkLostError(f"{error}; not heard from for {self.watch.silence_wall_s():.1f} "
+                                 f"s (wall){interrupted}")
+        gap = self.watch.last_gap_vehicle_s
+        after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
+        return LinkLostError(f"{error}; heard again{after}")
 
     def _lead_s(self) -> float:
         assert self.meter is not None

@@ -101,17 +101,19 @@ def check_follow_limits(session: Any, autopilot: Autopilot, plan: Any, warn: War
 
 def setpoint_timeout_s(session: Any, autopilot: Autopilot) -> tuple[float, str]:
     """(seconds, where from): how long the vehicle keeps following a stream that stopped,
-    read from its parameter (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT); the PX4 default
-    when it has none or does not answer."""
+    read from its parameter (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT, four tries on a
+    lossy link); PX4's default when it has none, says 0 or does not answer, and "where
+    from" then says so."""
     name = autopilot.setpoint_timeout_param
-    if name is not None:
-        try:
-            value = get_param(session, name, timeout_s=0.3, retries=1)
-        except LinkError:
-            value = math.nan
-        if math.isfinite(value) and value > 0:
-            return float(value), name
-    return DEFAULT_SETPOINT_TIMEOUT_S, "default"
+    if name is None:
+        return DEFAULT_SETPOINT_TIMEOUT_S, "PX4's default"
+    try:
+        value = get_param(session, name, timeout_s=0.5, retries=3)
+    except LinkError:
+        return DEFAULT_SETPOINT_TIMEOUT_S, f"{name} unreadable: PX4's default assumed"
+    if not (math.isfinite(value) and value > 0):
+        return DEFAULT_SETPOINT_TIMEOUT_S, f"{name} is {value:g}: PX4's default assumed"
+    return float(value), name
 
 
 def plan_origin_ned(session: Any, autopilot: Autopilot, plan_home: GeodeticPoint,

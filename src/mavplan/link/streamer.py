@@ -123,14 +123,16 @@ class LinkLossGuard:
 
     `check(wall_s)` returns when it may; it raises LinkLostError once the vehicle has been
     silent, or `note_sent` has not been called, for longer than `setpoint_timeout_s` of
-    vehicle time, and VehicleRestartError on a reboot. A stream it ended never resumes.
+    vehicle time (or, whatever the clock's rate, `max_silence_wall_s` of wall time), and
+    VehicleRestartError on a reboot. A stream it ended never resumes.
     """
 
     def __init__(self, watch: TelemetryWatch, clock: VehicleClock, *,
-                 setpoint_timeout_s: float) -> None:
+                 setpoint_timeout_s: float, max_silence_wall_s: float = 3.0) -> None:
         self.watch = watch
         self.clock = clock
         self.setpoint_timeout_s = setpoint_timeout_s
+        self.max_silence_wall_s = max_silence_wall_s
         self.last_sent_wall_s: float | None = None
 
     def note_sent(self, wall_s: float) -> None:
@@ -142,7 +144,11 @@ class LinkLossGuard:
             raise watch.restart_error or VehicleRestartError("vehicle restarted")
         rate = self.clock.rate
         timeout_s = self.setpoint_timeout_s
-        silent_s = watch.silence_wall_s(wall_s) * rate
+        silent_wall_s = watch.silence_wall_s(wall_s)
+        silent_s = silent_wall_s * rate
+        if silent_wall_s > self.max_silence_wall_s:
+            raise LinkLostError(f"link lost: no telemetry for {silent_wall_s:.1f} s (wall): the "
+                                f"stream will not resume")
         if silent_s > timeout_s:
             raise LinkLostError(f"link lost: no telemetry for {silent_s:.1f} s of vehicle time, "
                                 f"past its {timeout_s:g} s setpoint timeout: the stream will "
@@ -162,7 +168,7 @@ class SetpointStreamer:
     `send` takes a pymavlink message (usually `Session.send`); `mav` is the encoder.
     `watch` (optional) tells the last vehicle stamp, for the link-loss check described in
     the module docstring; `setpoint_timeout_s` is the vehicle's setpoint timeout (vehicle
-    seconds). `lead_s()` (vehicle seconds, optional) is how far ahead of the estimated
+    seconds), `max_silence_wall_s` a wall-clock bound on the silence whatever the rate. `lead_s()` (vehicle seconds, optional) is how far ahead of the estimated
     vehicle time each setpoint should be computed, so that it is current when it arrives;
     the lead applied (`lead_now_s`) starts there and follows it at most `LEAD_SLEW`.
     After the thread ends, `error` holds
@@ -172,6 +178,7 @@ class SetpointStreamer:
     def __init__(self, *, mav: Any, send: Sender, clock: VehicleClock, source: SetpointSource,
                  target_system: int, target_component: int = 1, rate_hz: float = 50.0,
                  watch: TelemetryWatch | None = None, setpoint_timeout_s: float = 1.0,
+                 max_silence_wall_s: float = 3.0,
                  lead_s: Callable[[], float] | None = None,
                  now: Callable[[], float] = time.monotonic) -> None:
         self._mav = mav
@@ -181,7 +188,8 @@ class SetpointStreamer:
         self.target_system = target_system
         self.target_component = target_component
         self.rate_hz = rate_hz
-        self.guard = (LinkLossGuard(watch, clock, setpoint_timeout_s=setpoint_timeout_s)
+        self.guard = (LinkLossGuard(watch, clock, setpoint_timeout_s=setpoint_timeout_s,
+                                    max_silence_wall_s=max_silence_wall_s)
                       if watch is not None else None)
         self.lead_s = lead_s
         self.lead_now_s = math.nan
@@ -204,10 +212,11 @@ class SetpointStreamer:
         self._thread.start()
         return self
 
-    def stop(self, timeout_s: float = 2.0) -> None:
-        """Stop streaming (no further setpoint is sent after this returns)."""
+    def stop(self, timeout_s: float = 2.0) -> bool:
+        """Stop streaming. True when the thread has ended: no further setpoint is sent after
+        that (False only if it is stuck in a send for longer than `timeout_s`)."""
         self._stop.set()
-        self.join(timeout_s)
+        return self.join(timeout_s)
 
     def join(self, timeout_s: float | None = None) -> bool:
         """Wait for the stream to end; True if it has."""
@@ -255,6 +264,8 @@ class SetpointStreamer:
         setpoint = self.source(vehicle_s)
         if setpoint is None or self._stop.is_set():
             return False
+        if self.guard is not None:   # again: computing the setpoint may have taken a while
+            self.guard.check(self._now())
         self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
                                    self.target_system, self.target_component))
         self.sent += 1

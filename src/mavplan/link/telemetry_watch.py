@@ -3,7 +3,9 @@
 Every vehicle message carrying `time_boot_ms` feeds the `VehicleClock`. The watch also
 remembers when (wall) the last *fresh* stamp arrived — one newer than any seen before, so a
 duplicated or reordered old packet does not end a silence — and the vehicle time it
-carried, and whether `time_boot_ms` went back (a reboot).
+carried, the latest jump between fresh stamps longer than `report_gap_s` (how long the
+vehicle's clock ran while nothing reached us), and whether `time_boot_ms` went back (a
+reboot).
 """
 
 from __future__ import annotations
@@ -26,14 +28,17 @@ class TelemetryWatch:
 
     last_wall_s: wall time (s, `now()`) the last fresh stamp arrived (the creation time
     before any); last_vehicle_s: the vehicle time it carried (s); fresh_stamps: how many;
-    first_vehicle_s: the first one's vehicle time. restarted is set once `time_boot_ms`
-    went back (stamps are then no longer fed); `restart_error` says how.
+    first_vehicle_s: the first one's vehicle time; last_gap_vehicle_s: (before, after) vehicle
+    times of the latest jump longer than `report_gap_s`, or None. restarted is set once
+    `time_boot_ms` went back (stamps are then no longer fed); `restart_error` says how.
     """
 
     def __init__(self, session: Any, clock: VehicleClock,
-                 now: Callable[[], float] = time.monotonic) -> None:
+                 now: Callable[[], float] = time.monotonic, report_gap_s: float = 0.5) -> None:
         self.clock = clock
         self._now = now
+        self.report_gap_s = report_gap_s
+        self.last_gap_vehicle_s: tuple[float, float] | None = None
         self.last_wall_s = now()
         self.last_vehicle_s = -math.inf
         self.first_vehicle_s = math.nan
@@ -72,6 +77,8 @@ class TelemetryWatch:
             if vehicle_s > self.last_vehicle_s:
                 if self.fresh_stamps == 0:
                     self.first_vehicle_s = vehicle_s
+                elif vehicle_s - self.last_vehicle_s > self.report_gap_s:
+                    self.last_gap_vehicle_s = (self.last_vehicle_s, vehicle_s)
                 self.fresh_stamps += 1
                 self.last_vehicle_s = vehicle_s
                 self.last_wall_s = wall_s
