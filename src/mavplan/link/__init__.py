@@ -17,7 +17,7 @@
     `mavplan fly`:  preflight (checks, setpoint timeout, plan origin), telemetry_watch (stamps,
                     silences, reboots), pacing (vehicle clock, deadline pacer), streamer
                     (SetpointStreamer, LinkLossGuard), plan_source (reference / guidance),
-                    flight_summary, fly (the sequence)
+                    flight_summary, fly (the sequence), fly_ending (failure, safe stop)
 
 MAVLink 2 is forced (see _mavlink); import pymavlink through `mavplan.link._mavlink`.
 """

@@ -33,6 +33,7 @@ from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
+from mavplan.link.fly_ending import explain_failure, safe_stop
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
                                          track_figures)
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
@@ -140,11 +141,16 @@ class _Flight:
                 if not self.airborne:
                     raise
                 self.outcome = "interrupted"
-                self.message = "interrupted by the user: " + self._safe_stop(try_s=0.5)
+                self.message = "interrupted by the user: " + safe_stop(
+                    self.session, self.recorder, self.source, self.streamer, try_s=0.5)
             except LinkError as error:
                 if not self.airborne:
                     raise  # nothing flown yet: a plain error for the caller
-                error = self._explain(error)
+                error = explain_failure(
+                    error, watch=self.watch, rate=self.clock.rate,
+                    setpoint_timeout_s=self.setpoint_timeout_s,
+                    link_timeout_s=self.options.link_timeout_s, source=self.source,
+                    streamer=self.streamer)
                 if isinstance(error, VehicleRestartError):
                     self.outcome, try_s = "vehicle restarted", 0.0
                 elif isinstance(error, LinkLostError):
@@ -152,7 +158,8 @@ class _Flight:
                 else:   # e.g. a mode switch refused
                     self.outcome, try_s = "aborted", 0.5
                 try:
-                    self.message = f"{error}; " + self._safe_stop(try_s=try_s)
+                    self.message = f"{error}; " + safe_stop(
+                        self.session, self.recorder, self.source, self.streamer, try_s=try_s)
                 except KeyboardInterrupt:   # keep the summary of what went wrong
                     self.message = f"{error}; interrupted while stopping"
             finally:
@@ -285,27 +292,6 @@ class _Flight:
         self.streamer.join(2.0)
         self.message = f"plan flown, vehicle in {action.value}"
 
-    def _safe_stop(self, *, try_s: float) -> str:
-        """Stop streaming, then command hold (land if hold fails), each command tried for
-        about 2 × `try_s` seconds; `try_s` 0 commands nothing."""
-        if self.source is not None:
-            self.source.stop()
-        if self.streamer is not None:
-            self.streamer.stop()
-        if try_s <= 0:
-            return "stopped streaming; the vehicle's own failsafe is in charge"
-        quick = autopilot_for(self.session, CommandSender(self.session, timeout_s=try_s, retries=1))
-        self.recorder.expected_modes = set()
-        errors = []
-        for name, action in (("hold", quick.hold), ("land", quick.land)):
-            try:
-                action(timeout_s=4 * try_s)
-                return f"stopped streaming; vehicle commanded to {name}"
-            except LinkError as error:
-                errors.append(f"{name}: {error}")
-        return ("stopped streaming; could not command hold or land, the vehicle's own "
-                f"failsafe is in charge ({errors[0]})")
-
     def _takeoff(self) -> None:
         extended = self.session.latest("EXTENDED_SYS_STATE")
         in_air = extended is not None and extended.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
@@ -346,48 +332,6 @@ class _Flight:
 
     def _restart_error(self) -> VehicleRestartError:
         return self.watch.restart_error or VehicleRestartError("vehicle restarted")
-
-    def _explain(self, error: LinkError) -> LinkError:
-        """What a failure mid-flight really was. A lost link, or a command that failed while
-        the vehicle was silent, may be a reboot (a rebooted vehicle may refuse a command
-        before its first time stamp shows the reboot). Streaming stops; then the vehicle
-        gets until `link_timeout_s` (wall) after it fell silent to be heard again."""
-        if self.restarted.is_set():
-            return self._restart_error()
-        if isinstance(error, VehicleRestartError):
-            return error
-        stream_error = self.streamer.error if self.streamer is not None else None
-        if isinstance(stream_error, (LinkLostError, VehicleRestartError)):
-            error = stream_error   # a refusal or timeout that followed is its consequence
-            if isinstance(error, VehicleRestartError):
-                return error
-        silence_s = self.watch.silence_wall_s()
-        if not isinstance(error, LinkLostError):
-            if silence_s * self.clock.rate <= self.setpoint_timeout_s:
-                return error
-            error = LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
-                                  f"(wall) when a command failed ({error})")
-        if self.source is not None:
-            self.source.stop()
-        if self.streamer is not None:
-            self.streamer.stop()
-        last_wall_s = self.watch.last_wall_s
-        deadline = last_wall_s + self.options.link_timeout_s
-        interrupted = ""
-        try:
-            while (self.watch.last_wall_s == last_wall_s and not self.restarted.is_set()
-                   and time.monotonic() < deadline):
-                time.sleep(0.01)
-        except KeyboardInterrupt:   # the summary still says what happened
-            interrupted = " (wait interrupted)"
-        if self.restarted.is_set():
-            return self._restart_error()
-        if self.watch.last_wall_s == last_wall_s:
-            return LinkLostError(f"{error}; not heard from for {self.watch.silence_wall_s():.1f} "
-                                 f"s (wall){interrupted}")
-        gap = self.watch.last_gap_vehicle_s
-        after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
-        return LinkLostError(f"{error}; heard again{after}")
 
     def _lead_s(self) -> float:
         assert self.meter is not None

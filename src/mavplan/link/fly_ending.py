@@ -1,0 +1,96 @@
+"""How a flight that went wrong ends: what the failure really was, and the safe stop.
+
+`explain_failure` turns a mid-flight LinkError into what the ground station reports: a
+reboot, a lost link (and whether the vehicle was heard again), or the error itself.
+`safe_stop` stops the stream and, when asked to, commands hold (land if hold fails).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from mavplan.errors import LinkError
+from mavplan.link.autopilot import autopilot_for
+from mavplan.link.commands import CommandSender
+from mavplan.link.pacing import VehicleRestartError
+from mavplan.link.streamer import LinkLostError, SetpointStreamer
+from mavplan.link.telemetry_watch import TelemetryWatch
+
+
+def stop_stream(source: Any | None, streamer: SetpointStreamer | None) -> None:
+    """End the plan source and the setpoint stream (both may be None)."""
+    if source is not None:
+        source.stop()
+    if streamer is not None:
+        streamer.stop()
+
+
+def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
+                    setpoint_timeout_s: float, link_timeout_s: float, source: Any | None,
+                    streamer: SetpointStreamer | None) -> LinkError:
+    """What a failure mid-flight really was.
+
+    A lost link, or a command that failed while the vehicle was silent past its setpoint
+    timeout (`setpoint_timeout_s` vehicle seconds; `rate` vehicle s per wall s), may be a
+    reboot: a rebooted vehicle may refuse a command before its first time stamp shows the
+    reboot. The stream is stopped, then the vehicle gets until `link_timeout_s` (wall)
+    after it fell silent to be heard again. Returns a VehicleRestartError, a LinkLostError
+    saying whether the vehicle was heard again, or `error` itself."""
+    def restart() -> VehicleRestartError:
+        return watch.restart_error or VehicleRestartError("vehicle restarted")
+
+    if watch.restarted.is_set():
+        return restart()
+    if isinstance(error, VehicleRestartError):
+        return error
+    stream_error = streamer.error if streamer is not None else None
+    if isinstance(stream_error, VehicleRestartError):
+        return stream_error
+    if isinstance(stream_error, LinkLostError):
+        error = stream_error   # a refusal or timeout that followed is its consequence
+    silence_s = watch.silence_wall_s()
+    if not isinstance(error, LinkLostError):
+        if silence_s * rate <= setpoint_timeout_s:
+            return error
+        error = LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
+                              f"(wall) when a command failed ({error})")
+    stop_stream(source, streamer)
+    last_wall_s = watch.last_wall_s
+    deadline = last_wall_s + link_timeout_s
+    interrupted = ""
+    try:
+        while (watch.last_wall_s == last_wall_s and not watch.restarted.is_set()
+               and time.monotonic() < deadline):
+            time.sleep(0.01)
+    except KeyboardInterrupt:   # the summary still says what happened
+        interrupted = " (wait interrupted)"
+    if watch.restarted.is_set():
+        return restart()
+    if watch.last_wall_s == last_wall_s:
+        return LinkLostError(f"{error}; not heard from for {watch.silence_wall_s():.1f} s "
+                             f"(wall){interrupted}")
+    gap = watch.last_gap_vehicle_s
+    after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
+    return LinkLostError(f"{error}; heard again{after}")
+
+
+def safe_stop(session: Any, recorder: Any, source: Any | None,
+              streamer: SetpointStreamer | None, *, try_s: float) -> str:
+    """Stop streaming, then command hold (land if hold fails), each command tried for about
+    2 × `try_s` seconds; `try_s` 0 commands nothing. Returns what was done, for the
+    summary. `recorder.expected_modes` is cleared: any mode is the vehicle's now."""
+    stop_stream(source, streamer)
+    if try_s <= 0:
+        return "stopped streaming; the vehicle's own failsafe is in charge"
+    quick = autopilot_for(session, CommandSender(session, timeout_s=try_s, retries=1))
+    recorder.expected_modes = set()
+    errors = []
+    for name, action in (("hold", quick.hold), ("land", quick.land)):
+        try:
+            action(timeout_s=4 * try_s)
+            return f"stopped streaming; vehicle commanded to {name}"
+        except LinkError as error:
+            errors.append(f"{name}: {error}")
+    return ("stopped streaming; could not command hold or land, the vehicle's own "
+            f"failsafe is in charge ({errors[0]})")
