@@ -131,7 +131,6 @@ class _Flight:
             found = True
             self.autopilot: Autopilot = self.session.autopilot
             self.watch = TelemetryWatch(self.session, self.clock)
-            self.restarted = self.watch.restarted
             self.recorder = FlightRecorder(
                 self.session, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
                 self.autopilot.mode_name)
@@ -258,8 +257,7 @@ class _Flight:
         next_progress = 0.0
         while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
             assert self.streamer is not None
-            if self.restarted.is_set():
-                raise self._restart_error()
+            self.watch.check_restart()
             if not self.streamer.running:
                 raise self.streamer.error or LinkError("setpoint stream ended")
             if self.recorder.uncommanded.is_set():
@@ -313,8 +311,7 @@ class _Flight:
             if time.monotonic() > deadline:
                 raise LinkError(f"take-off did not reach {altitude_m:.1f} m within "
                                 f"{self.options.takeoff_timeout_s:g} s (at {-here.z:.1f} m)")
-            if self.restarted.is_set():
-                raise self._restart_error()
+            self.watch.check_restart()
             if self.watch.silence_wall_s() > self.options.link_timeout_s:
                 raise LinkLostError("link lost during take-off")
             if self.options.progress:
@@ -329,9 +326,6 @@ class _Flight:
         streamer = self.streamer
         if streamer is not None and not streamer.running:
             raise streamer.error or LinkError("setpoint stream ended")
-
-    def _restart_error(self) -> VehicleRestartError:
-        return self.watch.restart_error or VehicleRestartError("vehicle restarted")
 
     def _lead_s(self) -> float:
         assert self.meter is not None

@@ -37,11 +37,8 @@ def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
     reboot. The stream is stopped, then the vehicle gets until `link_timeout_s` (wall)
     after it fell silent to be heard again. Returns a VehicleRestartError, a LinkLostError
     saying whether the vehicle was heard again, or `error` itself."""
-    def restart() -> VehicleRestartError:
-        return watch.restart_error or VehicleRestartError("vehicle restarted")
-
-    if watch.restarted.is_set():
-        return restart()
+    if watch.restart_error is not None:
+        return watch.restart_error
     if isinstance(error, VehicleRestartError):
         return error
     stream_error = streamer.error if streamer is not None else None
@@ -65,8 +62,8 @@ def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
             time.sleep(0.01)
     except KeyboardInterrupt:   # the summary still says what happened
         interrupted = " (wait interrupted)"
-    if watch.restarted.is_set():
-        return restart()
+    if watch.restart_error is not None:
+        return watch.restart_error
     if watch.last_wall_s == last_wall_s:
         return LinkLostError(f"{error}; not heard from for {watch.silence_wall_s():.1f} s "
                              f"(wall){interrupted}")

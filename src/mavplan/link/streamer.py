@@ -29,7 +29,7 @@ from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
-from mavplan.link.pacing import DeadlinePacer, VehicleClock, VehicleRestartError, pace
+from mavplan.link.pacing import DeadlinePacer, VehicleClock, pace
 from mavplan.link.telemetry_watch import TelemetryWatch
 
 NAN = math.nan
@@ -140,8 +140,7 @@ class LinkLossGuard:
 
     def check(self, wall_s: float) -> None:
         watch = self.watch
-        if watch.restarted.is_set():
-            raise watch.restart_error or VehicleRestartError("vehicle restarted")
+        watch.check_restart()
         rate = self.clock.rate
         timeout_s = self.setpoint_timeout_s
         silent_wall_s = watch.silence_wall_s(wall_s)

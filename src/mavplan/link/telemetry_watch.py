@@ -51,6 +51,11 @@ class TelemetryWatch:
     def close(self) -> None:
         self._unregister()
 
+    def check_restart(self) -> None:
+        """Raise the VehicleRestartError once the vehicle has rebooted."""
+        if self.restart_error is not None:
+            raise self.restart_error
+
     def silence_wall_s(self, wall_s: float | None = None) -> float:
         """Wall seconds since the last fresh stamp arrived."""
         return (self._now() if wall_s is None else wall_s) - self.last_wall_s

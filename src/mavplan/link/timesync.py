@@ -94,6 +94,7 @@ class RoundTripMeter:
         self._max_pending = max(4, int(math.ceil(timeout_s * rate_hz)) + 2)
         self._last_stamp_ns = 0
         self._last_reply_ns: int | None = None
+        self._lead_wall_s: float | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -198,6 +199,8 @@ class RoundTripMeter:
                 self.replies_ignored += 1
                 return
             self._rtts_s.append((now_ns - sent_ns) / 1e9)
+            # The streamer reads the lead every tick; the window only changes here.
+            self._lead_wall_s = self._lead_of(list(self._rtts_s))
             self._last_reply_ns = now_ns
             self.replies_counted += 1
 
@@ -244,7 +247,9 @@ class RoundTripMeter:
     def lead_wall_s(self) -> float | None:
         """How far ahead of `VehicleClock`'s "now" a setpoint should be, in wall seconds:
         (min + median round trip) / 2, capped at `max_lead_s`; None until `min_samples`."""
-        rtts = list(self.round_trips_s())
+        return self._lead_wall_s
+
+    def _lead_of(self, rtts: list[float]) -> float | None:
         if len(rtts) < self.min_samples:
             return None
         return min(self.max_lead_s, 0.5 * (min(rtts) + statistics.median(rtts)))
