@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sitl.core.rotation import quat_rotate
+from sitl.core.params import GRAVITY_M_S2
+from sitl.core.rotation import quat_normalize, quat_rotate, quat_yaw
 
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
 IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
@@ -93,7 +94,6 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
 
 
 ATTITUDE_IGNORE = 128
-GRAVITY_M_S2 = 9.80665
 
 
 def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, float], thrust: float,
@@ -110,8 +110,8 @@ def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, fl
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     if not (math.isfinite(norm) and norm > 0.5 and math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
         return None, "SET_ATTITUDE_TARGET invalid"
-    q = (w / norm, x / norm, y / norm, z / norm)
+    q = quat_normalize(q_wxyz)
     specific = thrust / max(hover_thrust, 1e-3) * GRAVITY_M_S2
     ax, ay, az = quat_rotate(q, (0.0, 0.0, -specific))
-    yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] * q[2] + q[3] * q[3]))
-    return OffboardTarget(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2), yaw_rad=yaw), ""
+    return OffboardTarget(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2),
+                          yaw_rad=quat_yaw(q)), ""

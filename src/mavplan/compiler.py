@@ -37,7 +37,8 @@ from mavplan.plan_yaw import yaw_schedule
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.roots import poly_mul
-from mavplan.trajectory.quintic import acceleration_energy, local_to_tau, small_matmul
+from mavplan.trajectory.quintic import (acceleration_energy, local_to_tau, small_matmul,
+                                        tau_energies)
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(16)
 # Gauss–Legendre on 4 sub-intervals of τ ∈ [0, 1]: (64,) nodes, weights summing to 1.
@@ -175,13 +176,20 @@ def path_length_m(trajectory: PiecewiseQuintic,
     return total
 
 
-def limit_peaks(trajectory: PiecewiseQuintic, limits: Limits) -> Peaks:
+def limit_peaks(trajectory: PiecewiseQuintic, limits: Limits,
+                tau_coefficients: NDArray[np.float64] | None = None) -> Peaks:
     """Exact global peak of every limited quantity and the trajectory segment holding it.
 
     Segments whose Bernstein-hull bound is below both the limit and a lower bound of the
     global peak are not solved exactly; the global peak stays exact (extrema.segment_maxima).
+    `tau_coefficients` as in `path_length_m`.
     """
-    maxima = segment_maxima(trajectory.coefficients, trajectory.durations_s, limit_vector(limits))
+    if tau_coefficients is None:
+        maxima = segment_maxima(trajectory.coefficients, trajectory.durations_s,
+                                limit_vector(limits))
+    else:
+        maxima = segment_maxima(tau_coefficients, trajectory.durations_s, limit_vector(limits),
+                                tau=True)
     out: Peaks = {}
     for q, name in enumerate(QUANTITIES):
         value, segment, _ = maxima.peak(q)
@@ -195,10 +203,13 @@ def plan_metrics(trajectory: PiecewiseQuintic, waypoint_count: int, limits: Limi
     """Duration, path length, energy and exact peaks of `trajectory` (peaks and energy are
     computed unless given, e.g. from `build_trajectory`'s report; `tau_coefficients` as in
     `path_length_m`)."""
-    peak = {name: value for name, (value, _) in (peaks or limit_peaks(trajectory, limits)).items()}
+    peaks = peaks or limit_peaks(trajectory, limits, tau_coefficients)
+    peak = {name: value for name, (value, _) in peaks.items()}
     if energy_m2_s3 is None:
-        energy_m2_s3 = float(acceleration_energy(trajectory.coefficients,
-                                                 trajectory.durations_s).sum())
+        energy_m2_s3 = float(
+            acceleration_energy(trajectory.coefficients, trajectory.durations_s).sum()
+            if tau_coefficients is None
+            else tau_energies(tau_coefficients, trajectory.durations_s)[0].sum())
     return PlanMetrics(
         segment_count=int(trajectory.segment_count), waypoint_count=int(waypoint_count),
         duration_s=float(trajectory.duration_s),

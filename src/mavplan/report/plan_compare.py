@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 # The same measures `mavplan fly` reports at the end of a flight, so the two agree.
-from mavplan.report.measures import tracking_errors, waypoint_misses
+from mavplan.report.measures import rms, tracking_errors, waypoint_misses
 from mavplan.mission.geodesy import geodetic_to_ned
 from mavplan.report.flight import Flight
 
@@ -48,7 +48,7 @@ class PlanComparison:
         e = self.error_m
         return {"name": self.name, "duration_s": self.duration_s, "alignment": self.alignment,
                 "t0_s": self.t0_s, "samples": int(e.size),
-                "rms_tracking_error_m": float(np.sqrt(np.mean(e ** 2))) if e.size else math.nan,
+                "rms_tracking_error_m": rms(e),
                 "max_tracking_error_m": float(e.max()) if e.size else math.nan,
                 "waypoint_miss_m": list(self.waypoint_miss_m),
                 "max_waypoint_miss_m": max((m for m in self.waypoint_miss_m

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mavplan.mission.model import GRAVITY_M_S2, Limits
-from mavplan.trajectory.quintic import local_to_tau, small_matmul
+from mavplan.trajectory.quintic import local_to_tau, small_matmul, tau_derivative_basis
 from mavplan.trajectory.roots import (BERN3, DEG, deriv, horner, pad, poly_mul, real_roots,
                                      split_hull)
 
@@ -224,11 +224,9 @@ def _filter_block(tau_c: FloatArray, t: FloatArray, offset: int, thr: FloatArray
 
 
 _SAMPLE_TAU = np.linspace(0.0, 1.0, 17)
-_POWERS = np.arange(6)
 # d/dτ and d²/dτ² of the monomials τ^j at the sample points: (17, 6) each.
-_VEL_BASIS = np.where(_POWERS > 0, _POWERS * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 1, 0), 0.0)
-_ACC_BASIS = np.where(_POWERS > 1, _POWERS * (_POWERS - 1)
-                      * _SAMPLE_TAU[:, None] ** np.maximum(_POWERS - 2, 0), 0.0)
+_VEL_BASIS = tau_derivative_basis(_SAMPLE_TAU, 1)
+_ACC_BASIS = tau_derivative_basis(_SAMPLE_TAU, 2)
 # Without their all-zero columns (τ^0 for velocity, τ^0 and τ^1 for acceleration): the same
 # sums of products, fewer of them.
 _VEL_BASIS_1 = np.ascontiguousarray(_VEL_BASIS[:, 1:])

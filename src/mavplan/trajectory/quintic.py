@@ -143,14 +143,6 @@ def quintic_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayL
     return tau_to_local(tau, durations_s)
 
 
-def _quadratic_energy(coefficients: FloatArray, durations_s: ArrayLike, gram: FloatArray,
-                      power: int) -> FloatArray:
-    t = np.asarray(durations_s, dtype=float)
-    c = local_to_tau(coefficients, t)  # (6, K, 3)
-    per_axis = np.einsum("iks,ij,jks->ks", c, gram, c)
-    return per_axis.sum(axis=1) / t**power
-
-
 def energies(coefficients: FloatArray, durations_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """`(K,)` exact ∫‖a‖²dt (m²/s³) and ∫‖jerk‖²dt (m²/s⁵) per segment, in one pass."""
     t = np.asarray(durations_s, dtype=float)
@@ -173,12 +165,12 @@ def tau_energies(tau_coefficients: FloatArray, durations_s: ArrayLike
 
 def acceleration_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
     """`(K,)` exact ∫₀ᵀ ‖a‖² dt per segment in m²/s³, from PiecewiseQuintic coefficients."""
-    return _quadratic_energy(coefficients, durations_s, ACCELERATION_GRAM, 3)
+    return energies(coefficients, durations_s)[0]
 
 
 def jerk_energy(coefficients: FloatArray, durations_s: ArrayLike) -> FloatArray:
     """`(K,)` exact ∫₀ᵀ ‖jerk‖² dt per segment in m²/s⁵, from PiecewiseQuintic coefficients."""
-    return _quadratic_energy(coefficients, durations_s, JERK_GRAM, 5)
+    return energies(coefficients, durations_s)[1]
 
 
 def stationary_coefficients(positions_ned_m: ArrayLike) -> FloatArray:

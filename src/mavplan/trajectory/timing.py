@@ -107,7 +107,7 @@ def worst_violation(maxima: SegmentMaxima, thresholds: FloatArray) -> tuple[int,
     return int(k), QUANTITIES[q], float(maxima.value[q, k]), float(thresholds[q])
 
 
-def window_factors(need: FloatArray, persistence: NDArray[np.intp] | None = None) -> FloatArray:
+def window_factors(need: FloatArray, persistence: NDArray[np.intp]) -> FloatArray:
     """`(K,)` duration multipliers: each violator with factor λ > 1 is stretched by
     λ^STRETCH_GAIN·STRETCH_OVERSHOOT and the segments d ≤ STRETCH_WINDOW away by that to the
     power 2^-d; the largest claim on a segment wins.
@@ -119,9 +119,8 @@ def window_factors(need: FloatArray, persistence: NDArray[np.intp] | None = None
     """
     excess = STRETCH_GAIN * np.log(np.maximum(need, 1.0)) + np.where(
         need > 1.0, np.log(STRETCH_OVERSHOOT), 0.0)
-    if persistence is not None:
-        floor = np.log(PERSISTENT_STRETCH) * np.maximum(persistence - 1, 0)
-        excess = np.where(need > 1.0, np.maximum(excess, floor), excess)
+    floor = np.log(PERSISTENT_STRETCH) * np.maximum(persistence - 1, 0)
+    excess = np.where(need > 1.0, np.maximum(excess, floor), excess)
     spread = excess.copy()
     for d in range(1, STRETCH_WINDOW + 1):
         share = excess * 0.5**d
@@ -140,13 +139,6 @@ class TimedTrajectory:
     maxima: SegmentMaxima
     rounds: int  # junction solves (plus uniform rescales in the fallback)
     uniformly_scaled: bool  # the uniform time-scaling fallback was used
-
-
-def scale_time(coefficients: FloatArray, durations_s: FloatArray, factor: float
-               ) -> tuple[FloatArray, FloatArray]:
-    """Same path, `factor`× slower: s' = λs, so c_j → c_j/λ^j (v by 1/λ, a by 1/λ²)."""
-    powers = np.arange(5, -1, -1)[:, None, None]
-    return coefficients / factor**powers, durations_s * factor
 
 
 def _timed(tau_c: FloatArray, t: FloatArray, maxima: SegmentMaxima, rounds: int,
