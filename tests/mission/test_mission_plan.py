@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -74,8 +75,8 @@ def test_takeoff_away_from_home_is_flown_to(testdata: Path) -> None:
 @pytest.mark.parametrize("mutate, where, fragment", [
     (lambda d: d.update(version=2), "plan", "plan version 2 not supported"),
     (lambda d: d["mission"].update(version=1), "mission", "mission version 1"),
-    (lambda d: d.update(geoFence={"polygon": [], "version": 1}), "geoFence",
-     "geoFence version 1"),
+    (lambda d: d.update(geoFence={"polygons": [], "circles": [], "version": 3}), "geoFence",
+     "geoFence version 3"),
     (lambda d: d["rallyPoints"].update(version=3), "rallyPoints", "rallyPoints version 3"),
     (lambda d: d.update(fileType="Mission"), "file", "not a QGroundControl plan"),
     (lambda d: d["mission"]["items"][1].update(frame=10), "item 1",
@@ -133,7 +134,10 @@ def test_writer_round_trip_of_real_plans(testdata: Path, tmp_path: Path) -> None
         again = load_mission(out)
         assert [_key(i) for i in again.items] == [_key(i) for i in source.items]
         assert again.fence == source.fence and again.rally == source.rally
-        assert again.waypoints == source.waypoints and again.limits == source.limits
+        assert again.airspace == source.airspace
+        # The writer writes SimpleItems: a survey's transect spacing (its corridor) is gone.
+        assert again.waypoints == tuple(replace(w, corridor_m=None) for w in source.waypoints)
+        assert again.limits == source.limits
 
 
 def _key(item: MissionItem) -> tuple:

@@ -1,4 +1,5 @@
-"""`mavplan compile MISSION -o PLAN [--plot FILE.png]`."""
+"""`mavplan compile MISSION -o PLAN [--plot FILE.png] [--fence F.plan] [--corridor M]
+[--corridor-vertical M]`."""
 
 from __future__ import annotations
 
@@ -25,6 +26,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--plot", metavar="FILE.png", type=Path,
                         help="also draw the path (top view, altitude) and the speed, "
                              "acceleration and tilt profiles against their limits (PNG)")
+    parser.add_argument("--fence", metavar="F.plan", type=Path,
+                        help="take the geofence (and rally points) from this QGroundControl "
+                             ".plan (geoFence version 1 or 2; its mission is not read), e.g. "
+                             "for a .waypoints mission, which has none")
+    parser.add_argument("--corridor", metavar="M", type=float,
+                        help="corridor half-width in metres of every leg without its own "
+                             "(default: the mission's, 10 m)")
+    parser.add_argument("--corridor-vertical", metavar="M", type=float,
+                        help="corridor half-height in metres of every leg without its own "
+                             "(default: the mission's, 5 m)")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     parser.set_defaults(func=run)
 
@@ -41,6 +52,7 @@ def check_output_path(path: Path, option: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from mavplan.compiler import compile_mission, plan_report
     from mavplan.fileio import write_atomic
+    from mavplan.mission.fences import with_corridors
     from mavplan.mission.loader import load_mission
     from mavplan.plan import plan_to_json
 
@@ -49,7 +61,12 @@ def run(args: argparse.Namespace) -> int:
         check_output_path(args.plot, "--plot")
     if args.output.resolve() == args.mission.resolve():
         raise InputError(args.output, "would overwrite the mission file", item="-o")
-    plan = compile_mission(load_mission(args.mission))
+    if args.fence is not None and args.output.resolve() == args.fence.resolve():
+        raise InputError(args.output, "would overwrite the fence file", item="-o")
+    mission = with_corridors(load_mission(args.mission, fence_path=args.fence),
+                             args.corridor, args.corridor_vertical,
+                             names=("--corridor", "--corridor-vertical"))
+    plan = compile_mission(mission)
     text = plan_to_json(plan)
     png = None
     if args.plot is not None:

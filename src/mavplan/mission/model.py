@@ -12,6 +12,9 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 
+from mavplan.mission.airspace import (DEFAULT_CORRIDOR_M, DEFAULT_CORRIDOR_VERTICAL_M,
+                                      Airspace)
+
 
 @dataclass(frozen=True)
 class GeodeticPoint:
@@ -65,7 +68,9 @@ class Waypoint:
     `speed_m_s` fixes the speed through the waypoint (None: the optimiser chooses;
     0 means stop). `hold_s` > 0 stops and waits there. `yaw_deg` is heading (0 = north,
     clockwise), None = keep facing the direction of travel. `source_seq` is the item it
-    came from (None when synthesised, e.g. the return leg of RTL).
+    came from (None when synthesised, e.g. the return leg of RTL). `corridor_m` and
+    `corridor_vertical_m` are the half-width and half-height (m) of the corridor of the
+    leg ARRIVING at this waypoint (None: the mission's).
     """
 
     position: PositionNed
@@ -74,6 +79,8 @@ class Waypoint:
     yaw_deg: float | None = None
     acceptance_radius_m: float | None = None
     source_seq: int | None = None
+    corridor_m: float | None = None
+    corridor_vertical_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -125,7 +132,10 @@ class Mission:
 
     `items` are every source item in order (nothing dropped); `not_flown` lists those
     the trajectory does not fly (DO_* commands, camera, approximated items...).
-    `fence` and `rally` keep geofence and rally items for upload.
+    `fence` and `rally` keep geofence and rally items for upload; `airspace` describes the
+    same fences in local metres (plus the ceiling and margin) for the plan to respect.
+    `corridor_m` / `corridor_vertical_m` are the default corridor half-width/height (m) of
+    every leg (a waypoint's own values take precedence).
     """
 
     home: GeodeticPoint
@@ -141,6 +151,9 @@ class Mission:
     fence: tuple[MissionItem, ...] = ()
     rally: tuple[MissionItem, ...] = ()
     autopilot: int | None = None  # MAV_AUTOPILOT the file was written for, if it says
+    airspace: Airspace = field(default_factory=Airspace)
+    corridor_m: float = DEFAULT_CORRIDOR_M
+    corridor_vertical_m: float = DEFAULT_CORRIDOR_VERTICAL_M
 
 
 GRAVITY_M_S2 = 9.80665

@@ -4,8 +4,8 @@ Reading:
 
 - Version checks as MAVSDK's importer: top-level ``version`` 1 and ``fileType`` "Plan";
   ``mission`` must be present with ``version`` 2; ``geoFence`` and ``rallyPoints`` may be
-  absent (MAVSDK refuses that; an absent section is simply empty here) but when present
-  must be ``version`` 2 (the old v1 fence format is refused).
+  absent (MAVSDK refuses that; an absent section is simply empty here); ``rallyPoints``
+  must be ``version`` 2 and ``geoFence`` version 2 or 1 (below).
 - ``plannedHomePosition`` [lat, lon, alt AMSL] is ``Mission.home`` (required). A null
   altitude (QGC writes one when it had no elevation data) is kept as 0 m AMSL and makes
   AMSL-frame items (0, 5) an error, since their height above home is unknown; a home at
@@ -29,6 +29,24 @@ Reading:
   GLOBAL (0). Rally points -> NAV_RALLY_POINT (5100) items, frame GLOBAL_RELATIVE_ALT (3),
   mission type 2. Fence items: polygons first, then circles; fence and rally items are
   each numbered from 0 with the first marked current, as MAVSDK does.
+- geoFence version 2 (QGC since 3.4): ``polygons`` [{polygon: [[lat, lon], ...],
+  inclusion, version}] and ``circles`` [{circle: {center: [lat, lon], radius}, inclusion,
+  version}]. Version 1 (QGC 3.2/3.3, GeoFenceController saving ``_mapPolygon``): one
+  ``polygon`` [[lat, lon], ...], an inclusion (keep-in) fence, empty when there is none;
+  the circle radius was then a vehicle parameter, not in the file. ``breachReturn`` (both
+  versions) is the autopilot's return point, not a shape, and is not used.
+- ``Mission.airspace`` is built from the FENCE items (`mavplan.mission.fences`): the same
+  shapes in local metres, named "geoFence polygon N" / "geoFence circle N". A polygon with
+  no vertices is an error (it would vanish from the upload). Upstream QGC stores no
+  ceiling in a .plan (PX4 GF_MAX_VER_DIST / ArduPilot FENCE_ALT_MAX are parameters); a
+  polygon ``maxAltitude`` (written by the aviant-tech QGC fork; 0 = none) on an inclusion
+  polygon is read as metres above home, the lowest one the ceiling (on an exclusion
+  polygon the whole column is excluded anyway).
+- Survey / CorridorScan: the legs between two waypoints of the same complex item get
+  ``corridor_m`` = half the transect spacing, ``TransectStyleComplexItem.CameraCalc.
+  AdjustedFootprintSide`` (what QGC lays the transects out with). The leg into the first
+  one keeps the mission's corridor. Without a spacing of at least 0.5 m (below that QGC
+  flies a single transect) the legs keep the mission's corridor.
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
 SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
@@ -47,10 +65,13 @@ from typing import Any
 from mavplan.errors import InputError
 from mavplan.fileio import write_atomic
 from mavplan.mission import commands as C
+from mavplan.mission.airspace import polygon_problem
 from mavplan.mission.build import build_mission
-from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem
+from mavplan.mission.fences import airspace_from_fence
+from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem, Waypoint
 
 FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> required version
+MIN_TRANSECT_SPACING_M = 0.5  # QGC TransectStyleComplexItem: below it, a single transect
 _MULTIROTOR_VEHICLE_TYPES = {2, 3, 4, 13, 14, 15}
 
 
@@ -184,6 +205,44 @@ def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
     return [replace(items[0], current=1)] + items[1:] if items else items
 
 
+def geofence_items(source: str | Path, geofence: dict) -> list[MissionItem]:
+    """FENCE items of a geoFence section in the version-2 layout: the conversion the
+    .plan reader uses (the YAML reader builds this layout from its ``fence:`` section)."""
+    return _fence_items(Path(source), geofence)
+
+
+def _geofence_v2(source: Path, fence: Any) -> dict:
+    """The geoFence section in the version-2 layout (a version-1 one converted)."""
+    version = fence.get("version") if isinstance(fence, dict) else None
+    if version == 2:
+        return fence
+    if version == 1:
+        polygon = _list(source, fence.get("polygon", []), "geoFence polygon")
+        polygons = [{"inclusion": True, "polygon": polygon, "version": 1}] if polygon else []
+        return {"circles": [], "polygons": polygons, "version": 2}
+    raise InputError(source, f"geoFence version {version!r} not supported (expected 2, "
+                     "or QGC's older 1)", item="geoFence")
+
+
+def _fence_ceiling(source: Path, fence: dict) -> float | None:
+    """What the FENCE items cannot carry, checked: a polygon without vertices, and the
+    ceiling (lowest positive ``maxAltitude`` of an inclusion polygon). Call after
+    `_fence_items` has checked the structure."""
+    ceiling: float | None = None
+    for index, polygon in enumerate(fence.get("polygons", [])):
+        where = f"geoFence polygon {index}"
+        if not polygon.get("polygon"):
+            raise InputError(source, str(polygon_problem(())), item=where)
+        value = polygon.get("maxAltitude", 0)
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value) or value < 0):
+            raise InputError(source, f"maxAltitude must be a number of metres >= 0 (0: no "
+                             f"ceiling), got {value!r}", item=where)
+        if value > 0 and polygon.get("inclusion", True) is not False:
+            ceiling = float(value) if ceiling is None else min(ceiling, float(value))
+    return ceiling
+
+
 def _rally_items(source: Path, rally: dict) -> list[MissionItem]:
     items = []
     for index, point in enumerate(_list(source, rally.get("points", []), "rallyPoints")):
@@ -204,11 +263,21 @@ class PlanContents:
     rally: tuple[MissionItem, ...]
     limits: Limits
     autopilot: int | None
+    fence_max_alt_m: float | None = None
+    survey_corridors: tuple[tuple[int, int, float], ...] = ()  # (first seq, end seq, m)
 
 
-def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
-    """Parse and version-check a .plan file. Raises InputError."""
-    source = Path(path)
+@dataclass(frozen=True)
+class PlanFence:
+    """The geofence and rally points of a .plan (its mission is not read)."""
+
+    fence: tuple[MissionItem, ...]
+    rally: tuple[MissionItem, ...]
+    max_alt_m: float | None
+
+
+def _plan_root(source: Path, text: str | None) -> dict:
+    """The top-level JSON object of a .plan, its file type and version checked."""
     if text is None:
         text = source.read_text(encoding="utf-8-sig", errors="replace")
     try:
@@ -222,14 +291,33 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
         raise InputError(source, "not a QGroundControl plan (fileType is not 'Plan')",
                          item="file")
     _check_version(source, root, "plan", 1)
+    return root
+
+
+def _plan_fence(source: Path, root: dict) -> PlanFence:
+    fence = _geofence_v2(source, root.get("geoFence", {"version": 2}))
+    rally = root.get("rallyPoints", {"version": 2})
+    _check_version(source, rally, "rallyPoints", 2)
+    items = tuple(_fence_items(source, fence))
+    return PlanFence(items, tuple(_rally_items(source, rally)), _fence_ceiling(source, fence))
+
+
+def read_plan_fence(path: str | Path, text: str | None = None) -> PlanFence:
+    """The geoFence (version 1 or 2) and rallyPoints of a .plan file; it need not have a
+    mission. Raises InputError."""
+    source = Path(path)
+    return _plan_fence(source, _plan_root(source, text))
+
+
+def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
+    """Parse and version-check a .plan file. Raises InputError."""
+    source = Path(path)
+    root = _plan_root(source, text)
     mission = root.get("mission")
     if mission is None:
         raise InputError(source, "no 'mission' section: nothing to fly", item="mission")
     _check_version(source, mission, "mission", 2)
-    fence = root.get("geoFence", {"version": 2})
-    rally = root.get("rallyPoints", {"version": 2})
-    _check_version(source, fence, "geoFence", 2)
-    _check_version(source, rally, "rallyPoints", 2)
+    fence = _plan_fence(source, root)
     items = _mission_items(source, mission.get("items", []))
     raw_home = mission.get("plannedHomePosition")
     lat, lon = _latlon(source, raw_home, "plannedHomePosition")
@@ -249,18 +337,61 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
         limits = replace(limits, horizontal_speed_m_s=min(limits.horizontal_speed_m_s,
                                                            float(hover)))
     firmware = mission.get("firmwareType")
-    return PlanContents(home, home_alt_known, tuple(items),
-                        tuple(_fence_items(source, fence)), tuple(_rally_items(source, rally)),
-                        limits, firmware if isinstance(firmware, int) else None)
+    return PlanContents(home, home_alt_known, tuple(items), fence.fence, fence.rally,
+                        limits, firmware if isinstance(firmware, int) else None,
+                        fence_max_alt_m=fence.max_alt_m,
+                        survey_corridors=_survey_corridors(mission.get("items", [])))
+
+
+def _survey_corridors(raw_items: list) -> tuple[tuple[int, int, float], ...]:
+    """(first seq, end seq, half the transect spacing m) of each flattened complex item
+    with a spacing; numbered as `_mission_items` numbers them (call after it)."""
+    corridors = []
+    seq = 0
+    for raw in raw_items:
+        if raw.get("type") != "ComplexItem":
+            seq += 1
+            continue
+        transect = raw["TransectStyleComplexItem"]
+        count = len(transect["Items"])
+        camera = transect.get("CameraCalc")
+        spacing = camera.get("AdjustedFootprintSide") if isinstance(camera, dict) else None
+        if (isinstance(spacing, (int, float)) and not isinstance(spacing, bool)
+                and math.isfinite(spacing) and spacing >= MIN_TRANSECT_SPACING_M):
+            corridors.append((seq, seq + count, spacing / 2.0))
+        seq += count
+    return tuple(corridors)
+
+
+def _with_survey_corridors(waypoints: tuple[Waypoint, ...],
+                           corridors: tuple[tuple[int, int, float], ...]) -> tuple[Waypoint, ...]:
+    """Waypoints whose arriving leg joins two waypoints of the same complex item get
+    that item's corridor."""
+    def survey(waypoint: Waypoint) -> int | None:
+        seq = waypoint.source_seq
+        return None if seq is None else next(
+            (k for k, (first, end, _) in enumerate(corridors) if first <= seq < end), None)
+
+    result = list(waypoints)
+    for index in range(1, len(result)):
+        here = survey(result[index])
+        if here is not None and here == survey(result[index - 1]):
+            result[index] = replace(result[index], corridor_m=corridors[here][2])
+    return tuple(result)
 
 
 def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
     """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
     source = Path(path)
     plan = read_qgc_plan(source, text)
-    return build_mission(source, plan.home, plan.items, home_alt_known=plan.home_alt_known,
-                         limits=plan.limits, name=source.stem, fence=plan.fence,
-                         rally=plan.rally, autopilot=plan.autopilot)
+    mission = build_mission(source, plan.home, plan.items, home_alt_known=plan.home_alt_known,
+                            limits=plan.limits, name=source.stem, fence=plan.fence,
+                            rally=plan.rally, autopilot=plan.autopilot)
+    airspace = airspace_from_fence(source, mission.fence, mission.home,
+                                   max_alt_m=plan.fence_max_alt_m,
+                                   max_alt_item="geoFence maxAltitude")
+    return replace(mission, airspace=airspace,
+                   waypoints=_with_survey_corridors(mission.waypoints, plan.survey_corridors))
 
 
 def _json_number(value: float) -> float | None:

@@ -18,6 +18,8 @@ waypoints:                 # required, at least one
     hold_s: 5              # optional: stop and wait (s, >= 0)
     yaw_deg: 90            # optional: heading, 0 = north, clockwise (default: along path)
     acceptance_radius_m: 1 # optional: kept for upload (> 0)
+    corridor_m: 3          # optional: corridor half-width (m) of the leg arriving here
+    corridor_vertical_m: 2 # optional: its half-height (m)
 # frame global instead: - {lat_deg: 47.3981, lon_deg: 8.5461, alt_m: 20}  (alt_m above home)
 limits:                    # optional, each key optional (defaults shown)
   horizontal_speed_m_s: 8.0
@@ -28,6 +30,16 @@ limits:                    # optional, each key optional (defaults shown)
 weights: {c1: 10.0, c2: 100.0, c3: 1.0}   # optional: the optimal law's weights
 stream_rate_hz: 50.0       # optional: setpoint rate when flying
 end: hold                  # optional: hold (default) | land | rtl
+corridor_m: 10             # optional: every leg's corridor half-width, m (default 10)
+corridor_vertical_m: 5     # optional: every leg's corridor half-height, m (default 5)
+fence:                     # optional: where the plan may go (mavplan.mission.airspace)
+  max_alt_m: 120           # optional: ceiling, metres above home (not uploaded)
+  margin_m: 1.0            # optional: clearance kept from every fence (default 1)
+  circles:                 # optional; center [lat, lon] degrees, radius metres
+    - {center: [47.3972, 8.5472], radius_m: 25, inclusion: false, name: tower}
+  polygons:                # optional; points [[lat, lon], ...], open (no repeated first)
+    - {points: [[47.3968, 8.5448], [47.3968, 8.5485], [47.3995, 8.5485],
+                [47.3995, 8.5448]], inclusion: true, name: field}
 ```
 
 Rules:
@@ -49,6 +61,16 @@ Rules:
 - ``Mission.items`` holds MAVLink items for upload, derived from the waypoints: a
   NAV_TAKEOFF, one NAV_WAYPOINT (frame 3) per waypoint (a DO_CHANGE_SPEED before each one
   with ``speed_m_s`` > 0), then NAV_LAND or NAV_RETURN_TO_LAUNCH for ``end: land|rtl``.
+- ``fence``: each circle and polygon needs ``inclusion`` (true: stay inside, false: stay
+  outside); ``name`` (optional, unique) names it in messages ("fence circle 'tower'",
+  otherwise "fence circle 0"). The shapes become FENCE items for upload exactly as a
+  .plan's geoFence does (`qgc_plan.geofence_items`) and ``Mission.airspace`` is read back
+  from those items; the rules (at least 3 distinct vertices, no crossing edges, home
+  inside every inclusion fence and outside every exclusion fence...) are
+  `mavplan.mission.airspace`'s.
+- Corridors: a waypoint's ``corridor_m`` / ``corridor_vertical_m`` apply to the leg
+  arriving at it (on the first waypoint: the leg from the take-off point, if any);
+  otherwise the mission-wide values. All corridors are finite and > 0.
 """
 
 from __future__ import annotations
@@ -63,16 +85,25 @@ import yaml
 
 from mavplan.errors import InputError
 from mavplan.mission import commands as C
+from mavplan.mission.airspace import (DEFAULT_CORRIDOR_M, DEFAULT_CORRIDOR_VERTICAL_M,
+                                      DEFAULT_FENCE_MARGIN_M, Airspace, check_corridor,
+                                      polygon_problem, radius_problem)
 from mavplan.mission.build import (MAX_DISTANCE_FROM_HOME_M, MAX_HEIGHT_ABOVE_HOME_M,
                                    MIN_TAKEOFF_ALT_M, SAME_POINT_M, validate_home)
+from mavplan.mission.fences import airspace_from_fence
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m, ned_to_geodetic
 from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
                                    PositionNed, Waypoint, Weights)
+from mavplan.mission.qgc_plan import geofence_items
 
 TOP_KEYS = {"name", "home", "frame", "takeoff_alt_m", "waypoints", "limits", "weights",
-            "stream_rate_hz", "end"}
+            "stream_rate_hz", "end", "fence", "corridor_m", "corridor_vertical_m"}
 HOME_KEYS = {"lat_deg", "lon_deg", "alt_m"}
-OPTIONAL_WAYPOINT_KEYS = {"speed_m_s", "hold_s", "yaw_deg", "acceptance_radius_m"}
+OPTIONAL_WAYPOINT_KEYS = {"speed_m_s", "hold_s", "yaw_deg", "acceptance_radius_m",
+                          "corridor_m", "corridor_vertical_m"}
+FENCE_KEYS = {"max_alt_m", "margin_m", "circles", "polygons"}
+CIRCLE_KEYS = {"center", "radius_m", "inclusion", "name"}
+POLYGON_KEYS = {"points", "inclusion", "name"}
 LOCAL_KEYS = {"north_m", "east_m", "alt_m", "down_m"}
 GLOBAL_KEYS = {"lat_deg", "lon_deg", "alt_m"}
 LIMIT_KEYS = {"horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_acceleration_m_s2",
@@ -158,8 +189,96 @@ class _Reader:
                if "yaw_deg" in raw else None)
         radius = (self.number(get("acceptance_radius_m"), f"{where}.acceptance_radius_m",
                               positive=True) if "acceptance_radius_m" in raw else None)
+        corridor, vertical = (self.corridor(raw, key, f"{where}.{key}", None)
+                              for key in ("corridor_m", "corridor_vertical_m"))
         return Waypoint(position, speed_m_s=speed, hold_s=hold, yaw_deg=yaw,
-                        acceptance_radius_m=radius)
+                        acceptance_radius_m=radius, corridor_m=corridor,
+                        corridor_vertical_m=vertical)
+
+    def corridor(self, raw: dict[str, Any], key: str, where: str,
+                 default: float | None) -> float | None:
+        if key not in raw:
+            return default
+        return check_corridor(self.source, self.number(raw[key], where), where)
+
+    def latlon(self, value: Any, where: str) -> list[float]:
+        if not isinstance(value, list) or len(value) != 2:
+            raise self.fail(where, f"expected [lat, lon] in degrees, got {value!r:.60}")
+        lat, lon = (self.number(v, where) for v in value)
+        if abs(lat) > 90 or abs(lon) > 180:
+            raise self.fail(where, f"latitude/longitude out of range: {lat}, {lon}")
+        return [lat, lon]
+
+    def shape(self, raw: Any, where: str, kind: str, index: int, allowed: set[str],
+              required: set[str], names: set[str]) -> tuple[dict[str, Any], bool, str]:
+        """A fence shape's mapping, its inclusion flag and label."""
+        keys = self.mapping(raw, where, allowed, required)
+        inclusion = keys["inclusion"]
+        if not isinstance(inclusion, bool):
+            raise self.fail(f"{where}.inclusion", f"must be true (stay inside) or false "
+                            f"(stay outside), got {inclusion!r}")
+        if "name" not in keys:
+            return keys, inclusion, f"fence {kind} {index}"
+        name = keys["name"]
+        if not isinstance(name, str) or not name.strip():
+            raise self.fail(f"{where}.name", f"must be a non-empty string, got {name!r}")
+        if name in names:
+            raise self.fail(f"{where}.name", f"'{name}' names another fence too")
+        names.add(name)
+        return keys, inclusion, f"fence {kind} '{name}'"
+
+    def fence(self, raw: Any, home: GeodeticPoint) -> tuple[list[MissionItem], Airspace]:
+        """FENCE items (the .plan reader's conversion) and the Airspace of ``fence:``."""
+        if raw is None:
+            return [], Airspace()
+        keys = self.mapping(raw, "fence", FENCE_KEYS)
+        names: set[str] = set()
+        polygons, polygon_labels = [], []
+        for index, entry in enumerate(self.entries(keys, "polygons")):
+            where = f"fence.polygons[{index}]"
+            shape, inclusion, label = self.shape(entry, where, "polygon", index,
+                                                 POLYGON_KEYS, {"points", "inclusion"}, names)
+            points = shape["points"]
+            if not isinstance(points, list):
+                raise self.fail(f"{where}.points", "expected a list of [lat, lon]")
+            if not points:
+                raise self.fail(label, str(polygon_problem(())))
+            polygons.append({"inclusion": inclusion, "version": 1, "polygon": [
+                self.latlon(p, f"{where}.points[{k}]") for k, p in enumerate(points)]})
+            polygon_labels.append(label)
+        circles, circle_labels = [], []
+        for index, entry in enumerate(self.entries(keys, "circles")):
+            where = f"fence.circles[{index}]"
+            shape, inclusion, label = self.shape(entry, where, "circle", index, CIRCLE_KEYS,
+                                                 {"center", "radius_m", "inclusion"}, names)
+            center = self.latlon(shape["center"], f"{where}.center")
+            radius = self.number(shape["radius_m"], f"{where}.radius_m")
+            circles.append({"circle": {"center": center, "radius": radius},
+                            "inclusion": inclusion, "version": 1})
+            circle_labels.append(label)
+        ceiling = (self.number(keys["max_alt_m"], "fence.max_alt_m")
+                   if "max_alt_m" in keys else None)
+        margin = (self.number(keys["margin_m"], "fence.margin_m") if "margin_m" in keys
+                  else DEFAULT_FENCE_MARGIN_M)
+        for label, circle in zip(circle_labels, circles):
+            # before the conversion, which would name the shape "geoFence circle N"
+            problem = radius_problem(circle["circle"]["radius"])
+            if problem:
+                raise self.fail(label, problem)
+        items = geofence_items(self.source, {"polygons": polygons, "circles": circles,
+                                             "version": 2})
+        airspace = airspace_from_fence(self.source, items, home,
+                                       polygon_labels=polygon_labels,
+                                       circle_labels=circle_labels, max_alt_m=ceiling,
+                                       margin_m=margin, max_alt_item="fence.max_alt_m",
+                                       margin_item="fence.margin_m")
+        return items, airspace
+
+    def entries(self, keys: dict[str, Any], name: str) -> list[Any]:
+        value = keys.get(name, [])
+        if not isinstance(value, list):
+            raise self.fail(f"fence.{name}", f"must be a list, got {type(value).__name__}")
+        return value
 
     def section(self, raw: Any, where: str, allowed: set[str], defaults: Any,
                 **checks: dict[str, Any]) -> dict[str, float]:
@@ -273,6 +392,12 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
     name = root.get("name", source.stem)
     if not isinstance(name, str) or not name.strip():
         raise r.fail("name", f"must be a non-empty string, got {name!r}")
+    corridor = r.corridor(root, "corridor_m", "corridor_m", DEFAULT_CORRIDOR_M)
+    vertical = r.corridor(root, "corridor_vertical_m", "corridor_vertical_m",
+                          DEFAULT_CORRIDOR_VERTICAL_M)
+    fence, airspace = r.fence(root.get("fence"), home)
     return Mission(home=home, waypoints=tuple(waypoints), limits=limits, weights=weights,
                    stream_rate_hz=rate, end_action=end, name=name, source_path=source,
-                   items=tuple(_items(waypoints, home, end)), autopilot=None)
+                   items=tuple(_items(waypoints, home, end)), autopilot=None,
+                   fence=tuple(fence), airspace=airspace, corridor_m=corridor,
+                   corridor_vertical_m=vertical)
