@@ -146,13 +146,14 @@ def polygon_problem(vertices_ne_m: Sequence[tuple[float, float]]) -> str | None:
     """What makes `vertices_ne_m` (V, 2) not a simple polygon, or None.
 
     Checked in this order: vertex count, finiteness, repeated consecutive vertices
-    (cyclically: a closing vertex equal to the first is one), zero area, edges that
-    cross, touch or fold back onto each other (within `SAME_VERTEX_M`).
+    (cyclically: a closing vertex equal to the first is one), zero area (all vertices on
+    one line), edges that fold back onto each other, cross or touch (within
+    `SAME_VERTEX_M`).
     """
     count = len(vertices_ne_m)
     if count < 3:
-        return (f"has {count} vertex{'es' * (count != 1)}; a polygon needs at least 3 "
-                "distinct vertices")
+        return (f"has {count} {'vertex' if count == 1 else 'vertices'}; a polygon needs at "
+                "least 3 distinct vertices")
     if count > MAX_POLYGON_VERTICES:
         return (f"has {count} vertices, more than {MAX_POLYGON_VERTICES} (no autopilot stores "
                 "that many)")
@@ -169,10 +170,14 @@ def polygon_problem(vertices_ne_m: Sequence[tuple[float, float]]) -> str | None:
                 if j == 0 else "")
         return (f"vertices {i} and {j} are the same point (within "
                 f"{SAME_VERTEX_M * 100:g} cm){hint}")
-    area = 0.5 * float(np.sum(points[:, 0] * following[:, 1] - following[:, 0] * points[:, 1]))
-    perimeter = float(edge_length.sum())
-    if 2.0 * abs(area) / perimeter < SAME_VERTEX_M:  # mean width under 1 cm
-        return f"has zero area ({abs(area):.3g} m²: its vertices lie on one line)"
+    # Zero area: every vertex within 1 cm of the line through vertex 0 and the vertex
+    # farthest from it. (The signed area would not do: a symmetric bow-tie's is zero.)
+    offsets = points - points[0]
+    far = offsets[int(np.argmax(np.hypot(*offsets.T)))]
+    off_line = np.abs(offsets[:, 0] * far[1] - offsets[:, 1] * far[0]) / math.hypot(*far)
+    if off_line.max() < SAME_VERTEX_M:
+        return (f"has zero area (its vertices lie on one line, within "
+                f"{SAME_VERTEX_M * 100:g} cm)")
     return _crossing_problem(points, following)
 
 
@@ -203,14 +208,20 @@ def _crossing_problem(start: npt.NDArray[np.float64],
         i = int(np.flatnonzero(folds)[0])
         return (f"self-intersecting: the boundary turns back on itself at vertex "
                 f"{(i + 1) % count} (edges {_edge(i, count)} and {_edge(i + 1, count)} overlap)")
+    low = np.minimum(start, end) - SAME_VERTEX_M  # (V, 2) edge bounding boxes, widened
+    high = np.maximum(start, end) + SAME_VERTEX_M
+    columns = np.arange(count)
     for first in range(0, count, _PAIR_BLOCK):
         rows = np.arange(first, min(first + _PAIR_BLOCK, count))
-        i, j = np.meshgrid(rows, np.arange(count), indexing="ij")
-        gap = (j - i) % count
-        keep = (j > i) & (gap != 1) & (gap != count - 1)  # each non-adjacent pair once
-        i, j = i[keep], j[keep]
+        gap = (columns[None, :] - rows[:, None]) % count
+        # only pairs whose boxes overlap can cross or touch
+        boxes_overlap = ((low[None, :, :] <= high[rows, None, :])
+                         & (low[rows, None, :] <= high[None, :, :])).all(axis=-1)
+        keep = (columns[None, :] > rows[:, None]) & (gap != 1) & (gap != count - 1) & boxes_overlap
+        i, j = np.nonzero(keep)  # each non-adjacent pair once
         if not i.size:
             continue
+        i = rows[i]
         a, b, c, d = start[i], end[i], start[j], end[j]
         o1, o2 = _orientation(c, d, a), _orientation(c, d, b)
         o3, o4 = _orientation(a, b, c), _orientation(a, b, d)
