@@ -37,13 +37,7 @@ def add_plan_fence(mission: Mission, fence_path: str | Path) -> Mission:
     from mavplan.mission.qgc_plan import read_plan_fence
 
     source = Path(fence_path)
-    try:
-        text = source.read_bytes().decode("utf-8-sig")
-    except OSError as exc:
-        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
-    plan = read_plan_fence(source, text)
+    plan = read_plan_fence(source, _read_text(source))
     where = mission.source_path or "the mission"
     if plan.fence and not mission.airspace.empty:
         raise InputError(source, f"{where} already has a geofence or ceiling: give the "
@@ -60,19 +54,24 @@ def add_plan_fence(mission: Mission, fence_path: str | Path) -> Mission:
     return replace(mission, **changes)
 
 
-def _read_mission(source: Path) -> Mission:
-    from mavplan.mission.qgc_plan import load_qgc_plan
-    from mavplan.mission.wpl import is_wpl, load_wpl
-    from mavplan.mission.yaml_format import load_yaml_mission
-
+def _read_text(source: Path) -> str:
+    """The file's text (UTF-8, a byte-order mark dropped). Raises InputError."""
     try:
         raw = source.read_bytes()
     except OSError as exc:
         raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
+
+
+def _read_mission(source: Path) -> Mission:
+    from mavplan.mission.qgc_plan import load_qgc_plan
+    from mavplan.mission.wpl import is_wpl, load_wpl
+    from mavplan.mission.yaml_format import load_yaml_mission
+
+    text = _read_text(source)
     if not text.strip():
         raise InputError(source, "empty file", item="file")
     suffix = source.suffix.lower()
