@@ -214,10 +214,10 @@ def _crossing_problem(start: npt.NDArray[np.float64],
     for first in range(0, count, _PAIR_BLOCK):
         rows = np.arange(first, min(first + _PAIR_BLOCK, count))
         gap = (columns[None, :] - rows[:, None]) % count
-        # only pairs whose boxes overlap can cross or touch
-        boxes_overlap = ((low[None, :, :] <= high[rows, None, :])
-                         & (low[rows, None, :] <= high[None, :, :])).all(axis=-1)
-        keep = (columns[None, :] > rows[:, None]) & (gap != 1) & (gap != count - 1) & boxes_overlap
+        keep = (columns[None, :] > rows[:, None]) & (gap != 1) & (gap != count - 1)
+        for axis in (0, 1):  # only pairs whose boxes overlap can cross or touch
+            keep &= low[None, :, axis] <= high[rows, None, axis]
+            keep &= low[rows, None, axis] <= high[None, :, axis]
         i, j = np.nonzero(keep)  # each non-adjacent pair once
         if not i.size:
             continue
