@@ -36,21 +36,33 @@ def _plausible(buf: bytes, start: int) -> bool:
 
 
 def _resync(buf: bytes, start: int, check_time: bool) -> int:
-    """First record start >= `start` whose byte 8 is a start marker (and time plausible); -1."""
+    """First record start >= `start` whose byte 8 is a start marker (and time plausible); -1.
+
+    Scans windows of doubling size with numpy, so one call costs O(distance to the answer)
+    (plus at most as much again) and a walk that resynchronises many times stays linear in
+    the buffer's size, whatever the bytes (a buffer of start markers is the worst case).
+    """
     n = len(buf)
-    pos = start + 8
-    while True:
-        a = buf.find(b"\xfe", pos)
-        b = buf.find(b"\xfd", pos)
-        if a < 0 and b < 0:
-            return -1
-        marker = b if a < 0 or (0 <= b < a) else a
-        candidate = marker - 8
-        if marker + 8 > n:
-            return -1
-        if not check_time or _plausible(buf, candidate):
-            return candidate
-        pos = marker + 1
+    view = np.frombuffer(buf, dtype=np.uint8)
+    lo = start + 8                      # first marker position that can count
+    window = 256
+    while lo + 8 <= n:
+        hi = min(n - 8, lo + window)    # markers at positions [lo, hi] (a record needs 8 more)
+        chunk = view[lo:hi + 1]
+        markers = np.flatnonzero((chunk == MAGIC_V1) | (chunk == MAGIC_V2)) + lo
+        if markers.size:
+            if not check_time:
+                return int(markers[0]) - 8
+            starts = markers - 8
+            stamps = np.zeros(starts.size, dtype=np.uint64)
+            for k in range(8):          # big-endian 8-byte timestamps, vectorised
+                stamps = (stamps << np.uint64(8)) | view[starts + k].astype(np.uint64)
+            good = np.flatnonzero((stamps >= EPOCH_MIN_US) & (stamps <= EPOCH_MAX_US))
+            if good.size:
+                return int(starts[good[0]])
+        lo = hi + 1
+        window *= 2
+    return -1
 
 
 def _record_end(buf: bytes, start: int) -> int:
