@@ -7,6 +7,7 @@ from __future__ import annotations
 import random
 
 import numpy as np
+import pytest
 
 from mavplan.tlog import Tlog
 from mavplan.tlog.synthetic import flight_packets
@@ -59,3 +60,52 @@ def test_alternating_markers_and_random_garbage_between_good_logs_are_counted() 
     assert np.isin(second, offsets).all()          # the second log is found record by record
     assert walk.resyncs > 0
     assert 0 < walk.garbage_bytes <= len(noise)
+
+
+# ---------------------------------------------------------------- replay gap policy
+from mavplan.tlog.replay import MAX_GAP_S, replay, replay_timeline  # noqa: E402
+
+YEAR_US = 365 * 86_400 * 1_000_000
+
+
+def _replay_simulated(tlog: Tlog, **kwargs: object) -> tuple[object, list[float]]:
+    """Replay on a simulated clock; returns the result and the planned sleeps."""
+    now = [0.0]
+    sleeps: list[float] = []
+
+    def sleep(s: float) -> None:
+        sleeps.append(s)
+        now[0] += s
+
+    result = replay(tlog, lambda _: None, clock=lambda: now[0], sleep=sleep, **kwargs)
+    return result, sleeps
+
+
+def test_a_record_31_years_ahead_is_one_compressed_gap_not_a_31_year_wait() -> None:
+    packets = flight_packets(2.0)[:200]
+    stamps = [t for t, _ in packets]
+    stamps[100] += 31 * YEAR_US
+    tlog = Tlog(tlog_bytes(zip(stamps, (p for _, p in packets))))
+    assert len(tlog) == 200
+    result, sleeps = _replay_simulated(tlog)
+    assert result.compressed_gaps == 1
+    assert result.out_of_order == 99      # everything after it is stamped before it
+    normal_s = (stamps[99] - stamps[0]) * 1e-6
+    assert result.log_span_s == pytest.approx(normal_s + MAX_GAP_S)
+    assert sum(sleeps) == pytest.approx(normal_s + MAX_GAP_S)
+
+
+def test_shuffled_timestamps_replay_within_the_log_time_range() -> None:
+    packets = flight_packets(20.0)
+    stamps = [t for t, _ in packets]
+    rng = random.Random(3)
+    rng.shuffle(stamps)
+    tlog = Tlog(tlog_bytes(zip(stamps, (p for _, p in packets))))
+    result, sleeps = _replay_simulated(tlog, speed=2.0)
+    assert result.sent == len(packets)
+    span_s = (max(stamps) - min(stamps)) * 1e-6
+    assert sum(sleeps) <= span_s / 2.0 + 1e-9
+    assert result.out_of_order > len(packets) // 2
+    timeline = replay_timeline(np.asarray(stamps))
+    assert (np.diff(timeline.schedule_s) >= 0).all()
+    assert (np.diff(timeline.schedule_s) <= MAX_GAP_S).all()

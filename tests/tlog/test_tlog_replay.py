@@ -113,7 +113,7 @@ def test_cli_replay_filters_type_and_source(listener: Listener, real_slice: Tlog
 
 def test_deadlines_do_not_drift_and_backward_jumps_add_no_wait() -> None:
     stamps = np.array([0, 100_000, 200_000, 150_000, 250_000, 1_250_000]) + 1_700_000_000_000_000
-    assert replay_schedule(stamps).tolist() == pytest.approx([0, 0.1, 0.2, 0.2, 0.3, 1.3])
+    assert replay_schedule(stamps).tolist() == pytest.approx([0, 0.1, 0.2, 0.2, 0.25, 1.25])
     packets = flight_packets(2.0)
     tlog = Tlog(tlog_bytes(packets))
     now = [100.0]
