@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from sitl.autopilot.defaults import DEFAULT_ENDPOINTS
 from sitl.autopilot.geo import parse_home
@@ -16,6 +17,43 @@ from sitl.autopilot.signing import SigningKeyError, load_key
 if TYPE_CHECKING:  # the server loads pymavlink: only when the simulator runs
     from sitl.autopilot.server import SitlConfig
 
+# Ranges of the numeric options (each value must also be finite): name -> (low, high).
+MAX_SPEED = 1000.0          # × real time (0 = as fast as possible)
+MAX_WIND_M_S = 50.0         # per NED component: a strong gale; the quadrotor cannot fly in more
+MAX_GUSTS_M_S = 100.0       # Dryden W20, upper end exclusive
+MAX_SEED = 2**32 - 1
+_NUMBER_TEXT = 40           # characters: any float64, not a 400-digit integer
+
+
+def finite(text: str, low: float, high: float, name: str = "", integer: bool = False) -> float:
+    """`text` as a finite float within [low, high] (a whole number if `integer`);
+    ValueError with a one-line reason starting with `name`."""
+    stripped = str(text).strip()
+    shown = str(text)[:_NUMBER_TEXT]
+    want = "a whole number" if integer else "a finite number"
+    prefix = f"{name} " if name else ""
+    try:
+        if len(stripped) > _NUMBER_TEXT or "_" in stripped:
+            raise ValueError
+        value = float(stripped)
+    except ValueError:
+        raise ValueError(f"{prefix}must be {want} within {low:g}..{high:g}, not {shown!r}") from None
+    if not (math.isfinite(value) and low <= value <= high) or (integer and value != int(value)):
+        raise ValueError(f"{prefix}must be {want} within {low:g}..{high:g}, not {shown!r}")
+    return value
+
+
+def _argument(low: float, high: float, name: str, integer: bool = False):
+    """An argparse `type` for `finite`; argparse names the option itself."""
+    def parse(text: str) -> float | int:
+        try:
+            value = finite(text, low, high, integer=integer)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+        return int(value) if integer else value
+    parse.__name__ = "integer" if integer else "number"
+    return parse
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options shared by `python -m sitl` and `mavplan sitl`."""
@@ -24,14 +62,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(repeatable; default {' and '.join(DEFAULT_ENDPOINTS)})")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="home position, degrees and metres AMSL (default PX4 SITL's Zurich home)")
-    parser.add_argument("--speed", type=float, default=1.0, metavar="K",
-                        help="run K times faster than real time (0 = as fast as possible)")
+    parser.add_argument("--speed", type=_argument(0.0, MAX_SPEED, "--speed"), default=1.0,
+                        metavar="K", help="run K times faster than real time (0 = as fast as "
+                                          f"possible), 0..{MAX_SPEED:g}")
     parser.add_argument("--wind", default=None, metavar="VN,VE[,VD]",
-                        help="steady wind: velocity of the air in m/s NED")
-    parser.add_argument("--gusts", type=float, default=0.0, metavar="W20",
-                        help="Dryden turbulence intensity W20 in m/s (7.7 light, 15.4 moderate)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of the turbulence")
-    parser.add_argument("--sysid", type=int, default=1, help="MAVLink system id (1..254)")
+                        help="steady wind: velocity of the air in m/s NED, each within "
+                             f"±{MAX_WIND_M_S:g}")
+    parser.add_argument("--gusts", type=_argument(0.0, MAX_GUSTS_M_S, "--gusts"), default=0.0,
+                        metavar="W20", help="Dryden turbulence intensity W20 in m/s (7.7 light, "
+                                            f"15.4 moderate), 0..{MAX_GUSTS_M_S:g}")
+    parser.add_argument("--seed", type=_argument(0, MAX_SEED, "--seed", integer=True), default=0,
+                        help=f"random seed of the turbulence, 0..{MAX_SEED}")
+    parser.add_argument("--sysid", type=_argument(1, 254, "--sysid", integer=True), default=1,
+                        help="MAVLink system id (1..254)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="set a PX4 parameter at start (repeatable), e.g. MIS_TAKEOFF_ALT=5")
     parser.add_argument("--signing-key", default=None, metavar="FILE",
@@ -51,18 +94,20 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
     if args.home:
         config.home = parse_home(args.home)
     if args.wind:
-        parts = [float(p) for p in args.wind.split(",")]
-        if len(parts) not in (2, 3):
+        texts = args.wind.split(",")
+        if len(texts) not in (2, 3):
             raise ValueError("--wind must be VN,VE or VN,VE,VD")
+        parts = [finite(t, -MAX_WIND_M_S, MAX_WIND_M_S, "--wind") for t in texts]
         config.wind_ned_m_s = (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
-    if not 0.0 <= args.gusts < 100.0:
-        raise ValueError("--gusts must be within 0..100 m/s")
-    config.gusts_m_s = args.gusts
+    config.gusts_m_s = finite(str(args.gusts), 0.0, MAX_GUSTS_M_S, "--gusts")
+    if config.gusts_m_s >= MAX_GUSTS_M_S:
+        raise ValueError(f"--gusts must be below {MAX_GUSTS_M_S:g} m/s")
+    finite(str(args.speed), 0.0, MAX_SPEED, "--speed")
     for item in args.param:
         name, sep, value = item.partition("=")
         if not sep:
-            raise ValueError(f"--param {item!r}: expected NAME=VALUE")
-        config.params[name.strip().upper()] = float(value)
+            raise ValueError(f"--param {item[:80]!r}: expected NAME=VALUE")
+        config.params[name.strip().upper()] = finite(value, -1e9, 1e9, f"--param {name[:40]}")
     ParamTable(config.params)  # raises KeyError for unknown names
     if args.signing_key:
         config.signing_key = load_key(args.signing_key)
@@ -101,7 +146,20 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """A usage error is one line, like every other refusal of the simulator."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"sitl: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sitl", description=__doc__)
+    parser = _OneLineParser(prog="python -m sitl", description=__doc__)
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:   # usage error: argparse has printed it; --help: exit 0
+        if not exit_.code:
+            raise
+        return exit_.code if isinstance(exit_.code, int) else 2
+    return run(args)

@@ -180,6 +180,9 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         if p[0] == 1.0:
             if ap.armed:
                 return ACCEPTED
+            if not state_finite(s):   # not even forced: a NaN state flies nowhere
+                ap.statustext(3, "Arming denied: simulator state not finite")
+                return DENIED
             why = _arm_refusal(ap) if not force else ""
             if why:
                 ap.statustext(4, f"Arming denied: {why}")
@@ -273,6 +276,13 @@ def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> i
         _later(ap, lambda: builder(ap))
         return ACCEPTED
     return UNSUPPORTED
+
+
+def state_finite(state: Any) -> bool:
+    """Whether every number of a VehicleState is finite (a diverged simulation is not)."""
+    vectors = (state.position_ned_m, state.velocity_ned_m_s, state.acceleration_ned_m_s2,
+               state.attitude_wxyz, state.body_rates_frd_rad_s)
+    return all(math.isfinite(v) for vector in vectors for v in vector)
 
 
 def _arm_refusal(ap: Autopilot) -> str:

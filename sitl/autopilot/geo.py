@@ -75,11 +75,11 @@ def parse_home(text: str) -> Home:
     """Parse "LAT,LON,ALT" (degrees, degrees, metres AMSL); raises ValueError with the reason."""
     parts = [p.strip() for p in text.split(",")]
     if len(parts) != 3:
-        raise ValueError(f"--home must be LAT,LON,ALT, got {text!r}")
+        raise ValueError(f"--home must be LAT,LON,ALT, got {text[:80]!r}")
     try:
         lat, lon, alt = (float(p) for p in parts)
     except ValueError:
-        raise ValueError(f"--home must be three numbers LAT,LON,ALT, got {text!r}") from None
+        raise ValueError(f"--home must be three numbers LAT,LON,ALT, got {text[:80]!r}") from None
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and -500.0 < alt < 10000.0):
-        raise ValueError(f"--home out of range: {text!r}")
+        raise ValueError(f"--home out of range: {text[:80]!r}")
     return Home(lat, lon, alt)

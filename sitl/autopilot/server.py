@@ -69,6 +69,8 @@ class Sitl:
             raise ValueError("--speed must be a finite number ≥ 0")
         if not 1 <= config.sysid <= 254:
             raise ValueError("--sysid must be within 1..254")
+        if not all(math.isfinite(v) for v in (*config.wind_ned_m_s, config.gusts_m_s)):
+            raise ValueError("--wind and --gusts must be finite")
         self.config = config
         endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
         params = ParamTable(config.params)

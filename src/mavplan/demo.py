@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mavplan.errors import InputError, LinkError
-from mavplan.fileio import write_atomic
+from mavplan.fileio import Output, check_outputs, write_outputs
 from mavplan.mission.model import GeodeticPoint
 
 DEMO_MISSION = "paper_three_sections.yaml"
@@ -134,7 +134,7 @@ def run_demo(out_dir: str | Path, *, speed: float = 5.0, mission_path: str | Pat
     from mavplan.link.mission_client import MissionClient
     from mavplan.link.session import Session
     from mavplan.mission import load_mission
-    from mavplan.plan import save_plan
+    from mavplan.plan import plan_to_json
 
     if not speed > 0:
         raise InputError(None, f"--speed must be > 0, got {speed:g}")
@@ -142,10 +142,18 @@ def run_demo(out_dir: str | Path, *, speed: float = 5.0, mission_path: str | Pat
     mission_file = Path(mission_path) if mission_path else default_mission_path()
     plan = compile_mission(load_mission(mission_file))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    plan_path = save_plan(plan, out / f"{plan.name}.mavplan.json")
+    plan_out = Output(out / f"{plan.name}.mavplan.json", "--out")
     tlog_path = out / f"{plan.name}-{stamp}.tlog"
+    summary_path = out / f"{plan.name}-{stamp}.summary.txt"
+    plot_path = out / f"{plan.name}-{stamp}.png"
+    results = [Output(summary_path, "--out"), Output(summary_path.with_suffix(".json"), "--out"),
+               Output(plot_path, "--out")]
+    # every output is checked before the first is written and before the simulator starts
+    check_outputs([plan_out, Output(tlog_path, "--out", new_only=True), *results],
+                  [mission_file], create_folders=True)
+    write_outputs([(plan_out, plan_to_json(plan))], [mission_file], create_folders=True)
+    plan_path = plan_out.path
     say(f"compiled {mission_file}: {plan.segment_count} segments, {plan.duration_s:.1f} s "
         f"-> {plan_path}")
     with start_sitl(speed=speed, home=plan.home, wind_ned_m_s=wind_ned_m_s,
@@ -158,11 +166,9 @@ def run_demo(out_dir: str | Path, *, speed: float = 5.0, mission_path: str | Pat
             say(f"uploaded and verified {len(items)} mission items")
             summary = fly_plan(session, plan, FlyOptions(mode=mode, tlog_path=tlog_path,
                                                          progress=progress, events=events))
-    summary_path = out / f"{plan.name}-{stamp}.summary.txt"
-    write_atomic(summary_path, "\n".join(summary.lines()) + "\n")
-    write_atomic(summary_path.with_suffix(".json"), summary.to_json() + "\n")
-    plot_path = out / f"{plan.name}-{stamp}.png"
-    write_atomic(plot_path, planned_vs_flown_png(plan, summary.track))
+    write_outputs(list(zip(results, ("\n".join(summary.lines()) + "\n", summary.to_json() + "\n",
+                                     planned_vs_flown_png(plan, summary.track)))),
+                  [mission_file, tlog_path])
     return DemoResult(summary, out, plan_path, tlog_path, plot_path, summary_path,
                       uploaded.item_count if uploaded else 0)
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mavplan.limits import MAX_POINTS, MAX_TOLERANCE_M, MIN_TOLERANCE_M
 from mavplan.mission.geodesy import ned_to_geodetic
 from mavplan.mission.model import EndAction, MissionItem
 from mavplan.trajectory.piecewise import PiecewiseQuintic
@@ -26,6 +27,10 @@ NAV_WAYPOINT, NAV_RETURN_TO_LAUNCH, NAV_LAND, NAV_TAKEOFF, DO_CHANGE_SPEED = 16,
 FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT_INT = 2, 6
 _SAMPLES_PER_SPAN = 16
 _MAX_DEPTH = 24
+
+
+class DensifyError(ValueError):
+    """The tolerance is out of range or needs more than `max_points` waypoints."""
 
 
 def chord_error_m(trajectory: PiecewiseQuintic, t0_s: float, t1_s: float,
@@ -44,13 +49,23 @@ def chord_error_m(trajectory: PiecewiseQuintic, t0_s: float, t1_s: float,
     return float(np.max(np.linalg.norm(points - nearest, axis=1)))
 
 
-def densify_times(trajectory: PiecewiseQuintic, tolerance_m: float) -> NDArray[np.float64]:
-    """`(M,)` increasing times, breakpoints included, whose chords stay within tolerance."""
-    if not tolerance_m > 0:
-        raise ValueError("tolerance must be positive")
+def densify_times(trajectory: PiecewiseQuintic, tolerance_m: float,
+                  max_points: int = MAX_POINTS) -> NDArray[np.float64]:
+    """`(M,)` increasing times, breakpoints included, whose chords stay within tolerance.
+
+    The work is bounded: each chord test either splits a span or keeps a point, so at most
+    2·max_points chord tests run before DensifyError is raised."""
+    if not MIN_TOLERANCE_M <= tolerance_m <= MAX_TOLERANCE_M:
+        raise DensifyError(f"tolerance must be within {MIN_TOLERANCE_M:g}..{MAX_TOLERANCE_M:g} m, "
+                           f"not {tolerance_m:g}")
     times: list[float] = [float(trajectory.breakpoints_s[0])]
+    if trajectory.breakpoints_s.shape[0] > max_points:
+        raise DensifyError(f"the trajectory alone has more than {max_points} breakpoints")
 
     def split(t0: float, t1: float, depth: int) -> None:
+        if len(times) > max_points:
+            raise DensifyError(f"tolerance {tolerance_m:g} m needs more than {max_points} "
+                               f"waypoints")
         if depth < _MAX_DEPTH and chord_error_m(trajectory, t0, t1) > tolerance_m:
             middle = 0.5 * (t0 + t1)
             split(t0, middle, depth + 1)

@@ -183,7 +183,7 @@ def test_compile_output_problems_are_refused_before_anything_is_written(missions
     mission = tmp_path / "m.waypoints"
     mission.write_bytes((missions_dir / "campus_loop.waypoints").read_bytes())
     before = ["m.waypoints"]
-    for argv, words in (([mission, "-o", mission], "overwrite the mission"),
+    for argv, words in (([mission, "-o", mission], "overwrite the input"),
                         ([mission, "-o", tmp_path / "no" / "p.json"], "does not exist"),
                         ([mission, "-o", tmp_path / "p.json", "--plot", tmp_path / "no" / "p.png"],
                          "does not exist"),

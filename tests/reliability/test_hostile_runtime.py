@@ -4,6 +4,7 @@ the exact counted outcome; none measures wall time (bench/attack_campaign.py doe
 
 from __future__ import annotations
 
+import math
 import random
 
 import numpy as np
@@ -109,3 +110,196 @@ def test_shuffled_timestamps_replay_within_the_log_time_range() -> None:
     timeline = replay_timeline(np.asarray(stamps))
     assert (np.diff(timeline.schedule_s) >= 0).all()
     assert (np.diff(timeline.schedule_s) <= MAX_GAP_S).all()
+
+
+# ---------------------------------------------------------------- simulator ranges, ARM refusal
+import time  # noqa: E402
+
+from sitl.cli import main as sitl_main  # noqa: E402
+
+from tests.sitl.sitl_ap_helpers import Gcs, running_sitl, wait_until  # noqa: E402
+
+
+@pytest.mark.parametrize("argv", [
+    ["--wind", "nan,0"], ["--wind", "1e308,0"], ["--wind", "0,0,inf"], ["--wind", "51,0"],
+    ["--speed", "nan"], ["--speed", "-1"], ["--speed", "1e308"], ["--gusts", "nan"],
+    ["--gusts", "100"], ["--home", "nan,8,400"], ["--home", "47,8,1e308"],
+    ["--sysid", "255"], ["--sysid", "1.5"], ["--seed", "9" * 400], ["--param", "MPC_XY_P=nan"],
+    ["--param", "MPC_XY_P=1e308"],
+])
+def test_sitl_refuses_out_of_range_options_before_starting(
+        argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    try:
+        status = sitl_main(argv + ["--mavlink", "udpin://127.0.0.1:0"])
+    except SystemExit as exit_:          # argparse
+        status = exit_.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2
+    assert "Traceback" not in "\n".join(err)
+    assert any(option in err[-1] for option in ("--wind", "--speed", "--gusts", "--home",
+                                                "--sysid", "--seed", "--param")), err
+
+
+def test_a_diverged_simulator_refuses_arm_even_forced() -> None:
+    # Built directly (the command line refuses this wind): drag of a 1e308 m/s wind makes
+    # every state number NaN within a few steps.
+    with running_sitl(wind_ned_m_s=(1e308, 0.0, 0.0), speed=0) as sitl:
+        def diverged() -> bool:
+            with sitl.lock:
+                return not all(map(math.isfinite, sitl.autopilot.state.position_ned_m))
+        wait_until(diverged, 5.0)
+        gcs = Gcs(sitl.ports[0])
+        for force in (0.0, 21196.0):
+            ack = gcs.command(400, 1.0, force)
+            assert ack is not None and ack.result == 2      # MAV_RESULT_DENIED
+        with sitl.lock:
+            assert not sitl.autopilot.armed
+            texts = [text for _, _, text in sitl.autopilot.statustexts]
+        assert texts.count("Arming denied: simulator state not finite") == 2
+
+
+# ---------------------------------------------------------------- outputs
+import io  # noqa: E402
+import os  # noqa: E402
+from contextlib import redirect_stderr, redirect_stdout  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from mavplan.cli.main import main  # noqa: E402
+from mavplan.errors import InputError  # noqa: E402
+from mavplan.fileio import Output, write_outputs  # noqa: E402
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        status = main([str(a) for a in argv])
+    return status, out.getvalue(), err.getvalue()
+
+
+def _listing(folder: Path) -> dict[str, bytes]:
+    return {p.name: (p.read_bytes() if p.is_file() and not p.is_fifo() else b"<special>")
+            for p in sorted(folder.iterdir())}
+
+
+@pytest.fixture()
+def mission(tmp_path: Path) -> Path:
+    path = tmp_path / "m.yaml"
+    path.write_bytes((MISSIONS / "paper_three_sections.yaml").read_bytes())
+    return path
+
+
+def _refused(argv: list[str], folder: Path, named: str) -> str:
+    before = _listing(folder)
+    status, out, err = run_cli(argv)
+    lines = err.strip().splitlines()
+    assert status == 2, err
+    assert len(lines) == 1 and lines[0].startswith("mavplan: error: ") and "Traceback" not in err
+    assert named in lines[0], lines[0]
+    assert out == ""
+    assert _listing(folder) == before, "a refused command changed the folder"
+    return lines[0]
+
+
+def test_compile_plot_that_cannot_be_written_leaves_no_plan(mission: Path, tmp_path: Path) -> None:
+    line = _refused(["compile", mission, "-o", tmp_path / "ok.json", "--plot", "/proc/x.png"],
+                    tmp_path, "/proc/x.png")
+    assert "--plot" in line
+    assert not (tmp_path / "ok.json").exists()
+
+
+def test_compile_output_and_plot_on_the_same_file_is_refused(mission: Path, tmp_path: Path) -> None:
+    line = _refused(["compile", mission, "-o", tmp_path / "x", "--plot", tmp_path / "x"],
+                    tmp_path, str(tmp_path / "x"))
+    assert "is also the output of -o" in line
+
+
+def test_an_existing_plan_is_never_replaced_by_its_own_plot(mission: Path, tmp_path: Path) -> None:
+    plan = tmp_path / "p.json"
+    assert run_cli(["compile", mission, "-o", plan, "-q"])[0] == 0
+    link = tmp_path / "alias.png"
+    os.link(plan, link)                               # a hard link: another name, same file
+    _refused(["compile", mission, "-o", plan, "--plot", link], tmp_path, "alias.png")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "link-to-device", "directory"])
+def test_outputs_that_are_not_regular_files_are_never_replaced(mission: Path, tmp_path: Path,
+                                                                kind: str) -> None:
+    target = tmp_path / "target"
+    if kind == "fifo":
+        os.mkfifo(target)
+    elif kind == "device":
+        target = Path("/dev/null")
+    elif kind == "link-to-device":
+        os.symlink("/dev/null", target)
+    else:
+        target.mkdir()
+    line = _refused(["compile", mission, "-o", target], tmp_path, str(target))
+    assert "only regular files are replaced" in line or "is a directory" in line
+    if kind == "fifo":
+        assert target.is_fifo()
+    if kind in ("device", "link-to-device"):
+        assert Path("/dev/null").is_char_device()
+
+
+def test_export_onto_its_own_plan_is_refused(mission: Path, tmp_path: Path) -> None:
+    plan = tmp_path / "p.json"
+    assert run_cli(["compile", mission, "-o", plan, "-q"])[0] == 0
+    line = _refused(["export", plan, "--csv", plan], tmp_path, str(plan))
+    assert "would overwrite the input" in line
+    link = tmp_path / "plan-link.csv"
+    os.symlink(plan, link)
+    _refused(["export", plan, "--csv", link], tmp_path, "plan-link.csv")
+
+
+def test_report_never_writes_over_its_tlog_or_plan(tmp_path: Path) -> None:
+    tlog = tmp_path / "summary.md"                    # a tlog named like a report file
+    tlog.write_bytes(tlog_bytes(flight_packets(2.0)))
+    _refused(["report", tlog, "-o", tmp_path, "--no-plots"], tmp_path, "summary.md")
+
+
+def test_report_folder_that_is_a_file_is_refused_before_reading(tmp_path: Path) -> None:
+    tlog = tmp_path / "f.tlog"
+    tlog.write_bytes(tlog_bytes(flight_packets(2.0)))
+    blocker = tmp_path / "out"
+    blocker.write_text("not a folder")
+    _refused(["report", tlog, "-o", blocker, "--no-plots"], tmp_path, "out")
+
+
+def test_fly_and_refly_tlogs_are_checked_before_anything(mission: Path, tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "pipe.tlog")
+    _refused(["fly", mission, "--tlog", tmp_path / "pipe.tlog", "--connect-timeout", "0.1"],
+             tmp_path, "pipe.tlog")
+    _refused(["fly", mission, "--tlog", mission], tmp_path, str(mission))
+    tlog = tmp_path / "f.tlog"
+    tlog.write_bytes(tlog_bytes(flight_packets(2.0)))
+    _refused(["replay", tlog, "--to", "udpout://127.0.0.1:9", "--setpoints", "--record", tlog],
+             tmp_path, "f.tlog")
+
+
+def test_download_output_is_checked_before_connecting(tmp_path: Path) -> None:
+    _refused(["download", tmp_path / "none" / "m.plan", "--timeout", "0.1"], tmp_path, "none")
+    (tmp_path / "d.plan").mkdir()
+    _refused(["download", tmp_path / "d.plan", "--timeout", "0.1"], tmp_path, "d.plan")
+
+
+def test_write_outputs_is_all_or_nothing_and_leaves_no_temporary_file(tmp_path: Path) -> None:
+    good, bad = tmp_path / "a.txt", tmp_path / "sub"
+    bad.mkdir()
+    bad.chmod(0o500)
+    try:
+        if os.access(bad, os.W_OK):               # root: make the write fail another way
+            bad.chmod(0o700)
+            bad_file = Path("/proc/self/attr/x")
+        else:
+            bad_file = bad / "b.txt"
+        with pytest.raises(InputError):
+            write_outputs([(Output(good, "-o"), "a"), (Output(bad_file, "--b"), "b")])
+    finally:
+        bad.chmod(0o700)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sub"]
+    assert list(bad.iterdir()) == []
+    write_outputs([(Output(good, "-o"), "a"), (Output(bad / "b.txt", "--b"), "b")])
+    assert good.read_text() == "a" and (bad / "b.txt").read_text() == "b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "sub"]

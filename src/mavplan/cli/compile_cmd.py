@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mavplan.errors import InputError
-
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -29,39 +27,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def check_output_path(path: Path, option: str) -> None:
-    """InputError unless `path` can be created: its folder exists and it is not a folder."""
-    if path.is_dir():
-        raise InputError(path, "is a directory", item=option)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(path, f"folder {parent} does not exist", item=option)
-
-
 def run(args: argparse.Namespace) -> int:
     from mavplan.compiler import compile_mission, plan_report
-    from mavplan.fileio import write_atomic
+    from mavplan.fileio import Output, check_outputs, write_outputs
     from mavplan.mission.loader import load_mission
     from mavplan.plan import plan_to_json
 
-    check_output_path(args.output, "-o")
+    outputs = [Output(args.output, "-o")]
     if args.plot is not None:
-        check_output_path(args.plot, "--plot")
-    if args.output.resolve() == args.mission.resolve():
-        raise InputError(args.output, "would overwrite the mission file", item="-o")
+        outputs.append(Output(args.plot, "--plot"))
+    check_outputs(outputs, [args.mission])   # before the work, so a typo costs nothing
     plan = compile_mission(load_mission(args.mission))
-    text = plan_to_json(plan)
-    png = None
+    files: list[tuple[Output, bytes | str]] = [(outputs[0], plan_to_json(plan))]
     if args.plot is not None:
         from mavplan.report.plan_plot import plan_figure_png
-        png = plan_figure_png(plan)
-    # Everything is computed before anything is written.
-    for path, data, option in ((args.output, text, "-o"), (args.plot, png, "--plot")):
-        if path is not None and data is not None:
-            try:
-                write_atomic(path, data)
-            except OSError as error:
-                raise InputError(path, f"cannot write: {error.strerror or error}", item=option) from None
+        files.append((outputs[1], plan_figure_png(plan)))
+    write_outputs(files, [args.mission])     # all or nothing
     if not args.quiet:
         print(plan_report(plan))
         print(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))

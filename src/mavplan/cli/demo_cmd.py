@@ -6,17 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from mavplan.errors import InputError
+from mavplan.cli.numbers import Number, NumberList
 
-
-def _wind(text: str) -> tuple[float, float, float]:
-    try:
-        parts = [float(p) for p in text.split(",")]
-    except ValueError:
-        parts = []
-    if len(parts) not in (2, 3):
-        raise argparse.ArgumentTypeError("expected VN,VE or VN,VE,VD in m/s")
-    return (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+# The simulator's own ranges (sitl/cli.py), checked here before it is started.
+SPEED = Number(0, 1000, low_open=True, unit="x")
+WIND_COMPONENT_M_S = Number(-50, 50, unit="m/s")
+WIND = NumberList(("VN", "VE", "VD"), (WIND_COMPONENT_M_S,) * 3, defaults=(0.0,))
+GUSTS_M_S = Number(0, 100, high_open=True, unit="m/s")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -26,18 +22,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "missions/paper_three_sections.yaml, upload it, fly it by streaming "
                     "setpoints, record the tlog, and write the summary and a plot of the "
                     "planned against the flown path. The simulator is stopped at the end.")
-    parser.add_argument("--speed", type=float, default=5.0, metavar="K",
-                        help="simulator speed: K times faster than real time (default 5)")
+    parser.add_argument("--speed", type=SPEED, default=5.0, metavar="K",
+                        help=f"simulator speed: K times faster than real time, {SPEED.text} "
+                             "(default 5)")
     parser.add_argument("--out", type=Path, default=Path("demo-output"), metavar="DIR",
                         help="output folder (default ./demo-output)")
     parser.add_argument("--mission", type=Path, default=None, metavar="FILE",
                         help="another mission file to fly instead of the paper's")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="setpoint mode (see `mavplan fly`)")
-    parser.add_argument("--wind", type=_wind, default=None, metavar="VN,VE[,VD]",
-                        help="steady wind in the simulator, m/s NED")
-    parser.add_argument("--gusts", type=float, default=0.0, metavar="W20",
-                        help="Dryden turbulence intensity in the simulator, m/s")
+    parser.add_argument("--wind", type=WIND, default=None, metavar="VN,VE[,VD]",
+                        help=f"steady wind in the simulator, m/s NED, each in "
+                             f"{WIND_COMPONENT_M_S.text}")
+    parser.add_argument("--gusts", type=GUSTS_M_S, default=0.0, metavar="W20",
+                        help=f"Dryden turbulence intensity in the simulator, {GUSTS_M_S.text}")
     parser.add_argument("--quiet", action="store_true", help="no live progress line")
     parser.set_defaults(func=run)
 
@@ -46,8 +44,6 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.cli.fly_cmd import ProgressPrinter
     from mavplan.demo import format_figures, run_demo
 
-    if not args.speed > 0:
-        raise InputError(None, f"--speed must be > 0, got {args.speed:g}")
     printer = ProgressPrinter(sys.stderr, args.quiet)
     try:
         result = run_demo(args.out, speed=args.speed, mission_path=args.mission, mode=args.mode,

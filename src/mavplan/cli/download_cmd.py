@@ -25,8 +25,10 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.errors import InputError
     from mavplan.link.options import connect, session_from_args
     from mavplan.link.transfer import describe_vehicle, download_to_file
+    from mavplan.fileio import Output, check_outputs
     if args.output.suffix.lower() not in (".waypoints", ".txt", ".plan"):
         raise InputError(args.output, "output must end in .waypoints, .txt or .plan")
+    check_outputs([Output(args.output, "OUT")], [args.signing_key])   # before connecting
     session_from_args(args)
     with connect(args) as session:
         print(f"downloading from {describe_vehicle(session)}", file=sys.stderr)

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import argparse
 import io
-import math
 from pathlib import Path
 
+from mavplan.cli.numbers import Number
 from mavplan.errors import InputError
 
 CSV_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az,yaw"
 MAX_ROWS = 10_000_000   # ~2 GB of CSV
+RATE_HZ = Number(0, 10_000, low_open=True, unit="Hz")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,8 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("plan", metavar="PLAN", type=Path, help="plan file (from mavplan compile)")
     parser.add_argument("--csv", metavar="FILE", type=Path, required=True, help="CSV file to write")
-    parser.add_argument("--rate", metavar="HZ", type=float, default=None,
-                        help="sample rate in Hz (default: the plan's stream rate)")
+    parser.add_argument("--rate", metavar="HZ", type=RATE_HZ, default=None,
+                        help=f"sample rate in Hz, {RATE_HZ.text} (default: the plan's stream "
+                             "rate)")
     parser.set_defaults(func=run)
 
 
@@ -43,23 +45,18 @@ def plan_csv(plan, rate_hz: float | None = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.cli.compile_cmd import check_output_path
-    from mavplan.fileio import write_atomic
+    from mavplan.fileio import Output, check_outputs, write_outputs
     from mavplan.plan import load_plan
 
-    if args.rate is not None and not (math.isfinite(args.rate) and 0 < args.rate <= 10_000):
-        raise InputError(None, f"must be a rate in Hz in (0, 10000], not {args.rate:g}", item="--rate")
-    check_output_path(args.csv, "--csv")
+    output = Output(args.csv, "--csv")
+    check_outputs([output], [args.plan])
     plan = load_plan(args.plan)
     rows = plan.duration_s * (args.rate or plan.stream_rate_hz)
     if rows > MAX_ROWS:   # memory and time grow with it: refuse rather than hang
         raise InputError(args.plan, f"{rows:.3g} setpoints at {args.rate or plan.stream_rate_hz:g} Hz "
                                     f"exceed {MAX_ROWS:,} rows: lower --rate", item="--rate")
     text = plan_csv(plan, args.rate)
-    try:
-        write_atomic(args.csv, text)
-    except OSError as error:
-        raise InputError(args.csv, f"cannot write: {error.strerror or error}", item="--csv") from None
+    write_outputs([(output, text)], [args.plan])
     rows = text.count("\n") - 1
     print(f"wrote {args.csv} ({rows} setpoints at {args.rate or plan.stream_rate_hz:g} Hz, "
           f"{plan.duration_s:.2f} s)")

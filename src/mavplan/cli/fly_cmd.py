@@ -8,9 +8,13 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from mavplan.cli.numbers import Number
 from mavplan.errors import InputError
 
 MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
+LINK_TIMEOUT_S = Number(0, 600, low_open=True, unit="s")
+CONNECT_TIMEOUT_S = Number(0, 3600, low_open=True, unit="s")
+REPLAN_THRESHOLD_M = Number(0, 1000, low_open=True, unit="m")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,19 +35,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="tlog to record (default flight-YYYYMMDD-HHMMSS.tlog here)")
     parser.add_argument("--force", action="store_true",
                         help="fly even if the vehicle is unhealthy, away from home or busy")
-    parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+    parser.add_argument("--link-timeout", type=LINK_TIMEOUT_S, default=3.0, metavar="S",
                         help="seconds, from when the vehicle fell silent, to wait for it to "
                              "be heard again before reporting the link lost; also the longest "
                              "silence tolerated in take-off and streaming (3). Streaming stops "
                              "for good after the vehicle's own setpoint timeout (PX4 "
-                             "COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) when that is shorter")
+                             "COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) when that is shorter; "
+                             f"{LINK_TIMEOUT_S.text}")
     parser.add_argument("--no-lead", action="store_true",
                         help="compute setpoints for the vehicle's time now, not ahead by the "
                              "link delay measured with TIMESYNC")
-    parser.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                        help="seconds to wait for the vehicle (10)")
-    parser.add_argument("--replan-threshold", type=float, default=0.5, metavar="M",
-                        help="guidance mode: deviation that triggers a re-plan (0.5 m)")
+    parser.add_argument("--connect-timeout", type=CONNECT_TIMEOUT_S, default=10.0, metavar="S",
+                        help=f"seconds to wait for the vehicle, {CONNECT_TIMEOUT_S.text} (10)")
+    parser.add_argument("--replan-threshold", type=REPLAN_THRESHOLD_M, default=0.5, metavar="M",
+                        help="guidance mode: deviation that triggers a re-plan, "
+                             f"{REPLAN_THRESHOLD_M.text} (0.5 m)")
     parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (64 hex characters)")
     parser.add_argument("--quiet", action="store_true", help="no live progress line")
@@ -106,13 +112,12 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.session import Session
     from mavplan.link.signing import load_signing_key
 
+    from mavplan.fileio import Output, check_outputs
+
+    tlog = args.tlog or default_tlog_path()
+    check_outputs([Output(tlog, "--tlog", new_only=True)], [args.plan, args.signing_key])
     plan = load_flyable(args.plan)
     key = load_signing_key(args.signing_key)
-    if not args.link_timeout > 0:
-        raise InputError(None, f"--link-timeout must be > 0, got {args.link_timeout}")
-    tlog = args.tlog or default_tlog_path()
-    if tlog.exists():
-        raise InputError(tlog, "already exists (a tlog is never overwritten)")
     printer = ProgressPrinter(sys.stderr, args.quiet)
     options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
                          connect_timeout_s=args.connect_timeout,

@@ -6,6 +6,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from mavplan import __version__
 from mavplan.errors import MavplanError
@@ -25,8 +26,18 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with a usage error as one line, exit 2, in the style of every other error:
+    `mavplan: error: --rate: must be a number in (0, 10000] Hz, not 'nan' (see mavplan
+    export --help)`; `--help` still shows the usage."""
+
+    def error(self, message: str) -> NoReturn:
+        text = " ".join(message.removeprefix("argument ").split())
+        self.exit(2, f"mavplan: error: {text} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="mavplan",
         description=(
             "MAVLink ground-station mission planner: compile waypoint missions "
@@ -36,23 +47,48 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"mavplan {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                       parser_class=OneLineParser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
     return parser
 
 
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split()) or "(no message)"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command. Exit status: 0 success; 2 bad input or usage (InputError,
+    InfeasibleError, argparse); 1 an operational failure (LinkError, an OS error, anything
+    unexpected); 130 Ctrl-C. Every failure is one line on stderr, never a traceback."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_:   # a usage error, already printed as one line
+        if not exit_.code:
+            raise                 # --help, --version: the usual exit 0
+        return exit_.code if isinstance(exit_.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except MavplanError as error:
-        print(f"mavplan: error: {error}", file=sys.stderr)
+        print(f"mavplan: error: {_one_line(str(error))}", file=sys.stderr)
         return error.exit_status
     except KeyboardInterrupt:
         print("mavplan: interrupted", file=sys.stderr)
         return 130
+    except OSError as error:   # a socket, a disk: the machine's state, not the user's input
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"mavplan: error: {where}{_one_line(error.strerror or str(error))}",
+              file=sys.stderr)
+        return 1
+    except MemoryError:
+        print("mavplan: error: out of memory", file=sys.stderr)
+        return 1
+    except Exception as error:  # noqa: BLE001 (the boundary: a bug is still one line)
+        print(f"mavplan: error: internal error ({type(error).__name__}: "
+              f"{_one_line(str(error))[:300]})", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

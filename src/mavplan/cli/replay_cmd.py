@@ -8,11 +8,17 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from mavplan.cli.numbers import Number
 from mavplan.errors import InputError
+from mavplan.limits import MAX_GAP_S as DEFAULT_GAP_S
 from mavplan.link.endpoints import parse_endpoint
 
 if TYPE_CHECKING:  # the tlog reader loads pymavlink: only when the command runs
     from mavplan.tlog.reader import Tlog
+
+SPEED = Number(0, 10_000, low_open=True, unit="x")
+SYSID = Number(1, 255, integer=True)
+GAP_S = Number(0, 86_400, unit="s")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -25,13 +31,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--to", required=True, metavar="URL",
                         help="endpoint: udpout://HOST:PORT (e.g. QGC on 14550), tcpout://HOST:PORT,"
                              " or udpin://HOST:PORT (waits for a peer to send first)")
-    parser.add_argument("--speed", type=float, default=1.0, metavar="K",
-                        help="time compression: 2 plays twice as fast (default 1)")
+    parser.add_argument("--speed", type=SPEED, default=1.0, metavar="K",
+                        help=f"time compression: 2 plays twice as fast, {SPEED.text} (default 1)")
+    parser.add_argument("--max-gap", type=GAP_S, default=DEFAULT_GAP_S, metavar="S",
+                        help="a forward jump of the log's clock longer than S log seconds is "
+                             "replayed as S; packets stamped before an earlier one go out "
+                             f"without waiting (both counted); {GAP_S.text} "
+                             f"(default {DEFAULT_GAP_S:g})")
     parser.add_argument("--type", dest="types", action="append", metavar="NAME",
                         help="only this message type (repeatable), e.g. --type HEARTBEAT")
-    parser.add_argument("--sysid", type=int, metavar="N",
-                        help="only packets from system N (with --setpoints: the vehicle whose "
-                             "recorded setpoints to re-fly)")
+    parser.add_argument("--sysid", type=SYSID, metavar="N",
+                        help=f"only packets from system N, {SYSID.text} (with --setpoints: the "
+                             "vehicle whose recorded setpoints to re-fly)")
     parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect for CRCs")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     refly = parser.add_argument_group(
@@ -55,12 +66,12 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
     from mavplan.link.session import Session
     from mavplan.tlog.refly import recorded_plan
 
+    from mavplan.fileio import Output, check_outputs
     if args.speed != 1.0 or args.types:
         raise InputError(None, "--setpoints re-flies on the vehicle's clock: no --speed/--type")
     plan = recorded_plan(tlog, args.sysid)
     record = args.record or Path(time.strftime("refly-%Y%m%d-%H%M%S.tlog"))
-    if record.exists():
-        raise InputError(record, "already exists (a tlog is never overwritten)")
+    check_outputs([Output(record, "--record", new_only=True)], [args.tlog])
     parse_endpoint(args.to)
     shown = [0.0]
 
@@ -79,18 +90,23 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavplan.fileio import Output, check_outputs
     from mavplan.tlog.reader import Tlog
     from mavplan.tlog.replay import progress_bar, replay_to
 
-    if not args.speed > 0:
-        raise InputError(None, f"--speed must be > 0, got {args.speed}")
+    if args.setpoints and args.record is not None:
+        check_outputs([Output(args.record, "--record", new_only=True)], [args.tlog])
     tlog = Tlog.open(args.tlog, args.dialect)
     if args.setpoints:
         return _refly(args, tlog)
     url = parse_endpoint(args.to).url
     progress = None if args.quiet else progress_bar(sys.stderr)
     result = replay_to(tlog, args.to, speed=args.speed, types=args.types, sysid=args.sysid,
-                       progress=progress)
+                       progress=progress, max_gap_s=args.max_gap)
+    gaps = (f"; {result.compressed_gaps} gap(s) over {args.max_gap:g} s compressed"
+            if result.compressed_gaps else "")
+    order = (f"; {result.out_of_order} packet(s) out of time order sent at once"
+             if result.out_of_order else "")
     print(f"replayed {result.sent} packets ({result.log_span_s:.1f} s of log) in "
-          f"{result.wall_s:.1f} s to {url}", file=sys.stderr)
+          f"{result.wall_s:.1f} s to {url}{gaps}{order}", file=sys.stderr)
     return 0

@@ -6,7 +6,10 @@ import argparse
 import sys
 from typing import TextIO
 
-from mavplan.errors import InputError
+from mavplan.cli.numbers import Number
+from mavplan.limits import MAX_POINTS, MAX_TOLERANCE_M, MIN_TOLERANCE_M
+
+TOLERANCE_M = Number(MIN_TOLERANCE_M, MAX_TOLERANCE_M, unit="m")
 
 
 class ProgressBar:
@@ -47,9 +50,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="what to upload (default all: whatever the file contains)")
     parser.add_argument("--densify", action="store_true",
                         help="upload NAV_WAYPOINTs along the trajectory instead of the items")
-    parser.add_argument("--tolerance", type=float, default=0.5, metavar="M",
+    parser.add_argument("--tolerance", type=TOLERANCE_M, default=0.5, metavar="M",
                         help="--densify: largest distance between trajectory and the straight "
-                             "legs (0.5 m)")
+                             f"legs, {TOLERANCE_M.text} (0.5 m); at most "
+                             f"{MAX_POINTS:,} waypoints")
     parser.add_argument("--no-verify", action="store_true",
                         help="skip the download-and-compare after the upload")
     add_link_arguments(parser)
@@ -61,8 +65,6 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.options import connect, session_from_args
     from mavplan.link.transfer import (describe_vehicle, items_for_upload, load_source,
                                        mission_types, upload_source)
-    if args.densify and not args.tolerance > 0:
-        raise InputError("--tolerance", "must be positive")
     source = load_source(args.source)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from mavplan.cli.numbers import Number
 from mavplan.errors import InputError, MavplanError
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
 from mavplan.link.signing import SIGNING_KEY_ENV, load_signing_key
@@ -25,11 +26,8 @@ if TYPE_CHECKING:  # the session (and pymavlink) load when a command connects, n
 TYPE_CHOICES = ("mission", "fence", "rally", "all")
 
 
-def _id(text: str) -> int:
-    value = int(text)
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"{text} is not a MAVLink id (1-255)")
-    return value
+MAVLINK_ID = Number(1, 255, integer=True)
+TIMEOUT_S = Number(0, 3600, low_open=True, unit="s")
 
 
 def add_link_arguments(parser: argparse.ArgumentParser, *, timeout_s: float = 10.0) -> None:
@@ -38,15 +36,17 @@ def add_link_arguments(parser: argparse.ArgumentParser, *, timeout_s: float = 10
                        help=f"vehicle endpoint: udpin://HOST:PORT, udpout://HOST:PORT, "
                             f"tcpout://HOST:PORT or serial:///dev/ttyX:BAUD "
                             f"(default {DEFAULT_ENDPOINT})")
-    group.add_argument("--sysid", type=_id, default=255, metavar="N",
-                       help="our MAVLink system id (255)")
-    group.add_argument("--compid", type=_id, default=190, metavar="N",
-                       help="our MAVLink component id (190, MAV_COMP_ID_MISSIONPLANNER)")
-    group.add_argument("--target-system", type=_id, default=None, metavar="N",
-                       help="only talk to the vehicle with this system id (default: the first "
-                            "autopilot heard)")
-    group.add_argument("--timeout", type=float, default=timeout_s, metavar="S",
-                       help=f"seconds to wait for the vehicle's heartbeat ({timeout_s:g})")
+    group.add_argument("--sysid", type=MAVLINK_ID, default=255, metavar="N",
+                       help=f"our MAVLink system id, {MAVLINK_ID.text} (255)")
+    group.add_argument("--compid", type=MAVLINK_ID, default=190, metavar="N",
+                       help=f"our MAVLink component id, {MAVLINK_ID.text} (190, "
+                            "MAV_COMP_ID_MISSIONPLANNER)")
+    group.add_argument("--target-system", type=MAVLINK_ID, default=None, metavar="N",
+                       help=f"only talk to the vehicle with this system id, {MAVLINK_ID.text} "
+                            "(default: the first autopilot heard)")
+    group.add_argument("--timeout", type=TIMEOUT_S, default=timeout_s, metavar="S",
+                       help=f"seconds to wait for the vehicle's heartbeat, {TIMEOUT_S.text} "
+                            f"({timeout_s:g})")
     group.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                        help=f"sign with this MAVLink 2 key (64 hex characters; default "
                             f"${SIGNING_KEY_ENV} if set)")
@@ -58,8 +58,8 @@ def session_from_args(args: argparse.Namespace, raw_hook: RawHook | None = None)
 
     endpoint = parse_endpoint(args.connect)
     key = load_signing_key(getattr(args, "signing_key", None))
-    if args.timeout <= 0:
-        raise InputError("--timeout", "must be positive")
+    if not TIMEOUT_S.contains(args.timeout):
+        raise InputError(None, f"must be in {TIMEOUT_S.text}", item="--timeout")
     return Session(endpoint, system_id=args.sysid, component_id=args.compid,
                    target_system=args.target_system, signing_key=key, raw_hook=raw_hook)
 

@@ -51,12 +51,15 @@ def items_for_upload(source: Any, mission_type: int,
         return list(source.rally)
     if densify_tolerance_m is None:
         return list(source.items)
-    from mavplan.densify import densified_mission_items
+    from mavplan.densify import DensifyError, densified_mission_items
     plan = source
     if not hasattr(source, "trajectory"):
         from mavplan.compiler import compile_mission
         plan = compile_mission(source)
-    return densified_mission_items(plan, densify_tolerance_m)
+    try:
+        return densified_mission_items(plan, densify_tolerance_m)
+    except DensifyError as error:
+        raise InputError(None, str(error), item="--tolerance") from None
 
 
 def upload_source(session: Session, source: Any, *, types: Iterable[int] = (0, 1, 2),

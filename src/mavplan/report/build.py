@@ -7,8 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from mavplan.errors import InputError
-from mavplan.fileio import write_atomic
+from mavplan.fileio import Output, check_outputs, write_outputs
 from mavplan.report import plots
 from mavplan.report.flight import extract_flight
 from mavplan.report.markdown import render_markdown
@@ -37,8 +36,14 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
                  plots_wanted: bool = True) -> dict[str, Any]:
     """Analyse a tlog and write the report into `out_dir`; returns the JSON-ready summary.
 
-    Bad input (unreadable tlog or plan) raises InputError before anything is written.
+    Bad input (unreadable tlog or plan, an output folder or file that may not be written,
+    an output that is an input) raises InputError before anything is written; the files are
+    written all or none (`mavplan.fileio.write_outputs`).
     """
+    out = Path(out_dir) if out_dir is not None else default_output_dir(tlog_path)
+    inputs = [tlog_path, plan_path]
+    check_outputs([Output(out / name, "-o") for name in ("summary.md", "summary.json")],
+                  inputs, create_folders=True)
     tlog = Tlog.open(tlog_path, dialect)
     plan = None
     if plan_path is not None:
@@ -59,18 +64,13 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
         images["track"] = plots.track_plot(flight)
         images["altitude_speed"] = plots.altitude_speed_plot(flight)
         images["modes"] = plots.mode_timeline_plot(flight)
-    out = Path(out_dir) if out_dir is not None else default_output_dir(tlog_path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise InputError(out, f"cannot create report folder: {error.strerror or error}") from None
-    report["files"] = {}
-    for key, png in images.items():
-        write_atomic(out / f"{key}.png", png)
-        report["files"][key] = f"{key}.png"
+    report["files"] = {key: f"{key}.png" for key in images}
     report["files"]["markdown"] = "summary.md"
     report["files"]["json"] = "summary.json"
     report = _finite(report)
-    write_atomic(out / "summary.md", render_markdown(report))
-    write_atomic(out / "summary.json", json.dumps(report, indent=2) + "\n")
+    files: list[tuple[Output, bytes | str]] = [
+        (Output(out / f"{key}.png", "-o"), png) for key, png in images.items()]
+    files.append((Output(out / "summary.md", "-o"), render_markdown(report)))
+    files.append((Output(out / "summary.json", "-o"), json.dumps(report, indent=2) + "\n"))
+    write_outputs(files, inputs, create_folders=True)
     return report

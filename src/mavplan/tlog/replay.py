@@ -27,10 +27,10 @@ from typing import Any, TextIO
 import numpy as np
 
 from mavplan.errors import LinkError
+from mavplan.limits import MAX_GAP_S
 from mavplan.tlog.reader import Tlog
 
 PEER_WAIT_S = 30.0  # how long a udpin endpoint waits for a peer to send first
-MAX_GAP_S = 10.0    # log seconds: a longer forward gap is replayed as this long
 
 
 @dataclass(frozen=True)
