@@ -5,6 +5,8 @@ A command is re-sent when no ACK arrives within `timeout_s` (COMMAND_LONG increm
 IN_PROGRESS stops the re-sending: the sender keeps waiting (re-arming
 `in_progress_timeout_s` on each progress ACK) and reports progress through a callback.
 Any final result other than ACCEPTED raises CommandError naming command and result.
+The whole command is bounded too (a vehicle could report IN_PROGRESS for ever): at most
+MAX_PROGRESS_ACKS progress reports and `max_in_progress_s` wall seconds after the sends.
 """
 
 from __future__ import annotations
@@ -17,7 +19,11 @@ from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
+from mavplan.link.budget import WorkBudget
 from mavplan.link.session import LinkTimeout, Session
+
+MAX_PROGRESS_ACKS = 1000
+MAX_IN_PROGRESS_S = 120.0
 
 ProgressCallback = Callable[[int], None]
 """Called with the ACK's `progress` (0-100, or 255 when the vehicle does not say)."""
@@ -76,9 +82,10 @@ class CommandSender:
     """
 
     def __init__(self, session: Session, *, timeout_s: float = 1.0, retries: int = 3,
-                 in_progress_timeout_s: float = 3.0,
+                 in_progress_timeout_s: float = 3.0, max_in_progress_s: float = MAX_IN_PROGRESS_S,
                  may_send: Callable[[], None] | None = None) -> None:
         self.session = session
+        self.max_in_progress_s = max_in_progress_s
         self.may_send = may_send
         self.timeout_s = timeout_s
         self.retries = retries
@@ -155,13 +162,18 @@ class CommandSender:
         # One command of a given id in flight at a time: their ACKs are indistinguishable.
         with self._lock_for(command), session.subscribe("COMMAND_ACK", condition=matches,
                                                         any_component=True) as acks:
+            total = WorkBudget(name, max_sends=budget + 1,
+                               max_messages=budget + 1 + MAX_PROGRESS_ACKS,
+                               deadline_s=timeout * (budget + 1) + self.max_in_progress_s,
+                               endpoint=session.endpoint)
             sends = 1
             self._send(encode(0))
             wait_s, in_progress = timeout, False
             while True:
                 try:
-                    ack = acks.get(wait_s)
+                    ack = acks.get(total.wait_s(wait_s))
                 except LinkTimeout:
+                    total.remaining_s()   # the wait was cut short by the total bound
                     if in_progress:
                         raise LinkError(f"{name}: vehicle reported IN_PROGRESS, then nothing for "
                                         f"{wait_s:g} s") from None
@@ -172,6 +184,7 @@ class CommandSender:
                     self._send(encode(sends))
                     sends += 1
                     continue
+                total.message()
                 if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
                     in_progress, wait_s = True, self.in_progress_timeout_s
                     if progress is not None:

@@ -6,7 +6,9 @@ thing from the vehicle". Progress resets the retry budget. Duplicated, reordered
 legacy (MISSION_REQUEST) requests are answered; stale or foreign messages are ignored.
 When the budget runs out the client cancels the transaction (MISSION_ACK
 OPERATION_CANCELLED) and raises LinkError naming the stage, so a partial upload is never
-reported as success. A timeout means the link is losing packets, so retry k is sent
+reported as success. Each transaction also has a bound on its total work (`transfer_budget`):
+packets sent, messages handled and wall time, so a vehicle that keeps every wait short
+(asking for item 0 for ever, flooding stale ACKs) cannot keep it going. A timeout means the link is losing packets, so retry k is sent
 min(k, 3) times: duplicates are harmless (the protocol ignores out-of-sequence copies)
 and a lost retry becomes much less likely. Verification downloads the stored items and compares them at wire
 precision; any difference is a LinkError.
@@ -23,6 +25,7 @@ from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
+from mavplan.link.budget import BudgetSpent, WorkBudget
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES, decode_item, differences, encode_item
 from mavplan.link.session import LinkTimeout, Session
 from mavplan.mission.model import GeodeticPoint, MissionItem
@@ -41,6 +44,22 @@ class _FinalAckLost(LinkError):
 def _copies(retry: int) -> int:
     """How many copies retry number `retry` sends (the first send is retry 0)."""
     return max(1, min(retry, 3))
+
+
+def _retry_sends(retries: int) -> int:
+    """Packets all the retries of one stage send."""
+    return sum(_copies(k) for k in range(1, retries + 1))
+
+
+def transfer_budget(what: str, count: int, *, timeout_s: float, item_timeout_s: float,
+                    retries: int, endpoint: object = "") -> WorkBudget:
+    """The total bound of a transfer of `count` items: three sends per item plus one
+    stage's retries, ten messages per item, and every wait of every stage timing out
+    (`retries` + 1 times the first answer's and each item's timeout)."""
+    return WorkBudget(what, max_sends=3 * (count + 1) + _retry_sends(retries),
+                      max_messages=10 * (count + 1) + 50,
+                      deadline_s=(timeout_s + item_timeout_s * count) * (retries + 1),
+                      endpoint=endpoint)
 
 
 def mission_result_name(code: int) -> str:
@@ -126,18 +145,36 @@ class MissionClient:
     def _transfer_up(self, wire: list[MissionItem], mission_type: int, kind: str,
                      progress: ProgressCallback | None) -> None:
         session, count = self.session, len(wire)
+        budget = transfer_budget(f"{kind} upload", count, timeout_s=self.timeout_s,
+                                 item_timeout_s=self.item_timeout_s, retries=self.retries,
+                                 endpoint=session.endpoint)
+        try:
+            self._upload_loop(wire, mission_type, kind, progress, budget)
+        except BudgetSpent:
+            self._send_ack(CANCELLED, mission_type)
+            raise
+
+    def _upload_loop(self, wire: list[MissionItem], mission_type: int, kind: str,
+                     progress: ProgressCallback | None, budget: WorkBudget) -> None:
+        session, count = self.session, len(wire)
         target = self._target()
         types = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+
+        def send(message: Any) -> None:
+            budget.send()
+            session.send(message)
+
         with session.subscribe(*types, condition=self._for_us(mission_type)) as inbox:
             def send_count() -> None:
-                session.send(session.mav.mission_count_encode(*target, count, mission_type))
+                send(session.mav.mission_count_encode(*target, count, mission_type))
             send_count()
             highest_requested, last_sent, retries_used = -1, -1, 0
             wait_s = self.timeout_s
             while True:
                 try:
-                    message = inbox.get(wait_s)
+                    message = inbox.get(budget.wait_s(wait_s))
                 except LinkTimeout:
+                    budget.remaining_s()   # the wait was cut short by the total bound
                     if retries_used >= self.retries:
                         final = highest_requested == count - 1
                         if not final:
@@ -152,9 +189,9 @@ class MissionClient:
                         if highest_requested < 0:
                             send_count()
                         else:   # answer the newest request again, not a late duplicate
-                            session.send(encode_item(session.mav, wire[highest_requested],
-                                                     *target))
+                            send(encode_item(session.mav, wire[highest_requested], *target))
                     continue
+                budget.message()
                 if message.get_type() == "MISSION_ACK":
                     if message.type != ACCEPTED:
                         where = (f"item {last_sent} of {count}" if last_sent >= 0
@@ -169,7 +206,7 @@ class MissionClient:
                 seq = message.seq
                 if not 0 <= seq < count:
                     continue
-                session.send(encode_item(session.mav, wire[seq], *target))
+                send(encode_item(session.mav, wire[seq], *target))
                 last_sent = seq
                 if seq > highest_requested:
                     highest_requested, retries_used = seq, 0
@@ -193,12 +230,19 @@ class MissionClient:
         session, target = self.session, self._target()
         types = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
         with session.subscribe(*types, condition=self._for_us(mission_type)) as inbox:
+            # until the count is known: the budget of an empty transfer
+            budget = transfer_budget(f"{kind} download", 0, timeout_s=self.timeout_s,
+                                     item_timeout_s=self.item_timeout_s, retries=self.retries,
+                                     endpoint=session.endpoint)
             count = self._exchange(
                 inbox, lambda: session.send(session.mav.mission_request_list_encode(
                     *target, mission_type)),
                 lambda m: m.count if m.get_type() == "MISSION_COUNT" else None,
                 self.timeout_s, f"{kind} download: no MISSION_COUNT after MISSION_REQUEST_LIST",
-                mission_type)
+                mission_type, budget)
+            budget = transfer_budget(f"{kind} download", count, timeout_s=self.timeout_s,
+                                     item_timeout_s=self.item_timeout_s, retries=self.retries,
+                                     endpoint=session.endpoint)
             items: list[MissionItem] = []
             for seq in range(count):
                 message = self._exchange(
@@ -207,7 +251,7 @@ class MissionClient:
                     lambda m, s=seq: m if m.get_type().startswith("MISSION_ITEM")
                     and m.seq == s else None,
                     self.item_timeout_s, f"{kind} download: no item {seq} of {count}",
-                    mission_type)
+                    mission_type, budget)
                 items.append(decode_item(message))
                 if progress is not None:
                     progress("download", seq + 1, count)
@@ -218,14 +262,26 @@ class MissionClient:
         return DownloadResult(mission_type, tuple(own), home)
 
     def _exchange(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
-                  timeout_s: float, stage: str, mission_type: int) -> Any:
-        """Send, wait for an acceptable answer, re-send on timeout up to the budget."""
+                  timeout_s: float, stage: str, mission_type: int, budget: WorkBudget) -> Any:
+        """Send, wait for an acceptable answer, re-send on timeout up to the retries; the
+        whole transfer's `budget` bounds the messages handled and the time."""
+        try:
+            return self._exchange_loop(inbox, send, accept, timeout_s, stage, mission_type,
+                                       budget)
+        except BudgetSpent:
+            self._send_ack(CANCELLED, mission_type)
+            raise
+
+    def _exchange_loop(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
+                       timeout_s: float, stage: str, mission_type: int,
+                       budget: WorkBudget) -> Any:
         send()
         retries_used = 0
         while True:
             try:
-                message = inbox.get(timeout_s)
+                message = inbox.get(budget.wait_s(timeout_s))
             except LinkTimeout:
+                budget.remaining_s()   # the wait was cut short by the total bound
                 if retries_used >= self.retries:
                     self._send_ack(CANCELLED, mission_type)
                     raise LinkError(f"{stage} after {self.retries} retries "
@@ -234,6 +290,7 @@ class MissionClient:
                 for _ in range(_copies(retries_used)):
                     send()
                 continue
+            budget.message()
             if message.get_type() == "MISSION_ACK":
                 if message.type != ACCEPTED:
                     raise LinkError(f"{stage}: vehicle answered "

@@ -50,6 +50,9 @@ class Vehicle:
     vehicle_type: int   # MAV_TYPE
 
 
+MAX_QUEUED = 10_000   # messages a subscription holds before dropping its oldest
+
+
 class Subscription:
     """A queue of vehicle messages of some types, filled by the receive thread."""
 
@@ -59,11 +62,22 @@ class Subscription:
         self.types = types
         self.condition = condition
         self.any_component = any_component
-        self._queue: queue.Queue[Any] = queue.Queue()
+        self._queue: queue.Queue[Any] = queue.Queue(MAX_QUEUED)
+        self.dropped = 0
 
     def offer(self, message: Any) -> None:
         if message.get_type() in self.types and (self.condition is None or self.condition(message)):
-            self._queue.put(message)
+            # Bounded: a flood nobody reads drops its oldest messages, not the memory.
+            while True:
+                try:
+                    self._queue.put_nowait(message)
+                    return
+                except queue.Full:
+                    try:
+                        self._queue.get_nowait()
+                        self.dropped += 1
+                    except queue.Empty:
+                        pass
 
     def get(self, timeout_s: float, what: str | None = None) -> Any:
         """The next message; LinkTimeout naming `what` after `timeout_s` seconds."""
