@@ -79,6 +79,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="set a PX4 parameter at start (repeatable), e.g. MIS_TAKEOFF_ALT=5")
     parser.add_argument("--signing-key", default=None, metavar="FILE",
                         help="MAVLink 2 signing: FILE holds the 32-byte key as 64 hex characters")
+    parser.add_argument("--signing-state", default=None, metavar="FILE",
+                        help="with --signing-key: where the newest accepted timestamp of every "
+                             "stream and the vehicle's signing clock are kept across restarts, "
+                             "so packets captured before a restart stay old "
+                             "(default: the key file's name + .state)")
 
 
 def config_from_args(args: argparse.Namespace) -> SitlConfig:
@@ -111,6 +116,9 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
     ParamTable(config.params)  # raises KeyError for unknown names
     if args.signing_key:
         config.signing_key = load_key(args.signing_key)
+        config.signing_state_path = args.signing_state or f"{args.signing_key}.state"
+    elif args.signing_state:
+        raise ValueError("--signing-state needs --signing-key")
     return config
 
 

@@ -35,7 +35,8 @@ class Autopilot:
     """State of the simulated PX4 and everything that changes it."""
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
-                 params: ParamTable | None = None, signing_key: bytes | None = None) -> None:
+                 params: ParamTable | None = None, signing_key: bytes | None = None,
+                 signing_state: Any = None) -> None:
         self.sim = sim
         self._state, self._state_time_s = sim.state, sim.time_s
         self.sysid = sysid
@@ -46,7 +47,7 @@ class Autopilot:
         self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
         if signing_key is not None:
             from .signing import configure
-            configure(self.mav, signing_key, sign_outgoing=True)
+            configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
         self.scheduler = telemetry.Scheduler()
         self.mode = Mode.LOITER
         self.armed = False

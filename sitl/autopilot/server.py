@@ -28,6 +28,7 @@ from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
 
 CONTROL_DT_S = 0.01          # autopilot period (100 Hz), simulated seconds
 PHYSICS_RATE_HZ = 1000.0
+SIGNING_STATE_SAVE_S = 10.0  # wall seconds between saves of the signing clock (devguide: ≤ 60)
 MAX_LAG_S = 0.25             # wall seconds behind schedule before re-basing the pace
 DEFAULT_HOME = Home(47.397742, 8.545594, 488.0)   # PX4 SITL's default home (Zurich)
 
@@ -45,6 +46,8 @@ class SitlConfig:
     sysid: int = 1
     params: dict[str, float] = field(default_factory=dict)
     signing_key: bytes | None = field(default=None, repr=False)
+    # replay protection across restarts (sitl.autopilot.signing.SigningState); None: in memory
+    signing_state_path: str | None = None
     physics_rate_hz: float = PHYSICS_RATE_HZ   # must be a multiple of the 500 Hz rate loop
 
 
@@ -77,8 +80,12 @@ class Sitl:
         wind = _wind_params(config)
         sim = Simulator(wind=wind, seed=config.seed, rate_hz=config.physics_rate_hz)
         self.links: list[Link] = []
+        self.signing_state = None
+        if config.signing_key is not None and config.signing_state_path is not None:
+            from .signing import SigningState
+            self.signing_state = SigningState(config.signing_state_path, config.signing_key)
         try:
-            make_parser = make_parser_factory(config.signing_key)
+            make_parser = make_parser_factory(config.signing_key, self.signing_state)
             for ep in endpoints:
                 self.links.append(Link(ep, make_parser))
         except OSError:
@@ -86,7 +93,8 @@ class Sitl:
             raise
         self._fanout = _Fanout(self.links)
         self.autopilot = Autopilot(sim, self._fanout, home=config.home, sysid=config.sysid,
-                                   params=params, signing_key=config.signing_key)
+                                   params=params, signing_key=config.signing_key,
+                                   signing_state=self.signing_state)
         self._steps = int(round(CONTROL_DT_S * config.physics_rate_hz))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -128,6 +136,21 @@ class Sitl:
     def close(self) -> None:
         for link in self.links:
             link.close()
+        self._save_signing_state()
+
+    def _save_signing_state(self) -> None:
+        if self.signing_state is None:
+            return
+        from .signing import SigningStateError
+        lock = getattr(self, "lock", None)
+        if lock is None:        # construction failed before the loop existed
+            return
+        try:
+            with lock:
+                self.signing_state.save()
+        except SigningStateError as error:
+            self.loop_errors += 1
+            self.last_loop_error = str(error)
 
     def __enter__(self) -> "Sitl":
         return self.start()
@@ -174,8 +197,12 @@ class Sitl:
         wall0 = time.monotonic()
         sim0 = ap.now_s
         start_wall = wall0
+        next_state_save = wall0 + SIGNING_STATE_SAVE_S
         try:
             while not self._stop.is_set():
+                if self.signing_state is not None and time.monotonic() >= next_state_save:
+                    next_state_save = time.monotonic() + SIGNING_STATE_SAVE_S
+                    self._save_signing_state()   # the vehicle's own clock, as the devguide asks
                 if speed > 0:
                     deadline = wall0 + (ap.now_s + CONTROL_DT_S - sim0) / speed
                     while True:

@@ -178,7 +178,7 @@ def _reset(parser: Any) -> None:
     parser.have_prefix_error = False
 
 
-def make_parser_factory(signing_key: bytes | None) -> Callable[[], Any]:
+def make_parser_factory(signing_key: bytes | None, signing_state: Any = None) -> Callable[[], Any]:
     """A factory of robust pymavlink parsers (with strict signature checks when keyed)."""
 
     # One signing state for every peer's parser: the devguide keeps the last timestamp per
@@ -193,11 +193,12 @@ def make_parser_factory(signing_key: bytes | None) -> Callable[[], Any]:
         if signing_key is not None:
             from .signing import configure
             if shared_signing is None:
-                configure(mav, signing_key, sign_outgoing=False)
+                configure(mav, signing_key, sign_outgoing=False, state=signing_state)
                 shared_signing = mav.signing
             else:
                 mav.signing = shared_signing
-                configure(mav, signing_key, sign_outgoing=False, reset_timestamp=False)
+                configure(mav, signing_key, sign_outgoing=False, reset_timestamp=False,
+                          state=signing_state)
         return mav
 
     return make

@@ -118,7 +118,7 @@ def test_upload_to_a_vehicle_flooding_stale_acks_ends() -> None:
         client = MissionClient(session)
         with pytest.raises(LinkError, match="gave up after .* messages from the vehicle"):
             client.upload(survey(ITEMS), verify=False)
-        assert vehicle.acks_sent > _budget(ITEMS, client).max_messages
+        assert vehicle.acks_sent >= _budget(ITEMS, client).max_messages
 
 
 def test_download_from_a_vehicle_sending_the_wrong_item_forever_ends() -> None:

@@ -303,3 +303,71 @@ def test_write_outputs_is_all_or_nothing_and_leaves_no_temporary_file(tmp_path: 
     write_outputs([(Output(good, "-o"), "a"), (Output(bad / "b.txt", "--b"), "b")])
     assert good.read_text() == "a" and (bad / "b.txt").read_text() == "b"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "sub"]
+
+
+# ---------------------------------------------------------------- signed replay after a restart
+from mavplan.link.session import Session  # noqa: E402
+
+from tests.reliability.test_security_signing import (  # noqa: E402
+    AUTOPILOT_VERSION_ID, KEY, REQUEST_MESSAGE, _arm_and_capture, attacker_socket, vehicle,
+    vehicle_state, wait_sim_s)
+
+
+def _replay_after_restart(state_path: Path | None) -> tuple[bool, Session, object]:
+    """Capture a signed ARM, restart the vehicle on the same port, replay the ARM from
+    another address; returns whether the restarted vehicle armed."""
+    with vehicle(signing_state_path=state_path) as sitl:
+        port = sitl.ports[0]
+        gcs = Session(f"udpout://127.0.0.1:{port}", signing_key=KEY)
+        gcs.open()
+        gcs.wait_vehicle(timeout_s=5.0)
+        arm = _arm_and_capture(sitl, gcs)
+    with vehicle(port=port, signing_state_path=state_path) as rebooted:
+        wait_sim_s(rebooted, 0.6)                     # GPS fix: arming would be allowed
+        attacker = attacker_socket()
+        try:
+            attacker.sendto(arm, ("127.0.0.1", port))
+            wait_sim_s(rebooted, 0.5)
+            armed = vehicle_state(rebooted)[0]
+            # the genuine ground station goes on commanding the restarted vehicle
+            answer = gcs.autopilot.commands.long(REQUEST_MESSAGE, (AUTOPILOT_VERSION_ID,))
+        finally:
+            attacker.close()
+            gcs.close()
+    return armed, gcs, answer
+
+
+def test_a_signed_arm_replayed_after_a_restart_is_refused_when_state_is_kept(
+        tmp_path: Path) -> None:
+    state = tmp_path / "key.state"
+    armed, _gcs, answer = _replay_after_restart(state)
+    assert not armed
+    assert answer.result == 0
+    doc = __import__("json").loads(state.read_text())
+    assert KEY.hex() not in state.read_text()                  # a fingerprint, never the key
+    assert any(k.endswith(",255,190") for k in doc["streams"])  # the ground station's stream
+
+
+def test_without_kept_state_the_same_replay_arms_the_restarted_vehicle() -> None:
+    # The attack is real: this is what the state file prevents (the spec's one-minute
+    # window for a new stream lets a packet captured before the restart in).
+    armed, _gcs, _answer = _replay_after_restart(None)
+    assert armed
+
+
+def test_sitl_keeps_its_signing_state_beside_the_key_by_default(tmp_path: Path) -> None:
+    import argparse
+
+    from sitl.cli import add_arguments, config_from_args
+    key = tmp_path / "k.key"
+    key.write_text(KEY.hex())
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    config = config_from_args(parser.parse_args(["--signing-key", str(key)]))
+    assert config.signing_state_path == f"{key}.state"
+    elsewhere = config_from_args(parser.parse_args(["--signing-key", str(key),
+                                                    "--signing-state", str(tmp_path / "s")]))
+    assert elsewhere.signing_state_path == str(tmp_path / "s")
+    status = sitl_main(["--signing-key", str(key), "--signing-state",
+                        str(tmp_path / "none" / "s"), "--mavlink", "udpin://127.0.0.1:0"])
+    assert status == 2                                    # cannot be written: refused at start

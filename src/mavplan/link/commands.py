@@ -6,7 +6,8 @@ IN_PROGRESS stops the re-sending: the sender keeps waiting (re-arming
 `in_progress_timeout_s` on each progress ACK) and reports progress through a callback.
 Any final result other than ACCEPTED raises CommandError naming command and result.
 The whole command is bounded too (a vehicle could report IN_PROGRESS for ever): at most
-MAX_PROGRESS_ACKS progress reports and `max_in_progress_s` wall seconds after the sends.
+MAX_PROGRESS_ACKS progress reports, and `max_in_progress_s` wall seconds beyond twice the
+time all sends may take (so a silent vehicle still ends by its retries).
 """
 
 from __future__ import annotations
@@ -164,7 +165,8 @@ class CommandSender:
                                                         any_component=True) as acks:
             total = WorkBudget(name, max_sends=budget + 1,
                                max_messages=budget + 1 + MAX_PROGRESS_ACKS,
-                               deadline_s=timeout * (budget + 1) + self.max_in_progress_s,
+                               deadline_s=2.0 * timeout * (budget + 1) + 1.0
+                               + self.max_in_progress_s,
                                endpoint=session.endpoint)
             sends = 1
             self._send(encode(0))

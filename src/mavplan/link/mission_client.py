@@ -54,11 +54,12 @@ def _retry_sends(retries: int) -> int:
 def transfer_budget(what: str, count: int, *, timeout_s: float, item_timeout_s: float,
                     retries: int, endpoint: object = "") -> WorkBudget:
     """The total bound of a transfer of `count` items: three sends per item plus one
-    stage's retries, ten messages per item, and every wait of every stage timing out
-    (`retries` + 1 times the first answer's and each item's timeout)."""
+    stage's retries, ten messages per item, and twice the time of every wait of every stage
+    timing out (`retries` + 1 times the first answer's and each item's timeout) plus 1 s, so
+    that a silent vehicle still ends by its retries, with the stage named."""
     return WorkBudget(what, max_sends=3 * (count + 1) + _retry_sends(retries),
                       max_messages=10 * (count + 1) + 50,
-                      deadline_s=(timeout_s + item_timeout_s * count) * (retries + 1),
+                      deadline_s=2.0 * (timeout_s + item_timeout_s * count) * (retries + 1) + 1.0,
                       endpoint=endpoint)
 
 
