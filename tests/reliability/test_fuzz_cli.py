@@ -449,3 +449,108 @@ def test_fuzz_found_deeply_nested_files(tmp_path: Path, command: str, name: str,
     status, _, err = run_cli(argv)
     assert_refusal(status, err, file, out, {})
     assert "nested too deeply" in err
+
+
+# ------------------------------------------------------- every numeric option of every command
+# (command argv before the option, option, documented range: low, high, low open, high open,
+# whole numbers only). Each command is given an input that fails right after the arguments
+# are parsed (a missing file, or for `clear` a bad URL naming "absent"), so a valid number ends in the
+# input's refusal and an invalid one in the option's: either way exit 2, one line, nothing
+# written, and no valid-looking absurd number (nan, inf, 1e308, 400 digits) ever passes.
+def _numeric_options(missing: str) -> list[tuple[list[str], str, tuple]]:
+    link = [(["--sysid"], (1, 255, False, False, True)), (["--compid"], (1, 255, False, False, True)),
+            (["--target-system"], (1, 255, False, False, True)),
+            (["--timeout"], (0, 3600, True, False, False))]
+    table: list[tuple[list[str], str, tuple]] = [
+        (["export", missing, "--csv", f"{missing}.csv"], "--rate", (0, 10_000, True, False, False)),
+        (["upload", missing, "--densify"], "--tolerance", (0.01, 1000, False, False, False)),
+        (["fly", missing], "--link-timeout", (0, 600, True, False, False)),
+        (["fly", missing], "--connect-timeout", (0, 3600, True, False, False)),
+        (["fly", missing], "--replan-threshold", (0, 1000, True, False, False)),
+        (["replay", missing, "--to", "udpout://127.0.0.1:9"], "--speed", (0, 10_000, True, False, False)),
+        (["replay", missing, "--to", "udpout://127.0.0.1:9"], "--sysid", (1, 255, False, False, True)),
+        (["replay", missing, "--to", "udpout://127.0.0.1:9"], "--max-gap", (0, 86_400, False, False, False)),
+        (["demo", "--mission", missing, "--out", f"{missing}.d"], "--speed", (0, 1000, True, False, False)),
+        (["demo", "--mission", missing, "--out", f"{missing}.d"], "--gusts", (0, 100, False, True, False)),
+        (["sitl", "--signing-key", missing], "--speed", (0, 1000, False, False, False)),
+        (["sitl", "--signing-key", missing], "--gusts", (0, 100, False, True, False)),
+        (["sitl", "--signing-key", missing], "--seed", (0, 2**32 - 1, False, False, True)),
+        (["sitl", "--signing-key", missing], "--sysid", (1, 254, False, False, True)),
+    ]
+    for options, bounds in link:
+        table.append((["upload", missing], options[0], bounds))
+        table.append((["download", f"{missing}/out.plan"], options[0], bounds))
+        table.append((["clear", "--connect", "bogus://absent"], options[0], bounds))
+    return table
+
+
+def _in_range(text: str, bounds: tuple) -> bool:
+    low, high, low_open, high_open, integer = bounds
+    try:
+        value = float(text.strip())
+    except ValueError:
+        return False
+    if "_" in text or len(text.strip()) > 40 or not math.isfinite(value):
+        return False
+    if text.strip().lower().startswith(("nan", "inf", "+inf", "-inf", "+nan", "-nan")):
+        return False
+    if integer and value != int(value):
+        return False
+    return (low < value if low_open else low <= value) and (value < high if high_open else value <= high)
+
+
+_NUMBER_TEXTS = (st.sampled_from(NASTY_NUMBERS + ["NAN", "-nan", "+inf", "Infinity", "1e308",
+                                                  "-1e308", "9" * 400, "-0.0", "1_000", "0x10",
+                                                  " 5 ", "1e-320", "2.5", "3", "255", "256"])
+                 | st.floats(allow_nan=True, allow_infinity=True).map(repr)
+                 | st.integers(-(2**70), 2**70).map(str)
+                 | st.floats(-2000, 2000).map(lambda v: f"{v:.6g}"))
+
+
+@settings(max_examples=300, **FUZZ)
+@given(data=st.data())
+def test_fuzz_every_numeric_option_of_every_command(tmp_path: Path, data: st.DataObject) -> None:
+    missing = str(tmp_path / "absent")
+    table = _numeric_options(missing)
+    prefix, option, bounds = data.draw(st.sampled_from(table), label="option")
+    text = data.draw(_NUMBER_TEXTS, label="value")
+    before = snapshot(tmp_path)
+    status, stdout, err = run_cli(prefix + [f"{option}={text}"])
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err
+    assert status == 2, (prefix, option, text, err)
+    assert len(lines) == 1 and ": error: " in lines[0], err
+    assert snapshot(tmp_path) == before
+    if _in_range(text, bounds):
+        assert "absent" in lines[0], (option, text, lines[0])     # the input's refusal
+    else:
+        assert option in lines[0], (option, text, lines[0])       # the option's refusal
+
+
+@settings(max_examples=120, **FUZZ)
+@given(data=st.data())
+def test_fuzz_vector_options_refuse_every_non_finite_component(tmp_path: Path,
+                                                               data: st.DataObject) -> None:
+    missing = str(tmp_path / "absent")
+    prefix, option, size = data.draw(st.sampled_from([
+        (["sitl", "--signing-key", missing], "--wind", 3),
+        (["sitl", "--signing-key", missing], "--home", 3),
+        (["demo", "--mission", missing, "--out", f"{missing}.d"], "--wind", 3)]), label="option")
+    parts = data.draw(st.lists(_NUMBER_TEXTS, min_size=1, max_size=size + 1), label="values")
+    before = snapshot(tmp_path)
+    status, stdout, err = run_cli(prefix + [f"{option}={','.join(parts)}"])
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err and status == 2, err
+    assert len(lines) == 1 and ": error: " in lines[0], err
+    assert snapshot(tmp_path) == before
+    finite = all(p.strip() and math.isfinite(float(p)) if _is_float(p) else False for p in parts)
+    if not finite:
+        assert option in lines[0], lines[0]
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

@@ -136,3 +136,39 @@ def test_fuzz_report_with_a_plan_on_a_log_without_a_track(tmp_path: Path) -> Non
         status = main(["report", str(tlog), "--plan", str(tmp_path / "p.mavplan.json"),
                        "-o", str(tmp_path / "r"), "--no-plots"])
     assert status == 0 and (tmp_path / "r" / "summary.md").is_file()
+
+
+# --------------------------------------------- random and marker-heavy streams (no test data)
+_MARKER_HEAVY = st.lists(st.sampled_from([0xFD, 0xFE, 0x00, 0xFF, 0x05]) | st.integers(0, 255),
+                         max_size=4096).map(bytes)
+
+
+def _synthetic_log() -> bytes:
+    from mavplan.tlog.synthetic import flight_packets
+    from mavplan.tlog.writer import tlog_bytes
+    return tlog_bytes(flight_packets(1.0)[:40])
+
+
+_SYNTHETIC = _synthetic_log()
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(prefix=_MARKER_HEAVY, middle=st.binary(max_size=4096), suffix=_MARKER_HEAVY,
+       repeat=st.integers(1, 64), with_log=st.booleans())
+def test_fuzz_tlog_reader_on_random_and_marker_heavy_streams(prefix: bytes, middle: bytes,
+                                                             suffix: bytes, repeat: int,
+                                                             with_log: bool) -> None:
+    """Any bytes, including long runs of start markers (the quadratic resync's worst case,
+    multiplied by `repeat`): the reader never raises, every byte is counted once, and a good
+    log in the middle is found whole."""
+    log = _SYNTHETIC if with_log else b""
+    data = prefix * repeat + log + middle + suffix * repeat
+    tlog = Tlog(data)
+    stats = tlog.stats()
+    assert stats.good + stats.bad_crc + stats.unknown_msgid == stats.records == len(tlog)
+    assert int(tlog.packet_len.sum()) + 8 * len(tlog) + stats.garbage_bytes \
+        + stats.truncated_tail_bytes == len(data)
+    assert stats.resyncs <= len(data) // 9 + 1          # each resync skips at least one byte
+    if with_log and not prefix:
+        assert stats.good >= 40
