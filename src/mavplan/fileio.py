@@ -81,8 +81,8 @@ def _nearest_folder(path: Path) -> Path:
 
 def _check_one(output: Output, create_folders: bool) -> _Checked:
     path, option = Path(output.path), output.option
-    if not str(output.path) or str(output.path) != str(output.path).strip("\0"):
-        raise InputError(output.path, "is not a file name", item=option)
+    if not str(output.path) or "\0" in str(output.path):
+        raise InputError(repr(str(output.path)), "is not a file name", item=option)
     real = Path(os.path.realpath(path))
     try:
         st = os.stat(real)
@@ -124,7 +124,7 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | Path | None]
     touched on disk."""
     checked = [_check_one(o, create_folders) for o in outputs]
     for given in inputs:
-        if given is None:
+        if given is None or "\0" in str(given):
             continue
         real_in, ident_in = Path(os.path.realpath(given)), _identity(Path(given))
         for c in checked:
