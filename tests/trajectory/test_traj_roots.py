@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 import numpy as np
+import pytest
 
 from mavplan.mission.model import Limits
 from mavplan.trajectory.build import build_trajectory
@@ -61,3 +62,28 @@ def test_sub_nanometre_offsets_build_without_hanging() -> None:
             waypoints, np.full((2, 3), np.nan), np.array([0.0, 3.0]),
             Limits(vertical_speed_m_s=0.3, vertical_acceleration_m_s2=0.3))
     assert abs(trajectory.evaluate(trajectory.breakpoints_s[-1], 0)[2] + 61.38) < 1e-9
+
+
+def test_every_degree_up_to_twelve_finds_its_roots() -> None:
+    """Degrees 1…12 in one call each: the roots in (0, 1), none outside, to 1e-12."""
+    rng = np.random.default_rng(3)
+    for degree in range(1, 13):
+        inside = np.sort(rng.uniform(0.02, 0.98, max(1, degree // 2)))
+        # Keep the roots apart so each is simple; the rest lie outside [0, 1].
+        inside = inside[np.r_[True, np.diff(inside) > 0.05]]
+        outside = rng.uniform(1.2, 3.0, degree - inside.size) * rng.choice([-1.0, 1.0],
+                                                                           degree - inside.size)
+        ascending = np.poly(np.r_[inside, outside])[::-1]
+        columns = np.stack([ascending, -2.5 * ascending], axis=1)  # same roots, other scale
+        cols, tau = real_roots(columns)
+        for col in (0, 1):
+            found = np.sort(tau[cols == col])
+            assert found.size == inside.size, (degree, found, inside)
+            assert np.allclose(found, inside, atol=1e-12), (degree, found, inside)
+
+
+def test_no_columns_and_constant_input() -> None:
+    cols, tau = real_roots(np.zeros((10, 0)))
+    assert cols.size == 0 and tau.size == 0
+    with pytest.raises(ValueError, match="degree"):
+        real_roots(np.ones((1, 3)))

@@ -8,11 +8,13 @@ signs on the Bernstein coefficients is exact for 0 or 1 sign change — and refi
 bracket by Illinois false position evaluated in the sub-interval's Bernstein basis (stable
 where the monomial form cancels, e.g. beside a root at a segment end). The Bernstein basis
 needs no leading coefficient, so a near-zero leading coefficient (a degenerate degree) is
-harmless.
+harmless. Any degree n ≥ 1 works (the row count of the input gives it); the Bernstein and
+halving matrices of each degree are built once and cached.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from math import comb
 
 import numpy as np
@@ -21,15 +23,15 @@ from numpy.typing import NDArray
 from mavplan.trajectory.quintic import small_matmul
 
 FloatArray = NDArray[np.float64]
-DEG = 8  # common degree of the polynomials handed to real_roots
+DEG = 8  # common degree of the polynomials of the limit checks (extrema.py)
 _MAX_DEPTH = 40
 _ILLINOIS_STEPS = 18
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 _TINY = 1e-280  # |R| below this everywhere is flat too (_FLAT·max|R| would underflow)
-# A polynomial of degree DEG has at most DEG real roots, so a column with more live
-# sub-intervals than this is sign noise (values near underflow): its midpoints stand for
-# them, which bounds the work per column instead of letting it double at every level.
-_MAX_LIVE = 4 * DEG
+# A polynomial of degree n has at most n real roots, so a column with more live sub-intervals
+# than _LIVE_PER_DEGREE·n is sign noise (values near underflow): its midpoints stand for them,
+# which bounds the work per column instead of letting it double at every level.
+_LIVE_PER_DEGREE = 4
 
 
 def poly_mul(p: FloatArray, q: FloatArray, size: int | None = None) -> FloatArray:
@@ -75,9 +77,29 @@ def _halving_matrices(n: int) -> tuple[FloatArray, FloatArray]:
     return left, right
 
 
-BERN = np.ascontiguousarray(bernstein_matrix(DEG).T)  # BERN @ p: Bernstein coefficients
-BERN3 = np.ascontiguousarray(bernstein_matrix(3).T)
-_LEFT, _RIGHT = (np.ascontiguousarray(m.T) for m in _halving_matrices(DEG))
+@lru_cache(maxsize=None)
+def bernstein_transform(n: int) -> FloatArray:
+    """`(n+1, n+1)` matrix T with T @ p = Bernstein coefficients on [0, 1] of ascending
+    polynomials p `(n+1, M)` (cached per degree; do not modify)."""
+    return np.ascontiguousarray(bernstein_matrix(n).T)
+
+
+@lru_cache(maxsize=None)
+def _halving_transforms(n: int) -> tuple[FloatArray, FloatArray]:
+    """(left, right) with left @ b, right @ b the Bernstein coefficients on [0, ½], [½, 1]."""
+    left, right = _halving_matrices(n)
+    return np.ascontiguousarray(left.T), np.ascontiguousarray(right.T)
+
+
+@lru_cache(maxsize=None)
+def _binomials(n: int) -> FloatArray:
+    """`(n+1, 1)` binomial coefficients C(n, k)."""
+    return np.array([comb(n, k) for k in range(n + 1)], dtype=float)[:, None]
+
+
+BERN = bernstein_transform(DEG)  # BERN @ p: Bernstein coefficients
+BERN3 = bernstein_transform(3)
+_LEFT, _RIGHT = _halving_transforms(DEG)
 _HULL_LEFT, _HULL_RIGHT = _LEFT @ BERN, _RIGHT @ BERN  # monomial → Bernstein on each half
 
 
@@ -98,9 +120,17 @@ def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
 
 
 def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
-    """Real roots in (0, 1) of ascending polynomials `(DEG+1, M)`: (column index, τ), flat."""
-    b = small_matmul(BERN, r)
+    """Real roots in (0, 1) of ascending polynomials `(n+1, M)`, any degree n ≥ 1:
+    (column index, τ), flat."""
+    n = r.shape[0] - 1
+    if n < 1:
+        raise ValueError(f"real_roots needs degree >= 1, got {r.shape[0]} coefficient rows")
+    left_t, right_t = _halving_transforms(n)
+    max_live = _LIVE_PER_DEGREE * n
+    b = small_matmul(bernstein_transform(n), r)
     m = r.shape[1]
+    if m == 0:
+        return np.zeros(0, np.intp), np.zeros(0)
     cols = np.arange(m)
     lo = np.zeros(m)
     width = np.ones(m)
@@ -120,12 +150,12 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
         w_iso.append(width[isolated])
         b_iso.append(b[:, isolated])
         split = (changes > 1) & ~flat
-        crowded = split & (np.bincount(cols[split], minlength=m)[cols] > _MAX_LIVE)
+        crowded = split & (np.bincount(cols[split], minlength=m)[cols] > max_live)
         out_cols.append(cols[crowded])
         out_tau.append(lo[crowded] + 0.5 * width[crowded])
         split &= ~crowded
         bs, cols, lo, width = b[:, split], cols[split], lo[split], 0.5 * width[split]
-        b = np.concatenate([small_matmul(_LEFT, bs), small_matmul(_RIGHT, bs)], axis=1)
+        b = np.concatenate([small_matmul(left_t, bs), small_matmul(right_t, bs)], axis=1)
         cols = np.concatenate([cols, cols])
         lo = np.concatenate([lo, lo + width])
         width = np.concatenate([width, width])
@@ -137,9 +167,6 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
         out_cols.append(ci)
         out_tau.append(np.concatenate(lo_iso) + x * np.concatenate(w_iso))
     return np.concatenate(out_cols), np.concatenate(out_tau)
-
-
-_BINOM = np.array([comb(DEG, k) for k in range(DEG + 1)], dtype=float)[:, None]
 
 
 def _bernstein_value(forward: FloatArray, backward: FloatArray, x: FloatArray) -> FloatArray:
@@ -173,7 +200,8 @@ def _illinois(b: FloatArray) -> FloatArray:
     end_root = np.where(fa == 0, 0.0, 1.0)
     on_end = (fa == 0) | (fc == 0)
     last = np.zeros(m, np.int8)  # +1: a was moved last step, −1: c was
-    forward, backward = b * _BINOM, b[::-1] * _BINOM
+    binom = _binomials(b.shape[0] - 1)
+    forward, backward = b * binom, b[::-1] * binom
     x = secant = 0.5 * (a + c)
     for step in range(_ILLINOIS_STEPS):
         if step % 3 == 0:
