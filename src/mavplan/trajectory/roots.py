@@ -26,6 +26,8 @@ FloatArray = NDArray[np.float64]
 DEG = 8  # common degree of the polynomials of the limit checks (extrema.py)
 _MAX_DEPTH = 40
 _ILLINOIS_STEPS = 18
+_NEWTON_MAX_STEPS = 80  # bisection alone would need ~60 to reach rounding level
+_NEWTON_FREE_STEPS = 3
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 _TINY = 1e-280  # |R| below this everywhere is flat too (_FLAT·max|R| would underflow)
 # A polynomial of degree n has at most n real roots, so a column with more live sub-intervals
@@ -85,8 +87,9 @@ def bernstein_transform(n: int) -> FloatArray:
 
 
 @lru_cache(maxsize=None)
-def _halving_transforms(n: int) -> tuple[FloatArray, FloatArray]:
-    """(left, right) with left @ b, right @ b the Bernstein coefficients on [0, ½], [½, 1]."""
+def halving_transforms(n: int) -> tuple[FloatArray, FloatArray]:
+    """(left, right) with left @ b, right @ b the Bernstein coefficients on [0, ½] and [½, 1]
+    of Bernstein coefficients b `(n+1, M)` on [0, 1] (cached per degree; do not modify)."""
     left, right = _halving_matrices(n)
     return np.ascontiguousarray(left.T), np.ascontiguousarray(right.T)
 
@@ -99,7 +102,7 @@ def _binomials(n: int) -> FloatArray:
 
 BERN = bernstein_transform(DEG)  # BERN @ p: Bernstein coefficients
 BERN3 = bernstein_transform(3)
-_LEFT, _RIGHT = _halving_transforms(DEG)
+_LEFT, _RIGHT = halving_transforms(DEG)
 _HULL_LEFT, _HULL_RIGHT = _LEFT @ BERN, _RIGHT @ BERN  # monomial → Bernstein on each half
 
 
@@ -119,13 +122,19 @@ def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
     return out
 
 
-def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
+def real_roots(r: FloatArray, precise: bool = False) -> tuple[NDArray[np.intp], FloatArray]:
     """Real roots in (0, 1) of ascending polynomials `(n+1, M)`, any degree n ≥ 1:
-    (column index, τ), flat."""
+    (column index, τ), flat.
+
+    Default refinement: Illinois steps in the Bernstein basis, which leave a root off by up to
+    ~1e-6 in τ in rare columns (harmless at an extremum, where the value is flat).
+    precise=True: safeguarded Newton (`_newton`) to rounding level, for roots whose position
+    matters (piece boundaries, crossings), and cheaper per root.
+    """
     n = r.shape[0] - 1
     if n < 1:
         raise ValueError(f"real_roots needs degree >= 1, got {r.shape[0]} coefficient rows")
-    left_t, right_t = _halving_transforms(n)
+    left_t, right_t = halving_transforms(n)
     max_live = _LIVE_PER_DEGREE * n
     b = small_matmul(bernstein_transform(n), r)
     m = r.shape[1]
@@ -163,10 +172,72 @@ def real_roots(r: FloatArray) -> tuple[NDArray[np.intp], FloatArray]:
     out_tau.append(lo + 0.5 * width)
     ci = np.concatenate(col_iso)
     if ci.size:
-        x = _illinois(np.concatenate(b_iso, axis=1))
+        bi, li, wi = np.concatenate(b_iso, axis=1), np.concatenate(lo_iso), np.concatenate(w_iso)
         out_cols.append(ci)
-        out_tau.append(np.concatenate(lo_iso) + x * np.concatenate(w_iso))
+        out_tau.append(_newton(r[:, ci], li, li + wi, bi[0], bi[-1]) if precise
+                       else li + _illinois(bi) * wi)
     return np.concatenate(out_cols), np.concatenate(out_tau)
+
+
+def _newton(p: FloatArray, a: FloatArray, c: FloatArray, fa: FloatArray, fc: FloatArray
+            ) -> FloatArray:
+    """The one root in [a, c] `(M,)` of each ascending polynomial p `(n+1, M)` (end values
+    fa, fc of opposite signs or zero), to rounding level.
+
+    Newton in the monomial form from the false-position point (kept off the bracket ends,
+    where an end value may be rounding noise beside a multiple root of a segment at rest); a
+    step that leaves the bracket is a bisection, and the bracket follows the sign of p, so
+    every step makes progress. A column stops when its bracket is at rounding level, or when
+    its step is and p changes sign across a few ulps around the point (a stalled step beside
+    a near-zero that is not a sign change must not pass for the root).
+    """
+    width = c - a
+    guess = (a * fc - c * fa) / np.where(fc != fa, fc - fa, 1.0)
+    x = np.clip(guess, a + 0.1 * width, c - 0.1 * width)
+    x = np.where(fa == 0, a, np.where(fc == 0, c, x))
+    out = x.copy()
+    live = np.flatnonzero((fa != 0) & (fc != 0))
+    a, c, x, sa, p = a[live], c[live], x[live], np.sign(fa[live]), p[:, live]
+    tiny = 4 * np.finfo(float).eps
+    for step in range(_NEWTON_MAX_STEPS):
+        if live.size == 0:
+            break
+        fx, slope = _value_and_slope(p, x)
+        same = np.sign(fx) == sa
+        a, c = np.where(same, x, a), np.where(same, c, x)
+        nxt = x - fx / slope
+        nxt = np.where((nxt >= a) & (nxt <= c), nxt, 0.5 * (a + c))  # also NaN (zero slope)
+        nxt[fx == 0] = x[fx == 0]
+        if step < _NEWTON_FREE_STEPS:  # nearly no column converges sooner: skip the bookkeeping
+            x = nxt
+            continue
+        narrow = c - a <= tiny * np.abs(c)
+        stalled = np.flatnonzero(~narrow & (np.abs(nxt - x) <= tiny * np.abs(x)))
+        if stalled.size:
+            h = 4 * tiny * np.abs(x[stalled])
+            below = _value_and_slope(p[:, stalled], x[stalled] - h)[0]
+            above = _value_and_slope(p[:, stalled], x[stalled] + h)[0]
+            sign_change = (np.sign(below) != np.sign(above)) | (fx[stalled] == 0)
+            nxt[stalled[~sign_change]] = 0.5 * (a + c)[stalled[~sign_change]]
+            narrow[stalled[sign_change]] = True
+        x = nxt
+        out[live[narrow]] = x[narrow]
+        keep = ~narrow
+        live, a, c, x, sa, p = live[keep], a[keep], c[keep], x[keep], sa[keep], p[:, keep]
+    out[live] = x
+    return out
+
+
+def _value_and_slope(p: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Values and derivatives of ascending polynomials `(n+1, M)` at `(M,)` points (Horner)."""
+    value = p[-1].copy()
+    slope = np.zeros_like(value)
+    for j in range(p.shape[0] - 2, -1, -1):
+        slope *= x
+        slope += value
+        value *= x
+        value += p[j]
+    return value, slope
 
 
 def _bernstein_value(forward: FloatArray, backward: FloatArray, x: FloatArray) -> FloatArray:
