@@ -9,13 +9,16 @@ f′, degree 4, or of d/dτ |p − A|², degree 9), at piece boundaries (roots o
 for minima, where f = 0 (a crossing). The candidates come from `roots.real_roots`; the true
 (clamped) distance is evaluated at every one, so an extra candidate never spoils the result.
 
-Candidates that cannot matter are skipped: a vertex region whose bound from the Bernstein
-range of λ and the exact max of |f| is at most the best value already found plus
+Candidates that cannot matter are skipped: a vertex region whose bound (from the Bernstein
+ranges of λ and f on eighths of the segment, and the exact max of |f|) is at most the best
+value already found plus
 `SKIP_SLACK_M` (the reported value can then be low by at most that; callers round maxima up by
 more). Degenerate features (zero-length edges, legs) are points.
 """
 
 from __future__ import annotations
+
+from math import comb
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +32,30 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 SKIP_SLACK_M = 1e-12  # a skipped region's bound exceeds the value found by at most this
 
-_BERN5 = bernstein_transform(5)
+_PARTS = 8  # sub-intervals of the region bounds
+
+
+def _part_transform(parts: int) -> FloatArray:
+    """`(parts·6, 6)`: ascending quintic coefficients → Bernstein coefficients on each of
+    `parts` equal sub-intervals of [0, 1]."""
+    blocks = []
+    for i in range(parts):
+        a, w = i / parts, 1.0 / parts
+        shift = np.zeros((6, 6))  # p(a + w·u) in powers of u
+        for j in range(6):
+            for k in range(j + 1):
+                shift[k, j] = comb(j, k) * a ** (j - k) * w**k
+        blocks.append(bernstein_transform(5) @ shift)
+    return np.ascontiguousarray(np.vstack(blocks))
+
+
+_PART_BERN = _part_transform(_PARTS)
+
+
+def _part_ranges(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """`(parts, M)` lower and upper bounds of quintics `(6, M)` on each sub-interval."""
+    b = small_matmul(_PART_BERN, p).reshape(_PARTS, 6, -1)
+    return b.min(axis=1), b.max(axis=1)
 
 
 def _roots(p: FloatArray) -> tuple[IntArray, FloatArray]:
@@ -141,12 +167,15 @@ def edge_distance_max(north: FloatArray, east: FloatArray, a_n: FloatArray, a_e:
     best, best_tau = extreme_by_column(cols, tau, value, m, largest=True)
     f_max = np.zeros(m)
     np.maximum.at(f_max, cols, np.abs(horner(f[:, cols], tau)))
-    bern = small_matmul(_BERN5, lam)
-    before = np.minimum(bern.min(axis=0), 0.0) * length  # how far behind A, at most (m)
-    beyond = np.maximum(bern.max(axis=0) - 1.0, 0.0) * length
+    # Per eighth: how far behind A (or past B) and how far off the line the trajectory can be.
+    lam_lo, lam_hi = _part_ranges(lam)
+    f_lo, f_hi = _part_ranges(f)
+    off = np.minimum(np.maximum(-f_lo, f_hi), f_max)
+    reach_a = np.where(lam_lo <= 0, np.hypot(lam_lo * length, off), -np.inf).max(axis=0)
+    reach_b = np.where(lam_hi >= 1, np.hypot((lam_hi - 1.0) * length, off), -np.inf).max(axis=0)
     point = length == 0
-    need_a = point | (np.hypot(before, f_max) > best + SKIP_SLACK_M)
-    need_b = ~point & (np.hypot(beyond, f_max) > best + SKIP_SLACK_M)
+    need_a = point | (reach_a > best + SKIP_SLACK_M)
+    need_b = ~point & (reach_b > best + SKIP_SLACK_M)
     rows_a, rows_b = np.flatnonzero(need_a), np.flatnonzero(need_b)
     if rows_a.size + rows_b.size == 0:
         return best, best_tau
@@ -195,11 +224,13 @@ def vertical_deviation_max(down: FloatArray, lam: FloatArray, start_d: FloatArra
     best, best_tau = extreme_by_column(cols, tau, deviation(cols, tau), m, largest=True)
     g_max = np.zeros(m)
     np.maximum.at(g_max, cols, np.abs(horner(g[:, cols], tau)))
-    bern = small_matmul(_BERN5, lam)
-    before = -np.minimum(bern.min(axis=0), 0.0) * np.abs(rise)
-    beyond = np.maximum(bern.max(axis=0) - 1.0, 0.0) * np.abs(rise)
-    need_a = g_max + before > best + SKIP_SLACK_M
-    need_b = g_max + beyond > best + SKIP_SLACK_M
+    lam_lo, lam_hi = _part_ranges(lam)
+    g_lo, g_hi = _part_ranges(g)
+    off = np.minimum(np.maximum(-g_lo, g_hi), g_max)
+    reach_a = np.where(lam_lo <= 0, off - lam_lo * np.abs(rise), -np.inf).max(axis=0)
+    reach_b = np.where(lam_hi >= 1, off + (lam_hi - 1.0) * np.abs(rise), -np.inf).max(axis=0)
+    need_a = reach_a > best + SKIP_SLACK_M
+    need_b = reach_b > best + SKIP_SLACK_M
     rows = np.flatnonzero(need_a | need_b)
     if rows.size == 0:
         return best, best_tau

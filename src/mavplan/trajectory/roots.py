@@ -28,6 +28,8 @@ _MAX_DEPTH = 40
 _ILLINOIS_STEPS = 18
 _NEWTON_MAX_STEPS = 80  # bisection alone would need ~60 to reach rounding level
 _NEWTON_FREE_STEPS = 3
+_LAST_STEP = 1e-9  # in τ
+_ROUNDING_FACTOR = 4.0  # |p| ≤ this·(n+1)·eps·Σ|c_j||x|^j is rounding noise (Horner's bound)
 _FLAT = 1e-13  # a sub-interval where |R| ≤ _FLAT·max|R| is flat: its midpoint stands for it
 _TINY = 1e-280  # |R| below this everywhere is flat too (_FLAT·max|R| would underflow)
 # A polynomial of degree n has at most n real roots, so a column with more live sub-intervals
@@ -187,9 +189,7 @@ def _newton(p: FloatArray, a: FloatArray, c: FloatArray, fa: FloatArray, fc: Flo
     Newton in the monomial form from the false-position point (kept off the bracket ends,
     where an end value may be rounding noise beside a multiple root of a segment at rest); a
     step that leaves the bracket is a bisection, and the bracket follows the sign of p, so
-    every step makes progress. A column stops when its bracket is at rounding level, or when
-    its step is and p changes sign across a few ulps around the point (a stalled step beside
-    a near-zero that is not a sign change must not pass for the root).
+    every step makes progress. A column stops when its bracket or |p| is at rounding level.
     """
     width = c - a
     guess = (a * fc - c * fa) / np.where(fc != fa, fc - fa, 1.0)
@@ -198,7 +198,9 @@ def _newton(p: FloatArray, a: FloatArray, c: FloatArray, fa: FloatArray, fc: Flo
     out = x.copy()
     live = np.flatnonzero((fa != 0) & (fc != 0))
     a, c, x, sa, p = a[live], c[live], x[live], np.sign(fa[live]), p[:, live]
-    tiny = 4 * np.finfo(float).eps
+    # Horner's rounding bound on [0, 1]: |p| below it is a root to within rounding.
+    noise = _ROUNDING_FACTOR * p.shape[0] * np.finfo(float).eps * np.abs(p).sum(axis=0)
+    tiny = 4 * np.finfo(float).eps  # in τ
     for step in range(_NEWTON_MAX_STEPS):
         if live.size == 0:
             break
@@ -207,23 +209,18 @@ def _newton(p: FloatArray, a: FloatArray, c: FloatArray, fa: FloatArray, fc: Flo
         a, c = np.where(same, x, a), np.where(same, c, x)
         nxt = x - fx / slope
         nxt = np.where((nxt >= a) & (nxt <= c), nxt, 0.5 * (a + c))  # also NaN (zero slope)
-        nxt[fx == 0] = x[fx == 0]
         if step < _NEWTON_FREE_STEPS:  # nearly no column converges sooner: skip the bookkeeping
             x = nxt
             continue
-        narrow = c - a <= tiny * np.abs(c)
-        stalled = np.flatnonzero(~narrow & (np.abs(nxt - x) <= tiny * np.abs(x)))
-        if stalled.size:
-            h = 4 * tiny * np.abs(x[stalled])
-            below = _value_and_slope(p[:, stalled], x[stalled] - h)[0]
-            above = _value_and_slope(p[:, stalled], x[stalled] + h)[0]
-            sign_change = (np.sign(below) != np.sign(above)) | (fx[stalled] == 0)
-            nxt[stalled[~sign_change]] = 0.5 * (a + c)[stalled[~sign_change]]
-            narrow[stalled[sign_change]] = True
-        x = nxt
-        out[live[narrow]] = x[narrow]
-        keep = ~narrow
-        live, a, c, x, sa, p = live[keep], a[keep], c[keep], x[keep], sa[keep], p[:, keep]
+        # Done: bracket at rounding level (absolute: a root at 0 has no relative scale), or
+        # |p| at rounding level (then one last Newton step, if it is a small one).
+        done = np.abs(fx) <= noise
+        x = np.where(done & (np.abs(nxt - x) > _LAST_STEP), x, nxt)
+        done |= c - a <= tiny
+        out[live[done]] = x[done]
+        keep = ~done
+        live, a, c, x, sa, p, noise = (live[keep], a[keep], c[keep], x[keep], sa[keep],
+                                       p[:, keep], noise[keep])
     out[live] = x
     return out
 
