@@ -172,7 +172,7 @@ def corridor_deviations(tau_c: ArrayLike, breakpoints_s: ArrayLike, segment_leg:
         raise ValueError(f"segment_leg must be -1 or a leg index below {legs}")
     seg = np.flatnonzero(leg_of >= 0)
     leg = leg_of[seg]
-    empty = np.setdiff1d(np.arange(legs), leg)
+    empty = np.flatnonzero(np.bincount(leg, minlength=legs) == 0)
     if empty.size:
         raise ValueError(f"leg {int(empty[0])} has no trajectory segment")
     s, e = start[leg], end[leg]
