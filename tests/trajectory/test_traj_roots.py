@@ -87,3 +87,23 @@ def test_no_columns_and_constant_input() -> None:
     assert cols.size == 0 and tau.size == 0
     with pytest.raises(ValueError, match="degree"):
         real_roots(np.ones((1, 3)))
+
+
+def test_precise_roots_reach_rounding_level_and_ignore_noise_beside_a_rest() -> None:
+    # Random polynomials of the clearance degrees: |p/p'| at the roots is at rounding level.
+    rng = np.random.default_rng(4)
+    for degree in (4, 5, 9, 10):
+        p = rng.normal(size=(degree + 1, 2000))
+        cols, tau = real_roots(p, precise=True)
+        plain_cols, _ = real_roots(p)
+        assert cols.size == plain_cols.size
+        value = np.polynomial.polynomial.polyval(tau, p[:, cols], tensor=False)
+        dp = p[1:] * np.arange(1, degree + 1)[:, None]
+        slope = np.polynomial.polynomial.polyval(tau, dp[:, cols], tensor=False)
+        assert np.max(np.abs(value / slope)) < 1e-13
+    # A simple root at 0.3 and a triple root at 1 (a segment coming to rest), the end value
+    # rounding noise: the root found is 0.3, not the noise beside τ = 1.
+    ascending = np.poly([0.3, 1.0, 1.0, 1.0, -2.0])[::-1].copy()
+    ascending[0] += 1e-14 - np.polyval(np.poly([0.3, 1.0, 1.0, 1.0, -2.0]), 1.0)
+    cols, tau = real_roots(ascending[:, None], precise=True)
+    assert np.any(np.abs(tau - 0.3) < 1e-12)

@@ -39,8 +39,10 @@ class PackedPolygons:
 
     def bounding_boxes(self) -> tuple[FloatArray, FloatArray]:
         """`(P, 2)` lo and hi of each polygon (north, east)."""
-        lo = np.stack([np.minimum(self.a_n, self.b_n).min(1), np.minimum(self.a_e, self.b_e).min(1)], 1)
-        hi = np.stack([np.maximum(self.a_n, self.b_n).max(1), np.maximum(self.a_e, self.b_e).max(1)], 1)
+        lo = np.stack([np.minimum(self.a_n, self.b_n).min(1),
+                       np.minimum(self.a_e, self.b_e).min(1)], 1)
+        hi = np.stack([np.maximum(self.a_n, self.b_n).max(1),
+                       np.maximum(self.a_e, self.b_e).max(1)], 1)
         return lo, hi
 
 

@@ -81,9 +81,8 @@ class PolygonFences:
                   ) -> FloatArray:
         """Lower bound of s over boxes `(P, 3)` holding a connected piece of trajectory that
         passes through `point` `(P, 3)`."""
-        gap_n = np.maximum(np.maximum(self.box_lo[fence, 0] - hi[:, 0], lo[:, 0] - self.box_hi[fence, 0]), 0)
-        gap_e = np.maximum(np.maximum(self.box_lo[fence, 1] - hi[:, 1], lo[:, 1] - self.box_hi[fence, 1]), 0)
-        gap = np.hypot(gap_n, gap_e)
+        below = np.maximum(self.box_lo[fence] - hi[:, :2], lo[:, :2] - self.box_hi[fence])
+        gap = np.hypot(*np.maximum(below, 0.0).T)
         out = np.empty(fence.size)
         # Clear of an exclusion polygon's bounding box: outside it, at least that far away.
         clear = (gap > TOUCH_M) & ~self.inclusion[fence]
@@ -116,7 +115,8 @@ class PolygonFences:
         pair, edge = np.nonzero(valid & (edge_lower <= TOUCH_M))
         c_cols, c_tau = edge_crossings(north[:, pair], east[:, pair], a_n[pair, edge],
                                        a_e[pair, edge], b_n[pair, edge], b_e[pair, edge], CONTACT_M)
-        start_on, end_on = np.flatnonzero(dist[:, 0] <= CONTACT_M), np.flatnonzero(dist[:, -1] <= CONTACT_M)
+        start_on = np.flatnonzero(dist[:, 0] <= CONTACT_M)
+        end_on = np.flatnonzero(dist[:, -1] <= CONTACT_M)
         contact_pair = np.concatenate([pair[c_cols], start_on, end_on])
         contact_tau = np.concatenate([c_tau, np.zeros(start_on.size), np.ones(end_on.size)])
         touched = np.zeros(m, bool)
