@@ -31,6 +31,9 @@ from mavplan.trajectory.planar import point_edge_distance
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 SKIP_SLACK_M = 1e-12  # a skipped region's bound exceeds the value found by at most this
+# Derivatives of distances in metres per unit τ below this are flat: the distance changes by
+# at most this much over such a sub-interval, whose midpoint then stands for its extremum.
+FLAT_FLOOR_M = 1e-12
 
 _PARTS = 8  # sub-intervals of the region bounds
 
@@ -58,10 +61,10 @@ def _part_ranges(p: FloatArray) -> tuple[FloatArray, FloatArray]:
     return b.min(axis=1), b.max(axis=1)
 
 
-def _roots(p: FloatArray) -> tuple[IntArray, FloatArray]:
+def _roots(p: FloatArray, flat_floor: float = 0.0) -> tuple[IntArray, FloatArray]:
     """Roots in (0, 1) to full precision: piece boundaries and crossings sit where the
     distance is not flat, so their position matters."""
-    return real_roots(p, precise=True)
+    return real_roots(p, precise=True, flat_floor=flat_floor)
 
 
 def extreme_by_column(cols: IntArray, tau: FloatArray, value: FloatArray, m: int,
@@ -132,7 +135,7 @@ def edge_foot_min(north: FloatArray, east: FloatArray, a_n: FloatArray, a_e: Flo
     """
     m = north.shape[1]
     f, _, _ = _edge_polys(north, east, a_n, a_e, b_n, b_e)
-    cols, tau = _with_ends(m, *_roots(deriv(f)))
+    cols, tau = _with_ends(m, *_roots(deriv(f), FLAT_FLOOR_M))
     value = point_edge_distance(horner(north[:, cols], tau), horner(east[:, cols], tau),
                                 a_n[cols], a_e[cols], b_n[cols], b_e[cols])
     return extreme_by_column(cols, tau, value, m, largest=False)
@@ -143,7 +146,7 @@ def edge_crossings(north: FloatArray, east: FloatArray, a_n: FloatArray, a_e: Fl
                    ) -> tuple[IntArray, FloatArray]:
     """(column, τ) of the zeros of f in (0, 1) that lie on the edge (distance ≤ tolerance_m)."""
     f, _, _ = _edge_polys(north, east, a_n, a_e, b_n, b_e)
-    cols, tau = _roots(f)
+    cols, tau = _roots(f, FLAT_FLOOR_M)  # flat: along the edge's line, its midpoint stands
     value = point_edge_distance(horner(north[:, cols], tau), horner(east[:, cols], tau),
                                 a_n[cols], a_e[cols], b_n[cols], b_e[cols])
     on = value <= tolerance_m
@@ -161,7 +164,7 @@ def edge_distance_max(north: FloatArray, east: FloatArray, a_n: FloatArray, a_e:
     """
     m = north.shape[1]
     f, lam, length = _edge_polys(north, east, a_n, a_e, b_n, b_e)
-    cols, tau = _with_ends(m, *_roots(deriv(f)), lo, hi)
+    cols, tau = _with_ends(m, *_roots(deriv(f), FLAT_FLOOR_M), lo, hi)
     p_n, p_e = horner(north[:, cols], tau), horner(east[:, cols], tau)
     value = point_edge_distance(p_n, p_e, a_n[cols], a_e[cols], b_n[cols], b_e[cols])
     best, best_tau = extreme_by_column(cols, tau, value, m, largest=True)
@@ -220,7 +223,7 @@ def vertical_deviation_max(down: FloatArray, lam: FloatArray, start_d: FloatArra
         frac = np.clip(horner(lam[:, cols], tau), 0.0, 1.0)
         return np.abs(horner(down[:, cols], tau) - start_d[cols] - frac * rise[cols])
 
-    cols, tau = _with_ends(m, *_roots(deriv(g)))
+    cols, tau = _with_ends(m, *_roots(deriv(g), FLAT_FLOOR_M))
     best, best_tau = extreme_by_column(cols, tau, deviation(cols, tau), m, largest=True)
     g_max = np.zeros(m)
     np.maximum.at(g_max, cols, np.abs(horner(g[:, cols], tau)))

@@ -124,7 +124,8 @@ def horner(coefficients: FloatArray, tau: FloatArray) -> FloatArray:
     return out
 
 
-def real_roots(r: FloatArray, precise: bool = False) -> tuple[NDArray[np.intp], FloatArray]:
+def real_roots(r: FloatArray, precise: bool = False, flat_floor: float = 0.0
+               ) -> tuple[NDArray[np.intp], FloatArray]:
     """Real roots in (0, 1) of ascending polynomials `(n+1, M)`, any degree n ≥ 1:
     (column index, τ), flat.
 
@@ -132,6 +133,9 @@ def real_roots(r: FloatArray, precise: bool = False) -> tuple[NDArray[np.intp], 
     ~1e-6 in τ in rare columns (harmless at an extremum, where the value is flat).
     precise=True: safeguarded Newton (`_newton`) to rounding level, for roots whose position
     matters (piece boundaries, crossings), and cheaper per root.
+    flat_floor: a sub-interval where |r| ≤ flat_floor is flat too (its midpoint stands for
+    it), so a polynomial that is rounding noise in absolute terms (a derivative of a motion
+    that does not happen) costs one level, not the full depth.
     """
     n = r.shape[0] - 1
     if n < 1:
@@ -145,7 +149,7 @@ def real_roots(r: FloatArray, precise: bool = False) -> tuple[NDArray[np.intp], 
     cols = np.arange(m)
     lo = np.zeros(m)
     width = np.ones(m)
-    flat_level = np.maximum(_FLAT * np.abs(b).max(axis=0), _TINY)
+    flat_level = np.maximum(_FLAT * np.abs(b).max(axis=0), max(_TINY, flat_floor))
     out_cols, out_tau = [], []
     lo_iso, w_iso, col_iso, b_iso = [], [], [], []
     for _ in range(_MAX_DEPTH):
