@@ -107,3 +107,14 @@ def test_precise_roots_reach_rounding_level_and_ignore_noise_beside_a_rest() -> 
     ascending[0] += 1e-14 - np.polyval(np.poly([0.3, 1.0, 1.0, 1.0, -2.0]), 1.0)
     cols, tau = real_roots(ascending[:, None], precise=True)
     assert np.any(np.abs(tau - 0.3) < 1e-12)
+
+
+def test_flat_floor_makes_absolute_noise_one_flat_interval() -> None:
+    rng = np.random.default_rng(6)
+    noise = rng.normal(0.0, 1e-15, (5, 50))  # the derivative of a motion that does not happen
+    cols, tau = real_roots(noise, precise=True, flat_floor=1e-12)
+    np.testing.assert_array_equal(np.sort(cols), np.arange(50))
+    np.testing.assert_array_equal(tau, 0.5)
+    # Above the floor, an ordinary root is still found.
+    cols, tau = real_roots(np.array([[-1e-3], [2e-3]]), precise=True, flat_floor=1e-12)
+    np.testing.assert_allclose(tau, [0.5], atol=1e-15)

@@ -10,9 +10,9 @@ evaluated at every candidate (critical points, boundaries where the nearest feat
 segment ends), never from sampling; `fence_pruning` leaves to that exact solve only the
 (fence, segment) pairs that can hold a fence's closest approach. A certified minimum is
 rounded DOWN and a maximum UP by CERTIFICATE_ROUNDING_M, which covers the floating-point error
-of the evaluation (≤ 1e-11 m for coordinates up to 100 km) and the skip slack of
-`distance_extrema` (1e-12 m): no sample of the trajectory is ever closer to a fence, or
-farther from a corridor, than the certificate says.
+of the evaluation (≤ 1e-11 m for coordinates up to 100 km) and the skip slack and flat floor
+of `distance_extrema` (1e-12 m each): no sample of the trajectory is ever closer to a fence,
+or farther from a corridor, than the certificate says.
 """
 
 from __future__ import annotations
