@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from mavplan.certify import Certificate, Corridors
 from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.model import Limits, Mission, Waypoint
 from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics
@@ -63,28 +64,61 @@ SNAP_M = 1e-9   # waypoint coordinates closer to 0 than this are 0
 
 
 def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATION_S) -> Plan:
-    """Compile `mission` into a Plan whose every limit holds.
+    """Compile `mission` into a Plan whose every limit holds and whose airspace certificate
+    (fences, corridors: `mavplan.certify`) holds, repaired where needed (`mavplan.repair`).
 
     Raises InfeasibleError naming the segment (with the waypoints' source items) and the
-    limit, or InputError for a mission with nothing to fly or a flight longer than
-    `max_duration_s` (default: the longest plan a plan file holds; benchmarks of very long
-    synthetic missions pass math.inf).
+    limit, or the leg and the fence or corridor no repair can meet; InputError for a mission
+    with nothing to fly, a waypoint or straight leg that itself violates a fence, or a flight
+    longer than `max_duration_s` (default: the longest plan a plan file holds; benchmarks of
+    very long synthetic missions pass math.inf).
     """
-    from mavplan.trajectory.junctions import bisector_velocities
-    from mavplan.trajectory.build import build_trajectory
+    from mavplan.repair import fit_to_airspace
 
     source = mission.source_path
     wps = mission.waypoints
     if not wps:
         raise InputError(source, "no waypoints to fly", item="mission")
     table = _waypoint_arrays(wps)
-    positions, speeds, holds = table[:, :3], table[:, 3], table[:, 4]
+    positions, holds = table[:, :3], table[:, 4]
     if not np.all(np.isfinite(positions)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(positions), axis=1))[0])
         raise InputError(source, "waypoint position is not finite", item=_item_name(wps[bad], bad))
     if len(wps) == 1 and holds[0] <= 0:
         raise InputError(source, "the mission has only its take-off point: no path to fly",
                          item=_item_name(wps[0], 0))
+    built: dict[str, object] = {}
+
+    def build(waypoints: Sequence[Waypoint], leg_of_motion: NDArray[np.intp]):
+        trajectory, report, peaks, work_table = _build(mission, waypoints, leg_of_motion)
+        built.update(peaks=peaks, table=work_table)
+        return trajectory, report
+
+    try:
+        fitted = fit_to_airspace(mission, build, source)
+    except InfeasibleError as error:
+        if error.limit == "airspace":
+            raise
+        raise _located(error, mission) from None
+    except ValueError as error:  # malformed arrays: a mission the model should not allow
+        raise InputError(source, str(error), item="mission") from None
+    trajectory, report = fitted.trajectory, fitted.report
+    if trajectory.duration_s > max_duration_s:   # load_plan would refuse the file
+        raise InputError(source, f"the flight would last {trajectory.duration_s:.6g} s, more than "
+                         f"a day ({max_duration_s:.0f} s): shorten the holds", item="mission")
+    return _plan(mission, trajectory, report.waypoint_times_s, built["table"], built["peaks"],
+                 report.energy_m2_s3, waypoints=fitted.waypoints, tau=fitted.tau_coefficients,
+                 certificate=fitted.certificate, corridors=fitted.corridors)
+
+
+def _build(mission: Mission, wps: Sequence[Waypoint], leg_of_motion: NDArray[np.intp]):
+    """build_trajectory through `wps` (the mission's waypoints, perhaps with knots) and the
+    exact check of its limits; limit errors name the mission's leg (`leg_of_motion`)."""
+    from mavplan.trajectory.junctions import bisector_velocities
+    from mavplan.trajectory.build import build_trajectory
+
+    table = _waypoint_arrays(wps)
+    positions, speeds, holds = table[:, :3], table[:, 3], table[:, 4]
     # Sub-nanometre offsets are the same mission as exact zeros, but their squares (~1e-300)
     # underflow into noise that the exact-extrema root isolation splits without end.
     positions[np.abs(positions) < SNAP_M] = 0.0
@@ -97,13 +131,11 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
         peaks = verify_limits(trajectory, mission.limits, report.motion_segment_index,
                               peaks={name: (p.value, p.segment) for name, p in report.peaks.items()})
     except InfeasibleError as error:
-        raise _located(error, mission) from None
-    except ValueError as error:  # malformed arrays: a mission the model should not allow
-        raise InputError(source, str(error), item="mission") from None
-    if trajectory.duration_s > max_duration_s:   # load_plan would refuse the file
-        raise InputError(source, f"the flight would last {trajectory.duration_s:.6g} s, more than "
-                         f"a day ({max_duration_s:.0f} s): shorten the holds", item="mission")
-    return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
+        seg = error.segment
+        if seg is not None and 0 <= seg < leg_of_motion.size:
+            seg = int(leg_of_motion[seg])
+        raise InfeasibleError(str(error), segment=seg, limit=error.limit) from None
+    return trajectory, report, peaks, table
 
 
 def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
@@ -115,13 +147,16 @@ def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,
 
 
 def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDArray[np.float64],
-          table: NDArray[np.float64], peaks: Peaks | None, energy_m2_s3: float | None = None) -> Plan:
-    wps = mission.waypoints
+          table: NDArray[np.float64], peaks: Peaks | None, energy_m2_s3: float | None = None, *,
+          waypoints: Sequence[Waypoint] | None = None, tau: NDArray[np.float64] | None = None,
+          certificate: Certificate | None = None, corridors: Corridors | None = None) -> Plan:
+    wps = mission.waypoints if waypoints is None else waypoints
     positions, holds, yaw_deg = table[:, :3].copy(), table[:, 4].copy(), table[:, 5].copy()
     times = np.asarray(waypoint_times_s, dtype=float)
     source = mission.source_path
     # Path length and yaw both sample the normalised-time coefficients: convert once.
-    tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
+    if tau is None:
+        tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
     metrics = plan_metrics(trajectory, len(wps), mission.limits, peaks, energy_m2_s3, tau)
     return Plan(home=mission.home, trajectory=trajectory, waypoints_ned_m=positions,
                 waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
@@ -132,7 +167,8 @@ def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDAr
                 stream_rate_hz=float(mission.stream_rate_hz), end_action=mission.end_action,
                 name=mission.name, source=None if source is None else str(source),
                 autopilot=mission.autopilot, items=mission.items, not_flown=mission.not_flown,
-                fence=mission.fence, rally=mission.rally)
+                fence=mission.fence, rally=mission.rally, airspace=mission.airspace,
+                certificate=certificate, corridors=corridors)
 
 
 def _item_name(waypoint, index: int) -> str:
@@ -277,9 +313,45 @@ def plan_report(plan: Plan) -> str:
     ]
     for name, (peak, limit, margin) in m.margins(plan.limits).items():
         lines.append(f"  {_PEAK_LABELS[name]:<30}{peak:>9.3f}{limit:>9.3f}{margin:>9.3f}")
+    lines += certificate_report(plan)
     if plan.not_flown:
         lines.append(f"items kept but not flown: {len(plan.not_flown)}")
         lines += [f"  item {n.item.seq}: {n.reason}" for n in plan.not_flown]
     else:
         lines.append("items kept but not flown: none")
     return "\n".join(lines)
+
+
+REPAIRS_SHOWN = 12  # repair lines the report prints; the plan file keeps them all
+
+
+def certificate_report(plan: Plan) -> list[str]:
+    """The certificate's lines of the compile report: each fence's certified clearance,
+    the worst corridor deviations, and what the compiler repaired."""
+    cert = plan.certificate
+    if cert is None:
+        return ["airspace  not certified (trajectory not compiled from a mission)"]
+    lines = []
+    if cert.fences:
+        lines.append(f"{'fence':<44}{'clearance':>10}{'needed':>8}  closest on")
+        for f in cert.fences:
+            kind = f.kind if f.kind == "ceiling" else (
+                f"{'inclusion' if f.inclusion else 'exclusion'} {f.kind}")
+            name = f.label if f.kind == "ceiling" else f"{kind} {f.label}"
+            lines.append(f"  {name[:42]:<42}{f.clearance_m:>9.2f}m{f.required_m:>7.2f}m  "
+                         f"{f.leg_name}")
+    else:
+        lines.append("fences    none")
+    h, v = cert.worst_horizontal, cert.worst_vertical
+    if h is not None and v is not None:
+        lines += [f"corridor  {cert.legs_checked} legs, each within its corridor",
+                  f"  worst horizontal {h.horizontal_m:8.2f} m of {h.allowed_horizontal_m:g} m "
+                  f"({h.leg_name})",
+                  f"  worst vertical   {v.vertical_m:8.2f} m of {v.allowed_vertical_m:g} m "
+                  f"({v.leg_name})"]
+    if cert.repairs:
+        lines.append(f"repairs   {len(cert.repairs)}")
+        lines += [f"  {r}" for r in cert.repairs[:REPAIRS_SHOWN]]
+        if len(cert.repairs) > REPAIRS_SHOWN:
+            lines.append(f"  … and {len(cert.repairs) - REPAIRS_SHOWN} more (in the plan file)")
+    return lines

@@ -20,6 +20,8 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mavplan.certify import Certificate, Corridors
+from mavplan.mission.airspace import Airspace
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.trajectory.frames import SegmentFrames, segment_frames, wrap_angle_rad
 from mavplan.trajectory.optimal_law import gains, gains_scalar, inverse_weights
@@ -113,7 +115,9 @@ class Plan:
     """A compiled mission. `trajectory` is local NED metres from `home`, time from 0.
 
     waypoints_ned_m `(N, 3)`, waypoint_times_s `(N,)` arrival times, waypoint_hold_s `(N,)`,
-    waypoint_yaw_deg `(N,)` (NaN = face the direction of travel), waypoint_source_seq.
+    waypoint_yaw_deg `(N,)` (NaN = face the direction of travel), waypoint_source_seq
+    (None for knots the compiler inserted). `airspace`: the fences the plan was compiled
+    against (local NED); `certificate`: what is proven about it (`mavplan.certify`).
     """
 
     home: GeodeticPoint
@@ -136,6 +140,9 @@ class Plan:
     not_flown: tuple[NotFlown, ...] = ()
     fence: tuple[MissionItem, ...] = ()
     rally: tuple[MissionItem, ...] = ()
+    airspace: Airspace = Airspace()
+    certificate: Certificate | None = None  # None: a trajectory from elsewhere, not certified
+    corridors: Corridors | None = None      # the mission's legs among the waypoints
 
     def __repr__(self) -> str:
         return (f"Plan(name={self.name!r}, segments={self.segment_count}, "

@@ -1,12 +1,13 @@
 """The versioned plan file: `plan_to_json`, `save_plan` (atomic) and `load_plan`.
 
-Plan file format, version 1
+Plan file format, version 2
 ---------------------------
 UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
 
     {
       "format": "mavplan.plan",          exact string
-      "version": 1,                       integer; other versions are refused
+      "version": 2,                       integer; 1 (no airspace, no certificate) is read
+                                          too, others are refused
       "generator": "mavplan 0.1.0",      informative
       "name": str, "source": str | null   mission name and the file it was compiled from
       "home": {"lat_deg", "lon_deg", "alt_m"}            WGS-84, metres AMSL
@@ -35,6 +36,7 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
                                                  command, param1..param4, x, y, z,
                                                  autocontinue, current, mission_type
       "not_flown": [{"item": item, "reason": str}]
+      "airspace", "certificate", "corridors"     see mavplan.certificate_json
     }
 
 Item parameters may be the strings "NaN", "inf", "-inf" (QGC leaves parameters unset as
@@ -53,6 +55,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from mavplan.certificate_json import (airspace_from_json, airspace_json, certificate_from_json,
+                                      certificate_json, corridors_from_json, corridors_json)
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.plan_check import check_trajectory
 from mavplan.trajectory.piecewise import PiecewiseQuintic
@@ -61,7 +65,8 @@ if TYPE_CHECKING:
     from mavplan.plan import Plan
 
 PLAN_FORMAT = "mavplan.plan"
-PLAN_VERSION = 1
+PLAN_VERSION = 2
+READABLE_VERSIONS = (1, 2)  # version 1: no airspace, no certificate
 _ITEM_FIELDS = ("seq", "frame", "command", "param1", "param2", "param3", "param4", "x", "y", "z",
                 "autocontinue", "current", "mission_type")
 _INT_ITEM_FIELDS = {"seq", "frame", "command", "autocontinue", "current", "mission_type"}
@@ -81,7 +86,7 @@ def _item_json(item: MissionItem) -> dict[str, object]:
 
 
 def plan_to_json(plan: Plan) -> str:
-    """The plan as version-1 JSON text (see the module docstring)."""
+    """The plan as plan-file JSON text (see the module docstring)."""
     from mavplan import __version__
     from mavplan.plan import PlanMetrics
     metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
@@ -109,6 +114,9 @@ def plan_to_json(plan: Plan) -> str:
         "not_flown": [{"item": _item_json(n.item), "reason": n.reason} for n in plan.not_flown],
         "fence": [_item_json(i) for i in plan.fence],
         "rally": [_item_json(i) for i in plan.rally],
+        "airspace": airspace_json(plan.airspace),
+        "certificate": certificate_json(plan.certificate),
+        "corridors": corridors_json(plan.corridors),
     }
     return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
 
@@ -215,7 +223,17 @@ def _plan_from_doc(doc: dict) -> Plan:
         not_flown=tuple(not_flown),
         fence=tuple(_item(v, f"fence[{i}]") for i, v in enumerate(doc["fence"])),
         rally=tuple(_item(v, f"rally[{i}]") for i, v in enumerate(doc["rally"])),
+        **_certified(doc),
     )
+
+
+def _certified(doc: dict) -> dict:
+    """Airspace and certificate of a version-2 file (a version-1 file has neither)."""
+    if doc["version"] == 1:
+        return {}
+    return {"airspace": airspace_from_json(doc["airspace"]),
+            "certificate": certificate_from_json(doc["certificate"]),
+            "corridors": corridors_from_json(doc["corridors"], len(doc["waypoints"]))}
 
 
 def load_plan(path: str | Path) -> Plan:
@@ -232,7 +250,11 @@ def load_plan(path: str | Path) -> Plan:
         doc = json.loads(text)
     except json.JSONDecodeError as error:
         # An error at the very end, or in a string never closed, is a cut-off file.
-        cut = error.pos >= len(text.rstrip()) - 1 or error.msg.startswith("Unterminated string")
+        # An error in the last few characters (inside a literal such as `nul`) of a document
+        # that is not closed is a cut too.
+        body = text.strip()
+        cut = (error.pos >= len(body) - 1 or error.msg.startswith("Unterminated string")
+               or (len(body) > 64 and error.pos >= len(body) - 8 and not body.endswith("}")))
         what = "truncated" if cut else "not valid JSON"
         raise InputError(path, f"plan file {what} (line {error.lineno} column {error.colno}: "
                                f"{error.msg})") from None
@@ -241,9 +263,9 @@ def load_plan(path: str | Path) -> Plan:
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
     version = doc.get("version")
-    if version != PLAN_VERSION or isinstance(version, bool):
+    if version not in READABLE_VERSIONS or isinstance(version, bool):
         raise InputError(path, f"unsupported plan file version {version!r} "
-                               f"(this mavplan reads version {PLAN_VERSION})")
+                               f"(this mavplan reads versions 1 and {PLAN_VERSION})")
     try:
         plan = _plan_from_doc(doc)
         check_trajectory(plan)

@@ -464,11 +464,11 @@ def test_bad_yaml_fences_and_corridors_refused(tmp_path: Path, capsys, values: d
 
 
 @pytest.mark.parametrize("options, expected", [
-    (["--corridor", "0"], "--corridor: corridor must be a finite number of metres > 0, got 0"),
-    (["--corridor", "nan"], "--corridor: corridor must be a finite number of metres > 0, got nan"),
-    (["--corridor", "-4"], "--corridor: corridor must be a finite number of metres > 0"),
-    (["--corridor-vertical", "inf"], "--corridor-vertical: corridor must be a finite number"),
-    (["--corridor-vertical", "-2"], "--corridor-vertical: corridor must be a finite number"),
+    (["--corridor", "0"], "--corridor: must be a number in (0, 10000] m, not '0'"),
+    (["--corridor", "nan"], "--corridor: must be a number in (0, 10000] m, not 'nan'"),
+    (["--corridor", "-4"], "--corridor: must be a number in (0, 10000] m, not '-4'"),
+    (["--corridor-vertical", "inf"], "--corridor-vertical: must be a number in (0, 10000] m"),
+    (["--corridor-vertical", "-2"], "--corridor-vertical: must be a number in (0, 10000] m"),
 ])
 def test_bad_corridor_options_refused(missions_dir: Path, tmp_path: Path, capsys,
                                       options: list[str], expected: str) -> None:
@@ -491,7 +491,7 @@ def test_fence_option_refusals(missions_dir: Path, tmp_path: Path, capsys) -> No
     assert refused(tmp_path, capsys, wpl, "--fence", not_plan).startswith(
         f"mavplan: error: {not_plan}: file: not a QGroundControl plan")
     assert refused(tmp_path, capsys, wpl, "--fence", fence, "-o", fence) == (
-        f"mavplan: error: {fence}: -o: would overwrite the fence file")
+        f"mavplan: error: {fence}: -o: would overwrite the input {fence}")
 
 
 def test_polygon_validity_agrees_with_shapely() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mavplan.mission import load_mission
@@ -46,7 +47,12 @@ def test_example_compiles(missions_dir: Path, name: str) -> None:
     compiler = pytest.importorskip("mavplan.compiler")
     mission = load_mission(missions_dir / name)
     plan = compiler.compile_mission(mission)
-    assert plan.waypoints_ned_m.shape == (len(mission.waypoints), 3)
+    # Every mission waypoint is a plan waypoint; knots the compiler inserted come between.
+    index = plan.corridors.waypoint_index
+    assert index.size == len(mission.waypoints)
+    assert np.array_equal(plan.waypoints_ned_m[index],
+                          [w.position.as_tuple() for w in mission.waypoints])
+    assert plan.certificate.ok
     assert plan.trajectory.duration_s > 10.0
 
 

@@ -12,7 +12,7 @@ from test_plan_factory import make_plan
 
 from mavplan.errors import InputError
 from mavplan.mission.model import Weights
-from mavplan.plan import PLAN_FORMAT, load_plan, plan_to_json, save_plan
+from mavplan.plan import PLAN_FORMAT, PLAN_VERSION, load_plan, plan_to_json, save_plan
 
 
 def _bits(a) -> bytes:
@@ -55,7 +55,7 @@ def test_file_is_strict_json_with_format_and_version(tmp_path):
     plan = make_plan(weights=Weights(c1=math.inf, c2=math.inf, c3=2.0))
     text = plan_to_json(plan)
     doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard constant {c}"))
-    assert doc["format"] == PLAN_FORMAT and doc["version"] == 1
+    assert doc["format"] == PLAN_FORMAT and doc["version"] == PLAN_VERSION
     assert doc["weights"] == {"c1": "inf", "c2": "inf", "c3": 2.0}
     assert np.array(doc["trajectory"]["coefficients"]).shape == (6, plan.segment_count, 3)
     back = load_plan(save_plan(plan, tmp_path / "inf.json"))
@@ -92,7 +92,7 @@ def test_bad_files_raise_input_error_naming_the_file(tmp_path):
     assert "not a mavplan plan" in _bad(tmp_path, "list.json", "[1, 2]")
     assert "not UTF-8" in _bad(tmp_path, "binary.json", b"\xff\xfe\x00")
     doc = json.loads(good)
-    assert "version 2" in _bad(tmp_path, "v2.json", json.dumps({**doc, "version": 2}))
+    assert "version 3" in _bad(tmp_path, "v3.json", json.dumps({**doc, "version": 3}))
     del doc["trajectory"]
     assert "missing field 'trajectory'" in _bad(tmp_path, "missing.json", json.dumps(doc))
     doc = json.loads(good)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from mavplan.mission.model import GRAVITY_M_S2
@@ -72,8 +73,10 @@ def test_prefilter_keeps_violations_and_the_global_peak(seed: int) -> None:
     np.testing.assert_allclose(fast.value[fast.exact], full.value[fast.exact], rtol=1e-12)
     violating = full.value > limits[:, None]
     assert np.all(fast.exact[violating])
-    for q in range(5):
-        assert fast.peak(q)[:2] == full.peak(q)[:2]
+    for q in range(5):  # the same peak and segment, up to rounding of the two paths
+        (fast_value, fast_segment), (full_value, full_segment) = fast.peak(q)[:2], full.peak(q)[:2]
+        assert fast_segment == full_segment
+        assert fast_value == pytest.approx(full_value, rel=1e-12)
 
 
 def test_degenerate_polynomials() -> None:

@@ -20,7 +20,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "vertical speed, acceleration and tilt limits are verified exactly, with the "
             "closed-form optimal acceleration law per segment. Prints segments, duration, "
             "distance, energy, peaks against limits (with margins) and the items kept but "
-            "not flown. Bad input: one line on stderr, exit status 2, nothing written."),
+            "not flown, the certified clearance to every fence and the worst corridor "
+            "deviations, and what was repaired to meet them. Bad input: one line on stderr, exit status 2, nothing written."),
     )
     parser.add_argument("mission", metavar="MISSION", type=Path, help="mission file to compile")
     parser.add_argument("-o", "--output", metavar="PLAN", type=Path, required=True,
@@ -38,6 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--corridor-vertical", metavar="M", type=CORRIDOR_M,
                         help="corridor half-height in metres of every leg without its own "
                              "(default: the mission's, 5 m)")
+    parser.add_argument("--plot-corridors", action="store_true",
+                        help="with --plot, also draw each leg's horizontal corridor")
     parser.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     parser.set_defaults(func=run)
 
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     files: list[tuple[Output, bytes | str]] = [(outputs[0], plan_to_json(plan))]
     if args.plot is not None:
         from mavplan.report.plan_plot import plan_figure_png
-        files.append((outputs[1], plan_figure_png(plan)))
+        files.append((outputs[1], plan_figure_png(plan, corridors=args.plot_corridors)))
     write_outputs(files, inputs)     # all or nothing
     if not args.quiet:
         print(plan_report(plan))

@@ -13,8 +13,10 @@ from mavplan.mission.model import GRAVITY_M_S2
 from mavplan.plan import Plan, sample_times
 
 
-def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 20.0) -> bytes:
-    """The plan's overview figure as PNG bytes (nothing is written)."""
+def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 20.0,
+                    corridors: bool = False) -> bytes:
+    """The plan's overview figure as PNG bytes (nothing is written): fences (inclusion green,
+    exclusion red, hatched), rally points, and with `corridors` each leg's corridor band."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -37,6 +39,7 @@ def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 2
     for i, (n, e) in enumerate(wp[:, :2]):
         top.annotate(str(i), (e, n), textcoords="offset points", xytext=(4, 4), fontsize=7)
     top.plot([0], [0], "k^", label="home")
+    draw_airspace(top, plan, corridors=corridors)
     top.set_xlabel("east (m)")
     top.set_ylabel("north (m)")
     top.set_aspect("equal", adjustable="datalim")
@@ -75,3 +78,58 @@ def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 2
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=dpi)
     return buffer.getvalue()
+
+
+def draw_airspace(ax, plan: Plan, *, corridors: bool = False) -> None:
+    """Fences, rally points and (optionally) corridors on a top view whose x is east and y
+    north (metres from home)."""
+    from matplotlib.patches import Circle, Polygon
+
+    from mavplan.mission.geodesy import geodetic_to_ned
+
+    def style(inclusion: bool) -> dict:
+        color = "tab:green" if inclusion else "tab:red"
+        return {"edgecolor": color, "facecolor": "none" if inclusion else color,
+                "alpha": 0.9 if inclusion else 0.25, "linewidth": 1.5,
+                "hatch": None if inclusion else "//"}
+
+    labelled: set[bool] = set()
+    for shape in (*plan.airspace.circles, *plan.airspace.polygons):
+        kwargs = style(shape.inclusion)
+        if shape.inclusion not in labelled:
+            kwargs["label"] = "inclusion fence" if shape.inclusion else "exclusion fence"
+            labelled.add(shape.inclusion)
+        if hasattr(shape, "radius_m"):
+            n, e = shape.center_ne_m
+            ax.add_patch(Circle((e, n), shape.radius_m, **kwargs))
+        else:
+            ax.add_patch(Polygon([(e, n) for n, e in shape.vertices_ne_m], closed=True, **kwargs))
+    if plan.rally:
+        lat = np.array([r.x for r in plan.rally], dtype=float)
+        lon = np.array([r.y for r in plan.rally], dtype=float)
+        ok = np.isfinite(lat) & np.isfinite(lon)
+        n, e, _ = geodetic_to_ned(lat[ok], lon[ok], np.full(ok.sum(), plan.home.alt_m), plan.home)
+        ax.plot(np.atleast_1d(e), np.atleast_1d(n), "D", color="tab:purple", markersize=5,
+                label="rally points")
+    if corridors and plan.corridors is not None:
+        wp = plan.waypoints_ned_m
+        c = plan.corridors
+        for j in range(c.leg_count):
+            a, b = wp[c.waypoint_index[j], :2], wp[c.waypoint_index[j + 1], :2]
+            _corridor_band(ax, a, b, float(c.horizontal_m[j]), label="corridor" if j == 0 else None)
+    ax.autoscale_view()
+
+
+def _corridor_band(ax, a: np.ndarray, b: np.ndarray, half_width_m: float,
+                   label: str | None) -> None:
+    """The capsule of points within `half_width_m` of the segment a–b (north, east)."""
+    from matplotlib.patches import Polygon
+
+    ab = b - a
+    heading = np.arctan2(ab[1], ab[0]) if np.hypot(*ab) > 1e-9 else 0.0
+    arc = np.linspace(-np.pi / 2, np.pi / 2, 16)
+    ends = [b + half_width_m * np.c_[np.cos(heading + arc), np.sin(heading + arc)],
+            a + half_width_m * np.c_[np.cos(heading + np.pi + arc), np.sin(heading + np.pi + arc)]]
+    outline = np.vstack(ends)
+    ax.add_patch(Polygon(outline[:, ::-1], closed=True, facecolor="tab:blue", alpha=0.08,
+                         edgecolor="tab:blue", linewidth=0.5, label=label))

@@ -1,0 +1,228 @@
+"""Benchmark and campaign: the airspace certificate (fences, corridors), exact and repaired.
+
+Part 1, cost. A 10 000-waypoint seeded random mission with 100 fences (exclusion circles and
+polygons off the straight legs, one inclusion polygon around everything, a ceiling) and a
+corridor on every leg, compiled by `compile_mission` (build, exact limits, exact certificate,
+repair rounds if any), beside the same compile without certification (the same build and plan
+assembly, no fences, no corridors) measured in the same run. Prints medians (wall and CPU).
+
+Part 2, campaign. Every shared real mission with fences, plus N seeded random missions with
+random fences and corridors: each is compiled, and every written plan is checked by dense
+sampling (4 000 samples per segment) with an independent numpy distance computation. Counts:
+certified as compiled, certified after repair, refused (with the reason), uncertified plans
+written (must be 0), intrusions found by sampling (must be 0).
+
+Run: python bench/bench_certify.py [--missions N] (default 1000)
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests" / "plan"))
+
+from mavplan.compiler import _build, _plan, compile_mission  # noqa: E402
+from mavplan.errors import InfeasibleError, InputError  # noqa: E402
+from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon  # noqa: E402
+from mavplan.mission.loader import load_mission  # noqa: E402
+from mavplan.mission.model import GeodeticPoint, Limits, Mission, PositionNed, Waypoint  # noqa: E402
+from test_compile_airspace import sampled_clearances, sampled_corridor  # noqa: E402
+
+HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+SHARED = REPO.parent / "shared" / "testdata" / "missions"
+
+
+def random_walk(n: int, rng: np.random.Generator) -> np.ndarray:
+    """`(n, 3)` NED: legs of 10–80 m in random headings, altitude 10–60 m."""
+    heading = rng.uniform(0, 2 * np.pi, n - 1)
+    length = rng.uniform(10.0, 80.0, n - 1)
+    north = np.r_[0.0, np.cumsum(length * np.cos(heading))]
+    east = np.r_[0.0, np.cumsum(length * np.sin(heading))]
+    alt = np.clip(20.0 + np.cumsum(rng.normal(0, 3.0, n)), 10.0, 60.0)
+    alt[0] = 10.0
+    return np.c_[north, east, -alt]
+
+
+def mission_from(points: np.ndarray, airspace: Airspace, corridor_m: float,
+                 corridor_vertical_m: float) -> Mission:
+    wps = tuple(Waypoint(PositionNed(*map(float, p)), source_seq=i) for i, p in enumerate(points))
+    return Mission(home=HOME, waypoints=wps, limits=Limits(), airspace=airspace,
+                   corridor_m=corridor_m, corridor_vertical_m=corridor_vertical_m)
+
+
+def _legs_distance(points_ne: np.ndarray, centre: np.ndarray) -> float:
+    """Smallest horizontal distance from `centre` to the straight legs through points_ne."""
+    a, b = points_ne[:-1], points_ne[1:]
+    ab = b - a
+    lam = np.clip(np.einsum("ij,ij->i", centre - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab),
+                                                                      1e-12), 0, 1)
+    return float(np.linalg.norm(a + lam[:, None] * ab - centre, axis=1).min())
+
+
+def random_fences(points: np.ndarray, count: int, rng: np.random.Generator,
+                  clear_m: float = 3.0) -> tuple[tuple[FenceCircle, ...], tuple[FencePolygon, ...]]:
+    """About half circles, half squares, all exclusion, each at least `clear_m` + its size
+    from every straight leg and from home (so the mission is certifiable by stopping)."""
+    ne = points[:, :2]
+    lo, hi = ne.min(axis=0) - 50, ne.max(axis=0) + 50
+    circles, polygons = [], []
+    tries = 0
+    while len(circles) + len(polygons) < count and tries < 200 * count:
+        tries += 1
+        centre = rng.uniform(lo, hi)
+        size = float(rng.uniform(3.0, 20.0))
+        room = _legs_distance(ne, centre)
+        if room < size * 1.5 + clear_m or np.hypot(*centre) < size * 1.5 + clear_m:
+            continue
+        index = len(circles) + len(polygons)
+        if rng.random() < 0.5:
+            circles.append(FenceCircle((float(centre[0]), float(centre[1])), size, False,
+                                       f"c{index}"))
+        else:
+            angle = rng.uniform(0, np.pi / 2)
+            corners = [centre + size * np.array([np.cos(angle + k * np.pi / 2),
+                                                 np.sin(angle + k * np.pi / 2)]) for k in range(4)]
+            polygons.append(FencePolygon(tuple((float(c[0]), float(c[1])) for c in corners),
+                                         False, f"p{index}"))
+    return tuple(circles), tuple(polygons)
+
+
+def median_ms(fn, repeats: int) -> tuple[float, float]:
+    wall, cpu = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
+
+
+def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5) -> None:
+    rng = np.random.default_rng(7)
+    points = random_walk(n, rng)
+    circles, polygons = random_fences(points, fences - 1, rng)
+    ne = points[:, :2]
+    lo, hi = ne.min(axis=0) - 100, ne.max(axis=0) + 100
+    box = FencePolygon(((lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])), True, "box")
+    airspace = Airspace(circles, polygons + (box,), max_alt_m=80.0, margin_m=1.0)
+    certified = mission_from(points, airspace, corridor_m=25.0, corridor_vertical_m=10.0)
+    bare = mission_from(points, Airspace(), corridor_m=25.0, corridor_vertical_m=10.0)
+    legs = np.arange(n - 1)
+
+    def uncertified() -> None:
+        trajectory, report, peaks, table = _build(bare, bare.waypoints, legs)
+        _plan(bare, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
+
+    plan = compile_mission(certified, max_duration_s=float("inf"))
+    cert = plan.certificate
+    base_w, base_c = median_ms(uncertified, repeats)
+    cert_w, cert_c = median_ms(lambda: compile_mission(certified, max_duration_s=float("inf")),
+                               repeats)
+    print(f"Part 1: {n} waypoints, {len(airspace.circles)} circles + {len(airspace.polygons)} "
+          f"polygons + ceiling, corridors on {cert.legs_checked} legs, repairs {len(cert.repairs)}")
+    print(f"  compile without certification   {base_w:8.1f} ms wall {base_c:8.1f} ms CPU")
+    print(f"  compile with certification      {cert_w:8.1f} ms wall {cert_c:8.1f} ms CPU")
+    print(f"  ratio (CPU)                     {cert_c / base_c:8.2f}x   (goal <= 2x)")
+    worst = min(cert.fences, key=lambda f: f.clearance_m)
+    print(f"  closest fence {worst.label}: {worst.clearance_m:.3f} m; worst corridor "
+          f"{cert.worst_horizontal.horizontal_m:.3f} m of {cert.worst_horizontal.allowed_horizontal_m:g} m")
+
+
+def _check_written(plan, mission) -> tuple[int, int]:
+    """(fence intrusions, corridor intrusions) found by dense sampling of a written plan."""
+    fence_bad = sum(1 for f, s in zip(plan.certificate.fences, sampled_clearances(plan))
+                    if s < f.required_m - 1e-9 or s < f.clearance_m - 1e-9)
+    h, v = sampled_corridor(plan, mission)
+    allowed_h = np.array([w.corridor_m or mission.corridor_m for w in mission.waypoints[1:]])
+    allowed_v = np.array([w.corridor_vertical_m or mission.corridor_vertical_m
+                          for w in mission.waypoints[1:]])
+    corridor_bad = int(np.count_nonzero((h > allowed_h + 1e-9) | (v > allowed_v + 1e-9)))
+    return fence_bad, corridor_bad
+
+
+def part_campaign(count: int) -> None:
+    outcomes: Counter[str] = Counter()
+    reasons: Counter[str] = Counter()
+    uncertified = intrusions = 0
+    rounds: list[int] = []
+    cases = []
+    for path in sorted(SHARED.glob("*/*")) if SHARED.is_dir() else []:
+        try:
+            mission = load_mission(path)
+        except InputError:
+            continue
+        if not mission.airspace.empty:
+            cases.append((path.name, mission))
+    shared_names = {name for name, _ in cases}
+    for seed in range(count):
+        rng = np.random.default_rng(1000 + seed)
+        points = random_walk(int(rng.integers(4, 12)), rng)
+        circles, polygons = random_fences(points, int(rng.integers(1, 8)), rng,
+                                          clear_m=float(rng.uniform(0.5, 3.0)))
+        airspace = Airspace(circles, polygons, max_alt_m=float(rng.uniform(62, 90)),
+                            margin_m=float(rng.uniform(0.0, 2.0)))
+        # Some fences placed anywhere: a straight leg through one must be refused.
+        if rng.random() < 0.1:
+            centre = points[int(rng.integers(1, len(points))), :2] + rng.normal(0, 2, 2)
+            airspace = Airspace(airspace.circles + (FenceCircle(tuple(map(float, centre)), 5.0,
+                                                                False, "on-the-leg"),),
+                                airspace.polygons, airspace.max_alt_m, airspace.margin_m)
+        mission = mission_from(points, airspace, corridor_m=float(rng.uniform(0.5, 15.0)),
+                               corridor_vertical_m=float(rng.uniform(0.5, 5.0)))
+        cases.append((f"random-{seed}", mission))
+    t0 = time.perf_counter()
+    for name, mission in cases:
+        try:
+            plan = compile_mission(mission)
+        except InputError as error:
+            outcomes["refused (waypoint or straight leg violates a fence)"] += 1
+            reasons[str(error).split(": ", 2)[-1].split(":")[0][:60]] += 1
+            continue
+        except InfeasibleError as error:
+            outcomes["refused (no repair)"] += 1
+            reasons[str(error)[:80]] += 1
+            continue
+        if plan.certificate is None or not plan.certificate.ok:
+            uncertified += 1
+        fence_bad, corridor_bad = _check_written(plan, mission)
+        intrusions += fence_bad + corridor_bad
+        repaired = bool(plan.certificate.repairs)
+        rounds.append(len(plan.certificate.repairs))
+        outcomes["certified after repair" if repaired else "certified as compiled"] += 1
+        if name in shared_names:
+            print(f"  {name}: {len(plan.certificate.repairs)} repairs, closest fence "
+                  f"{min(f.clearance_m for f in plan.certificate.fences):.2f} m")
+    elapsed = time.perf_counter() - t0
+    print(f"Part 2: {len(cases)} missions ({len(shared_names)} shared with fences, "
+          f"{count} random) in {elapsed:.1f} s")
+    for key, value in outcomes.most_common():
+        print(f"  {key:<55}{value:>6}")
+    print(f"  uncertified plans written                              {uncertified:>6}")
+    print(f"  intrusions found by dense sampling                     {intrusions:>6}")
+    if rounds:
+        print(f"  repairs per repaired plan: median "
+              f"{statistics.median([r for r in rounds if r] or [0]):.0f}, max {max(rounds)}")
+    for reason, value in reasons.most_common(5):
+        print(f"    {value:>5}  {reason}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--missions", type=int, default=1000)
+    parser.add_argument("--skip-cost", action="store_true")
+    args = parser.parse_args()
+    if not args.skip_cost:
+        part_cost()
+    part_campaign(args.missions)
+
+
+if __name__ == "__main__":
+    main()
