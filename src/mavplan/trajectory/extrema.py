@@ -223,6 +223,30 @@ def _filter_block(tau_c: FloatArray, t: FloatArray, offset: int, thr: FloatArray
                             _stationarity(q, fr, ur, ad[:, rows], jd[:, rows])))
 
 
+def vertical_speed_peaks(coefficients: FloatArray, durations_s: ArrayLike, tau: bool = False
+                         ) -> tuple[float, float]:
+    """(peak climb, peak descent) in m/s over the whole trajectory: the largest −v_d and the
+    largest v_d (0 where it never climbs or never descends), exact.
+
+    QUANTITIES' vertical speed is |v_d|; a vehicle limits climb and descent separately, so
+    the sign matters here. Per segment v_d is a quartic in τ: its extrema lie at τ = 0, τ = 1
+    or a real root in (0, 1) of the cubic x_d'' (`roots.real_roots`). Arguments as in
+    `segment_maxima`."""
+    t = np.asarray(durations_s, dtype=float)
+    climb = descent = 0.0
+    for lo in range(0, t.size, _CHUNK):
+        hi = min(lo + _CHUNK, t.size)
+        c = coefficients[:, lo:hi] if tau else local_to_tau(coefficients[:, lo:hi], t[lo:hi])
+        vd = c[1:, :, 2] * np.arange(1, 6)[:, None]   # (5, k) ascending dx_d/dτ
+        root_col, root_tau = real_roots(pad(deriv(vd)))
+        n = hi - lo
+        cols = np.concatenate([np.arange(n), np.arange(n), root_col])
+        taus = np.concatenate([np.zeros(n), np.ones(n), root_tau])
+        v = horner(vd[:, cols], taus) / t[lo:hi][cols]   # m/s, down positive
+        climb, descent = max(climb, float(-v.min())), max(descent, float(v.max()))
+    return climb, descent
+
+
 _SAMPLE_TAU = np.linspace(0.0, 1.0, 17)
 # d/dτ and d²/dτ² of the monomials τ^j at the sample points: (17, 6) each.
 _VEL_BASIS = tau_derivative_basis(_SAMPLE_TAU, 1)

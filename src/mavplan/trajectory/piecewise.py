@@ -8,6 +8,7 @@ first, in *local* time `s = t - breakpoints[k]` of segment k, for the three loca
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -100,6 +101,18 @@ class PiecewiseQuintic:
         if outside == "hold" and derivative > 0:
             result[before | after] = 0.0
         return result
+
+    def time_scaled(self, factor: float) -> "PiecewiseQuintic":
+        """The same path flown `factor`× slower: x̃(t) = x(t/α), α = `factor` > 0.
+
+        Breakpoints × α; in local time the coefficient of s^j × α^−j, so velocity scales by
+        1/α, acceleration by 1/α², jerk by 1/α³, and every position (hence every clearance
+        and corridor deviation) is unchanged."""
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"time scale factor must be finite and positive, not {factor!r}")
+        scale = float(factor) ** -_POWERS.astype(float)
+        return PiecewiseQuintic(self.breakpoints_s * factor,
+                                self.coefficients * scale[:, None, None])
 
     def to_ppoly_coefficients(self, axis: int) -> NDArray[np.float64]:
         """`(6, K)` coefficients of one axis, as `scipy.interpolate.PPoly(c, x)` takes them."""
