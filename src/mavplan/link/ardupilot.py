@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
-from mavplan.link.autopilot import Autopilot, FlightMode
+from mavplan.link.autopilot import Autopilot, FlightMode, LimitParam
 
 if TYPE_CHECKING:
     from mavplan.mission.model import GeodeticPoint, MissionItem
@@ -46,6 +46,18 @@ class ArduPilot(Autopilot):
                                        (True, True, True), (False, True, True)})
     # Copter GUIDED stops following velocity/acceleration targets after GUID_TIMEOUT.
     setpoint_timeout_param = "GUID_TIMEOUT"
+    # GUIDED shapes its targets with the waypoint navigator's limits, in centimetres
+    # (libraries/AC_WPNav/AC_WPNav.cpp: WPNAV_SPEED 1000 cm/s, WPNAV_SPEED_UP 250 cm/s,
+    # WPNAV_SPEED_DN 150 cm/s; AC_WPNav.h: WPNAV_ACCEL 2.5 m/s² = 250 cm/s²), and leans at most
+    # ANGLE_MAX centidegrees (ArduCopter/config.h DEFAULT_ANGLE_MAX 3000 = 30°, Parameters.cpp
+    # range 1000..8000); newer firmware has ATC_ANGLE_MAX in degrees instead
+    # (AC_AttitudeControl.cpp, default 30°).
+    follow_limit_params = (LimitParam("horizontal_speed_m_s", "WPNAV_SPEED", 0.01),
+                           LimitParam("up_speed_m_s", "WPNAV_SPEED_UP", 0.01),
+                           LimitParam("down_speed_m_s", "WPNAV_SPEED_DN", 0.01),
+                           LimitParam("horizontal_acceleration_m_s2", "WPNAV_ACCEL", 0.01),
+                           LimitParam("tilt_deg", "ANGLE_MAX", 0.01),
+                           LimitParam("tilt_deg", "ATC_ANGLE_MAX"))
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         return _DECODE.get(custom_mode, FlightMode.UNKNOWN)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 from enum import Enum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
@@ -41,6 +41,15 @@ class FlightMode(str, Enum):
     UNKNOWN = "unknown"
 
 
+class LimitParam(NamedTuple):
+    """A parameter capping what the vehicle follows: `quantity` (a plan_retime
+    FOLLOW_QUANTITIES name, SI units) = parameter `name` × `to_si`."""
+
+    quantity: str
+    name: str
+    to_si: float = 1.0
+
+
 # SET_POSITION_TARGET_* type_mask ignore bits (common.xml POSITION_TARGET_TYPEMASK).
 IGNORE_POSITION = 0x007
 IGNORE_VELOCITY = 0x038
@@ -61,8 +70,9 @@ class Autopilot:
     setpoint_combinations: frozenset[tuple[bool, bool, bool]] = frozenset()
     # Parameter holding how long (s) the vehicle follows a setpoint stream that stopped.
     setpoint_timeout_param: str | None = None
-    # Parameters capping what the vehicle will follow: (name, what, plan figure).
-    follow_limit_params: tuple[tuple[str, str, str], ...] = ()
+    # Parameters capping what the vehicle follows; of several for one quantity the first
+    # the vehicle has counts (firmware versions rename them).
+    follow_limit_params: tuple[LimitParam, ...] = ()
 
     def __init__(self, session: "Session", commands: "CommandSender | None" = None) -> None:
         from mavplan.link.commands import CommandSender

@@ -1,4 +1,5 @@
-"""Before `mavplan fly` takes off: telemetry present, vehicle fit and free, where home is.
+"""Before `mavplan fly` takes off: telemetry present, vehicle fit and free, its limits (and
+the plan fitted to them), where home is.
 
 Each function takes the session (and what it needs of the plan) and either returns what it
 found or raises LinkError: PreflightError for a vehicle that should not fly the plan.
@@ -9,9 +10,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
-
-import numpy as np
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
@@ -20,6 +20,7 @@ from mavplan.link.params import get_param
 from mavplan.link.pacing import VehicleClock
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
 from mavplan.mission.model import GeodeticPoint
+from mavplan.plan_retime import FollowLimits, PlanFit, fit_plan
 
 _REQUIRED_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                      | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -74,7 +75,6 @@ def check_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, home_range_m
     mode = autopilot.current_mode()
     if autopilot.is_armed() and mode in (FlightMode.MISSION, FlightMode.OFFBOARD):
         problems.append(f"already flying (armed, mode {mode.value})")
-    check_follow_limits(session, autopilot, plan, warn)
     if problems and not force:
         raise PreflightError("refusing to fly: vehicle " + "; ".join(problems)
                              + " (use --force to fly anyway)")
@@ -82,21 +82,56 @@ def check_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, home_range_m
         warn(f"warning (forced): {problem}")
 
 
-def check_follow_limits(session: Any, autopilot: Autopilot, plan: Any, warn: Warn) -> None:
-    """Warn when the vehicle's own speed limits would clip the plan (not fatal)."""
-    if not autopilot.follow_limit_params:
-        return
-    velocity = plan.sample().velocity_ned_m_s
-    peaks = {"horizontal": float(np.max(np.hypot(velocity[:, 0], velocity[:, 1]))),
-             "up": float(np.max(-velocity[:, 2])), "down": float(np.max(velocity[:, 2]))}
-    for name, verb, key in autopilot.follow_limit_params:
+def read_follow_limits(session: Any, autopilot: Autopilot, warn: Warn) -> FollowLimits:
+    """What the vehicle follows at most, in SI units, from its parameters
+    (`autopilot.follow_limit_params`, per autopilot in px4.py / ardupilot.py). A limit whose
+    parameter is missing, or is not positive (or a tilt not below 90°), is left out and said.
+    A vehicle that answers no parameter read at all is not asked further: nothing is known."""
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    answered = False
+    refused: set[str] = set()   # quantities whose value was unusable (already said)
+    for param in autopilot.follow_limit_params:
+        if param.quantity in values:
+            continue   # an earlier name for it was read
         try:
-            value = get_param(session, name, timeout_s=0.3, retries=1)
+            raw = get_param(session, param.name, timeout_s=0.4, retries=2)
         except LinkError:
-            return   # the vehicle does not answer parameter reads: nothing to compare
-        if peaks[key] > value + 1e-6:
-            warn(f"warning: the plan {verb} at up to {peaks[key]:.2f} m/s but the vehicle's "
-                 f"{name} is {value:g} m/s: it will lag the plan")
+            if not answered:
+                warn(f"warning: the vehicle did not answer a read of {param.name}: its speed "
+                     f"and tilt limits are unknown, the plan is flown as planned")
+                return FollowLimits()
+            continue
+        answered = True
+        value = raw * param.to_si
+        top = 90.0 if param.quantity == "tilt_deg" else math.inf
+        if math.isfinite(value) and 0.0 < value < top:
+            values[param.quantity], sources[param.quantity] = value, param.name
+        else:
+            refused.add(param.quantity)
+            warn(f"warning: the vehicle's {param.name} is {raw:g}: that limit is not checked")
+    for quantity in dict.fromkeys(p.quantity for p in autopilot.follow_limit_params):
+        if quantity not in values and quantity not in refused:
+            names = ", ".join(p.name for p in autopilot.follow_limit_params
+                              if p.quantity == quantity)
+            warn(f"warning: the vehicle has no {names}: that limit is not checked")
+    return FollowLimits(values, sources)
+
+
+def fit_to_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, retime: bool,
+                   say: Warn) -> PlanFit:
+    """Read the vehicle's limits and fit the plan to them (plan_retime.fit_plan: uniform
+    time scaling, the path kept). With `retime`, say in one line what was done and return
+    the fit (fly `fit.plan`); without, warn of each limit the plan exceeds and return a fit
+    of factor 1 (the plan as it is)."""
+    fit = fit_plan(plan, read_follow_limits(session, autopilot, say))
+    if retime:
+        if fit.retimed:
+            say(fit.describe())
+        return fit
+    for excess in fit.excesses():
+        say(f"warning: {excess}: it will lag the plan (not re-timed: --no-retime)")
+    return replace(fit, plan=plan, factor=1.0, driver=None, peaks_after=fit.peaks_before)
 
 
 def setpoint_timeout_s(session: Any, autopilot: Autopilot) -> tuple[float, str]:

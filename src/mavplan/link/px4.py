@@ -8,7 +8,7 @@ import math
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
-from mavplan.link.autopilot import Autopilot, FlightMode
+from mavplan.link.autopilot import Autopilot, FlightMode, LimitParam
 from mavplan.link.commands import CommandError
 from mavplan.link.params import set_param
 
@@ -63,9 +63,16 @@ class Px4(Autopilot):
                                        (False, False, True), (True, True, False),
                                        (True, True, True)})
     setpoint_timeout_param = "COM_OF_LOSS_T"   # then COM_OBL_ACT (offboard-loss failsafe)
-    follow_limit_params = (("MPC_XY_VEL_MAX", "moves horizontally", "horizontal"),
-                           ("MPC_Z_VEL_MAX_UP", "climbs", "up"),
-                           ("MPC_Z_VEL_MAX_DN", "descends", "down"))
+    # The multicopter position controller's limits, SI already (PX4 parameter reference,
+    # mc_pos_control; defaults MPC_XY_VEL_MAX 12 m/s, MPC_Z_VEL_MAX_UP 3 m/s,
+    # MPC_Z_VEL_MAX_DN 1.5 m/s, MPC_ACC_HOR 3 m/s², MPC_TILTMAX_AIR 45°). Offboard velocity
+    # setpoints are clipped at the MPC_*_VEL_MAX and the attitude at MPC_TILTMAX_AIR;
+    # MPC_ACC_HOR is the horizontal acceleration its own trajectories use.
+    follow_limit_params = (LimitParam("horizontal_speed_m_s", "MPC_XY_VEL_MAX"),
+                           LimitParam("up_speed_m_s", "MPC_Z_VEL_MAX_UP"),
+                           LimitParam("down_speed_m_s", "MPC_Z_VEL_MAX_DN"),
+                           LimitParam("horizontal_acceleration_m_s2", "MPC_ACC_HOR"),
+                           LimitParam("tilt_deg", "MPC_TILTMAX_AIR"))
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         main, sub = split_custom_mode(custom_mode)
