@@ -100,12 +100,14 @@ def start_sitl(*, speed: float = 5.0, home: GeodeticPoint | None = None,
 
 
 def vehicle_params_for(plan: Any) -> dict[str, float]:
-    """PX4 speed and tilt limits (MPC_*) that let the vehicle follow the plan, with margin,
-    and a take-off at the plan's climb rate.
+    """PX4 speed, acceleration and tilt limits (MPC_*) that let the vehicle follow the plan
+    with margin, so `fly` need not slow it down, and a take-off at the plan's climb rate.
 
-    PX4's defaults cap the descent at 1.5 m/s; a plan compiled for 2 m/s would be clipped."""
+    PX4's defaults cap the descent at 1.5 m/s; a plan compiled for 2 m/s would be re-timed
+    to fit (or, with --no-retime, clipped)."""
     limits = plan.limits
     return {"MPC_XY_VEL_MAX": max(12.0, 1.25 * limits.horizontal_speed_m_s),
+            "MPC_ACC_HOR": max(3.0, 1.25 * limits.effective_horizontal_acceleration_m_s2),
             "MPC_Z_VEL_MAX_UP": max(3.0, 1.25 * limits.vertical_speed_m_s),
             "MPC_Z_VEL_MAX_DN": max(1.5, 1.25 * limits.vertical_speed_m_s),
             "MPC_TILTMAX_AIR": max(45.0, limits.tilt_max_deg + 10.0),

@@ -31,6 +31,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="tlog to record (default flight-YYYYMMDD-HHMMSS.tlog here)")
     parser.add_argument("--force", action="store_true",
                         help="fly even if the vehicle is unhealthy, away from home or busy")
+    parser.add_argument("--no-retime", action="store_true",
+                        help="fly the plan at its own timing even where it is faster than the "
+                             "vehicle's speed, acceleration or tilt limits (PX4 MPC_*, "
+                             "ArduPilot WPNAV_*/ANGLE_MAX): only warn. By default the plan is "
+                             "slowed down uniformly (same path) to fly within 90 %% of them")
     parser.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
                         help="seconds, from when the vehicle fell silent, to wait for it to "
                              "be heard again before reporting the link lost; also the longest "
@@ -103,10 +108,12 @@ def default_tlog_path() -> Path:
 def run(args: argparse.Namespace) -> int:
     from mavplan.link.endpoints import DEFAULT_ENDPOINT
     from mavplan.link.fly import FlyOptions, fly_plan
+    from mavplan.link.flyable import check_flyable
     from mavplan.link.session import Session
     from mavplan.link.signing import load_signing_key
 
     plan = load_flyable(args.plan)
+    check_flyable(plan, args.plan)
     key = load_signing_key(args.signing_key)
     if not args.link_timeout > 0:
         raise InputError(None, f"--link-timeout must be > 0, got {args.link_timeout}")
@@ -114,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
     if tlog.exists():
         raise InputError(tlog, "already exists (a tlog is never overwritten)")
     printer = ProgressPrinter(sys.stderr, args.quiet)
-    options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
+    options = FlyOptions(mode=args.mode, force=args.force, retime=not args.no_retime,
+                         link_timeout_s=args.link_timeout,
                          connect_timeout_s=args.connect_timeout,
                          replan_threshold_m=args.replan_threshold, tlog_path=tlog,
                          latency_lead=not args.no_lead,
@@ -128,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_flight_summary(summary: Any) -> int:
-    """Print a FlightSummary's lines; exit status 0 completed, 130 Ctrl-C, 1 otherwise."""
+    """Print a FlightSummary's lines; exit status 0 completed, 130 Ctrl-C, 1 otherwise
+    (the headline, one line on stderr)."""
     for line in summary.lines():
         print(line)
     if summary.completed:

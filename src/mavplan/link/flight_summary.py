@@ -31,7 +31,9 @@ class FlightSummary:
     "aborted"; message says what happened in one line. Tracking error compares each
     LOCAL_POSITION_NED sample with the plan's reference at the same plan time (vehicle
     clock); `waypoint_miss_m[i]` is the closest approach of the flown track to waypoint i;
-    energy is ∫‖a_commanded‖² dt over the streamed setpoints (m²/s³).
+    energy is ∫‖a_commanded‖² dt over the streamed setpoints (m²/s³). All of these are
+    against the plan as flown: re-timed `retime_factor`× slower to fit the vehicle's limits
+    when that was needed (same path; `duration_s` is then in the re-timed plan's seconds).
     """
 
     plan_name: str
@@ -54,6 +56,8 @@ class FlightSummary:
     plan_start_vehicle_s: float = math.nan   # vehicle time (time_boot_ms / 1000) of plan t = 0
     round_trip_ms: float = math.nan          # link round trip (TIMESYNC median), wall ms
     setpoint_lead_ms: float = math.nan       # how far ahead setpoints were computed, vehicle ms
+    retime_factor: float = 1.0               # the plan was flown this many times slower
+    retime_note: str = ""                    # why, in one line ("" when not re-timed)
     extra: dict[str, float] = field(default_factory=dict)
     # (N, 4): plan time s, north, east, down m in the plan's frame (not in the JSON).
     track: FloatArray | None = field(default=None, repr=False, compare=False)
@@ -91,6 +95,8 @@ class FlightSummary:
             out.append(f"  link round trip {self.round_trip_ms:.1f} ms (TIMESYNC, wall); "
                        f"setpoints computed {self.setpoint_lead_ms:.0f} ms of vehicle time "
                        f"ahead")
+        if self.retime_note:
+            out.append(f"  {self.retime_note}")
         out += [f"  re-planned: {text}" for text in self.replans]
         out += [f"  failsafe/vehicle message: {text}" for text in self.failsafes]
         if self.tlog_path:
@@ -152,6 +158,13 @@ def track_figures(plan: Any, track_vehicle: ArrayLike, origin_ned_m: ArrayLike,
         "energy_m2_s3": acceleration_energy(acceleration[:, 0], acceleration[:, 1:]),
         "track": np.column_stack([t[after_start], p[after_start]]),
     }
+
+
+def no_track_figures() -> dict[str, Any]:
+    """The `track_figures` fields of a flight whose figures could not be computed."""
+    return {"duration_s": 0.0, "rms_tracking_error_m": math.nan,
+            "max_tracking_error_m": math.nan, "track_samples": 0, "waypoint_miss_m": (),
+            "energy_m2_s3": math.nan, "track": None}
 
 
 class FlightRecorder:

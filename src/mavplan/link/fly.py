@@ -1,20 +1,24 @@
 """Fly a compiled plan by streaming SET_POSITION_TARGET_LOCAL_NED on the vehicle's clock.
 
-Sequence (`fly_plan`): wait for the vehicle and its telemetry; refuse to start if it is
-unhealthy, away from the plan's home or already flying a mission (unless forced); find
-where the plan's home lies in the vehicle's local frame; take off to the plan's first
-altitude (per-autopilot sequence in px4.py / ardupilot.py); stream the start point for the
-lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED), wait
-until the vehicle rests at the plan's start, fly the plan, then end as the mission says
-(hold, land, RTL) and stop streaming.
+Sequence (`fly_plan`): check the plan's own figures (flyable.py, before connecting); wait
+for the vehicle and its telemetry; refuse to start if it is unhealthy, away from the plan's
+home or already flying a mission (unless forced); read its limits and re-time the plan to
+fit them (preflight.fit_to_vehicle: same path, slower); find where the plan's home lies in
+the vehicle's local frame; build the setpoint source and streamer; take off to the plan's
+first altitude (per-autopilot sequence in px4.py / ardupilot.py); stream the start point
+for the lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED),
+wait until the vehicle rests at the plan's start, fly the plan, then end as the mission
+says (hold, land, RTL) and stop streaming.
 
-Safety: Ctrl-C (KeyboardInterrupt), a lost link, a vehicle restart or a mode change the
-ground station did not ask for all stop the stream. On Ctrl-C or a refused command the
-vehicle is commanded to hold, or to land if hold fails. A lost link (telemetry silent past
-the vehicle's own setpoint timeout, see streamer.py) and a restart command nothing: the
-vehicle's failsafe has acted or is about to, and the ground station, having been blind,
-does not override it. The streamer never outlives its source, so a dead ground station
-also leaves the vehicle's offboard-loss failsafe in charge.
+Safety: from the take-off command on, every exception ends in one place,
+`fly_ending.end_after_failure`, which stops the stream and, unless the vehicle's failsafe
+is in charge, commands hold (land if hold fails); the flight then returns its summary.
+Ctrl-C, a refused command and any fault of the ground station itself command hold. A lost
+link (telemetry silent past the vehicle's own setpoint timeout, see streamer.py) and a
+restart command nothing: the vehicle's failsafe has acted or is about to, and the ground
+station, having been blind, does not override it. A mode change the ground station did not
+ask for stops the stream too. The streamer never outlives its source, so a dead ground
+station also leaves the vehicle's offboard-loss failsafe in charge.
 """
 
 from __future__ import annotations
@@ -33,13 +37,15 @@ from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
 from mavplan.link.commands import CommandSender
-from mavplan.link.fly_ending import explain_failure, safe_stop
+from mavplan.link.fly_ending import end_after_failure
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
-                                         track_figures)
-from mavplan.link.pacing import VehicleClock, VehicleRestartError
+                                         no_track_figures, track_figures)
+from mavplan.link.flyable import check_flyable
+from mavplan.link.pacing import VehicleClock
 from mavplan.link.plan_source import PlanSource
 from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError, check_vehicle,
-                                    plan_origin_ned, setpoint_timeout_s, wait_telemetry)
+                                    fit_to_vehicle, plan_origin_ned, setpoint_timeout_s,
+                                    wait_telemetry)
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
 from mavplan.link.timesync import RoundTripMeter
@@ -55,6 +61,7 @@ class FlyOptions:
 
     mode: str = "reference"             # or "guidance"
     force: bool = False                 # skip the health / range / busy checks
+    retime: bool = True                 # slow the plan down to the vehicle's limits
     # Wall seconds, from when the vehicle fell silent, to wait for it to be heard again (to
     # tell a lost link from a reboot in the report); also the take-off's silence limit.
     link_timeout_s: float = 3.0
@@ -79,10 +86,12 @@ class FlyOptions:
 def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
     """Fly `plan` (mavplan.plan.Plan) on the session's vehicle and return the summary.
 
-    Raises LinkError (PreflightError, no vehicle, command refused) before take-off; from
-    the take-off command on, problems end the flight and the summary says how
+    Raises InputError for a plan figure out of range (before connecting), LinkError
+    (PreflightError, no vehicle, command refused) before take-off; from the take-off
+    command on, nothing escapes: problems end the flight safely and the summary says how
     (outcome "interrupted", "link lost", "vehicle restarted", "failsafe" or "aborted").
     """
+    check_flyable(plan)
     # Wake the streamer thread promptly: with the default 5 ms GIL switch interval a busy
     # receive thread can delay a tick by 5 ms, 50 ms of vehicle time at 10x.
     previous = sys.getswitchinterval()
@@ -104,6 +113,7 @@ class _Flight:
         self.airborne = False   # from the take-off command on, trouble ends in a summary
         self.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S   # vehicle s, read before take-off
         self.meter: RoundTripMeter | None = None
+        self.retime_factor, self.retime_note = 1.0, ""
         self.wall_start_s = time.monotonic()
 
     # ------------------------------------------------------------------ top level
@@ -136,31 +146,15 @@ class _Flight:
                 self.autopilot.mode_name)
             try:
                 self._fly()
-            except KeyboardInterrupt:
+            except (Exception, KeyboardInterrupt) as error:
                 if not self.airborne:
-                    raise
-                self.outcome = "interrupted"
-                self.message = "interrupted by the user: " + safe_stop(
-                    self.session, self.recorder, self.source, self.streamer, try_s=0.5)
-            except LinkError as error:
-                if not self.airborne:
-                    raise  # nothing flown yet: a plain error for the caller
-                error = explain_failure(
-                    error, watch=self.watch, rate=self.clock.rate,
-                    setpoint_timeout_s=self.setpoint_timeout_s,
+                    raise   # nothing flown yet: a plain error for the caller
+                # The one place every failure after take-off ends: stopped safely, reported.
+                self.outcome, self.message = end_after_failure(
+                    error, session=self.session, recorder=self.recorder, watch=self.watch,
+                    rate=self.clock.rate, setpoint_timeout_s=self.setpoint_timeout_s,
                     link_timeout_s=self.options.link_timeout_s, source=self.source,
                     streamer=self.streamer)
-                if isinstance(error, VehicleRestartError):
-                    self.outcome, try_s = "vehicle restarted", 0.0
-                elif isinstance(error, LinkLostError):
-                    self.outcome, try_s = "link lost", 0.0
-                else:   # e.g. a mode switch refused
-                    self.outcome, try_s = "aborted", 0.5
-                try:
-                    self.message = f"{error}; " + safe_stop(
-                        self.session, self.recorder, self.source, self.streamer, try_s=try_s)
-                except KeyboardInterrupt:   # keep the summary of what went wrong
-                    self.message = f"{error}; interrupted while stopping"
             finally:
                 if self.streamer is not None:
                     self.streamer.stop()
@@ -183,40 +177,10 @@ class _Flight:
 
     # ------------------------------------------------------------------ the flight
     def _fly(self) -> None:
-        options = self.options
-        wait_telemetry(self.session, self.clock, options.connect_timeout_s)
-        check_vehicle(self.session, self.autopilot, self.plan, home_range_m=options.home_range_m,
-                      health_deadline_wall_s=self.wall_start_s + options.connect_timeout_s,
-                      force=options.force, warn=self._event)
-        if options.setpoint_timeout_s is not None:
-            timeout_s, read_from = options.setpoint_timeout_s, "given"
-        else:
-            timeout_s, read_from = setpoint_timeout_s(self.session, self.autopilot)
-        self.setpoint_timeout_s = timeout_s
-        self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
-                    f"silence ends the stream")
-        interval_s = self.watch.stamp_interval_s()
-        if interval_s > timeout_s / 3:
-            self._event(f"warning: the vehicle's time-stamped telemetry comes every "
-                        f"{interval_s:.2f} s, too seldom for its {timeout_s:g} s setpoint "
-                        f"timeout: streaming may stop in mid-flight (raise its "
-                        f"LOCAL_POSITION_NED rate)")
-        self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
-        if options.latency_lead:   # measuring from now gives it the take-off to settle
-            self.meter = RoundTripMeter(self.session).start()
+        streamer = self._prepare()
         self._takeoff()
+        self.streamer = streamer.start()
         plan = self.plan
-        rate = float(plan.stream_rate_hz)
-        self.source = PlanSource(plan, self.origin, mode=self.options.mode,
-                                 state=self.recorder.latest_state,
-                                 replan_threshold_m=self.options.replan_threshold_m,
-                                 on_replan=self._event)
-        self.streamer = SetpointStreamer(
-            mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
-            target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
-            rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
-            max_silence_wall_s=options.link_timeout_s,
-            lead_s=self._lead_s if self.meter else None).start()
         # Mode commands sent while streaming are never sent, nor re-sent, once the stream
         # has ended: the vehicle may be in its failsafe by then.
         self.streaming_autopilot = autopilot_for(
@@ -244,6 +208,52 @@ class _Flight:
         self._monitor(until_vehicle_s=end, phase="flying")
         if self.outcome == "completed":
             self._end_action()
+
+    def _prepare(self) -> SetpointStreamer:
+        """Everything before take-off: the vehicle checked, its setpoint timeout and limits
+        read, the plan fitted to them, the plan's home located, and the setpoint source and
+        streamer built (returned, not started): whatever is made from the plan's figures is
+        made before anything is armed."""
+        options = self.options
+        wait_telemetry(self.session, self.clock, options.connect_timeout_s)
+        check_vehicle(self.session, self.autopilot, self.plan, home_range_m=options.home_range_m,
+                      health_deadline_wall_s=self.wall_start_s + options.connect_timeout_s,
+                      force=options.force, warn=self._event)
+        if options.setpoint_timeout_s is not None:
+            timeout_s, read_from = options.setpoint_timeout_s, "given"
+        else:
+            timeout_s, read_from = setpoint_timeout_s(self.session, self.autopilot)
+        self.setpoint_timeout_s = timeout_s
+        self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
+                    f"silence ends the stream")
+        interval_s = self.watch.stamp_interval_s()
+        if interval_s > timeout_s / 3:
+            self._event(f"warning: the vehicle's time-stamped telemetry comes every "
+                        f"{interval_s:.2f} s, too seldom for its {timeout_s:g} s setpoint "
+                        f"timeout: streaming may stop in mid-flight (raise its "
+                        f"LOCAL_POSITION_NED rate)")
+        rate = float(self.plan.stream_rate_hz)
+        if 2.0 / rate > timeout_s:
+            raise PreflightError(f"refusing to fly: the plan streams at {rate:g} Hz, too seldom "
+                                 f"for the vehicle's {timeout_s:g} s setpoint timeout (it needs "
+                                 f"at least {2.0 / timeout_s:g} Hz)")
+        fit = fit_to_vehicle(self.session, self.autopilot, self.plan, retime=options.retime,
+                             say=self._event)
+        self.plan, self.retime_factor = fit.plan, fit.factor
+        self.retime_note = fit.describe() if fit.retimed else ""
+        self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
+        if options.latency_lead:   # measuring from now gives it the take-off to settle
+            self.meter = RoundTripMeter(self.session).start()
+        self.source = PlanSource(self.plan, self.origin, mode=self.options.mode,
+                                 state=self.recorder.latest_state,
+                                 replan_threshold_m=self.options.replan_threshold_m,
+                                 on_replan=self._event)
+        return SetpointStreamer(
+            mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
+            target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
+            rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
+            max_silence_wall_s=options.link_timeout_s,
+            lead_s=self._lead_s if self.meter else None)
 
     def _at_rest_near(self, target: np.ndarray) -> bool:
         here = self.session.latest("LOCAL_POSITION_NED")
@@ -359,11 +369,16 @@ class _Flight:
     def _summary(self, writer: TlogWriter | None) -> FlightSummary:
         plan, source = self.plan, self.source
         start = source.start_vehicle_s if source is not None else math.inf
+        message = self.message
+        try:
+            figures = track_figures(plan, self.recorder.track_array(), self.origin, start,
+                                    self.options.settle_s, source.commanded if source else [])
+        except Exception as error:   # the flight is over: report it, without the figures
+            figures = no_track_figures()
+            message += f" (no tracking figures: {type(error).__name__}: {error})"
         return FlightSummary(
             plan_name=plan.name, mode=self.options.mode, outcome=self.outcome,
-            message=self.message, wall_duration_s=time.monotonic() - self.wall_start_s,
-            **track_figures(plan, self.recorder.track_array(), self.origin, start,
-                            self.options.settle_s, source.commanded if source else []),
+            message=message, wall_duration_s=time.monotonic() - self.wall_start_s, **figures,
             setpoints_sent=self.streamer.sent if self.streamer else 0,
             missed_ticks=self.streamer.missed if self.streamer else 0,
             vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,
@@ -372,6 +387,7 @@ class _Flight:
             tlog_path=str(writer.path) if writer else None, plan_start_vehicle_s=start,
             round_trip_ms=_ms(self.meter.round_trip_s if self.meter else None),
             setpoint_lead_ms=_ms(self.streamer.lead_now_s if self.streamer else None),
+            retime_factor=self.retime_factor, retime_note=self.retime_note,
             extra={"tlog_write_errors": float(self.tlog_errors)} if self.tlog_errors else {})
 
 

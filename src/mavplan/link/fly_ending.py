@@ -1,8 +1,10 @@
 """How a flight that went wrong ends: what the failure really was, and the safe stop.
 
-`explain_failure` turns a mid-flight LinkError into what the ground station reports: a
-reboot, a lost link (and whether the vehicle was heard again), or the error itself.
-`safe_stop` stops the stream and, when asked to, commands hold (land if hold fails).
+`end_after_failure` is the one place an exception raised after take-off ends up (fly.py):
+it stops the flight safely and says how, and never raises. `explain_failure` turns a
+mid-flight LinkError into what the ground station reports: a reboot, a lost link (and
+whether the vehicle was heard again), or the error itself. `safe_stop` stops the stream and,
+when asked to, commands hold (land if hold fails).
 """
 
 from __future__ import annotations
@@ -91,3 +93,47 @@ def safe_stop(session: Any, recorder: Any, source: Any | None,
             errors.append(f"{name}: {error}")
     return ("stopped streaming; could not command hold or land, the vehicle's own "
             f"failsafe is in charge ({errors[0]})")
+
+
+def end_after_failure(error: BaseException, *, session: Any, recorder: Any,
+                      watch: TelemetryWatch, rate: float, setpoint_timeout_s: float,
+                      link_timeout_s: float, source: Any | None,
+                      streamer: SetpointStreamer | None) -> tuple[str, str]:
+    """Stop a flight that `error` ended after take-off; return (outcome, one-line message).
+
+    Ctrl-C: "interrupted", hold (land if hold fails). A LinkError, as `explain_failure` sees
+    it: a restart or a lost link commands nothing (the vehicle's failsafe acts, and the
+    ground station was blind), anything else (a refused command) is "aborted" with hold. Any
+    other exception is a fault of the ground station itself (a bug, a plan figure nothing
+    checked): "aborted", hold. Never raises: a failure while stopping, or a second Ctrl-C,
+    is added to the message and the vehicle's own failsafe is left in charge."""
+    try:
+        if isinstance(error, KeyboardInterrupt):
+            outcome, what, try_s = "interrupted", "interrupted by the user:", 0.5
+        elif isinstance(error, LinkError):
+            error = explain_failure(error, watch=watch, rate=rate,
+                                    setpoint_timeout_s=setpoint_timeout_s,
+                                    link_timeout_s=link_timeout_s, source=source,
+                                    streamer=streamer)
+            if isinstance(error, VehicleRestartError):
+                outcome, try_s = "vehicle restarted", 0.0
+            elif isinstance(error, LinkLostError):
+                outcome, try_s = "link lost", 0.0
+            else:
+                outcome, try_s = "aborted", 0.5
+            what = f"{error};"
+        else:
+            outcome, try_s = "aborted", 0.5
+            what = f"ground station fault ({type(error).__name__}: {error});"
+    except (Exception, KeyboardInterrupt) as inner:   # never between the vehicle and hold
+        outcome, try_s = "aborted", 0.5
+        what = f"{type(error).__name__}: {error} ({type(inner).__name__} while explaining it);"
+    try:
+        stopped = safe_stop(session, recorder, source, streamer, try_s=try_s)
+    except KeyboardInterrupt:
+        stopped = "interrupted while stopping"
+    except Exception as inner:
+        stop_stream(source, streamer)
+        stopped = (f"the safe stop failed ({type(inner).__name__}: {inner}); the vehicle's "
+                   f"own failsafe is in charge")
+    return outcome, f"{what} {stopped}"
