@@ -128,6 +128,24 @@ def test_setpoint_alignment_on_vehicle_clock(tmp_path: Path, plan: Plan,
     assert max(p["waypoint_miss_m"]) < 0.5
 
 
+def test_a_flight_of_the_plan_re_timed_by_fly_is_compared_with_the_re_timed_plan(
+        tmp_path: Path, plan: Plan, capsys: pytest.CaptureFixture[str]) -> None:
+    """`fly` slowed the plan down 1.3× to fit its vehicle; the report is given the plan file
+    as compiled and finds the factor from the setpoints."""
+    from mavplan.plan_retime import retime_plan
+    log = tmp_path / "retimed.tlog"
+    _flight_log(log, retime_plan(plan, 1.3), start_s=4.0, setpoints=True,
+                local_offset=(3.0, -2.0, 0.5))
+    assert main(["report", str(log), "--plan", str(_saved(plan, tmp_path)), "-o",
+                 str(tmp_path / "o"), "--json", "--no-plots"]) == 0
+    p = json.loads(capsys.readouterr().out)["plan"]
+    assert p["alignment"] == "setpoints (vehicle clock), plan re-timed ×1.300"
+    assert abs(p["time_scale"] - 1.3) < 1e-5
+    assert abs(p["t0_s"] - 4.0) < 0.02
+    assert abs(p["duration_s"] - 1.3 * plan.duration_s) < 1e-6
+    assert p["rms_tracking_error_m"] < 0.01 and max(p["waypoint_miss_m"]) < 0.05
+
+
 def test_bad_plan_file_is_an_input_error(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                          plan: Plan) -> None:
     log = tmp_path / "auto.tlog"

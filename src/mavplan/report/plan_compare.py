@@ -6,6 +6,10 @@ Alignment (where plan time 0 falls in the log):
   plan-home offset in the vehicle's local frame; the start time minimising the spread of
   (setpoint − plan(t − start)) gives both the start and the offset exactly. The flown track is
   then LOCAL_POSITION_NED on the same vehicle clock, as `fly`'s own summary measures it.
+  `fly` may have re-timed the plan to fit its vehicle (uniformly slower, same path): the
+  setpoints then trace the path α× slower. Plan time against the distance travelled along
+  the path has slope 1/α (`_time_scale`); start and α are then refined together, and the
+  flight is compared with the plan re-timed by α, as `fly` flew and measured it.
 - "track fit" otherwise (e.g. a mission flown in AUTO): the flown GLOBAL_POSITION_INT track,
   in NED metres from the plan's home (heights above the vehicle's home), is slid along time to
   minimise the mean squared distance to the plan.
@@ -18,11 +22,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 
 # The same measures `mavplan fly` reports at the end of a flight, so the two agree.
 from mavplan.report.measures import rms, tracking_errors, waypoint_misses
 from mavplan.mission.geodesy import geodetic_to_ned
+from mavplan.plan import sample_times
+from mavplan.plan_retime import retime_plan
 from mavplan.report.flight import Flight
 
 POSITION_IGNORED = 0b111  # type_mask bits: x, y, z ignored
@@ -43,11 +49,12 @@ class PlanComparison:
     waypoint_miss_m: tuple[float, ...]
     accel_t_s: np.ndarray          # plan time
     accel_flown_m_s2: np.ndarray   # (m, 3) from differentiated velocity
+    time_scale: float = 1.0        # the plan was flown this many times slower (fly's re-time)
 
     def summary(self) -> dict[str, Any]:
         e = self.error_m
         return {"name": self.name, "duration_s": self.duration_s, "alignment": self.alignment,
-                "t0_s": self.t0_s, "samples": int(e.size),
+                "t0_s": self.t0_s, "time_scale": self.time_scale, "samples": int(e.size),
                 "rms_tracking_error_m": rms(e),
                 "max_tracking_error_m": float(e.max()) if e.size else math.nan,
                 "waypoint_miss_m": list(self.waypoint_miss_m),
@@ -66,25 +73,56 @@ def _best_start(cost: Any, lo: float, hi: float, step: float, coarse: Any = None
     return float(result.x) if result.fun <= cost(float(grid[k])) else float(grid[k])
 
 
-def _setpoint_alignment(flight: Flight, plan: Any) -> tuple[float, np.ndarray] | None:
-    """(start on the vehicle clock s, plan-home offset in the vehicle's local NED) or None."""
+def _setpoint_alignment(flight: Flight, plan: Any) -> tuple[float, np.ndarray, float] | None:
+    """(start on the vehicle clock s, plan-home offset in the vehicle's local NED, time scale
+    α ≥ 1) or None."""
     sp = flight.setpoints
     if sp is None:
         return None
     t = sp[:, 0]
     pos = sp[:, 1:4]
     duration = plan.duration_s
+    every = max(1, t.size // 500)
 
-    def spread(start: float, every: int = 1) -> float:
-        residual = pos[::every] - plan.evaluate(t[::every] - start, 0, outside="hold")
+    def spread(start: float, scale: float = 1.0, every: int = 1) -> float:
+        residual = pos[::every] - plan.evaluate((t[::every] - start) / scale, 0, outside="hold")
         return float(np.mean(np.sum((residual - np.median(residual, axis=0)) ** 2, axis=1)))
 
-    span = max(duration, t[-1] - t[0])
-    every = max(1, t.size // 500)
-    start = _best_start(spread, t[0] - span, t[-1], max(span / 400, 0.02),
-                        coarse=lambda s: spread(s, every))
-    offset = np.median(pos - plan.evaluate(t - start, 0, outside="hold"), axis=0)
-    return start, offset
+    scale = _time_scale(t, pos, plan)
+    if scale is None:
+        span = max(duration, t[-1] - t[0])
+        start = _best_start(spread, t[0] - span, t[-1], max(span / 400, 0.02),
+                            coarse=lambda s: spread(s, 1.0, every))
+        scale = 1.0
+    else:
+        start, scale = scale
+        result = minimize(lambda x: spread(x[0], x[1]), [start, scale], method="Nelder-Mead",
+                          options={"xatol": 1e-7, "fatol": 1e-12, "maxiter": 400})
+        if result.fun <= spread(start, scale):
+            start, scale = float(result.x[0]), float(result.x[1])
+    offset = np.median(pos - plan.evaluate((t - start) / scale, 0, outside="hold"), axis=0)
+    return start, offset, scale
+
+
+def _time_scale(t: np.ndarray, pos: np.ndarray, plan: Any,
+                min_speed_m_s: float = 0.5) -> tuple[float, float] | None:
+    """(start, α) from the setpoints when they trace the plan's path α× slower than planned
+    (α > 1.001), else None: where the setpoints move (≥ `min_speed_m_s`), the plan time at
+    their distance along the path is (t − start)/α, a straight-line fit."""
+    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+    speed = np.gradient(travelled, t) if t.size > 2 else np.zeros_like(t)
+    tau = sample_times(plan.duration_s, 50.0)
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plan.evaluate(tau, 0),
+                                                                       axis=0), axis=1))])
+    rising = np.concatenate([[True], np.diff(along) > 0])   # holds: one point stands for them
+    moving = (speed >= min_speed_m_s) & (travelled < along[-1])
+    if np.count_nonzero(moving) < 10:
+        return None
+    plan_t = np.interp(travelled[moving], along[rising], tau[rising])
+    slope, intercept = np.polyfit(t[moving], plan_t, 1)
+    if not (slope > 0 and 1.0 / slope > 1.001):
+        return None
+    return -intercept / slope, 1.0 / slope
 
 
 def _flown_in_plan_frame(flight: Flight, plan: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -103,14 +141,16 @@ def _interp(t_query: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarra
 
 def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
     aligned = _setpoint_alignment(flight, plan)
+    scale = 1.0
     if aligned is not None and flight.local is not None:
-        start, offset = aligned
+        start, offset, scale = aligned
+        plan = retime_plan(plan, scale)
         vt, vpos, vvel = flight.local
         plan_t = vt - start
         flown = vpos - offset
         velocity = vvel
         t0 = float(flight.vehicle_to_log_s(start))
-        how = "setpoints (vehicle clock)"
+        how = "setpoints (vehicle clock)" + (f", plan re-timed ×{scale:.3f}" if scale > 1 else "")
     else:
         t, flown = _flown_in_plan_frame(flight, plan)
         velocity = flight.track.velocity_ned_m_s
@@ -135,14 +175,17 @@ def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
     accel = (np.gradient(velocity, plan_t, axis=0) if plan_t.size > 2
              else np.zeros((plan_t.size, 3)))
     return PlanComparison(plan.name, plan.duration_s, how, t0, plan_t[inside], flown[inside],
-                          errors, misses, plan_t, accel)
+                          errors, misses, plan_t, accel, scale)
 
 
 def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[str, bytes]:
-    """PNGs: plan_track, tracking_error, waypoint_miss, acceleration."""
+    """PNGs: plan_track, tracking_error, waypoint_miss, acceleration (against the plan as
+    flown: re-timed by `comparison.time_scale`)."""
     from matplotlib.figure import Figure
 
     from mavplan.report.plots import png_bytes
+
+    plan = retime_plan(plan, comparison.time_scale)
 
     samples = plan.sample(10.0)
     out: dict[str, bytes] = {}
