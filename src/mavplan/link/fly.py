@@ -43,9 +43,9 @@ from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightS
 from mavplan.link.flyable import check_flyable
 from mavplan.link.pacing import VehicleClock
 from mavplan.link.plan_source import PlanSource
-from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError, check_vehicle,
-                                    fit_to_vehicle, plan_origin_ned, setpoint_timeout_s,
-                                    wait_telemetry)
+from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError,
+                                    check_stream_timing, check_vehicle, fit_to_vehicle,
+                                    plan_origin_ned, setpoint_timeout_s, wait_telemetry)
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
 from mavplan.link.timesync import RoundTripMeter
@@ -226,17 +226,8 @@ class _Flight:
         self.setpoint_timeout_s = timeout_s
         self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
                     f"silence ends the stream")
-        interval_s = self.watch.stamp_interval_s()
-        if interval_s > timeout_s / 3:
-            self._event(f"warning: the vehicle's time-stamped telemetry comes every "
-                        f"{interval_s:.2f} s, too seldom for its {timeout_s:g} s setpoint "
-                        f"timeout: streaming may stop in mid-flight (raise its "
-                        f"LOCAL_POSITION_NED rate)")
         rate = float(self.plan.stream_rate_hz)
-        if 2.0 / rate > timeout_s:
-            raise PreflightError(f"refusing to fly: the plan streams at {rate:g} Hz, too seldom "
-                                 f"for the vehicle's {timeout_s:g} s setpoint timeout (it needs "
-                                 f"at least {2.0 / timeout_s:g} Hz)")
+        check_stream_timing(rate, timeout_s, self.watch.stamp_interval_s(), self._event)
         fit = fit_to_vehicle(self.session, self.autopilot, self.plan, retime=options.retime,
                              say=self._event)
         self.plan, self.retime_factor = fit.plan, fit.factor

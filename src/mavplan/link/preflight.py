@@ -151,6 +151,21 @@ def setpoint_timeout_s(session: Any, autopilot: Autopilot) -> tuple[float, str]:
     return float(value), name
 
 
+def check_stream_timing(rate_hz: float, timeout_s: float, stamp_interval_s: float,
+                        warn: Warn) -> None:
+    """Refuse (PreflightError) a stream rate too low for the vehicle's setpoint timeout (two
+    setpoints at least within it: a single late one must not end the stream); warn when the
+    vehicle's time-stamped telemetry (every `stamp_interval_s`) is too seldom for it."""
+    if 2.0 / rate_hz > timeout_s:
+        raise PreflightError(f"refusing to fly: the plan streams at {rate_hz:g} Hz, too seldom "
+                             f"for the vehicle's {timeout_s:g} s setpoint timeout (it needs at "
+                             f"least {2.0 / timeout_s:g} Hz)")
+    if stamp_interval_s > timeout_s / 3:
+        warn(f"warning: the vehicle's time-stamped telemetry comes every "
+             f"{stamp_interval_s:.2f} s, too seldom for its {timeout_s:g} s setpoint timeout: "
+             f"streaming may stop in mid-flight (raise its LOCAL_POSITION_NED rate)")
+
+
 def plan_origin_ned(session: Any, autopilot: Autopilot, plan_home: GeodeticPoint,
                     warn: Warn) -> tuple[float, float, float]:
     """The plan's home in the vehicle's local NED frame (m), from HOME_POSITION (asked for if
