@@ -56,7 +56,7 @@ def test_a_missing_or_unusable_limit_is_said_and_left_out() -> None:
     values, _, said = read(PX4, params | {"MPC_Z_VEL_MAX_DN": 0.0})
     assert set(values) == {"horizontal_speed_m_s", "up_speed_m_s", "tilt_deg"}
     assert said == ["warning: the vehicle's MPC_Z_VEL_MAX_DN is 0: that limit is not checked",
-                    "warning: the vehicle has no MPC_ACC_HOR: that limit is not checked"]
+                    "warning: no answer for the vehicle's MPC_ACC_HOR: that limit is not checked"]
 
 
 def test_a_vehicle_that_answers_no_parameter_read_is_not_asked_further() -> None:

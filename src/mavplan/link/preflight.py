@@ -114,7 +114,7 @@ def read_follow_limits(session: Any, autopilot: Autopilot, warn: Warn) -> Follow
         if quantity not in values and quantity not in refused:
             names = ", ".join(p.name for p in autopilot.follow_limit_params
                               if p.quantity == quantity)
-            warn(f"warning: the vehicle has no {names}: that limit is not checked")
+            warn(f"warning: no answer for the vehicle's {names}: that limit is not checked")
     return FollowLimits(values, sources)
 
 
