@@ -10,10 +10,10 @@ about its path (waypoints passed exactly, fence clearances, corridor deviations)
 descent separately) within the usable share of the vehicle's limits (`FollowLimits`): each
 limit less `margin` (RETIME_MARGIN, 10 %). A vehicle clips what it is asked for, the plan's
 feed-forward plus its own position feedback, at its limit, so a plan flown at the limit
-leaves the feedback no room and the vehicle falls behind. 10 % of PX4's default descent
-limit (MPC_Z_VEL_MAX_DN 1.5 m/s) is 0.15 m/s, what its vertical position loop (MPC_Z_P
-1 /s) asks for to correct a 0.15 m error: an error three times the 5 cm this project's
-flights track within is still corrected unclipped; a 5 % margin leaves half that.
+leaves the feedback no room whenever the vehicle is pushed off the path. 10 % of PX4's
+default descent limit (MPC_Z_VEL_MAX_DN 1.5 m/s) is 0.15 m/s, what its vertical position
+loop (MPC_Z_P 1 /s) asks for to correct a 0.15 m error, the size wind and gusts cause; 5 %
+would leave room for half that. Without disturbances the margin hardly matters.
 """
 
 from __future__ import annotations

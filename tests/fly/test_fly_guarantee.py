@@ -172,3 +172,16 @@ def test_a_plan_file_with_such_figures_is_one_line_and_exit_2(plan, tmp_path, ca
     assert len(lines) == 1 and lines[0].startswith(f"mavplan: error: {path}: ")
     assert key in lines[0]
     assert not (tmp_path / "none.tlog").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--link-timeout", "1e300"), ("--link-timeout", "nan"),
+                                           ("--connect-timeout", "1e300"),
+                                           ("--replan-threshold", "-1")])
+def test_fly_options_out_of_range_are_one_line_and_exit_2(plan, tmp_path, capsys, option,
+                                                          value) -> None:
+    path = save_plan(plan, tmp_path / "box.mavplan.json")
+    status = main(["fly", str(path), "--connect", "udpout://127.0.0.1:9", option, value,
+                   "--tlog", str(tmp_path / "none.tlog")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(lines) == 1 and lines[0].startswith(f"mavplan: error: {option}")
+    assert not (tmp_path / "none.tlog").exists()

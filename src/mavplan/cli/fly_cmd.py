@@ -115,8 +115,11 @@ def run(args: argparse.Namespace) -> int:
     plan = load_flyable(args.plan)
     check_flyable(plan, args.plan)
     key = load_signing_key(args.signing_key)
-    if not args.link_timeout > 0:
-        raise InputError(None, f"--link-timeout must be > 0, got {args.link_timeout}")
+    for option, value, top in (("--link-timeout", args.link_timeout, 600.0),
+                               ("--connect-timeout", args.connect_timeout, 3600.0),
+                               ("--replan-threshold", args.replan_threshold, 1000.0)):
+        if not 0 < value <= top:   # NaN too: every wait and threshold has a bound
+            raise InputError(None, f"{option} must be > 0 and at most {top:g}, got {value}")
     tlog = args.tlog or default_tlog_path()
     if tlog.exists():
         raise InputError(tlog, "already exists (a tlog is never overwritten)")
