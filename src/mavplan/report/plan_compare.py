@@ -109,8 +109,11 @@ def _time_scale(t: np.ndarray, pos: np.ndarray, plan: Any,
     """(start, α) from the setpoints when they trace the plan's path α× slower than planned
     (α > 1.001), else None: where the setpoints move (≥ `min_speed_m_s`), the plan time at
     their distance along the path is (t − start)/α, a straight-line fit."""
-    travelled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
-    speed = np.gradient(travelled, t) if t.size > 2 else np.zeros_like(t)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(step)])
+    dt = np.diff(t)
+    # Speed over the step into each sample (0 where two setpoints share a time stamp).
+    speed = np.concatenate([[0.0], np.divide(step, dt, out=np.zeros_like(step), where=dt > 0)])
     tau = sample_times(plan.duration_s, 50.0)
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plan.evaluate(tau, 0),
                                                                        axis=0), axis=1))])
