@@ -1,6 +1,6 @@
 """`fly` fits the plan to the vehicle it flies: the README walkthrough against a default
 `mavplan sitl --speed 5`, whose MPC_Z_VEL_MAX_DN (1.5 m/s) is below the paper mission's
-1.70 m/s descent."""
+peak descent (about 1.7 m/s)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ from mavplan.demo import start_sitl
 from mavplan.link.preflight import fit_to_vehicle
 from mavplan.link.session import Session
 from mavplan.mission import load_mission
+from mavplan.plan import load_plan
+from mavplan.trajectory.extrema import vertical_speed_peaks
 
 SPEED = 5.0                 # the README's `mavplan sitl --speed 5`
 PX4_DEFAULT_DOWN_M_S = 1.5  # MPC_Z_VEL_MAX_DN, left at its default
@@ -32,13 +34,16 @@ def test_readme_walkthrough_is_retimed_to_the_default_simulator_and_tracks_withi
     out, err = capsys.readouterr()
     print("\n" + err + out)
     assert status == 0, err
+    plan = load_plan(plan_path)
+    _, descent_m_s = vertical_speed_peaks(plan.trajectory.coefficients, plan.trajectory.durations_s)
+    assert descent_m_s > PX4_DEFAULT_DOWN_M_S   # the plan is faster down than the vehicle
     retimed = re.search(r"re-timed the plan ×(\d\.\d+) to fit the vehicle: it descends at up to "
-                        r"1\.70 m/s, the vehicle's MPC_Z_VEL_MAX_DN is 1\.5 m/s .*"
-                        r"94\.7 s → (\d+\.\d) s, same path", err)
+                        rf"{descent_m_s:.2f} m/s, the vehicle's MPC_Z_VEL_MAX_DN is 1\.5 m/s .*"
+                        rf"{plan.duration_s:.1f} s → (\d+\.\d) s, same path", err)
     assert retimed, err
     factor = float(retimed.group(1))
-    assert factor == pytest.approx(1.6975 / (0.9 * PX4_DEFAULT_DOWN_M_S), abs=2e-3)
-    assert float(retimed.group(2)) == pytest.approx(94.717 * factor, abs=0.2)
+    assert factor == pytest.approx(descent_m_s / (0.9 * PX4_DEFAULT_DOWN_M_S), abs=2e-3)
+    assert float(retimed.group(2)) == pytest.approx(plan.duration_s * factor, abs=0.2)
     assert "will lag the plan" not in err                    # today's warning is gone
     rms = float(re.search(r"tracking error RMS (\d+\.\d+) m", out).group(1))
     assert rms <= 0.05
@@ -58,7 +63,8 @@ def test_no_retime_keeps_the_plan_and_warns_of_each_limit_it_exceeds(missions_di
         kept = fit_to_vehicle(session, session.autopilot, plan, retime=False, say=said.append)
         fitted = fit_to_vehicle(session, session.autopilot, plan, retime=True, say=said.append)
     assert kept.plan is plan and kept.factor == 1.0
-    assert said[0] == ("warning: the plan descends at up to 1.70 m/s but the vehicle's "
+    _, descent_m_s = vertical_speed_peaks(plan.trajectory.coefficients, plan.trajectory.durations_s)
+    assert said[0] == (f"warning: the plan descends at up to {descent_m_s:.2f} m/s but the vehicle's "
                        "MPC_Z_VEL_MAX_DN is 1.5 m/s: it will lag the plan (not re-timed: "
                        "--no-retime)")
     assert fitted.factor > 1.0 and fitted.driver == "down_speed_m_s"
