@@ -237,6 +237,22 @@ def measure_trajectory(tau_c: FloatArray, breakpoints_s: FloatArray, segment_leg
                        np.asarray(allowed_vertical_m, float))
 
 
+def track_clearances(airspace: Airspace, time_s: FloatArray, points_ned_m: FloatArray
+                     ) -> tuple[FenceClearance, ...]:
+    """Clearance of sampled points `(M, 3)` NED m at `time_s` `(M,)` to every fence: each
+    point is a constant piece, so this is the same exact distance the certificate uses
+    (for a flown track, `report --plan`). time_s of each entry is the closest sample's."""
+    m = points_ned_m.shape[0]
+    if airspace.empty or m == 0:
+        return ()
+    tau_c = np.zeros((6, m, 3))
+    tau_c[0] = points_ned_m
+    fences = _fences(airspace, tau_c, np.arange(m + 1.0), np.full(m, -1, dtype=np.intp))
+    index = np.clip(np.array([f.time_s for f in fences]).astype(np.intp), 0, m - 1)
+    return tuple(replace(f, time_s=float(time_s[i]), leg_name="")
+                 for f, i in zip(fences, index))
+
+
 def straight_tau_coefficients(start_ned_m: FloatArray, end_ned_m: FloatArray) -> FloatArray:
     """τ-coefficients `(6, L, 3)` of the straight legs start + (end − start)·τ."""
     c = np.zeros((6, start_ned_m.shape[0], 3))

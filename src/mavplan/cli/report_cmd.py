@@ -47,5 +47,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"plan {p['name']}: tracking error RMS "
               f"{format_number(p['rms_tracking_error_m'], '.2f')} m, "
               f"max {format_number(p['max_tracking_error_m'], '.2f')} m")
+        for fence in p.get("fences", ()):
+            print(f"  fence {fence['kind']} {fence['fence']}: flown clearance "
+                  f"{format_number(fence['flown_clearance_m'], '.2f')} m (certified "
+                  f"{format_number(fence['certified_clearance_m'], '.2f')} m, required "
+                  f"{format_number(fence['required_m'], '.2f')} m)")
     print(f"report written to {out}/summary.md")
     return 0

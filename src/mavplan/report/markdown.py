@@ -79,4 +79,15 @@ def render_markdown(report: dict[str, Any]) -> str:
                   f"max {format_number(plan['max_tracking_error_m'], '.2f')} m",
                   "- Miss distance per waypoint [m]: " + ", ".join(
                       format_number(m, ".2f") for m in plan["waypoint_miss_m"])]
+        if plan.get("fences"):
+            lines += ["", "Closest approach of the flown track to each fence (negative: inside "
+                      "an exclusion zone or outside an inclusion zone):", ""]
+            lines += _table(["fence", "flown clearance [m]", "certified [m]", "required [m]",
+                             "at plan time [s]"],
+                            [[f"{'' if f['kind'] == 'ceiling' else ('inclusion ' if f['inclusion'] else 'exclusion ')}"
+                              f"{f['kind']} {f['fence']}",
+                              format_number(f["flown_clearance_m"], ".2f"),
+                              format_number(f["certified_clearance_m"], ".2f"),
+                              format_number(f["required_m"], ".2f"),
+                              format_number(f["at_plan_time_s"], ".1f")] for f in plan["fences"]])
     return "\n".join(lines) + "\n"

@@ -50,10 +50,11 @@ class PlanComparison:
     accel_t_s: np.ndarray          # plan time
     accel_flown_m_s2: np.ndarray   # (m, 3) from differentiated velocity
     time_scale: float = 1.0        # the plan was flown this many times slower (fly's re-time)
+    fences: tuple[dict[str, Any], ...] = ()  # per fence: flown and certified clearance
 
     def summary(self) -> dict[str, Any]:
         e = self.error_m
-        return {"name": self.name, "duration_s": self.duration_s, "alignment": self.alignment,
+        return {"fences": list(self.fences),"name": self.name, "duration_s": self.duration_s, "alignment": self.alignment,
                 "t0_s": self.t0_s, "time_scale": self.time_scale, "samples": int(e.size),
                 "rms_tracking_error_m": rms(e),
                 "max_tracking_error_m": float(e.max()) if e.size else math.nan,
@@ -178,7 +179,21 @@ def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
     accel = (np.gradient(velocity, plan_t, axis=0) if plan_t.size > 2
              else np.zeros((plan_t.size, 3)))
     return PlanComparison(plan.name, plan.duration_s, how, t0, plan_t[inside], flown[inside],
-                          errors, misses, plan_t, accel, scale)
+                          errors, misses, plan_t, accel, scale, flown_fences(plan, plan_t, flown))
+
+
+def flown_fences(plan: Any, plan_t: np.ndarray, flown_ned_m: np.ndarray) -> tuple[dict, ...]:
+    """How close the whole flown track (take-off and landing included) came to each of the
+    plan's fences, beside what the plan was certified to keep: one dict per fence."""
+    from mavplan.certify import track_clearances
+
+    flown = track_clearances(plan.airspace, plan_t, flown_ned_m)
+    certified = {(f.kind, f.label): f.clearance_m for f in
+                 (plan.certificate.fences if plan.certificate is not None else ())}
+    return tuple({"fence": f.label, "kind": f.kind, "inclusion": f.inclusion,
+                  "flown_clearance_m": f.clearance_m, "at_plan_time_s": f.time_s,
+                  "certified_clearance_m": certified.get((f.kind, f.label), math.nan),
+                  "required_m": f.required_m} for f in flown)
 
 
 def plan_plots(flight: Flight, plan: Any, comparison: PlanComparison) -> dict[str, bytes]:
