@@ -103,7 +103,7 @@ FLIGHT_KEYS = {"track_source", "track_samples", "origin", "distance_m", "distanc
 LINK_KEYS = {"records", "good_packets", "bad_crc", "bad_crc_by_msgid", "unknown_msgid",
              "garbage_bytes", "truncated_tail_bytes", "backward_jumps",
              "largest_backward_jump_s", "mavlink1", "mavlink2", "signed", "telemetry_gaps",
-             "max_gap_s", "seq_lost", "seq_loss_pct"}
+             "telemetry_gap_count", "max_gap_s", "seq_lost", "seq_loss_pct"}
 
 
 def _synthetic(path: Path, gap_at_s: float | None = None) -> None:

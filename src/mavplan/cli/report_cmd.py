@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"modes: {' -> '.join(m['mode'] for m in report['modes']) or 'none'}")
     link = report["link"]
     print(f"packets {link['good_packets']} good, {link['bad_crc']} bad CRC, "
-          f"{len(link['telemetry_gaps'])} telemetry gaps > 1 s")
+          f"{link['telemetry_gap_count']} telemetry gaps > 1 s")
     if report.get("plan"):
         p = report["plan"]
         print(f"plan {p['name']}: tracking error RMS "

@@ -9,10 +9,9 @@ from typing import Any
 
 from mavplan.fileio import Output, check_outputs, write_outputs
 from mavplan.report import plots
-from mavplan.report.flight import extract_flight
+from mavplan.report.flight import extract_flight, scan_for_report
 from mavplan.report.markdown import render_markdown
 from mavplan.report.summary import summarise
-from mavplan.tlog.reader import Tlog
 
 
 def _finite(value: Any) -> Any:
@@ -44,12 +43,12 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
     inputs = [tlog_path, plan_path]
     check_outputs([Output(out / name, "-o") for name in ("summary.md", "summary.json")],
                   inputs, create_folders=True)
-    tlog = Tlog.open(tlog_path, dialect)
+    scan = scan_for_report(tlog_path, dialect)
     plan = None
     if plan_path is not None:
         from mavplan.plan import load_plan  # the plan layer is optional for plain reports
         plan = load_plan(plan_path)
-    flight = extract_flight(tlog)
+    flight = extract_flight(scan)
     report = summarise(flight, str(tlog_path))
     images: dict[str, bytes] = {}
     if plan is not None:

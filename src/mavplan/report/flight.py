@@ -1,8 +1,10 @@
 """Flight facts extracted from a tlog: vehicle, track, modes, arming, mission, messages, link.
 
-Everything is decoded through the selective reader (numpy arrays); times are seconds since the
-first record of the log (`t_s`), positions are local NED metres from the origin (HOME_POSITION
-if the vehicle sent one, else the first valid GLOBAL_POSITION_INT fix).
+Everything comes from one streaming pass over the log (`mavplan.tlog.stream.scan_tlog`, which
+keeps only the message types and fields in REPORT_MESSAGES), so a report's memory grows with
+the track it keeps, not with the log; times are seconds since the first record of the log
+(`t_s`), positions are local NED metres from the origin (HOME_POSITION if the vehicle sent
+one, else the first valid GLOBAL_POSITION_INT fix).
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import re
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,6 +21,7 @@ from pymavlink import mavutil
 from mavplan.mission.geodesy import geodetic_to_ned
 from mavplan.mission.model import GeodeticPoint
 from mavplan.tlog.reader import MessageArrays, ScanStats, Tlog
+from mavplan.tlog.stream import TlogScan, scan_tlog
 
 COMP_AUTOPILOT = 1
 MAV_TYPE_GCS = 6
@@ -25,7 +29,21 @@ MAV_AUTOPILOT_INVALID = 8
 ARMED_FLAG = 128
 CUSTOM_MODE_FLAG = 1
 SEVERITY_WARNING = 4
-GAP_S = 1.0
+# What a report keeps of a log: message type -> fields (None: all).
+REPORT_MESSAGES: dict[str, tuple[str, ...] | None] = {
+    "HEARTBEAT": ("type", "autopilot", "base_mode", "custom_mode", "system_status"),
+    "GLOBAL_POSITION_INT": ("time_boot_ms", "lat", "lon", "alt", "relative_alt", "vx", "vy",
+                            "vz"),
+    "HOME_POSITION": ("latitude", "longitude", "altitude", "x", "y", "z"),
+    "GPS_RAW_INT": ("fix_type",),
+    "LOCAL_POSITION_NED": ("time_boot_ms", "x", "y", "z", "vx", "vy", "vz"),
+    "SET_POSITION_TARGET_LOCAL_NED": ("time_boot_ms", "type_mask", "coordinate_frame",
+                                      "target_system", "x", "y", "z"),
+    "MISSION_ITEM_REACHED": ("seq",),
+    "STATUSTEXT": ("severity", "text"),
+}
+# Event messages a hostile log could repeat without end: the first this many are kept.
+REPORT_CAPS = {"STATUSTEXT": 100_000, "MISSION_ITEM_REACHED": 100_000}
 REACHED_TEXT = re.compile(r"reached (?:command|waypoint) #(\d+)", re.IGNORECASE)
 
 
@@ -60,7 +78,8 @@ class Flight:
     mission_reached_source: str               # MISSION_ITEM_REACHED, STATUSTEXT or none
     statustext: list[tuple[float, int, str]]  # (t_s, severity, text), all severities
     system_status: list[tuple[float, str]]    # (t_s, MAV_STATE name) at each change
-    telemetry_gaps: list[tuple[float, float]]  # (t_s at gap start, gap length s)
+    telemetry_gaps: list[tuple[float, float]]  # (t_s at gap start, gap length s), the first
+                                               # MAX_GAPS_LISTED
     seq_lost: int
     seq_expected: int
     end_s: float
@@ -70,6 +89,9 @@ class Flight:
     local: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     setpoints: np.ndarray | None = None
     clock_fit: tuple[float, float] = (0.0, 1.0)
+    telemetry_gap_count: int = 0
+    max_gap_s: float = 0.0
+    dropped: dict[str, int] | None = None     # records of capped types not kept
 
     def vehicle_to_log_s(self, vehicle_s: float) -> float:
         return self.clock_fit[0] + self.clock_fit[1] * vehicle_s
@@ -105,7 +127,7 @@ def _changes(t_s: np.ndarray, values: list) -> list:  # type: ignore[type-arg]
     return out
 
 
-def _track(tlog: Tlog, sysid: int | None, compid: int | None, t0: int) -> Track:
+def _track(tlog: TlogScan, sysid: int | None, compid: int | None, t0: int) -> Track:
     gpi = tlog.select("GLOBAL_POSITION_INT", sysid=sysid, compid=compid)
     valid = (gpi["lat"] != 0) | (gpi["lon"] != 0)
     if valid.any():
@@ -137,21 +159,7 @@ def _track(tlog: Tlog, sysid: int | None, compid: int | None, t0: int) -> Track:
     return Track((lpn.time_us - t0) * 1e-6, pos, vel, -pos[:, 2], None, "LOCAL_POSITION_NED")
 
 
-def _seq_loss(tlog: Tlog, sysid: int | None, compid: int | None) -> tuple[int, int]:
-    """Packets lost on the vehicle's autopilot stream, from MAVLink sequence-number gaps."""
-    if sysid is None:
-        return 0, 0
-    rows = tlog.rows(sysid=sysid)
-    rows = rows[tlog.compid[rows] == compid]
-    if rows.size < 2:
-        return 0, int(rows.size)
-    step = (np.diff(tlog.seq[rows].astype(np.int64)) - 1) % 256
-    # Steps near 255 are repeats/reorders rather than 255 lost packets.
-    lost = int(step[step < 128].sum())
-    return lost, int(rows.size) + lost
-
-
-def _vehicle_clock(tlog: Tlog, sysid: int | None, compid: int | None, t0: int
+def _vehicle_clock(tlog: TlogScan, sysid: int | None, compid: int | None, t0: int
                    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray] | None, np.ndarray | None,
                               tuple[float, float]]:
     lpn = tlog.select("LOCAL_POSITION_NED", sysid=sysid, compid=compid)
@@ -174,8 +182,17 @@ def _vehicle_clock(tlog: Tlog, sysid: int | None, compid: int | None, t0: int
     return local, setpoints, (float(intercept), float(rate))
 
 
-def extract_flight(tlog: Tlog) -> Flight:
-    stats = tlog.stats()
+def scan_for_report(log: str | Path | Tlog, dialect: str = "ardupilotmega",
+                    chunk_bytes: int | None = None) -> TlogScan:
+    """The streaming pass a report needs over a tlog file (or an in-memory Tlog)."""
+    extra = {} if chunk_bytes is None else {"chunk_bytes": chunk_bytes}
+    return scan_tlog(log, REPORT_MESSAGES, dialect=dialect, caps=REPORT_CAPS, **extra)
+
+
+def extract_flight(log: Tlog | TlogScan) -> Flight:
+    """The flight facts of a log: a scan from `scan_for_report`, or an in-memory Tlog."""
+    tlog = log if isinstance(log, TlogScan) else scan_for_report(log)
+    stats = tlog.stats
     t0 = stats.first_time_us or 0
     hb = tlog.select("HEARTBEAT")
     sysid, compid = _vehicle_source(hb)
@@ -203,11 +220,8 @@ def extract_flight(tlog: Tlog) -> Flight:
                                        for s in mine["system_status"].tolist()])
     reached = tlog.select("MISSION_ITEM_REACHED", sysid=sysid)
     text = tlog.select("STATUSTEXT", ["severity", "text"], sysid=sysid)
-    rows = tlog.rows(sysid=sysid) if sysid is not None else np.zeros(0, dtype=np.int64)
-    times = tlog.time_us[rows]
-    gaps = np.diff(times) * 1e-6
-    big = np.flatnonzero(gaps > GAP_S)
-    lost, expected = _seq_loss(tlog, sysid, compid)
+    gaps = tlog.sources.gaps(sysid) if sysid is not None else []
+    lost, expected = tlog.sources.lost(sysid, compid) if sysid is not None else (0, 0)
     local, setpoints, clock_fit = _vehicle_clock(tlog, sysid, compid, t0)
     # char[50] is a C string: firmware leaves old bytes after the terminating NUL.
     statustext = [(float((t - t0) * 1e-6), int(sev),
@@ -228,6 +242,9 @@ def extract_flight(tlog: Tlog) -> Flight:
         modes=modes, arming=arming, mission_reached=mission_reached,
         mission_reached_source=reached_source, statustext=statustext,
         system_status=system_status,
-        telemetry_gaps=[(float((times[i] - t0) * 1e-6), float(gaps[i])) for i in big],
+        telemetry_gaps=[(float((t - t0) * 1e-6), float(length * 1e-6)) for t, length in gaps],
+        telemetry_gap_count=int(tlog.sources.gap_count[sysid]) if sysid is not None else 0,
+        max_gap_s=float(tlog.sources.max_gap_us[sysid] * 1e-6) if sysid is not None else 0.0,
+        dropped=dict(tlog.dropped),
         seq_lost=lost, seq_expected=expected, end_s=stats.duration_s,
         local=local, setpoints=setpoints, clock_fit=clock_fit)

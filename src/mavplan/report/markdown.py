@@ -67,7 +67,7 @@ def render_markdown(report: dict[str, Any]) -> str:
               f"- Bad CRC: {link['bad_crc']} {link['bad_crc_by_msgid'] or ''}; unknown msgid "
               f"{link['unknown_msgid']}; garbage {link['garbage_bytes']} bytes; truncated tail "
               f"{link['truncated_tail_bytes']} bytes; timestamps back {link['backward_jumps']}×",
-              f"- Vehicle telemetry gaps > 1 s: {len(link['telemetry_gaps'])} (longest "
+              f"- Vehicle telemetry gaps > 1 s: {link['telemetry_gap_count']} (longest "
               f"{link['max_gap_s']:.2f} s); sequence-number loss {link['seq_lost']} packets "
               f"({link['seq_loss_pct']:.2f} %)"]
     plan = report.get("plan")

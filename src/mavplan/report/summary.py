@@ -82,7 +82,8 @@ def link_figures(flight: Flight) -> dict[str, Any]:
         "largest_backward_jump_s": s.largest_backward_jump_us * 1e-6,
         "mavlink1": s.mavlink1, "mavlink2": s.mavlink2, "signed": s.signed,
         "telemetry_gaps": [{"t_s": t, "length_s": g} for t, g in gaps],
-        "max_gap_s": max((g for _, g in gaps), default=0.0),
+        "telemetry_gap_count": flight.telemetry_gap_count,
+        "max_gap_s": flight.max_gap_s,
         "seq_lost": flight.seq_lost,
         "seq_loss_pct": 100.0 * flight.seq_lost / flight.seq_expected if flight.seq_expected
         else 0.0,

@@ -14,11 +14,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from mavplan.errors import InputError
 from mavplan.tlog.crc import crc_extra_step, crc_rows
 from mavplan.tlog.dialect import Dialect, load_dialect
-from mavplan.tlog.walk import MAGIC_V2, walk_records
+from mavplan.tlog.walk import MAGIC_V2, WalkResult, walk_records
 
 SIGNED_FLAG = 0x01
 
@@ -72,6 +73,7 @@ class ScanStats:
     signed: int
     first_time_us: int | None
     last_time_us: int | None
+    good_bytes: int = 0     # bytes of the good records, timestamps included
 
     @property
     def duration_s(self) -> float:
@@ -84,29 +86,43 @@ class ScanStats:
         return self.mavlink1 + self.mavlink2
 
 
-class Tlog:
-    """Index of one tlog: per-record header arrays (all (N,), in file order).
+def gather_rows(data: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """(k, width) uint8: row i holds data[starts[i] : starts[i] + width], zeros past the end.
+
+    Rows come from a strided window view, so no (k, width) index array is ever built (that
+    would be 8 bytes per byte gathered)."""
+    out = np.zeros((starts.size, width), dtype=np.uint8)
+    if width == 0 or starts.size == 0:
+        return out
+    fits = starts + width <= data.size
+    if data.size >= width:
+        out[fits] = sliding_window_view(data, width)[starts[fits]]
+    for row in np.flatnonzero(~fits):   # only records within `width` bytes of the end
+        piece = data[int(starts[row]):]
+        out[row, :piece.size] = piece
+    return out
+
+
+class RecordBlock:
+    """Header arrays of the records found in one buffer (a whole log, or one chunk of it
+    read by `mavplan.tlog.stream`); all arrays (N,), in buffer order.
 
     offset: record start; time_us: int64 stored timestamp; version: 1 or 2; length: payload
-    bytes; incompat: v2 incompat flags (0 for v1); seq, sysid, compid, msgid; packet_len: bytes
-    of the MAVLink packet (incl. signature).
+    bytes; incompat: v2 incompat flags (0 for v1); seq, sysid, compid, msgid; packet_len:
+    bytes of the MAVLink packet (incl. signature).
     """
 
-    def __init__(self, data: bytes, dialect: str | Dialect = "ardupilotmega",
-                 source: str | Path | None = None) -> None:
-        self.source = source
+    def __init__(self, data: bytes, offsets: np.ndarray, dialect: Dialect) -> None:
         self.data = data
-        self.dialect = dialect if isinstance(dialect, Dialect) else load_dialect(dialect)
-        self._walk = walk_records(data)
+        self.dialect = dialect
         d = np.frombuffer(data, dtype=np.uint8)
         self._bytes = d
-        off = self._walk.offsets
+        off = offsets
         self.offset = off
         p = off + 8
         n = off.shape[0]
         if n:
-            stamp = d[off[:, None] + np.arange(8)]
-            self.time_us = np.ascontiguousarray(stamp).view(">u8").ravel().astype(np.int64)
+            self.time_us = gather_rows(d, off, 8).view(">u8").ravel().astype(np.int64)
         else:
             self.time_us = np.zeros(0, dtype=np.int64)
         v2 = d[p] == MAGIC_V2
@@ -131,15 +147,6 @@ class Tlog:
         self.packet_len = self.header_len + self.length + 2 + np.where(self.signed, 13, 0)
         self._crc_ok: np.ndarray | None = None
 
-    @classmethod
-    def open(cls, path: str | Path, dialect: str | Dialect = "ardupilotmega") -> Tlog:
-        """Read a tlog file; InputError if it cannot be read."""
-        try:
-            data = Path(path).read_bytes()
-        except OSError as error:
-            raise InputError(path, f"cannot read tlog: {error.strerror or error}") from None
-        return cls(data, dialect, source=path)
-
     def __len__(self) -> int:
         return int(self.offset.shape[0])
 
@@ -163,14 +170,14 @@ class Tlog:
         known = extra >= 0
         for width in np.unique(span[known]):
             sel = np.flatnonzero(known & (span == width))
-            matrix = d[(p[sel] + 1)[:, None] + np.arange(width)]
+            matrix = gather_rows(d, p[sel] + 1, int(width))
             crc = crc_extra_step(crc_rows(matrix), extra[sel])
             ok[sel] = crc == stored[sel]
         return ok
 
     @property
     def crc_ok(self) -> np.ndarray:
-        """(N,) bool, computed once over the whole log."""
+        """(N,) bool, computed once over the whole buffer."""
         if self._crc_ok is None:
             self._crc_ok = self.check_crc(np.arange(len(self)))
         return self._crc_ok
@@ -186,27 +193,29 @@ class Tlog:
             return rows[self._crc_ok[rows]]
         return rows[self.check_crc(rows)]
 
-    def select(self, name: str, fields: Iterable[str] | None = None, *,
-               sysid: int | None = None, compid: int | None = None) -> MessageArrays:
-        """Decode every good packet of message type `name` into arrays (optionally one source)."""
-        msgid = self.dialect.msgid(name)
-        rows = self._rows_of(msgid, sysid, compid)
+    def decode(self, rows: np.ndarray, msgid: int, fields: Iterable[str] | None = None
+               ) -> MessageArrays:
+        """Decode the records `rows` (all of message `msgid`, CRCs checked) into arrays."""
         dtype = self.dialect.payload_dtype(msgid)
-        size = dtype.itemsize
-        start = self.offset[rows] + 8 + self.header_len[rows]
-        cols = np.arange(size)
-        # MAVLink 2 trims trailing zero bytes and v1 omits extensions: pad back to full size.
-        inside = cols < self.length[rows][:, None]
-        matrix = self._bytes[np.where(inside, start[:, None] + cols, 0)]
-        matrix[~inside] = 0
-        records = np.ascontiguousarray(matrix).view(dtype).ravel()
+        name = self.dialect.names_by_id[msgid]
         wanted = list(fields) if fields is not None else list(dtype.names or ())
         unknown = [f for f in wanted if f not in (dtype.names or ())]
         if unknown:
             raise InputError(None, f"{name} has no field(s) {', '.join(unknown)}")
-        return MessageArrays(self.dialect.names_by_id[msgid], self.time_us[rows],
-                             self.sysid[rows], self.compid[rows],
+        size = dtype.itemsize
+        start = self.offset[rows] + 8 + self.header_len[rows]
+        # MAVLink 2 trims trailing zero bytes and v1 omits extensions: pad back to full size.
+        matrix = gather_rows(self._bytes, start, size)
+        matrix[np.arange(size) >= self.length[rows][:, None]] = 0
+        records = matrix.view(dtype).ravel()
+        return MessageArrays(name, self.time_us[rows], self.sysid[rows], self.compid[rows],
                              {f: np.ascontiguousarray(records[f]) for f in wanted})
+
+    def select(self, name: str, fields: Iterable[str] | None = None, *,
+               sysid: int | None = None, compid: int | None = None) -> MessageArrays:
+        """Decode every good packet of message type `name` into arrays (optionally one source)."""
+        msgid = self.dialect.msgid(name)
+        return self.decode(self._rows_of(msgid, sysid, compid), msgid, fields)
 
     def rows(self, types: Iterable[str] | None = None, sysid: int | None = None) -> np.ndarray:
         """Indices of good records, optionally only these message types / source system."""
@@ -217,6 +226,27 @@ class Tlog:
         if sysid is not None:
             mask &= self.sysid == sysid
         return np.flatnonzero(mask)
+
+
+class Tlog(RecordBlock):
+    """Index of one whole tlog held in memory (see `RecordBlock` for the arrays); for a log
+    of any size read in bounded memory, see `mavplan.tlog.stream.scan_tlog`."""
+
+    def __init__(self, data: bytes, dialect: str | Dialect = "ardupilotmega",
+                 source: str | Path | None = None) -> None:
+        self.source = source
+        self._walk = walk_records(data)
+        super().__init__(data, self._walk.offsets,
+                         dialect if isinstance(dialect, Dialect) else load_dialect(dialect))
+
+    @classmethod
+    def open(cls, path: str | Path, dialect: str | Dialect = "ardupilotmega") -> Tlog:
+        """Read a tlog file; InputError if it cannot be read."""
+        try:
+            data = Path(path).read_bytes()
+        except OSError as error:
+            raise InputError(path, f"cannot read tlog: {error.strerror or error}") from None
+        return cls(data, dialect, source=path)
 
     def messages(self, types: Iterable[str] | None = None,
                  sysid: int | None = None) -> Iterator[tuple[int, object]]:
@@ -238,29 +268,64 @@ class Tlog:
             yield stamp, msg
 
     def stats(self) -> ScanStats:
-        ok = self.crc_ok
-        known = self.dialect.crc_extra(self.msgid) >= 0
+        counter = StatsCounter(self.dialect)
+        counter.add(self, self._walk)
+        return counter.finish()
+
+
+class StatsCounter:
+    """ScanStats accumulated block by block (the one implementation of the scan counts)."""
+
+    def __init__(self, dialect: Dialect) -> None:
+        self.dialect = dialect
+        self.records = self.bad_crc = self.unknown = self.garbage = self.resyncs = 0
+        self.truncated = self.back = self.largest_back = self.v1 = self.v2 = 0
+        self.signed = self.good_bytes = 0
+        self.counts: dict[int, int] = {}
+        self.bad_by_msgid: dict[int, int] = {}
+        self.first: int | None = None
+        self.last: int | None = None
+
+    def add(self, block: RecordBlock, walk: WalkResult) -> None:
+        """Count one block and its walk (`walk.truncated_tail_bytes` only from the last)."""
+        self.garbage += walk.garbage_bytes
+        self.resyncs += walk.resyncs
+        self.truncated += walk.truncated_tail_bytes
+        n = len(block)
+        if not n:
+            return
+        ok = block.crc_ok
+        known = self.dialect.crc_extra(block.msgid) >= 0
         bad = known & ~ok
-        ids, counts = np.unique(self.msgid[ok], return_counts=True)
-        names = self.dialect.names_by_id
-        bad_ids, bad_counts = np.unique(self.msgid[bad], return_counts=True)
-        jumps = np.diff(self.time_us)
+        for table, mask in ((self.counts, ok), (self.bad_by_msgid, bad)):
+            ids, counts = np.unique(block.msgid[mask], return_counts=True)
+            for i, c in zip(ids.tolist(), counts.tolist()):
+                table[i] = table.get(i, 0) + c
+        stamps = block.time_us
+        jumps = np.diff(stamps) if self.last is None else np.diff(stamps, prepend=self.last)
         back = jumps[jumps < 0]
-        n = len(self)
+        self.records += n
+        self.bad_crc += int(bad.sum())
+        self.unknown += int((~known).sum())
+        self.back += int(back.size)
+        if back.size:
+            self.largest_back = max(self.largest_back, int(-back.min()))
+        self.v1 += int((ok & (block.version == 1)).sum())
+        self.v2 += int((ok & (block.version == 2)).sum())
+        self.signed += int((ok & block.signed).sum())
+        self.good_bytes += int(block.packet_len[ok].sum()) + 8 * int(ok.sum())
+        if self.first is None:
+            self.first = int(stamps[0])
+        self.last = int(stamps[-1])
+
+    def finish(self) -> ScanStats:
+        names = self.dialect.names_by_id
         return ScanStats(
-            records=n,
-            counts={names[int(i)]: int(c) for i, c in zip(ids, counts)},
-            bad_crc=int(bad.sum()),
-            bad_crc_by_msgid={int(i): int(c) for i, c in zip(bad_ids, bad_counts)},
-            unknown_msgid=int((~known).sum()),
-            garbage_bytes=self._walk.garbage_bytes,
-            resyncs=self._walk.resyncs,
-            truncated_tail_bytes=self._walk.truncated_tail_bytes,
-            backward_jumps=int(back.size),
-            largest_backward_jump_us=int(-back.min()) if back.size else 0,
-            mavlink1=int((ok & (self.version == 1)).sum()),
-            mavlink2=int((ok & (self.version == 2)).sum()),
-            signed=int((ok & self.signed).sum()),
-            first_time_us=int(self.time_us[0]) if n else None,
-            last_time_us=int(self.time_us[-1]) if n else None,
-        )
+            records=self.records,
+            counts={names[i]: c for i, c in sorted(self.counts.items())},
+            bad_crc=self.bad_crc, bad_crc_by_msgid=dict(sorted(self.bad_by_msgid.items())),
+            unknown_msgid=self.unknown, garbage_bytes=self.garbage, resyncs=self.resyncs,
+            truncated_tail_bytes=self.truncated, backward_jumps=self.back,
+            largest_backward_jump_us=self.largest_back, mavlink1=self.v1, mavlink2=self.v2,
+            signed=self.signed, first_time_us=self.first, last_time_us=self.last,
+            good_bytes=self.good_bytes)

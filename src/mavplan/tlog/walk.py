@@ -20,15 +20,40 @@ EPOCH_MIN_US = 946_684_800_000_000
 EPOCH_MAX_US = 4_102_444_800_000_000
 
 
+# The longest record: 8 timestamp bytes + a signed MAVLink 2 packet with a 255-byte payload.
+MAX_RECORD_BYTES = 8 + 10 + 255 + 2 + 13
+# How much of a log's start decides whether its timestamps are Unix times.
+PROBE_BYTES = 1 << 20
+
+
 @dataclass(frozen=True)
 class WalkResult:
-    """offsets: (N,) int64 start of each record (its timestamp); the packet starts at +8."""
+    """offsets: (N,) int64 start of each record (its timestamp); the packet starts at +8.
+
+    consumed: bytes of the buffer the walk has decided (all of it for a final walk); the
+    rest starts the next chunk of the same log."""
 
     offsets: np.ndarray
     garbage_bytes: int
     resyncs: int
     truncated_tail_bytes: int
     epoch_timestamps: bool
+    consumed: int = 0
+
+
+@dataclass
+class WalkState:
+    """How a walk over consecutive chunks of one log stands between two chunks, so that
+    the chunks give exactly the records, garbage and resyncs of one walk over the whole log.
+
+    check_time: timestamps are Unix times (decided once, from the log's first PROBE_BYTES);
+    hi0, hi1: top bytes of the last plausible timestamp (-1: none yet); resyncing: the
+    previous chunk ended while skipping garbage."""
+
+    check_time: bool
+    hi0: int = -1
+    hi1: int = -1
+    resyncing: bool = False
 
 
 def _plausible(buf: bytes, start: int) -> bool:
@@ -92,23 +117,54 @@ def _epoch_timestamps(buf: bytes, candidates: int = 16) -> bool:
     return False
 
 
-def walk_records(buf: bytes) -> WalkResult:
-    """Walk all records of a tlog held in `buf`; never raises on corrupt input."""
-    n = len(buf)
-    check_time = n >= 9 and buf[8] in (MAGIC_V1, MAGIC_V2) and _plausible(buf, 0)
+def start_state(probe: bytes) -> WalkState:
+    """The walk state at the start of a log whose first bytes (up to PROBE_BYTES) are
+    `probe`: whether its timestamps are Unix times."""
+    probe = probe[:PROBE_BYTES]
+    n = len(probe)
+    check_time = n >= 9 and probe[8] in (MAGIC_V1, MAGIC_V2) and _plausible(probe, 0)
     if not check_time and n >= 9:
         # Garbage first (even garbage whose byte 8 looks like a start marker): decide from
         # the first records that look real whether timestamps are Unix times.
-        check_time = _epoch_timestamps(buf)
+        check_time = _epoch_timestamps(probe)
+    return WalkState(check_time)
+
+
+def walk_records(buf: bytes, state: WalkState | None = None, final: bool = True) -> WalkResult:
+    """Walk the records of a tlog held in `buf`; never raises on corrupt input.
+
+    For a log read in chunks, pass the same `state` (from `start_state`) for every chunk
+    and `final=False` for all but the last: the walk then decides only record starts from
+    which a whole record fits in `buf`, and `consumed` says where the next chunk must start
+    (the caller prepends `buf[consumed:]` to it). `state` is updated in place."""
+    n = len(buf)
+    if state is None:
+        state = start_state(buf)
+    check_time = state.check_time
     offsets: list[int] = []
     append = offsets.append
     garbage = resyncs = truncated = 0
     # Top bytes of the current timestamp: while they stay the same the time is plausible
     # without converting it (they change every 2^48 µs, about 9 years). They start as no
     # byte at all, so the first record's own time is checked too.
-    hi0 = hi1 = -1
-    limit = n - 16  # 8 timestamp bytes + the smallest packet (v1, empty payload)
+    hi0, hi1 = state.hi0, state.hi1
+    # Record starts up to `limit` are decided here: all of them for the last chunk (a
+    # record needs 8 timestamp bytes + the smallest packet, v1 with an empty payload),
+    # else only those whose longest possible record still fits in the buffer.
+    limit = n - 16 if final else n - MAX_RECORD_BYTES
     i = 0
+    if state.resyncing and not final and limit < 0:
+        return WalkResult(np.zeros(0, dtype=np.int64), 0, 0, 0, check_time, 0)
+    if state.resyncing:
+        # Still skipping garbage: the previous chunk rejected every start before this one.
+        state.resyncing = False
+        k = _resync(buf, 0, check_time)
+        if k < 0 or (not final and k > limit):
+            end = n if final else max(limit + 1, 0)
+            state.resyncing = not final
+            return WalkResult(np.zeros(0, dtype=np.int64), end, 0, 0, check_time, end)
+        garbage += k
+        i = k
     while i <= limit:
         # Fast path: well-formed records with unchanged timestamp top bytes.
         while i <= limit:
@@ -139,13 +195,25 @@ def walk_records(buf: bytes) -> WalkResult:
             break  # a whole-looking record that runs past the end: truncated tail
         k = _resync(buf, i + 1, check_time)
         resyncs += 1
+        if not final and (k < 0 or k > limit):
+            # The next start lies beyond what this chunk decides: skip to there and go on
+            # resynchronising in the next chunk.
+            garbage += limit + 1 - i
+            i = limit + 1
+            state.resyncing = True
+            break
         if k < 0:
             garbage += n - i
             i = n
             break
         garbage += k - i
         i = k
-    if i < n:
-        truncated = n - i
+    state.hi0, state.hi1 = hi0, hi1
+    if final:
+        if i < n:
+            truncated = n - i
+        consumed = n
+    else:
+        consumed = i
     return WalkResult(np.asarray(offsets, dtype=np.int64), garbage, resyncs, truncated,
-                      check_time)
+                      check_time, consumed)
