@@ -20,8 +20,9 @@ from mavplan.tlog.writer import tlog_bytes
 GOLDEN = {
     "bruno_20211202-132614.tlog": (10, "MAV_TYPE_QUADROTOR",
                                    ["STABILIZE", "ALT_HOLD", "LOITER", "AUTO"], 36, 31, 479, 0),
+    # 630 s of log; its vehicle clock (the report's) runs 0.098 % slower: 629.35 s
     "codelever_2013-10-13_18-50-10.tlog": (1, "MAV_TYPE_QUADROTOR",
-                                           ["STABILIZE", "LOITER", "AUTO"], 26, 101, 630, 0),
+                                           ["STABILIZE", "LOITER", "AUTO"], 26, 101, 629, 0),
     "dronekit_flight.tlog": (1, "MAV_TYPE_QUADROTOR", ["STABILIZE", "LOITER", "AUTO", "RTL"], 0,
                              13, 1377, 1314),
     "uavlogviewer_vtol.tlog": (1, "MAV_TYPE_FIXED_WING", ["QLOITER", "CIRCLE", "GUIDED", "QLAND"],
@@ -136,7 +137,8 @@ def test_cli_json_schema_and_synthetic_figures(tmp_path: Path,
     assert abs(f["distance_m"] - (speed * 49.0 + home_leg)) < 3.0
     assert report["modes_seen"] == ["GUIDED", "AUTO", "RTL"]
     assert [a["armed"] for a in report["arming"]] == [False, True, False]
-    assert report["mission"]["items_reached"] == [{"t_s": 30.0, "seq": 1}] or \
+    assert report["mission"]["items_reached"] == [{"t_s": pytest.approx(30.0, abs=1e-3),
+                                                   "seq": 1}] or \
         report["mission"]["reached_count"] == 0  # the 3 s cut may remove it
     gaps = report["link"]["telemetry_gaps"]
     assert len(gaps) == 1 and abs(gaps[0]["length_s"] - 3.02) < 0.03
@@ -147,7 +149,11 @@ def test_synthetic_warning_and_reached(tmp_path: Path) -> None:
     log = tmp_path / "clean.tlog"
     _synthetic(log)
     report = build_report(log, tmp_path / "r", plots_wanted=False)
-    assert report["mission"]["items_reached"] == [{"t_s": 30.0, "seq": 1}]
+    # on the vehicle clock (time_boot_ms, whole ms), fitted against the log's: within 1 ms
+    assert report["mission"]["items_reached"] == [{"t_s": pytest.approx(30.0, abs=1e-3),
+                                                   "seq": 1}]
+    assert report["clock"]["source"] == "vehicle"
+    assert report["clock"]["rate"] == pytest.approx(1.0, abs=1e-5)
     assert [w["text"] for w in report["warnings"]] == ["Synthetic battery warning"]
     assert report["link"]["telemetry_gaps"] == [] and report["link"]["seq_lost"] == 0
     assert report["files"] == {"markdown": "summary.md", "json": "summary.json"}

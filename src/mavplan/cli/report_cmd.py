@@ -35,9 +35,10 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report, indent=2))
         return 0
     f, v = report["flight"], report["vehicle"]
-    print(f"{v['type']} / {v['autopilot']} sysid {v['sysid']}: {report['duration_s']:.0f} s log, "
+    print(f"{v['type']} / {v['autopilot']} sysid {v['sysid']}: {report['duration_s']:.1f} s, "
           f"{f['distance_m']:.0f} m flown, max {f['max_ground_speed_m_s']:.1f} m/s, "
           f"max {f['max_altitude_rel_m']:.1f} m above home")
+    print(f"times on the {report['clock']['text']}")
     print(f"modes: {' -> '.join(m['mode'] for m in report['modes']) or 'none'}")
     link = report["link"]
     print(f"packets {link['good_packets']} good, {link['bad_crc']} bad CRC, "

@@ -49,6 +49,7 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
         from mavplan.plan import load_plan  # the plan layer is optional for plain reports
         plan = load_plan(plan_path)
     flight = extract_flight(scan)
+    del scan   # the flight holds what the report uses; the scan's arrays can go
     report = summarise(flight, str(tlog_path))
     images: dict[str, bytes] = {}
     if plan is not None:

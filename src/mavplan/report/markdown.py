@@ -26,8 +26,12 @@ def render_markdown(report: dict[str, Any]) -> str:
     lines = [f"# Flight report: {report['tlog']}", ""]
     lines += [f"- Vehicle: {v['type']} / {v['autopilot']} (system {v['sysid']}, "
               f"component {v['compid']})",
-              f"- Start: {report['start_utc'] or 'unknown (not Unix times)'}; log duration {report['duration_s']:.1f} s; "
-              f"armed {f['armed_time_s']:.1f} s",
+              f"- Start: {report['start_utc'] or 'unknown (not Unix times)'}; duration "
+              f"{report['duration_s']:.1f} s; armed {f['armed_time_s']:.1f} s",
+              f"- Times are on the {report['clock']['text']}"
+              + (f" (the log's own timestamps span {report['log_duration_s']:.1f} s)"
+                 if report['clock']['source'] == 'vehicle'
+                 and abs(report['clock']['rate'] - 1.0) > 1e-3 else ""),
               f"- Distance flown ({f['distance_scope']}): {f['distance_m']:.1f} m; "
               f"max ground speed {f['max_ground_speed_m_s']:.2f} m/s; max vertical speed "
               f"{f['max_vertical_speed_m_s']:.2f} m/s",
@@ -74,7 +78,7 @@ def render_markdown(report: dict[str, Any]) -> str:
     if plan:
         lines += ["", "## Against the plan", "",
                   f"- Plan {plan['name']}: {format_number(plan['duration_s'], '.1f')} s, aligned "
-                  f"at log time {format_number(plan['t0_s'], '.2f')} s ({plan['alignment']})",
+                  f"at {format_number(plan['t0_s'], '.2f')} s ({plan['alignment']})",
                   f"- Tracking error: RMS {format_number(plan['rms_tracking_error_m'], '.2f')} m, "
                   f"max {format_number(plan['max_tracking_error_m'], '.2f')} m",
                   "- Miss distance per waypoint [m]: " + ", ".join(

@@ -42,7 +42,7 @@ class PlanComparison:
     name: str
     duration_s: float
     alignment: str
-    t0_s: float                    # log time (s since the log's start) of plan time 0
+    t0_s: float                    # report time (s since the log's start) of plan time 0
     plan_t_s: np.ndarray
     flown_ned_m: np.ndarray
     error_m: np.ndarray
@@ -153,7 +153,7 @@ def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
         plan_t = vt - start
         flown = vpos - offset
         velocity = vvel
-        t0 = float(flight.vehicle_to_log_s(start))
+        t0 = flight.vehicle_to_report_s(start)
         how = "setpoints (vehicle clock)" + (f", plan re-timed ×{scale:.3f}" if scale > 1 else "")
     else:
         t, flown = _flown_in_plan_frame(flight, plan)

@@ -69,7 +69,7 @@ def altitude_speed_plot(flight: Flight) -> bytes:
     ax_speed.plot(track.t_s, -track.velocity_ned_m_s[:, 2], color="tab:purple", lw=0.8,
                   label="climb rate")
     ax_speed.set_ylabel("speed [m/s]")
-    ax_speed.set_xlabel("time since log start [s]")
+    ax_speed.set_xlabel(f"time since log start [s, {flight.clock.source} clock]")
     ax_speed.legend(loc="best", fontsize=8)
     for ax in (ax_alt, ax_speed):
         _shade_armed(ax, flight)
@@ -99,7 +99,8 @@ def mode_timeline_plot(flight: Flight) -> bytes:
         ax.axvline(t, color="k", lw=0.4, alpha=0.4)
     ax.set_yticks(range(len(rows)), rows)
     ax.set_xlim(0, max(flight.end_s, 1e-3))
-    ax.set_xlabel("time since log start [s] (thin lines: mission items reached)")
+    ax.set_xlabel(f"time since log start [s, {flight.clock.source} clock] (thin lines: "
+                  "mission items reached)")
     ax.grid(True, axis="x", alpha=0.3)
     ax.set_title(f"Flight modes ({flight.autopilot.removeprefix('MAV_AUTOPILOT_')})")
     height = fig.get_figheight()

@@ -26,7 +26,7 @@ from mavplan.tlog.dialect import Dialect, load_dialect
 from mavplan.tlog.reader import MessageArrays, RecordBlock, ScanStats, StatsCounter, Tlog
 from mavplan.tlog.walk import MAX_RECORD_BYTES, PROBE_BYTES, WalkResult, start_state, walk_records
 
-DEFAULT_CHUNK_BYTES = 8 << 20
+DEFAULT_CHUNK_BYTES = 2 << 20   # held with its index (~6× the chunk) while it is read
 MIN_CHUNK_BYTES = 4 * MAX_RECORD_BYTES
 GAP_S = 1.0                 # a silence longer than this is a telemetry gap
 MAX_GAPS_LISTED = 1000      # gaps kept per system (all are counted)
@@ -136,22 +136,123 @@ class SourceFigures:
         return lost, int(self.seq_count[key]) + lost
 
 
-class _Kept:
-    """The decoded records of one message type, block by block (at most `cap` of them)."""
+@dataclass(frozen=True)
+class Keep:
+    """How a scan keeps one message type.
 
-    def __init__(self, msgid: int, fields: Sequence[str] | None, cap: int | None) -> None:
-        self.msgid, self.fields, self.cap = msgid, fields, cap
+    fields: wire fields to keep (None: all). At most one of:
+    cap: keep the first `cap` records, count the rest (events);
+    max_rows: keep every stride-th record, stride a power of two doubled whenever more than
+    `max_rows` would be kept (high-rate telemetry: between max_rows/2 and max_rows records,
+    evenly spread, whatever the log's length);
+    changes: keep a record only where one of these fields differs from the source's
+    previous record, with the number of records it stands for (`TlogScan.repeats`).
+    """
+
+    fields: Sequence[str] | None = None
+    cap: int | None = None
+    max_rows: int | None = None
+    changes: Sequence[str] | None = None
+
+
+class _Kept:
+    """The decoded records of one message type, block by block, as `Keep` says."""
+
+    def __init__(self, msgid: int, keep: Keep) -> None:
+        self.msgid, self.keep = msgid, keep
+        self.fields = keep.fields
         self.parts: list[MessageArrays] = []
-        self.kept = self.dropped = 0
+        self.kept = self.dropped = self.seen = 0
+        self.stride = 1
+        self.ordinals: list[np.ndarray] = []          # max_rows: ordinal of each kept record
+        self.source_ordinals: list[np.ndarray] = []   # changes: ordinal within its source
+        self.sources: list[np.ndarray] = []
+        if keep.changes is not None:
+            self._last = np.zeros(SOURCES, dtype=np.uint64)
+            self._has = np.zeros(SOURCES, dtype=bool)
+            self._count = np.zeros(SOURCES, dtype=np.int64)
 
     def add(self, block: RecordBlock, rows: np.ndarray) -> None:
-        if self.cap is not None and self.kept + rows.size > self.cap:
-            room = max(self.cap - self.kept, 0)
+        keep = self.keep
+        if keep.cap is not None and self.kept + rows.size > keep.cap:
+            room = max(keep.cap - self.kept, 0)
             self.dropped += rows.size - room
             rows = rows[:room]
-        if rows.size:
+        if not rows.size:
+            return
+        if keep.max_rows is not None:
+            self._add_decimated(block, rows)
+        elif keep.changes is not None:
+            self._add_changes(block, rows)
+        else:
             self.parts.append(block.decode(rows, self.msgid, self.fields))
             self.kept += rows.size
+
+    def _add_decimated(self, block: RecordBlock, rows: np.ndarray) -> None:
+        ordinal = self.seen + np.arange(rows.size)
+        self.seen += rows.size
+        chosen = ordinal % self.stride == 0
+        if chosen.any():
+            self.parts.append(block.decode(rows[chosen], self.msgid, self.fields))
+            self.ordinals.append(ordinal[chosen])
+            self.kept += int(chosen.sum())
+        assert self.keep.max_rows is not None
+        while self.kept > self.keep.max_rows:
+            self.stride *= 2
+            self.kept = 0
+            for k, (part, ords) in enumerate(zip(self.parts, self.ordinals)):
+                mask = ords % self.stride == 0
+                self.parts[k], self.ordinals[k] = part.where(mask), ords[mask]
+                self.kept += int(mask.sum())
+
+    def _add_changes(self, block: RecordBlock, rows: np.ndarray) -> None:
+        assert self.keep.changes is not None
+        probe = block.decode(rows, self.msgid, self.keep.changes)
+        signature = np.zeros(rows.size, dtype=np.uint64)
+        for name in self.keep.changes:   # a hash of the fields: equal fields, equal hash
+            value = np.ascontiguousarray(probe[name]).astype(np.uint64)
+            signature = (signature * np.uint64(0x100000001B3)) ^ value
+        key = block.sysid[rows].astype(np.int64) * 256 + block.compid[rows]
+        order = np.argsort(key, kind="stable")
+        k, sig = key[order], signature[order]
+        first = np.concatenate([[True], k[1:] != k[:-1]])
+        group_start = np.flatnonzero(first)
+        rank = np.arange(k.size) - np.repeat(group_start, np.diff(np.append(group_start,
+                                                                              k.size)))
+        previous = np.concatenate([[np.uint64(0)], sig[:-1]])
+        previous[first] = self._last[k[first]]
+        changed = (sig != previous) | (first & ~self._has[k])
+        ordinal = self._count[k] + rank
+        last = np.concatenate([k[1:] != k[:-1], [True]])
+        self._last[k[last]] = sig[last]
+        self._has[k] = True
+        self._count[k[last]] += rank[last] + 1
+        chosen = np.sort(order[changed])            # back to file order
+        if chosen.size:
+            position = np.empty(rows.size, dtype=np.int64)
+            position[order] = np.arange(rows.size)
+            self.parts.append(block.decode(rows[chosen], self.msgid, self.fields))
+            self.source_ordinals.append(ordinal[position[chosen]])
+            self.sources.append(key[chosen])
+            self.kept += chosen.size
+
+    def repeats(self) -> np.ndarray | None:
+        """changes: (kept,) how many records each kept one stands for (itself and the
+        unchanged ones after it from the same source)."""
+        if self.keep.changes is None:
+            return None
+        if not self.sources:
+            return np.zeros(0, dtype=np.int64)
+        source = np.concatenate(self.sources)
+        ordinal = np.concatenate(self.source_ordinals)
+        order = np.argsort(source, kind="stable")
+        s, o = source[order], ordinal[order]
+        following = np.concatenate([o[1:], [0]])
+        last = np.concatenate([s[1:] != s[:-1], [True]])
+        following[last] = self._count[s[last]]
+        out = np.empty(source.size, dtype=np.int64)
+        out[order] = following - o
+        return out
 
     def arrays(self, block: RecordBlock) -> MessageArrays:
         parts, self.parts = self.parts, []
@@ -170,7 +271,9 @@ class _Kept:
 class TlogScan:
     """What one streaming pass over a tlog kept (see `scan_tlog`).
 
-    chunks: blocks read; largest_block_bytes: the largest buffer held at once."""
+    dropped: records not kept by a cap; stride: every stride-th record kept (max_rows);
+    repeats: (kept,) records each kept one stands for (changes); chunks: blocks read;
+    largest_block_bytes: the largest buffer held at once."""
 
     source: str | Path | None
     dialect: Dialect
@@ -178,6 +281,8 @@ class TlogScan:
     sources: SourceFigures
     messages: dict[str, MessageArrays]
     dropped: dict[str, int]
+    stride: dict[str, int] = field(default_factory=dict)
+    repeats: dict[str, np.ndarray] = field(default_factory=dict)
     chunks: int = 0
     largest_block_bytes: int = 0
 
@@ -206,18 +311,21 @@ class TlogScan:
 
 
 def _scan(blocks: Iterator[tuple[RecordBlock, WalkResult]], dialect: Dialect,
-          wanted: Mapping[str, Sequence[str] | None], caps: Mapping[str, int],
+          wanted: Mapping[str, Sequence[str] | None | Keep], caps: Mapping[str, int],
           source: str | Path | None) -> TlogScan:
     kept: dict[str, _Kept] = {}
-    for name, fields in wanted.items():
+    for name, how in wanted.items():
         msgid = dialect.msgid(name)
         full = dialect.names_by_id[msgid]
-        if fields is not None:
-            names = dialect.payload_dtype(msgid).names or ()
-            unknown = [f for f in fields if f not in names]
-            if unknown:
-                raise InputError(None, f"{full} has no field(s) {', '.join(unknown)}")
-        kept[full] = _Kept(msgid, fields, caps.get(name, caps.get(full)))
+        keep = how if isinstance(how, Keep) else Keep(how)
+        if keep.cap is None and (name in caps or full in caps):
+            keep = Keep(keep.fields, caps.get(name, caps.get(full)), keep.max_rows,
+                        keep.changes)
+        names = dialect.payload_dtype(msgid).names or ()
+        unknown = [f for f in (*(keep.fields or ()), *(keep.changes or ())) if f not in names]
+        if unknown:
+            raise InputError(None, f"{full} has no field(s) {', '.join(unknown)}")
+        kept[full] = _Kept(msgid, keep)
     counter = StatsCounter(dialect)
     sources = SourceFigures()
     chunks = largest = 0
@@ -233,20 +341,23 @@ def _scan(blocks: Iterator[tuple[RecordBlock, WalkResult]], dialect: Dialect,
                 entry.add(block, good[ids == entry.msgid])
         del block, walk, good   # hold no chunk while the next one is read
     empty = RecordBlock(b"", np.zeros(0, dtype=np.int64), dialect)
+    repeats = {name: r for name, entry in kept.items() if (r := entry.repeats()) is not None}
     return TlogScan(source, dialect, counter.finish(), sources,
                     {name: entry.arrays(empty) for name, entry in kept.items()},
                     {name: entry.dropped for name, entry in kept.items() if entry.dropped},
-                    chunks, largest)
+                    {name: entry.stride for name, entry in kept.items() if entry.stride > 1},
+                    repeats, chunks, largest)
 
 
-def scan_tlog(log: str | Path | Tlog, wanted: Mapping[str, Sequence[str] | None] | None = None,
+def scan_tlog(log: str | Path | Tlog,
+              wanted: Mapping[str, Sequence[str] | None | Keep] | None = None,
               *, dialect: str | Dialect = "ardupilotmega", chunk_bytes: int = DEFAULT_CHUNK_BYTES,
               caps: Mapping[str, int] | None = None) -> TlogScan:
     """One pass over a tlog file (streamed in chunks of `chunk_bytes`) or an in-memory
     `Tlog`: scan statistics, per-source link figures, and the message types in `wanted`
-    (name -> fields to keep, None for all) decoded to arrays, at most `caps[name]` records of
-    a type (the rest counted in `dropped`). InputError if the file cannot be read or a type
-    or field is unknown."""
+    (name -> fields to keep, None for all, or a `Keep`) decoded to arrays, at most
+    `caps[name]` records of a type (the rest counted in `dropped`). InputError if the file
+    cannot be read or a type or field is unknown."""
     if isinstance(log, Tlog):
         return _scan(iter([(log, log._walk)]), log.dialect, wanted or {}, caps or {}, log.source)
     table = dialect if isinstance(dialect, Dialect) else load_dialect(dialect)

@@ -10,6 +10,7 @@ SYS_STATUS 2, GPS_RAW_INT 5, RAW_IMU 25, plus the GCS heartbeat: about 135 messa
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as apm
@@ -25,14 +26,20 @@ def _mav(sysid: int, compid: int) -> apm.MAVLink:
     return apm.MAVLink(None, srcSystem=sysid, srcComponent=compid)
 
 
-def flight_packets(duration_s: float = 120.0, *, radius_m: float = 50.0,
-                   altitude_m: float = 20.0, home: tuple[float, float] = (-35.3632, 149.1652),
-                   mavlink1: bool = False, start_us: int = START_US
-                   ) -> list[tuple[int, bytes]]:
-    """(time_us, packet) pairs of a synthetic flight, in time order."""
+def flight_packets(duration_s: float = 120.0, **kwargs: object) -> list[tuple[int, bytes]]:
+    """(time_us, packet) pairs of a synthetic flight, in time order (`iter_flight_packets`)."""
+    return list(iter_flight_packets(duration_s, **kwargs))  # type: ignore[arg-type]
+
+
+def iter_flight_packets(duration_s: float = 120.0, *, radius_m: float = 50.0,
+                        altitude_m: float = 20.0,
+                        home: tuple[float, float] = (-35.3632, 149.1652),
+                        mavlink1: bool = False, start_us: int = START_US
+                        ) -> Iterator[tuple[int, bytes]]:
+    """(time_us, packet) pairs of a synthetic flight, in time order, one at a time (so a
+    log of any length is written in constant memory)."""
     vehicle = _mav(1, 1)
     gcs = _mav(255, 190)
-    out: list[tuple[int, bytes]] = []
     lat0, lon0 = home
     m_per_deg = 111_320.0
     omega = 2 * math.pi / max(duration_s * 0.6, 1.0)
@@ -83,16 +90,17 @@ def flight_packets(duration_s: float = 120.0, *, radius_m: float = 50.0,
             msgs.append(vehicle.statustext_encode(apm.MAV_SEVERITY_WARNING,
                                                   b"Synthetic battery warning"))
         for msg in msgs:
-            out.append((t_us, bytes(msg.pack(vehicle, force_mavlink1=mavlink1))))
+            yield t_us, bytes(msg.pack(vehicle, force_mavlink1=mavlink1))
         if k % 50 == 0:
-            out.append((t_us, bytes(gcs_heartbeat.pack(gcs, force_mavlink1=mavlink1))))
-    return out
+            yield t_us, bytes(gcs_heartbeat.pack(gcs, force_mavlink1=mavlink1))
 
 
 def write_flight_tlog(path: str | Path, duration_s: float = 120.0, **kwargs: object) -> int:
-    """Write `flight_packets(duration_s, **kwargs)` to a new tlog; returns the record count."""
-    packets = flight_packets(duration_s, **kwargs)  # type: ignore[arg-type]
+    """Write `iter_flight_packets(duration_s, **kwargs)` to a new tlog, streamed; returns the
+    record count."""
+    count = 0
     with TlogWriter(path) as log:
-        for t_us, packet in packets:
+        for t_us, packet in iter_flight_packets(duration_s, **kwargs):  # type: ignore[arg-type]
             log.write(packet, t_us)
-    return len(packets)
+            count += 1
+    return count
