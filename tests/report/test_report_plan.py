@@ -155,3 +155,72 @@ def test_bad_plan_file_is_an_input_error(tmp_path: Path, capsys: pytest.CaptureF
     assert main(["report", str(log), "--plan", str(bad), "-o", str(tmp_path / "x")]) == 2
     assert "bad.mavplan.json" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def _moved(plan_text: str, dlat_deg: float, *, home_too: bool) -> str:
+    """The mission with every waypoint (and with `home_too` its home) moved north."""
+    lines = plan_text.splitlines()
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split("\t")
+        if float(cells[8]) != 0.0 and (home_too or cells[0] != "0"):
+            cells[8] = f"{float(cells[8]) + dlat_deg:.7f}"
+        out.append("\t".join(cells))
+    return "\n".join(out) + "\n"
+
+
+def _plan_file(tmp_path: Path, text: str, name: str) -> Path:
+    mission = tmp_path / f"{name}.waypoints"
+    mission.write_text(text)
+    path = tmp_path / f"{name}.mavplan.json"
+    save_plan(compile_mission(load_mission(mission)), path)
+    return path
+
+
+def test_a_plan_for_another_site_is_refused_and_nothing_written(
+        tmp_path: Path, plan: Plan, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "auto.tlog"
+    _flight_log(log, plan, start_s=2.0)
+    far = _plan_file(tmp_path, _moved(MISSION, 30.0, home_too=True), "far")   # 3 300 km north
+    assert main(["report", str(log), "--plan", str(far), "-o", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "far.mavplan.json: not this flight's plan: its home is" in err[0]
+    assert " km from the log's home (47.397742, 8.545594)" in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_plan_at_the_same_home_that_the_flight_never_followed_is_refused(
+        tmp_path: Path, plan: Plan, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "auto.tlog"
+    _flight_log(log, plan, start_s=2.0)
+    other = _plan_file(tmp_path, _moved(MISSION, 0.01, home_too=False), "other")   # 1.1 km off
+    assert main(["report", str(log), "--plan", str(other), "-o", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not this flight's plan: the flight stays" in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_home_a_little_off_and_a_partial_flight_are_warned_about(
+        tmp_path: Path, plan: Plan, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "short.tlog"
+    _flight_log(log, plan, start_s=2.0)
+    near = _plan_file(tmp_path, _moved(MISSION, 0.0003, home_too=True), "near")   # 33 m north
+    assert main(["report", str(log), "--plan", str(near), "-o", str(tmp_path / "o"),
+                 "--json", "--no-plots"]) == 0
+    captured = capsys.readouterr()
+    warnings = json.loads(captured.out)["plan"]["warnings"]
+    assert len(warnings) == 1 and warnings[0].startswith("the plan's home is 33 m from")
+    assert captured.err.strip() == f"mavplan: warning: {near}: {warnings[0]}"
+    # a log that stops halfway through the plan
+    data = log.read_bytes()
+    cut = tmp_path / "cut.tlog"
+    cut.write_bytes(data[: len(data) * 2 // 5])
+    report = build_report(cut, tmp_path / "c", plan_path=_saved(plan, tmp_path),
+                          plots_wanted=False)
+    [warning] = report["plan"]["warnings"]
+    assert warning.startswith("the log covers only ") and "of the plan's" in warning
+    assert "- Warning: the log covers only" in (tmp_path / "c" / "summary.md").read_text()
+    # the plan of this flight: no warning at all
+    report = build_report(log, tmp_path / "ok", plan_path=_saved(plan, tmp_path),
+                          plots_wanted=False)
+    assert report["plan"]["warnings"] == []

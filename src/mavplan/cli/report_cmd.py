@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.output or default_output_dir(args.tlog)
     report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots)
+    for warning in (report.get("plan") or {}).get("warnings", ()):
+        print(f"mavplan: warning: {args.plan}: {warning}", file=sys.stderr)
     if args.json:
         print(json.dumps(report, indent=2))
         return 0

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from mavplan.errors import InputError
 from mavplan.fileio import Output, check_outputs, write_outputs
 from mavplan.report import plots
 from mavplan.report.flight import extract_flight, scan_for_report
@@ -35,15 +36,19 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
                  plots_wanted: bool = True) -> dict[str, Any]:
     """Analyse a tlog and write the report into `out_dir`; returns the JSON-ready summary.
 
-    Bad input (unreadable tlog or plan, an output folder or file that may not be written,
-    an output that is an input) raises InputError before anything is written; the files are
-    written all or none (`mavplan.fileio.write_outputs`).
+    Bad input (unreadable tlog or plan, a file that is not a tlog, a plan that is not this
+    flight's, an output folder or file that may not be written, an output that is an input)
+    raises InputError before anything is written; the files are written all or none
+    (`mavplan.fileio.write_outputs`).
     """
     out = Path(out_dir) if out_dir is not None else default_output_dir(tlog_path)
     inputs = [tlog_path, plan_path]
     check_outputs([Output(out / name, "-o") for name in ("summary.md", "summary.json")],
                   inputs, create_folders=True)
     scan = scan_for_report(tlog_path, dialect)
+    refusal = scan.stats.not_a_tlog()
+    if refusal is not None:
+        raise InputError(tlog_path, refusal)
     plan = None
     if plan_path is not None:
         from mavplan.plan import load_plan  # the plan layer is optional for plain reports
@@ -53,9 +58,13 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
     report = summarise(flight, str(tlog_path))
     images: dict[str, bytes] = {}
     if plan is not None:
+        from mavplan.report.plan_agreement import check_home, check_overlap
         from mavplan.report.plan_compare import compare_with_plan, plan_plots
+        warnings = check_home(flight, plan, plan_path)
         comparison = compare_with_plan(flight, plan)
+        warnings += check_overlap(comparison, plan_path)
         report["plan"] = comparison.summary()
+        report["plan"]["warnings"] = warnings
         if plots_wanted:
             images.update(plan_plots(flight, plan, comparison))
     else:

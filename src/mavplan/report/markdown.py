@@ -83,6 +83,7 @@ def render_markdown(report: dict[str, Any]) -> str:
                   f"max {format_number(plan['max_tracking_error_m'], '.2f')} m",
                   "- Miss distance per waypoint [m]: " + ", ".join(
                       format_number(m, ".2f") for m in plan["waypoint_miss_m"])]
+        lines += [f"- Warning: {w}" for w in plan.get("warnings", ())]
         if plan.get("fences"):
             lines += ["", "Closest approach of the flown track to each fence (negative: inside "
                       "an exclusion zone or outside an inclusion zone):", ""]

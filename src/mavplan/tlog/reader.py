@@ -74,6 +74,21 @@ class ScanStats:
     first_time_us: int | None
     last_time_us: int | None
     good_bytes: int = 0     # bytes of the good records, timestamps included
+    bytes_scanned: int = 0  # bytes of the log
+
+    def not_a_tlog(self) -> str | None:
+        """Why these are not the figures of a tlog (None if they are): nothing in it, no
+        MAVLink record with a valid checksum, or too few such records to be more than
+        chance in other bytes (under a tenth of them)."""
+        if self.bytes_scanned == 0:
+            return "an empty file is not a tlog"
+        if self.good == 0:
+            return ("not a tlog: no MAVLink record with a valid checksum in its "
+                    f"{self.bytes_scanned} bytes")
+        if self.good_bytes * 10 < self.bytes_scanned:
+            return (f"not a tlog: only {self.good_bytes} of its {self.bytes_scanned} bytes "
+                    f"are MAVLink records with a valid checksum")
+        return None
 
     @property
     def duration_s(self) -> float:
@@ -280,7 +295,7 @@ class StatsCounter:
         self.dialect = dialect
         self.records = self.bad_crc = self.unknown = self.garbage = self.resyncs = 0
         self.truncated = self.back = self.largest_back = self.v1 = self.v2 = 0
-        self.signed = self.good_bytes = 0
+        self.signed = self.good_bytes = self.bytes_scanned = 0
         self.counts: dict[int, int] = {}
         self.bad_by_msgid: dict[int, int] = {}
         self.first: int | None = None
@@ -291,6 +306,7 @@ class StatsCounter:
         self.garbage += walk.garbage_bytes
         self.resyncs += walk.resyncs
         self.truncated += walk.truncated_tail_bytes
+        self.bytes_scanned += walk.consumed
         n = len(block)
         if not n:
             return
@@ -328,4 +344,4 @@ class StatsCounter:
             truncated_tail_bytes=self.truncated, backward_jumps=self.back,
             largest_backward_jump_us=self.largest_back, mavlink1=self.v1, mavlink2=self.v2,
             signed=self.signed, first_time_us=self.first, last_time_us=self.last,
-            good_bytes=self.good_bytes)
+            good_bytes=self.good_bytes, bytes_scanned=self.bytes_scanned)
