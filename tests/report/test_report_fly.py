@@ -57,6 +57,7 @@ def test_report_matches_the_flight_summary(flown) -> None:  # type: ignore[no-un
     assert "OFFBOARD" in report["modes_seen"]
     assert abs(report["flight"]["max_altitude_rel_m"] - 8.0) < 1.0
     assert report["link"]["bad_crc"] == 0 and report["link"]["truncated_tail_bytes"] == 0
+    assert report["link"]["backward_jumps"] == 0    # both threads' records in time order
     # Both directions are in the log, told apart by MAVProxy-style link bits.
     tlog = Tlog.open(folder / "box.tlog")
     sent = tlog.rows(["SET_POSITION_TARGET_LOCAL_NED"])

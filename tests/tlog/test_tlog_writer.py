@@ -139,3 +139,36 @@ def test_killed_writer_leaves_whole_records(tmp_path: Path) -> None:
     assert stats.records >= 200
     assert stats.truncated_tail_bytes == 0 and stats.garbage_bytes == 0
     assert stats.good == stats.records
+
+
+def test_stamps_it_takes_itself_never_go_back(tmp_path: Path) -> None:
+    """A receive thread and a send thread share the writer, as in `fly`: the records it
+    stamps itself come out in time order, link bits included."""
+    import threading
+
+    path = tmp_path / "threads.tlog"
+    packets = [p for _, p in PACKETS[:200]]
+    with TlogWriter(path) as log:
+        def pump(outgoing: bool) -> None:
+            for _ in range(10):
+                for packet in packets:
+                    log.write(packet, outgoing=outgoing, link=2)
+        threads = [threading.Thread(target=pump, args=(flag,)) for flag in (True, False)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(60.0)
+    stamps = Tlog.open(path).time_us
+    assert stamps.size == 2 * 10 * len(packets)
+    assert (stamps[1:] >= stamps[:-1]).all()
+    assert set((stamps & 3).tolist()) == {2, LINK_OUTGOING}
+
+
+def test_a_raised_stamp_keeps_its_link_bits() -> None:
+    from mavplan.tlog.writer import _not_before
+    assert _not_before(1000, 900, None) == 1000
+    assert _not_before(900, 1000, None) == 1000
+    assert _not_before(1003, 1003, 0) == 1004            # same bucket, lower bits: next one
+    assert _not_before(1001, 1003, 3) == 1003
+    assert _not_before(1001, 1003, 1) == 1005
+    assert _not_before(2000, 1003, 1) == 2001

@@ -57,6 +57,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              f"{REPLAN_THRESHOLD_M.text} (0.5 m)")
     parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (64 hex characters)")
+    parser.add_argument("--no-wait-landed", action="store_true",
+                        help="end (and stop recording) once LAND or RTL is commanded; by "
+                             "default fly waits until the vehicle has landed and disarmed "
+                             "(at most the way home and down at slow speeds plus 30 s)")
     parser.add_argument("--quiet", action="store_true", help="no live progress line")
     parser.set_defaults(func=run)
 
@@ -130,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
                          link_timeout_s=args.link_timeout,
                          connect_timeout_s=args.connect_timeout,
                          replan_threshold_m=args.replan_threshold, tlog_path=tlog,
-                         latency_lead=not args.no_lead,
+                         latency_lead=not args.no_lead, wait_landed=not args.no_wait_landed,
                          progress=printer.progress, events=printer.event)
     with Session(args.connect or DEFAULT_ENDPOINT, signing_key=key) as session:
         try:

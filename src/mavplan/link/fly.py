@@ -8,7 +8,8 @@ the vehicle's local frame; build the setpoint source and streamer; take off to t
 first altitude (per-autopilot sequence in px4.py / ardupilot.py); stream the start point
 for the lead-in, switch to the setpoint-following mode (PX4 OFFBOARD, ArduPilot GUIDED),
 wait until the vehicle rests at the plan's start, fly the plan, then end as the mission
-says (hold, land, RTL) and stop streaming.
+says (hold, land, RTL) and stop streaming; after LAND or RTL, wait (bounded, landing.py)
+until the vehicle has landed and disarmed, so the tlog holds the whole flight.
 
 Safety: from the take-off command on, every exception ends in one place,
 `fly_ending.end_after_failure`, which stops the stream and, unless the vehicle's failsafe
@@ -41,6 +42,7 @@ from mavplan.link.fly_ending import end_after_failure
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
                                          no_track_figures, track_figures)
 from mavplan.link.flyable import check_flyable
+from mavplan.link.landing import wait_landed
 from mavplan.link.pacing import VehicleClock
 from mavplan.link.plan_source import PlanSource
 from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError,
@@ -78,6 +80,11 @@ class FlyOptions:
     takeoff_tolerance_m: float = 0.3
     replan_threshold_m: float = 0.5     # guidance mode
     tlog_path: Path | None = None
+    # After a plan that ends in LAND or RTL, keep going (and recording) until the vehicle
+    # has landed and disarmed; at most `landed_timeout_s` vehicle seconds (None: the way
+    # home and down at slow speeds plus 30 s, see landing.py).
+    wait_landed: bool = True
+    landed_timeout_s: float | None = None
     progress: Callable[[FlightProgress], None] | None = None
     progress_interval_s: float = 0.25   # wall
     events: Callable[[str], None] | None = None
@@ -290,6 +297,12 @@ class _Flight:
         self.source.stop()
         self.streamer.join(2.0)
         self.message = f"plan flown, vehicle in {action.value}"
+        if self.options.wait_landed and action in (EndAction.LAND, EndAction.RTL):
+            self._event("waiting for the vehicle to land and disarm")
+            self.message += "; " + wait_landed(
+                self.session, self.autopilot, self.clock, self.watch,
+                timeout_vehicle_s=self.options.landed_timeout_s,
+                link_timeout_s=self.options.link_timeout_s)
 
     def _takeoff(self) -> None:
         extended = self.session.latest("EXTENDED_SYS_STATE")

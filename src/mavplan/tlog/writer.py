@@ -7,7 +7,9 @@ Durability and "atomic" for a log that grows during a flight:
   whole records (plus at worst a partial last one if the OS dies mid-write, which readers treat
   as a truncated tail); a killed process leaves a log readable to its last record;
 - `close()` fsyncs. Writes are serialised by a lock, so a receive thread and a send thread can
-  share one writer.
+  share one writer; records the writer stamps itself (no `time_us`) are stamped under that
+  lock and never earlier than the record before them, so its logs' timestamps never go back
+  (replay, report and every other reader see the order in which they were logged).
 
 Signing: packets are logged as they went over the wire, signature included, so a replay is
 byte-exact; but SETUP_SIGNING (msgid 256, it carries the secret key) is never written, as the
@@ -44,6 +46,16 @@ def packet_length(packet: bytes) -> int:
     return 8 + packet[1]
 
 
+def _not_before(now_us: int, last_us: int, bits: int | None) -> int:
+    """The stamp for a record written now: `now_us`, raised to no earlier than `last_us`;
+    with MAVProxy link `bits`, the smallest such value whose low 2 bits are `bits`."""
+    stamp = max(now_us, last_us)
+    if bits is None:
+        return stamp
+    stamp = (stamp & ~3) | bits
+    return stamp if stamp >= last_us else stamp + 4
+
+
 def tlog_bytes(records: Iterable[tuple[int, bytes]]) -> bytes:
     """(time_us, packet) records as the bytes of a tlog, in memory (no checks: test logs may be
     damaged on purpose; a file written for keeps goes through `TlogWriter`)."""
@@ -65,6 +77,7 @@ class TlogWriter:
         self.records = 0
         self.bytes_written = 0
         self.withheld_setup_signing = 0
+        self._last_stamp = 0
 
     def write(self, packet: bytes, time_us: int | None = None, *,
               outgoing: bool | None = None, link: int = 0) -> bool:
@@ -82,16 +95,22 @@ class TlogWriter:
                 MSG_ID_SETUP_SIGNING:
             self.withheld_setup_signing += 1
             return False
-        stamp = time.time_ns() // 1000 if time_us is None else int(time_us)
-        if outgoing is not None:
-            if not 0 <= link <= 2:
-                raise ValueError("MAVProxy link numbers for received packets are 0..2")
-            stamp = (stamp & ~3) | (LINK_OUTGOING if outgoing else link)
-        record = stamp.to_bytes(8, "big") + packet
+        if outgoing is not None and not 0 <= link <= 2:
+            raise ValueError("MAVProxy link numbers for received packets are 0..2")
+        bits = None if outgoing is None else (LINK_OUTGOING if outgoing else link)
         with self._lock:
             if self._file.closed:
                 raise ValueError(f"{self.path}: tlog writer is closed")
+            if time_us is None:
+                # Stamped under the lock, never before the record written last: the receive
+                # and send threads share the writer, and a thread stamping a packet and then
+                # losing the processor used to write it after a later-stamped one.
+                stamp = _not_before(time.time_ns() // 1000, self._last_stamp, bits)
+            else:
+                stamp = int(time_us) if bits is None else (int(time_us) & ~3) | bits
+            record = stamp.to_bytes(8, "big") + packet
             self._file.write(record)
+            self._last_stamp = max(self._last_stamp, stamp)
             self.records += 1
             self.bytes_written += len(record)
         return True

@@ -1,0 +1,69 @@
+"""After a plan that ends in LAND or RTL: wait, bounded, until the vehicle has landed and
+disarmed, so the flight's tlog holds the landing (not a vehicle left 8 m up).
+
+The wait commands nothing: the vehicle is flying its own landing. It ends when the vehicle
+is disarmed and, where it reports EXTENDED_SYS_STATE, on the ground; when the bound passes
+(vehicle time: the way home and down at slow speeds plus a margin, unless given); or when
+the vehicle falls silent for longer than the link timeout. Whichever it was is returned, in
+words, for the flight's summary.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from mavplan.link._mavlink import mavlink
+
+MARGIN_S = 30.0            # vehicle seconds beyond the way home and down
+RETURN_SPEED_M_S = 2.0     # slow: an RTL is usually faster
+DESCENT_SPEED_M_S = 0.5    # slow: PX4 and ArduPilot land at 0.5-1 m/s near the ground
+MAX_WAIT_S = 600.0         # vehicle seconds, whatever the distance
+POLL_S = 0.02              # wall
+
+
+def landing_bound_s(session: Any) -> float:
+    """Vehicle seconds to allow for the landing, from where the vehicle is now."""
+    here = session.latest("LOCAL_POSITION_NED")
+    home = session.latest("HOME_POSITION")
+    if here is None:
+        return MAX_WAIT_S
+    home_xyz = (home.x, home.y, home.z) if home is not None else (0.0, 0.0, 0.0)
+    away_m = math.hypot(here.x - home_xyz[0], here.y - home_xyz[1])
+    up_m = max(home_xyz[2] - here.z, 0.0)
+    return min(MARGIN_S + away_m / RETURN_SPEED_M_S + up_m / DESCENT_SPEED_M_S, MAX_WAIT_S)
+
+
+def is_landed(session: Any, autopilot: Any) -> bool:
+    """Disarmed, and on the ground where the vehicle says (EXTENDED_SYS_STATE)."""
+    if autopilot.is_armed():
+        return False
+    extended = session.latest("EXTENDED_SYS_STATE")
+    return extended is None or extended.landed_state in (mavlink.MAV_LANDED_STATE_ON_GROUND,
+                                                         mavlink.MAV_LANDED_STATE_UNDEFINED)
+
+
+def wait_landed(session: Any, autopilot: Any, clock: Any, watch: Any, *,
+                timeout_vehicle_s: float | None, link_timeout_s: float) -> str:
+    """Wait until the vehicle has landed and disarmed; returns what happened, in words.
+
+    clock: the flight's VehicleClock (vehicle seconds of a wall time, and its rate);
+    watch: its TelemetryWatch (wall seconds of silence)."""
+    bound_s = landing_bound_s(session) if timeout_vehicle_s is None else timeout_vehicle_s
+    start_wall = time.monotonic()
+    start_vehicle = clock.vehicle_s(start_wall)
+    # The vehicle clock is estimated from its stamps; the wall bound holds if it stops.
+    wall_deadline = start_wall + bound_s / max(clock.rate, 1e-3) + link_timeout_s
+    while True:
+        now = time.monotonic()
+        waited_s = clock.vehicle_s(now) - start_vehicle
+        if is_landed(session, autopilot):
+            return f"landed and disarmed {waited_s:.1f} s later"
+        if waited_s > bound_s or now > wall_deadline:
+            return (f"not landed and disarmed within {bound_s:.0f} s: stopped waiting (and "
+                    f"recording)")
+        if watch.silence_wall_s() > link_timeout_s:
+            return (f"the vehicle fell silent while landing ({watch.silence_wall_s():.1f} s, "
+                    f"wall): stopped waiting")
+        time.sleep(POLL_S)
