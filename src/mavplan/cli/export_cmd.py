@@ -1,4 +1,4 @@
-"""`mavplan export PLAN --csv FILE [--rate HZ]`."""
+"""`mavplan export PLAN [--csv FILE [--rate HZ]] [--geojson FILE] [--kml FILE]`."""
 
 from __future__ import annotations
 
@@ -16,16 +16,21 @@ RATE_HZ = Number(0, 10_000, low_open=True, unit="Hz")
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "export", help="export a plan's setpoints as CSV",
+        "export", help="export a plan's setpoints as CSV, or the plan as GeoJSON / KML",
         description=(
             "Sample a plan file and write its setpoints as CSV with the header "
             f"{CSV_HEADER}: time from the plan start (s), position x, y, z = north, east, "
             "down (m from home), velocity (m/s) and acceleration (m/s²) in the same NED "
             "axes, and yaw (rad, 0 = north, clockwise, wrapped to [-pi, pi)). The last row "
-            "is the plan's end. The file is written atomically."),
+            "is the plan's end. --geojson and --kml write the plan for a map (QGIS, Google "
+            "Earth): its trajectory, home, waypoints and fences in WGS-84, altitudes above "
+            "mean sea level. Files are written atomically, all or none."),
     )
     parser.add_argument("plan", metavar="PLAN", type=Path, help="plan file (from mavplan compile)")
-    parser.add_argument("--csv", metavar="FILE", type=Path, required=True, help="CSV file to write")
+    parser.add_argument("--csv", metavar="FILE", type=Path, help="CSV file to write")
+    parser.add_argument("--geojson", metavar="FILE", type=Path,
+                        help="GeoJSON file to write (RFC 7946 FeatureCollection)")
+    parser.add_argument("--kml", metavar="FILE", type=Path, help="KML 2.2 file to write")
     parser.add_argument("--rate", metavar="HZ", type=RATE_HZ, default=None,
                         help=f"sample rate in Hz, {RATE_HZ.text} (default: the plan's stream "
                              "rate)")
@@ -48,16 +53,38 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.fileio import Output, check_outputs, write_outputs
     from mavplan.plan import load_plan
 
-    output = Output(args.csv, "--csv")
-    check_outputs([output], [args.plan])
+    wanted = [(option, path) for option, path in (("--csv", args.csv),
+                                                  ("--geojson", args.geojson),
+                                                  ("--kml", args.kml)) if path is not None]
+    if not wanted:
+        raise InputError(None, "nothing to export: give --csv, --geojson or --kml")
+    outputs = {option: Output(path, option) for option, path in wanted}
+    check_outputs(list(outputs.values()), [args.plan])
     plan = load_plan(args.plan)
-    rows = plan.duration_s * (args.rate or plan.stream_rate_hz)
-    if rows > MAX_ROWS:   # memory and time grow with it: refuse rather than hang
-        raise InputError(args.plan, f"{rows:.3g} setpoints at {args.rate or plan.stream_rate_hz:g} Hz "
-                                    f"exceed {MAX_ROWS:,} rows: lower --rate", item="--rate")
-    text = plan_csv(plan, args.rate)
-    write_outputs([(output, text)], [args.plan])
-    rows = text.count("\n") - 1
-    print(f"wrote {args.csv} ({rows} setpoints at {args.rate or plan.stream_rate_hz:g} Hz, "
-          f"{plan.duration_s:.2f} s)")
+    files: list[tuple[Output, str]] = []
+    said = []
+    if args.csv is not None:
+        rows = plan.duration_s * (args.rate or plan.stream_rate_hz)
+        if rows > MAX_ROWS:   # memory and time grow with it: refuse rather than hang
+            raise InputError(args.plan, f"{rows:.3g} setpoints at {args.rate or plan.stream_rate_hz:g} Hz "
+                                        f"exceed {MAX_ROWS:,} rows: lower --rate", item="--rate")
+        text = plan_csv(plan, args.rate)
+        files.append((outputs["--csv"], text))
+        said.append(f"wrote {args.csv} ({text.count(chr(10)) - 1} setpoints at "
+                    f"{args.rate or plan.stream_rate_hz:g} Hz, {plan.duration_s:.2f} s)")
+    if args.geojson is not None or args.kml is not None:
+        from mavplan.geo_formats import to_geojson, to_kml
+        from mavplan.plan_geo import plan_features
+
+        features = plan_features(plan)
+        what = (f"{features.track.shape[0]} track points, {len(features.points) - 1} "
+                f"waypoints, {len(features.fences)} fences")
+        for option, path, writer in (("--geojson", args.geojson, to_geojson),
+                                     ("--kml", args.kml, to_kml)):
+            if path is not None:
+                files.append((outputs[option], writer(features)))
+                said.append(f"wrote {path} ({what})")
+    write_outputs(files, [args.plan])
+    for line in said:
+        print(line)
     return 0

@@ -21,6 +21,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="output folder (default: ./<tlog name>_report)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--geojson", action="store_true",
+                        help="also write the flown track as GeoJSON (track.geojson, RFC 7946: "
+                             "QGIS, geojson.io) into the output folder")
     parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect")
     parser.set_defaults(func=run)
 
@@ -31,7 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.report.markdown import format_number
 
     out = args.output or default_output_dir(args.tlog)
-    report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots)
+    report = build_report(args.tlog, out, args.plan, args.dialect, not args.no_plots,
+                          geojson=args.geojson)
     for warning in (report.get("plan") or {}).get("warnings", ()):
         print(f"mavplan: warning: {args.plan}: {warning}", file=sys.stderr)
     if args.json:

@@ -34,9 +34,9 @@ def geodetic_to_ned(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike,
     north, east, _curvature_drop = pymap3d.geodetic2ned(
         lat_deg, lon_deg, home.alt_m, home.lat_deg, home.lon_deg, home.alt_m)
     down = home.alt_m - np.asarray(alt_m, dtype=float)
-    if np.ndim(down) == 0:
+    if np.ndim(down) == 0 and np.ndim(north) == 0:
         return float(north), float(east), float(down)
-    return np.asarray(north), np.asarray(east), down
+    return np.asarray(north), np.asarray(east), np.broadcast_to(down, np.shape(north)).copy()
 
 
 def ned_to_geodetic(north_m: ArrayLike, east_m: ArrayLike, down_m: ArrayLike,

@@ -33,8 +33,9 @@ def default_output_dir(tlog_path: str | Path) -> Path:
 
 def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
                  plan_path: str | Path | None = None, dialect: str = "ardupilotmega",
-                 plots_wanted: bool = True) -> dict[str, Any]:
+                 plots_wanted: bool = True, geojson: bool = False) -> dict[str, Any]:
     """Analyse a tlog and write the report into `out_dir`; returns the JSON-ready summary.
+    With `geojson`, the flown track also goes to `track.geojson` (report/geo.py).
 
     Bad input (unreadable tlog or plan, a file that is not a tlog, a plan that is not this
     flight's, an output folder or file that may not be written, an output that is an input)
@@ -43,8 +44,8 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
     """
     out = Path(out_dir) if out_dir is not None else default_output_dir(tlog_path)
     inputs = [tlog_path, plan_path]
-    check_outputs([Output(out / name, "-o") for name in ("summary.md", "summary.json")],
-                  inputs, create_folders=True)
+    names = ("summary.md", "summary.json") + (("track.geojson",) if geojson else ())
+    check_outputs([Output(out / name, "-o") for name in names], inputs, create_folders=True)
     scan = scan_for_report(tlog_path, dialect)
     refusal = scan.stats.not_a_tlog()
     if refusal is not None:
@@ -76,9 +77,14 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
     report["files"] = {key: f"{key}.png" for key in images}
     report["files"]["markdown"] = "summary.md"
     report["files"]["json"] = "summary.json"
-    report = _finite(report)
     files: list[tuple[Output, bytes | str]] = [
         (Output(out / f"{key}.png", "-o"), png) for key, png in images.items()]
+    if geojson:
+        from mavplan.report.geo import flight_geojson
+        files.append((Output(out / "track.geojson", "-o"), flight_geojson(flight,
+                                                                          str(tlog_path))))
+        report["files"]["geojson"] = "track.geojson"
+    report = _finite(report)
     files.append((Output(out / "summary.md", "-o"), render_markdown(report)))
     files.append((Output(out / "summary.json", "-o"), json.dumps(report, indent=2) + "\n"))
     write_outputs(files, inputs, create_folders=True)
