@@ -105,16 +105,18 @@ def median_ms(fn, repeats: int) -> tuple[float, float]:
     return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
-def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5) -> None:
+def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5, clear_m: float = 30.0,
+              corridor_m: float = 40.0) -> None:
+    """One cost case: fences `clear_m` off the legs and corridors of `corridor_m`."""
     rng = np.random.default_rng(7)
     points = random_walk(n, rng)
-    circles, polygons = random_fences(points, fences - 1, rng)
+    circles, polygons = random_fences(points, fences - 1, rng, clear_m=clear_m)
     ne = points[:, :2]
     lo, hi = ne.min(axis=0) - 100, ne.max(axis=0) + 100
     box = FencePolygon(((lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])), True, "box")
     airspace = Airspace(circles, polygons + (box,), max_alt_m=80.0, margin_m=1.0)
-    certified = mission_from(points, airspace, corridor_m=25.0, corridor_vertical_m=10.0)
-    bare = mission_from(points, Airspace(), corridor_m=25.0, corridor_vertical_m=10.0)
+    certified = mission_from(points, airspace, corridor_m=corridor_m, corridor_vertical_m=10.0)
+    bare = mission_from(points, Airspace(), corridor_m=corridor_m, corridor_vertical_m=10.0)
     legs = np.arange(n - 1)
 
     def uncertified() -> None:
@@ -127,7 +129,8 @@ def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5) -> None:
     cert_w, cert_c = median_ms(lambda: compile_mission(certified, max_duration_s=float("inf")),
                                repeats)
     print(f"Part 1: {n} waypoints, {len(airspace.circles)} circles + {len(airspace.polygons)} "
-          f"polygons + ceiling, corridors on {cert.legs_checked} legs, repairs {len(cert.repairs)}")
+          f"polygons + ceiling ({clear_m:g} m off the legs), {corridor_m:g} m corridors on "
+          f"{cert.legs_checked} legs: {len(cert.repairs)} repairs")
     print(f"  compile without certification   {base_w:8.1f} ms wall {base_c:8.1f} ms CPU")
     print(f"  compile with certification      {cert_w:8.1f} ms wall {cert_c:8.1f} ms CPU")
     print(f"  ratio (CPU)                     {cert_c / base_c:8.2f}x   (goal <= 2x)")
@@ -184,7 +187,8 @@ def part_campaign(count: int) -> None:
             plan = compile_mission(mission)
         except InputError as error:
             outcomes["refused (waypoint or straight leg violates a fence)"] += 1
-            reasons[str(error).split(": ", 2)[-1].split(":")[0][:60]] += 1
+            reasons[(error.item or "").split(" ")[0] + ": " + error.problem.split(":")[0][:50]
+                    .split(" m ")[-1]] += 1
             continue
         except InfeasibleError as error:
             outcomes["refused (no repair)"] += 1
@@ -220,7 +224,8 @@ def main() -> None:
     parser.add_argument("--skip-cost", action="store_true")
     args = parser.parse_args()
     if not args.skip_cost:
-        part_cost()
+        part_cost()                               # certified as compiled: the check's cost
+        part_cost(clear_m=3.0, corridor_m=25.0)   # a few legs repaired: whole rebuilds
     part_campaign(args.missions)
 
 

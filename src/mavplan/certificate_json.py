@@ -8,7 +8,7 @@
                     "clearance_m", "required_m", "time_s", "leg"}],
         "worst_legs": [{"leg", "horizontal_m", "allowed_horizontal_m", "vertical_m",
                         "allowed_vertical_m", "leg_name"}],
-        "legs_checked": int, "repairs": [str]}
+        "legs_checked": int, "repairs": [str], "warnings": [str]}
     "corridors": null | {"waypoint_index": [L+1 ints], "horizontal_m": [L], "vertical_m": [L]}
                      leg j runs from waypoint waypoint_index[j] to waypoint_index[j+1]
 
@@ -55,6 +55,7 @@ def certificate_json(certificate: Certificate | None) -> dict[str, Any] | None:
                        for e in certificate.worst_legs],
         "legs_checked": certificate.legs_checked,
         "repairs": list(certificate.repairs),
+        "warnings": list(certificate.warnings),
     }
 
 
@@ -139,7 +140,8 @@ def airspace_from_json(value: Any) -> Airspace:
 def certificate_from_json(value: Any) -> Certificate | None:
     if value is None:
         return None
-    doc = _obj(value, ("fences", "worst_legs", "legs_checked", "repairs"), "certificate")
+    doc = _obj(value, ("fences", "worst_legs", "legs_checked", "repairs", "warnings"),
+               "certificate")
     fences = []
     for i, f in enumerate(_list(doc["fences"], "certificate.fences")):
         w = f"certificate.fences[{i}]"
@@ -161,8 +163,11 @@ def certificate_from_json(value: Any) -> Certificate | None:
                                   _num(e["allowed_vertical_m"], w), _str(e["leg_name"], w)))
     repairs = tuple(_str(r, "certificate.repairs", 400)
                     for r in _list(doc["repairs"], "certificate.repairs"))
+    warnings = tuple(_str(w, "certificate.warnings", 400)
+                     for w in _list(doc["warnings"], "certificate.warnings"))
     return Certificate(tuple(fences), tuple(legs), _int(doc["legs_checked"],
-                                                        "certificate.legs_checked"), repairs)
+                                                        "certificate.legs_checked"), repairs,
+                       warnings)
 
 
 def corridors_json(corridors: Corridors | None) -> dict[str, Any] | None:

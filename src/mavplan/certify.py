@@ -91,13 +91,16 @@ class Certificate:
 
     fences: one entry per fence (circles, polygons, then the ceiling); worst_legs: the legs
     closest to their corridor (largest deviation/allowed ratio first, at most WORST_LEGS_KEPT);
-    legs_checked: how many legs were measured; repairs: what the compiler changed to get here.
+    legs_checked: how many legs were measured; repairs: what the compiler changed to get here;
+    warnings: fences the vehicle's own flight after the plan (RTL's straight return) would
+    meet, which the plan cannot change.
     """
 
     fences: tuple[FenceClearance, ...] = ()
     worst_legs: tuple[CorridorEntry, ...] = ()
     legs_checked: int = 0
     repairs: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()  # about what the vehicle flies itself (the RTL return)
 
     @property
     def ok(self) -> bool:
@@ -251,6 +254,25 @@ def track_clearances(airspace: Airspace, time_s: FloatArray, points_ned_m: Float
     index = np.clip(np.array([f.time_s for f in fences]).astype(np.intp), 0, m - 1)
     return tuple(replace(f, time_s=float(time_s[i]), leg_name="")
                  for f, i in zip(fences, index))
+
+
+def return_leg_warnings(last_ned_m: FloatArray, airspace: Airspace, last_name: str
+                        ) -> tuple[str, ...]:
+    """Fences that RTL's straight return from the last waypoint `(3,)` to above home (at the
+    same height, as PX4 and ArduPilot fly it from there) would come closer to than the
+    margin: one line each. The vehicle flies that leg, not the plan, so these are warnings."""
+    if airspace.empty:
+        return ()
+    start = np.asarray(last_ned_m, dtype=float).reshape(1, 3)
+    end = np.array([[0.0, 0.0, start[0, 2]]])
+    tau_c = straight_tau_coefficients(start, end)
+    out = []
+    for f in _fences(airspace, tau_c, np.array([0.0, 1.0]), np.zeros(1, dtype=np.intp)):
+        if not f.ok:
+            out.append(f"end rtl: the vehicle's straight return from {last_name} to home "
+                       f"{describe_fence(f)} (the margin is {f.required_m:g} m); PX4 and "
+                       "ArduPilot fly it themselves: add a waypoint or a rally point")
+    return tuple(out)
 
 
 def straight_tau_coefficients(start_ned_m: FloatArray, end_ned_m: FloatArray) -> FloatArray:

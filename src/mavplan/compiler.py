@@ -349,6 +349,7 @@ def certificate_report(plan: Plan) -> list[str]:
                   f"({h.leg_name})",
                   f"  worst vertical   {v.vertical_m:8.2f} m of {v.allowed_vertical_m:g} m "
                   f"({v.leg_name})"]
+    lines += [f"warning: {w}" for w in cert.warnings]
     if cert.repairs:
         lines.append(f"repairs   {len(cert.repairs)}")
         lines += [f"  {r}" for r in cert.repairs[:REPAIRS_SHOWN]]

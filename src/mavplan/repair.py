@@ -25,10 +25,10 @@ from typing import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from mavplan.certify import (Certificate, Corridors, Measurement, check_straight_legs, describe_fence,
-                             measure_trajectory)
+from mavplan.certify import (Certificate, Corridors, Measurement, check_straight_legs,
+                             describe_fence, measure_trajectory, return_leg_warnings)
 from mavplan.errors import InfeasibleError
-from mavplan.mission.model import Mission, PositionNed, Waypoint
+from mavplan.mission.model import EndAction, Mission, PositionNed, Waypoint
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.quintic import local_to_tau
 
@@ -169,8 +169,11 @@ def fit_to_airspace(mission: Mission, build: Build,
             starts = (np.r_[0, np.flatnonzero(np.diff(leg_of_motion)) + 1, leg_of_motion.size]
                       if leg_of_motion.size else np.zeros(1))
             corridors = Corridors(starts.astype(np.intp), legs.allowed_h, legs.allowed_v)
-            return Fitted(trajectory, report, tuple(waypoints), tau,
-                          m.certificate(repairs, names), corridors)
+            certificate = m.certificate(repairs, names)
+            if mission.end_action == EndAction.RTL:
+                certificate = replace(certificate, warnings=return_leg_warnings(
+                    legs.positions[-1], mission.airspace, legs.names[-1]))
+            return Fitted(trajectory, report, tuple(waypoints), tau, certificate, corridors)
         if round_index == MAX_ROUNDS + 1:
             leg, (_, problem) = next(iter(sorted(bad.items())))
             raise InfeasibleError(f"{legs.leg_name(leg)} {problem} even with a stop at both "

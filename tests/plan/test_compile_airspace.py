@@ -17,7 +17,7 @@ from mavplan.compiler import compile_mission
 from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 from mavplan.mission.loader import load_mission
-from mavplan.mission.model import GeodeticPoint, Limits, Mission, PositionNed, Waypoint
+from mavplan.mission.model import EndAction, GeodeticPoint, Limits, Mission, PositionNed, Waypoint
 from mavplan.plan import load_plan, save_plan
 
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
@@ -207,6 +207,19 @@ def test_a_waypoint_outside_the_inclusion_fence_is_refused() -> None:
     assert "40.00 m outside inclusion polygon 'field'" in text
 
 
+def test_an_rtl_return_through_an_exclusion_zone_is_a_warning_not_a_refusal() -> None:
+    back = [(0, 0, 10), (100, 0, 20), (100, 100, 20)]
+    airspace = Airspace(circles=(FenceCircle((50.0, 50.0), 10.0, False, "pond"),))
+    mission = dataclasses.replace(_mission(back, airspace), end_action=EndAction.RTL)
+    plan = compile_mission(mission)
+    assert_certified(plan, mission)
+    assert len(plan.certificate.warnings) == 1
+    assert "straight return from item 2 to home" in plan.certificate.warnings[0]
+    assert "pond" in plan.certificate.warnings[0]
+    held = compile_mission(dataclasses.replace(mission, end_action=EndAction.HOLD))
+    assert held.certificate.warnings == ()
+
+
 def test_certificate_and_airspace_survive_the_plan_file(tmp_path: Path) -> None:
     airspace = Airspace(circles=(FenceCircle((72.0, 68.0), 4.0, False, "mast"),),
                         max_alt_m=40.0)
@@ -225,6 +238,9 @@ def test_the_geofence_mission_is_certified_clear_of_its_own_fences(testdata: Pat
     assert_certified(plan, mission)
     circle = [f for f in plan.certificate.fences if f.kind == "circle"][0]
     assert circle.clearance_m >= mission.airspace.margin_m
+    # Its RTL return, which PX4 flies straight home by itself, cuts through both zones.
+    warned = " ".join(plan.certificate.warnings)
+    assert "'geoFence circle 0'" in warned and "'geoFence polygon 0'" in warned
 
 
 @pytest.mark.parametrize("seed", range(12))
