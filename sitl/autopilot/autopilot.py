@@ -20,7 +20,8 @@ from sitl.core.sim import Simulator
 from . import commands, failsafe, telemetry
 from .battery import Battery
 from .geo import Home
-from .mission import MISSION, MissionProtocol
+from .geofence import Geofence
+from .mission import FENCE, MISSION, MissionProtocol
 from .mission_exec import MissionRunner
 from .modes import Mode
 from .navigator import Guidance, Rtl, climb, descend, to_setpoint
@@ -55,12 +56,14 @@ class Autopilot:
                                     self._on_reached, self._on_current)
         self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
                                         self.statustext)
+        self.geofence = Geofence(self.params)
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
         self.active_target: OffboardTarget | None = None
         self.failsafe_events: list[tuple[float, str]] = []
         self.reached_events: list[tuple[float, int]] = []
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
+        self._statustext_id = 0
         self._hold: tuple[float, float, float] | None = None
         self._hold_yaw = math.nan
         self._hold_speed_m_s: float | None = None
@@ -161,8 +164,16 @@ class Autopilot:
         self.mav.send(getattr(self.mav, name + "_encode")(**fields))
 
     def statustext(self, severity: int, text: str) -> None:
+        """Send `text`; longer than 50 characters it goes in chunks sharing a non-zero id, as
+        PX4's STATUSTEXT stream splits it (a single chunk keeps id 0, "the only chunk")."""
         self.statustexts.append((self.now_s, severity, text))
-        self.send("statustext", severity=severity, text=text[:50].encode("ascii", "replace"))
+        data = text.encode("ascii", "replace")
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 0xFFFF + 1
+        for seq, chunk in enumerate(chunks):
+            self.send("statustext", severity=severity, text=chunk,
+                      id=self._statustext_id if len(chunks) > 1 else 0, chunk_seq=seq)
 
     def _on_reached(self, seq: int) -> None:
         self.reached_events.append((self.now_s, seq))
@@ -179,6 +190,9 @@ class Autopilot:
             self.runner.load(self.protocol.plans[MISSION])
             if self.mode is Mode.MISSION and self.armed:
                 self.runner.start()
+        elif mission_type == FENCE:
+            flying_at = self.geodetic if self.armed and not self.state.landed else None
+            self.geofence.load(self.protocol.plans[FENCE], self.home, flying_at, self.statustext)
 
     # -- modes ---------------------------------------------------------------------------------
     def mode_refusal(self, mode: Mode) -> str:
@@ -259,6 +273,7 @@ class Autopilot:
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
+        self.geofence.update(self)
         failsafe.auto_disarm(self)
         for msg_id in self.scheduler.due(self.now_s):
             try:

@@ -284,7 +284,7 @@ def _arm_refusal(ap: Autopilot) -> str:
         return "no offboard signal"
     if ap.mode is Mode.MISSION and not ap.runner.valid:
         return "no valid mission"
-    return ""
+    return ap.geofence.arming_refusal(ap.geodetic, ap.home)
 
 
 def _switch(ap: Autopilot, mode: Mode, **kwargs: Any) -> int:

@@ -50,9 +50,12 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
     "BAT1_V_CHARGED": (4.05, MAV_PARAM_TYPE_REAL32),
     "BAT1_V_EMPTY": (3.5, MAV_PARAM_TYPE_REAL32),
     "BAT1_CAPACITY": (5000.0, MAV_PARAM_TYPE_REAL32),   # behaviour: battery capacity [mAh]
+    # behaviour (geofence.py; PX4 navigator/geofence_params.yaml): breach action 0 None,
+    # 1 Warning, 2 Hold, 3 Return, 4 Terminate, 5 Land; cylinder around home [m], 0 = off
     "GF_ACTION": (2, MAV_PARAM_TYPE_INT32),
     "GF_MAX_HOR_DIST": (0.0, MAV_PARAM_TYPE_REAL32),
     "GF_MAX_VER_DIST": (0.0, MAV_PARAM_TYPE_REAL32),
+    "COM_FAIL_ACT_T": (5.0, MAV_PARAM_TYPE_REAL32),     # behaviour: hold before a Return/Land failsafe [s]
     "MIS_DIST_1WP": (900.0, MAV_PARAM_TYPE_REAL32),
 }
 
