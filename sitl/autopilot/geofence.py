@@ -296,12 +296,12 @@ class Geofence:
             for text in triggers.messages:
                 ap.statustext(SEVERITY_CRITICAL, text)
         self._triggers = triggers
-        if not ap.armed:
-            self._release()
-        elif triggers and not self._engaged:
+        if not ap.armed:   # the failsafe acts only while armed (framework.cpp)
+            return
+        if triggers and not self._engaged:
             self._engage(ap, triggers)
         elif not triggers and self._engaged and self._taken_over:
-            self._release()
+            self._release()   # breach over and the mode changed: the next breach acts again
 
     def _follow_modes(self, ap: FenceVehicle) -> None:
         """A mode the failsafe did not choose is the user taking over (allowed for Hold, RTL
@@ -318,7 +318,8 @@ class Geofence:
 
     def _engage(self, ap: FenceVehicle, triggers: Breach) -> None:
         action = self.action
-        self._engaged, self._taken_over = True, action in (GF_WARN,)
+        self._engaged = True
+        self._taken_over = action == GF_WARN   # a warning clears with the breach
         self.breaches.append((ap.now_s, triggers))
         if action == GF_WARN:
             return

@@ -191,6 +191,12 @@ def _take_off(wire: _Wire, ap, altitude_m: float = 5.0) -> None:
     wait_until(lambda: ap.mode is Mode.LOITER and -ap.state.position_ned_m[2] > altitude_m - 0.5, 10)
 
 
+def _px4_distance_m(home: Home, a_ne: tuple[float, float], b_ne: tuple[float, float]) -> float:
+    """Horizontal distance between two local points as PX4 measures it (its sphere)."""
+    a, b = home.to_geodetic(*a_ne, 0.0), home.to_geodetic(*b_ne, 0.0)
+    return horizontal_distance_m(a[0], a[1], b[0], b[1])
+
+
 def _modes_since_mission(wire: _Wire) -> list[int]:
     """HEARTBEAT custom_mode changes from AUTO.MISSION on (the vehicle boots in AUTO.LOITER)."""
     with wire.lock:
@@ -284,7 +290,9 @@ def test_exclusion_circle_holds_at_the_breach_and_offboard_no_longer_moves_it() 
     A mode switch by the user takes over without a new failsafe while still inside; leaving
     the circle and entering it again triggers the action again."""
     centre_e, radius = 40.0, 15.0
-    with _vehicle() as (ap, wire):
+    # a 20 Hz wall-clock stream is 2.5 setpoints per vehicle second at 8x: give the offboard
+    # loss timeout room so a busy machine cannot trigger that failsafe instead
+    with _vehicle(params={"COM_OF_LOSS_T": 5.0}) as (ap, wire):
         assert wire.upload(_circle(0.0, centre_e, radius, CIRCLE_OUT), FENCE) == 0
         assert len(ap.geofence.areas) == 1
         _take_off(wire, ap)
@@ -305,7 +313,7 @@ def test_exclusion_circle_holds_at_the_breach_and_offboard_no_longer_moves_it() 
             settle_until = ap.now_s + 10.0
             wait_until(lambda: ap.now_s > settle_until, 5)
             hold = wire.hold_target()
-            depth = radius - math.hypot(hold.x, hold.y - centre_e)
+            depth = radius - _px4_distance_m(ap.home, (hold.x, hold.y), (0.0, centre_e))
             assert 0.0 < depth <= 12.0 * (CHECK_INTERVAL_S + 0.02)
             here = ap.state.position_ned_m
             assert math.hypot(here[0] - hold.x, here[1] - hold.y) < 0.5
