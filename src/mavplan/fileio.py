@@ -1,10 +1,18 @@
-"""Atomic file writing: write to a temporary file beside the target, then rename."""
+"""Atomic file writing (temporary file beside the target, then rename) and bounded reading
+of input files (`read_input`: regular files only, at most a given size)."""
 
 from __future__ import annotations
 
+import json
 import os
+import stat
 import tempfile
 from pathlib import Path
+from typing import Any
+
+from mavplan.errors import InputError
+
+_CHUNK_BYTES = 1 << 20
 
 
 def _read_umask() -> int:
@@ -41,3 +49,81 @@ def write_atomic(path: str | Path, data: bytes | str) -> Path:
             pass
         raise
     return target
+
+
+def read_input(path: str | Path, max_bytes: int, what: str = "file") -> bytes:
+    """The bytes of the regular file `path`, at most `max_bytes` of them.
+
+    InputError naming the file when it cannot be read, is not a regular file (a device such
+    as /dev/zero, a FIFO or a socket may never end, or block), or is larger than
+    `max_bytes` (`what` names the kind of file in that message). The file is opened
+    without blocking, so a FIFO is refused rather than waited on.
+    """
+    data = _read_regular(path, max_bytes + 1)
+    if len(data) > max_bytes:
+        raise InputError(path, f"larger than {max_bytes // 2**20} MiB, the limit for a "
+                         f"{what}", item="file")
+    return data
+
+
+def read_input_head(path: str | Path, size: int) -> bytes:
+    """The first `size` bytes (or fewer) of the regular file `path`; InputError as
+    `read_input` for a file that cannot be read or is not a regular file."""
+    return _read_regular(path, size)
+
+
+def _read_regular(path: str | Path, limit: int) -> bytes:
+    source = Path(path)
+    try:
+        fd = os.open(source, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as error:
+        raise InputError(source, f"cannot read: {error.strerror or error}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = "a directory" if stat.S_ISDIR(mode) else "a device, FIFO or socket"
+            raise InputError(source, f"cannot read: not a regular file ({kind})")
+        chunks: list[bytes] = []
+        size = 0
+        while size < limit:   # a file that grows while it is read stops here too
+            chunk = os.read(fd, min(_CHUNK_BYTES, limit - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as error:
+        raise InputError(source, f"cannot read: {error.strerror or error}") from None
+    finally:
+        os.close(fd)
+    return b"".join(chunks)
+
+
+def check_json_values(source: str | Path, text: str, max_values: int, what: str = "file") -> None:
+    """InputError when the JSON `text` may hold more than `max_values` values: every value
+    but the first of a list or object follows a comma, so commas plus openings bound the
+    count (linear, and it builds nothing)."""
+    bound = text.count(",") + text.count("[") + text.count("{") + 1
+    if bound > max_values:
+        shown = f"{max_values:,}".replace(",", " ")
+        raise InputError(source, f"more than {shown} JSON values, the limit for a {what}",
+                         item="file")
+
+
+def parse_json(source: str | Path, text: str, max_values: int, what: str = "file") -> Any:
+    """`json.loads(text)`, bounded, with every failure as InputError naming `source`.
+
+    Refused before parsing: a text that may hold more than `max_values` values
+    (`check_json_values`). Refused while parsing: invalid JSON,
+    nesting beyond the recursion limit, an integer literal longer than Python converts.
+    """
+    check_json_values(source, text, max_values, what)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(source, f"not valid JSON: {exc.msg} at line {exc.lineno} "
+                         f"column {exc.colno}", item="file") from None
+    except RecursionError:
+        raise InputError(source, "JSON nested too deeply", item="file") from None
+    except ValueError:   # an integer literal beyond Python's int-from-string digit limit
+        raise InputError(source, "not valid JSON: a number literal with too many digits",
+                         item="file") from None

@@ -12,21 +12,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from mavplan.mission.model import MissionItem
-
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
-MISSION_FRAME = 2
+from mavplan.mission.ranges import xy_wire_scale
 # Frames that mean the same thing in their float and _INT spellings.
 _SAME_FRAME = {0: 5, 3: 6, 10: 11}
 
 MISSION_TYPE_NAMES = {0: "mission", 1: "fence", 2: "rally"}
-
-
-def _scale(frame: int) -> float:
-    if frame in GLOBAL_FRAMES:
-        return 1e7
-    if frame == MISSION_FRAME:
-        return 1.0
-    return 1e4
 
 
 def _int32(value: float, what: str) -> int:
@@ -39,7 +29,7 @@ def _int32(value: float, what: str) -> int:
 
 
 def to_wire_xy(item: MissionItem) -> tuple[int, int]:
-    scale = _scale(item.frame)
+    scale = xy_wire_scale(item.frame)
     return (_int32(item.x * scale, f"item {item.seq} x"),
             _int32(item.y * scale, f"item {item.seq} y"))
 
@@ -58,7 +48,7 @@ def decode_item(message: Any) -> MissionItem:
     if message.get_type() == "MISSION_ITEM":
         x, y = float(message.x), float(message.y)
     else:
-        scale = _scale(message.frame)
+        scale = xy_wire_scale(message.frame)
         x, y = message.x / scale, message.y / scale
     return MissionItem(seq=message.seq, frame=message.frame, command=message.command,
                        param1=message.param1, param2=message.param2, param3=message.param3,
