@@ -101,9 +101,22 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     except ValueError as error:  # malformed arrays: a mission the model should not allow
         raise InputError(source, str(error), item="mission") from None
     if trajectory.duration_s > max_duration_s:   # load_plan would refuse the file
-        raise InputError(source, f"the flight would last {trajectory.duration_s:.6g} s, more than "
-                         f"a day ({max_duration_s:.0f} s): shorten the holds", item="mission")
+        raise InputError(source, _too_long(trajectory.duration_s, float(holds.sum()), len(wps),
+                                           max_duration_s), item="mission")
     return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
+
+
+def _too_long(duration_s: float, holds_s: float, waypoint_count: int, max_duration_s: float) -> str:
+    """Why a flight is longer than a plan may be, naming what makes it long."""
+    moving_s = duration_s - holds_s
+    what = (f"the flight would last {duration_s:.6g} s, more than a day ({max_duration_s:.0f} s)"
+            if max_duration_s == MAX_PLAN_DURATION_S else
+            f"the flight would last {duration_s:.6g} s, more than {max_duration_s:.6g} s")
+    if holds_s > moving_s:
+        return f"{what}: its holds add up to {holds_s:.6g} s; shorten them"
+    held = f" and holds of {holds_s:.6g} s" if holds_s > 0 else ""
+    return (f"{what}: flying its {waypoint_count} waypoints takes {moving_s:.6g} s at these "
+            f"limits{held}; split the mission or raise the speed limits")
 
 
 def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,

@@ -41,18 +41,26 @@ Item parameters may be the strings "NaN", "inf", "-inf" (QGC leaves parameters u
 NaN). Numbers are written with Python's shortest round-trip repr, so load(save(plan))
 reproduces every float bit for bit. Frames, gain schedules and the acceleration profile
 are derived from the stored data on load.
+
+Loading checks every field against the same ranges as the mission readers
+(`mavplan.mission.ranges`: home, limits, weights, stream rate, holds, yaws, every item
+against MISSION_ITEM_INT), reads at most `MAX_PLAN_FILE_BYTES` (256 MiB) of a regular file,
+and then checks that the trajectory is the one its waypoints describe (`plan_check`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from itertools import chain
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mavplan.errors import InputError
+from mavplan.mission import ranges as R
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.plan_check import check_trajectory
 from mavplan.trajectory.piecewise import PiecewiseQuintic
@@ -66,6 +74,7 @@ _ITEM_FIELDS = ("seq", "frame", "command", "param1", "param2", "param3", "param4
                 "autocontinue", "current", "mission_type")
 _INT_ITEM_FIELDS = {"seq", "frame", "command", "autocontinue", "current", "mission_type"}
 _SPECIAL = {"NaN": math.nan, "inf": math.inf, "-inf": -math.inf}
+_HARD_TERMINAL = {"inf": math.inf}   # c1, c2 = inf: a hard terminal constraint
 
 
 def _special(x: float) -> float | str:
@@ -119,115 +128,174 @@ def save_plan(plan: Plan, path: str | Path) -> Path:
     return write_atomic(path, plan_to_json(plan))
 
 
-def _number(value: object, where: str, *, special: bool = False) -> float:
-    if isinstance(value, str) and special and value in _SPECIAL:
-        return _SPECIAL[value]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}: expected a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{where}: not finite")
-    return number
+_YAW_RAD = R.Range(-1e9, 1e9, "rad")   # unwrapped: many turns, never absurd
+_MAX_SOURCE_CHARACTERS = 4096
+_MAX_SEGMENTS = 4 * R.MAX_MISSION_ITEMS + 8   # a hold adds a segment beside each leg
 
 
-def _array(value: object, shape: tuple[int | None, ...], where: str) -> NDArray[np.float64]:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected an array of numbers") from None
-    if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape)):
-        raise ValueError(f"{where}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{where}: not finite")
-    return arr
+class _Reader:
+    """The plan file's fields, each checked against its range; InputError names the file
+    and the field."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = path
+
+    def number(self, value: object, where: str, allowed: R.Range = R.ANY_FINITE, *,
+               special: dict[str, float] | None = None) -> float:
+        """A JSON number within `allowed`, or one of the `special` strings ("NaN", "inf")."""
+        if special and isinstance(value, str) and value in special:
+            return special[value]
+        return R.number(value, allowed, self.path, where)
+
+    def integer(self, value: object, where: str, allowed: R.Range) -> int:
+        if isinstance(value, float):   # the plan file's integers are JSON integers
+            raise InputError(self.path, f"expected an integer, got {value!r}", item=where)
+        return R.integer(value, allowed, self.path, where)
+
+    def array(self, value: object, shape: tuple[int | None, ...], where: str,
+              allowed: R.Range = R.ANY_FINITE) -> NDArray[np.float64]:
+        level = [value]
+        for _ in shape:   # walk the nesting: numpy would turn true or "1.5" into numbers
+            if not all(type(v) is list for v in level):
+                raise InputError(self.path, f"expected a {len(shape)}-dimensional array of "
+                                 "numbers", item=where)
+            level = list(chain.from_iterable(level))
+        if not all(type(v) is int or type(v) is float for v in level):
+            raise InputError(self.path, "expected an array of numbers", item=where)
+        try:
+            arr = np.array(value, dtype=float)
+        except OverflowError:   # a Python int beyond any float
+            raise InputError(self.path, f"a number outside {allowed}", item=where) from None
+        except ValueError:      # ragged
+            raise InputError(self.path, "expected an array of numbers", item=where) from None
+        if arr.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, arr.shape)):
+            raise InputError(self.path, f"expected shape {shape}, got {arr.shape}", item=where)
+        if not np.all(np.isfinite(arr)):
+            raise InputError(self.path, "not finite", item=where)
+        return self.within(arr, allowed, where)
+
+    def within(self, arr: NDArray[np.float64], allowed: R.Range, where: str) -> NDArray[np.float64]:
+        """`arr` if all its values are within `allowed` (closed bounds), else InputError."""
+        outside = (arr < allowed.low) | (arr > allowed.high)
+        if outside.any():
+            bad = arr.flat[int(np.flatnonzero(outside)[0])]
+            raise InputError(self.path, f"must be within {allowed}, got {bad:g}", item=where)
+        return arr
+
+    def item(self, value: object, where: str) -> MissionItem:
+        if not isinstance(value, dict) or set(value) != set(_ITEM_FIELDS):
+            raise InputError(self.path, f"expected an item with fields {', '.join(_ITEM_FIELDS)}",
+                             item=where)
+        kwargs: dict[str, float | int] = {}
+        for f in _ITEM_FIELDS:
+            v = value[f]
+            if f in _INT_ITEM_FIELDS:
+                kwargs[f] = self.integer(v, f"{where}.{f}", _int_range(f))
+            else:
+                kwargs[f] = self.number(v, f"{where}.{f}", R.FLOAT32, special=_SPECIAL)
+        return R.check_item(MissionItem(**kwargs), self.path, where)  # type: ignore[arg-type]
+
+    def items(self, value: object, where: str) -> tuple[MissionItem, ...]:
+        if not isinstance(value, list):
+            raise InputError(self.path, "expected a list", item=where)
+        R.check_count(len(value), f"{where} entries", self.path, where)
+        return tuple(self.item(v, f"{where}[{i}]") for i, v in enumerate(value))
 
 
-def _item(value: object, where: str) -> MissionItem:
-    if not isinstance(value, dict) or set(value) != set(_ITEM_FIELDS):
-        raise ValueError(f"{where}: expected an item with fields {', '.join(_ITEM_FIELDS)}")
-    kwargs: dict[str, float | int] = {}
-    for f in _ITEM_FIELDS:
-        v = value[f]
-        if f in _INT_ITEM_FIELDS:
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise ValueError(f"{where}.{f}: expected an integer")
-            kwargs[f] = v
-        else:
-            kwargs[f] = _number(v, f"{where}.{f}", special=True)
-    return MissionItem(**kwargs)  # type: ignore[arg-type]
+def _int_range(field: str) -> R.Range:
+    return {"seq": R.SEQ, "frame": R.Range(0, 255), "command": R.COMMAND,
+            "autocontinue": R.FLAG, "current": R.FLAG, "mission_type": R.MISSION_TYPE}[field]
 
 
-def _plan_from_doc(doc: dict) -> Plan:
+def _plan_from_doc(doc: dict, path: str | Path) -> Plan:
     from mavplan.plan import Plan, PlanMetrics, YawSchedule
+    r = _Reader(path)
     t = doc["trajectory"]
-    breaks = _array(t["breakpoints_s"], (None,), "trajectory.breakpoints_s")
-    coef = _array(t["coefficients"], (6, breaks.size - 1, 3), "trajectory.coefficients")
+    breaks = r.array(t["breakpoints_s"], (None,), "trajectory.breakpoints_s", R.PLAN_TIME_S)
+    R.check_count(breaks.size - 1, "trajectory segments", path, "trajectory", _MAX_SEGMENTS)
+    coef = r.array(t["coefficients"], (6, breaks.size - 1, 3), "trajectory.coefficients")
     wps = doc["waypoints"]
     if not isinstance(wps, list) or not wps:
         raise ValueError("waypoints: expected a non-empty list")
-    yaw_deg = [math.nan if w["yaw_deg"] is None else _number(w["yaw_deg"], "waypoints.yaw_deg")
+    R.check_count(len(wps), "waypoints", path, "waypoints", _MAX_SEGMENTS)
+    yaw_deg = [math.nan if w["yaw_deg"] is None else r.number(w["yaw_deg"], "waypoints.yaw_deg",
+                                                              R.YAW_DEG)
                for w in wps]
-    seqs = tuple(w["source_seq"] for w in wps)
-    if not all(s is None or (isinstance(s, int) and not isinstance(s, bool)) for s in seqs):
-        raise ValueError("waypoints.source_seq: expected an integer or null")
+    seqs = tuple(None if w["source_seq"] is None else
+                 r.integer(w["source_seq"], "waypoints.source_seq", R.SOURCE_SEQ) for w in wps)
     metrics = doc["metrics"]
-    if set(metrics) != set(PlanMetrics.__dataclass_fields__):
+    if not isinstance(metrics, dict) or set(metrics) != set(PlanMetrics.__dataclass_fields__):
         raise ValueError("metrics: unexpected or missing fields")
     limits = doc["limits"]
-    if not isinstance(limits, dict):
-        raise ValueError("limits: expected an object")
+    if not isinstance(limits, dict) or set(limits) != set(R.LIMIT_RANGES):
+        raise ValueError(f"limits: expected an object with {', '.join(R.LIMIT_RANGES)}")
+    weights = doc["weights"]
+    if not isinstance(weights, dict) or set(weights) != set(R.WEIGHT_RANGES):
+        raise ValueError("weights: expected an object with c1, c2, c3")
     home = doc["home"]
-    name, source = doc["name"], doc["source"]
-    if not isinstance(name, str) or not (source is None or isinstance(source, str)):
-        raise ValueError("name/source: expected strings")
-    autopilot = doc["autopilot"]
-    if autopilot is not None and (isinstance(autopilot, bool) or not isinstance(autopilot, int)):
-        raise ValueError("autopilot: expected an integer or null")
+    name, source = R.check_name(doc["name"], path, "name"), doc["source"]
+    if not (source is None or isinstance(source, str) and len(source) <= _MAX_SOURCE_CHARACTERS):
+        raise ValueError(f"source: expected a string of at most {_MAX_SOURCE_CHARACTERS} "
+                         "characters or null")
+    autopilot = (None if doc["autopilot"] is None
+                 else r.integer(doc["autopilot"], "autopilot", R.MAV_AUTOPILOT))
     if doc["frame"] != "local_ned_m_from_home":
-        raise ValueError(f"frame: unknown frame {doc['frame']!r}")
+        raise ValueError(f"frame: unknown frame {doc['frame']!r:.40}")
     not_flown = []
+    if not isinstance(doc["not_flown"], list):
+        raise ValueError("not_flown: expected a list")
+    R.check_count(len(doc["not_flown"]), "not_flown entries", path, "not_flown")
     for i, n in enumerate(doc["not_flown"]):
         if not isinstance(n.get("reason"), str):
             raise ValueError(f"not_flown[{i}].reason: expected a string")
-        not_flown.append(NotFlown(_item(n["item"], f"not_flown[{i}].item"), n["reason"]))
-    rate = _number(doc["stream_rate_hz"], "stream_rate_hz")
-    if rate <= 0:
-        raise ValueError("stream_rate_hz: must be positive")
+        not_flown.append(NotFlown(r.item(n["item"], f"not_flown[{i}].item"), n["reason"]))
+    rate = r.number(doc["stream_rate_hz"], "stream_rate_hz", R.STREAM_RATE_HZ)
+    home_point = GeodeticPoint(*(r.number(home[k], f"home.{k}", allowed) for k, allowed in
+                                 (("lat_deg", R.LAT_DEG), ("lon_deg", R.LON_DEG),
+                                  ("alt_m", R.HOME_ALT_AMSL_M))))
+    positions = r.array([w["position_ned_m"] for w in wps], (len(wps), 3),
+                        "waypoints.position_ned_m")
+    for axis, allowed in enumerate((R.OFFSET_FROM_HOME_M, R.OFFSET_FROM_HOME_M,
+                                    R.HEIGHT_ABOVE_HOME_M)):
+        r.within(positions[:, axis], allowed, "waypoints.position_ned_m")
     return Plan(
-        home=GeodeticPoint(*(_number(home[k], f"home.{k}") for k in ("lat_deg", "lon_deg", "alt_m"))),
+        home=home_point,
         trajectory=PiecewiseQuintic(breaks, coef),
-        waypoints_ned_m=_array([w["position_ned_m"] for w in wps], (len(wps), 3), "waypoints.position_ned_m"),
-        waypoint_times_s=np.array([_number(w["time_s"], "waypoints.time_s") for w in wps]),
-        waypoint_hold_s=np.array([_number(w["hold_s"], "waypoints.hold_s") for w in wps]),
+        waypoints_ned_m=positions,
+        waypoint_times_s=r.array([w["time_s"] for w in wps], (len(wps),), "waypoints.time_s",
+                                 R.PLAN_TIME_S),
+        waypoint_hold_s=r.array([w["hold_s"] for w in wps], (len(wps),), "waypoints.hold_s",
+                                R.HOLD_S),
         waypoint_yaw_deg=np.array(yaw_deg),
         waypoint_source_seq=seqs,
-        yaw=YawSchedule(_array(doc["yaw"]["times_s"], (None,), "yaw.times_s"),
-                        _array(doc["yaw"]["yaw_rad"], (None,), "yaw.yaw_rad")),
-        limits=Limits(**{k: _number(v, f"limits.{k}") for k, v in limits.items()}),
-        weights=Weights(**{k: _number(doc["weights"][k], f"weights.{k}", special=True)
+        yaw=YawSchedule(r.array(doc["yaw"]["times_s"], (None,), "yaw.times_s", R.PLAN_TIME_S),
+                        r.array(doc["yaw"]["yaw_rad"], (None,), "yaw.yaw_rad", _YAW_RAD)),
+        limits=Limits(**{k: r.number(v, f"limits.{k}", R.LIMIT_RANGES[k]) for k, v in limits.items()}),
+        weights=Weights(**{k: r.number(weights[k], f"weights.{k}", R.WEIGHT_RANGES[k],
+                                       special=None if k == "c3" else _HARD_TERMINAL)
                            for k in ("c1", "c2", "c3")}),
-        metrics=PlanMetrics(**{k: (int(v) if k.endswith("_count") else _number(v, f"metrics.{k}"))
+        metrics=PlanMetrics(**{k: (r.integer(v, f"metrics.{k}", R.Range(0, _MAX_SEGMENTS))
+                                   if k.endswith("_count") else r.number(v, f"metrics.{k}"))
                                for k, v in metrics.items()}),
         stream_rate_hz=rate,
         end_action=EndAction(doc["end_action"]),
         name=name, source=source, autopilot=autopilot,
-        items=tuple(_item(v, f"items[{i}]") for i, v in enumerate(doc["items"])),
+        items=r.items(doc["items"], "items"),
         not_flown=tuple(not_flown),
-        fence=tuple(_item(v, f"fence[{i}]") for i, v in enumerate(doc["fence"])),
-        rally=tuple(_item(v, f"rally[{i}]") for i, v in enumerate(doc["rally"])),
+        fence=r.items(doc["fence"], "fence"),
+        rally=r.items(doc["rally"], "rally"),
     )
 
 
 def load_plan(path: str | Path) -> Plan:
     """Read a plan file; InputError naming the file on any problem (unreadable, not JSON,
     truncated, wrong format or version, missing or malformed fields)."""
-    from mavplan.errors import InputError
+    from mavplan.fileio import check_json_values, read_input
     try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except OSError as error:
-        raise InputError(path, f"cannot read plan file: {error.strerror or error}") from None
+        text = read_input(path, R.MAX_PLAN_FILE_BYTES, "plan file").decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(path, "not a plan file (not UTF-8 text)") from None
+    check_json_values(path, text, R.MAX_JSON_VALUES["plan"], "plan file")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as error:
@@ -238,6 +306,9 @@ def load_plan(path: str | Path) -> Plan:
                                f"{error.msg})") from None
     except RecursionError:
         raise InputError(path, "not a plan file (JSON nested too deeply)") from None
+    except ValueError:   # an integer literal beyond Python's int-from-string digit limit
+        raise InputError(path, "not valid JSON: a number literal with too many digits",
+                         item="file") from None
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
     version = doc.get("version")
@@ -245,7 +316,7 @@ def load_plan(path: str | Path) -> Plan:
         raise InputError(path, f"unsupported plan file version {version!r} "
                                f"(this mavplan reads version {PLAN_VERSION})")
     try:
-        plan = _plan_from_doc(doc)
+        plan = _plan_from_doc(doc, path)
         check_trajectory(plan)
         return plan
     except KeyError as error:

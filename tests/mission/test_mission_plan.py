@@ -142,7 +142,8 @@ def _key(item: MissionItem) -> tuple:
 
 
 _lat, _lon = st.floats(-90, 90), st.floats(-180, 180)
-_param = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.just(math.nan))
+# params and z are float32 on the wire, and the readers refuse what a float32 cannot carry
+_param = st.one_of(st.floats(allow_nan=False, allow_infinity=False, width=32), st.just(math.nan))
 _items = st.lists(st.builds(
     MissionItem, seq=st.just(0), frame=st.sampled_from([0, 2, 3, 5, 6]),
     command=st.integers(1, 65535), param1=_param, param2=_param, param3=_param,

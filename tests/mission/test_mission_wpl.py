@@ -172,7 +172,8 @@ def test_writer_round_trip_of_a_real_mission(testdata: Path, tmp_path: Path) -> 
     assert [p.name for p in tmp_path.iterdir()] == ["avc.waypoints"]  # no temp left
 
 
-_finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+# params and z are float32 on the wire, and the readers refuse what a float32 cannot carry
+_finite = st.floats(allow_nan=False, allow_infinity=False, width=32)
 _param = st.one_of(_finite, st.just(math.nan), st.just(math.inf), st.just(-math.inf))
 _items = st.lists(st.builds(
     MissionItem, seq=st.just(0), frame=st.sampled_from([0, 2, 3, 5, 6, 10]),

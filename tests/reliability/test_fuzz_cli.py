@@ -14,6 +14,7 @@ import json
 import math
 import socket
 import time
+import warnings
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
@@ -39,17 +40,26 @@ NASTY_JSON = [None, True, False, 0, -1, 1e308, -1e308, 2**64, -(2**63) - 1, 1e-3
 
 
 # ------------------------------------------------------------------------- running
-def run_cli(argv: list[str]) -> tuple[int, str, str]:
+_LIBRARY_NOISE = (DeprecationWarning, PendingDeprecationWarning, ImportWarning)
+
+
+def run_cli(argv: list[str], seconds: float = SECONDS_PER_EXAMPLE) -> tuple[int, str, str]:
     """`mavplan ARGV` in-process: (exit status, stdout, stderr). Anything but a clean exit
-    (an exception escaping main) fails the test with its traceback."""
+    (an exception escaping main) fails the test with its traceback, and so does any warning
+    (e.g. numpy's RuntimeWarning) the command raised: every one is recorded, not only the
+    first of each place, which is all a user would see."""
     out, err = io.StringIO(), io.StringIO()
     started = time.monotonic()
-    with redirect_stdout(out), redirect_stderr(err):
+    with redirect_stdout(out), redirect_stderr(err), warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
         try:
             status = main(argv)
         except SystemExit as exit_:   # argparse
             status = int(exit_.code or 0)
-    assert time.monotonic() - started < SECONDS_PER_EXAMPLE, f"mavplan {argv} took too long"
+    assert time.monotonic() - started < seconds, f"mavplan {argv} took too long"
+    leaked = [f"{w.category.__name__}: {w.message}" for w in seen
+              if not issubclass(w.category, _LIBRARY_NOISE)]
+    assert not leaked, f"mavplan {argv} warned: {leaked[:3]}"
     return status, out.getvalue(), err.getvalue()
 
 
@@ -362,10 +372,11 @@ def _edit(doc: dict, path: tuple, value) -> dict:
     (("trajectory", "coefficients", 0, 0, 0), 1e308, "position not finite"),
     (("trajectory", "coefficients", 0, 1, 2), lambda c: c + 1e-4, "jumps between segments 1 and 2"),
     (("trajectory", "coefficients", 5, 2, 0), lambda c: c + 3.0, "position jumps between segments"),
-    (("trajectory", "breakpoints_s", -1), 1e308, "duration"),
+    (("trajectory", "breakpoints_s", -1), 1e308, "breakpoints_s: must be within [0, 86 400] s"),
+    (("trajectory", "breakpoints_s", -1), 86_000.0, "duration"),
     (("trajectory", "breakpoints_s", -1), lambda t: t + 50.0, "does not end"),
     (("waypoints", 1, "time_s"), lambda t: t + 1.0, "misses waypoint"),
-    (("waypoints", -1, "hold_s"), -5.0, "holds"),
+    (("waypoints", -1, "hold_s"), -5.0, "waypoints.hold_s: must be within [0, 86 400] s"),
 ])
 def test_fuzz_found_plan_files_whose_trajectory_is_not_their_own(
         real_plans: list[str], tmp_path: Path, path: tuple, value, problem: str) -> None:
@@ -419,7 +430,11 @@ def test_fuzz_found_endless_holds_are_refused_before_anything_is_written(tmp_pat
     mission.write_text(text.replace("HOLD", "1000000000.0"))
     status, _, err = run_cli(["compile", str(mission), "-o", str(out / "p.json")])
     assert_refusal(status, err, mission, out, {})
-    assert "more than a day" in err
+    assert "hold_s: must be within [0, 86 400] s, got 1e+09" in err   # a hold is at most a day
+    mission.write_text(text.replace("HOLD", "50000.0").replace("alt_m: 5}\n", "alt_m: 5, hold_s: 50000.0}\n", 1))
+    status, _, err = run_cli(["compile", str(mission), "-o", str(out / "p.json")])
+    assert_refusal(status, err, mission, out, {})
+    assert "more than a day (86400 s): its holds add up to 100000 s; shorten them" in err
     mission.write_text(text.replace("HOLD", "80000.0"))   # long, but a plan
     assert run_cli(["compile", str(mission), "-o", str(tmp_path / "p.json"), "-q"])[0] == 0
     status, _, err = run_cli(["export", str(tmp_path / "p.json"), "--csv", str(out / "x.csv"),

@@ -31,10 +31,11 @@ def mission_types(choice: str) -> tuple[int, ...]:
 
 def load_source(path: str | Path) -> Any:
     """A Plan from a mavplan plan file, else a Mission from a mission file (InputError)."""
+    from mavplan.fileio import read_input_head
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(path, "no such file")
-    head = path.read_bytes()[:4096].decode("utf-8", "replace")
+    head = read_input_head(path, 4096).decode("utf-8", "replace")
     if head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", ""):
         from mavplan.plan import load_plan
         return load_plan(path)

@@ -18,8 +18,11 @@ Rules (the README repeats them):
   (holds add up, a given yaw replaces); two explicit identical positions without a hold
   are an error. Items after NAV_LAND / NAV_RETURN_TO_LAUNCH / NAV_LOITER_UNLIM are kept,
   not flown, whatever they are.
-- Every item is checked: positions finite, latitude/longitude in range, within
-  `MAX_DISTANCE_FROM_HOME_M` of home, altitude within +-10 km of home.
+- Every item is checked: its fields fit MISSION_ITEM_INT (the readers check that with
+  `mavplan.mission.ranges.check_item`), positions finite, latitude/longitude in range,
+  within `MAX_DISTANCE_FROM_HOME_M` of home, altitude within +-10 km of home; home within
+  the globe at -500 to 10 000 m AMSL; holds at most a day, yaws within +-360 deg,
+  acceptance radii at most 1 000 m (`mavplan.mission.ranges`).
 - Command treatment is in `mavplan.mission.commands`.
 """
 
@@ -32,33 +35,34 @@ from pathlib import Path
 
 from mavplan.errors import InputError
 from mavplan.mission import commands as C
+from mavplan.mission import ranges as R
 from mavplan.mission.commands import Support, command_name, frame_name, rule_for
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
 from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
                                    NotFlown, PositionNed, Waypoint, Weights)
+from mavplan.mission.ranges import (AMSL_FRAMES, GLOBAL_FRAMES, MISSION_FRAME,
+                                    RELATIVE_FRAMES, TERRAIN_FRAMES)
 
-MAX_DISTANCE_FROM_HOME_M = 100_000.0
-MAX_HEIGHT_ABOVE_HOME_M = 10_000.0
-MIN_TAKEOFF_ALT_M = 1.0
+MAX_DISTANCE_FROM_HOME_M = float(R.OFFSET_FROM_HOME_M.high)     # 100 km
+MAX_HEIGHT_ABOVE_HOME_M = float(R.HEIGHT_ABOVE_HOME_M.high)     # 10 km
+MIN_TAKEOFF_ALT_M = float(R.TAKEOFF_ALT_M.low)                  # 1 m
 SAME_POINT_M = 0.01
 TAKEOFF_POSITION_TOLERANCE_M = 1.0
 SPEED_CAP_FRACTION = 0.9  # of the horizontal speed limit: room for the curve between
 
-AMSL_FRAMES = {0, 5}
-RELATIVE_FRAMES = {3, 6}
-TERRAIN_FRAMES = {10, 11}
-GLOBAL_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES | TERRAIN_FRAMES
-MISSION_FRAME = 2
-
 
 def validate_home(source: str | Path, home: GeodeticPoint, item: str = "home") -> None:
-    """Raise InputError unless home is finite and on the globe."""
+    """Raise InputError unless home is finite, on the globe and within
+    `ranges.HOME_ALT_AMSL_M` (-500 to 10 000 m AMSL)."""
     values = (home.lat_deg, home.lon_deg, home.alt_m)
     if not all(math.isfinite(v) for v in values):
         raise InputError(source, f"position must be finite, got {values}", item=item)
-    if abs(home.lat_deg) > 90 or abs(home.lon_deg) > 180:
+    if home.lat_deg not in R.LAT_DEG or home.lon_deg not in R.LON_DEG:
         raise InputError(source, f"latitude/longitude out of range: {home.lat_deg}, "
                          f"{home.lon_deg}", item=item)
+    if home.alt_m not in R.HOME_ALT_AMSL_M:
+        raise InputError(source, f"altitude must be within {R.HOME_ALT_AMSL_M}, got "
+                         f"{home.alt_m:g}", item=item)
 
 
 @dataclass
@@ -144,17 +148,25 @@ class _Builder:
     def seconds(self, item: MissionItem, value: float, what: str) -> float:
         if math.isnan(value):
             return 0.0
-        if not math.isfinite(value) or value < 0:
-            raise self.error(item, f"{what} must be a finite number of seconds >= 0, "
-                             f"got {value}")
+        if value not in R.HOLD_S:   # NaN is not in any range
+            raise self.error(item, f"{what} must be within {R.HOLD_S}, got {value:g}")
         return value
 
     def yaw(self, item: MissionItem, value: float) -> float | None:
         if math.isnan(value) or value == 0.0:  # 0 is what ArduPilot tools write for unset
             return None
-        if not math.isfinite(value):
-            raise self.error(item, f"yaw must be finite, got {value}")
+        if value not in R.YAW_DEG:
+            raise self.error(item, f"yaw must be within {R.YAW_DEG}, got {value:g}")
         return value % 360.0
+
+    def acceptance_radius(self, item: MissionItem) -> float | None:
+        value = item.param2
+        if math.isnan(value) or value == 0.0:   # not given
+            return None
+        if value not in R.ACCEPTANCE_RADIUS_M:
+            raise self.error(item, f"acceptance radius (param2) must be within "
+                             f"{R.ACCEPTANCE_RADIUS_M} (0 or NaN: not given), got {value:g}")
+        return value
 
     # -- waypoints -------------------------------------------------------------------
     def add(self, item: MissionItem, position: PositionNed, implicit: bool, *,
@@ -244,9 +256,9 @@ class _Builder:
             raise self.error(item, "NAV_TAKEOFF (22) after the mission has started")
         if cmd in (C.NAV_WAYPOINT, C.NAV_SPLINE_WAYPOINT):
             position, implicit = self.position(item)
-            radius = item.param2 if math.isfinite(item.param2) and item.param2 > 0 else None
             self.add(item, position, implicit, hold_s=self.seconds(item, item.param1, "hold"),
-                     yaw_deg=self.yaw(item, item.param4), acceptance_radius_m=radius)
+                     yaw_deg=self.yaw(item, item.param4),
+                     acceptance_radius_m=self.acceptance_radius(item))
         elif cmd == C.NAV_LOITER_TIME:
             position, implicit = self.position(item)
             self.add(item, position, implicit,  # param4 is the exit track, not a yaw

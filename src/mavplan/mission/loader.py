@@ -5,11 +5,26 @@ from __future__ import annotations
 from pathlib import Path
 
 from mavplan.errors import InputError
+from mavplan.fileio import read_input
 from mavplan.mission.model import Mission
+from mavplan.mission.ranges import MAX_MISSION_FILE_BYTES
 
 YAML_SUFFIXES = {".yaml", ".yml"}
 PLAN_SUFFIXES = {".plan", ".json"}
 WPL_SUFFIXES = {".waypoints", ".txt", ".mission"}
+
+
+def read_mission_text(source: Path) -> str:
+    """The text of a mission file: a regular file of at most MAX_MISSION_FILE_BYTES (64 MiB),
+    UTF-8 (a byte-order mark is dropped), not blank. InputError otherwise."""
+    raw = read_input(source, MAX_MISSION_FILE_BYTES, "mission file")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
+    if not text.strip():
+        raise InputError(source, "empty file", item="file")
+    return text
 
 
 def load_mission(path: str | Path) -> Mission:
@@ -23,16 +38,7 @@ def load_mission(path: str | Path) -> Mission:
     from mavplan.mission.yaml_format import load_yaml_mission
 
     source = Path(path)
-    try:
-        raw = source.read_bytes()
-    except OSError as exc:
-        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
-    if not text.strip():
-        raise InputError(source, "empty file", item="file")
+    text = read_mission_text(source)
     suffix = source.suffix.lower()
     if is_wpl(text):
         return load_wpl(source, text)

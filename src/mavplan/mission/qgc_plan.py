@@ -45,8 +45,9 @@ from pathlib import Path
 from typing import Any
 
 from mavplan.errors import InputError
-from mavplan.fileio import write_atomic
+from mavplan.fileio import parse_json, write_atomic
 from mavplan.mission import commands as C
+from mavplan.mission import ranges as R
 from mavplan.mission.build import build_mission
 from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem
 
@@ -54,12 +55,21 @@ FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> require
 _MULTIROTOR_VEHICLE_TYPES = {2, 3, 4, 13, 14, 15}
 
 
-def _number(value: Any) -> float:
+_PARAM_NAMES = ("param1", "param2", "param3", "param4", "latitude", "longitude", "altitude")
+
+
+def _param(source: Path, value: Any, where: str) -> float:
+    """A params entry: null is NaN (as MAVSDK reads it), else a float32 number."""
     if value is None:
         return math.nan
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TypeError(value)
-    return float(value)
+    return R.number(value, R.FLOAT32, source, where, nan=True, infinite=True)
+
+
+def _flag(source: Path, value: Any, where: str) -> int:
+    """autoContinue: true/false as QGC writes it (0/1 accepted too)."""
+    if isinstance(value, bool):
+        return int(value)
+    return R.integer(value, R.FLAG, source, where)
 
 
 def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
@@ -72,22 +82,22 @@ def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
     params = raw["params"]
     if not isinstance(params, list) or len(params) != 7:
         raise InputError(source, "params must be a list of 7 values", item=where)
-    try:
-        p1, p2, p3, p4, x, y, z = (_number(v) for v in params)
-        # MAVSDK sends a null latitude/longitude as 0 (MISSION_ITEM_INT has no NaN)
-        x, y = (0.0 if math.isnan(v) else v for v in (x, y))
-        command, frame = int(raw["command"]), int(raw["frame"])
-    except (TypeError, ValueError):
-        raise InputError(source, f"params, command and frame must be numbers: {params}",
-                         item=where) from None
-    return MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+    command = R.integer(raw["command"], R.COMMAND, source, f"{where} command")
+    frame = R.integer(raw["frame"], R.Range(0, 255), source, f"{where} frame")
+    p1, p2, p3, p4, x, y, z = (_param(source, v, f"{where} {name}")
+                               for v, name in zip(params, _PARAM_NAMES))
+    # MAVSDK sends a null latitude/longitude as 0 (MISSION_ITEM_INT has no NaN)
+    x, y = (0.0 if math.isnan(v) else v for v in (x, y))
+    item = MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
                        param3=p3, param4=p4, x=x, y=y, z=z,
-                       autocontinue=1 if raw["autoContinue"] else 0)
+                       autocontinue=_flag(source, raw["autoContinue"], f"{where} autoContinue"))
+    return R.check_item(item, source, where)
 
 
 def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
     if not isinstance(raw_items, list):
         raise InputError(source, "mission.items must be a list", item="mission")
+    R.check_count(len(raw_items), "mission items", source, "mission")
     items: list[MissionItem] = []
     for index, raw in enumerate(raw_items):
         kind = raw.get("type") if isinstance(raw, dict) else None
@@ -95,8 +105,9 @@ def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
             items.append(_simple_item(source, raw, len(items)))
         elif kind == "ComplexItem":
             items.extend(_complex_items(source, raw, index, len(items)))
+            R.check_count(len(items), "mission items", source, f"item {len(items)}")
         else:
-            raise InputError(source, f"unknown item type {kind!r}", item=f"item {len(items)}")
+            raise InputError(source, f"unknown item type {kind!r:.60}", item=f"item {len(items)}")
     return items
 
 
@@ -116,13 +127,14 @@ def _complex_items(source: Path, raw: dict, index: int, seq: int) -> list[Missio
     if not isinstance(sub, list) or not sub:
         raise InputError(source, f"ComplexItem {kind} has no TransectStyleComplexItem.Items",
                          item=where)
+    R.check_count(seq + len(sub), "mission items", source, where)
     return [_simple_item(source, s, seq + i) for i, s in enumerate(sub)]
 
 
 def _check_version(source: Path, section: Any, name: str, expected: int) -> None:
     version = section.get("version") if isinstance(section, dict) else None
-    if version != expected:
-        raise InputError(source, f"{name} version {version!r} not supported (expected "
+    if version != expected or isinstance(version, bool):
+        raise InputError(source, f"{name} version {version!r:.40} not supported (expected "
                          f"{expected})", item=name)
 
 
@@ -140,15 +152,14 @@ def _dict(source: Path, value: Any, where: str) -> dict:
 
 
 def _latlon(source: Path, point: Any, where: str, size: int = 2) -> list[float]:
-    if (not isinstance(point, list) or len(point) < size
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                       and math.isfinite(v) for v in point[:size])):
+    """[lat, lon] (size 2) or [lat, lon, height above home] (size 3), each checked against
+    its range (`mavplan.mission.ranges`)."""
+    if not isinstance(point, list) or len(point) < size:
         raise InputError(source, f"expected [lat, lon{', alt' * (size == 3)}], got "
                          f"{point!r:.60}", item=where)
-    if abs(point[0]) > 90 or abs(point[1]) > 180:
-        raise InputError(source, f"latitude/longitude out of range: {point[0]}, {point[1]}",
-                         item=where)
-    return [float(v) for v in point[:size]]
+    ranges = (R.LAT_DEG, R.LON_DEG, R.HEIGHT_ABOVE_HOME_M)[:size]
+    return [R.number(v, allowed, source, f"{where} {name}")
+            for v, allowed, name in zip(point, ranges, ("latitude", "longitude", "altitude"))]
 
 
 def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
@@ -159,6 +170,7 @@ def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
         polygon = _dict(source, polygon, where)
         inclusion = polygon.get("inclusion", True) is not False
         vertices = _list(source, polygon.get("polygon", []), where)
+        R.check_count(len(items) + len(vertices), "fence items", source, where)
         command = (C.NAV_FENCE_POLYGON_VERTEX_INCLUSION if inclusion
                    else C.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
         for vertex in vertices:
@@ -172,11 +184,7 @@ def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
         circle = _dict(source, circle, where)
         body = _dict(source, circle.get("circle"), where)
         lat, lon = _latlon(source, body.get("center"), where)
-        radius = body.get("radius")
-        if (isinstance(radius, bool) or not isinstance(radius, (int, float))
-                or not math.isfinite(radius) or radius <= 0):
-            raise InputError(source, f"radius must be a positive number, got {radius!r}",
-                             item=where)
+        radius = R.number(body.get("radius"), R.FENCE_RADIUS_M, source, f"{where} radius")
         command = (C.NAV_FENCE_CIRCLE_INCLUSION if circle.get("inclusion")
                    else C.NAV_FENCE_CIRCLE_EXCLUSION)
         items.append(MissionItem(seq=len(items), frame=0, command=command,
@@ -186,7 +194,9 @@ def _fence_items(source: Path, fence: dict) -> list[MissionItem]:
 
 def _rally_items(source: Path, rally: dict) -> list[MissionItem]:
     items = []
-    for index, point in enumerate(_list(source, rally.get("points", []), "rallyPoints")):
+    points = _list(source, rally.get("points", []), "rallyPoints")
+    R.check_count(len(points), "rally points", source, "rallyPoints")
+    for index, point in enumerate(points):
         lat, lon, alt = _latlon(source, point, f"rally point {index}", size=3)
         items.append(MissionItem(seq=index, frame=3, command=C.NAV_RALLY_POINT, x=lat,
                                  y=lon, z=alt, mission_type=2, current=int(index == 0)))
@@ -210,14 +220,9 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
     """Parse and version-check a .plan file. Raises InputError."""
     source = Path(path)
     if text is None:
-        text = source.read_text(encoding="utf-8-sig", errors="replace")
-    try:
-        root = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"not valid JSON: {exc.msg} at line {exc.lineno} "
-                         f"column {exc.colno}", item="file") from None
-    except RecursionError:
-        raise InputError(source, "JSON nested too deeply", item="file") from None
+        from mavplan.mission.loader import read_mission_text
+        text = read_mission_text(source)
+    root = parse_json(source, text, R.MAX_JSON_VALUES["mission"], "mission file")
     if not isinstance(root, dict) or root.get("fileType") != "Plan":
         raise InputError(source, "not a QGroundControl plan (fileType is not 'Plan')",
                          item="file")
@@ -234,9 +239,10 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
     raw_home = mission.get("plannedHomePosition")
     lat, lon = _latlon(source, raw_home, "plannedHomePosition")
     raw_alt = raw_home[2] if len(raw_home) > 2 else None
-    home_alt_known = (isinstance(raw_alt, (int, float)) and not isinstance(raw_alt, bool)
-                      and math.isfinite(raw_alt))
-    alt = float(raw_alt) if home_alt_known else 0.0
+    # null (or NaN) is QGC's "no elevation data": the altitude is unknown
+    home_alt_known = not (raw_alt is None or (isinstance(raw_alt, float) and math.isnan(raw_alt)))
+    alt = (R.number(raw_alt, R.HOME_ALT_AMSL_M, source, "plannedHomePosition altitude")
+           if home_alt_known else 0.0)
     home = GeodeticPoint(lat, lon, alt)
     if (lat, lon) == (0.0, 0.0):
         first = next((i for i in items if i.frame != 2 and (i.x, i.y) != (0.0, 0.0)), None)
@@ -244,14 +250,19 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
             home = GeodeticPoint(first.x, first.y, alt)
     limits = Limits()
     hover = mission.get("hoverSpeed")
-    if (isinstance(hover, (int, float)) and math.isfinite(hover) and hover > 0
-            and mission.get("vehicleType", 2) in _MULTIROTOR_VEHICLE_TYPES):
-        limits = replace(limits, horizontal_speed_m_s=min(limits.horizontal_speed_m_s,
-                                                           float(hover)))
+    vehicle = mission.get("vehicleType", 2)
+    vehicle = 2 if vehicle is None else R.integer(vehicle, R.MAV_TYPE, source, "vehicleType")
+    if hover is not None:
+        hover = R.number(hover, R.SPEED_LIMIT_M_S, source, "hoverSpeed")
+        if vehicle in _MULTIROTOR_VEHICLE_TYPES:
+            limits = replace(limits, horizontal_speed_m_s=min(limits.horizontal_speed_m_s,
+                                                               hover))
     firmware = mission.get("firmwareType")
+    if firmware is not None:
+        firmware = R.integer(firmware, R.MAV_AUTOPILOT, source, "firmwareType")
     return PlanContents(home, home_alt_known, tuple(items),
                         tuple(_fence_items(source, fence)), tuple(_rally_items(source, rally)),
-                        limits, firmware if isinstance(firmware, int) else None)
+                        limits, firmware)
 
 
 def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
@@ -267,46 +278,92 @@ def _json_number(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def _fence_json(fence: Sequence[MissionItem]) -> dict:
+_CIRCLES = (C.NAV_FENCE_CIRCLE_INCLUSION, C.NAV_FENCE_CIRCLE_EXCLUSION)
+_VERTICES = (C.NAV_FENCE_POLYGON_VERTEX_INCLUSION, C.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+
+
+def _on_globe(item: MissionItem) -> bool:
+    return item.x in R.LAT_DEG and item.y in R.LON_DEG   # NaN is in no range
+
+
+def _fence_groups(fence: Sequence[MissionItem]) -> tuple[list[dict], list[dict], list[str]]:
+    """(polygons, circles, problems): the fence as QGC's geoFence lists, and one line for
+    each item that cannot be written (a vehicle may store anything: NaN vertex counts,
+    polygons cut short, radii that are not positive, positions off the globe)."""
     polygons: list[dict] = []
     circles: list[dict] = []
+    problems: list[str] = []
     index = 0
     while index < len(fence):
         item = fence[index]
-        if item.command in (C.NAV_FENCE_CIRCLE_INCLUSION, C.NAV_FENCE_CIRCLE_EXCLUSION):
+        where = f"fence item {item.seq}"
+        index += 1
+        if item.command in _CIRCLES:
+            if not _on_globe(item) or item.param1 not in R.FENCE_RADIUS_M:
+                problems.append(f"{where}: circle at {item.x}, {item.y} with radius "
+                                f"{item.param1} m")
+                continue
             circles.append({"circle": {"center": [item.x, item.y], "radius": item.param1},
                             "inclusion": item.command == C.NAV_FENCE_CIRCLE_INCLUSION,
                             "version": 1})
-            index += 1
-            continue
-        count = max(1, int(item.param1))
-        vertices = fence[index:index + count]
-        polygons.append({"inclusion": item.command == C.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                         "polygon": [[v.x, v.y] for v in vertices], "version": 1})
-        index += count
-    return {"circles": circles, "polygons": polygons, "version": 2}
+        elif item.command in _VERTICES:
+            count = item.param1
+            vertices = (fence[index - 1:index - 1 + int(count)]
+                        if count in R.Range(3, len(fence) - index + 1) and float(count).is_integer()
+                        else ())
+            if not vertices or not all(v.command == item.command and v.param1 == count
+                                       and _on_globe(v) for v in vertices):
+                problems.append(f"{where}: polygon vertex (vertex count {count}) without "
+                                "a complete polygon on the globe")
+                continue
+            polygons.append({"inclusion": item.command == C.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                             "polygon": [[v.x, v.y] for v in vertices], "version": 1})
+            index += len(vertices) - 1
+        else:
+            problems.append(f"{where}: {C.command_name(item.command)} is not a fence item")
+    return polygons, circles, problems
+
+
+def _rally_points(rally: Sequence[MissionItem]) -> tuple[list[list[float]], list[str]]:
+    points, problems = [], []
+    for item in rally:
+        if _on_globe(item) and math.isfinite(item.z):
+            points.append([item.x, item.y, item.z])
+        else:
+            problems.append(f"rally item {item.seq}: position {item.x}, {item.y}, {item.z}")
+    return points, problems
+
+
+def unwritable_items(fence: Sequence[MissionItem] = (),
+                     rally: Sequence[MissionItem] = ()) -> list[str]:
+    """One line per fence or rally item that `format_qgc_plan` leaves out, and why."""
+    return _fence_groups(fence)[2] + _rally_points(rally)[1]
 
 
 def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
                     fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (), *,
                     autopilot: int = 0, hover_speed_m_s: float = 5.0,
                     cruise_speed_m_s: float = 15.0) -> str:
-    """The .plan JSON text for a mission (items in order, no home item)."""
+    """The .plan JSON text for a mission (items in order, no home item). Fence and rally
+    items that cannot be written are left out (`unwritable_items` says which); NaN and
+    infinite numbers are written as null."""
     simple = [{"autoContinue": bool(item.autocontinue), "command": int(item.command),
                "doJumpId": number, "frame": int(item.frame),
                "params": [_json_number(v) for v in (item.param1, item.param2, item.param3,
                                                     item.param4, item.x, item.y, item.z)],
                "type": "SimpleItem"}
               for number, item in enumerate(items, start=1)]
+    polygons, circles, _ = _fence_groups(list(fence))
     plan = {
         "fileType": "Plan", "groundStation": "mavplan", "version": 1,
-        "geoFence": _fence_json(list(fence)),
+        "geoFence": {"circles": circles, "polygons": polygons, "version": 2},
         "mission": {"cruiseSpeed": cruise_speed_m_s, "firmwareType": autopilot,
                     "globalPlanAltitudeMode": 1, "hoverSpeed": hover_speed_m_s,
                     "items": simple,
-                    "plannedHomePosition": [home.lat_deg, home.lon_deg, home.alt_m],
+                    "plannedHomePosition": [_json_number(v) for v in
+                                            (home.lat_deg, home.lon_deg, home.alt_m)],
                     "vehicleType": 2, "version": 2},
-        "rallyPoints": {"points": [[r.x, r.y, r.z] for r in rally], "version": 2},
+        "rallyPoints": {"points": _rally_points(rally)[0], "version": 2},
     }
     return json.dumps(plan, indent=4, allow_nan=False) + "\n"
 

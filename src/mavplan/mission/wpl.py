@@ -16,8 +16,14 @@ lines starting with ``#`` are skipped; a UTF-8 byte-order mark is ignored.
   in the AMSL frames (0, 5) are refused (their height above home is unknown); frames 3/6
   are heights above home and fly as usual. A home row with a position but altitude 0 is
   used as given (Mission Planner writes 0 when it had no elevation).
+- A home row whose latitude/longitude is NaN or infinite is refused (it is not "no home":
+  only an all-zero row is).
 - ``seq`` numbers are kept as written (they need not be contiguous: 0,1,2,4,12); error
   messages name items by them.
+- Every field is checked against MISSION_ITEM_INT (`mavplan.mission.ranges.check_item`):
+  integers where the wire has integers, float32 params, a known frame, autocontinue and
+  current 0/1. At most 100 000 items and 64 MiB per file; a field of more than 1 000
+  characters is refused.
 
 Writing (`write_wpl`): mavwp's layout (header, tab-separated, home row 0 as a frame-0
 NAV_WAYPOINT, items renumbered 1..N), with every number written at full double precision
@@ -32,6 +38,7 @@ from pathlib import Path
 
 from mavplan.errors import InputError
 from mavplan.fileio import write_atomic
+from mavplan.mission import ranges as R
 from mavplan.mission.build import build_mission
 from mavplan.mission.model import GeodeticPoint, Mission, MissionItem
 
@@ -49,6 +56,10 @@ def _parse_line(source: Path, line_no: int, line: str) -> MissionItem:
     where = f"line {line_no}"
     if len(fields) != 12:
         raise InputError(source, f"expected 12 fields, found {len(fields)}", item=where)
+    longest = max(fields, key=len)
+    if len(longest) > R.MAX_NUMBER_CHARACTERS:
+        raise InputError(source, f"a field of {R.thousands(len(longest))} characters (the "
+                         f"limit is {R.thousands(R.MAX_NUMBER_CHARACTERS)})", item=where)
     try:
         seq, current, frame, command = (int(f) for f in fields[:4])
         autocontinue = int(fields[11])
@@ -56,13 +67,15 @@ def _parse_line(source: Path, line_no: int, line: str) -> MissionItem:
         raise InputError(source, "seq, current, frame, command and autocontinue must be "
                          f"integers: {' '.join(fields[:4])} ... {fields[11]}",
                          item=where) from None
+    R.integer(seq, R.SEQ, source, f"{where} seq")
     try:
         p1, p2, p3, p4, x, y, z = (float(f) for f in fields[4:11])
     except ValueError as exc:
         raise InputError(source, f"not a number: {exc}", item=f"item {seq}") from None
-    return MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+    item = MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
                        param3=p3, param4=p4, x=x, y=y, z=z, autocontinue=autocontinue,
                        current=current)
+    return R.check_item(item, source, f"item {seq}")
 
 
 def read_wpl_items(path: str | Path,
@@ -70,7 +83,8 @@ def read_wpl_items(path: str | Path,
     """Parse a WPL file into (home row or None, items). Raises InputError."""
     source = Path(path)
     if text is None:
-        text = source.read_text(encoding="utf-8-sig", errors="replace")
+        from mavplan.mission.loader import read_mission_text
+        text = read_mission_text(source)
     lines = text.lstrip("\ufeff").splitlines()
     if not lines or not lines[0].strip():
         raise InputError(source, "empty file (expected the header 'QGC WPL 110')",
@@ -84,6 +98,8 @@ def read_wpl_items(path: str | Path,
         stripped = line.strip()
         if not stripped or stripped.startswith("#"):
             continue
+        if len(rows) > R.MAX_MISSION_ITEMS:   # the home row and MAX_MISSION_ITEMS items
+            R.check_count(len(rows), "items", source, f"line {line_no}")
         rows.append(_parse_line(source, line_no, stripped))
     if not rows:
         raise InputError(source, "no items after the header", item="line 2")

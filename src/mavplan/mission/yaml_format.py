@@ -33,7 +33,11 @@ end: hold                  # optional: hold (default) | land | rtl
 Rules:
 
 - Every key is checked; an unknown key is an error naming it (with the closest known key),
-  so a typo is never ignored. Numbers must be finite (``.nan``/``.inf`` are errors).
+  so a typo is never ignored. Every number has a range (`mavplan.mission.ranges`, e.g.
+  limits within [0.1, 100], ``stream_rate_hz`` within (2, 500] Hz, ``hold_s`` at most a
+  day); numbers must be finite (``.nan``/``.inf`` are errors).
+- The file is read strictly (`mavplan.mission.yaml_strict`): anchors, aliases, duplicate
+  keys and a second document are errors; at most 100 000 waypoints, 64 MiB.
 - ``frame: local``: each waypoint has ``north_m``, ``east_m`` and exactly one of ``alt_m``
   (height above home, up positive) or ``down_m`` (NED, down positive).
   ``frame: global``: ``lat_deg``, ``lon_deg`` and ``alt_m`` (height above home).
@@ -59,10 +63,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mavplan.errors import InputError
 from mavplan.mission import commands as C
+from mavplan.mission import ranges as R
 from mavplan.mission.build import (MAX_DISTANCE_FROM_HOME_M, MAX_HEIGHT_ABOVE_HOME_M,
                                    MIN_TAKEOFF_ALT_M, SAME_POINT_M, validate_home)
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m, ned_to_geodetic
@@ -80,6 +83,14 @@ LIMIT_KEYS = {"horizontal_speed_m_s", "vertical_speed_m_s", "horizontal_accelera
 WEIGHT_KEYS = {"c1", "c2", "c3"}
 
 
+def _looks_like_exponent(text: str) -> bool:
+    """'1e-3', '1.0e3': numbers to Python, strings to YAML 1.1 (which wants 1.0e-3, 1.0e+3)."""
+    try:
+        return "e" in text.lower() and math.isfinite(float(text))
+    except ValueError:
+        return False
+
+
 class _Reader:
     def __init__(self, source: Path) -> None:
         self.source = source
@@ -93,9 +104,10 @@ class _Reader:
             raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
         for key in value:
             if key not in allowed:
-                close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+                shown = str(key)[:60]   # a hostile key may be megabytes long
+                close = difflib.get_close_matches(shown, sorted(allowed), n=1)
                 hint = f"; did you mean '{close[0]}'?" if close else ""
-                raise self.fail(where, f"unknown key '{key}' (allowed: "
+                raise self.fail(where, f"unknown key '{shown}' (allowed: "
                                 f"{', '.join(sorted(allowed))}){hint}")
         missing = sorted(required - value.keys())
         if missing:
@@ -103,12 +115,12 @@ class _Reader:
         return value
 
     def number(self, value: Any, where: str, *, low: float | None = None,
-               positive: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, f"expected a number, got {value!r}")
-        number = float(value)
-        if not math.isfinite(number):
-            raise self.fail(where, f"must be finite, got {number}")
+               positive: bool = False, allowed: R.Range = R.ANY_FINITE) -> float:
+        if isinstance(value, str) and _looks_like_exponent(value):
+            raise self.fail(where, f"expected a number, got the string {value!r} (YAML 1.1 "
+                            "reads an exponent as a number only with a dot and a sign, e.g. "
+                            "1.0e-3 or 1.0e+3)")
+        number = R.number(value, allowed, self.source, where)
         if positive and number <= 0:
             raise self.fail(where, f"must be > 0, got {number:g}")
         if low is not None and number < low:
@@ -122,18 +134,19 @@ class _Reader:
                                 {"north_m", "east_m"})
             if ("alt_m" in keys) == ("down_m" in keys):
                 raise self.fail(where, "give exactly one of 'alt_m' (up) or 'down_m'")
-            north = self.number(keys["north_m"], f"{where}.north_m")
-            east = self.number(keys["east_m"], f"{where}.east_m")
-            down = (self.number(keys["down_m"], f"{where}.down_m") if "down_m" in keys
-                    else -self.number(keys["alt_m"], f"{where}.alt_m"))
+            north = self.number(keys["north_m"], f"{where}.north_m",
+                                allowed=R.OFFSET_FROM_HOME_M)
+            east = self.number(keys["east_m"], f"{where}.east_m", allowed=R.OFFSET_FROM_HOME_M)
+            down = (self.number(keys["down_m"], f"{where}.down_m",
+                                allowed=R.HEIGHT_ABOVE_HOME_M) if "down_m" in keys
+                    else -self.number(keys["alt_m"], f"{where}.alt_m",
+                                      allowed=R.HEIGHT_ABOVE_HOME_M))
         else:
             keys = self.mapping(raw, where, GLOBAL_KEYS | OPTIONAL_WAYPOINT_KEYS,
                                 GLOBAL_KEYS)
-            lat = self.number(keys["lat_deg"], f"{where}.lat_deg")
-            lon = self.number(keys["lon_deg"], f"{where}.lon_deg")
-            if abs(lat) > 90 or abs(lon) > 180:
-                raise self.fail(where, f"latitude/longitude out of range: {lat}, {lon}")
-            up = self.number(keys["alt_m"], f"{where}.alt_m")
+            lat = self.number(keys["lat_deg"], f"{where}.lat_deg", allowed=R.LAT_DEG)
+            lon = self.number(keys["lon_deg"], f"{where}.lon_deg", allowed=R.LON_DEG)
+            up = self.number(keys["alt_m"], f"{where}.alt_m", allowed=R.HEIGHT_ABOVE_HOME_M)
             north, east, _ = geodetic_to_ned(lat, lon, home.alt_m, home)
             down = -up
         distance = (math.hypot(north, east) if frame == "local"
@@ -151,23 +164,23 @@ class _Reader:
             raise self.fail(where, f"expected a mapping, got {type(raw).__name__}")
         position = self.position(raw, where, frame, home)
         get = raw.get
-        speed = (self.number(get("speed_m_s"), f"{where}.speed_m_s", low=0.0)
-                 if "speed_m_s" in raw else None)
-        hold = self.number(get("hold_s"), f"{where}.hold_s", low=0.0) if "hold_s" in raw else 0.0
-        yaw = (self.number(get("yaw_deg"), f"{where}.yaw_deg") % 360.0
+        speed = (self.number(get("speed_m_s"), f"{where}.speed_m_s",
+                             allowed=R.WAYPOINT_SPEED_M_S) if "speed_m_s" in raw else None)
+        hold = (self.number(get("hold_s"), f"{where}.hold_s", allowed=R.HOLD_S)
+                if "hold_s" in raw else 0.0)
+        yaw = (self.number(get("yaw_deg"), f"{where}.yaw_deg", allowed=R.YAW_DEG) % 360.0
                if "yaw_deg" in raw else None)
         radius = (self.number(get("acceptance_radius_m"), f"{where}.acceptance_radius_m",
-                              positive=True) if "acceptance_radius_m" in raw else None)
+                              allowed=R.ACCEPTANCE_RADIUS_M)
+                  if "acceptance_radius_m" in raw else None)
         return Waypoint(position, speed_m_s=speed, hold_s=hold, yaw_deg=yaw,
                         acceptance_radius_m=radius)
 
-    def section(self, raw: Any, where: str, allowed: set[str], defaults: Any,
-                **checks: dict[str, Any]) -> dict[str, float]:
+    def section(self, raw: Any, where: str, ranges: dict[str, R.Range]) -> dict[str, float]:
         if raw is None:
             return {}
-        values = self.mapping(raw, where, allowed)
-        return {k: self.number(v, f"{where}.{k}", **checks.get(k, {"positive": True}))
-                for k, v in values.items()}
+        values = self.mapping(raw, where, set(ranges))
+        return {k: self.number(v, f"{where}.{k}", allowed=ranges[k]) for k, v in values.items()}
 
 
 def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> list[MissionItem]:
@@ -197,25 +210,21 @@ def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> li
 
 def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
     """Read a native YAML mission (format in the module docstring)."""
+    from mavplan.mission.yaml_strict import parse_yaml
+
     source = Path(path)
     if text is None:
-        text = source.read_text(encoding="utf-8-sig")
-    try:
-        root = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "file"
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise InputError(source, f"not valid YAML: {problem}", item=where) from None
-    except RecursionError:
-        raise InputError(source, "YAML nested too deeply", item="file") from None
+        from mavplan.mission.loader import read_mission_text
+        text = read_mission_text(source)
+    root = parse_yaml(source, text)
     r = _Reader(source)
     if root is None:
         raise InputError(source, "empty mission", item="file")
     root = r.mapping(root, "mission", TOP_KEYS, {"home", "waypoints"})
     home_raw = r.mapping(root["home"], "home", HOME_KEYS, HOME_KEYS)
-    home = GeodeticPoint(*(r.number(home_raw[k], f"home.{k}")
-                           for k in ("lat_deg", "lon_deg", "alt_m")))
+    home = GeodeticPoint(*(r.number(home_raw[k], f"home.{k}", allowed=allowed)
+                           for k, allowed in (("lat_deg", R.LAT_DEG), ("lon_deg", R.LON_DEG),
+                                              ("alt_m", R.HOME_ALT_AMSL_M))))
     validate_home(source, home)
     frame = root.get("frame", "local")
     if frame not in ("local", "global"):
@@ -240,7 +249,8 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
             continue
         waypoints.append(waypoint)
     first = waypoints[0]
-    takeoff_up = (r.number(root["takeoff_alt_m"], "takeoff_alt_m")
+    takeoff_up = (r.number(root["takeoff_alt_m"], "takeoff_alt_m",
+                           allowed=R.HEIGHT_ABOVE_HOME_M)
                   if "takeoff_alt_m" in root else -first.position.down_m)
     if takeoff_up < MIN_TAKEOFF_ALT_M:
         raise r.fail("takeoff_alt_m" if "takeoff_alt_m" in root else "waypoints[0]",
@@ -257,22 +267,17 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
         end = EndAction(end_raw)
     except ValueError:
         raise r.fail("end", f"must be hold, land or rtl, got {end_raw!r}") from None
-    limits = Limits(**r.section(root.get("limits"), "limits", LIMIT_KEYS, Limits))
-    if not 0 < limits.tilt_max_deg < 90:
-        raise r.fail("limits.tilt_max_deg", f"must be between 0 and 90, got "
-                     f"{limits.tilt_max_deg:g}")
+    limits = Limits(**r.section(root.get("limits"), "limits", R.LIMIT_RANGES))
     for waypoint in waypoints:
         if waypoint.speed_m_s is not None and waypoint.speed_m_s > limits.horizontal_speed_m_s:
             raise r.fail(f"waypoints[{waypoint.source_seq}].speed_m_s",
                          f"{waypoint.speed_m_s:g} m/s is above the horizontal speed limit "
                          f"{limits.horizontal_speed_m_s:g} m/s")
-    weights = Weights(**r.section(root.get("weights"), "weights", WEIGHT_KEYS, Weights,
-                                  c1={"low": 0.0}, c2={"low": 0.0}))
-    rate = (r.number(root["stream_rate_hz"], "stream_rate_hz", positive=True)
+    weights = Weights(**r.section(root.get("weights"), "weights", R.WEIGHT_RANGES))
+    rate = (r.number(root["stream_rate_hz"], "stream_rate_hz", allowed=R.STREAM_RATE_HZ)
             if "stream_rate_hz" in root else 50.0)
-    name = root.get("name", source.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise r.fail("name", f"must be a non-empty string, got {name!r}")
+    name = R.check_name(root.get("name", source.stem[:R.MAX_NAME_CHARACTERS] or "mission"),
+                        source, "name")
     return Mission(home=home, waypoints=tuple(waypoints), limits=limits, weights=weights,
                    stream_rate_hz=rate, end_action=end, name=name, source_path=source,
                    items=tuple(_items(waypoints, home, end)), autopilot=None)

@@ -1,0 +1,188 @@
+"""A strict, bounded YAML reader for mission files: `parse_yaml(source, text)`.
+
+It builds the document from the parser's event stream (libyaml when available), one event at
+a time without recursion, and refuses with one line (InputError naming the file and line):
+
+- anchors and aliases anywhere (an alias bomb otherwise expands to gigabytes);
+- duplicate keys in a mapping (YAML says they are an error; PyYAML keeps the last one);
+- keys that are lists or mappings, more than one document, and explicit tags other than the
+  core ones (``!!str``, ``!!int``, ``!!float``, ``!!bool``, ``!!null``, ``!!seq``, ``!!map``);
+- more than `MAX_YAML_NODES` nodes, nesting deeper than `MAX_YAML_DEPTH`, a list longer than
+  `MAX_MISSION_ITEMS`, a number literal longer than `MAX_NUMBER_CHARACTERS`.
+
+The work is linear in the text's size and stops at the first refusal. Scalars get the same
+types as ``yaml.safe_load`` (YAML 1.1 core schema: ``1e3`` without a dot is a string).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.constructor import SafeConstructor
+from yaml.resolver import Resolver
+
+from mavplan.errors import InputError
+from mavplan.mission.ranges import (MAX_MISSION_ITEMS, MAX_NUMBER_CHARACTERS, MAX_YAML_DEPTH,
+                                    MAX_YAML_NODES, thousands)
+
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_TAG = "tag:yaml.org,2002:"
+_SCALAR_TAGS = {_TAG + name for name in ("str", "int", "float", "bool", "null")}
+_IMPLICIT_ONLY_TAGS = {_TAG + "timestamp"}   # a plain 2024-01-01 is a date, as in safe_load
+_NUMBER_TAGS = {_TAG + "int", _TAG + "float"}
+_CONSTRUCTOR = SafeConstructor()
+
+
+class _Collection:
+    """A list or mapping being built, with what the checks need."""
+
+    __slots__ = ("value", "line", "key", "key_line", "key_lines")
+
+    def __init__(self, value: list | dict, line: int) -> None:
+        self.value, self.line = value, line
+        self.key: Any = _NO_KEY
+        self.key_line = 0
+        self.key_lines: dict[Any, int] = {}
+
+
+_NO_KEY = object()
+
+
+def _line(event: yaml.Event) -> int:
+    mark = event.start_mark
+    return mark.line + 1 if mark is not None else 0
+
+
+_PLAIN_INT = re.compile(r"[-+]?(?:0|[1-9][0-9]*)\Z")
+_PLAIN_FLOAT = re.compile(r"[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+][0-9]+)?\Z")
+_IMPLICIT = Resolver.yaml_implicit_resolvers
+
+
+def _resolve(event: yaml.ScalarEvent) -> str:
+    """The tag of a scalar without an explicit one, as yaml.resolver.Resolver decides it
+    (this reader never uses path-dependent resolvers)."""
+    value = event.value
+    if event.implicit[0]:   # plain
+        for tag, pattern in _IMPLICIT.get(value[:1] or None, ()):
+            if pattern.match(value):
+                return tag
+    return _TAG + "str"
+
+
+def _scalar(source: Path, event: yaml.ScalarEvent) -> Any:
+    tag, value = event.tag, event.value
+    if tag is None or tag == "!":
+        tag = _resolve(event) if tag is None else _TAG + "str"
+    elif tag not in _SCALAR_TAGS:
+        raise InputError(source, f"YAML tag {tag!r:.60} is not allowed (only plain values)",
+                         item=f"line {_line(event)}")
+    if tag == _TAG + "str":
+        return value
+    if tag not in _SCALAR_TAGS | _IMPLICIT_ONLY_TAGS:
+        raise InputError(source, f"YAML tag {tag!r} is not allowed", item=f"line {_line(event)}")
+    if tag in _NUMBER_TAGS:
+        if len(value) > MAX_NUMBER_CHARACTERS:
+            raise InputError(source, f"a number of {thousands(len(value))} characters (the "
+                             f"limit is {thousands(MAX_NUMBER_CHARACTERS)})",
+                             item=f"line {_line(event)}")
+        # the usual spellings directly; 0x.., 1_000, 1:30 (base 60), .inf through PyYAML
+        if tag == _TAG + "int" and _PLAIN_INT.match(value):
+            return int(value)
+        if tag == _TAG + "float" and _PLAIN_FLOAT.match(value):
+            return float(value)
+    node = yaml.ScalarNode(tag, value, event.start_mark, event.end_mark, event.style)
+    try:
+        return SafeConstructor.yaml_constructors[tag](_CONSTRUCTOR, node)
+    except (yaml.YAMLError, ValueError, OverflowError) as error:
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise InputError(source, f"not a valid {tag.removeprefix(_TAG)}: {problem}",
+                         item=f"line {_line(event)}") from None
+
+
+def parse_yaml(source: str | Path, text: str) -> Any:
+    """The YAML document in `text` as plain Python values (dict, list, str, int, float, bool,
+    None, date), or InputError (see the module docstring). An empty document is None."""
+    builder = _Builder(Path(source))
+    try:
+        for event in yaml.parse(text, Loader=_LOADER):
+            builder.add(event)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "file"
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        if "nesting depth" in problem:   # libyaml's own limit, met while scanning ahead
+            raise InputError(builder.source, "YAML nested too deeply", item=where) from None
+        raise InputError(builder.source, f"not valid YAML: {problem}", item=where) from None
+    return builder.root
+
+
+class _Builder:
+    """The document built from events: a stack of open lists and mappings."""
+
+    def __init__(self, source: Path) -> None:
+        self.source = source
+        self.stack: list[_Collection] = []
+        self.root: Any = None
+        self.documents = self.nodes = 0
+
+    def fail(self, event: yaml.Event, problem: str) -> InputError:
+        return InputError(self.source, problem, item=f"line {_line(event)}")
+
+    def add(self, event: yaml.Event) -> None:
+        kind = type(event)
+        if kind is yaml.ScalarEvent or kind is yaml.SequenceStartEvent \
+                or kind is yaml.MappingStartEvent:
+            if event.anchor is not None:
+                raise self.fail(event, f"YAML anchor '&{event.anchor:.40}' is not allowed")
+            self.nodes += 1
+            if self.nodes > MAX_YAML_NODES:
+                raise self.fail(event, f"more than {thousands(MAX_YAML_NODES)} YAML values")
+            if kind is yaml.ScalarEvent:
+                self.attach(_scalar(self.source, event), event)
+                return
+            expected = _TAG + ("seq" if kind is yaml.SequenceStartEvent else "map")
+            if event.tag not in (None, "!", expected):
+                raise self.fail(event, f"YAML tag {event.tag!r:.60} is not allowed")
+            if len(self.stack) >= MAX_YAML_DEPTH:
+                raise self.fail(event, f"YAML nested too deeply (more than {MAX_YAML_DEPTH} "
+                                "levels)")
+            collection = _Collection([] if kind is yaml.SequenceStartEvent else {},
+                                     _line(event))
+            self.attach(collection.value, event, container=True)
+            self.stack.append(collection)
+        elif kind is yaml.SequenceEndEvent or kind is yaml.MappingEndEvent:
+            self.stack.pop()
+        elif kind is yaml.AliasEvent:
+            raise self.fail(event, f"YAML alias '*{event.anchor:.40}' is not allowed (write "
+                            "the value out)")
+        elif kind is yaml.DocumentStartEvent:
+            self.documents += 1
+            if self.documents > 1:
+                raise self.fail(event, "more than one YAML document (a second '---')")
+
+    def attach(self, value: Any, event: yaml.Event, container: bool = False) -> None:
+        if not self.stack:
+            self.root = value
+            return
+        parent = self.stack[-1]
+        if type(parent.value) is list:
+            if len(parent.value) >= MAX_MISSION_ITEMS:
+                raise InputError(self.source, f"a list of more than "
+                                 f"{thousands(MAX_MISSION_ITEMS)} entries (the limit for "
+                                 "waypoints and items)", item=f"line {parent.line}")
+            parent.value.append(value)
+        elif parent.key is _NO_KEY:
+            if container:
+                raise self.fail(event, "a key must be a plain value, not a list or mapping")
+            first = parent.key_lines.get(value)   # scalars are hashable
+            if first is not None:
+                raise self.fail(event, f"duplicate key '{str(value):.60}' (first at line "
+                                f"{first})")
+            parent.key, parent.key_line = value, _line(event)
+        else:
+            parent.key_lines[parent.key] = parent.key_line
+            parent.value[parent.key] = value
+            parent.key = _NO_KEY
