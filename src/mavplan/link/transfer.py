@@ -132,6 +132,12 @@ def download_to_file(session: Session, path: str | Path, *,
         warnings.append("vehicle reported no home position; home written from the first item")
     from mavplan.mission import write_qgc_plan, write_wpl
     if suffix == ".plan":
+        from mavplan.mission.qgc_plan import unwritable_items
+        left_out = unwritable_items(extra[1], extra[2])
+        if left_out:
+            warnings.append(f"{len(left_out)} fence/rally item(s) not written, the vehicle's "
+                            f"values make no fence or point: {'; '.join(left_out[:3])}"
+                            + ("; ..." if len(left_out) > 3 else ""))
         write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2])
     else:
         write_wpl(path, home, mission.items)

@@ -32,7 +32,8 @@ Reading:
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
 SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
-Atomic.
+Values a vehicle supplies are not trusted: a fence or rally item that makes no polygon,
+circle or point on the globe is left out, and `unwritable_items` names each one. Atomic.
 """
 
 from __future__ import annotations
