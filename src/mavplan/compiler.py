@@ -85,6 +85,10 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     if len(wps) == 1 and holds[0] <= 0:
         raise InputError(source, "the mission has only its take-off point: no path to fly",
                          item=_item_name(wps[0], 0))
+    least_s = _least_duration_s(positions, holds, mission.limits)
+    if least_s > max_duration_s:   # before the expensive work, which could only confirm it
+        raise InputError(source, _too_long(least_s, float(holds.sum()), len(wps), max_duration_s,
+                                           at_least=True), item="mission")
     # Sub-nanometre offsets are the same mission as exact zeros, but their squares (~1e-300)
     # underflow into noise that the exact-extrema root isolation splits without end.
     positions[np.abs(positions) < SNAP_M] = 0.0
@@ -106,17 +110,30 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     return _plan(mission, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
 
 
-def _too_long(duration_s: float, holds_s: float, waypoint_count: int, max_duration_s: float) -> str:
+def _least_duration_s(positions: NDArray[np.float64], holds: NDArray[np.float64],
+                      limits: Limits) -> float:
+    """A lower bound of any plan's duration: the holds, plus the straight horizontal and
+    vertical distances between the waypoints `(N, 3)` at the speed limits (each is a bound
+    the plan keeps everywhere, and no path is shorter than the straight legs)."""
+    legs = np.diff(positions, axis=0)
+    horizontal_s = float(np.hypot(legs[:, 0], legs[:, 1]).sum()) / limits.horizontal_speed_m_s
+    vertical_s = float(np.abs(legs[:, 2]).sum()) / limits.vertical_speed_m_s
+    return max(horizontal_s, vertical_s) + float(holds.sum())
+
+
+def _too_long(duration_s: float, holds_s: float, waypoint_count: int, max_duration_s: float,
+              at_least: bool = False) -> str:
     """Why a flight is longer than a plan may be, naming what makes it long."""
     moving_s = duration_s - holds_s
-    what = (f"the flight would last {duration_s:.6g} s, more than a day ({max_duration_s:.0f} s)"
+    last = f"at least {duration_s:.6g} s" if at_least else f"{duration_s:.6g} s"
+    what = (f"the flight would last {last}, more than a day ({max_duration_s:.0f} s)"
             if max_duration_s == MAX_PLAN_DURATION_S else
-            f"the flight would last {duration_s:.6g} s, more than {max_duration_s:.6g} s")
+            f"the flight would last {last}, more than {max_duration_s:.6g} s")
     if holds_s > moving_s:
         return f"{what}: its holds add up to {holds_s:.6g} s; shorten them"
     held = f" and holds of {holds_s:.6g} s" if holds_s > 0 else ""
-    return (f"{what}: flying its {waypoint_count} waypoints takes {moving_s:.6g} s at these "
-            f"limits{held}; split the mission or raise the speed limits")
+    return (f"{what}: flying its {waypoint_count} waypoints takes {'at least ' * at_least}"
+            f"{moving_s:.6g} s at these limits{held}; split the mission or raise the speed limits")
 
 
 def plan_from_trajectory(mission: Mission, trajectory: PiecewiseQuintic,

@@ -159,6 +159,9 @@ def test_plan_file_keeps_hard_terminal_weights(tmp_path: Path, compiled: str) ->
     (lambda t: t.replace("speed_m_s: 3", "speed_m_s: 1.0e+308"),
      "waypoints[1].speed_m_s: must be within [0, 100] m/s, got 1e+308"),
     (lambda t: t.replace("hold_s: 2", f"hold_s: {BIG_INT}"), "waypoints[2].hold_s"),
+    (lambda t: t.replace("hold_s: 2", "hold_s: 1.0e-300"),
+     "waypoints[2].hold_s: must be 0 or within [0.001, 86 400] s, got 1e-300 (a hold shorter "
+     "than 0.001 s cannot be flown)"),
     (lambda t: t.replace("yaw_deg: 90", "yaw_deg: 1.0e+308"),
      "waypoints[2].yaw_deg: must be within [-360, 360] deg"),
     (lambda t: t.replace("alt_m: 488.0", "alt_m: 1.0e+308"),
@@ -528,12 +531,41 @@ def test_qgc_plan_item_lists_are_capped(tmp_path: Path) -> None:
 
 
 def test_a_long_flight_without_holds_names_its_real_cause(tmp_path: Path) -> None:
-    """The too-long message suggested shortening holds a mission did not have."""
+    """The too-long message suggested shortening holds a mission did not have. A flight
+    whose straight legs at the speed limits already take more than a day is refused before
+    the trajectory is built; one whose curves make it too long, after."""
     rows = "".join(f"  - {{north_m: {60_000 * (k % 2)}, east_m: {k * 50}, alt_m: 10}}\n"
                    for k in range(1, 30))
+    started = time.monotonic()
     err = refused(tmp_path, "m.yaml", HOME + "waypoints:\n  - {north_m: 0, east_m: 0, alt_m: 10}\n"
-                  + rows, "more than a day (86400 s): flying its 30 waypoints takes")
+                  + rows, "more than a day (86400 s): flying its 30 waypoints takes at least")
     assert "split the mission or raise the speed limits" in err and "hold" not in err
+    assert time.monotonic() - started < 2.0
+    # 80 legs of 870 m at 1 m/s: 69 600 s in straight lines, but each stop adds its braking
+    rows = "".join(f"  - {{north_m: {870 * (k % 2)}, east_m: {k * 0.0}, alt_m: 10, hold_s: 1}}\n"
+                   .replace("east_m: 0.0", f"east_m: {k}") for k in range(1, 81))
+    err = refused(tmp_path, "m.yaml", HOME + "limits: {horizontal_speed_m_s: 1, "
+                  "horizontal_acceleration_m_s2: 0.1}\nwaypoints:\n"
+                  "  - {north_m: 0, east_m: 0, alt_m: 10}\n" + rows,
+                  "more than a day (86400 s): flying its 81 waypoints takes")
+    assert "takes at least" not in err and "and holds of 80 s; split the mission" in err
+
+
+def test_waypoints_too_far_to_fly_in_a_day_are_refused_before_building(tmp_path: Path) -> None:
+    """20 000 WPL waypoints 200 m apart (4 000 km) are refused from the straight legs alone,
+    without building the trajectory (which once ran for seconds before the refusal)."""
+    from mavplan.compiler import compile_mission
+    rows = [f"{i}\t0\t3\t16\t0\t0\t0\t0\t{47 + (i % 200) * 1.8e-3:.7f}\t"
+            f"{8 + (i // 200) * 2.6e-3:.7f}\t20\t1" for i in range(1, 20_000)]
+    file = tmp_path / "m.waypoints"
+    file.write_text(WPL.split("\n", 2)[0] + "\n" + WPL.splitlines()[1] + "\n" + "\n".join(rows))
+    mission = load_mission(file)
+    started = time.monotonic()
+    # 19 999 legs of 200 m and 99 returns of 40 km: about 8 000 km at 8 m/s
+    with pytest.raises(InputError, match=r"more than a day .* flying its 20000 waypoints takes "
+                                         r"at least 99\d{4} s at these limits"):
+        compile_mission(mission)
+    assert time.monotonic() - started < 0.5
 
 
 # ---------------------------------------------- 10. a vehicle's malformed fence on download

@@ -148,9 +148,7 @@ class _Builder:
     def seconds(self, item: MissionItem, value: float, what: str) -> float:
         if math.isnan(value):
             return 0.0
-        if value not in R.HOLD_S:   # NaN is not in any range
-            raise self.error(item, f"{what} must be within {R.HOLD_S}, got {value:g}")
-        return value
+        return R.hold(value, self.source, f"item {item.seq} {what}")
 
     def yaw(self, item: MissionItem, value: float) -> float | None:
         if math.isnan(value) or value == 0.0:  # 0 is what ArduPilot tools write for unset

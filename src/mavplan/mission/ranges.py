@@ -91,6 +91,9 @@ ACCELERATION_LIMIT_M_S2 = Range(0.1, 100, "m/s²")
 TILT_LIMIT_DEG = Range(1, 89, "deg")
 WAYPOINT_SPEED_M_S = Range(0, 100, "m/s")
 HOLD_S = Range(0, 86_400, "s")                    # a day: the longest plan
+# A shorter hold than this is under one setpoint period at the highest stream rate (2 ms)
+# and under the time resolution of a plan a day long; such a hold is refused, not rounded.
+MIN_HOLD_S = 0.001
 YAW_DEG = Range(-360, 360, "deg")
 ACCEPTANCE_RADIUS_M = Range(0, 1_000, "m", low_open=True)
 FENCE_RADIUS_M = Range(0, 100_000, "m", low_open=True)
@@ -171,6 +174,16 @@ def integer(value: object, allowed: Range, source: str | Path | None, item: str 
     if value not in allowed:
         raise InputError(source, f"must be within {allowed}, got {_shown(value)}", item=item)
     return int(value)
+
+
+def hold(value: object, source: str | Path | None, item: str | None) -> float:
+    """A hold in seconds: 0, or within [MIN_HOLD_S, 86 400] s; InputError otherwise."""
+    seconds = number(value, HOLD_S, source, item)
+    if 0 < seconds < MIN_HOLD_S:
+        raise InputError(source, f"must be 0 or within [{MIN_HOLD_S:g}, {_bound(HOLD_S.high)}] "
+                         f"s, got {seconds:g} (a hold shorter than {MIN_HOLD_S:g} s cannot be "
+                         "flown)", item=item)
+    return seconds
 
 
 def check_name(value: object, source: str | Path | None, item: str | None = "name") -> str:
@@ -258,7 +271,9 @@ _TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
      str(HEIGHT_ABOVE_HOME_M), f"{_YAML}, {_PLAN}, {_WPL}"),
     ("takeoff_alt_m, take-off altitude", str(TAKEOFF_ALT_M), f"{_YAML}, {_PLAN}, {_WPL}"),
     ("speed_m_s", f"{WAYPOINT_SPEED_M_S}, at most limits.horizontal_speed_m_s", _YAML),
-    ("hold_s, item hold / loiter time / delay", str(HOLD_S), f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
+    ("hold_s, item hold / loiter time / delay", f"0 or [{MIN_HOLD_S:g}, 86 400] s",
+     f"{_YAML}, {_PLAN}, {_WPL}"),
+    ("plan file waypoint hold_s, time_s", str(HOLD_S), _PF),
     ("yaw_deg, item yaw", str(YAW_DEG), f"{_YAML}, {_PLAN}, {_WPL}"),
     ("acceptance_radius_m, NAV_WAYPOINT param2", f"{ACCEPTANCE_RADIUS_M} (item: 0 = not given)",
      f"{_YAML}, {_PLAN}, {_WPL}"),

@@ -166,8 +166,7 @@ class _Reader:
         get = raw.get
         speed = (self.number(get("speed_m_s"), f"{where}.speed_m_s",
                              allowed=R.WAYPOINT_SPEED_M_S) if "speed_m_s" in raw else None)
-        hold = (self.number(get("hold_s"), f"{where}.hold_s", allowed=R.HOLD_S)
-                if "hold_s" in raw else 0.0)
+        hold = R.hold(get("hold_s"), self.source, f"{where}.hold_s") if "hold_s" in raw else 0.0
         yaw = (self.number(get("yaw_deg"), f"{where}.yaw_deg", allowed=R.YAW_DEG) % 360.0
                if "yaw_deg" in raw else None)
         radius = (self.number(get("acceptance_radius_m"), f"{where}.acceptance_radius_m",
