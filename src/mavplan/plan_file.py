@@ -130,7 +130,7 @@ def save_plan(plan: Plan, path: str | Path) -> Path:
 
 _YAW_RAD = R.Range(-1e9, 1e9, "rad")   # unwrapped: many turns, never absurd
 _MAX_SOURCE_CHARACTERS = 4096
-_MAX_SEGMENTS = 4 * R.MAX_MISSION_ITEMS + 8   # a hold adds a segment beside each leg
+_COUNT = R.Range(0, R.MAX_PLAN_SEGMENTS)   # metrics.segment_count, waypoint_count
 
 
 class _Reader:
@@ -156,11 +156,11 @@ class _Reader:
               allowed: R.Range = R.ANY_FINITE) -> NDArray[np.float64]:
         level = [value]
         for _ in shape:   # walk the nesting: numpy would turn true or "1.5" into numbers
-            if not all(type(v) is list for v in level):
+            if not set(map(type, level)) <= {list}:
                 raise InputError(self.path, f"expected a {len(shape)}-dimensional array of "
                                  "numbers", item=where)
             level = list(chain.from_iterable(level))
-        if not all(type(v) is int or type(v) is float for v in level):
+        if not set(map(type, level)) <= {int, float}:
             raise InputError(self.path, "expected an array of numbers", item=where)
         try:
             arr = np.array(value, dtype=float)
@@ -189,8 +189,10 @@ class _Reader:
         kwargs: dict[str, float | int] = {}
         for f in _ITEM_FIELDS:
             v = value[f]
-            if f in _INT_ITEM_FIELDS:
-                kwargs[f] = self.integer(v, f"{where}.{f}", _int_range(f))
+            if f in _INT_ITEM_FIELDS:   # ranges: check_item
+                kwargs[f] = v if type(v) is int else self.integer(v, f"{where}.{f}", _int_range(f))
+            elif type(v) is float:      # ranges: check_item
+                kwargs[f] = v
             else:
                 kwargs[f] = self.number(v, f"{where}.{f}", R.FLOAT32, special=_SPECIAL)
         return R.check_item(MissionItem(**kwargs), self.path, where)  # type: ignore[arg-type]
@@ -212,12 +214,12 @@ def _plan_from_doc(doc: dict, path: str | Path) -> Plan:
     r = _Reader(path)
     t = doc["trajectory"]
     breaks = r.array(t["breakpoints_s"], (None,), "trajectory.breakpoints_s", R.PLAN_TIME_S)
-    R.check_count(breaks.size - 1, "trajectory segments", path, "trajectory", _MAX_SEGMENTS)
+    R.check_count(breaks.size - 1, "trajectory segments", path, "trajectory", R.MAX_PLAN_SEGMENTS)
     coef = r.array(t["coefficients"], (6, breaks.size - 1, 3), "trajectory.coefficients")
     wps = doc["waypoints"]
     if not isinstance(wps, list) or not wps:
         raise ValueError("waypoints: expected a non-empty list")
-    R.check_count(len(wps), "waypoints", path, "waypoints", _MAX_SEGMENTS)
+    R.check_count(len(wps), "waypoints", path, "waypoints", R.MAX_PLAN_SEGMENTS)
     yaw_deg = [math.nan if w["yaw_deg"] is None else r.number(w["yaw_deg"], "waypoints.yaw_deg",
                                                               R.YAW_DEG)
                for w in wps]
@@ -274,7 +276,7 @@ def _plan_from_doc(doc: dict, path: str | Path) -> Plan:
         weights=Weights(**{k: r.number(weights[k], f"weights.{k}", R.WEIGHT_RANGES[k],
                                        special=None if k == "c3" else _HARD_TERMINAL)
                            for k in ("c1", "c2", "c3")}),
-        metrics=PlanMetrics(**{k: (r.integer(v, f"metrics.{k}", R.Range(0, _MAX_SEGMENTS))
+        metrics=PlanMetrics(**{k: (r.integer(v, f"metrics.{k}", _COUNT)
                                    if k.endswith("_count") else r.number(v, f"metrics.{k}"))
                                for k, v in metrics.items()}),
         stream_rate_hz=rate,

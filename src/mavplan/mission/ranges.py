@@ -32,6 +32,7 @@ from mavplan.mission.model import MissionItem
 MAX_MISSION_FILE_BYTES = 64 * 2**20      # YAML, .plan, WPL: ~13x a 100 000-waypoint WPL
 MAX_PLAN_FILE_BYTES = 256 * 2**20        # plan files: ~2.7x a 100 000-waypoint plan (96 MB)
 MAX_MISSION_ITEMS = 100_000              # waypoints or items of one type in one file
+MAX_PLAN_SEGMENTS = 4 * MAX_MISSION_ITEMS + 8   # plan file: a hold adds a segment to a leg
 MAX_YAML_NODES = 4_000_000               # scalars + lists + mappings in one YAML document
 MAX_YAML_DEPTH = 64                      # nesting of YAML lists and mappings
 MAX_JSON_VALUES = {"mission": 4_000_000, "plan": 16_000_000}   # .plan, plan file
@@ -265,18 +266,21 @@ _TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
     ("home altitude", str(HOME_ALT_AMSL_M), f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
     ("waypoint north / east (YAML local)", f"{OFFSET_FROM_HOME_M}, within 100 km of home",
      _YAML),
-    ("waypoint latitude / longitude (YAML global, items in frames 0, 3, 5, 6, 10, 11)",
-     f"{LAT_DEG} / {LON_DEG}, within 100 km of home", f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
+    ("waypoint latitude / longitude (YAML global; items in frames 0, 3, 5, 6, 10, 11)",
+     f"{LAT_DEG} / {LON_DEG}; flown ones within 100 km of home",
+     f"{_YAML}, {_PLAN}, {_WPL}; items also {_PF}"),
     ("waypoint height above home (alt_m, -down_m, item altitude less home)",
      str(HEIGHT_ABOVE_HOME_M), f"{_YAML}, {_PLAN}, {_WPL}"),
+    ("plan file waypoint position_ned_m", f"north, east {OFFSET_FROM_HOME_M}; down "
+     f"{HEIGHT_ABOVE_HOME_M}", _PF),
     ("takeoff_alt_m, take-off altitude", str(TAKEOFF_ALT_M), f"{_YAML}, {_PLAN}, {_WPL}"),
     ("speed_m_s", f"{WAYPOINT_SPEED_M_S}, at most limits.horizontal_speed_m_s", _YAML),
     ("hold_s, item hold / loiter time / delay", f"0 or [{MIN_HOLD_S:g}, 86 400] s",
      f"{_YAML}, {_PLAN}, {_WPL}"),
-    ("plan file waypoint hold_s, time_s", str(HOLD_S), _PF),
-    ("yaw_deg, item yaw", str(YAW_DEG), f"{_YAML}, {_PLAN}, {_WPL}"),
-    ("acceptance_radius_m, NAV_WAYPOINT param2", f"{ACCEPTANCE_RADIUS_M} (item: 0 = not given)",
-     f"{_YAML}, {_PLAN}, {_WPL}"),
+    ("plan file waypoint hold_s, time_s; breakpoints_s", str(HOLD_S), _PF),
+    ("yaw_deg, item yaw", str(YAW_DEG), f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
+    ("acceptance_radius_m, NAV_WAYPOINT param2", f"{ACCEPTANCE_RADIUS_M} (item: 0 or NaN = "
+     "not given)", f"{_YAML}, {_PLAN}, {_WPL}"),
     ("limits: horizontal / vertical speed", str(SPEED_LIMIT_M_S), f"{_YAML}, {_PF}"),
     ("limits: horizontal / vertical acceleration", str(ACCELERATION_LIMIT_M_S2),
      f"{_YAML}, {_PF}"),
@@ -285,29 +289,32 @@ _TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
     ("weights c1, c2", f"{TERMINAL_WEIGHT} (plan file: also \"inf\")", f"{_YAML}, {_PF}"),
     ("weights c3", str(ENERGY_WEIGHT), f"{_YAML}, {_PF}"),
     ("stream_rate_hz", str(STREAM_RATE_HZ), f"{_YAML}, {_PF}"),
-    ("name", f"1-{MAX_NAME_CHARACTERS} characters, no control characters", f"{_YAML}, {_PF}"),
-    ("item command", f"{COMMAND} (uint16), a JSON integer", f"{_PLAN}, {_WPL}, {_PF}"),
-    ("item frame", f"a MAV_FRAME value {min(KNOWN_FRAMES)}-{max(KNOWN_FRAMES)}",
+    ("name", f"1-{MAX_NAME_CHARACTERS} printable characters", f"{_YAML}, {_PF}"),
+    ("item command", f"{COMMAND} (uint16), an integer", f"{_PLAN}, {_WPL}, {_PF}"),
+    ("item frame", f"a MAV_FRAME value, {min(KNOWN_FRAMES)}-{max(KNOWN_FRAMES)}",
      f"{_PLAN}, {_WPL}, {_PF}"),
     ("item autocontinue, current", "0 or 1 (.plan autoContinue: true/false)",
      f"{_PLAN}, {_WPL}, {_PF}"),
     ("item mission_type", "0, 1 or 2", _PF),
-    ("item seq (WPL, plan file)", str(SEQ), f"{_WPL}, {_PF}"),
-    ("item param1-4, z", "float32: |v| <= 3.4028235e38, NaN (unset) or +-inf",
+    ("item seq", str(SEQ), f"{_WPL}, {_PF}"),
+    ("item param1-4, z", "a float32: magnitude below 3.4028236e38, NaN (unset) or +-inf",
      f"{_PLAN}, {_WPL}, {_PF}"),
-    ("item x, y (frame 2 MISSION / local frames)",
-     "int32 on the wire: |v| <= 2 147 483 647 / 214 748.3647 m", f"{_PLAN}, {_WPL}, {_PF}"),
+    ("item x, y in frame 2 (MISSION) / local frames", "an int32 on the wire: at most "
+     "2 147 483 647 / 214 748.3647 m", f"{_PLAN}, {_WPL}, {_PF}"),
     ("geofence circle radius", str(FENCE_RADIUS_M), _PLAN),
-    ("vehicleType, firmwareType", "0-255 (uint8), integers", _PLAN),
-    ("items / waypoints / fence / rally entries per file",
-     f"at most {thousands(MAX_MISSION_ITEMS)}", f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
+    ("rally point altitude", str(HEIGHT_ABOVE_HOME_M), _PLAN),
+    ("vehicleType, firmwareType, plan file autopilot", "0-255 (uint8), integers",
+     f"{_PLAN}, {_PF}"),
+    ("entries per file: waypoints, items, fence, rally",
+     f"at most {thousands(MAX_MISSION_ITEMS)} (plan file: trajectory segments and waypoints "
+     f"{thousands(MAX_PLAN_SEGMENTS)})", f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
     ("file size", f"mission files {MAX_MISSION_FILE_BYTES // 2**20} MiB, plan files "
      f"{MAX_PLAN_FILE_BYTES // 2**20} MiB; regular files only", "every reader"),
-    ("YAML document", "no anchors, aliases, duplicate keys or explicit non-core tags; at most "
-     f"{thousands(MAX_YAML_NODES)} nodes, {MAX_YAML_DEPTH} levels", _YAML),
+    ("YAML document", "no anchors, aliases, duplicate keys, second documents or tags beyond "
+     f"the core ones; at most {thousands(MAX_YAML_NODES)} nodes, {MAX_YAML_DEPTH} levels", _YAML),
     ("JSON document", f"at most {thousands(MAX_JSON_VALUES['mission'])} values (.plan), "
-     f"{thousands(MAX_JSON_VALUES['plan'])} (plan file)",
-     f"{_PLAN}, {_PF}"),
+     f"{thousands(MAX_JSON_VALUES['plan'])} (plan file); integer literals up to Python's "
+     "4 300 digits, then the field's range", f"{_PLAN}, {_PF}"),
     ("number literal", f"at most {thousands(MAX_NUMBER_CHARACTERS)} characters",
-     f"{_YAML}, {_PLAN}, {_WPL}, {_PF}"),
+     f"{_YAML}, {_WPL}"),
 )
