@@ -195,7 +195,7 @@ class _Reader:
                 kwargs[f] = v
             else:
                 kwargs[f] = self.number(v, f"{where}.{f}", R.FLOAT32, special=_SPECIAL)
-        return R.check_item(MissionItem(**kwargs), self.path, where)  # type: ignore[arg-type]
+        return R.check_item(MissionItem(**kwargs), self.path, where, ".")  # type: ignore[arg-type]
 
     def items(self, value: object, where: str) -> tuple[MissionItem, ...]:
         if not isinstance(value, list):

@@ -218,19 +218,22 @@ def _item_fits(item: MissionItem) -> bool:
     return -limit <= x <= limit and -limit <= y <= limit
 
 
-def check_item(item: MissionItem, source: str | Path | None, where: str) -> MissionItem:
-    """InputError unless every field of `item` fits MISSION_ITEM_INT (module docstring)."""
+def check_item(item: MissionItem, source: str | Path | None, where: str,
+               separator: str = " ") -> MissionItem:
+    """InputError unless every field of `item` fits MISSION_ITEM_INT (module docstring).
+    Messages name a field as `where`, `separator`, the field ("item 3 command")."""
     if _item_fits(item):
         return item
     for name, allowed in (("seq", SEQ), ("command", COMMAND), ("autocontinue", FLAG),
                           ("current", FLAG), ("mission_type", MISSION_TYPE)):
-        integer(getattr(item, name), allowed, source, f"{where} {name}")
-    frame = integer(item.frame, Range(0, 255), source, f"{where} frame")
+        integer(getattr(item, name), allowed, source, f"{where}{separator}{name}")
+    frame = integer(item.frame, Range(0, 255), source, f"{where}{separator}frame")
     if frame not in KNOWN_FRAMES:
         raise InputError(source, f"unknown frame {frame} (MAV_FRAME values are "
                          f"{min(KNOWN_FRAMES)}-{max(KNOWN_FRAMES)})", item=where)
     for name in ("param1", "param2", "param3", "param4", "z"):
-        number(getattr(item, name), FLOAT32, source, f"{where} {name}", nan=True, infinite=True)
+        number(getattr(item, name), FLOAT32, source, f"{where}{separator}{name}", nan=True,
+               infinite=True)
     if frame in GLOBAL_FRAMES:
         if not (math.isfinite(item.x) and math.isfinite(item.y)):
             raise InputError(source, f"latitude/longitude must be finite, got {item.x}, "
@@ -241,7 +244,7 @@ def check_item(item: MissionItem, source: str | Path | None, where: str) -> Miss
         return item
     limit = INT32_MAX / xy_wire_scale(frame)
     for name in ("x", "y"):
-        number(getattr(item, name), Range(-limit, limit), source, f"{where} {name}")
+        number(getattr(item, name), Range(-limit, limit), source, f"{where}{separator}{name}")
     return item
 
 
