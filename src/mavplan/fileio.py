@@ -57,12 +57,14 @@ def read_input(path: str | Path, max_bytes: int, what: str = "file") -> bytes:
     InputError naming the file when it cannot be read, is not a regular file (a device such
     as /dev/zero, a FIFO or a socket may never end, or block), or is larger than
     `max_bytes` (`what` names the kind of file in that message). The file is opened
-    without blocking, so a FIFO is refused rather than waited on.
+    without blocking, so a FIFO is refused rather than waited on; a file whose size says it
+    is too large is refused without reading it.
     """
-    data = _read_regular(path, max_bytes + 1)
-    if len(data) > max_bytes:
-        raise InputError(path, f"larger than {max_bytes // 2**20} MiB, the limit for a "
-                         f"{what}", item="file")
+    too_large = InputError(path, f"larger than {max_bytes // 2**20} MiB, the limit for a "
+                           f"{what}", item="file")
+    data = _read_regular(path, max_bytes + 1, too_large)
+    if len(data) > max_bytes:   # it grew while read, or its size was not known (/proc)
+        raise too_large
     return data
 
 
@@ -72,17 +74,19 @@ def read_input_head(path: str | Path, size: int) -> bytes:
     return _read_regular(path, size)
 
 
-def _read_regular(path: str | Path, limit: int) -> bytes:
+def _read_regular(path: str | Path, limit: int, too_large: InputError | None = None) -> bytes:
     source = Path(path)
     try:
         fd = os.open(source, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as error:
         raise InputError(source, f"cannot read: {error.strerror or error}") from None
     try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            kind = "a directory" if stat.S_ISDIR(mode) else "a device, FIFO or socket"
+        status = os.fstat(fd)
+        if not stat.S_ISREG(status.st_mode):
+            kind = "a directory" if stat.S_ISDIR(status.st_mode) else "a device, FIFO or socket"
             raise InputError(source, f"cannot read: not a regular file ({kind})")
+        if too_large is not None and status.st_size >= limit:
+            raise too_large
         chunks: list[bytes] = []
         size = 0
         while size < limit:   # a file that grows while it is read stops here too
