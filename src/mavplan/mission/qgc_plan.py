@@ -20,8 +20,8 @@ Reading:
   landing patterns) are refused naming the item: QGC computes their path only when it
   uploads, so the file holds no waypoints to fly.
 - ``hoverSpeed`` (the multicopter speed QGC plans with) caps the horizontal speed limit:
-  ``min(default limit, hoverSpeed)`` for multirotor ``vehicleType``s (2, 3, 4, 13-15). ``cruiseSpeed`` is the fixed-wing speed and is not
-  used (mavplan plans multicopters).
+  ``min(default limit, hoverSpeed)`` for multirotor ``vehicleType``s (2, 3, 4, 13-15).
+  ``cruiseSpeed`` is the fixed-wing speed and is not used (mavplan plans multicopters).
 - Geofence -> FENCE items (mission type 1) as MAVSDK converts them: each polygon vertex a
   NAV_FENCE_POLYGON_VERTEX_INCLUSION (5001) / _EXCLUSION (5002) item with param1 = vertex
   count (polygons without "inclusion" are inclusion), each circle a
@@ -29,6 +29,13 @@ Reading:
   GLOBAL (0). Rally points -> NAV_RALLY_POINT (5100) items, frame GLOBAL_RELATIVE_ALT (3),
   mission type 2. Fence items: polygons first, then circles; fence and rally items are
   each numbered from 0 with the first marked current, as MAVSDK does.
+- Every value is checked against its range (`mavplan.mission.ranges`), items against
+  MISSION_ITEM_INT: ``command`` and ``frame`` are JSON integers (a whole-valued number
+  such as 16.0 is read as 16, as QGC's ``QJsonValue::toInt`` does; ``true``, 16.5, "16"
+  and 1e30 are refused), ``autoContinue`` is true/false (or 0/1), params are numbers or
+  null within float32; ``hoverSpeed`` within [0.1, 100] m/s; ``vehicleType`` and
+  ``firmwareType`` integers 0-255. At most 64 MiB, 4 million JSON values and 100 000
+  items per file.
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
 SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
