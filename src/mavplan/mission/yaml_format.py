@@ -63,6 +63,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mavplan.errors import InputError
 from mavplan.mission import commands as C
 from mavplan.mission import ranges as R
@@ -192,14 +194,17 @@ def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> li
     first = waypoints[0]
     add(C.NAV_TAKEOFF, param4=math.nan if first.yaw_deg is None else first.yaw_deg,
         x=home.lat_deg, y=home.lon_deg, z=-first.position.down_m)
-    for waypoint in waypoints[1:]:
+    # one vectorised conversion: per waypoint it costs ~2 ms (100 000 waypoints: minutes)
+    ned = np.array([w.position.as_tuple() for w in waypoints[1:]], dtype=float).reshape(-1, 3)
+    lats, lons, alts = (np.atleast_1d(v).tolist()
+                        for v in ned_to_geodetic(ned[:, 0], ned[:, 1], ned[:, 2], home))
+    for waypoint, lat, lon, alt in zip(waypoints[1:], lats, lons, alts):
         if waypoint.speed_m_s:
             add(C.DO_CHANGE_SPEED, param1=1.0, param2=waypoint.speed_m_s, param3=-1.0)
-        lat, lon, alt = ned_to_geodetic(*waypoint.position.as_tuple(), home)
         add(C.NAV_WAYPOINT, param1=waypoint.hold_s,
             param2=waypoint.acceptance_radius_m or 0.0,
             param4=math.nan if waypoint.yaw_deg is None else waypoint.yaw_deg,
-            x=float(lat), y=float(lon), z=float(alt) - home.alt_m)
+            x=lat, y=lon, z=alt - home.alt_m)
     if end is EndAction.LAND:
         add(C.NAV_LAND)
     elif end is EndAction.RTL:
