@@ -31,10 +31,11 @@ def mission_types(choice: str) -> tuple[int, ...]:
 
 def load_source(path: str | Path) -> Any:
     """A Plan from a mavplan plan file, else a Mission from a mission file (InputError)."""
+    from mavplan.fileio import read_input_head
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(path, "no such file")
-    head = path.read_bytes()[:4096].decode("utf-8", "replace")
+    head = read_input_head(path, 4096).decode("utf-8", "replace")
     if head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", ""):
         from mavplan.plan import load_plan
         return load_plan(path)
@@ -134,6 +135,12 @@ def download_to_file(session: Session, path: str | Path, *,
         warnings.append("vehicle reported no home position; home written from the first item")
     from mavplan.mission import write_qgc_plan, write_wpl
     if suffix == ".plan":
+        from mavplan.mission.qgc_plan import unwritable_items
+        left_out = unwritable_items(extra[1], extra[2])
+        if left_out:
+            warnings.append(f"{len(left_out)} fence/rally item(s) not written, the vehicle's "
+                            f"values make no fence or point: {'; '.join(left_out[:3])}"
+                            + ("; ..." if len(left_out) > 3 else ""))
         write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2])
     else:
         write_wpl(path, home, mission.items)
