@@ -88,8 +88,10 @@ def test_fuzz_ground_station_receiver_survives_hostile_datagrams() -> None:
         address = ("127.0.0.1", session._conn.port.getsockname()[1])
         for k, datagram in enumerate(datagrams):
             blaster.sendto(datagram, address)
-            if k % 200 == 199:
-                time.sleep(0.005)   # let the receiver keep up (a loopback socket buffer is finite)
+            if k % 50 == 49:
+                # Let the receiver keep up: a loopback socket buffer holds only ~200 small
+                # datagrams (each costs a kernel buffer), and a loaded machine is slow to drain.
+                time.sleep(0.01)
         deadline = time.monotonic() + 3.0
         while session.bad_packets < N_DATAGRAMS // 3 and time.monotonic() < deadline:
             time.sleep(0.02)
