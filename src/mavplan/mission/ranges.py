@@ -305,7 +305,10 @@ _TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
      f"{_PLAN}, {_WPL}, {_PF}"),
     ("item x, y in frame 2 (MISSION) / local frames", "an int32 on the wire: at most "
      "2 147 483 647 / 214 748.3647 m", f"{_PLAN}, {_WPL}, {_PF}"),
-    ("geofence circle radius", str(FENCE_RADIUS_M), _PLAN),
+    ("geofence circle radius", str(FENCE_RADIUS_M), f"{_PLAN}, {_YAML}"),
+    ("corridor_m, corridor_vertical_m (mission and waypoint), --corridor", str(CORRIDOR_M),
+     f"{_YAML}, compile"),
+    ("fence margin_m / max_alt_m", ">= 0 m / > 0 m above home, finite", f"{_YAML}, {_PF}"),
     ("rally point altitude", str(HEIGHT_ABOVE_HOME_M), _PLAN),
     ("vehicleType, firmwareType, plan file autopilot", "0-255 (uint8), integers",
      f"{_PLAN}, {_PF}"),
