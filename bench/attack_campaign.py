@@ -2,7 +2,9 @@
 
     PYTHONPATH=src:. python bench/attack_campaign.py [--quick]
 
-Classes: absurd magnitudes and NaN spellings in every numeric option, resource bombs
+Classes: absurd magnitudes and NaN spellings in every numeric option, hostile mission files
+(YAML alias bombs, duplicate keys, 10^6 waypoints, /dev/zero, a FIFO, NaN and absurd values,
+coerced .plan integers, out-of-range WPL fields, bad fences and corridors), resource bombs
 (garbage tlogs, densify and export work, replay gaps), output aliasing (an output that is an
 input, another output, a device, a FIFO, a symlink to a device, an unwritable folder) and
 hostile peers (vehicles that keep a transfer busy for ever, a signed ARM replayed after a
@@ -166,6 +168,96 @@ def bombs(c: Campaign, quick: bool) -> None:
                  expect=(0,), bound_s=30.0)
 
 
+YAML_HEAD = "home: {lat_deg: 47.397742, lon_deg: 8.545594, alt_m: 488.0}\nframe: local\n"
+WAYPOINTS = "waypoints:\n  - {north_m: 0, east_m: 0, alt_m: 10}\n  - {north_m: 40, east_m: 0, alt_m: 10}\n"
+WPL_HOME = "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t488\t1\n"
+WPL_ITEM = "{seq}\t0\t3\t{cmd}\t0\t0\t0\t0\t{lat}\t8.545594\t{alt}\t{auto}\n"
+
+
+def _plan_json(command: str = "16", radius: str = "50", frame: str = "3") -> str:
+    item = (f'{{"type": "SimpleItem", "command": {command}, "frame": {frame}, '
+            '"autoContinue": true, "doJumpId": 1, '
+            '"params": [0, 0, 0, null, 47.3980, 8.5456, 15]}')
+    return ('{"fileType": "Plan", "version": 1, "groundStation": "QGroundControl", '
+            '"mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 15, '
+            '"hoverSpeed": 5, "plannedHomePosition": [47.397742, 8.545594, 488], '
+            f'"items": [{item}]}}, '
+            '"geoFence": {"version": 2, "polygons": [], "circles": [{"version": 1, '
+            f'"inclusion": false, "circle": {{"center": [47.3990, 8.5470], "radius": {radius}}}}}]}}, '
+            '"rallyPoints": {"version": 2, "points": []}}')
+
+
+def files(c: Campaign, quick: bool) -> None:
+    """Hostile mission files: resource bombs, NaN and absurd values in fields, coercion, bad
+    fences and corridors. Each must be refused in one line with exit 2 and nothing written."""
+    folder = c.work / "files"
+    folder.mkdir()
+    out = folder / "out.json"
+    laughs = "a0: &a0 [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"a{k}: &a{k} [*a{k - 1}, *a{k - 1}, *a{k - 1}, *a{k - 1}, *a{k - 1}, *a{k - 1}, "
+        f"*a{k - 1}, *a{k - 1}, *a{k - 1}]\n" for k in range(1, 10))
+    many = 10**5 if quick else 10**6
+    cases: list[tuple[str, str, str]] = [
+        ("YAML alias bomb in a list", "bomb.yaml", laughs + YAML_HEAD + WAYPOINTS),
+        ("YAML alias in a scalar (name)", "alias.yaml", "x: &n paper\nname: *n\n" + YAML_HEAD
+         + WAYPOINTS),
+        ("duplicate YAML key", "dup.yaml", YAML_HEAD + "stream_rate_hz: 50\nstream_rate_hz: 1\n"
+         + WAYPOINTS),
+        (f"{many} YAML waypoints", "many.yaml", YAML_HEAD + "waypoints:\n" + "".join(
+            f"  - {{north_m: {20 * k}, east_m: 0, alt_m: 10}}\n" for k in range(many))),
+        ("empty file", "empty.yaml", ""),
+        ("binary junk", "junk.plan", "\x00\xff" * 1000),
+    ]
+    for field, value in (("north_m", "9" * 400), ("north_m", "1e308"), ("alt_m", ".nan"),
+                         ("alt_m", ".inf"), ("north_m", "1e-300x")):
+        cases.append((f"YAML {field}: {value[:12]}", f"f{len(cases)}.yaml",
+                      YAML_HEAD + f"waypoints:\n  - {{north_m: 0, east_m: 0, alt_m: 10}}\n"
+                      f"  - {{north_m: 40, east_m: 0, alt_m: 10, {field}: {value}}}\n"))
+    for key, value in (("stream_rate_hz", "1.0e-300"), ("stream_rate_hz", "1.0e+300"),
+                       ("weights", "{c3: 0}"), ("limits", "{horizontal_speed_m_s: 5.0e-324}"),
+                       ("home", "{lat_deg: 47.39, lon_deg: 8.54, alt_m: 1.0e+308}"),
+                       ("corridor_m", "0"), ("corridor_m", ".nan"),
+                       ("fence", "{circles: [{center: [47.397742, 8.545594], radius_m: 5, "
+                                 "inclusion: false}]}"),
+                       ("fence", "{circles: [{center: [47.3990, 8.5470], radius_m: -1, "
+                                 "inclusion: false}]}"),
+                       ("fence", "{polygons: [{points: [[47.39, 8.54], [47.40, 8.55], "
+                                 "[47.39, 8.55], [47.40, 8.54]], inclusion: true}]}")):
+        text = YAML_HEAD + WAYPOINTS + f"{key}: {value}\n"
+        if key == "home":
+            text = text.replace(YAML_HEAD, f"home: {value}\nframe: local\n")
+        cases.append((f"YAML {key}: {value[:30]}", f"k{len(cases)}.yaml", text))
+    for name, command, radius, frame in (("command true", "true", "50", "3"),
+                                         ("command 16.5", "16.5", "50", "3"),
+                                         ("command \"16\"", '"16"', "50", "3"),
+                                         ("command 1e30", "1e30", "50", "3"),
+                                         ("command 70000", "70000", "50", "3"),
+                                         ("frame -1", "16", "50", "-1"),
+                                         ("fence radius 0", "16", "0", "3"),
+                                         ("fence radius 1e308", "16", "1e308", "3")):
+        cases.append((f".plan {name}", f"p{len(cases)}.plan", _plan_json(command, radius, frame)))
+    for name, lat, cmd, alt, auto in (("home NaN", "nan", 16, 20, 1), ("autocontinue 2", "47.398",
+                                      16, 20, 2), ("command 70000", "47.398", 70000, 20, 1),
+                                      ("altitude 1e308", "47.398", 16, "1e308", 1)):
+        home = WPL_HOME.format(lat="nan" if lat == "nan" else 47.397742, lon=8.545594)
+        cases.append((f"WPL {name}", f"w{len(cases)}.waypoints",
+                      home + WPL_ITEM.format(seq=1, cmd=cmd, lat=47.398 if lat == "nan" else lat,
+                                             alt=alt, auto=auto)))
+    for name, filename, text in cases:
+        path = folder / filename
+        path.write_text(text, encoding="utf-8", errors="surrogateescape") if "\x00" not in text \
+            else path.write_bytes(text.encode("latin-1"))
+        c.attack("hostile files", name, ["compile", path, "-o", out], unchanged=folder,
+                 bound_s=30.0)
+    for name, source in (("/dev/zero", "/dev/zero"), ("a folder", str(folder))):
+        c.attack("hostile files", f"compile {name}", ["compile", source, "-o", out],
+                 unchanged=folder)
+    fifo = folder / "mission.fifo"
+    os.mkfifo(fifo)
+    c.attack("hostile files", "compile a FIFO", ["compile", fifo, "-o", out], unchanged=folder,
+             bound_s=10.0)
+
+
 def aliasing(c: Campaign, quick: bool) -> None:
     folder = c.work / "alias"
     folder.mkdir()
@@ -299,7 +391,7 @@ def main_(argv: list[str] | None = None) -> int:
         os.chdir(work)   # default outputs (reports, tlogs) land in the scratch folder
         try:
             campaign = Campaign(work)
-            for stage in (numbers, bombs, aliasing, peers):
+            for stage in (numbers, files, bombs, aliasing, peers):
                 stage(campaign, args.quick)
         finally:
             os.chdir(cwd)
