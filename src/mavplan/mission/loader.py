@@ -7,11 +7,26 @@ from dataclasses import replace
 from pathlib import Path
 
 from mavplan.errors import InputError
+from mavplan.fileio import read_input
 from mavplan.mission.model import Mission
+from mavplan.mission.ranges import MAX_MISSION_FILE_BYTES
 
 YAML_SUFFIXES = {".yaml", ".yml"}
 PLAN_SUFFIXES = {".plan", ".json"}
 WPL_SUFFIXES = {".waypoints", ".txt", ".mission"}
+
+
+def read_mission_text(source: Path) -> str:
+    """The text of a mission file: a regular file of at most MAX_MISSION_FILE_BYTES (64 MiB),
+    UTF-8 (a byte-order mark is dropped), not blank. InputError otherwise."""
+    raw = read_input(source, MAX_MISSION_FILE_BYTES, "mission file")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
+    if not text.strip():
+        raise InputError(source, "empty file", item="file")
+    return text
 
 
 def load_mission(path: str | Path, fence_path: str | Path | None = None) -> Mission:
@@ -37,7 +52,7 @@ def add_plan_fence(mission: Mission, fence_path: str | Path) -> Mission:
     from mavplan.mission.qgc_plan import read_plan_fence
 
     source = Path(fence_path)
-    plan = read_plan_fence(source, _read_text(source))
+    plan = read_plan_fence(source, read_mission_text(source))
     where = mission.source_path or "the mission"
     if plan.fence and not mission.airspace.empty:
         raise InputError(source, f"{where} already has a geofence or ceiling: give the "
@@ -54,26 +69,12 @@ def add_plan_fence(mission: Mission, fence_path: str | Path) -> Mission:
     return replace(mission, **changes)
 
 
-def _read_text(source: Path) -> str:
-    """The file's text (UTF-8, a byte-order mark dropped). Raises InputError."""
-    try:
-        raw = source.read_bytes()
-    except OSError as exc:
-        raise InputError(source, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
-
-
 def _read_mission(source: Path) -> Mission:
     from mavplan.mission.qgc_plan import load_qgc_plan
     from mavplan.mission.wpl import is_wpl, load_wpl
     from mavplan.mission.yaml_format import load_yaml_mission
 
-    text = _read_text(source)
-    if not text.strip():
-        raise InputError(source, "empty file", item="file")
+    text = read_mission_text(source)
     suffix = source.suffix.lower()
     if is_wpl(text):
         return load_wpl(source, text)
