@@ -136,6 +136,7 @@ def test_fuzz_report_with_a_plan_on_a_log_without_a_track(tmp_path: Path) -> Non
         status = main(["report", str(tlog), "--plan", str(tmp_path / "p.mavplan.json"),
                        "-o", str(tmp_path / "r"), "--no-plots"])
     assert status == 0 and (tmp_path / "r" / "summary.md").is_file()
+    assert "the log has no flown track to compare with the plan" in err.getvalue()
 
 
 # --------------------------------------------- random and marker-heavy streams (no test data)

@@ -8,7 +8,8 @@ a one-line warning kept in the report:
   between the vehicle and the plan's home by default) it is warned about.
 - overlap, once the flight is aligned with the plan: no flown sample within the plan's time
   span, or a flight that stays far from the plan (median distance beyond FAR_M), is refused;
-  a flight covering less than MIN_COVERAGE of the plan's duration is warned about.
+  a flight covering less than MIN_COVERAGE of the plan's duration is warned about, and so is
+  a log without any flown track (nothing to compare, nothing to contradict the plan).
 """
 
 from __future__ import annotations
@@ -50,6 +51,8 @@ def check_overlap(comparison: Any, plan_path: str | Path | None) -> list[str]:
     it does not overlap the plan at all or stays far from it."""
     t = comparison.plan_t_s
     duration = comparison.duration_s
+    if comparison.alignment.startswith("none"):
+        return ["the log has no flown track to compare with the plan"]
     if t.size == 0:
         raise InputError(plan_path, f"not this flight's plan: no flown position within its "
                          f"{duration:.1f} s ({comparison.alignment})")
