@@ -40,8 +40,10 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
     }
 
 Item parameters may be the strings "NaN", "inf", "-inf" (QGC leaves parameters unset as
-NaN). Numbers are written with Python's shortest round-trip repr, so load(save(plan))
-reproduces every float bit for bit. Frames, gain schedules and the acceleration profile
+NaN). Numbers are written so that they read back bit for bit, so load(save(plan))
+reproduces every float: the large arrays with 17 significant digits (trailing zeros
+dropped, e.g. `5e-1`), formatted array-wise (`mavplan.json_numbers`), the rest with
+Python's shortest round-trip repr. Frames, gain schedules and the acceleration profile
 are derived from the stored data on load.
 
 Loading checks every field against the same ranges as the mission readers
@@ -54,9 +56,10 @@ from __future__ import annotations
 
 import json
 import math
+import secrets
 from itertools import chain
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,6 +67,7 @@ from numpy.typing import NDArray
 from mavplan.certificate_json import (airspace_from_json, airspace_json, certificate_from_json,
                                       certificate_json, corridors_from_json, corridors_json)
 from mavplan.errors import InputError
+from mavplan.json_numbers import json_float_array
 from mavplan.mission import ranges as R
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.plan_check import check_trajectory
@@ -94,11 +98,66 @@ def _item_json(item: MissionItem) -> dict[str, object]:
             for f in _ITEM_FIELDS}
 
 
+def float_texts(values: Any) -> list[str]:
+    """The JSON text of each number of a 1-D array (`json_numbers`); NaN and infinities as
+    the strings "NaN", "inf", "-inf"; None where `values` holds None."""
+    raw = np.asarray([math.nan if v is None else v for v in values] if isinstance(values, list)
+                     else values, dtype=np.float64)
+    out = np.full(raw.size, '"NaN"', dtype=object)
+    finite = np.isfinite(raw)
+    if finite.any():
+        out[finite] = json_float_array(raw[finite])[1:-1].split(",")
+    out[np.isposinf(raw)] = '"inf"'
+    out[np.isneginf(raw)] = '"-inf"'
+    return out.tolist()
+
+
+def _items_text(items: tuple[MissionItem, ...]) -> str:
+    """`[_item_json(i) for i in items]` as JSON text, its numbers formatted array-wise."""
+    if len(items) < 64:
+        return json.dumps([_item_json(i) for i in items], allow_nan=False,
+                          separators=(",", ":"))
+    columns = {f: ([str(int(getattr(i, f))) for i in items] if f in _INT_ITEM_FIELDS
+                   else float_texts([float(getattr(i, f)) for i in items]))
+               for f in _ITEM_FIELDS}
+    rows = zip(*(columns[f] for f in _ITEM_FIELDS))
+    keys = [f'"{f}":' for f in _ITEM_FIELDS]
+    return "[" + ",".join("{" + ",".join(k + v for k, v in zip(keys, row)) + "}"
+                          for row in rows) + "]"
+
+
+def _waypoints_text(plan: Plan) -> str:
+    """The "waypoints" list as JSON text, its numbers formatted array-wise."""
+    p = plan.waypoints_ned_m
+    north, east, down = (float_texts(p[:, k]) for k in range(3))
+    times, holds = float_texts(plan.waypoint_times_s), float_texts(plan.waypoint_hold_s)
+    yaw = np.asarray(plan.waypoint_yaw_deg, dtype=np.float64)
+    yaws = float_texts(np.where(np.isnan(yaw), 0.0, yaw))
+    yaws = ["null" if missing else y for y, missing in zip(yaws, np.isnan(yaw).tolist())]
+    seqs = ["null" if q is None else str(int(q)) for q in plan.waypoint_source_seq]
+    return "[" + ",".join(
+        f'{{"position_ned_m":[{n},{e},{d}],"time_s":{t},"hold_s":{h},"yaw_deg":{y},'
+        f'"source_seq":{q}}}'
+        for n, e, d, t, h, y, q in zip(north, east, down, times, holds, yaws, seqs)) + "]"
+
+
 def plan_to_json(plan: Plan) -> str:
-    """The plan as plan-file JSON text (see the module docstring)."""
+    """The plan as plan-file JSON text (see the module docstring).
+
+    The large parts (trajectory, waypoints, yaw keyframes, items) are formatted array-wise
+    (`json_numbers`: every number reads back as the same double) and put in place of
+    placeholders in the text json writes for the rest."""
     from mavplan import __version__
     from mavplan.plan import PlanMetrics
     metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
+    texts = {"breakpoints": json_float_array(plan.trajectory.breakpoints_s),
+             "coefficients": json_float_array(plan.trajectory.coefficients),
+             "waypoints": _waypoints_text(plan),
+             "yaw_times": json_float_array(plan.yaw.times_s),
+             "yaw_rad": json_float_array(plan.yaw.yaw_rad),
+             "items": _items_text(plan.items)}
+    nonce = secrets.token_hex(16)
+    large = {key: f"mavplan-{nonce}-{key}" for key in texts}
     doc = {
         "format": PLAN_FORMAT, "version": PLAN_VERSION, "generator": f"mavplan {__version__}",
         "name": plan.name, "source": plan.source,
@@ -108,18 +167,12 @@ def plan_to_json(plan: Plan) -> str:
         "autopilot": plan.autopilot,
         "limits": {name: getattr(plan.limits, name) for name in Limits.__dataclass_fields__},
         "weights": {name: _special(getattr(plan.weights, name)) for name in ("c1", "c2", "c3")},
-        "trajectory": {"breakpoints_s": plan.trajectory.breakpoints_s.tolist(),
-                       "coefficients": plan.trajectory.coefficients.tolist()},
-        "waypoints": [{"position_ned_m": p, "time_s": t, "hold_s": h,
-                       "yaw_deg": None if math.isnan(y) else y, "source_seq": q}
-                      for p, t, h, y, q in zip(plan.waypoints_ned_m.tolist(),
-                                               plan.waypoint_times_s.tolist(),
-                                               plan.waypoint_hold_s.tolist(),
-                                               plan.waypoint_yaw_deg.tolist(),
-                                               plan.waypoint_source_seq)],
-        "yaw": {"times_s": plan.yaw.times_s.tolist(), "yaw_rad": plan.yaw.yaw_rad.tolist()},
+        "trajectory": {"breakpoints_s": large["breakpoints"],
+                       "coefficients": large["coefficients"]},
+        "waypoints": large["waypoints"],
+        "yaw": {"times_s": large["yaw_times"], "yaw_rad": large["yaw_rad"]},
         "metrics": metrics,
-        "items": [_item_json(i) for i in plan.items],
+        "items": large["items"],
         "not_flown": [{"item": _item_json(n.item), "reason": n.reason} for n in plan.not_flown],
         "fence": [_item_json(i) for i in plan.fence],
         "rally": [_item_json(i) for i in plan.rally],
@@ -127,7 +180,13 @@ def plan_to_json(plan: Plan) -> str:
         "certificate": certificate_json(plan.certificate),
         "corridors": corridors_json(plan.corridors),
     }
-    return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
+    text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
+    for key, token in large.items():
+        quoted = json.dumps(token)
+        if text.count(quoted) != 1:   # cannot happen (a random token), but never guess
+            raise AssertionError(f"plan file placeholder {key} not found once")
+        text = text.replace(quoted, texts[key], 1)
+    return text + "\n"
 
 
 def save_plan(plan: Plan, path: str | Path) -> Path:

@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavplan.cli.main import main
+from mavplan.tlog import Tlog
 from mavplan.compiler import compile_mission
 from mavplan.mission import load_mission
 from mavplan.plan import load_plan, plan_to_json
@@ -329,7 +330,12 @@ def test_fuzz_report_on_damaged_real_tlogs(real_tlogs: list[bytes], real_plans: 
     if bad_plan:
         assert_refusal(status, err, plan, out, before)
         return
-    # A damaged log is skipped over and counted, never refused.
+    # A damaged log is skipped over and counted; what is not a tlog (empty, no valid
+    # record, valid records under a tenth of the bytes) is refused.
+    if Tlog(piece).stats().not_a_tlog() is not None:
+        assert_refusal(status, err, tlog, out, before)
+        assert "tlog" in err
+        return
     assert status == 0, err
     summary = json.loads(stdout)
     assert summary == json.loads((out / "r" / "summary.json").read_text())

@@ -46,14 +46,14 @@ def build_report(tlog_path: str | Path, out_dir: str | Path | None = None,
     inputs = [tlog_path, plan_path]
     names = ("summary.md", "summary.json") + (("track.geojson",) if geojson else ())
     check_outputs([Output(out / name, "-o") for name in names], inputs, create_folders=True)
+    plan = None
+    if plan_path is not None:   # first: a bad plan is refused before a long log is read
+        from mavplan.plan import load_plan  # the plan layer is optional for plain reports
+        plan = load_plan(plan_path)
     scan = scan_for_report(tlog_path, dialect)
     refusal = scan.stats.not_a_tlog()
     if refusal is not None:
         raise InputError(tlog_path, refusal)
-    plan = None
-    if plan_path is not None:
-        from mavplan.plan import load_plan  # the plan layer is optional for plain reports
-        plan = load_plan(plan_path)
     flight = extract_flight(scan)
     del scan   # the flight holds what the report uses; the scan's arrays can go
     report = summarise(flight, str(tlog_path))
