@@ -33,6 +33,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from mavplan.errors import InputError
 from mavplan.mission import commands as C
 from mavplan.mission import ranges as R
@@ -77,6 +79,9 @@ class _Builder:
     ended_by: MissionItem | None = None
     speed_m_s: float | None = None
     takeoff_seq: int | None = None
+    # id(item) -> (ground distance from home, north, east), for every item with a position
+    # on the globe, projected in one vectorised pass (`project_items`)
+    projected: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
     def error(self, item: MissionItem, problem: str) -> InputError:
         return InputError(self.source, problem, item=f"item {item.seq}")
@@ -127,11 +132,15 @@ class _Builder:
             return None
         if abs(item.x) > 90 or abs(item.y) > 180:
             raise self.error(item, f"latitude/longitude out of range: {item.x}, {item.y}")
-        distance = ground_distance_m(item.x, item.y, self.home)
+        cached = self.projected.get(id(item))
+        if cached is not None:
+            distance, north, east = cached
+        else:
+            distance = ground_distance_m(item.x, item.y, self.home)
+            north, east, _ = geodetic_to_ned(item.x, item.y, self.home.alt_m, self.home)
         if distance > MAX_DISTANCE_FROM_HOME_M:
             raise self.error(item, f"{distance / 1000:.0f} km from home (limit "
                              f"{MAX_DISTANCE_FROM_HOME_M / 1000:.0f} km)")
-        north, east, _ = geodetic_to_ned(item.x, item.y, self.home.alt_m, self.home)
         return float(north), float(east)
 
     def position(self, item: MissionItem) -> tuple[PositionNed, bool]:
@@ -300,6 +309,26 @@ class _Builder:
         self.ended_by = item
 
 
+def project_items(items: Sequence[MissionItem], home: GeodeticPoint
+                  ) -> dict[int, tuple[float, float, float]]:
+    """(ground distance, north, east) of every item whose position is on the globe (global
+    frame, finite, not 0/0, latitude/longitude in range), keyed by id(item): the projection
+    `_Builder.horizontal` would do item by item, in one pass over arrays."""
+    chosen = [item for item in items if item.frame in GLOBAL_FRAMES
+              and math.isfinite(item.x) and math.isfinite(item.y)
+              and not (item.x == 0.0 and item.y == 0.0)
+              and abs(item.x) <= 90 and abs(item.y) <= 180]
+    if not chosen:
+        return {}
+    lat = np.array([item.x for item in chosen], dtype=np.float64)
+    lon = np.array([item.y for item in chosen], dtype=np.float64)
+    distance = np.atleast_1d(ground_distance_m(lat, lon, home))
+    north, east, _ = geodetic_to_ned(lat, lon, home.alt_m, home)
+    return {id(item): values for item, values in zip(
+        chosen, zip(distance.tolist(), np.atleast_1d(north).tolist(),
+                    np.atleast_1d(east).tolist()))}
+
+
 def build_mission(source: str | Path, home: GeodeticPoint, items: Sequence[MissionItem], *,
                   home_alt_known: bool = True, limits: Limits | None = None,
                   weights: Weights | None = None, name: str = "mission",
@@ -308,7 +337,8 @@ def build_mission(source: str | Path, home: GeodeticPoint, items: Sequence[Missi
                   autopilot: int | None = None) -> Mission:
     """Apply the shared semantics to `items` (mission type 0, in order) around `home`."""
     validate_home(source, home)
-    builder = _Builder(source, home, home_alt_known, limits or Limits())
+    builder = _Builder(source, home, home_alt_known, limits or Limits(),
+                       projected=project_items(items, home))
     for item in items:
         builder.item(item)
     if not builder.waypoints:

@@ -14,7 +14,7 @@ Arrays broadcast: every function accepts floats or numpy arrays of matching shap
 
 from __future__ import annotations
 
-import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -74,16 +74,17 @@ def ned_to_point(position: PositionNed, home: GeodeticPoint) -> GeodeticPoint:
     return GeodeticPoint(float(lat), float(lon), float(alt))
 
 
-def ground_distance_m(lat_deg: float, lon_deg: float, home: GeodeticPoint) -> float:
+def ground_distance_m(lat_deg: ArrayLike, lon_deg: ArrayLike, home: GeodeticPoint) -> Any:
     """Distance in metres from home to the point along the ground: the great-circle arc
     of the mean Earth radius over the exact (ellipsoidal) chord. Equal to the geodesic to
     within 0.1 % up to 1 000 km and 0.5 % up to 10 000 km; it is used for the range check
     and its message.
 
     The tangent plane alone would not do for a range check: an antipode has
-    north = east = 0.
+    north = east = 0. Arrays give an array (one vectorised pass), scalars a float.
     """
     north, east, drop = pymap3d.geodetic2ned(lat_deg, lon_deg, home.alt_m,
                                              home.lat_deg, home.lon_deg, home.alt_m)
-    chord = float(np.sqrt(north * north + east * east + drop * drop))
-    return 2.0 * EARTH_MEAN_RADIUS_M * math.asin(min(1.0, chord / (2.0 * EARTH_MEAN_RADIUS_M)))
+    chord = np.sqrt(north * north + east * east + drop * drop)
+    arc = 2.0 * EARTH_MEAN_RADIUS_M * np.arcsin(np.minimum(1.0, chord / (2.0 * EARTH_MEAN_RADIUS_M)))
+    return float(arc) if np.ndim(arc) == 0 else arc
