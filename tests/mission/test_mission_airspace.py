@@ -280,7 +280,7 @@ def test_survey_legs_get_half_the_transect_spacing(missions_dir: Path) -> None:
     mission = load_mission(path)
     before = raw[:raw.index(survey)]
     assert all(i["type"] == "SimpleItem" for i in before)
-    first = len(before)  # the survey's first item number
+    first = len(before) + 1  # the survey's first item number (QGC's, from 1)
     end = first + len(survey["TransectStyleComplexItem"]["Items"])
     inside = [first <= (w.source_seq if w.source_seq is not None else -1) < end
               for w in mission.waypoints]

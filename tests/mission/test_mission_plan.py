@@ -34,7 +34,7 @@ def test_survey_flattened_like_mavsdk(testdata: Path) -> None:
     raw = json.loads(path.read_text())["mission"]["items"]
     expanded = raw[1]["TransectStyleComplexItem"]["Items"]
     assert [i.command for i in mission.items] == [530] + [e["command"] for e in expanded]
-    assert [i.seq for i in mission.items] == list(range(13))
+    assert [i.seq for i in mission.items] == list(range(1, 14))   # QGC's numbers
     flown = [w.source_seq for w in mission.waypoints[1:]]
     assert flown == [i.seq for i in mission.items if i.command == 16]
     assert mission.waypoints[0].position.as_tuple() == (0.0, 0.0, -50.0)  # synthesised
@@ -67,11 +67,12 @@ def test_rally_points_and_null_home_altitude(testdata: Path) -> None:
 def test_takeoff_away_from_home_is_flown_to(testdata: Path) -> None:
     mission = load_mission(testdata / QGC / "px4_multicopter_mission_geofence_avoid.plan")
     takeoff, out = mission.waypoints[:2]
-    assert takeoff.position.as_tuple() == (0.0, 0.0, -20.0) and takeoff.source_seq == 0
-    assert out.source_seq == 0 and 1.0 < math.hypot(out.position.north_m,
+    assert takeoff.position.as_tuple() == (0.0, 0.0, -20.0) and takeoff.source_seq == 1
+    assert out.source_seq == 1 and 1.0 < math.hypot(out.position.north_m,
                                                     out.position.east_m) < 2.0
 
 
+# items are named by QGC's sequence numbers: mission.items[1] is the second item, QGC's 2
 @pytest.mark.parametrize("mutate, where, fragment", [
     (lambda d: d.update(version=2), "plan", "plan version 2 not supported"),
     (lambda d: d["mission"].update(version=1), "mission", "mission version 1"),
@@ -79,19 +80,19 @@ def test_takeoff_away_from_home_is_flown_to(testdata: Path) -> None:
      "geoFence version 3"),
     (lambda d: d["rallyPoints"].update(version=3), "rallyPoints", "rallyPoints version 3"),
     (lambda d: d.update(fileType="Mission"), "file", "not a QGroundControl plan"),
-    (lambda d: d["mission"]["items"][1].update(frame=10), "item 1",
+    (lambda d: d["mission"]["items"][1].update(frame=10), "item 2",
      "GLOBAL_TERRAIN_ALT (10)"),
-    (lambda d: d["mission"]["items"][1].update(frame=11), "item 1",
+    (lambda d: d["mission"]["items"][1].update(frame=11), "item 2",
      "GLOBAL_TERRAIN_ALT_INT (11)"),
-    (lambda d: d["mission"]["items"][1].update(frame=4), "item 1", "LOCAL_ENU (4)"),
-    (lambda d: d["mission"]["items"][1].update(frame=42), "item 1", "frame 42"),
-    (lambda d: d["mission"]["items"][1]["params"].__setitem__(6, None), "item 1",
+    (lambda d: d["mission"]["items"][1].update(frame=4), "item 2", "LOCAL_ENU (4)"),
+    (lambda d: d["mission"]["items"][1].update(frame=42), "item 2", "frame 42"),
+    (lambda d: d["mission"]["items"][1]["params"].__setitem__(6, None), "item 2",
      "altitude is missing"),
-    (lambda d: d["mission"]["items"][1].update(command=18), "item 1", "NAV_LOITER_TURNS"),
-    (lambda d: d["mission"]["items"][1].pop("params"), "item 1", "SimpleItem lacks params"),
-    (lambda d: d["mission"]["items"][1].update(type="Weird"), "item 1", "unknown item type"),
+    (lambda d: d["mission"]["items"][1].update(command=18), "item 2", "NAV_LOITER_TURNS"),
+    (lambda d: d["mission"]["items"][1].pop("params"), "item 2", "SimpleItem lacks params"),
+    (lambda d: d["mission"]["items"][1].update(type="Weird"), "item 2", "unknown item type"),
     (lambda d: d["mission"]["plannedHomePosition"].__setitem__(0, 47.3977507 + 2.0),
-     "item 0", "km from home"),
+     "item 1", "km from home"),
     (lambda d: d["mission"].update(items=[d["mission"]["items"][2]]), "mission",
      "no waypoints to fly"),
 ])
@@ -112,9 +113,9 @@ def test_frames_0_5_6_accepted(testdata: Path, tmp_path: Path) -> None:
         items[4]["frame"] = 6
     mission = load_mission(_plan(tmp_path, mutate,
                                  testdata / QGC / "mavsdk_qgroundcontrol_sample.plan"))
-    downs = {w.source_seq: w.position.down_m for w in mission.waypoints}
-    assert downs[1] == pytest.approx(-40.0) and downs[3] == pytest.approx(-45.0)
-    assert downs[4] == -50.0
+    downs = {w.source_seq: w.position.down_m for w in mission.waypoints}  # QGC's numbers
+    assert downs[2] == pytest.approx(-40.0) and downs[4] == pytest.approx(-45.0)
+    assert downs[5] == -50.0
 
 
 def test_truncated_json(testdata: Path, tmp_path: Path) -> None:
@@ -185,8 +186,8 @@ def test_writer_round_trip_property(tmp_path: Path, lat, lon, alt, items, polygo
     plan = read_qgc_plan(path)
     expected_home = home if (lat, lon) != (0.0, 0.0) else plan.home
     assert plan.home == expected_home and plan.home_alt_known
-    assert [_key(i) for i in plan.items] == [
-        _key(MissionItem(**{**vars(i), "seq": n})) for n, i in enumerate(items)]
+    assert [_key(i) for i in plan.items] == [       # numbered from 1 as QGC shows them
+        _key(MissionItem(**{**vars(i), "seq": n})) for n, i in enumerate(items, start=1)]
     assert list(plan.fence) == fence and list(plan.rally) == rally_items
 
 
@@ -201,17 +202,17 @@ def test_ardupilot_plan_semantics_without_its_terrain_items(testdata: Path,
     mission = load_mission(_plan(tmp_path, drop_terrain,
                                  testdata / QGC / "qgc_ArduPilotSITL-ArduCopter.plan"))
     assert mission.autopilot == 3 and mission.end_action is EndAction.LAND
-    by_seq = {w.source_seq: w for w in mission.waypoints}
-    assert by_seq[3].position.down_m == pytest.approx(-150.0)  # 734 m AMSL - 584 m home
-    assert by_seq[3].speed_m_s == 4.5  # DO_CHANGE_SPEED 10 m/s: 90 % of hoverSpeed 5
-    assert by_seq[5].hold_s == 30.0 and by_seq[5].speed_m_s == 0.0  # LOITER_TIME
-    assert by_seq[6].position.down_m == -70.0  # SPLINE_WAYPOINT flown as a waypoint
+    by_seq = {w.source_seq: w for w in mission.waypoints}   # QGC's numbers, from 1
+    assert by_seq[4].position.down_m == pytest.approx(-150.0)  # 734 m AMSL - 584 m home
+    assert by_seq[4].speed_m_s == 4.5  # DO_CHANGE_SPEED 10 m/s: 90 % of hoverSpeed 5
+    assert by_seq[6].hold_s == 30.0 and by_seq[6].speed_m_s == 0.0  # LOITER_TIME
+    assert by_seq[7].position.down_m == -70.0  # SPLINE_WAYPOINT flown as a waypoint
     reasons = {n.item.seq: n.reason for n in mission.not_flown}
-    assert set(reasons) == {2, 4}
-    assert "capped at 4.5 m/s, 90% of the horizontal speed limit 5 m/s" in reasons[2]
-    assert reasons[4].startswith("DO_SET_ROI (201)")
+    assert set(reasons) == {3, 5}
+    assert "capped at 4.5 m/s, 90% of the horizontal speed limit 5 m/s" in reasons[3]
+    assert reasons[5].startswith("DO_SET_ROI (201)")
     land = mission.waypoints[-1]
-    assert land.source_seq == 8 and land.position.down_m == -15.0  # lands from 15 m
+    assert land.source_seq == 9 and land.position.down_m == -15.0  # lands from 15 m
 
 
 def test_null_latlon_is_zero_like_mavsdk_so_the_current_position(testdata: Path,
@@ -221,6 +222,6 @@ def test_null_latlon_is_zero_like_mavsdk_so_the_current_position(testdata: Path,
     mission = load_mission(_plan(tmp_path, mutate,
                                  testdata / QGC / "mavsdk_qgroundcontrol_sample.plan"))
     assert (mission.items[3].x, mission.items[3].y) == (0.0, 0.0)
-    reasons = {n.item.seq: n.reason for n in mission.not_flown}
-    assert "already at the position of item 1" in reasons[3]
-    assert [w.source_seq for w in mission.waypoints] == [0, 1, 4]
+    reasons = {n.item.seq: n.reason for n in mission.not_flown}   # QGC's numbers, from 1
+    assert "already at the position of item 2" in reasons[4]
+    assert [w.source_seq for w in mission.waypoints] == [1, 2, 5]

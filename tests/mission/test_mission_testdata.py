@@ -13,19 +13,21 @@ from mavplan.mission.model import EndAction
 
 H, L, R = EndAction.HOLD, EndAction.LAND, EndAction.RTL
 
-# file -> ("ok", waypoints, end action, not-flown seqs) | ("error", item, reason fragment)
+# file -> ("ok", waypoints, end action, not-flown seqs) | ("error", item, reason fragment);
+# .plan items by QGC's sequence numbers (from 1), WPL items by the file's own seq column
+# (the home row is 0)
 EXPECTED: dict[str, tuple] = {
     "qgc/mavsdk_python_example-mission.plan": ("ok", 4, R, []),
-    "qgc/mavsdk_qgroundcontrol_sample.plan": ("ok", 4, R, [2]),
+    "qgc/mavsdk_qgroundcontrol_sample.plan": ("ok", 4, R, [3]),
     "qgc/mavsdk_qgroundcontrol_sample_with_digicam_control.plan":
         ("error", "mission", "no waypoints to fly (DO_DIGICAM_CONTROL (203))"),
     "qgc/mavsdk_qgroundcontrol_sample_with_structured_scan.plan":
-        ("error", "item 1", "ComplexItem 'StructureScan'"),
-    "qgc/mavsdk_qgroundcontrol_sample_with_survey.plan": ("ok", 9, H, [0, 2, 4, 9, 12]),
+        ("error", "item 2", "ComplexItem 'StructureScan'"),
+    "qgc/mavsdk_qgroundcontrol_sample_with_survey.plan": ("ok", 9, H, [1, 3, 5, 10, 13]),
     "qgc/mavsdk_qgroundcontrol_sample_without_mission.plan":
         ("error", "mission", "no 'mission' section"),
     "qgc/px4_multicopter_mission_geofence_avoid.plan": ("ok", 5, R, []),
-    "qgc/qgc_ArduPilotSITL-ArduCopter.plan": ("error", "item 5", "altitude is missing"),
+    "qgc/qgc_ArduPilotSITL-ArduCopter.plan": ("error", "item 6", "altitude is missing"),
     "wpl/ardupilot_ArcWPMissionTest.txt": ("error", "item 2", "NAV_ARC_WAYPOINT (36)"),
     "wpl/ardupilot_CMAC-copter-circuit.txt": ("ok", 6, H, [6]),
     "wpl/ardupilot_CMAC-copter-navtest.txt": ("ok", 19, L, []),

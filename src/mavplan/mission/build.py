@@ -100,7 +100,8 @@ class _Builder:
         if item.frame in AMSL_FRAMES:
             if not self.home_alt_known:
                 raise self.error(item, f"{frame_name(item.frame)} altitude is AMSL but the "
-                                 "file gives no home altitude")
+                                 "file gives no home altitude (give the home with "
+                                 "mavplan compile --home LAT,LON,ALT)")
             up = item.z - self.home.alt_m
         else:
             up = item.z

@@ -3,26 +3,30 @@ extension; optionally add the geofence and rally points of a QGC .plan."""
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mavplan.errors import InputError
-from mavplan.mission.model import Mission
+from mavplan.mission.model import GeodeticPoint, Mission, MissionItem
 
 YAML_SUFFIXES = {".yaml", ".yml"}
 PLAN_SUFFIXES = {".plan", ".json"}
 WPL_SUFFIXES = {".waypoints", ".txt", ".mission"}
 
 
-def load_mission(path: str | Path, fence_path: str | Path | None = None) -> Mission:
+def load_mission(path: str | Path, fence_path: str | Path | None = None,
+                 home: GeodeticPoint | None = None) -> Mission:
     """Read a mission file: native YAML, QGroundControl .plan or QGC WPL 110.
 
     The content decides first (a 'QGC WPL' header, a JSON object), then the extension.
     `fence_path`: a QGC .plan whose geoFence (and rallyPoints) the mission takes (WPL
-    files have none); `add_plan_fence`. Raises InputError (one line: file, item, problem)
+    files have none); `add_plan_fence`. `home`: the home of a .plan or WPL file that gives
+    none, or no altitude (`compile --home`); refused for a file with a complete home and
+    for YAML, which always gives one. Raises InputError (one line: file, item, problem)
     for anything unreadable or unflyable.
     """
-    mission = _read_mission(Path(path))
+    mission = _read_mission(Path(path), home)
     return mission if fence_path is None else add_plan_fence(mission, fence_path)
 
 
@@ -66,24 +70,79 @@ def _read_text(source: Path) -> str:
         raise InputError(source, f"not UTF-8 text (byte {exc.start})", item="file") from None
 
 
-def _read_mission(source: Path) -> Mission:
-    from mavplan.mission.qgc_plan import load_qgc_plan
-    from mavplan.mission.wpl import is_wpl, load_wpl
-    from mavplan.mission.yaml_format import load_yaml_mission
+def _file_kind(source: Path, text: str) -> str:
+    """"wpl", "plan" or "yaml": the content decides first, then the extension."""
+    from mavplan.mission.wpl import is_wpl
 
-    text = _read_text(source)
     if not text.strip():
         raise InputError(source, "empty file", item="file")
     suffix = source.suffix.lower()
     if is_wpl(text):
-        return load_wpl(source, text)
+        return "wpl"
     if text.lstrip().startswith("{") and suffix not in YAML_SUFFIXES:
-        return load_qgc_plan(source, text)
+        return "plan"
     if suffix in YAML_SUFFIXES:
-        return load_yaml_mission(source, text)
+        return "yaml"
     if suffix in PLAN_SUFFIXES:
-        return load_qgc_plan(source, text)
+        return "plan"
     if suffix in WPL_SUFFIXES:
-        return load_wpl(source, text)
+        return "wpl"
     raise InputError(source, f"unknown mission format (extension '{suffix}'; expected "
                      ".yaml, .plan or .waypoints/.txt)", item="file")
+
+
+def _read_mission(source: Path, home: GeodeticPoint | None = None) -> Mission:
+    from mavplan.mission.qgc_plan import load_qgc_plan
+    from mavplan.mission.wpl import load_wpl
+    from mavplan.mission.yaml_format import load_yaml_mission
+
+    text = _read_text(source)
+    kind = _file_kind(source, text)
+    if kind == "wpl":
+        return load_wpl(source, text, home=home)
+    if kind == "plan":
+        return load_qgc_plan(source, text, home=home)
+    if home is not None:
+        raise InputError(source, "a YAML mission gives its home in the file: no --home",
+                         item="--home")
+    return load_yaml_mission(source, text)
+
+
+@dataclass(frozen=True)
+class MissionFileItems:
+    """A mission file's items as written (mission, fence, rally), for upload."""
+
+    home: GeodeticPoint
+    items: tuple[MissionItem, ...]
+    fence: tuple[MissionItem, ...] = ()
+    rally: tuple[MissionItem, ...] = ()
+
+
+def read_mission_items(path: str | Path) -> MissionFileItems:
+    """The items of a .plan or WPL file as they are, for `upload` (as MAVProxy's `wp load`
+    and QGC send them): parsed and structure-checked, not checked for flight, so a
+    NAV_LOITER_TURNS or terrain-frame item is sent, not refused. A YAML mission's items
+    are made from its waypoints (`load_mission`). Home: the file's (a WPL file without one:
+    the first positioned item at 0 m AMSL, as `load_wpl`). Raises InputError."""
+    from mavplan.mission.qgc_plan import read_qgc_plan
+    from mavplan.mission.wpl import read_wpl_items
+    from mavplan.mission.yaml_format import load_yaml_mission
+
+    source = Path(path)
+    text = _read_text(source)
+    kind = _file_kind(source, text)
+    if kind == "plan":
+        plan = read_qgc_plan(source, text)
+        return MissionFileItems(plan.home, plan.items, plan.fence, plan.rally)
+    if kind == "yaml":
+        mission = load_yaml_mission(source, text)
+        return MissionFileItems(mission.home, mission.items, mission.fence, mission.rally)
+    home_row, items = read_wpl_items(source, text)
+    rows = ([home_row] if home_row is not None else []) + list(items)
+    located = next((r for r in rows if (r.x, r.y) != (0.0, 0.0)
+                    and math.isfinite(r.x) and math.isfinite(r.y)), None)
+    if located is None:
+        raise InputError(source, "no home position: the home row is all zero and no item "
+                         "has a position", item="item 0")
+    home = GeodeticPoint(located.x, located.y, located.z if located is home_row else 0.0)
+    return MissionFileItems(home, tuple(items))

@@ -12,9 +12,10 @@ Reading:
   lat = lon = 0 takes the first positioned item's latitude/longitude.
 - SimpleItems: ``command``, ``frame``, ``params`` (7 values: p1..p4, lat, lon, alt;
   null = NaN as in MAVSDK, except a null latitude/longitude, which is 0 as on the wire),
-  ``autoContinue``. ``Mission.items`` is the flattened list in order, numbered from 0 as
-  the vehicle receives it (PX4 numbering, no home item); error messages name items by
-  that number. Shared semantics: `mavplan.mission.build`.
+  ``autoContinue``. ``Mission.items`` is the flattened list in order, numbered from 1 as
+  QGroundControl shows them (its sequence numbers: 0 is the planned home, a complex item's
+  generated items take consecutive numbers), so an error's "item 6" is the item QGC shows
+  as 6; upload renumbers for the wire. Shared semantics: `mavplan.mission.build`.
 - ComplexItems: "survey" (version 5, like MAVSDK) and "CorridorScan" are flattened into
   their pre-computed ``TransectStyleComplexItem.Items``. Other types (StructureScan,
   landing patterns) are refused naming the item: QGC computes their path only when it
@@ -73,6 +74,7 @@ from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem, W
 FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> required version
 MIN_TRANSECT_SPACING_M = 0.5  # QGC TransectStyleComplexItem: below it, a single transect
 _MULTIROTOR_VEHICLE_TYPES = {2, 3, 4, 13, 14, 15}
+FIRST_ITEM_NUMBER = 1  # QGC's sequence number of the first mission item (0 is the home)
 
 
 def _number(value: Any) -> float:
@@ -112,12 +114,13 @@ def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
     items: list[MissionItem] = []
     for index, raw in enumerate(raw_items):
         kind = raw.get("type") if isinstance(raw, dict) else None
+        seq = FIRST_ITEM_NUMBER + len(items)
         if kind == "SimpleItem":
-            items.append(_simple_item(source, raw, len(items)))
+            items.append(_simple_item(source, raw, seq))
         elif kind == "ComplexItem":
-            items.extend(_complex_items(source, raw, index, len(items)))
+            items.extend(_complex_items(source, raw, index, seq))
         else:
-            raise InputError(source, f"unknown item type {kind!r}", item=f"item {len(items)}")
+            raise InputError(source, f"unknown item type {kind!r}", item=f"item {seq}")
     return items
 
 
@@ -265,6 +268,7 @@ class PlanContents:
     autopilot: int | None
     fence_max_alt_m: float | None = None
     survey_corridors: tuple[tuple[int, int, float], ...] = ()  # (first seq, end seq, m)
+    home_complete: bool = True   # plannedHomePosition gave a position and an altitude
 
 
 @dataclass(frozen=True)
@@ -340,14 +344,15 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
     return PlanContents(home, home_alt_known, tuple(items), fence.fence, fence.rally,
                         limits, firmware if isinstance(firmware, int) else None,
                         fence_max_alt_m=fence.max_alt_m,
-                        survey_corridors=_survey_corridors(mission.get("items", [])))
+                        survey_corridors=_survey_corridors(mission.get("items", [])),
+                        home_complete=home_alt_known and (lat, lon) != (0.0, 0.0))
 
 
 def _survey_corridors(raw_items: list) -> tuple[tuple[int, int, float], ...]:
     """(first seq, end seq, half the transect spacing m) of each flattened complex item
     with a spacing; numbered as `_mission_items` numbers them (call after it)."""
     corridors = []
-    seq = 0
+    seq = FIRST_ITEM_NUMBER
     for raw in raw_items:
         if raw.get("type") != "ComplexItem":
             seq += 1
@@ -380,10 +385,18 @@ def _with_survey_corridors(waypoints: tuple[Waypoint, ...],
     return tuple(result)
 
 
-def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
-    """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
+def load_qgc_plan(path: str | Path, text: str | None = None,
+                  home: GeodeticPoint | None = None) -> Mission:
+    """Read a QGroundControl .plan file into a Mission (see the module docstring). `home`
+    replaces a plannedHomePosition at 0, 0 or without an altitude (refused otherwise)."""
     source = Path(path)
     plan = read_qgc_plan(source, text)
+    if home is not None:
+        if plan.home_complete:
+            raise InputError(source, f"the file has a home ({plan.home.lat_deg:g}, "
+                             f"{plan.home.lon_deg:g}, {plan.home.alt_m:g} m): --home is for "
+                             "files without one", item="--home")
+        plan = replace(plan, home=home, home_alt_known=True)
     mission = build_mission(source, plan.home, plan.items, home_alt_known=plan.home_alt_known,
                             limits=plan.limits, name=source.stem, fence=plan.fence,
                             rally=plan.rally, autopilot=plan.autopilot)

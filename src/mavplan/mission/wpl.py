@@ -92,20 +92,29 @@ def read_wpl_items(path: str | Path,
     return None, rows
 
 
-def load_wpl(path: str | Path, text: str | None = None) -> Mission:
-    """Read a QGC WPL 110 file into a Mission (see the module docstring)."""
+def load_wpl(path: str | Path, text: str | None = None,
+             home: GeodeticPoint | None = None) -> Mission:
+    """Read a QGC WPL 110 file into a Mission (see the module docstring). `home` is the
+    home of a file without a home row or with an all-zero one (refused otherwise)."""
     source = Path(path)
     home_row, items = read_wpl_items(source, text)
     home_known = (home_row is not None and math.isfinite(home_row.x)
                   and math.isfinite(home_row.y) and (home_row.x, home_row.y) != (0.0, 0.0))
-    if home_known:
+    if home is not None:
+        if home_known:
+            raise InputError(source, f"the file has a home (row 0: {home_row.x:g}, "
+                             f"{home_row.y:g}, {home_row.z:g} m): --home is for files "
+                             "without one", item="--home")
+        home_known = True
+    elif home_known:
         home = GeodeticPoint(home_row.x, home_row.y, home_row.z)
     else:
         first = next((i for i in items if (i.x, i.y) != (0.0, 0.0)
                       and math.isfinite(i.x) and math.isfinite(i.y)), None)
         if first is None:
             raise InputError(source, "no home position: the home row is all zero and no "
-                             "item has a position", item="item 0")
+                             "item has a position (give one with --home LAT,LON,ALT)",
+                             item="item 0")
         home = GeodeticPoint(first.x, first.y, 0.0)
     return build_mission(source, home, items, home_alt_known=home_known, name=source.stem,
                          autopilot=None)
