@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import signal
 import sys
 from collections.abc import Sequence
@@ -23,6 +24,10 @@ MAX_WIND_M_S = 50.0         # per NED component: a strong gale; the quadrotor ca
 MAX_GUSTS_M_S = 100.0       # Dryden W20, upper end exclusive
 MAX_SEED = 2**32 - 1
 _NUMBER_TEXT = 40           # characters: any float64, not a 400-digit integer
+_UNSIGNED = r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
+# A value starting with "-" that argparse must not take for an option: a negative number or
+# a comma list of numbers (`--home -35.363262,149.165237,584`, `--wind -3,2`).
+NEGATIVE_NUMBERS = re.compile(rf"^-{_UNSIGNED}(,[+-]?{_UNSIGNED})*$")
 
 
 def finite(text: str, low: float, high: float, name: str = "", integer: bool = False) -> float:
@@ -57,9 +62,10 @@ def _argument(low: float, high: float, name: str, integer: bool = False):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options shared by `python -m sitl` and `mavplan sitl`."""
-    parser.add_argument("--mavlink", action="append", metavar="URL",
+    parser.add_argument("--connect", "--mavlink", dest="mavlink", action="append", metavar="URL",
                         help="endpoint udpout://HOST:PORT, udpin://HOST:PORT or tcpin://HOST:PORT "
-                             f"(repeatable; default {' and '.join(DEFAULT_ENDPOINTS)})")
+                             f"(repeatable; default {' and '.join(DEFAULT_ENDPOINTS)}); "
+                             "--mavlink is the older name")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="home position, degrees and metres AMSL (default PX4 SITL's Zurich home)")
     parser.add_argument("--speed", type=_argument(0.0, MAX_SPEED, "--speed"), default=1.0,
@@ -142,28 +148,42 @@ def run(args: argparse.Namespace) -> int:
     def _stop(_signum: int, _frame: object) -> None:
         sitl._stop.set()
 
+    quiet = getattr(args, "quiet", False)   # `mavplan sitl -q`
     previous = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    print(sitl.status_line(), flush=True)
+    if not quiet:
+        print(sitl.status_line(), flush=True)
     try:
         sitl.run()
     finally:
         sitl.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    print("sitl: stopped", flush=True)
+    if not quiet:
+        print("sitl: stopped", flush=True)
     return 0
 
 
 class _OneLineParser(argparse.ArgumentParser):
-    """A usage error is one line, like every other refusal of the simulator."""
+    """A usage error is one line, like every other refusal of the simulator; a negative
+    number or comma list (`--home -35.36,149.17,584`) is a value, not an option."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"sitl: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of `python -m sitl`."""
     parser = _OneLineParser(prog="python -m sitl", description=__doc__)
     add_arguments(parser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:   # usage error: argparse has printed it; --help: exit 0

@@ -7,6 +7,7 @@ Outgoing messages go through one pymavlink MAVLink encoder whose `file` is the t
 
 from __future__ import annotations
 
+import logging
 import math
 import struct
 import time
@@ -26,6 +27,8 @@ from .modes import Mode
 from .navigator import Guidance, Rtl, climb, descend, to_setpoint
 from .offboard import OffboardTarget
 from .px4_params import ParamTable
+
+_log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
@@ -162,6 +165,7 @@ class Autopilot:
         self.mav.send(getattr(self.mav, name + "_encode")(**fields))
 
     def statustext(self, severity: int, text: str) -> None:
+        _log.info("t %.1f s: %s", self.now_s, text)
         self.statustexts.append((self.now_s, severity, text))
         self.send("statustext", severity=severity, text=text[:50].encode("ascii", "replace"))
 
@@ -196,6 +200,8 @@ class Autopilot:
         pos = self.state.position_ned_m
         if self.mode is Mode.MISSION and mode is not Mode.MISSION:
             self.runner.pause()
+        if mode is not self.mode:
+            _log.info("t %.1f s: mode %s", self.now_s, mode.label)
         self.mode = mode
         self._hold, self._hold_yaw, self._hold_speed_m_s = self._stopping_point(), self.yaw_rad, None
         if mode is Mode.TAKEOFF:
@@ -227,6 +233,7 @@ class Autopilot:
             self._hold_yaw = yaw
 
     def arm(self) -> None:
+        _log.info("t %.1f s: armed", self.now_s)
         self.armed = True
         self.airborne_since_arm = False
         self.landed_since_s = None
@@ -238,6 +245,7 @@ class Autopilot:
         telemetry.heartbeat(self)
 
     def disarm(self, reason: str = "") -> None:
+        _log.info("t %.1f s: disarmed", self.now_s)
         self.armed = False
         self.battery.armed = False
         self.sim.disarm()

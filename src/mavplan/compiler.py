@@ -322,6 +322,55 @@ def plan_report(plan: Plan) -> str:
     return "\n".join(lines)
 
 
+def plan_report_json(plan: Plan) -> dict:
+    """The compile report as JSON-ready data (`mavplan compile --json`): the same figures as
+    `plan_report`, unrounded, in SI units; the certificate as the plan file has it
+    (`certificate_json`: every fence's clearance, the worst legs, the repairs) plus the
+    worst horizontal and vertical corridor deviations the text names. A non-finite number
+    is null."""
+    from mavplan.certificate_json import certificate_json
+
+    m = plan.metrics
+    cert = plan.certificate
+
+    def leg(entry) -> dict | None:
+        return None if entry is None else {
+            "leg": entry.leg, "leg_name": entry.leg_name, "horizontal_m": entry.horizontal_m,
+            "allowed_horizontal_m": entry.allowed_horizontal_m, "vertical_m": entry.vertical_m,
+            "allowed_vertical_m": entry.allowed_vertical_m}
+
+    data = {
+        "mission": plan.name, "source": plan.source,
+        "segments": m.segment_count, "waypoints": m.waypoint_count,
+        "holds": int(np.count_nonzero(plan.waypoint_hold_s > 0)),
+        "duration_s": m.duration_s, "distance_m": m.path_length_m,
+        "energy_m2_s3": m.energy_m2_s3, "end_action": plan.end_action.value,
+        "peaks": {name: {"label": _PEAK_LABELS[name], "value": peak, "limit": limit,
+                         "margin": margin}
+                  for name, (peak, limit, margin) in m.margins(plan.limits).items()},
+        "certified": cert is not None,
+        "certificate": certificate_json(cert),
+        "worst_horizontal": leg(cert.worst_horizontal) if cert is not None else None,
+        "worst_vertical": leg(cert.worst_vertical) if cert is not None else None,
+        "not_flown": [{"item": n.item.seq, "command": n.item.command, "reason": n.reason}
+                      for n in plan.not_flown],
+    }
+    return _finite_or_null(data)
+
+
+def _finite_or_null(value):
+    """`value` with every non-finite float replaced by None (strict JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_null(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
 REPAIRS_SHOWN = 12  # repair lines the report prints; the plan file keeps them all
 
 

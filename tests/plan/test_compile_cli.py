@@ -134,10 +134,17 @@ def test_export_csv_matches_plan(missions_dir, tmp_path, capsys):
     assert rows[0] == ["t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "yaw"]
     data = np.array(rows[1:], dtype=float)
     plan = load_plan(plan_path)
-    assert data[0, 0] == 0.0 and data[-1, 0] == plan.duration_s
-    np.testing.assert_array_equal(data[:, 1:4], plan.evaluate(data[:, 0]))
-    np.testing.assert_array_equal(data[:, 7:10], plan.evaluate(data[:, 0], 2))
-    np.testing.assert_array_equal(data[:, 10], plan.yaw_at(data[:, 0])[0])
+    # every value is written with 6 decimals (no 0.10000000000000001, no -0.000000)
+    numbers = [field for row in rows[1:] for field in row]
+    assert all(re.fullmatch(r"-?\d+\.\d{6}", f) for f in numbers)
+    assert "-0.000000" not in numbers
+    t = plan.sample(7.5).time_s                  # the exact sample times
+    assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(plan.duration_s, abs=5e-7)
+    half_unit = 5e-7 + 1e-12
+    np.testing.assert_allclose(data[:, 0], t, rtol=0, atol=half_unit)
+    np.testing.assert_allclose(data[:, 1:4], plan.evaluate(t), rtol=0, atol=half_unit)
+    np.testing.assert_allclose(data[:, 7:10], plan.evaluate(t, 2), rtol=0, atol=half_unit)
+    np.testing.assert_allclose(data[:, 10], plan.yaw_at(t)[0], rtol=0, atol=half_unit)
     assert data.shape[0] == math.floor(plan.duration_s * 7.5) + 2
     code, *_ = run(["export", plan_path, "--csv", tmp_path / "d.csv"], capsys)
     assert code == 0

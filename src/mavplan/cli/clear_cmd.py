@@ -22,5 +22,6 @@ def run(args: argparse.Namespace) -> int:
     session_from_args(args)
     with connect(args) as session:
         clear_types(session, mission_types(args.type))
-        print(f"cleared {args.type} on {describe_vehicle(session)}")
+        if not args.quiet:
+            print(f"cleared {args.type} on {describe_vehicle(session)}")
     return 0

@@ -1,14 +1,19 @@
 """`mavplan compile MISSION -o PLAN [--plot FILE.png] [--fence F.plan] [--corridor M]
-[--corridor-vertical M]`."""
+[--corridor-vertical M] [--home LAT,LON,ALT] [--json]`."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import logging
 from pathlib import Path
 
-from mavplan.cli.numbers import Number
+from mavplan.cli.numbers import Number, NumberList
 
 CORRIDOR_M = Number(0, 10_000, low_open=True, unit="m")
+HOME = NumberList(("LAT", "LON", "ALT"), (Number(-90, 90, unit="deg"),
+                                          Number(-180, 180, unit="deg"),
+                                          Number(-1000, 10_000, unit="m AMSL")))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,12 +46,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "(default: the mission's, 5 m)")
     parser.add_argument("--plot-corridors", action="store_true",
                         help="with --plot, also draw each leg's horizontal corridor")
-    parser.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    parser.add_argument("--home", type=HOME, default=None, metavar="LAT,LON,ALT",
+                        help="home (degrees, metres AMSL) for a mission file that gives none "
+                             "or gives no altitude, e.g. a WPL file without a home row or "
+                             "with an all-zero one; a file's own complete home is never "
+                             f"replaced ({HOME.text})")
+    parser.add_argument("--json", action="store_true",
+                        help="print the report as JSON (the same figures, unrounded, with "
+                             "the certificate) instead of text")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.compiler import compile_mission, plan_report
+    from mavplan.compiler import compile_mission, plan_report, plan_report_json
+    from mavplan.mission.model import GeodeticPoint
     from mavplan.fileio import Output, check_outputs, write_outputs
     from mavplan.mission.fences import with_corridors
     from mavplan.mission.loader import load_mission
@@ -57,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
         outputs.append(Output(args.plot, "--plot"))
     inputs = [args.mission] + ([args.fence] if args.fence is not None else [])
     check_outputs(outputs, inputs)   # before the work, so a typo costs nothing
-    mission = with_corridors(load_mission(args.mission, fence_path=args.fence),
+    home = GeodeticPoint(*args.home) if args.home is not None else None
+    mission = with_corridors(load_mission(args.mission, fence_path=args.fence, home=home),
                              args.corridor, args.corridor_vertical,
                              names=("--corridor", "--corridor-vertical"))
     plan = compile_mission(mission)
@@ -66,7 +80,14 @@ def run(args: argparse.Namespace) -> int:
         from mavplan.report.plan_plot import plan_figure_png
         files.append((outputs[1], plan_figure_png(plan, corridors=args.plot_corridors)))
     write_outputs(files, inputs)     # all or nothing
-    if not args.quiet:
+    wrote = f"wrote {args.output}" + (f" and {args.plot}" if args.plot else "")
+    if args.json:
+        data = plan_report_json(plan)
+        data["plan_file"] = str(args.output)
+        data["plot_file"] = str(args.plot) if args.plot is not None else None
+        print(json.dumps(data, indent=2, allow_nan=False))
+        logging.getLogger("mavplan.cli").info(wrote)
+    elif not args.quiet:
         print(plan_report(plan))
-        print(f"wrote {args.output}" + (f" and {args.plot}" if args.plot else ""))
+        print(wrote)
     return 0

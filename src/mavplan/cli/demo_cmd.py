@@ -36,25 +36,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              f"{WIND_COMPONENT_M_S.text}")
     parser.add_argument("--gusts", type=GUSTS_M_S, default=0.0, metavar="W20",
                         help=f"Dryden turbulence intensity in the simulator, {GUSTS_M_S.text}")
-    parser.add_argument("--quiet", action="store_true", help="no live progress line")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.cli.fly_cmd import ProgressPrinter
+    from mavplan.cli.progress import FlightDisplay
     from mavplan.demo import format_figures, run_demo
 
-    printer = ProgressPrinter(sys.stderr, args.quiet)
+    display = FlightDisplay(sys.stderr, enabled=not args.quiet)
     try:
         result = run_demo(args.out, speed=args.speed, mission_path=args.mission, mode=args.mode,
                           wind_ned_m_s=args.wind, gusts_m_s=args.gusts,
-                          progress=printer.progress, events=printer.event)
+                          progress=display.progress, events=display.event)
     finally:
-        printer.finish()
-    for line in result.summary.lines():
-        print(line)
-    print(f"  plan: {result.plan_path}")
-    print(f"  summary: {result.summary_path} (and .json)")
-    print(f"  plot: {result.plot_path}")
-    print(f"  {format_figures(result.summary)}")
+        display.close()
+    if not (args.quiet and result.summary.completed):
+        for line in result.summary.lines():
+            print(line)
+        print(f"  plan: {result.plan_path}")
+        print(f"  summary: {result.summary_path} (and .json)")
+        print(f"  plot: {result.plot_path}")
+        print(f"  {format_figures(result.summary)}")
     return 0 if result.summary.completed else 1

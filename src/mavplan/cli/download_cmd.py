@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
@@ -21,20 +22,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.cli.upload_cmd import ProgressBar
+    from mavplan.cli.progress import transfer_progress
     from mavplan.errors import InputError
+    from mavplan.fileio import Output, check_outputs
     from mavplan.link.options import connect, session_from_args
     from mavplan.link.transfer import describe_vehicle, download_to_file
-    from mavplan.fileio import Output, check_outputs
+    log = logging.getLogger("mavplan.cli")
     if args.output.suffix.lower() not in (".waypoints", ".txt", ".plan"):
         raise InputError(args.output, "output must end in .waypoints, .txt or .plan")
     check_outputs([Output(args.output, "OUT")], [args.signing_key])   # before connecting
     session_from_args(args)
     with connect(args) as session:
-        print(f"downloading from {describe_vehicle(session)}", file=sys.stderr)
-        summary = download_to_file(session, args.output, progress=ProgressBar(str(args.output)))
+        log.info(f"downloading from {describe_vehicle(session)}")
+        summary = download_to_file(session, args.output,
+                                   progress=transfer_progress(str(args.output), sys.stderr,
+                                                              enabled=not args.quiet))
     for warning in summary.warnings:
-        print(f"mavplan: warning: {warning}", file=sys.stderr)
+        log.warning(warning)
     counts = ", ".join(f"{n} {name}" for name, n in summary.counts.items())
-    print(f"wrote {summary.path} ({counts} item(s))")
+    if not args.quiet:
+        print(f"wrote {summary.path} ({counts} item(s))")
     return 0

@@ -6,18 +6,18 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 from mavplan.cli.numbers import Number
 from mavplan.errors import InputError
 
 MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
 LINK_TIMEOUT_S = Number(0, 600, low_open=True, unit="s")
-CONNECT_TIMEOUT_S = Number(0, 3600, low_open=True, unit="s")
 REPLAN_THRESHOLD_M = Number(0, 1000, low_open=True, unit="m")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from mavplan.link.options import TIMEOUT_S, add_link_arguments
     parser = subparsers.add_parser(
         "fly", help="fly a compiled plan by streaming setpoints (PX4 OFFBOARD / ArduPilot GUIDED)",
         description="Arm, take off to the plan's first altitude, stream the plan's setpoints "
@@ -26,8 +26,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "streaming and commands hold. Every packet is recorded in a tlog.")
     parser.add_argument("plan", help="compiled plan (.json from `mavplan compile`) or a mission "
                                      "file (.yaml, .plan, .waypoints), compiled first")
-    parser.add_argument("--connect", default=None, metavar="URL",
-                        help="vehicle endpoint (default udpin://0.0.0.0:14540)")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="reference: stream the quintic's p/v/a (default); guidance: close "
                              "the loop with the plan's optimal law and re-plan on deviation")
@@ -50,14 +48,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-lead", action="store_true",
                         help="compute setpoints for the vehicle's time now, not ahead by the "
                              "link delay measured with TIMESYNC")
-    parser.add_argument("--connect-timeout", type=CONNECT_TIMEOUT_S, default=10.0, metavar="S",
-                        help=f"seconds to wait for the vehicle, {CONNECT_TIMEOUT_S.text} (10)")
     parser.add_argument("--replan-threshold", type=REPLAN_THRESHOLD_M, default=0.5, metavar="M",
                         help="guidance mode: deviation that triggers a re-plan, "
                              f"{REPLAN_THRESHOLD_M.text} (0.5 m)")
-    parser.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
-                        help="MAVLink 2 signing key file (64 hex characters)")
-    parser.add_argument("--quiet", action="store_true", help="no live progress line")
+    parser.add_argument("--json", action="store_true",
+                        help="print the flight summary as JSON (the same figures) instead "
+                             "of text")
+    add_link_arguments(parser)
+    # the older name of --timeout, still accepted
+    parser.add_argument("--connect-timeout", type=TIMEOUT_S, dest="timeout",
+                        default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     parser.set_defaults(func=run)
 
 
@@ -74,77 +74,46 @@ def load_flyable(path: str | Path) -> Any:
     return load_plan(path)
 
 
-class ProgressPrinter:
-    """The live progress line: rewritten in place on a terminal, one line every few
-    seconds otherwise (logs, pipes)."""
-
-    def __init__(self, stream: TextIO = sys.stderr, quiet: bool = False) -> None:
-        self.stream = stream
-        self.quiet = quiet
-        self.tty = stream.isatty()
-        self._next = 0.0
-        self._open = False
-
-    def progress(self, reading: Any) -> None:
-        if self.quiet:
-            return
-        if self.tty:
-            self.stream.write("\r" + reading.line() + "\x1b[K")
-            self._open = True
-        elif time.monotonic() >= self._next:
-            self._next = time.monotonic() + 2.0
-            self.stream.write(reading.line() + "\n")
-        self.stream.flush()
-
-    def event(self, text: str) -> None:
-        self.finish()
-        self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def finish(self) -> None:
-        if self._open:
-            self.stream.write("\n")
-            self._open = False
-
-
 def default_tlog_path() -> Path:
     return Path(time.strftime("flight-%Y%m%d-%H%M%S.tlog"))
 
 
 def run(args: argparse.Namespace) -> int:
-    from mavplan.link.endpoints import DEFAULT_ENDPOINT
+    from mavplan.cli.progress import FlightDisplay
+    from mavplan.fileio import Output, check_outputs
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.flyable import check_flyable
-    from mavplan.link.session import Session
-    from mavplan.link.signing import load_signing_key
-
-    from mavplan.fileio import Output, check_outputs
+    from mavplan.link.options import session_from_args
 
     tlog = args.tlog or default_tlog_path()
     check_outputs([Output(tlog, "--tlog", new_only=True)], [args.plan, args.signing_key])
     plan = load_flyable(args.plan)
     check_flyable(plan, args.plan)
-    key = load_signing_key(args.signing_key)
-    printer = ProgressPrinter(sys.stderr, args.quiet)
+    session = session_from_args(args)   # a bad URL or key is an input error before connecting
+    display = FlightDisplay(sys.stderr, enabled=not args.quiet)
     options = FlyOptions(mode=args.mode, force=args.force, retime=not args.no_retime,
-                         link_timeout_s=args.link_timeout,
-                         connect_timeout_s=args.connect_timeout,
+                         link_timeout_s=args.link_timeout, connect_timeout_s=args.timeout,
                          replan_threshold_m=args.replan_threshold, tlog_path=tlog,
                          latency_lead=not args.no_lead,
-                         progress=printer.progress, events=printer.event)
-    with Session(args.connect or DEFAULT_ENDPOINT, signing_key=key) as session:
+                         progress=display.progress, events=display.event)
+    with session:
         try:
             summary = fly_plan(session, plan, options)
         finally:
-            printer.finish()
-    return print_flight_summary(summary)
+            display.close()
+    return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
 
 
-def print_flight_summary(summary: Any) -> int:
-    """Print a FlightSummary's lines; exit status 0 completed, 130 Ctrl-C, 1 otherwise
+def print_flight_summary(summary: Any, *, json_output: bool = False,
+                         quiet: bool = False) -> int:
+    """Print a FlightSummary (its lines, or with `json_output` its JSON; with `quiet` only
+    when the flight did not complete); exit status 0 completed, 130 Ctrl-C, 1 otherwise
     (the headline, one line on stderr)."""
-    for line in summary.lines():
-        print(line)
+    if json_output:
+        print(summary.to_json())
+    elif not (quiet and summary.completed):
+        for line in summary.lines():
+            print(line)
     if summary.completed:
         return 0
     print(f"mavplan: {summary.headline}", file=sys.stderr)

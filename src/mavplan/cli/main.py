@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from mavplan import __version__
+from mavplan.cli.numbers import NEGATIVE_NUMBERS
+from mavplan.cli.output import add_output_arguments, command_logging, log_failure
 from mavplan.errors import MavplanError
 
 # Subcommand modules in the order `mavplan --help` lists them.
@@ -29,7 +31,12 @@ COMMAND_MODULES: tuple[str, ...] = (
 class OneLineParser(argparse.ArgumentParser):
     """argparse with a usage error as one line, exit 2, in the style of every other error:
     `mavplan: error: --rate: must be a number in (0, 10000] Hz, not 'nan' (see mavplan
-    export --help)`; `--help` still shows the usage."""
+    export --help)`; `--help` still shows the usage. A value that starts with "-" and is a
+    number or a comma list of numbers is a value, not an option (`--home -35.36,149.17,584`)."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBERS
 
     def error(self, message: str) -> NoReturn:
         text = " ".join(message.removeprefix("argument ").split())
@@ -51,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
                                        parser_class=OneLineParser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
+    for command in subparsers.choices.values():   # the same output options everywhere
+        add_output_arguments(command)
     return parser
 
 
@@ -70,25 +79,33 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise                 # --help, --version: the usual exit 0
         return exit_.code if isinstance(exit_.code, int) else 2
     try:
-        return int(args.func(args) or 0)
+        with command_logging(args) as log:
+            status, line = _run(args)
+            if line:
+                log_failure(log, line)
+    except MavplanError as error:   # the log file itself cannot be opened
+        status, line = error.exit_status, f"mavplan: error: {_one_line(str(error))}"
+    if line:
+        print(line, file=sys.stderr)
+    return status
+
+
+def _run(args: argparse.Namespace) -> tuple[int, str]:
+    """(exit status, the failure's one line or "")."""
+    try:
+        return int(args.func(args) or 0), ""
     except MavplanError as error:
-        print(f"mavplan: error: {_one_line(str(error))}", file=sys.stderr)
-        return error.exit_status
+        return error.exit_status, f"mavplan: error: {_one_line(str(error))}"
     except KeyboardInterrupt:
-        print("mavplan: interrupted", file=sys.stderr)
-        return 130
+        return 130, "mavplan: interrupted"
     except OSError as error:   # a socket, a disk: the machine's state, not the user's input
         where = f"{error.filename}: " if error.filename else ""
-        print(f"mavplan: error: {where}{_one_line(error.strerror or str(error))}",
-              file=sys.stderr)
-        return 1
+        return 1, f"mavplan: error: {where}{_one_line(error.strerror or str(error))}"
     except MemoryError:
-        print("mavplan: error: out of memory", file=sys.stderr)
-        return 1
+        return 1, "mavplan: error: out of memory"
     except Exception as error:  # noqa: BLE001 (the boundary: a bug is still one line)
-        print(f"mavplan: error: internal error ({type(error).__name__}: "
-              f"{_one_line(str(error))[:300]})", file=sys.stderr)
-        return 1
+        return 1, (f"mavplan: error: internal error ({type(error).__name__}: "
+                   f"{_one_line(str(error))[:300]})")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,12 @@ from collections.abc import Sequence
 MAX_TEXT = 40   # characters: room for any float64 written out, not for a digit bomb
 
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+_UNSIGNED = r"(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
+
+# What argparse must read as a value, not as an option, although it starts with "-": a
+# negative number or a comma list of numbers whose first is negative (`--home -35.36,149.16,584`,
+# `--wind -3,2`). argparse's own pattern takes only a single plain number (Python < 3.13).
+NEGATIVE_NUMBERS = re.compile(rf"^-{_UNSIGNED}(,[+-]?{_UNSIGNED})*$")
 
 
 def _format(value: float) -> str:

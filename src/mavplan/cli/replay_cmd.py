@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 import time
 from pathlib import Path
@@ -28,9 +29,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "endpoint with the original spacing divided by --speed, so QGroundControl, "
                     "MAVProxy or MAVSDK can watch an old flight as if it were live.")
     parser.add_argument("tlog", help="tlog file (QGC / Mission Planner / MAVProxy)")
-    parser.add_argument("--to", required=True, metavar="URL",
-                        help="endpoint: udpout://HOST:PORT (e.g. QGC on 14550), tcpout://HOST:PORT,"
-                             " or udpin://HOST:PORT (waits for a peer to send first)")
+    parser.add_argument("--connect", "--to", dest="to", required=True, metavar="URL",
+                        help="endpoint: udpout://HOST:PORT (e.g. a ground station listening "
+                             "on 14551), tcpout://HOST:PORT, or udpin://HOST:PORT (waits for a "
+                             "peer to send first); any form `upload --connect` takes. Warns "
+                             "when a live vehicle with the log's system id already talks "
+                             "there (a simulator also sends to 14550). --to is the older name")
     parser.add_argument("--speed", type=SPEED, default=1.0, metavar="K",
                         help=f"time compression: 2 plays twice as fast, {SPEED.text} (default 1)")
     parser.add_argument("--max-gap", type=GAP_S, default=DEFAULT_GAP_S, metavar="S",
@@ -44,7 +48,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help=f"only packets from system N, {SYSID.text} (with --setpoints: the "
                              "vehicle whose recorded setpoints to re-fly)")
     parser.add_argument("--dialect", default="ardupilotmega", help="pymavlink dialect for CRCs")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     refly = parser.add_argument_group(
         "re-fly (--setpoints)",
         "Send only the recorded SET_POSITION_TARGET_LOCAL_NED stream to a vehicle at --to, "
@@ -62,6 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
     """Fly the recorded setpoint stream with `fly`'s sequence and safety stops."""
     from mavplan.cli.fly_cmd import print_flight_summary
+    from mavplan.cli.progress import FlightDisplay
     from mavplan.link.fly import FlyOptions, fly_plan
     from mavplan.link.session import Session
     from mavplan.tlog.refly import recorded_plan
@@ -73,26 +77,24 @@ def _refly(args: argparse.Namespace, tlog: Tlog) -> int:
     record = args.record or Path(time.strftime("refly-%Y%m%d-%H%M%S.tlog"))
     check_outputs([Output(record, "--record", new_only=True)], [args.tlog])
     parse_endpoint(args.to)
-    shown = [0.0]
-
-    def progress(reading: object) -> None:
-        if not args.quiet and time.monotonic() >= shown[0]:
-            shown[0] = time.monotonic() + 1.0
-            print(reading.line(), file=sys.stderr)  # type: ignore[attr-defined]
-
-    options = FlyOptions(force=args.force, tlog_path=record, progress=progress,
-                         events=lambda text: print(text, file=sys.stderr))
-    print(f"re-flying {plan.duration_s:.1f} s of recorded setpoints from {args.tlog}",
-          file=sys.stderr)
+    display = FlightDisplay(sys.stderr, enabled=not args.quiet)
+    options = FlyOptions(force=args.force, tlog_path=record, progress=display.progress,
+                         events=display.event)
+    logging.getLogger("mavplan.cli").info(
+        f"re-flying {plan.duration_s:.1f} s of recorded setpoints from {args.tlog}")
     with Session(args.to) as session:
-        summary = fly_plan(session, plan, options)
-    return print_flight_summary(summary)
+        try:
+            summary = fly_plan(session, plan, options)
+        finally:
+            display.close()
+    return print_flight_summary(summary, quiet=args.quiet)
 
 
 def run(args: argparse.Namespace) -> int:
     from mavplan.fileio import Output, check_outputs
     from mavplan.tlog.reader import Tlog
-    from mavplan.tlog.replay import progress_bar, replay_to
+    from mavplan.cli.progress import replay_progress
+    from mavplan.tlog.replay import replay_to
 
     if args.setpoints and args.record is not None:
         check_outputs([Output(args.record, "--record", new_only=True)], [args.tlog])
@@ -100,13 +102,17 @@ def run(args: argparse.Namespace) -> int:
     if args.setpoints:
         return _refly(args, tlog)
     url = parse_endpoint(args.to).url
-    progress = None if args.quiet else progress_bar(sys.stderr)
-    result = replay_to(tlog, args.to, speed=args.speed, types=args.types, sysid=args.sysid,
-                       progress=progress, max_gap_s=args.max_gap)
+    progress, display = replay_progress(sys.stderr, enabled=not args.quiet)
+    try:
+        result = replay_to(tlog, args.to, speed=args.speed, types=args.types, sysid=args.sysid,
+                           progress=progress, max_gap_s=args.max_gap)
+    finally:
+        display.close()
     gaps = (f"; {result.compressed_gaps} gap(s) over {args.max_gap:g} s compressed"
             if result.compressed_gaps else "")
     order = (f"; {result.out_of_order} packet(s) out of time order sent at once"
              if result.out_of_order else "")
-    print(f"replayed {result.sent} packets ({result.log_span_s:.1f} s of log) in "
-          f"{result.wall_s:.1f} s to {url}{gaps}{order}", file=sys.stderr)
+    logging.getLogger("mavplan.cli").info(
+        f"replayed {result.sent} packets ({result.log_span_s:.1f} s of log) in "
+        f"{result.wall_s:.1f} s to {url}{gaps}{order}")
     return 0

@@ -34,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
+    if args.quiet:
+        return 0
     f, v = report["flight"], report["vehicle"]
     print(f"{v['type']} / {v['autopilot']} sysid {v['sysid']}: {report['duration_s']:.0f} s log, "
           f"{f['distance_m']:.0f} m flown, max {f['max_ground_speed_m_s']:.1f} m/s, "

@@ -3,36 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
-from typing import TextIO
 
 from mavplan.cli.numbers import Number
 from mavplan.limits import MAX_POINTS, MAX_TOLERANCE_M, MIN_TOLERANCE_M
 
 TOLERANCE_M = Number(MIN_TOLERANCE_M, MAX_TOLERANCE_M, unit="m")
-
-
-class ProgressBar:
-    """A one-line transfer progress bar on stderr (plain lines when not a terminal)."""
-
-    def __init__(self, label: str, stream: TextIO | None = None, width: int = 30) -> None:
-        self.label = label
-        self.stream = stream if stream is not None else sys.stderr
-        self.width = width
-        self.tty = self.stream.isatty()
-        self._last = -1
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        if not self.tty:
-            if done == total and done != self._last:
-                print(f"{self.label}: {stage} {done}/{total}", file=self.stream)
-                self._last = done
-            return
-        filled = self.width if total == 0 else int(self.width * done / total)
-        bar = "#" * filled + "-" * (self.width - filled)
-        end = "\n" if done >= total else ""
-        self.stream.write(f"\r{self.label} {stage} [{bar}] {done}/{total}{end}")
-        self.stream.flush()
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -61,25 +38,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavplan.cli.progress import transfer_progress
     from mavplan.link.mission_wire import MISSION_TYPE_NAMES
     from mavplan.link.options import connect, session_from_args
-    from mavplan.link.transfer import (describe_vehicle, items_for_upload, load_source,
+    from mavplan.link.transfer import (describe_vehicle, items_for_upload, load_upload_source,
                                        mission_types, upload_source)
-    source = load_source(args.source)
+    log = logging.getLogger("mavplan.cli")
+    source = load_upload_source(args.source, densify=args.densify)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None
     planned = {t: items_for_upload(source, t, tolerance) for t in types}  # input errors first
     session_from_args(args)  # a bad URL or key is an input error before connecting
     if not any(planned.values()):
-        print(f"{args.source}: nothing to upload", file=sys.stderr)
+        log.warning(f"{args.source}: nothing to upload")
         return 0
     with connect(args) as session:
-        print(f"uploading to {describe_vehicle(session)}", file=sys.stderr)
+        log.info(f"uploading to {describe_vehicle(session)}")
         results = upload_source(session, source, types=types, densify_tolerance_m=tolerance,
                                 verify=not args.no_verify,
-                                progress=ProgressBar(f"{args.source}"))
+                                progress=transfer_progress(str(args.source), sys.stderr,
+                                                           enabled=not args.quiet))
     parts = [f"{len(planned[r.mission_type])} {MISSION_TYPE_NAMES[r.mission_type]}"
              for r in results]
     check = "verified" if not args.no_verify else "not verified"
-    print(f"uploaded {', '.join(parts)} item(s) ({check})")
+    if not args.quiet:
+        print(f"uploaded {', '.join(parts)} item(s) ({check})")
     return 0

@@ -3,7 +3,21 @@
     udpin://HOST:PORT      listen for the vehicle (PX4 SITL sends to 14540)
     udpout://HOST:PORT     send to a vehicle that listens
     tcpout://HOST:PORT     connect to a TCP server (e.g. ArduPilot SITL on 5760)
+    tcpin://HOST:PORT      listen for a TCP connection (a vehicle or a relay that connects)
     serial:///dev/ttyX:BAUD
+
+The forms MAVProxy, pymavlink and older MAVSDK take are read as the same endpoints
+(`parse_endpoint`; `Endpoint.url` is always the MAVSDK form):
+
+    udp:HOST:PORT, udpin:HOST:PORT      udpin://HOST:PORT   (pymavlink's udp: listens)
+    udpout:HOST:PORT                    udpout://HOST:PORT
+    tcp:HOST:PORT, tcp://HOST:PORT      tcpout://HOST:PORT
+    tcpin:HOST:PORT                     tcpin://HOST:PORT
+    udp://:PORT, udp://HOST:PORT        udpin://0.0.0.0:PORT, udpin://HOST:PORT (MAVSDK < 2)
+    /dev/ttyACM0,57600  /dev/ttyACM0:57600  /dev/ttyACM0  COM3,57600   serial:// (57600 baud
+                                        when none is given)
+
+A listening endpoint without a host (`udpin://:14540`) listens on every interface.
 
 The default, `udpin://0.0.0.0:14540`, matches MAVSDK's examples, so a vehicle that sends
 to the standard offboard port is found with no arguments.
@@ -23,10 +37,18 @@ if TYPE_CHECKING:  # pymavlink is imported on first use: `mavplan --help` stays 
     from pymavlink import mavutil
 
 DEFAULT_ENDPOINT = "udpin://0.0.0.0:14540"
-SCHEMES = ("udpin", "udpout", "tcpout", "serial")
+SCHEMES = ("udpin", "udpout", "tcpout", "tcpin", "serial")
+DEFAULT_BAUD = 57600
+LISTENING = ("udpin", "tcpin")
+# Other spellings of a scheme -> the MAVSDK scheme they mean.
+_ALIASES = {"udp": "udpin", "tcp": "tcpout"}
+_MAX_URL = 300   # characters: a device path or host name, not a text to scan
 
-_HOST_PORT = re.compile(r"^(?P<host>[A-Za-z0-9_.\-]+):(?P<port>\d{1,5})$")
+_HOST_PORT = re.compile(r"^(?P<host>[A-Za-z0-9_.\-]*):(?P<port>\d{1,5})$")
 _SERIAL = re.compile(r"^(?P<device>/[^:]+)(?::(?P<baud>\d+))?$")
+_DEVICE = re.compile(r"^(?P<device>/[^:,]+|COM\d+)(?:[,:](?P<baud>\d{1,7}))?$", re.IGNORECASE)
+FORMS = ("udpin://HOST:PORT", "udpout://HOST:PORT", "tcpout://HOST:PORT", "tcpin://HOST:PORT",
+         "serial:///dev/ttyACM0:57600")
 
 
 @dataclass(frozen=True)
@@ -51,25 +73,56 @@ class Endpoint:
         """The device string mavutil.mavlink_connection understands."""
         if self.scheme == "serial":
             return self.host
-        prefix = {"udpin": "udpin", "udpout": "udpout", "tcpout": "tcp"}[self.scheme]
+        prefix = {"udpin": "udpin", "udpout": "udpout", "tcpout": "tcp",
+                  "tcpin": "tcpin"}[self.scheme]
         return f"{prefix}:{self.host}:{self.port}"
 
 
 def parse_endpoint(url: str) -> Endpoint:
-    """Parse a MAVSDK-style URL; a bad one is an InputError naming it."""
-    scheme, sep, rest = url.partition("://")
-    if not sep or scheme not in SCHEMES:
-        raise InputError(url, f"unsupported connection URL (use one of "
-                              f"{', '.join(s + '://' for s in SCHEMES)})")
+    """Parse a connection string: MAVSDK's URL style, or the MAVProxy / pymavlink / older
+    MAVSDK forms in the module docstring. A bad one is an InputError naming it and showing
+    the forms to use."""
+    text = str(url).strip()
+    if len(text) > _MAX_URL:
+        raise InputError(text[:40] + "…", f"a connection string of {len(text)} characters")
+    device = _DEVICE.match(text)
+    if device:
+        return _serial(text, device["device"], device["baud"])
+    scheme, sep, rest = text.partition("://")
+    if not sep:   # pymavlink's scheme:host:port
+        scheme, sep, rest = text.partition(":")
+        if not sep or scheme not in ("udp", "udpin", "udpout", "tcp", "tcpin"):
+            raise _unsupported(text)
+    scheme = _ALIASES.get(scheme, scheme)
+    if scheme not in SCHEMES:
+        raise _unsupported(text)
     if scheme == "serial":
         match = _SERIAL.match(rest)
         if not match:
-            raise InputError(url, "serial URL must look like serial:///dev/ttyACM0:57600")
-        return Endpoint("serial", match["device"], None, int(match["baud"] or 57600))
+            raise InputError(text, "serial URL must look like serial:///dev/ttyACM0:57600")
+        return _serial(text, match["device"], match["baud"])
     match = _HOST_PORT.match(rest)
     if not match or not 0 < int(match["port"]) < 65536:
-        raise InputError(url, f"{scheme} URL must look like {scheme}://HOST:PORT")
-    return Endpoint(scheme, match["host"], int(match["port"]))
+        raise InputError(text, f"must look like {scheme}://HOST:PORT (port 1-65535)")
+    host = match["host"]
+    if not host:
+        if scheme not in LISTENING:
+            raise InputError(text, f"{scheme} needs the host to reach: {scheme}://HOST:PORT")
+        host = "0.0.0.0"
+    return Endpoint(scheme, host, int(match["port"]))
+
+
+def _serial(text: str, device: str, baud: str | None) -> Endpoint:
+    rate = int(baud) if baud else DEFAULT_BAUD
+    if not 0 < rate <= 20_000_000:
+        raise InputError(text, f"baud rate {rate} is not in 1..20000000")
+    return Endpoint("serial", device, None, rate)
+
+
+def _unsupported(text: str) -> InputError:
+    return InputError(text, "unsupported connection string (use " + ", ".join(FORMS)
+                      + "; MAVProxy's udp:HOST:PORT, tcp:HOST:PORT and /dev/ttyACM0,57600 "
+                        "also work)")
 
 
 def open_connection(endpoint: Endpoint, source_system: int, source_component: int
@@ -79,7 +132,7 @@ def open_connection(endpoint: Endpoint, source_system: int, source_component: in
 
     try:
         if endpoint.scheme == "serial":
-            return mavutil.mavlink_connection(endpoint.host, baud=endpoint.baud or 57600,
+            return mavutil.mavlink_connection(endpoint.host, baud=endpoint.baud or DEFAULT_BAUD,
                                               source_system=source_system,
                                               source_component=source_component)
         conn = mavutil.mavlink_connection(endpoint.mavutil_device(), source_system=source_system,

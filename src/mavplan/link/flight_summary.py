@@ -126,8 +126,9 @@ class FlightProgress:
     tracking_error_m: float
 
     def line(self) -> str:
+        shown_s = min(max(self.plan_time_s, 0.0), self.duration_s)
         return (f"{self.phase:8s} segment {self.segment}/{self.segments}  "
-                f"t {self.plan_time_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
+                f"t {shown_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
                 f"{self.distance_to_next_m:6.2f} m  tracking error {self.tracking_error_m:5.2f} m")
 
 

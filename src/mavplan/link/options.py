@@ -1,7 +1,8 @@
 """Command-line options shared by every subcommand that talks to a vehicle, and the
 function that turns them into a connected Session.
 
-    --connect URL         udpin:// | udpout:// | tcpout:// | serial:// (default udpin://0.0.0.0:14540)
+    --connect URL         udpin:// | udpout:// | tcpout:// | tcpin:// | serial:// (default
+                          udpin://0.0.0.0:14540); MAVProxy's forms too (udp:HOST:PORT, ...)
     --sysid N --compid N  our own ids (255 / 190)
     --target-system N     only accept this vehicle system id
     --timeout S           seconds to wait for the vehicle's heartbeat
@@ -11,6 +12,7 @@ function that turns them into a connected Session.
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -34,8 +36,11 @@ def add_link_arguments(parser: argparse.ArgumentParser, *, timeout_s: float = 10
     group = parser.add_argument_group("link")
     group.add_argument("--connect", default=DEFAULT_ENDPOINT, metavar="URL",
                        help=f"vehicle endpoint: udpin://HOST:PORT, udpout://HOST:PORT, "
-                            f"tcpout://HOST:PORT or serial:///dev/ttyX:BAUD "
-                            f"(default {DEFAULT_ENDPOINT})")
+                            f"tcpout://HOST:PORT, tcpin://HOST:PORT or "
+                            f"serial:///dev/ttyX:BAUD (default {DEFAULT_ENDPOINT}); the "
+                            "MAVProxy / pymavlink forms udp:HOST:PORT (listen), "
+                            "udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, "
+                            "/dev/ttyACM0,57600 and udp://:PORT are read as the same")
     group.add_argument("--sysid", type=MAVLINK_ID, default=255, metavar="N",
                        help=f"our MAVLink system id, {MAVLINK_ID.text} (255)")
     group.add_argument("--compid", type=MAVLINK_ID, default=190, metavar="N",
@@ -57,6 +62,8 @@ def session_from_args(args: argparse.Namespace, raw_hook: RawHook | None = None)
     from mavplan.link.session import Session
 
     endpoint = parse_endpoint(args.connect)
+    if endpoint.url != args.connect:
+        logging.getLogger(__name__).debug(f"{args.connect} is {endpoint.url}")
     key = load_signing_key(getattr(args, "signing_key", None))
     if not TIMEOUT_S.contains(args.timeout):
         raise InputError(None, f"must be in {TIMEOUT_S.text}", item="--timeout")

@@ -34,12 +34,30 @@ def load_source(path: str | Path) -> Any:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such file")
-    head = path.read_bytes()[:4096].decode("utf-8", "replace")
-    if head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", ""):
+    if _is_plan_file(path):
         from mavplan.plan import load_plan
         return load_plan(path)
     from mavplan.mission import load_mission
     return load_mission(path)
+
+
+def load_upload_source(path: str | Path, densify: bool = False) -> Any:
+    """What `upload` sends: a Plan from a plan file; otherwise the mission file's items as
+    they are (`mavplan.mission.loader.read_mission_items`: a mission it cannot fly, e.g.
+    with NAV_LOITER_TURNS, is uploaded like MAVProxy's `wp load` does). With `densify` the
+    trajectory is needed, so a mission file is read (and then compiled) for flight."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    if densify or _is_plan_file(path):
+        return load_source(path)
+    from mavplan.mission.loader import read_mission_items
+    return read_mission_items(path)
+
+
+def _is_plan_file(path: Path) -> bool:
+    head = path.read_bytes()[:4096].decode("utf-8", "replace")
+    return head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", "")
 
 
 def items_for_upload(source: Any, mission_type: int,

@@ -17,12 +17,12 @@ times the number of packets.
 
 from __future__ import annotations
 
+import logging
 import math
-import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from mavplan.limits import MAX_GAP_S
 from mavplan.tlog.reader import Tlog
 
 PEER_WAIT_S = 30.0  # how long a udpin endpoint waits for a peer to send first
+LIVE_CHECK_S = 1.2  # wall: how long a udpout port is listened to for a live vehicle first
+_INVALID_AUTOPILOT = 8  # MAV_AUTOPILOT_INVALID: a ground station's HEARTBEAT
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -117,57 +120,70 @@ def replay(tlog: Tlog, send: Callable[[bytes], object], *, speed: float = 1.0,
 
 def replay_to(tlog: Tlog, url: str, *, speed: float = 1.0, types: Iterable[str] | None = None,
               sysid: int | None = None, progress: Callable[[int, int, float], None] | None = None,
-              peer_wait_s: float = PEER_WAIT_S, max_gap_s: float = MAX_GAP_S) -> ReplayResult:
+              peer_wait_s: float = PEER_WAIT_S, max_gap_s: float = MAX_GAP_S,
+              live_check_s: float = LIVE_CHECK_S) -> ReplayResult:
     """`replay` to a MAVSDK-style endpoint URL (opened as 255/190 and always closed).
 
     An unknown type or a bad URL is an InputError before anything is sent; a udpin endpoint
-    first waits up to `peer_wait_s` for a peer to send (LinkError otherwise)."""
+    first waits up to `peer_wait_s` for a peer to send (LinkError otherwise). A warning is
+    logged when a live vehicle with a system id of the log's vehicles is talking there:
+    for udpout, one heard sending to the port within `live_check_s` (while no ground
+    station holds the port; 0 skips the check); for udpin, a peer that is such a vehicle."""
     from mavplan.link.endpoints import open_connection, parse_endpoint
+    from mavplan.link.live_vehicle import vehicles_sending_to
 
     for name in types or ():
         tlog.dialect.msgid(name)
     endpoint = parse_endpoint(url)
+    recorded = log_vehicle_sysids(tlog, sysid)
+    if endpoint.scheme == "udpout" and recorded:
+        live = vehicles_sending_to(endpoint, live_check_s, recorded)
+        if live and live & recorded:
+            _log.warning(_collision(endpoint.url, sorted(live & recorded), "sending to this port"))
     conn = open_connection(endpoint, 255, 190)
     try:
         if endpoint.scheme == "udpin":
-            _wait_for_peer(conn, endpoint.url, peer_wait_s)
+            first = _wait_for_peer(conn, endpoint.url, peer_wait_s)
+            if _is_vehicle(first) and first.get_srcSystem() in recorded:
+                _log.warning(_collision(endpoint.url, [first.get_srcSystem()],
+                                        "the peer that answered"))
         return replay(tlog, conn.write, speed=speed, types=types, sysid=sysid, progress=progress,
                       max_gap_s=max_gap_s)
     finally:
         conn.close()
 
 
-def _wait_for_peer(conn: Any, url: str, timeout_s: float) -> None:
+def log_vehicle_sysids(tlog: Tlog, sysid: int | None = None) -> set[int]:
+    """System ids of the vehicles in the log (HEARTBEATs with an autopilot), only `sysid`'s
+    if given."""
+    beats = tlog.select("HEARTBEAT", ["autopilot"], sysid=sysid)
+    return {int(s) for s in beats.sysid[beats["autopilot"] != _INVALID_AUTOPILOT]}
+
+
+def _is_vehicle(message: Any) -> bool:
+    """Not a ground station: anything but a HEARTBEAT without an autopilot."""
+    return not (message.get_type() == "HEARTBEAT" and message.autopilot == _INVALID_AUTOPILOT)
+
+
+def _collision(url: str, sysids: list[int], who: str) -> str:
+    ids = ", ".join(str(s) for s in sysids)
+    return (f"{url}: a live vehicle with system id {ids}, as in the log, is {who}; a ground "
+            f"station there sees the replay and the live vehicle as one: replay to a free "
+            f"port (e.g. udpout://127.0.0.1:14551) or stop the live vehicle")
+
+
+def _wait_for_peer(conn: Any, url: str, timeout_s: float) -> Any:
     """A udpin endpoint can only answer once a peer has sent to it. The first sender of a
     packet that parses as MAVLink becomes the peer (mavplan's udpin links learn no address
-    from a stray datagram, see `mavplan.link.endpoints`)."""
+    from a stray datagram, see `mavplan.link.endpoints`). Returns that packet."""
     from mavplan.link.endpoints import learn_last_sender
 
     deadline = time.monotonic() + timeout_s
-    while not conn.clients:
+    while True:
         if time.monotonic() > deadline:
             raise LinkError(f"{url}: no peer sent a packet within {timeout_s:.0f} s")
         message = conn.recv_msg()
         if message is not None and message.get_type() != "BAD_DATA":
             learn_last_sender(conn)
-        else:
-            time.sleep(0.01)
-
-
-def progress_bar(stream: TextIO = sys.stderr, width: int = 30,
-                 log_interval_s: float = 5.0) -> Callable[[int, int, float], None]:
-    """A text progress bar `[#####.....] 1234/5678 packets   12.3 s`: redrawn in place on a
-    terminal, one line every `log_interval_s` otherwise (logs, pipes)."""
-    tty = stream.isatty()
-    next_line = [0.0]
-
-    def show(done: int, total: int, log_s: float) -> None:
-        finished = done >= total
-        if not tty and not finished and time.monotonic() < next_line[0]:
-            return
-        next_line[0] = time.monotonic() + log_interval_s
-        filled = width * done // total if total else width
-        bar = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} packets {log_s:7.1f} s"
-        stream.write(("\r" + bar + ("\n" if finished else "")) if tty else bar + "\n")
-        stream.flush()
-    return show
+            return message
+        time.sleep(0.01)
