@@ -28,12 +28,23 @@ DEMO_MISSION = "paper_three_sections.yaml"
 _PORT = re.compile(r"udpin://[0-9.]+:(\d+)")
 
 
+def example_mission_path(name: str = DEMO_MISSION) -> Path:
+    """An example mission shipped with mavplan (package data `mavplan/missions/`, the
+    checkout's missions/ folder), found with importlib.resources wherever mavplan is
+    installed and whatever the current directory. InputError if it is not there."""
+    from importlib.resources import files
+
+    resource = files("mavplan").joinpath("missions", name)
+    path = resource if isinstance(resource, Path) else Path(str(resource))
+    if not path.is_file():
+        raise InputError(path, "the example mission is not installed with mavplan (reinstall "
+                         "it, or give a mission with --mission)")
+    return path
+
+
 def default_mission_path() -> Path:
-    """missions/paper_three_sections.yaml in the current directory, else in the checkout."""
-    here = Path("missions") / DEMO_MISSION
-    if here.is_file():
-        return here
-    return Path(__file__).resolve().parents[2] / "missions" / DEMO_MISSION
+    """The paper's three-section mission, as shipped with mavplan."""
+    return example_mission_path(DEMO_MISSION)
 
 
 @dataclass

@@ -131,7 +131,8 @@ def test_writer_round_trip_of_real_plans(testdata: Path, tmp_path: Path) -> None
                  "mavsdk_qgroundcontrol_sample_with_survey.plan"):
         source = load_mission(testdata / QGC / name)
         out = write_qgc_plan(tmp_path / name, source.home, source.items, source.fence,
-                             source.rally, autopilot=12)
+                             source.rally, autopilot=12,
+                             hover_speed_m_s=source.limits.horizontal_speed_m_s)
         again = load_mission(out)
         assert [_key(i) for i in again.items] == [_key(i) for i in source.items]
         assert again.fence == source.fence and again.rally == source.rally

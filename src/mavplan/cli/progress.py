@@ -44,6 +44,15 @@ def _isatty(stream: TextIO) -> bool:
         return False
 
 
+def _terminal_width(stream: TextIO) -> int:
+    """Columns of the terminal behind `stream` (0 when it does not say: a bare pty)."""
+    import os
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
+
+
 class Progress:
     """One progress display: `update(done, ...)` with the absolute amount done of `total`
     (in `unit`, shown with `decimals`); `label` names the phase, a changed label starts the
@@ -148,6 +157,7 @@ class Progress:
 
     def _plain_line(self) -> None:
         write_line(self.text(), self.stream)
+        self._updated = False
         self._next_line = self.clock() + self.line_interval_s
         self._shown_final = self._finished()
 
@@ -158,8 +168,10 @@ class Progress:
             figures = (f"{{n:.{self.decimals}f}}/{{total:.{self.decimals}f}}"
                        if self.total is not None else f"{{n:.{self.decimals}f}}")
             unit = f" {self.unit}" if self.unit else ""
+            width = _terminal_width(self.stream)
             self._bar = tqdm(total=self.total, desc=self.label, unit=self.unit,
-                             file=self.stream, dynamic_ncols=True, leave=True,
+                             file=self.stream, dynamic_ncols=width > 0,
+                             ncols=None if width > 0 else 80, leave=True,
                              mininterval=0.1, bar_format=(
                                  "{desc}: {percentage:3.0f}%|{bar}| " + figures + unit +
                                  " [{elapsed}<{remaining}]{postfix}"))

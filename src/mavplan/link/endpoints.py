@@ -45,7 +45,7 @@ _ALIASES = {"udp": "udpin", "tcp": "tcpout"}
 _MAX_URL = 300   # characters: a device path or host name, not a text to scan
 
 _HOST_PORT = re.compile(r"^(?P<host>[A-Za-z0-9_.\-]*):(?P<port>\d{1,5})$")
-_SERIAL = re.compile(r"^(?P<device>/[^:]+)(?::(?P<baud>\d+))?$")
+_SERIAL = re.compile(r"^(?P<device>/[^:]+|COM\d+)(?::(?P<baud>\d+))?$", re.IGNORECASE)
 _DEVICE = re.compile(r"^(?P<device>/[^:,]+|COM\d+)(?:[,:](?P<baud>\d{1,7}))?$", re.IGNORECASE)
 FORMS = ("udpin://HOST:PORT", "udpout://HOST:PORT", "tcpout://HOST:PORT", "tcpin://HOST:PORT",
          "serial:///dev/ttyACM0:57600")

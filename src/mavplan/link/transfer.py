@@ -151,8 +151,10 @@ def download_to_file(session: Session, path: str | Path, *,
         home = GeodeticPoint(first.x, first.y, 0.0) if first else GeodeticPoint(0.0, 0.0, 0.0)
         warnings.append("vehicle reported no home position; home written from the first item")
     from mavplan.mission import write_qgc_plan, write_wpl
-    if suffix == ".plan":
-        write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2])
+    if suffix == ".plan":   # what the vehicle's HEARTBEAT says it is, not a PX4 default
+        vehicle = session.vehicle
+        write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2],
+                       autopilot=vehicle.autopilot, vehicle_type=vehicle.vehicle_type)
     else:
         write_wpl(path, home, mission.items)
     return DownloadSummary(path, home, counts, tuple(warnings))

@@ -50,8 +50,11 @@ Reading:
   flies a single transect) the legs keep the mission's corridor.
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
-SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
-Atomic.
+SimpleItems, NaN written as null; fence items grouped back into polygons and circles;
+``firmwareType`` and ``vehicleType`` as given (`download`: what the vehicle's HEARTBEAT
+says), ``hoverSpeed`` the mission's horizontal speed limit (by default the one a file
+without hoverSpeed is planned with, so the .plan and the WPL file of the same items compile
+to the same plan). Atomic.
 """
 
 from __future__ import annotations
@@ -130,7 +133,8 @@ def _complex_items(source: Path, raw: dict, index: int, seq: int) -> list[Missio
     if not isinstance(kind, str) or kind not in FLATTENED_COMPLEX_TYPES:
         raise InputError(source, f"ComplexItem {kind!r} (mission.items[{index}]) cannot be "
                          "flown: QGC computes its path only at upload, the file holds no "
-                         "waypoints (supported: survey, CorridorScan)", item=where)
+                         f"waypoints (supported: {', '.join(FLATTENED_COMPLEX_TYPES)})",
+                         item=where)
     version = FLATTENED_COMPLEX_TYPES[kind]
     if version is not None and raw.get("version") != version:
         raise InputError(source, f"ComplexItem {kind} version {raw.get('version')!r} not "
@@ -433,9 +437,19 @@ def _fence_json(fence: Sequence[MissionItem]) -> dict:
 
 def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
                     fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (), *,
-                    autopilot: int = 0, hover_speed_m_s: float = 5.0,
+                    autopilot: int = 0, vehicle_type: int = 2,
+                    hover_speed_m_s: float | None = None,
                     cruise_speed_m_s: float = 15.0) -> str:
-    """The .plan JSON text for a mission (items in order, no home item)."""
+    """The .plan JSON text for a mission (items in order, no home item).
+
+    `autopilot` (MAV_AUTOPILOT) and `vehicle_type` (MAV_TYPE) are what the vehicle's
+    HEARTBEAT says (firmwareType, vehicleType). `hover_speed_m_s` defaults to the horizontal
+    speed limit a mission without one is planned with (`Limits`), so that reading the file
+    back plans the mission at the same speeds as the QGC WPL file of the same items: the
+    reader caps the speed limit at hoverSpeed. `cruise_speed_m_s` is QGC's fixed-wing
+    default (not used for multicopters)."""
+    if hover_speed_m_s is None:
+        hover_speed_m_s = Limits().horizontal_speed_m_s
     simple = [{"autoContinue": bool(item.autocontinue), "command": int(item.command),
                "doJumpId": number, "frame": int(item.frame),
                "params": [_json_number(v) for v in (item.param1, item.param2, item.param3,
@@ -449,7 +463,7 @@ def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
                     "globalPlanAltitudeMode": 1, "hoverSpeed": hover_speed_m_s,
                     "items": simple,
                     "plannedHomePosition": [home.lat_deg, home.lon_deg, home.alt_m],
-                    "vehicleType": 2, "version": 2},
+                    "vehicleType": int(vehicle_type), "version": 2},
         "rallyPoints": {"points": [[r.x, r.y, r.z] for r in rally], "version": 2},
     }
     return json.dumps(plan, indent=4, allow_nan=False) + "\n"

@@ -13,10 +13,49 @@ from mavplan.mission.model import GRAVITY_M_S2
 from mavplan.plan import Plan, sample_times
 
 
+LABEL_MERGE_FRACTION = 0.01   # of the top view's extent: labels closer than this are one
+MIN_LABEL_MERGE_M = 0.5
+
+
+def waypoint_labels(plan: Plan) -> list[tuple[float, float, str]]:
+    """(east m, north m, text) of the top view's waypoint labels: each waypoint is named by
+    its mission sequence number (`waypoint_source_seq`, the number QGC, the WPL file or the
+    YAML list gives it), the synthesised take-off point "take-off", points the compiler
+    inserted are not labelled; waypoints at the same place seen from above (take-off over
+    home, a climb, a return) share one label, "take-off, 1, 9", instead of overprinting."""
+    wp = np.asarray(plan.waypoints_ned_m, dtype=float)
+    if not len(wp):
+        return []
+    extent = float(np.ptp(wp[:, 0]) + np.ptp(wp[:, 1]))
+    tolerance = max(MIN_LABEL_MERGE_M, LABEL_MERGE_FRACTION * extent)
+    groups: dict[tuple[int, int], list] = {}
+    for index, ((north, east), seq) in enumerate(zip(wp[:, :2], plan.waypoint_source_seq)):
+        text = str(seq) if seq is not None else ("take-off" if index == 0 else None)
+        if text is None:
+            continue
+        key = (int(round(east / tolerance)), int(round(north / tolerance)))
+        group = groups.setdefault(key, [float(east), float(north), []])
+        if text not in group[2]:
+            group[2].append(text)
+    return [(e, n, ", ".join(texts)) for e, n, texts in groups.values()]
+
+
 def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 20.0,
                     corridors: bool = False) -> bytes:
-    """The plan's overview figure as PNG bytes (nothing is written): fences (inclusion green,
-    exclusion red, hatched), rally points, and with `corridors` each leg's corridor band."""
+    """The plan's overview figure as PNG bytes (nothing is written); see `plan_figure`."""
+    fig = plan_figure(plan, dpi=dpi, samples_per_second=samples_per_second,
+                      corridors=corridors)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
+def plan_figure(plan: Plan, *, dpi: int = 100, samples_per_second: float = 20.0,
+                corridors: bool = False):
+    """The plan's overview figure (a matplotlib Figure on an Agg canvas): top view with the
+    waypoints labelled by their mission numbers (`waypoint_labels`), fences (inclusion green,
+    exclusion red, hatched), rally points and with `corridors` each leg's corridor band;
+    altitude; speed, acceleration and tilt against their limits (dashed, in the legends)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -36,8 +75,8 @@ def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 2
     top.plot(p[:, 1], p[:, 0], color="tab:blue", label="trajectory")
     wp = plan.waypoints_ned_m
     top.plot(wp[:, 1], wp[:, 0], "o", color="tab:red", markersize=4, label="waypoints")
-    for i, (n, e) in enumerate(wp[:, :2]):
-        top.annotate(str(i), (e, n), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    for e, n, text in waypoint_labels(plan):
+        top.annotate(text, (e, n), textcoords="offset points", xytext=(4, 4), fontsize=7)
     top.plot([0], [0], "k^", label="home")
     draw_airspace(top, plan, corridors=corridors)
     top.set_xlabel("east (m)")
@@ -57,11 +96,11 @@ def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 2
         ax = fig.add_subplot(grid[row, 1])
         for values, label, color in curves:
             ax.plot(t, values, color=color, label=label)
-        for value, color in limits:
-            ax.axhline(value, color=color, linestyle="--", linewidth=1)
+        for (value, color), (_, label, _) in zip(limits, curves):
+            ax.axhline(value, color=color, linestyle="--", linewidth=1, label=f"{label} limit")
         ax.set_ylabel(ylabel)
         ax.set_xlabel("time (s)")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="best", fontsize=8)
 
     panel(0, [(np.hypot(v[:, 0], v[:, 1]), "horizontal", "tab:blue"),
               (np.abs(v[:, 2]), "vertical", "tab:orange")],
@@ -74,10 +113,7 @@ def plan_figure_png(plan: Plan, *, dpi: int = 100, samples_per_second: float = 2
           "acceleration (m/s²)")
     tilt = np.degrees(np.arctan2(np.hypot(a[:, 0], a[:, 1]), GRAVITY_M_S2 - a[:, 2]))
     panel(2, [(tilt, "tilt", "tab:green")], [(lim.tilt_max_deg, "tab:green")], "tilt (deg)")
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi)
-    return buffer.getvalue()
+    return fig
 
 
 def draw_airspace(ax, plan: Plan, *, corridors: bool = False) -> None:
