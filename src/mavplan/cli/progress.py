@@ -111,6 +111,12 @@ class Progress:
             self._plain_line()
         self._updated = False
 
+    def flush(self) -> None:
+        """Off a terminal, print the figures not printed yet (before a message, so the lines
+        keep their order); on a terminal the bar is current already."""
+        if self.enabled and not self.tty and self._updated:
+            self._plain_line()
+
     def __enter__(self) -> "Progress":
         return self
 
@@ -203,6 +209,7 @@ class FlightDisplay:
                                 f"{reading.tracking_error_m:.2f} m"))
 
     def event(self, text: str) -> None:
+        self.bar.flush()
         self.log.info(text)
 
     def close(self) -> None:
