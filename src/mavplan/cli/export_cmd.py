@@ -56,10 +56,10 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.plan import load_plan
 
     output = Output(args.csv, "--csv")
+    check_outputs([output], [args.plan])
     if args.csv.suffix.lower() not in CSV_SUFFIXES:   # `--csv x.kml` would be CSV in disguise
         raise InputError(args.csv, f"the file name must end in {' or '.join(CSV_SUFFIXES)}: "
                          "what is written is CSV", item="--csv")
-    check_outputs([output], [args.plan])
     plan = load_plan(args.plan)
     rows = plan.duration_s * (args.rate or plan.stream_rate_hz)
     if rows > MAX_ROWS:   # memory and time grow with it: refuse rather than hang

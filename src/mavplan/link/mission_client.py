@@ -19,6 +19,7 @@ strips it on download, so callers always see their own items from seq 0.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -29,6 +30,8 @@ from mavplan.link.budget import BudgetSpent, WorkBudget
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES, decode_item, differences, encode_item
 from mavplan.link.session import LinkTimeout, Session
 from mavplan.mission.model import GeodeticPoint, MissionItem
+
+_log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, int, int], None]
 """Called as progress(stage, done, total), stage "upload" | "download"."""
@@ -186,6 +189,8 @@ class MissionClient:
                                         f"after {self.retries} retries "
                                         f"(on {session.endpoint})") from None
                     retries_used += 1
+                    _log.debug("%s upload: no answer, retry %d of %d", kind, retries_used,
+                               self.retries)
                     for _ in range(_copies(retries_used)):
                         if highest_requested < 0:
                             send_count()
@@ -288,6 +293,7 @@ class MissionClient:
                     raise LinkError(f"{stage} after {self.retries} retries "
                                     f"(on {self.session.endpoint})") from None
                 retries_used += 1
+                _log.debug("%s: no answer, retry %d of %d", stage, retries_used, self.retries)
                 for _ in range(_copies(retries_used)):
                     send()
                 continue

@@ -20,6 +20,7 @@ every packet in both directions, as sent or received (signature included).
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -36,6 +37,8 @@ from mavplan.link.subscription import (AUTOPILOT_COMPONENT_ID, LinkTimeout, Mess
 
 __all__ = ["AUTOPILOT_COMPONENT_ID", "LinkTimeout", "RawHook", "Session", "Subscription",
            "Vehicle"]
+
+_log = logging.getLogger(__name__)
 
 RawHook = Callable[[bytes, str], None]
 """Called with (packet bytes, "in" | "out") for every packet; runs in the sending or
@@ -332,6 +335,8 @@ class Session:
                     self._heartbeats_seen[source] = (message.type, message.autopilot)
                 return
             self._vehicle = Vehicle(source[0], source[1], message.autopilot, message.type)
+            _log.debug("vehicle %d/%d (MAV_AUTOPILOT %d, MAV_TYPE %d) on %s", source[0],
+                       source[1], message.autopilot, message.type, self.endpoint)
             self._vehicle_found.set()
         vehicle = self._vehicle
         if source[0] != vehicle.system_id:
