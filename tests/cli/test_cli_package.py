@@ -8,7 +8,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tomllib
 import zipfile
 from pathlib import Path
 
@@ -64,6 +63,7 @@ def test_the_wheel_ships_the_example_missions_and_demo_finds_them_anywhere(tmp_p
 
 
 def test_mavsdk_is_a_test_dependency_only_and_tqdm_a_runtime_one() -> None:
+    tomllib = pytest.importorskip("tomllib")    # Python 3.11+
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
     runtime = {re.split(r"[<>=!~ ]", d)[0].lower() for d in project["dependencies"]}
     test = {re.split(r"[<>=!~ ]", d)[0].lower() for d in project["optional-dependencies"]["test"]}
