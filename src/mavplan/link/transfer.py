@@ -31,16 +31,34 @@ def mission_types(choice: str) -> tuple[int, ...]:
 
 def load_source(path: str | Path) -> Any:
     """A Plan from a mavplan plan file, else a Mission from a mission file (InputError)."""
-    from mavplan.fileio import read_input_head
     path = Path(path)
     if not path.exists():
         raise InputError(path, "no such file")
-    head = read_input_head(path, 4096).decode("utf-8", "replace")
-    if head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", ""):
+    if _is_plan_file(path):
         from mavplan.plan import load_plan
         return load_plan(path)
     from mavplan.mission import load_mission
     return load_mission(path)
+
+
+def load_upload_source(path: str | Path, densify: bool = False) -> Any:
+    """What `upload` sends: a Plan from a plan file; otherwise the mission file's items as
+    they are (`mavplan.mission.loader.read_mission_items`: a mission it cannot fly, e.g.
+    with NAV_LOITER_TURNS, is uploaded like MAVProxy's `wp load` does). With `densify` the
+    trajectory is needed, so a mission file is read (and then compiled) for flight."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    if densify or _is_plan_file(path):
+        return load_source(path)
+    from mavplan.mission.loader import read_mission_items
+    return read_mission_items(path)
+
+
+def _is_plan_file(path: Path) -> bool:
+    from mavplan.fileio import read_input_head
+    head = read_input_head(path, 4096).decode("utf-8", "replace")
+    return head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", "")
 
 
 def items_for_upload(source: Any, mission_type: int,
@@ -134,14 +152,16 @@ def download_to_file(session: Session, path: str | Path, *,
         home = GeodeticPoint(first.x, first.y, 0.0) if first else GeodeticPoint(0.0, 0.0, 0.0)
         warnings.append("vehicle reported no home position; home written from the first item")
     from mavplan.mission import write_qgc_plan, write_wpl
-    if suffix == ".plan":
+    if suffix == ".plan":   # what the vehicle's HEARTBEAT says it is, not a PX4 default
         from mavplan.mission.qgc_plan import unwritable_items
         left_out = unwritable_items(extra[1], extra[2])
         if left_out:
             warnings.append(f"{len(left_out)} fence/rally item(s) not written, the vehicle's "
                             f"values make no fence or point: {'; '.join(left_out[:3])}"
                             + ("; ..." if len(left_out) > 3 else ""))
-        write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2])
+        vehicle = session.vehicle
+        write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2],
+                       autopilot=vehicle.autopilot, vehicle_type=vehicle.vehicle_type)
     else:
         write_wpl(path, home, mission.items)
     return DownloadSummary(path, home, counts, tuple(warnings))
