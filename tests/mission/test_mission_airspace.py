@@ -380,8 +380,8 @@ BAD_PLAN_FENCES = [
     (v2([], [circle(100, 0, 50, inclusion=True)]),
      "geoFence circle 0: inclusion fence leaves out home (home is 50.00 m outside the 50 m "
      "circle)"),
-    (v2([], [circle(100, 0, 0)]), "geoFence circle 0: radius must be a positive number"),
-    (v2([], [circle(100, 0, -3)]), "geoFence circle 0: radius must be a positive number"),
+    (v2([], [circle(100, 0, 0)]), "geoFence circle 0 radius: must be within (0, 100 000] m, got 0"),
+    (v2([], [circle(100, 0, -3)]), "geoFence circle 0 radius: must be within (0, 100 000] m"),
     (v2([polygon(square(0, 0, 500), maxAltitude=-5)]),
      "geoFence polygon 0: maxAltitude must be a number of metres >= 0"),
     (v2([polygon(square(200_000, 0, 50), inclusion=False)]),
@@ -423,14 +423,14 @@ BAD_YAML = [
      ("max_alt_m: 60", "max_alt_m: -10")),
     ({}, "fence.margin_m: margin must be a finite number of metres >= 0, got -0.5",
      ("margin_m: 2.5", "margin_m: -0.5")),
-    ({}, "corridor_m: corridor must be a finite number of metres > 0, got 0",
+    ({}, "corridor_m: must be within (0, 10 000] m, got 0",
      ("corridor_m: 6", "corridor_m: 0")),
     ({}, "corridor_vertical_m: must be finite, got nan",
      ("corridor_vertical_m: 2.5", "corridor_vertical_m: .nan")),
-    ({}, "waypoints[1].corridor_m: corridor must be a finite number of metres > 0, got -3",
+    ({}, "waypoints[1].corridor_m: must be within (0, 10 000] m, got -3",
      ("corridor_m: 3}", "corridor_m: -3}")),
-    ({}, "waypoints[2].corridor_vertical_m: corridor must be a finite number of metres > 0, "
-     "got 0", ("corridor_vertical_m: 1.5}", "corridor_vertical_m: 0}")),
+    ({}, "waypoints[2].corridor_vertical_m: must be within (0, 10 000] m, got 0",
+     ("corridor_vertical_m: 1.5}", "corridor_vertical_m: 0}")),
     ({"tower": latlon(3, 3)}, "fence circle 'tower': exclusion fence contains home", None),
     ({"ring": latlon(500, 0)}, "fence circle 1: inclusion fence leaves out home", None),
     ({"field": square(300, 0, 100)}, "fence polygon 'field': inclusion fence leaves out home",
@@ -446,7 +446,7 @@ BAD_YAML = [
     ({}, "fence.circles[0].name: 'tower' names another fence too",
      ("name: field", "name: tower")),
     ({}, "fence: unknown key 'ceiling_m'", ("max_alt_m: 60", "ceiling_m: 60")),
-    ({"tower": [95.0, 8.0]}, "fence.circles[0].center: latitude/longitude out of range",
+    ({"tower": [95.0, 8.0]}, "fence.circles[0].center latitude: must be within [-90, 90] deg, got 95",
      None),
 ]
 
