@@ -153,6 +153,14 @@ class Plan:
         return self.trajectory.duration_s
 
     @property
+    def mission_waypoint_index(self) -> NDArray[np.intp]:
+        """`(M,)` indices of the plan waypoints that are the mission's (the others are knots
+        the compiler inserted on a leg's line); every waypoint for an uncertified plan."""
+        if self.corridors is not None:
+            return self.corridors.waypoint_index
+        return np.arange(len(self.waypoints_ned_m))
+
+    @property
     def segment_count(self) -> int:
         return self.trajectory.segment_count
 

@@ -90,7 +90,7 @@ def check_tracked_within_10_cm(plan, summary, speed: float) -> None:
     assert summary.vehicle_clock_rate == pytest.approx(speed, rel=0.02)
     assert summary.duration_s == pytest.approx(plan.duration_s, abs=0.1)
     assert summary.rms_tracking_error_m <= 0.10
-    assert len(summary.waypoint_miss_m) == len(plan.waypoints_ned_m)
+    assert len(summary.waypoint_miss_m) == len(plan.mission_waypoint_index)
     assert max(summary.waypoint_miss_m) <= 0.2
     # Energy of what was commanded matches the plan's exact ∫‖a‖²dt (reference mode).
     assert summary.energy_m2_s3 == pytest.approx(plan.metrics.energy_m2_s3, rel=0.02)

@@ -154,8 +154,10 @@ def track_figures(plan: Any, track_vehicle: ArrayLike, origin_ned_m: ArrayLike,
         "rms_tracking_error_m": rms(errors),
         "max_tracking_error_m": float(errors.max()) if errors.size else math.nan,
         "track_samples": int(errors.size),
-        "waypoint_miss_m": waypoint_misses(t[after_start], p[after_start], plan.waypoints_ned_m,
-                                           plan.waypoint_times_s),
+        # The mission's waypoints (knots the compiler put on a leg are not the pilot's).
+        "waypoint_miss_m": waypoint_misses(t[after_start], p[after_start],
+                                           plan.waypoints_ned_m[plan.mission_waypoint_index],
+                                           plan.waypoint_times_s[plan.mission_waypoint_index]),
         "energy_m2_s3": acceleration_energy(acceleration[:, 0], acceleration[:, 1:]),
         "track": np.column_stack([t[after_start], p[after_start]]),
     }

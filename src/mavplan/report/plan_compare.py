@@ -175,7 +175,9 @@ def compare_with_plan(flight: Flight, plan: Any) -> PlanComparison:
         how = "track fit"
     inside = (plan_t >= 0) & (plan_t <= plan.duration_s)
     errors = tracking_errors(plan_t[inside], flown[inside], lambda ts: plan.evaluate(ts, 0))
-    misses = waypoint_misses(plan_t, flown, plan.waypoints_ned_m, plan.waypoint_times_s)
+    mission = plan.mission_waypoint_index   # the pilot's waypoints, not the knots
+    misses = waypoint_misses(plan_t, flown, plan.waypoints_ned_m[mission],
+                             plan.waypoint_times_s[mission])
     accel = (np.gradient(velocity, plan_t, axis=0) if plan_t.size > 2
              else np.zeros((plan_t.size, 3)))
     return PlanComparison(plan.name, plan.duration_s, how, t0, plan_t[inside], flown[inside],
