@@ -87,6 +87,11 @@ def _item_json(item: MissionItem) -> dict[str, object]:
 
 def plan_to_json(plan: Plan) -> str:
     """The plan as plan-file JSON text (see the module docstring)."""
+    return json.dumps(plan_document(plan), allow_nan=False, separators=(",", ":")) + "\n"
+
+
+def plan_document(plan: Plan) -> dict[str, object]:
+    """The plan as the plan file's JSON object (a fleet file embeds one per vehicle)."""
     from mavplan import __version__
     from mavplan.plan import PlanMetrics
     metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
@@ -118,7 +123,7 @@ def plan_to_json(plan: Plan) -> str:
         "certificate": certificate_json(plan.certificate),
         "corridors": corridors_json(plan.corridors),
     }
-    return json.dumps(doc, allow_nan=False, separators=(",", ":")) + "\n"
+    return doc
 
 
 def save_plan(plan: Plan, path: str | Path) -> Path:
@@ -260,17 +265,26 @@ def load_plan(path: str | Path) -> Plan:
                                f"{error.msg})") from None
     except RecursionError:
         raise InputError(path, "not a plan file (JSON nested too deeply)") from None
+    return plan_from_document(doc, path)
+
+
+def plan_from_document(doc: object, path: str | Path, item: str | None = None) -> Plan:
+    """The Plan of a plan file's JSON object (`plan_document`), checked as `load_plan`
+    checks a file; InputError naming `path` (and `item`, e.g. a fleet file's vehicle)."""
+    from mavplan.errors import InputError
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
-        raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
+        raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")',
+                         item=item)
     version = doc.get("version")
     if version not in READABLE_VERSIONS or isinstance(version, bool):
         raise InputError(path, f"unsupported plan file version {version!r} "
-                               f"(this mavplan reads versions 1 and {PLAN_VERSION})")
+                               f"(this mavplan reads versions 1 and {PLAN_VERSION})", item=item)
     try:
         plan = _plan_from_doc(doc)
         check_trajectory(plan)
         return plan
     except KeyError as error:
-        raise InputError(path, f"bad plan file: missing field {error.args[0]!r}") from None
+        raise InputError(path, f"bad plan file: missing field {error.args[0]!r}",
+                         item=item) from None
     except (TypeError, ValueError, AttributeError) as error:
-        raise InputError(path, f"bad plan file: {error}") from None
+        raise InputError(path, f"bad plan file: {error}", item=item) from None

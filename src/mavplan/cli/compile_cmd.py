@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "not flown, the certified clearance to every fence and the worst corridor "
             "deviations, and what was repaired to meet them. Bad input: one line on stderr, exit status 2, nothing written."),
     )
-    parser.add_argument("mission", metavar="MISSION", type=Path, help="mission file to compile")
+    parser.add_argument("mission", metavar="MISSION", type=Path,
+                        help="mission file to compile, or a fleet file (YAML with a "
+                             "top-level 'fleet:' key; see the README)")
     parser.add_argument("-o", "--output", metavar="PLAN", type=Path, required=True,
                         help="plan file to write (versioned JSON, written atomically)")
     parser.add_argument("--plot", metavar="FILE.png", type=Path,
@@ -46,6 +48,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from mavplan.fleet.yaml_format import is_fleet_file
+    if is_fleet_file(args.mission):   # a fleet: every mission, separation, schedule
+        from mavplan.cli.compile_fleet import run_fleet
+        return run_fleet(args)
     from mavplan.compiler import compile_mission, plan_report
     from mavplan.fileio import Output, check_outputs, write_outputs
     from mavplan.mission.fences import with_corridors

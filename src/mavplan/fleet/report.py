@@ -1,0 +1,67 @@
+"""The text report `mavplan compile FLEET.yaml` prints."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from mavplan.fleet.compile import FleetPlan
+
+PAIRS_SHOWN = 10  # closest pairs the report lists; the fleet plan file keeps them all
+
+
+def fleet_report(fleet: FleetPlan) -> str:
+    """Schedule, the closest pairs and their certified separations (several lines, no trailing
+    newline)."""
+    rule = fleet.rule
+    o = fleet.origin
+    vertical = (f" and {rule.vertical_m:g} m vertical at the same moment"
+                if rule.vertical_m is not None else " (horizontal only)")
+    lines = [f"fleet     {fleet.name}" + (f"  ({fleet.source})" if fleet.source else ""),
+             f"vehicles  {len(fleet.vehicles)}; frame: NED from {o.lat_deg:.7f}, "
+             f"{o.lon_deg:.7f}, {o.alt_m:.1f} m (system {fleet.vehicles[0].system_id}'s home)",
+             f"rule      a conflict is closer than {rule.horizontal_m:g} m horizontal{vertical}",
+             f"{'schedule':<10}{'system':>6}{'start':>11}{'added':>11}{'duration':>11}  "
+             f"{'end':<5} mission"]
+    for v in fleet.vehicles:
+        added = f"+{v.added_delay_s:.2f} s" if v.added_delay_s > 0 else "-"
+        lines.append(f"{'':<10}{v.system_id:>6}{v.start_s:>9.2f} s{added:>11}"
+                     f"{v.plan.duration_s:>9.2f} s  {v.plan.end_action.value:<5} "
+                     f"{Path(v.mission).name}")
+    sep = fleet.separations
+    count = sep.pairs.shape[0]
+    if count == 0:
+        lines.append("pairs     none (one vehicle)")
+    else:
+        finite = np.isfinite(sep.horizontal_m)
+        if not finite.any():
+            lines.append(f"pairs     {count} certified: never vertically closer than "
+                         f"{rule.vertical_m:g} m")
+        else:
+            order = np.argsort(np.where(finite, sep.horizontal_m, np.inf), kind="stable")
+            best = int(order[0])
+            a, b = (fleet.vehicles[i].system_id for i in sep.pairs[best])
+            lines.append(f"pairs     {count} certified separated; closest "
+                         f"{sep.horizontal_m[best]:.2f} m (systems {a} and {b} at t = "
+                         f"{sep.time_s[best]:.2f} s)")
+            lines.append(f"  {'closest pairs':<20}{'horizontal':>12}{'vertical':>11}{'at':>11}")
+            for i in order[:PAIRS_SHOWN]:
+                if not finite[i]:
+                    break
+                a, b = (fleet.vehicles[k].system_id for k in sep.pairs[i])
+                lines.append(f"  {f'{a} - {b}':<20}{sep.horizontal_m[i]:>10.2f} m"
+                             f"{sep.vertical_m[i]:>9.2f} m{sep.time_s[i]:>9.2f} s")
+            never = int(np.count_nonzero(~finite))
+            if never:
+                lines.append(f"  {never} pair{'s' if never != 1 else ''} never vertically "
+                             f"closer than {rule.vertical_m:g} m")
+            if count > PAIRS_SHOWN:
+                lines.append(f"  ... {count - PAIRS_SHOWN} more pairs in the plan file")
+    residual = max(v.frame.residual_m for v in fleet.vehicles)
+    if residual > 0 or not math.isfinite(residual):
+        lines.append(f"frame     largest conversion residual {residual * 1000:.3g} mm "
+                     "(subtracted from the separations)")
+    lines += [f"warning: {w}" for w in fleet.warnings()]
+    return "\n".join(lines)
