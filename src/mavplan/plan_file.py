@@ -272,6 +272,9 @@ def plan_from_document(doc: object, path: str | Path, item: str | None = None) -
     """The Plan of a plan file's JSON object (`plan_document`), checked as `load_plan`
     checks a file; InputError naming `path` (and `item`, e.g. a fleet file's vehicle)."""
     from mavplan.errors import InputError
+    if isinstance(doc, dict) and doc.get("format") == "mavplan.fleet":
+        raise InputError(path, "a fleet plan file (mavplan.fleet), not one vehicle's plan",
+                         item=item)
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
         raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")',
                          item=item)

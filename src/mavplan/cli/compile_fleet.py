@@ -20,8 +20,8 @@ def run_fleet(args: argparse.Namespace) -> int:
 
     for attribute, option in _MISSION_ONLY.items():
         if getattr(args, attribute, None) not in (None, False):
-            raise InputError(args.mission, f"{option} applies to one mission; give it in each "
-                             "mission file of the fleet", item=option)
+            raise InputError(args.mission, "applies to one mission; give it in each mission "
+                             "file of the fleet", item=option)
     spec = load_fleet(args.mission)
     outputs = [Output(args.output, "-o")]
     if args.plot is not None:

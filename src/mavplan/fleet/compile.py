@@ -14,6 +14,7 @@ the plan and is not covered (the compile report warns).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,10 +72,12 @@ class FleetPlan:
     vehicles: tuple[FleetVehicle, ...]
     separations: PairSeparations
 
-    def tracks(self) -> Tracks:
-        """Every vehicle's track in the fleet frame and time (`separation.Tracks`)."""
-        return fleet_tracks(*_fleet_arrays(self.vehicles)[:2],
-                            [v.start_s for v in self.vehicles])
+    def tracks(self, starts_s: Sequence[float] | None = None) -> Tracks:
+        """Every vehicle's track in the fleet frame and time (`separation.Tracks`), at the
+        scheduled starts or at `starts_s` `(N,)`."""
+        return fleet_tracks(*fleet_arrays(self.vehicles)[:2],
+                            [v.start_s for v in self.vehicles] if starts_s is None
+                            else starts_s)
 
     def close_pairs(self) -> NDArray[np.intp]:
         """Indices into `separations` of the pairs closer than CLOSE_FACTOR × separation_m,
@@ -90,8 +93,8 @@ class FleetPlan:
                 if EndAction(v.plan.end_action) is not EndAction.HOLD]
 
 
-def _fleet_arrays(vehicles: tuple[FleetVehicle, ...]
-                  ) -> tuple[list[FloatArray], list[FloatArray], FloatArray]:
+def fleet_arrays(vehicles: Sequence[FleetVehicle]
+                 ) -> tuple[list[FloatArray], list[FloatArray], FloatArray]:
     """Per vehicle: τ-coefficients in the fleet frame, plan breakpoints; residuals `(N,)`."""
     taus, breaks = [], []
     for v in vehicles:
@@ -131,7 +134,7 @@ def compile_fleet(spec: FleetSpec) -> FleetPlan:
     drafts = tuple(FleetVehicle(v.system_id, str(v.mission_path), plan,
                                 frames[v.mission_path.resolve()], float(start), float(start))
                    for v, plan, start in zip(spec.vehicles, plans, requested))
-    taus, breaks, residual = _fleet_arrays(drafts)
+    taus, breaks, residual = fleet_arrays(drafts)
     rule = SeparationRule(spec.separation_m, spec.separation_vertical_m)
     try:
         starts = schedule_starts(taus, breaks, requested, residual, rule,
@@ -143,7 +146,7 @@ def compile_fleet(spec: FleetSpec) -> FleetPlan:
                                   d.requested_start_s, float(s))
                      for d, s in zip(drafts, starts))
     separations = certify_pairs(taus, breaks, starts, residual, rule)
-    remaining = separations.conflicts(rule)
+    remaining = separations.conflicts()
     if remaining.size:  # the schedule checked every pair; this is the independent re-check
         a, b = (int(i) for i in separations.pairs[remaining[0]])
         raise InfeasibleError(f"internal check failed: systems {vehicles[a].system_id} and "

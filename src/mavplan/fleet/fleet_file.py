@@ -21,14 +21,18 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
       }],
       "certificate": {
           "assumption": str,
-          "pairs": [{"system_ids": [a, b], "horizontal_m": number | null,
-                     "vertical_m": number | null, "time_s": number | null}]
-      }                              every pair; null: the pair is never vertically close
+          "pairs": [{"system_ids": [a, b], "horizontal_m": number, "time_s": number,
+                     "vertical_m": number, "vertical_within_m": number | null}]
+      }                                  every pair, in vehicle order
     }
 
-A pair's horizontal_m is its certified minimum horizontal distance while vertically closer
-than separation.vertical_m (at all times without it), exact from the polynomials, rounded down
-and less both vehicles' frame residuals; time_s is the fleet time of it.
+A pair's horizontal_m is its certified closest horizontal approach (at any altitudes), exact
+from the polynomials, rounded down and less both vehicles' frame residuals; time_s the fleet
+time of it and vertical_m the vertical distance then. vertical_within_m (with
+separation.vertical_m) is the certified smallest vertical distance while the pair is
+horizontally within separation.horizontal_m; null when it never is, or without a vertical
+rule. A written fleet plan has no conflict: every pair has horizontal_m ≥ the horizontal
+separation or vertical_within_m ≥ the vertical one.
 """
 
 from __future__ import annotations
@@ -82,11 +86,11 @@ def fleet_document(fleet: FleetPlan) -> dict[str, object]:
                       "plan": plan_document(v.plan)} for v in fleet.vehicles],
         "certificate": {
             "assumption": ASSUMPTION,
-            "pairs": [{"system_ids": [ids[a], ids[b]], "horizontal_m": _finite_or_null(h),
-                       "vertical_m": _finite_or_null(z) if math.isfinite(h) else None,
-                       "time_s": _finite_or_null(t) if math.isfinite(h) else None}
-                      for (a, b), h, z, t in zip(sep.pairs.tolist(), sep.horizontal_m.tolist(),
-                                                 sep.vertical_m.tolist(), sep.time_s.tolist())],
+            "pairs": [{"system_ids": [ids[a], ids[b]], "horizontal_m": h, "time_s": t,
+                       "vertical_m": z, "vertical_within_m": _finite_or_null(w)}
+                      for (a, b), h, t, z, w in zip(sep.pairs.tolist(), sep.horizontal_m.tolist(),
+                                                    sep.time_s.tolist(), sep.vertical_m.tolist(),
+                                                    sep.vertical_within_m.tolist())],
         },
     }
 
@@ -107,10 +111,6 @@ def _number(value: object, where: str, low: float = -math.inf, high: float = mat
     if not (math.isfinite(number) and low <= number <= high):
         raise ValueError(f"{where}: must be finite and in [{low:g}, {high:g}]")
     return number
-
-
-def _optional(value: object, where: str, low: float = -math.inf) -> float:
-    return math.nan if value is None else _number(value, where, low)
 
 
 def _vehicle(raw: object, index: int, path: Path) -> FleetVehicle:
@@ -164,11 +164,20 @@ def _fleet_from_doc(doc: dict, path: Path) -> FleetPlan:
     expected = np.c_[np.triu_indices(n, 1)]
     if not np.array_equal(table, expected):
         raise ValueError("certificate.pairs: expected every pair once, in vehicle order")
-    horizontal = np.array([math.inf if p["horizontal_m"] is None
-                           else _number(p["horizontal_m"], "certificate.pairs.horizontal_m")
+    horizontal = np.array([_number(p["horizontal_m"], "certificate.pairs.horizontal_m")
                            for p in pairs])
-    if np.any(horizontal < rule.horizontal_m):
-        raise ValueError("certificate.pairs: a pair is closer than the separation")
+    within = np.array([math.inf if p["vertical_within_m"] is None
+                       else _number(p["vertical_within_m"], "certificate.pairs.vertical_within_m",
+                                    0.0) for p in pairs])
+    close = horizontal < rule.horizontal_m
+    if rule.vertical_m is None:
+        broken = close
+        within[:] = math.nan
+    else:  # a pair that close must be certified vertically apart
+        broken = close & ~(within >= rule.vertical_m) | (~close & np.isfinite(within))
+    if np.any(broken):
+        raise ValueError("certificate.pairs: a pair breaks the separation rule or its "
+                         "vertical separation does not match its closest approach")
     origin = doc["origin"]
     name, source = doc["name"], doc["source"]
     if not isinstance(name, str) or not (source is None or isinstance(source, str)):
@@ -183,10 +192,11 @@ def _fleet_from_doc(doc: dict, path: Path) -> FleetPlan:
         _number(sep["max_delay_s"], "separation.max_delay_s", 0.0, MAX_DELAY_LIMIT_S),
         vehicles,
         PairSeparations(table, horizontal,
-                        np.array([_optional(p["vertical_m"], "certificate.pairs.vertical_m", 0.0)
+                        np.array([_number(p["time_s"], "certificate.pairs.time_s") for p in pairs]),
+                        np.array([_number(p["vertical_m"], "certificate.pairs.vertical_m", 0.0)
                                   for p in pairs]),
-                        np.array([_optional(p["time_s"], "certificate.pairs.time_s")
-                                  for p in pairs])))
+                        within, np.zeros(len(pairs), bool), *(np.full(len(pairs), math.nan)
+                                                              for _ in range(3))))
 
 
 def load_fleet_plan(path: str | Path) -> FleetPlan:

@@ -35,30 +35,27 @@ def fleet_report(fleet: FleetPlan) -> str:
     if count == 0:
         lines.append("pairs     none (one vehicle)")
     else:
-        finite = np.isfinite(sep.horizontal_m)
-        if not finite.any():
-            lines.append(f"pairs     {count} certified: never vertically closer than "
-                         f"{rule.vertical_m:g} m")
-        else:
-            order = np.argsort(np.where(finite, sep.horizontal_m, np.inf), kind="stable")
-            best = int(order[0])
-            a, b = (fleet.vehicles[i].system_id for i in sep.pairs[best])
-            lines.append(f"pairs     {count} certified separated; closest "
-                         f"{sep.horizontal_m[best]:.2f} m (systems {a} and {b} at t = "
-                         f"{sep.time_s[best]:.2f} s)")
-            lines.append(f"  {'closest pairs':<20}{'horizontal':>12}{'vertical':>11}{'at':>11}")
-            for i in order[:PAIRS_SHOWN]:
-                if not finite[i]:
-                    break
-                a, b = (fleet.vehicles[k].system_id for k in sep.pairs[i])
-                lines.append(f"  {f'{a} - {b}':<20}{sep.horizontal_m[i]:>10.2f} m"
-                             f"{sep.vertical_m[i]:>9.2f} m{sep.time_s[i]:>9.2f} s")
-            never = int(np.count_nonzero(~finite))
-            if never:
-                lines.append(f"  {never} pair{'s' if never != 1 else ''} never vertically "
-                             f"closer than {rule.vertical_m:g} m")
-            if count > PAIRS_SHOWN:
-                lines.append(f"  ... {count - PAIRS_SHOWN} more pairs in the plan file")
+        order = np.argsort(sep.horizontal_m, kind="stable")
+        close = int(np.count_nonzero(sep.horizontal_m < rule.horizontal_m))
+        best = int(order[0])
+        a, b = (fleet.vehicles[i].system_id for i in sep.pairs[best])
+        lines.append(f"pairs     {count} certified, no conflict; closest "
+                     f"{sep.horizontal_m[best]:.2f} m horizontally (systems {a} and {b} at "
+                     f"t = {sep.time_s[best]:.2f} s)")
+        if rule.vertical_m is not None:
+            lines.append(f"  {close} pair{'s' if close != 1 else ''} within {rule.horizontal_m:g}"
+                         f" m horizontally, each at least {rule.vertical_m:g} m apart "
+                         "vertically while that close")
+        lines.append(f"  {'closest pairs':<16}{'horizontal':>12}{'vertical':>11}{'at':>11}"
+                     + ("   vertical while within" if close and rule.vertical_m else ""))
+        for i in order[:PAIRS_SHOWN]:
+            a, b = (fleet.vehicles[k].system_id for k in sep.pairs[i])
+            within = (f"{sep.vertical_within_m[i]:>12.2f} m"
+                      if math.isfinite(sep.vertical_within_m[i]) else "")
+            lines.append(f"  {f'{a} - {b}':<16}{sep.horizontal_m[i]:>10.2f} m"
+                         f"{sep.vertical_m[i]:>9.2f} m{sep.time_s[i]:>9.2f} s{within}")
+        if count > PAIRS_SHOWN:
+            lines.append(f"  ... {count - PAIRS_SHOWN} more pairs in the plan file")
     residual = max(v.frame.residual_m for v in fleet.vehicles)
     if residual > 0 or not math.isfinite(residual):
         lines.append(f"frame     largest conversion residual {residual * 1000:.3g} mm "

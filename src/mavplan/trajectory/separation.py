@@ -5,33 +5,39 @@ one local NED frame (m). Before its start a vehicle rests at its first point and
 at its last point: `stack_tracks` adds those rests as constant segments, so every track covers
 the whole horizon [T0, T1] (outside it everybody rests and no distance changes).
 
-The separation of a pair (A, B) is the smallest horizontal distance h(t) = ‖ne_B(t) − ne_A(t)‖
-over the times when the pair is vertically close, |Δd(t)| = |d_B(t) − d_A(t)| ≤ V, or over all
-times when no V is given. A conflict of a separation rule (H, V) is a time when h < H and
-|Δd| < V, so there is one exactly when the separation is below H (the closed set |Δd| ≤ V only
-adds instants of exact tangency: the certificate can be lower for them, never higher). A pair
-that is never vertically close has separation +inf.
+For a pair (A, B), h(t) = ‖ne_B(t) − ne_A(t)‖ is the horizontal and |Δd(t)| = |d_B − d_A| the
+vertical distance. Two exact minima:
+- `closest_approaches`: the smallest h over the times when |Δd| ≤ V (all times without V);
+- `vertical_separations`: the smallest |Δd| over the times when h ≤ H.
+A conflict of a rule (H, V) is a time when h < H and |Δd| < V. There is none exactly when the
+closest approach is at least H, or the vertical separation within H is at least V (the closed
+sets ≤ only add instants of exact tangency: a certificate can be lower for them, never
+higher). That is how `fleet.schedule` certifies a pair: the first minimum for every pair,
+the second only for the pairs horizontally closer than H.
 
 Method. The two tracks' breakpoints cut the horizon into intervals on which each track is one
 quintic; over an interval their difference, reparametrised to σ ∈ [0, 1], is a quintic per axis.
-On the closed set where |Δd| ≤ V the minimum of h is at an end of the interval, at a root of
-Δd ∓ V (a boundary of the set) or at a critical point of h, a root of d/dσ h² (degree 9): every
-candidate comes from `roots.real_roots` and is evaluated, never sampled.
+On the closed set where the constraint holds, the minimum is at an end of the interval, at a
+boundary of the set (a root of Δd ∓ V, or of h² − H², degree 10) or at a critical point (a
+root of d/dσ h², degree 9; or of d/dσ Δd, or a zero of Δd): every candidate comes from
+`roots.real_roots` and is evaluated, never sampled.
 
 Pruning, as in `fence_pruning` (only pieces whose lower bound exceeds a value the pair really
 takes are dropped, so every pair's minimum stays exact, not only the conflicting ones):
 1. windows: the horizon is cut into equal windows and each track gets a box per window (the
-   Bernstein boxes of its pieces in the window). A (pair, window) is kept while the gap of the
-   two boxes is within the pair's upper bound, the smallest h at common sample times (where
-   |Δd| ≤ V − VERTICAL_TOLERANCE_M); a window whose vertical gap exceeds V holds no candidate.
-2. intervals of the kept windows: the gap of the two segments' boxes, then the box of the
-   difference quintic itself (one de Casteljau split), whose end values tighten the upper bound.
+   Bernstein boxes of its pieces in the window). A (pair, window) is kept while its lower bound
+   (from the gap of the two boxes; +inf where the constraint cannot hold) is within the pair's
+   upper bound, the smallest value at common sample times where the constraint surely holds
+   (by TOLERANCE_M).
+2. intervals of the kept windows: the two segments' boxes, then the box of the difference
+   quintic itself (one de Casteljau split), whose end values tighten the upper bound.
 3. the exact solve above on what is left.
 
 Certified minima are rounded down by `clearance.CERTIFICATE_ROUNDING_M`, which covers the
 rounding of the reparametrisation and evaluation (≤ 1e-10 m for coordinates up to 100 km) and
-the flat floor of the critical points (≤ 1e-10 m): no sample of the two trajectories is ever
-closer than the certificate says.
+the flat floors of the critical points (≤ 1e-10 m); a candidate within TOLERANCE_M outside its
+constraint still counts (conservative). No sample of the two trajectories is ever closer than
+the certificate says.
 
 `track_positions` and `sampled_separations` evaluate the same tracks on a time grid, a separate
 code path: the dense-sampling reference the tests and the benchmark compare against.
@@ -55,10 +61,12 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 # A candidate within this of |Δd| = V counts as vertically close (a root of Δd ∓ V is found to
 # rounding level); an upper-bound sample must be this far inside, so it is surely close.
-VERTICAL_TOLERANCE_M = 1e-9
+TOLERANCE_M = 1e-9
 # |d/dσ h²| below this (m²) over a sub-interval is flat: h changes there by at most
-# √FLAT_FLOOR_M2 = 1e-10 m, and the sub-interval's midpoint stands for its minimum.
+# √FLAT_FLOOR_M2 = 1e-10 m, and the sub-interval's midpoint stands for its minimum; likewise
+# |d/dσ Δd| below FLAT_FLOOR_M (m).
 FLAT_FLOOR_M2 = 1e-20
+FLAT_FLOOR_M = 1e-12
 MAX_WINDOWS = 256          # windows of the first pruning level
 WINDOW_SEGMENTS = 4        # a window spans about this many of an average track's segments
 SAMPLES_PER_WINDOW = 4     # common sample times per window for the first upper bounds
@@ -144,13 +152,10 @@ def stack_tracks(tau_coefficients: Sequence[ArrayLike], breakpoints_s: Sequence[
 
 
 @dataclass(frozen=True)
-class Separation:
-    """One entry per pair `(P,)`.
-
-    horizontal_m: certified minimum horizontal distance while vertically close (module
-    docstring; +inf: never vertically close), rounded down; vertical_m: |Δd| at that moment;
-    time_s: fleet time of it (NaN with +inf).
-    """
+class ClosestApproach:
+    """One entry per pair `(P,)`: the certified minimum of one distance (rounded down) and
+    the other distance and the fleet time where it is reached; +inf, NaN, NaN for a pair
+    whose constraint never holds (or, with a cap, whose minimum is not below it)."""
 
     horizontal_m: FloatArray
     vertical_m: FloatArray
@@ -180,14 +185,39 @@ def _split_boxes(c: FloatArray) -> tuple[FloatArray, FloatArray]:
     return halves.min(axis=0).reshape(m, axes), halves.max(axis=0).reshape(m, axes)
 
 
-def _box_gap(lo_a: FloatArray, hi_a: FloatArray, lo_b: FloatArray, hi_b: FloatArray,
-             vertical_m: float | None) -> FloatArray:
-    """Lower bound of h between boxes `(..., 3)`; +inf where the vertical gap exceeds V."""
-    gap = np.maximum(np.maximum(lo_a - hi_b, lo_b - hi_a), 0.0)
-    out = np.hypot(gap[..., 0], gap[..., 1])
-    if vertical_m is not None:
-        out[gap[..., 2] > vertical_m] = np.inf
-    return out
+def _box_gaps(lo_a: FloatArray, hi_a: FloatArray, lo_b: FloatArray, hi_b: FloatArray
+              ) -> FloatArray:
+    """`(..., 3)` per-axis gaps (≥ 0) between boxes `(..., 3)`."""
+    return np.maximum(np.maximum(lo_a - hi_b, lo_b - hi_a), 0.0)
+
+
+@dataclass(frozen=True)
+class _Objective:
+    """What is minimised per pair: the horizontal distance h subject to |Δd| ≤ limit
+    (`vertical` False; no limit: unconstrained), or |Δd| subject to h ≤ limit (`vertical`
+    True). limit: `(P,)` per pair, or None."""
+
+    vertical: bool
+    limit: FloatArray | None
+
+    def split(self, h: FloatArray, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return (z, h) if self.vertical else (h, z)
+
+    def bound(self, gaps: FloatArray, limit: FloatArray | None) -> FloatArray:
+        """Lower bound of the objective over boxes with per-axis `gaps` `(..., 3)`; +inf
+        where the constraint cannot hold in them. `limit`: the pairs' limits, broadcastable."""
+        value, other = self.split(np.hypot(gaps[..., 0], gaps[..., 1]), gaps[..., 2])
+        if limit is not None:
+            value = np.where(other > limit, np.inf, value)
+        return value
+
+    def at(self, diff: FloatArray, limit: FloatArray | None, tolerance: float) -> FloatArray:
+        """The objective at real differences `(..., 3)`; +inf where the constraint is broken
+        by more than `tolerance` (< 0: only points surely inside, for upper bounds)."""
+        value, other = self.split(np.hypot(diff[..., 0], diff[..., 1]), np.abs(diff[..., 2]))
+        if limit is not None:
+            value = np.where(other > limit + tolerance, np.inf, value)
+        return value
 
 
 @dataclass(frozen=True)
@@ -255,30 +285,29 @@ def _pair_chunks(pair_count: int, width: int) -> list[slice]:
     return [slice(lo, min(lo + step, pair_count)) for lo in range(0, pair_count, step)]
 
 
-def _sample_upper(positions: FloatArray, pairs: IntArray, vertical_m: float | None,
+def _sample_upper(positions: FloatArray, pairs: IntArray, objective: _Objective
                   ) -> FloatArray:
-    """`(P,)` smallest h over the common sample times where the pair is surely vertically
-    close (+inf where it never is)."""
+    """`(P,)` smallest objective over the common sample times where the constraint surely
+    holds (+inf where it never does)."""
     upper = np.full(pairs.shape[0], np.inf)
     for chunk in _pair_chunks(pairs.shape[0], positions.shape[1]):
         a, b = pairs[chunk, 0], pairs[chunk, 1]
-        diff = positions[b] - positions[a]
-        h = np.hypot(diff[..., 0], diff[..., 1])
-        if vertical_m is not None:
-            h[np.abs(diff[..., 2]) > vertical_m - VERTICAL_TOLERANCE_M] = np.inf
-        upper[chunk] = h.min(axis=1)
+        limit = None if objective.limit is None else objective.limit[chunk, None]
+        value = objective.at(positions[b] - positions[a], limit, -TOLERANCE_M)
+        upper[chunk] = value.min(axis=1)
     return upper
 
 
-def _kept_windows(win: _Windows, pairs: IntArray, upper: FloatArray, vertical_m: float | None
+def _kept_windows(win: _Windows, pairs: IntArray, upper: FloatArray, objective: _Objective
                   ) -> tuple[IntArray, IntArray]:
-    """(pair, window) cells whose box gap is within the pair's upper bound."""
+    """(pair, window) cells whose lower bound is within the pair's upper bound."""
     count = win.edges.size - 1
     keep_p, keep_w = [], []
     for rows in _pair_chunks(pairs.shape[0], count):
         a, b = pairs[rows, 0], pairs[rows, 1]
-        gap = _box_gap(win.lo[a], win.hi[a], win.lo[b], win.hi[b], vertical_m)
-        p, w = np.nonzero(gap <= upper[rows, None] + PRUNE_SLACK_M)
+        limit = None if objective.limit is None else objective.limit[rows, None]
+        bound = objective.bound(_box_gaps(win.lo[a], win.hi[a], win.lo[b], win.hi[b]), limit)
+        p, w = np.nonzero(bound <= upper[rows, None] + PRUNE_SLACK_M)
         keep_p.append(p + rows.start)
         keep_w.append(w)
     return np.concatenate(keep_p), np.concatenate(keep_w)
@@ -331,43 +360,53 @@ def _differences(tracks: Tracks, seg_a: IntArray, seg_b: IntArray, u0: FloatArra
     return parts[1] - parts[0]
 
 
-def _candidates(diff: FloatArray, vertical_m: float | None) -> tuple[IntArray, FloatArray]:
-    """(interval, σ) of every candidate for the minimum (module docstring), flat."""
+def _candidates(diff: FloatArray, objective: _Objective, limit: FloatArray | None
+                ) -> tuple[IntArray, FloatArray]:
+    """(interval, σ) of every candidate for the minimum (module docstring), flat; `limit`
+    `(M,)` the intervals' constraint limits."""
     m = diff.shape[1]
     dn, de, dz = diff[..., 0], diff[..., 1], diff[..., 2]
-    h2 = poly_mul(dn, dn) + poly_mul(de, de)
-    cols, sigma = real_roots(deriv(h2), flat_floor=FLAT_FLOOR_M2)
     every = np.arange(m)
-    parts_c, parts_s = [every, every, cols], [np.zeros(m), np.ones(m), sigma]
-    if vertical_m is not None:
-        bounds = np.concatenate([dz, dz], axis=1)
-        bounds[0, :m] -= vertical_m
-        bounds[0, m:] += vertical_m
-        b_cols, b_sigma = real_roots(bounds, precise=True)
-        parts_c.append(b_cols % m)
-        parts_s.append(b_sigma)
+    parts_c, parts_s = [every, every], [np.zeros(m), np.ones(m)]
+
+    def add(polynomials: FloatArray, **options: object) -> None:
+        cols, sigma = real_roots(polynomials, precise=True, **options)
+        parts_c.append(cols % m)
+        parts_s.append(sigma)
+
+    h2 = poly_mul(dn, dn) + poly_mul(de, de)
+    if objective.vertical:
+        add(deriv(dz), flat_floor=FLAT_FLOOR_M)          # critical points of Δd
+        add(dz, flat_floor=FLAT_FLOOR_M)                 # crossings: |Δd| = 0
+        if limit is not None:                            # where h = limit
+            bound = h2.copy()
+            bound[0] -= limit * limit
+            add(bound)
+    else:
+        # Beside a vehicle coming to rest, d/dσ h² has a near-double root at the interval's
+        # end, where false position (the imprecise mode) stalls far from a simple root next
+        # to it: precise roots throughout.
+        add(deriv(h2), flat_floor=FLAT_FLOOR_M2)
+        if limit is not None:                            # where |Δd| = limit
+            bounds = np.concatenate([dz, dz], axis=1)
+            bounds[0, :m] -= limit
+            bounds[0, m:] += limit
+            add(bounds)
     return np.concatenate(parts_c), np.concatenate(parts_s)
 
 
-def pair_separations(tracks: Tracks, pairs: ArrayLike, vertical_m: float | None = None,
-                     window_count: int | None = None) -> Separation:
-    """Certified separation (module docstring) of each pair `(P, 2)` of track indices.
-
-    vertical_m: V (> 0), or None for the horizontal distance at all times. window_count: the
-    first pruning level's windows (default: about WINDOW_SEGMENTS segments of an average track
-    each, at most MAX_WINDOWS); it changes the work, never the result.
-    """
-    pair = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
-    if vertical_m is not None and not vertical_m > 0:
-        raise ValueError(f"vertical separation must be > 0, got {vertical_m!r}")
-    if pair.size and (pair.min() < 0 or pair.max() >= tracks.count):
-        raise ValueError(f"pairs must index the {tracks.count} tracks")
+def _minimise(tracks: Tracks, pair: IntArray, objective: _Objective, cap: FloatArray | None,
+              window_count: int | None) -> ClosestApproach:
+    """Per pair the certified minimum of `objective` (module docstring), only sought below
+    `cap` `(P,)` when given."""
     p_count = pair.shape[0]
     best = np.full(p_count, np.inf)
-    best_v = np.full(p_count, np.nan)
-    best_t = np.full(p_count, np.nan)
+    other = np.full(p_count, np.nan)
+    when = np.full(p_count, np.nan)
     if p_count == 0:
-        return Separation(best, best_v, best_t)
+        return ClosestApproach(best, other, when)
+    if pair.min() < 0 or pair.max() >= tracks.count:
+        raise ValueError(f"pairs must index the {tracks.count} tracks")
     if window_count is None:
         per_track = tracks.segment_start_s.size / tracks.count
         window_count = int(np.clip(round(per_track / WINDOW_SEGMENTS), 1, MAX_WINDOWS))
@@ -375,65 +414,113 @@ def pair_separations(tracks: Tracks, pairs: ArrayLike, vertical_m: float | None 
     edges = win.edges
     sample_t = (edges[:-1, None] + np.diff(edges)[:, None]
                 * np.arange(SAMPLES_PER_WINDOW) / SAMPLES_PER_WINDOW).ravel()
-    upper = _sample_upper(track_positions(tracks, np.r_[sample_t, edges[-1]]), pair, vertical_m)
-    cell_pair, cell_window = _kept_windows(win, pair, upper, vertical_m)
+    upper = _sample_upper(track_positions(tracks, np.r_[sample_t, edges[-1]]), pair, objective)
+    if cap is not None:
+        upper = np.minimum(upper, cap)
+    cell_pair, cell_window = _kept_windows(win, pair, upper, objective)
+    limit = objective.limit
+
+    def kept(bound: FloatArray, owner: IntArray) -> NDArray[np.bool_]:
+        return bound <= upper[owner] + PRUNE_SLACK_M
 
     # Level 2: intervals, first against the two segments' boxes.
     owner, seg_a, seg_b, u0, u1 = _intervals(tracks, win, pair, cell_pair, cell_window)
     lo, hi = _split_boxes(tracks.tau_c)
-    keep = _box_gap(lo[seg_a], hi[seg_a], lo[seg_b], hi[seg_b], vertical_m) \
-        <= upper[owner] + PRUNE_SLACK_M
+    keep = kept(objective.bound(_box_gaps(lo[seg_a], hi[seg_a], lo[seg_b], hi[seg_b]),
+                                None if limit is None else limit[owner]), owner)
     owner, seg_a, seg_b, u0, u1 = owner[keep], seg_a[keep], seg_b[keep], u0[keep], u1[keep]
     diff = _differences(tracks, seg_a, seg_b, u0, u1)
-    # Their end values are real distances: a tighter upper bound.
-    for end in (diff[0], diff.sum(axis=0)):
-        h = np.hypot(end[:, 0], end[:, 1])
-        if vertical_m is not None:
-            h[np.abs(end[:, 2]) > vertical_m - VERTICAL_TOLERANCE_M] = np.inf
-        np.minimum.at(upper, owner, h)
+    owner_limit = None if limit is None else limit[owner]
+    for end in (diff[0], diff.sum(axis=0)):  # real values: a tighter upper bound
+        np.minimum.at(upper, owner, objective.at(end, owner_limit, -TOLERANCE_M))
     d_lo, d_hi = _split_boxes(diff)
-    keep = _box_gap(d_lo, d_hi, np.zeros_like(d_lo), np.zeros_like(d_hi), vertical_m) \
-        <= upper[owner] + PRUNE_SLACK_M
+    gaps = np.maximum(np.maximum(d_lo, -d_hi), 0.0)  # the difference box's gap to 0
+    keep = kept(objective.bound(gaps, owner_limit), owner)
     owner, diff, u0, u1 = owner[keep], diff[:, keep], u0[keep], u1[keep]
+    owner_limit = None if limit is None else limit[owner]
 
     # Level 3: the exact solve.
-    cols, sigma = _candidates(diff, vertical_m)
-    n = horner(diff[:, cols, 0], sigma)
-    e = horner(diff[:, cols, 1], sigma)
-    z = np.abs(horner(diff[:, cols, 2], sigma))
-    h = np.hypot(n, e)
-    if vertical_m is not None:
-        h[z > vertical_m + VERTICAL_TOLERANCE_M] = np.inf
+    cols, sigma = _candidates(diff, objective, owner_limit)
+    values = np.stack([horner(diff[:, cols, axis], sigma) for axis in range(3)], axis=-1)
+    value = objective.at(values, None if owner_limit is None else owner_limit[cols],
+                         TOLERANCE_M)
     who = owner[cols]
-    np.minimum.at(best, who, h)
-    hit = np.flatnonzero(np.isfinite(h) & (h == best[who]))
-    best_v[who[hit]] = z[hit]
-    best_t[who[hit]] = u0[cols[hit]] + sigma[hit] * (u1[cols[hit]] - u0[cols[hit]])
-    return Separation(best - CERTIFICATE_ROUNDING_M, best_v, best_t)
+    np.minimum.at(best, who, value)
+    hit = np.flatnonzero(np.isfinite(value) & (value == best[who]))
+    h, z = np.hypot(values[hit, 0], values[hit, 1]), np.abs(values[hit, 2])
+    other[who[hit]] = objective.split(h, z)[1]
+    when[who[hit]] = u0[cols[hit]] + sigma[hit] * (u1[cols[hit]] - u0[cols[hit]])
+    best = best - CERTIFICATE_ROUNDING_M
+    if objective.vertical:
+        return ClosestApproach(other, best, when)
+    return ClosestApproach(best, other, when)
+
+
+def _per_pair(value: ArrayLike | None, count: int, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    out = np.broadcast_to(np.asarray(value, dtype=float), (count,)).copy()
+    if not np.all(out > 0):
+        raise ValueError(f"{name} must be > 0")
+    return out
+
+
+def closest_approaches(tracks: Tracks, pairs: ArrayLike, vertical_m: ArrayLike | None = None,
+                       below_m: ArrayLike | None = None, window_count: int | None = None
+                       ) -> ClosestApproach:
+    """Certified smallest horizontal distance of each pair `(P, 2)` of track indices over the
+    times when |Δd| ≤ vertical_m (scalar or `(P,)`; None: at all times), with |Δd| and the
+    time there. below_m (scalar or `(P,)`): the minimum is only sought below it, so a pair
+    whose minimum is not below gets +inf or some value ≥ below_m (far less work for a
+    conflict test). window_count: the first pruning level's windows (default: about
+    WINDOW_SEGMENTS segments of an average track each, at most MAX_WINDOWS); it changes the
+    work, never the result."""
+    pair = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    n = pair.shape[0]
+    return _minimise(tracks, pair, _Objective(False, _per_pair(vertical_m, n, "vertical_m")),
+                     _per_pair(below_m, n, "below_m"), window_count)
+
+
+def vertical_separations(tracks: Tracks, pairs: ArrayLike, within_m: ArrayLike,
+                         window_count: int | None = None) -> ClosestApproach:
+    """Certified smallest vertical distance |Δd| of each pair `(P, 2)` over the times when
+    the pair is horizontally within within_m (scalar or `(P,)`), with h and the time there;
+    +inf for a pair never that close horizontally."""
+    pair = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    return _minimise(tracks, pair, _Objective(True, _per_pair(within_m, pair.shape[0],
+                                                              "within_m")), None, window_count)
+
+
+@dataclass(frozen=True)
+class SampledSeparation:
+    """Dense-sampling reference, one entry per pair `(P,)`: the smallest sampled h and its
+    time; the smallest sampled |Δd| among samples with h < within_m (+inf: none, or no
+    within_m)."""
+
+    horizontal_m: FloatArray
+    time_s: FloatArray
+    vertical_within_m: FloatArray
 
 
 def sampled_separations(tracks: Tracks, pairs: ArrayLike, rate_hz: float,
-                        vertical_m: float | None = None) -> Separation:
-    """The dense-sampling reference: per pair the smallest h at the times start + k/rate_hz
-    (and the horizon's end) where |Δd| < V (the conflict rule's strict test), not rounded."""
+                        within_m: float | None = None) -> SampledSeparation:
+    """The dense-sampling reference (module docstring) at the times start + k/rate_hz and the
+    horizon's end. A sampled conflict of (H, V) is `vertical_within_m < V` with within_m = H
+    (the conflict rule's strict tests)."""
     pair = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
     t0, t1 = tracks.start_s, tracks.end_s
     times = np.r_[t0 + np.arange(int(np.floor((t1 - t0) * rate_hz)) + 1) / rate_hz, t1]
     positions = track_positions(tracks, times)
     best = np.full(pair.shape[0], np.inf)
-    best_v = np.full(pair.shape[0], np.nan)
     best_t = np.full(pair.shape[0], np.nan)
+    vertical = np.full(pair.shape[0], np.inf)
     for chunk in _pair_chunks(pair.shape[0], times.size):
         a, b = pair[chunk, 0], pair[chunk, 1]
-        rows = np.arange(chunk.start, chunk.stop)
         diff = positions[b] - positions[a]
         h = np.hypot(diff[..., 0], diff[..., 1])
-        z = np.abs(diff[..., 2])
-        if vertical_m is not None:
-            h[z >= vertical_m] = np.inf
         at = h.argmin(axis=1)
-        best[rows] = h[np.arange(a.size), at]
-        found = np.isfinite(best[rows])
-        best_v[rows[found]] = z[np.arange(a.size), at][found]
-        best_t[rows[found]] = times[at[found]]
-    return Separation(best, best_v, best_t)
+        best[chunk] = h[np.arange(a.size), at]
+        best_t[chunk] = times[at]
+        if within_m is not None:
+            vertical[chunk] = np.where(h < within_m, np.abs(diff[..., 2]), np.inf).min(axis=1)
+    return SampledSeparation(best, best_t, vertical)
