@@ -27,7 +27,8 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
     }
 
 A pair's horizontal_m is its certified closest horizontal approach (at any altitudes), exact
-from the polynomials, rounded down and less both vehicles' frame residuals; time_s the fleet
+from the polynomials, rounded down and less both vehicles' frame residuals (so a lower bound,
+slightly negative for tracks that meet horizontally); time_s the fleet
 time of it and vertical_m the vertical distance then. vertical_within_m (with
 separation.vertical_m) is the certified smallest vertical distance while the pair is
 horizontally within separation.horizontal_m; null when it never is, or without a vertical

@@ -48,10 +48,11 @@ def fleet_figure_png(fleet: FleetPlan, *, dpi: int = 100, samples_per_second: fl
             ax.plot([pa[1], pb[1]], [pa[0], pb[0]], "o", color="black", markersize=4,
                     fillstyle="none")
             ids = (fleet.vehicles[a].system_id, fleet.vehicles[b].system_id)
-            ax.annotate(f"{ids[0]}-{ids[1]}: {sep.horizontal_m[pair_index]:.1f} m at "
-                        f"{sep.time_s[pair_index]:.0f} s", ((pa[1] + pb[1]) / 2,
-                                                            (pa[0] + pb[0]) / 2),
-                        textcoords="offset points", xytext=(5, 5), fontsize=7)
+            label = (f"{ids[0]}-{ids[1]}: {max(sep.horizontal_m[pair_index], 0.0):.1f} m "
+                     f"({sep.vertical_m[pair_index]:.1f} m vertical) at "
+                     f"{sep.time_s[pair_index]:.0f} s")
+            ax.annotate(label, ((pa[1] + pb[1]) / 2, (pa[0] + pb[0]) / 2),
+                        textcoords="offset points", xytext=(5, 5 + 9 * (k % 3)), fontsize=7)
         ax.plot([], [], "o-", color="black", fillstyle="none",
                 label=f"closest approach < {CLOSE_FACTOR:g} × {fleet.rule.horizontal_m:g} m")
     ax.plot([0], [0], "k+", markersize=10, label="origin (first home)")

@@ -40,7 +40,7 @@ def fleet_report(fleet: FleetPlan) -> str:
         best = int(order[0])
         a, b = (fleet.vehicles[i].system_id for i in sep.pairs[best])
         lines.append(f"pairs     {count} certified, no conflict; closest "
-                     f"{sep.horizontal_m[best]:.2f} m horizontally (systems {a} and {b} at "
+                     f"{max(sep.horizontal_m[best], 0.0):.2f} m horizontally (systems {a} and {b} at "
                      f"t = {sep.time_s[best]:.2f} s)")
         if rule.vertical_m is not None:
             lines.append(f"  {close} pair{'s' if close != 1 else ''} within {rule.horizontal_m:g}"
@@ -52,7 +52,7 @@ def fleet_report(fleet: FleetPlan) -> str:
             a, b = (fleet.vehicles[k].system_id for k in sep.pairs[i])
             within = (f"{sep.vertical_within_m[i]:>12.2f} m"
                       if math.isfinite(sep.vertical_within_m[i]) else "")
-            lines.append(f"  {f'{a} - {b}':<16}{sep.horizontal_m[i]:>10.2f} m"
+            lines.append(f"  {f'{a} - {b}':<16}{max(sep.horizontal_m[i], 0.0):>10.2f} m"
                          f"{sep.vertical_m[i]:>9.2f} m{sep.time_s[i]:>9.2f} s{within}")
         if count > PAIRS_SHOWN:
             lines.append(f"  ... {count - PAIRS_SHOWN} more pairs in the plan file")
