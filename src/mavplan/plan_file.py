@@ -147,9 +147,6 @@ def plan_to_json(plan: Plan) -> str:
     The large parts (trajectory, waypoints, yaw keyframes, items) are formatted array-wise
     (`json_numbers`: every number reads back as the same double) and put in place of
     placeholders in the text json writes for the rest."""
-    from mavplan import __version__
-    from mavplan.plan import PlanMetrics
-    metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
     texts = {"breakpoints": json_float_array(plan.trajectory.breakpoints_s),
              "coefficients": json_float_array(plan.trajectory.coefficients),
              "waypoints": _waypoints_text(plan),
@@ -158,7 +155,41 @@ def plan_to_json(plan: Plan) -> str:
              "items": _items_text(plan.items)}
     nonce = secrets.token_hex(16)
     large = {key: f"mavplan-{nonce}-{key}" for key in texts}
-    doc = {
+    text = json.dumps(_document(plan, large), allow_nan=False, separators=(",", ":"))
+    for key, token in large.items():
+        quoted = json.dumps(token)
+        if text.count(quoted) != 1:   # cannot happen (a random token), but never guess
+            raise AssertionError(f"plan file placeholder {key} not found once")
+        text = text.replace(quoted, texts[key], 1)
+    return text + "\n"
+
+
+def plan_document(plan: Plan) -> dict[str, object]:
+    """The plan as the plan file's JSON object (a fleet file embeds one per vehicle)."""
+    return _document(plan, None)
+
+
+def _document(plan: Plan, large: dict[str, str] | None) -> dict[str, object]:
+    """The plan file's object; with `large`, its large parts are those placeholders."""
+    from mavplan import __version__
+    from mavplan.plan import PlanMetrics
+    metrics = {name: getattr(plan.metrics, name) for name in PlanMetrics.__dataclass_fields__}
+    if large is None:
+        parts: dict[str, object] = {
+            "breakpoints": plan.trajectory.breakpoints_s.tolist(),
+            "coefficients": plan.trajectory.coefficients.tolist(),
+            "waypoints": [{"position_ned_m": p, "time_s": t, "hold_s": h,
+                           "yaw_deg": None if math.isnan(y) else y, "source_seq": q}
+                          for p, t, h, y, q in zip(plan.waypoints_ned_m.tolist(),
+                                                   plan.waypoint_times_s.tolist(),
+                                                   plan.waypoint_hold_s.tolist(),
+                                                   plan.waypoint_yaw_deg.tolist(),
+                                                   plan.waypoint_source_seq)],
+            "yaw_times": plan.yaw.times_s.tolist(), "yaw_rad": plan.yaw.yaw_rad.tolist(),
+            "items": [_item_json(i) for i in plan.items]}
+    else:
+        parts = dict(large)
+    return {
         "format": PLAN_FORMAT, "version": PLAN_VERSION, "generator": f"mavplan {__version__}",
         "name": plan.name, "source": plan.source,
         "home": {"lat_deg": plan.home.lat_deg, "lon_deg": plan.home.lon_deg, "alt_m": plan.home.alt_m},
@@ -167,12 +198,12 @@ def plan_to_json(plan: Plan) -> str:
         "autopilot": plan.autopilot,
         "limits": {name: getattr(plan.limits, name) for name in Limits.__dataclass_fields__},
         "weights": {name: _special(getattr(plan.weights, name)) for name in ("c1", "c2", "c3")},
-        "trajectory": {"breakpoints_s": large["breakpoints"],
-                       "coefficients": large["coefficients"]},
-        "waypoints": large["waypoints"],
-        "yaw": {"times_s": large["yaw_times"], "yaw_rad": large["yaw_rad"]},
+        "trajectory": {"breakpoints_s": parts["breakpoints"],
+                       "coefficients": parts["coefficients"]},
+        "waypoints": parts["waypoints"],
+        "yaw": {"times_s": parts["yaw_times"], "yaw_rad": parts["yaw_rad"]},
         "metrics": metrics,
-        "items": large["items"],
+        "items": parts["items"],
         "not_flown": [{"item": _item_json(n.item), "reason": n.reason} for n in plan.not_flown],
         "fence": [_item_json(i) for i in plan.fence],
         "rally": [_item_json(i) for i in plan.rally],
@@ -180,13 +211,6 @@ def plan_to_json(plan: Plan) -> str:
         "certificate": certificate_json(plan.certificate),
         "corridors": corridors_json(plan.corridors),
     }
-    text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
-    for key, token in large.items():
-        quoted = json.dumps(token)
-        if text.count(quoted) != 1:   # cannot happen (a random token), but never guess
-            raise AssertionError(f"plan file placeholder {key} not found once")
-        text = text.replace(quoted, texts[key], 1)
-    return text + "\n"
 
 
 def save_plan(plan: Plan, path: str | Path) -> Path:
@@ -392,17 +416,28 @@ def load_plan(path: str | Path) -> Plan:
     except ValueError:   # an integer literal beyond Python's int-from-string digit limit
         raise InputError(path, "not valid JSON: a number literal with too many digits",
                          item="file") from None
+    return plan_from_document(doc, path)
+
+
+def plan_from_document(doc: object, path: str | Path, item: str | None = None) -> Plan:
+    """The Plan of a plan file's JSON object (`plan_document`), checked as `load_plan`
+    checks a file; InputError naming `path` (and `item`, e.g. a fleet file's vehicle)."""
+    if isinstance(doc, dict) and doc.get("format") == "mavplan.fleet":
+        raise InputError(path, "a fleet plan file (mavplan.fleet), not one vehicle's plan",
+                         item=item)
     if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
-        raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")')
+        raise InputError(path, f'not a mavplan plan file (expected "format": "{PLAN_FORMAT}")',
+                         item=item)
     version = doc.get("version")
     if version not in READABLE_VERSIONS or isinstance(version, bool):
         raise InputError(path, f"unsupported plan file version {version!r} "
-                               f"(this mavplan reads versions 1 and {PLAN_VERSION})")
+                               f"(this mavplan reads versions 1 and {PLAN_VERSION})", item=item)
     try:
         plan = _plan_from_doc(doc, path)
         check_trajectory(plan)
         return plan
     except KeyError as error:
-        raise InputError(path, f"bad plan file: missing field {error.args[0]!r}") from None
+        raise InputError(path, f"bad plan file: missing field {error.args[0]!r}",
+                         item=item) from None
     except (TypeError, ValueError, AttributeError) as error:
-        raise InputError(path, f"bad plan file: {error}") from None
+        raise InputError(path, f"bad plan file: {error}", item=item) from None

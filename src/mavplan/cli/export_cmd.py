@@ -10,6 +10,10 @@ from mavplan.cli.numbers import Number
 from mavplan.errors import InputError
 
 CSV_HEADER = "t,x,y,z,vx,vy,vz,ax,ay,az,yaw"
+CSV_DECIMALS = 6   # 1 µs, 1 µm, 1 µm/s, 1 µm/s², 1 µrad: finer than any vehicle flies
+CSV_SUFFIXES = (".csv",)
+SUFFIXES = {"--csv": CSV_SUFFIXES, "--geojson": (".geojson", ".json"), "--kml": (".kml",)}
+FORMAT_NAMES = {"--csv": "CSV", "--geojson": "GeoJSON", "--kml": "KML"}
 MAX_ROWS = 10_000_000   # ~2 GB of CSV
 RATE_HZ = Number(0, 10_000, low_open=True, unit="Hz")
 
@@ -21,16 +25,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Sample a plan file and write its setpoints as CSV with the header "
             f"{CSV_HEADER}: time from the plan start (s), position x, y, z = north, east, "
             "down (m from home), velocity (m/s) and acceleration (m/s²) in the same NED "
-            "axes, and yaw (rad, 0 = north, clockwise, wrapped to [-pi, pi)). The last row "
-            "is the plan's end. --geojson and --kml write the plan for a map (QGIS, Google "
-            "Earth): its trajectory, home, waypoints and fences in WGS-84, altitudes above "
-            "mean sea level. Files are written atomically, all or none."),
+            "axes, and yaw (rad, 0 = north, clockwise, wrapped to [-pi, pi)), each with "
+            f"{CSV_DECIMALS} decimals. The last row is the plan's end. --geojson and --kml "
+            "write the plan for a map (QGIS, Google Earth): its trajectory, home, waypoints "
+            "and fences in WGS-84, altitudes above mean sea level. Files are written "
+            "atomically, all or none."),
     )
     parser.add_argument("plan", metavar="PLAN", type=Path, help="plan file (from mavplan compile)")
-    parser.add_argument("--csv", metavar="FILE", type=Path, help="CSV file to write")
-    parser.add_argument("--geojson", metavar="FILE", type=Path,
-                        help="GeoJSON file to write (RFC 7946 FeatureCollection)")
-    parser.add_argument("--kml", metavar="FILE", type=Path, help="KML 2.2 file to write")
+    parser.add_argument("--csv", metavar="FILE.csv", type=Path,
+                        help="CSV file to write (its name ends in .csv)")
+    parser.add_argument("--geojson", metavar="FILE.geojson", type=Path,
+                        help="GeoJSON file to write (RFC 7946 FeatureCollection; its name "
+                             "ends in .geojson or .json)")
+    parser.add_argument("--kml", metavar="FILE.kml", type=Path,
+                        help="KML 2.2 file to write (its name ends in .kml)")
     parser.add_argument("--rate", metavar="HZ", type=RATE_HZ, default=None,
                         help=f"sample rate in Hz, {RATE_HZ.text} (default: the plan's stream "
                              "rate)")
@@ -44,8 +52,11 @@ def plan_csv(plan, rate_hz: float | None = None) -> str:
     s = plan.sample(rate_hz)
     table = np.column_stack([s.time_s, s.position_ned_m, s.velocity_ned_m_s,
                              s.acceleration_ned_m_s2, s.yaw_rad])
+    # + 0.0: a value that rounds to zero from below is written 0, not -0
+    table = np.round(table, CSV_DECIMALS) + 0.0
     out = io.StringIO()
-    np.savetxt(out, table, fmt="%.17g", delimiter=",", header=CSV_HEADER, comments="")
+    np.savetxt(out, table, fmt=f"%.{CSV_DECIMALS}f", delimiter=",", header=CSV_HEADER,
+               comments="")
     return out.getvalue()
 
 
@@ -60,6 +71,11 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(None, "nothing to export: give --csv, --geojson or --kml")
     outputs = {option: Output(path, option) for option, path in wanted}
     check_outputs(list(outputs.values()), [args.plan])
+    for option, path in wanted:   # `--csv x.kml` would be CSV in disguise
+        suffixes = SUFFIXES[option]
+        if path.suffix.lower() not in suffixes:
+            raise InputError(path, f"the file name must end in {' or '.join(suffixes)}: "
+                             f"what is written is {FORMAT_NAMES[option]}", item=option)
     plan = load_plan(args.plan)
     files: list[tuple[Output, str]] = []
     said = []
@@ -85,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
                 files.append((outputs[option], writer(features)))
                 said.append(f"wrote {path} ({what})")
     write_outputs(files, [args.plan])
-    for line in said:
-        print(line)
+    if not args.quiet:
+        for line in said:
+            print(line)
     return 0

@@ -126,8 +126,9 @@ class FlightProgress:
     tracking_error_m: float
 
     def line(self) -> str:
+        shown_s = min(max(self.plan_time_s, 0.0), self.duration_s)
         return (f"{self.phase:8s} segment {self.segment}/{self.segments}  "
-                f"t {self.plan_time_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
+                f"t {shown_s:6.1f}/{self.duration_s:.1f} s  next waypoint "
                 f"{self.distance_to_next_m:6.2f} m  tracking error {self.tracking_error_m:5.2f} m")
 
 
@@ -153,8 +154,10 @@ def track_figures(plan: Any, track_vehicle: ArrayLike, origin_ned_m: ArrayLike,
         "rms_tracking_error_m": rms(errors),
         "max_tracking_error_m": float(errors.max()) if errors.size else math.nan,
         "track_samples": int(errors.size),
-        "waypoint_miss_m": waypoint_misses(t[after_start], p[after_start], plan.waypoints_ned_m,
-                                           plan.waypoint_times_s),
+        # The mission's waypoints (knots the compiler put on a leg are not the pilot's).
+        "waypoint_miss_m": waypoint_misses(t[after_start], p[after_start],
+                                           plan.waypoints_ned_m[plan.mission_waypoint_index],
+                                           plan.waypoint_times_s[plan.mission_waypoint_index]),
         "energy_m2_s3": acceleration_energy(acceleration[:, 0], acceleration[:, 1:]),
         "track": np.column_stack([t[after_start], p[after_start]]),
     }

@@ -12,9 +12,10 @@ Reading:
   lat = lon = 0 takes the first positioned item's latitude/longitude.
 - SimpleItems: ``command``, ``frame``, ``params`` (7 values: p1..p4, lat, lon, alt;
   null = NaN as in MAVSDK, except a null latitude/longitude, which is 0 as on the wire),
-  ``autoContinue``. ``Mission.items`` is the flattened list in order, numbered from 0 as
-  the vehicle receives it (PX4 numbering, no home item); error messages name items by
-  that number. Shared semantics: `mavplan.mission.build`.
+  ``autoContinue``. ``Mission.items`` is the flattened list in order, numbered from 1 as
+  QGroundControl shows them (its sequence numbers: 0 is the planned home, a complex item's
+  generated items take consecutive numbers), so an error's "item 6" is the item QGC shows
+  as 6; upload renumbers for the wire. Shared semantics: `mavplan.mission.build`.
 - ComplexItems: "survey" (version 5, like MAVSDK) and "CorridorScan" are flattened into
   their pre-computed ``TransectStyleComplexItem.Items``. Other types (StructureScan,
   landing patterns) are refused naming the item: QGC computes their path only when it
@@ -56,7 +57,11 @@ Reading:
   items per file.
 
 Writing (`write_qgc_plan`): a v1 plan (mission v2, geoFence v2, rallyPoints v2) of
-SimpleItems, NaN written as null; fence items grouped back into polygons and circles.
+SimpleItems, NaN written as null; fence items grouped back into polygons and circles;
+``firmwareType`` and ``vehicleType`` as given (`download`: what the vehicle's HEARTBEAT
+says), ``hoverSpeed`` the mission's horizontal speed limit (by default the one a file
+without hoverSpeed is planned with, so the .plan and the WPL file of the same items compile
+to the same plan).
 Values a vehicle supplies are not trusted: a fence or rally item that makes no polygon,
 circle or point on the globe is left out, and `unwritable_items` names each one. Atomic.
 """
@@ -82,6 +87,7 @@ from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem, W
 FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> required version
 MIN_TRANSECT_SPACING_M = 0.5  # QGC TransectStyleComplexItem: below it, a single transect
 _MULTIROTOR_VEHICLE_TYPES = {2, 3, 4, 13, 14, 15}
+FIRST_ITEM_NUMBER = 1  # QGC's sequence number of the first mission item (0 is the home)
 
 
 _PARAM_NAMES = ("param1", "param2", "param3", "param4", "latitude", "longitude", "altitude")
@@ -130,13 +136,14 @@ def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
     items: list[MissionItem] = []
     for index, raw in enumerate(raw_items):
         kind = raw.get("type") if isinstance(raw, dict) else None
+        seq = FIRST_ITEM_NUMBER + len(items)
         if kind == "SimpleItem":
-            items.append(_simple_item(source, raw, len(items)))
+            items.append(_simple_item(source, raw, seq))
         elif kind == "ComplexItem":
-            items.extend(_complex_items(source, raw, index, len(items)))
-            R.check_count(len(items), "mission items", source, f"item {len(items)}")
+            items.extend(_complex_items(source, raw, index, seq))
+            R.check_count(len(items), "mission items", source, f"item {seq}")
         else:
-            raise InputError(source, f"unknown item type {kind!r:.60}", item=f"item {len(items)}")
+            raise InputError(source, f"unknown item type {kind!r:.60}", item=f"item {seq}")
     return items
 
 
@@ -146,7 +153,8 @@ def _complex_items(source: Path, raw: dict, index: int, seq: int) -> list[Missio
     if not isinstance(kind, str) or kind not in FLATTENED_COMPLEX_TYPES:
         raise InputError(source, f"ComplexItem {kind!r} (mission.items[{index}]) cannot be "
                          "flown: QGC computes its path only at upload, the file holds no "
-                         "waypoints (supported: survey, CorridorScan)", item=where)
+                         f"waypoints (supported: {', '.join(FLATTENED_COMPLEX_TYPES)})",
+                         item=where)
     version = FLATTENED_COMPLEX_TYPES[kind]
     if version is not None and raw.get("version") != version:
         raise InputError(source, f"ComplexItem {kind} version {raw.get('version')!r} not "
@@ -283,6 +291,7 @@ class PlanContents:
     autopilot: int | None
     fence_max_alt_m: float | None = None
     survey_corridors: tuple[tuple[int, int, float], ...] = ()  # (first seq, end seq, m)
+    home_complete: bool = True   # plannedHomePosition gave a position and an altitude
 
 
 @dataclass(frozen=True)
@@ -359,14 +368,15 @@ def read_qgc_plan(path: str | Path, text: str | None = None) -> PlanContents:
     return PlanContents(home, home_alt_known, tuple(items), fence.fence, fence.rally,
                         limits, firmware,
                         fence_max_alt_m=fence.max_alt_m,
-                        survey_corridors=_survey_corridors(mission.get("items", [])))
+                        survey_corridors=_survey_corridors(mission.get("items", [])),
+                        home_complete=home_alt_known and (lat, lon) != (0.0, 0.0))
 
 
 def _survey_corridors(raw_items: list) -> tuple[tuple[int, int, float], ...]:
     """(first seq, end seq, half the transect spacing m) of each flattened complex item
     with a spacing; numbered as `_mission_items` numbers them (call after it)."""
     corridors = []
-    seq = 0
+    seq = FIRST_ITEM_NUMBER
     for raw in raw_items:
         if raw.get("type") != "ComplexItem":
             seq += 1
@@ -399,10 +409,18 @@ def _with_survey_corridors(waypoints: tuple[Waypoint, ...],
     return tuple(result)
 
 
-def load_qgc_plan(path: str | Path, text: str | None = None) -> Mission:
-    """Read a QGroundControl .plan file into a Mission (see the module docstring)."""
+def load_qgc_plan(path: str | Path, text: str | None = None,
+                  home: GeodeticPoint | None = None) -> Mission:
+    """Read a QGroundControl .plan file into a Mission (see the module docstring). `home`
+    replaces a plannedHomePosition at 0, 0 or without an altitude (refused otherwise)."""
     source = Path(path)
     plan = read_qgc_plan(source, text)
+    if home is not None:
+        if plan.home_complete:
+            raise InputError(source, f"the file has a home ({plan.home.lat_deg:g}, "
+                             f"{plan.home.lon_deg:g}, {plan.home.alt_m:g} m): --home is for "
+                             "files without one", item="--home")
+        plan = replace(plan, home=home, home_alt_known=True)
     mission = build_mission(source, plan.home, plan.items, home_alt_known=plan.home_alt_known,
                             limits=plan.limits, name=source.stem, fence=plan.fence,
                             rally=plan.rally, autopilot=plan.autopilot)
@@ -481,11 +499,21 @@ def unwritable_items(fence: Sequence[MissionItem] = (),
 
 def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
                     fence: Sequence[MissionItem] = (), rally: Sequence[MissionItem] = (), *,
-                    autopilot: int = 0, hover_speed_m_s: float = 5.0,
+                    autopilot: int = 0, vehicle_type: int = 2,
+                    hover_speed_m_s: float | None = None,
                     cruise_speed_m_s: float = 15.0) -> str:
     """The .plan JSON text for a mission (items in order, no home item). Fence and rally
     items that cannot be written are left out (`unwritable_items` says which); NaN and
-    infinite numbers are written as null."""
+    infinite numbers are written as null.
+
+    `autopilot` (MAV_AUTOPILOT) and `vehicle_type` (MAV_TYPE) are what the vehicle's
+    HEARTBEAT says (firmwareType, vehicleType). `hover_speed_m_s` defaults to the horizontal
+    speed limit a mission without one is planned with (`Limits`), so that reading the file
+    back plans the mission at the same speeds as the QGC WPL file of the same items: the
+    reader caps the speed limit at hoverSpeed. `cruise_speed_m_s` is QGC's fixed-wing
+    default (not used for multicopters)."""
+    if hover_speed_m_s is None:
+        hover_speed_m_s = Limits().horizontal_speed_m_s
     simple = [{"autoContinue": bool(item.autocontinue), "command": int(item.command),
                "doJumpId": number, "frame": int(item.frame),
                "params": [_json_number(v) for v in (item.param1, item.param2, item.param3,
@@ -501,7 +529,7 @@ def format_qgc_plan(home: GeodeticPoint, items: Iterable[MissionItem],
                     "items": simple,
                     "plannedHomePosition": [_json_number(v) for v in
                                             (home.lat_deg, home.lon_deg, home.alt_m)],
-                    "vehicleType": 2, "version": 2},
+                    "vehicleType": int(vehicle_type), "version": 2},
         "rallyPoints": {"points": _rally_points(rally)[0], "version": 2},
     }
     return json.dumps(plan, indent=4, allow_nan=False) + "\n"
