@@ -107,7 +107,42 @@ def _flag(source: Path, value: Any, where: str) -> int:
     return R.integer(value, R.FLAG, source, where)
 
 
+def _plain_simple_item(raw: Any, seq: int) -> MissionItem | None:
+    """The item `_simple_item` gives, in plain comparisons (it runs for every item), when
+    every field is the usual kind: None otherwise, and `_simple_item` names the problem."""
+    if type(raw) is not dict:
+        return None
+    command, frame = raw.get("command"), raw.get("frame")
+    params, auto = raw.get("params"), raw.get("autoContinue")
+    if not (type(command) is int and type(frame) is int and type(params) is list
+            and len(params) == 7):
+        return None
+    if type(auto) is bool:
+        auto = int(auto)
+    elif not (type(auto) is int and 0 <= auto <= 1):
+        return None
+    values = []
+    for v in params:
+        if v is None:
+            values.append(math.nan)
+        elif type(v) is float and (abs(v) < R.FLOAT32_OVERFLOW or not math.isfinite(v)):
+            values.append(v)
+        elif type(v) is int and abs(v) < R.FLOAT32_OVERFLOW:
+            values.append(float(v))
+        else:
+            return None
+    p1, p2, p3, p4, x, y, z = values
+    # MAVSDK sends a null latitude/longitude as 0 (MISSION_ITEM_INT has no NaN)
+    item = MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+                       param3=p3, param4=p4, x=0.0 if math.isnan(x) else x,
+                       y=0.0 if math.isnan(y) else y, z=z, autocontinue=auto)
+    return item if R.item_fits(item) else None
+
+
 def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
+    plain = _plain_simple_item(raw, seq)
+    if plain is not None:
+        return plain
     where = f"item {seq}"
     if not isinstance(raw, dict):
         raise InputError(source, f"not a JSON object: {raw!r:.60}", item=where)

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as _dialect
 
 from mavplan.errors import InputError
@@ -198,8 +199,9 @@ def check_name(value: object, source: str | Path | None, item: str | None = "nam
     return value
 
 
-def _item_fits(item: MissionItem) -> bool:
-    """The common case of `check_item` in plain comparisons (it runs for every item)."""
+def item_fits(item: MissionItem) -> bool:
+    """The common case of `check_item` in plain comparisons (it runs for every item): True
+    when `check_item` passes the item unchanged."""
     ints = (item.seq, item.command, item.autocontinue, item.current, item.mission_type,
             item.frame)
     if not all(type(v) is int for v in ints):
@@ -219,11 +221,44 @@ def _item_fits(item: MissionItem) -> bool:
     return -limit <= x <= limit and -limit <= y <= limit
 
 
+def items_fit(seq: Sequence[int], command: Sequence[int], frame: Sequence[int],
+              autocontinue: Sequence[int], current: Sequence[int],
+              floats: Sequence[Sequence[float]], x: Sequence[float], y: Sequence[float]
+              ) -> bool:
+    """`item_fits` for many mission items (mission_type 0) at once, given as columns of
+    Python ints and floats (`floats`: param1..param4 and z): True when every item fits
+    MISSION_ITEM_INT, so `check_item` would pass each one unchanged."""
+    try:
+        s, c, a, u, f = (np.asarray(v, dtype=np.int64)
+                         for v in (seq, command, autocontinue, current, frame))
+    except OverflowError:   # an integer beyond 64 bits: the item-by-item check says so
+        return False
+    if not ((s >= 0).all() and (s <= MAX_MISSION_ITEMS).all() and (c >= 0).all()
+            and (c <= 65_535).all() and ((a == 0) | (a == 1)).all()
+            and ((u == 0) | (u == 1)).all() and ((f >= 0) & (f <= 255)).all()):
+        return False
+    if not _KNOWN_FRAME[f].all():
+        return False
+    values = np.asarray(floats, dtype=np.float64)
+    if not ((np.abs(values) < FLOAT32_OVERFLOW) | ~np.isfinite(values)).all():
+        return False
+    xs, ys = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    limit = INT32_MAX / _XY_WIRE_SCALE[f]
+    fits_global = (xs >= -90) & (xs <= 90) & (ys >= -180) & (ys <= 180)
+    fits_local = (xs >= -limit) & (xs <= limit) & (ys >= -limit) & (ys <= limit)
+    return bool(np.where(_GLOBAL_FRAME[f], fits_global, fits_local).all())
+
+
+_KNOWN_FRAME = np.isin(np.arange(256), list(KNOWN_FRAMES))
+_GLOBAL_FRAME = np.isin(np.arange(256), list(GLOBAL_FRAMES))
+_XY_WIRE_SCALE = np.array([xy_wire_scale(k) for k in range(256)], dtype=np.float64)
+
+
 def check_item(item: MissionItem, source: str | Path | None, where: str,
                separator: str = " ") -> MissionItem:
     """InputError unless every field of `item` fits MISSION_ITEM_INT (module docstring).
     Messages name a field as `where`, `separator`, the field ("item 3 command")."""
-    if _item_fits(item):
+    if item_fits(item):
         return item
     for name, allowed in (("seq", SEQ), ("command", COMMAND), ("autocontinue", FLAG),
                           ("current", FLAG), ("mission_type", MISSION_TYPE)):

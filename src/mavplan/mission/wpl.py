@@ -78,6 +78,38 @@ def _parse_line(source: Path, line_no: int, line: str) -> MissionItem:
     return R.check_item(item, source, f"item {seq}")
 
 
+_INT_COLUMNS = (0, 1, 2, 3, 11)
+_FLOAT_COLUMNS = (4, 5, 6, 7, 8, 9, 10)
+
+
+def _parse_lines_at_once(lines: list[str]) -> list[MissionItem] | None:
+    """Every item line at once, column by column, when all are plain (12 fields, integers
+    where the wire has them, every field fitting MISSION_ITEM_INT: `ranges.items_fit`):
+    the items `_parse_line` would give, in a few passes over arrays. None otherwise (and
+    for more than MAX_MISSION_ITEMS items), so the line-by-line reader names the problem."""
+    if not lines or len(lines) > R.MAX_MISSION_ITEMS + 1:
+        return None
+    fields = [line.split() for line in lines]
+    if any(len(f) != 12 for f in fields):
+        return None
+    columns = list(zip(*fields))
+    if max(len(token) for column in columns for token in column) > R.MAX_NUMBER_CHARACTERS:
+        return None
+    try:
+        ints = {k: [int(v) for v in columns[k]] for k in _INT_COLUMNS}
+        floats = {k: [float(v) for v in columns[k]] for k in _FLOAT_COLUMNS}
+    except ValueError:
+        return None
+    seq, current, frame, command, autocontinue = (ints[k] for k in _INT_COLUMNS)
+    p1, p2, p3, p4, x, y, z = (floats[k] for k in _FLOAT_COLUMNS)
+    if not R.items_fit(seq, command, frame, autocontinue, current, (p1, p2, p3, p4, z), x, y):
+        return None
+    return [MissionItem(seq=a, frame=b, command=c, param1=d, param2=e, param3=f, param4=g,
+                        x=h, y=i, z=j, autocontinue=k, current=m)
+            for a, b, c, d, e, f, g, h, i, j, k, m in zip(seq, frame, command, p1, p2, p3, p4,
+                                                          x, y, z, autocontinue, current)]
+
+
 def read_wpl_items(path: str | Path,
                    text: str | None = None) -> tuple[MissionItem | None, list[MissionItem]]:
     """Parse a WPL file into (home row or None, items). Raises InputError."""
@@ -93,14 +125,15 @@ def read_wpl_items(path: str | Path,
     if header != HEADER:
         raise InputError(source, f"unsupported header '{header}' (expected '{HEADER}')",
                          item="line 1")
-    rows: list[MissionItem] = []
-    for line_no, line in enumerate(lines[1:], start=2):
-        stripped = line.strip()
-        if not stripped or stripped.startswith("#"):
-            continue
-        if len(rows) > R.MAX_MISSION_ITEMS:   # the home row and MAX_MISSION_ITEMS items
-            R.check_count(len(rows), "items", source, f"line {line_no}")
-        rows.append(_parse_line(source, line_no, stripped))
+    kept = [(line_no, stripped) for line_no, line in enumerate(lines[1:], start=2)
+            if (stripped := line.strip()) and not stripped.startswith("#")]
+    rows = _parse_lines_at_once([line for _, line in kept])
+    if rows is None:   # some line is not plain: line by line, naming the first problem
+        rows = []
+        for line_no, stripped in kept:
+            if len(rows) > R.MAX_MISSION_ITEMS:   # the home row and MAX_MISSION_ITEMS items
+                R.check_count(len(rows), "items", source, f"line {line_no}")
+            rows.append(_parse_line(source, line_no, stripped))
     if not rows:
         raise InputError(source, "no items after the header", item="line 2")
     if rows[0].command in _HOME_COMMANDS and rows[0].seq == 0:
