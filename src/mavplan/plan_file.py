@@ -41,9 +41,9 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
 
 Item parameters may be the strings "NaN", "inf", "-inf" (QGC leaves parameters unset as
 NaN). Numbers are written so that they read back bit for bit, so load(save(plan))
-reproduces every float: the large arrays with 17 significant digits (trailing zeros
-dropped, e.g. `5e-1`), formatted array-wise (`mavplan.json_numbers`), the rest with
-Python's shortest round-trip repr. Frames, gain schedules and the acceleration profile
+reproduces every float: the large arrays (trajectory, waypoints, yaw keyframes, items) with
+17 significant digits ("%.17g", whole numbers as "20.0"), one format per array
+(`mavplan.json_numbers`), the rest with Python's shortest round-trip repr. Frames, gain schedules and the acceleration profile
 are derived from the stored data on load.
 
 Loading checks every field against the same ranges as the mission readers

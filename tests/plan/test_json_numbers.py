@@ -43,9 +43,12 @@ def test_nested_shapes_are_the_lists_json_writes(shape: tuple[int, ...]) -> None
 def test_nice_numbers_stay_short_and_specials_are_refused() -> None:
     values = np.array([0.5, 20.0, 1.0, 0.0, -0.0, 123.25, -7e-3] * 10)
     text = json_float_array(values)
-    assert text.startswith("[5e-1,2e1,1.0,0.0,-0.0,1.2325e2,-7.0000000000000001e-3,")
+    assert text.startswith("[0.5,20.0,1.0,0.0,-0.0,123.25,-0.0070000000000000001,0.5,")
     assert json.loads(json_float_array(np.arange(3.0))) == [0.0, 1.0, 2.0]   # small: json's
     with pytest.raises(ValueError):
         json_float_array(np.r_[np.zeros(100), np.nan])
     with pytest.raises(ValueError):
         json_float_array(np.r_[np.zeros(100), -np.inf])
+    # integers in exponent form stay floats too
+    assert json.loads(json_float_array(np.full(100, 1e22)))[0] == 1e22
+    assert json_float_array(np.full(100, 1e22)).startswith("[1e+22,")
