@@ -141,8 +141,11 @@ def _plain_simple_item(raw: Any, seq: int) -> MissionItem | None:
 
 def _simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
     plain = _plain_simple_item(raw, seq)
-    if plain is not None:
-        return plain
+    return plain if plain is not None else _checked_simple_item(source, raw, seq)
+
+
+def _checked_simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
+    """A SimpleItem checked field by field: InputError names the first problem."""
     where = f"item {seq}"
     if not isinstance(raw, dict):
         raise InputError(source, f"not a JSON object: {raw!r:.60}", item=where)

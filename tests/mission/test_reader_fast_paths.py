@@ -1,0 +1,108 @@
+"""The readers' fast paths (whole columns at once, plain comparisons) give exactly what the
+field-by-field readers give, and step aside (None) wherever those would refuse."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mavplan.errors import InputError
+from mavplan.mission import ranges as R
+from mavplan.mission.qgc_plan import _checked_simple_item, _plain_simple_item
+from mavplan.mission.wpl import _parse_line, _parse_lines_at_once
+
+SOURCE = Path("m.waypoints")
+NUMBERS = (st.floats(allow_nan=True, allow_infinity=True, width=64)
+           | st.sampled_from([0.0, -0.0, 1e38, 3.5e38, -3.5e38, 1e308, 90.0, 90.5, -180.0,
+                              180.1, 2**31 / 1e7, 5e-324]))
+INTS = st.integers(-3, 70_000) | st.sampled_from([2**63, -(2**63) - 1, 10**30])
+
+
+def _same(a: list | object, b: list | object) -> bool:
+    """Equal items, NaN fields equal to NaN (as the field-by-field readers write them)."""
+    def key(item: object) -> tuple:
+        return tuple("nan" if isinstance(v, float) and math.isnan(v) else (type(v), v)
+                     for v in dataclasses.astuple(item))
+    a_list = a if isinstance(a, list) else [a]
+    b_list = b if isinstance(b, list) else [b]
+    return [key(i) for i in a_list] == [key(i) for i in b_list]
+
+
+def _line(seq: int, current: int, frame: int, command: int, floats: list[float],
+          auto: int, spacing: str) -> str:
+    cells = [str(seq), str(current), str(frame), str(command),
+             *(repr(v) if math.isfinite(v) else str(v) for v in floats), str(auto)]
+    return spacing.join(cells)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(rows=st.lists(st.tuples(st.integers(0, 100_001), st.integers(-1, 2),
+                               st.sampled_from([0, 3, 5, 6, 1, 21, 22, 99, 256]),
+                               INTS, st.lists(NUMBERS, min_size=7, max_size=7),
+                               st.integers(-1, 2), st.sampled_from(["\t", " ", " \t  "])),
+                     min_size=1, max_size=6))
+def test_wpl_columns_at_once_are_the_lines_one_by_one(rows: list) -> None:
+    lines = [_line(*row) for row in rows]
+    fast = _parse_lines_at_once(lines)
+    try:
+        slow = [_parse_line(SOURCE, k + 2, line) for k, line in enumerate(lines)]
+    except InputError:
+        assert fast is None     # the line-by-line reader names the problem
+        return
+    if fast is not None:
+        assert _same(fast, slow)
+    else:   # declined although every line is fine: only an overflow of numpy's integers
+        assert any(abs(row[3]) >= 2**63 for row in rows)
+
+
+def test_wpl_fast_path_takes_the_usual_file() -> None:
+    lines = ["1\t0\t3\t16\t0\t0\t0\tnan\t47.3981917\t8.5453291\t20.0\t1",
+             "2 0 3 178 1 5 -1 0 0 0 0 1", "3\t0\t6\t16\t2.5\t0\t0\t0\t-47.5\t-179.9\t25\t1"]
+    fast = _parse_lines_at_once(lines)
+    assert fast is not None
+    assert _same(fast, [_parse_line(SOURCE, k + 2, line) for k, line in enumerate(lines)])
+
+
+VALUES = NUMBERS | st.none() | st.booleans() | INTS | st.just("16")
+
+
+@settings(max_examples=400, deadline=None, derandomize=True, database=None)
+@given(command=VALUES, frame=VALUES, auto=VALUES, params=st.lists(VALUES, min_size=6,
+                                                                   max_size=8),
+       drop=st.sampled_from([None, "command", "params", "autoContinue"]))
+def test_plan_items_in_plain_comparisons_are_the_checked_ones(command, frame, auto, params,
+                                                              drop) -> None:
+    raw = {"type": "SimpleItem", "command": command, "frame": frame, "params": params,
+           "autoContinue": auto}
+    if drop:
+        del raw[drop]
+    plain = _plain_simple_item(raw, 4)
+    try:
+        checked = _checked_simple_item(Path("m.plan"), raw, 4)
+    except InputError:
+        assert plain is None
+        return
+    assert plain is None or _same(plain, checked)
+
+
+def test_items_fit_is_item_fits_over_columns() -> None:
+    from mavplan.mission.model import MissionItem
+    good = [MissionItem(seq=k, frame=3, command=16, x=47.0, y=8.0, z=10.0) for k in range(5)]
+    columns = lambda items: (  # noqa: E731
+        [i.seq for i in items], [i.command for i in items], [i.frame for i in items],
+        [i.autocontinue for i in items], [i.current for i in items],
+        [[i.param1, i.param2, i.param3, i.param4, i.z] for i in items],
+        [i.x for i in items], [i.y for i in items])
+    assert R.items_fit(*columns(good)) and all(R.item_fits(i) for i in good)
+    for bad in (MissionItem(seq=9, frame=3, command=16, x=91.0, y=8.0),
+                MissionItem(seq=9, frame=99, command=16),
+                MissionItem(seq=9, frame=3, command=16, param1=1e39),
+                MissionItem(seq=9, frame=1, command=16, x=3e5)):
+        assert not R.item_fits(bad) and not R.items_fit(*columns(good + [bad]))
+    nan = MissionItem(seq=9, frame=3, command=16, param1=math.nan, param4=-math.inf)
+    assert R.item_fits(nan) and R.items_fit(*columns(good + [nan]))
