@@ -3,7 +3,7 @@ compile, for WPL, .plan and YAML files of 3 … 100 000 waypoints.
 
 Usage: python bench/bench_compile_files.py [--sizes 3,1000,10000,100000] [--repeat N]
 
-Each mission is a seeded random walk of 4-8 m legs at 10-30 m above home, inside a 1.5 km
+Each mission is a seeded, gently turning random walk of 2-3 m legs at 10-30 m above home, inside a 1.5 km
 square around home (so even 100 000 waypoints fly within a plan file's day), written by
 mavplan's own writers (`format_wpl`, `format_qgc_plan`) and as native YAML (frame local).
 For each file, in this process, best of --repeat runs (the machine is shared: contention
@@ -45,8 +45,8 @@ BOX_M = 750.0
 def walk(n: int, seed: int = 0) -> np.ndarray:
     """(n, 3) north, east, height above home: legs of 4-8 m, reflected inside the box."""
     rng = np.random.default_rng(seed)
-    heading = np.cumsum(rng.normal(0.0, 0.6, n))
-    length = rng.uniform(4.0, 8.0, n)
+    heading = np.cumsum(rng.normal(0.0, 0.05, n))
+    length = rng.uniform(2.0, 3.0, n)
     north = np.cumsum(length * np.cos(heading))
     east = np.cumsum(length * np.sin(heading))
     fold = lambda v: BOX_M - np.abs(np.mod(v + BOX_M, 4 * BOX_M) - 2 * BOX_M)  # noqa: E731
