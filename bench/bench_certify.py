@@ -36,6 +36,8 @@ from mavplan.mission.loader import load_mission  # noqa: E402
 from mavplan.mission.model import GeodeticPoint, Limits, Mission, PositionNed, Waypoint  # noqa: E402
 from test_compile_airspace import sampled_clearances, sampled_corridor  # noqa: E402
 
+from bench_compile import median_ms  # noqa: E402  (wall and CPU medians, as everywhere)
+
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
 SHARED = REPO.parent / "shared" / "testdata" / "missions"
 
@@ -93,16 +95,6 @@ def random_fences(points: np.ndarray, count: int, rng: np.random.Generator,
             polygons.append(FencePolygon(tuple((float(c[0]), float(c[1])) for c in corners),
                                          False, f"p{index}"))
     return tuple(circles), tuple(polygons)
-
-
-def median_ms(fn, repeats: int) -> tuple[float, float]:
-    wall, cpu = [], []
-    for _ in range(repeats):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        cpu.append(time.process_time() - c0)
-        wall.append(time.perf_counter() - w0)
-    return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
 def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5, clear_m: float = 30.0,

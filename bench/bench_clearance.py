@@ -24,19 +24,10 @@ from mavplan.trajectory.clearance import (ceiling_clearance, circle_clearances,
                                           corridor_deviations, polygon_clearances)
 from mavplan.trajectory.quintic import local_to_tau
 
+from bench_compile import random_waypoints  # noqa: E402  (the same seeded missions)
+
 WAYPOINTS = 10_000
 REPEATS = 7
-
-
-def random_waypoints(n: int, seed: int = 0) -> np.ndarray:
-    """`(n, 3)` NED random walk: legs of 10–80 m in random headings, altitude 5–60 m."""
-    rng = np.random.default_rng(seed)
-    heading = rng.uniform(0, 2 * np.pi, n - 1)
-    length = rng.uniform(10.0, 80.0, n - 1)
-    north = np.r_[0.0, np.cumsum(length * np.cos(heading))]
-    east = np.r_[0.0, np.cumsum(length * np.sin(heading))]
-    down = -np.clip(20.0 + np.cumsum(rng.normal(0, 3.0, n)), 5.0, 60.0)
-    return np.c_[north, east, down]
 
 
 def fences(route_ne: np.ndarray, keep_clear: bool, seed: int = 1):

@@ -31,7 +31,6 @@ Rules:
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from dataclasses import dataclass
@@ -40,7 +39,7 @@ from typing import Any
 
 from mavplan.errors import InputError
 from mavplan.fileio import read_input, read_input_head
-from mavplan.mission.yaml_strict import parse_yaml
+from mavplan.mission.yaml_strict import DocumentReader, parse_yaml
 
 TOP_KEYS = {"fleet"}
 FLEET_KEYS = {"name", "separation_m", "separation_vertical_m", "on_conflict", "max_delay_s",
@@ -95,27 +94,7 @@ def is_fleet_file(path: str | Path) -> bool:
     return _FLEET_KEY.search(text) is not None
 
 
-class _Reader:
-    def __init__(self, source: Path) -> None:
-        self.source = source
-
-    def fail(self, where: str, problem: str) -> InputError:
-        return InputError(self.source, problem, item=where)
-
-    def mapping(self, value: Any, where: str, allowed: set[str],
-                required: set[str] = frozenset()) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
-        for key in value:
-            if key not in allowed:
-                close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
-                hint = f"; did you mean '{close[0]}'?" if close else ""
-                raise self.fail(where, f"unknown key '{key}' (allowed: "
-                                f"{', '.join(sorted(allowed))}){hint}")
-        missing = sorted(required - value.keys())
-        if missing:
-            raise self.fail(where, f"missing key '{missing[0]}'")
-        return value
+class _Reader(DocumentReader):
 
     def number(self, value: Any, where: str, low: float, high: float, *,
                low_open: bool = False) -> float:

@@ -79,7 +79,6 @@ Rules:
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -88,6 +87,7 @@ from typing import Any
 import numpy as np
 
 from mavplan.errors import InputError
+from mavplan.mission.yaml_strict import DocumentReader
 from mavplan.mission import commands as C
 from mavplan.mission.airspace import (DEFAULT_CORRIDOR_M, DEFAULT_CORRIDOR_VERTICAL_M,
                                       DEFAULT_FENCE_MARGIN_M, Airspace, check_corridor,
@@ -124,28 +124,7 @@ def _looks_like_exponent(text: str) -> bool:
         return False
 
 
-class _Reader:
-    def __init__(self, source: Path) -> None:
-        self.source = source
-
-    def fail(self, where: str, problem: str) -> InputError:
-        return InputError(self.source, problem, item=where)
-
-    def mapping(self, value: Any, where: str, allowed: set[str],
-                required: set[str] = frozenset()) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
-        for key in value:
-            if key not in allowed:
-                shown = str(key)[:60]   # a hostile key may be megabytes long
-                close = difflib.get_close_matches(shown, sorted(allowed), n=1)
-                hint = f"; did you mean '{close[0]}'?" if close else ""
-                raise self.fail(where, f"unknown key '{shown}' (allowed: "
-                                f"{', '.join(sorted(allowed))}){hint}")
-        missing = sorted(required - value.keys())
-        if missing:
-            raise self.fail(where, f"missing key '{missing[0]}'")
-        return value
+class _Reader(DocumentReader):
 
     def number(self, value: Any, where: str, *, low: float | None = None,
                positive: bool = False, allowed: R.Range = R.ANY_FINITE) -> float:

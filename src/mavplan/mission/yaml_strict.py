@@ -16,6 +16,8 @@ types as ``yaml.safe_load`` (YAML 1.1 core schema: ``1e3`` without a dot is a st
 
 from __future__ import annotations
 
+import difflib
+
 import re
 from pathlib import Path
 from typing import Any
@@ -186,3 +188,32 @@ class _Builder:
             parent.key_lines[parent.key] = parent.key_line
             parent.value[parent.key] = value
             parent.key = _NO_KEY
+
+
+class DocumentReader:
+    """Checks of a parsed document's mappings shared by the YAML readers (missions, fleets):
+    every error an InputError naming the file and the item."""
+
+    def __init__(self, source: Path) -> None:
+        self.source = source
+
+    def fail(self, where: str, problem: str) -> InputError:
+        return InputError(self.source, problem, item=where)
+
+    def mapping(self, value: Any, where: str, allowed: set[str],
+                required: set[str] = frozenset()) -> dict[str, Any]:
+        """`value` as a mapping with keys from `allowed` (an unknown key is named, with the
+        closest allowed one) and every key of `required`."""
+        if not isinstance(value, dict):
+            raise self.fail(where, f"expected a mapping, got {type(value).__name__}")
+        for key in value:
+            if key not in allowed:
+                shown = str(key)[:60]   # a hostile key may be megabytes long
+                close = difflib.get_close_matches(shown, sorted(allowed), n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                raise self.fail(where, f"unknown key '{shown}' (allowed: "
+                                f"{', '.join(sorted(allowed))}){hint}")
+        missing = sorted(required - value.keys())
+        if missing:
+            raise self.fail(where, f"missing key '{missing[0]}'")
+        return value
