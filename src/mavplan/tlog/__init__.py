@@ -10,6 +10,8 @@ A tlog (QGC, Mission Planner, MAVProxy, MAVSDK, `mavplan fly`) is a sequence of 
     log.stats()                                     # counts, bad CRCs, garbage, v1/v2, ...
     for time_us, msg in log.messages(["STATUSTEXT"]):   # pymavlink objects for the rest
         ...
+    scan = scan_tlog("huge.tlog", {"GLOBAL_POSITION_INT": ("lat", "lon")})   # any size:
+    scan.stats, scan.select("GLOBAL_POSITION_INT")      # one pass, one chunk held at a time
     with TlogWriter("new.tlog") as out:             # exclusive create, one write per record
         out.write(packet_bytes, outgoing=True)
 
@@ -21,10 +23,11 @@ from pathlib import Path
 
 from mavplan.tlog.dialect import Dialect, load_dialect
 from mavplan.tlog.reader import MessageArrays, ScanStats, Tlog
+from mavplan.tlog.stream import Keep, TlogScan, scan_tlog
 from mavplan.tlog.writer import LINK_OUTGOING, TlogWriter
 
-__all__ = ["Dialect", "LINK_OUTGOING", "MessageArrays", "ScanStats", "Tlog", "TlogWriter",
-           "load_dialect", "open_tlog"]
+__all__ = ["Dialect", "Keep", "LINK_OUTGOING", "MessageArrays", "ScanStats", "Tlog", "TlogScan",
+           "TlogWriter", "load_dialect", "open_tlog", "scan_tlog"]
 
 
 def open_tlog(path: str | Path, dialect: str = "ardupilotmega") -> Tlog:
