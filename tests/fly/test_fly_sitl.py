@@ -113,7 +113,9 @@ def test_demo_flies_the_paper_mission_within_10_cm_and_writes_its_results(tmp_pa
     assert "tracking error RMS" in result.summary_path.read_text()
     saved = json.loads(result.summary_path.with_suffix(".json").read_text())
     assert saved["outcome"] == "completed" and len(saved["waypoint_miss_m"]) == 10
-    assert result.summary.message == "plan flown, vehicle in land"
+    # fly waits for the landing, so the tlog holds it
+    assert result.summary.message.startswith("plan flown, vehicle in land; landed and "
+                                             "disarmed ")
 
 
 def test_campus_loop_is_tracked_within_10_cm_without_wind(flights, missions_dir) -> None:
