@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-
 from mavplan.compiler import compile_mission
 from mavplan.demo import start_sitl, vehicle_params_for
 from mavplan.link.fly import FlyOptions, fly_plan
