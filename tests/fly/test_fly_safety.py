@@ -189,7 +189,7 @@ def test_bad_plan_file_is_one_line_and_exit_2(tmp_path, capsys) -> None:
     assert len(lines) == 1 and lines[0].startswith("mavplan: error: ") and str(bad) in lines[0]
     assert "Traceback" not in err and not list(tmp_path.glob("*.tlog"))
     assert main(["fly", str(tmp_path / "missing.json")]) == 2
-    assert "no such file" in capsys.readouterr().err
+    assert "No such file" in capsys.readouterr().err
 
 
 def test_wrong_endpoint_is_a_clear_error_within_the_timeout(plan, tmp_path, capsys) -> None:

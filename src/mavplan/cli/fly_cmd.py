@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 from mavplan.cli.numbers import Number
-from mavplan.errors import InputError
 
 MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
 LINK_TIMEOUT_S = Number(0, 600, low_open=True, unit="s")
@@ -63,9 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def load_flyable(path: str | Path) -> Any:
     """A Plan from a plan file, or compiled from a mission file (by suffix)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such file")
+    path = Path(path)   # the readers refuse what is absent or not a regular file
     if path.suffix.lower() in MISSION_SUFFIXES:
         from mavplan.compiler import compile_mission
         from mavplan.mission import load_mission

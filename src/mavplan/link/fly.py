@@ -354,9 +354,10 @@ class _Flight:
         ref = source.reference(t_clamped)[0]
         distance = float(np.linalg.norm(p - target)) if p is not None else math.nan
         error = float(np.linalg.norm(p - ref)) if p is not None else math.nan
-        # the plan time shown never passes the plan's end (the end settle runs past it)
+        # The reading keeps the real plan time (the end settle runs past the end); displays
+        # clamp it to the plan's duration.
         return FlightProgress(phase, source.segment_at(t_clamped) + 1, plan.segment_count,
-                              t_clamped, plan.duration_s, distance, error)
+                              max(t, 0.0), plan.duration_s, distance, error)
 
     def _summary(self, writer: TlogWriter | None) -> FlightSummary:
         plan, source = self.plan, self.source

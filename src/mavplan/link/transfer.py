@@ -31,9 +31,7 @@ def mission_types(choice: str) -> tuple[int, ...]:
 
 def load_source(path: str | Path) -> Any:
     """A Plan from a mavplan plan file, else a Mission from a mission file (InputError)."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, "no such file")
+    path = Path(path)   # the readers refuse what is absent or not a regular file
     if _is_plan_file(path):
         from mavplan.plan import load_plan
         return load_plan(path)
@@ -46,9 +44,7 @@ def load_upload_source(path: str | Path, densify: bool = False) -> Any:
     they are (`mavplan.mission.loader.read_mission_items`: a mission it cannot fly, e.g.
     with NAV_LOITER_TURNS, is uploaded like MAVProxy's `wp load` does). With `densify` the
     trajectory is needed, so a mission file is read (and then compiled) for flight."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(path, "no such file")
+    path = Path(path)   # the readers refuse what is absent or not a regular file
     if densify or _is_plan_file(path):
         return load_source(path)
     from mavplan.mission.loader import read_mission_items
