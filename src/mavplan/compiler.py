@@ -23,6 +23,7 @@ each), not through per-time segment lookups.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from itertools import chain
 from pathlib import Path
 from typing import Sequence
@@ -188,6 +189,8 @@ def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDAr
     if tau is None:
         tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
     metrics = plan_metrics(trajectory, len(wps), mission.limits, peaks, energy_m2_s3, tau)
+    if certificate is not None:
+        metrics = replace(metrics, **certificate_metrics(certificate))
     return Plan(home=mission.home, trajectory=trajectory, waypoints_ned_m=positions,
                 waypoint_times_s=times, waypoint_hold_s=holds, waypoint_yaw_deg=yaw_deg,
                 waypoint_source_seq=tuple(w.source_seq for w in wps),
@@ -399,6 +402,17 @@ def _finite_or_null(value):
     if isinstance(value, np.integer):
         return int(value)
     return value
+
+
+def certificate_metrics(certificate: Certificate) -> dict[str, float | None]:
+    """The PlanMetrics fields a certificate fills: the smallest fence clearance (None without
+    fences) and the largest horizontal and vertical corridor deviation (None without legs)."""
+    legs = certificate.worst_legs
+    return {
+        "min_fence_clearance_m": min((f.clearance_m for f in certificate.fences), default=None),
+        "max_corridor_deviation_m": max((e.horizontal_m for e in legs), default=None),
+        "max_corridor_vertical_deviation_m": max((e.vertical_m for e in legs), default=None),
+    }
 
 
 REPAIRS_SHOWN = 12  # repair lines the report prints; the plan file keeps them all

@@ -36,7 +36,7 @@ class PlanMetrics:
     """Summary of a plan; peaks are exact (polynomial extrema), not sampled.
 
     Units: s, m, m²/s³ (energy ∫‖a‖²dt), m/s, m/s², degrees. Vertical quantities are
-    absolute values of the down component.
+    absolute values of the down component. The last three are the certificate's (exact too).
     """
 
     segment_count: int
@@ -49,6 +49,11 @@ class PlanMetrics:
     peak_horizontal_acceleration_m_s2: float
     peak_vertical_acceleration_m_s2: float
     peak_tilt_deg: float
+    # The certificate's headline figures (mavplan.certify), None for a plan it does not cover:
+    # the smallest certified clearance to any fence (m), the largest corridor deviations (m).
+    min_fence_clearance_m: float | None = None
+    max_corridor_deviation_m: float | None = None
+    max_corridor_vertical_deviation_m: float | None = None
 
     def margins(self, limits: Limits) -> dict[str, tuple[float, float, float]]:
         """{limit name: (peak, limit, margin = limit − peak)}; a margin is never negative

@@ -31,7 +31,8 @@ UTF-8 JSON (strict: no NaN/Infinity literals), one object, written atomically:
       "yaw": {"times_s": [M], "yaw_rad": [M]}   keyframes, unwrapped (continuous) radians,
                                                  0 = north, clockwise; evaluated by PCHIP
                                                  (scipy PchipInterpolator), held outside
-      "metrics": {name: number}                  see PlanMetrics
+      "metrics": {name: number}                  see PlanMetrics (the certificate's three
+                                                 headline figures may be null)
       "items", "fence", "rally": [item]          MISSION_ITEM_INT fields: seq, frame,
                                                  command, param1..param4, x, y, z,
                                                  autocontinue, current, mission_type
@@ -144,6 +145,9 @@ def save_plan(plan: Plan, path: str | Path) -> Path:
 _YAW_RAD = R.Range(-1e9, 1e9, "rad")   # unwrapped: many turns, never absurd
 _MAX_SOURCE_CHARACTERS = 4096
 _COUNT = R.Range(0, R.MAX_PLAN_SEGMENTS)   # metrics.segment_count, waypoint_count
+# Metrics a version-1 file does not have, and that are null for a plan without a certificate.
+_CERTIFICATE_METRICS = {"min_fence_clearance_m", "max_corridor_deviation_m",
+                        "max_corridor_vertical_deviation_m"}
 
 
 class _Reader:
@@ -239,7 +243,9 @@ def _plan_from_doc(doc: dict, path: str | Path) -> Plan:
     seqs = tuple(None if w["source_seq"] is None else
                  r.integer(w["source_seq"], "waypoints.source_seq", R.SOURCE_SEQ) for w in wps)
     metrics = doc["metrics"]
-    if not isinstance(metrics, dict) or set(metrics) != set(PlanMetrics.__dataclass_fields__):
+    fields = set(PlanMetrics.__dataclass_fields__)
+    if not isinstance(metrics, dict) or not set(metrics) <= fields \
+            or fields - set(metrics) - (_CERTIFICATE_METRICS if doc["version"] == 1 else set()):
         raise ValueError("metrics: unexpected or missing fields")
     limits = doc["limits"]
     if not isinstance(limits, dict) or set(limits) != set(R.LIMIT_RANGES):
@@ -289,8 +295,9 @@ def _plan_from_doc(doc: dict, path: str | Path) -> Plan:
         weights=Weights(**{k: r.number(weights[k], f"weights.{k}", R.WEIGHT_RANGES[k],
                                        special=None if k == "c3" else _HARD_TERMINAL)
                            for k in ("c1", "c2", "c3")}),
-        metrics=PlanMetrics(**{k: (r.integer(v, f"metrics.{k}", _COUNT)
-                                   if k.endswith("_count") else r.number(v, f"metrics.{k}"))
+        metrics=PlanMetrics(**{k: (r.integer(v, f"metrics.{k}", _COUNT) if k.endswith("_count")
+                                   else None if v is None and k in _CERTIFICATE_METRICS
+                                   else r.number(v, f"metrics.{k}"))
                                for k, v in metrics.items()}),
         stream_rate_hz=rate,
         end_action=EndAction(doc["end_action"]),

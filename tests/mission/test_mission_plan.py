@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -227,3 +228,11 @@ def test_null_latlon_is_zero_like_mavsdk_so_the_current_position(testdata: Path,
     reasons = {n.item.seq: n.reason for n in mission.not_flown}   # QGC's numbers, from 1
     assert "already at the position of item 2" in reasons[4]
     assert [w.source_seq for w in mission.waypoints] == [1, 2, 5]
+
+
+def test_the_readme_names_exactly_the_complex_items_the_reader_flattens() -> None:
+    from mavplan.mission.qgc_plan import FLATTENED_COMPLEX_TYPES
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    bullet = readme[readme.index("- `.plan` (JSON, QGC's format)"):].split("\n- ", 1)[0]
+    named = set(re.findall(r"`(\w+)` (?:and `(\w+)` )?ComplexItems", bullet)[0]) - {""}
+    assert named == set(FLATTENED_COMPLEX_TYPES)

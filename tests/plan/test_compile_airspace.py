@@ -18,7 +18,7 @@ from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 from mavplan.mission.loader import load_mission
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, Mission, PositionNed, Waypoint
-from mavplan.plan import load_plan, save_plan
+from mavplan.plan import load_plan, plan_to_json, save_plan
 
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
 SAMPLES_PER_SEGMENT = 4000
@@ -227,6 +227,12 @@ def test_certificate_and_airspace_survive_the_plan_file(tmp_path: Path) -> None:
     loaded = load_plan(save_plan(plan, tmp_path / "z.mavplan.json"))
     assert loaded.airspace == plan.airspace
     assert loaded.certificate == plan.certificate
+    # The metrics keep the certificate's headline figures.
+    m = loaded.metrics
+    assert m == plan.metrics
+    assert m.min_fence_clearance_m == min(f.clearance_m for f in plan.certificate.fences)
+    assert m.max_corridor_deviation_m == max(e.horizontal_m for e in plan.certificate.worst_legs)
+    assert 0 < m.max_corridor_deviation_m <= 2.0
 
 
 def test_the_geofence_mission_is_certified_clear_of_its_own_fences(testdata: Path) -> None:
@@ -271,3 +277,21 @@ def test_knots_do_not_change_the_mission_legs_the_report_names() -> None:
     assert names <= {f"item {j} → item {j + 1}" for j in range(len(ZIGZAG) - 1)}
     assert len(plan.waypoints_ned_m) >= len(ZIGZAG)
     assert dataclasses.replace(mission).waypoints == mission.waypoints
+
+
+def test_a_version_1_plan_file_still_loads_without_airspace(tmp_path: Path) -> None:
+    import json
+    plan = compile_mission(_mission(ZIGZAG))
+    doc = json.loads(plan_to_json(plan))
+    doc["version"] = 1
+    for key in ("airspace", "certificate", "corridors"):
+        del doc[key]
+    for key in ("min_fence_clearance_m", "max_corridor_deviation_m",
+                "max_corridor_vertical_deviation_m"):
+        del doc["metrics"][key]
+    old = tmp_path / "v1.mavplan.json"
+    old.write_text(json.dumps(doc))
+    loaded = load_plan(old)
+    assert loaded.certificate is None and loaded.airspace.empty
+    assert loaded.metrics.max_corridor_deviation_m is None
+    np.testing.assert_array_equal(loaded.trajectory.coefficients, plan.trajectory.coefficients)

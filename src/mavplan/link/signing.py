@@ -31,13 +31,15 @@ def parse_key_text(text: str, source: str) -> bytes:
     return bytes.fromhex(stripped)
 
 
+MAX_KEY_FILE_BYTES = 4096
+
+
 def load_signing_key(path: str | Path | None = None) -> bytes | None:
     """The key from `path`, else from $MAVPLAN_SIGNING_KEY, else None (no signing)."""
     if path is not None:
-        try:
-            text = Path(path).read_text(encoding="ascii", errors="replace")
-        except OSError as error:
-            raise InputError(path, f"cannot read signing key: {error.strerror}") from error
+        from mavplan.fileio import read_input
+        # A key file is 64 hex characters: a regular file of at most 4 KiB (comments, CRLF).
+        text = read_input(path, MAX_KEY_FILE_BYTES, "signing key file").decode("ascii", "replace")
         return parse_key_text(text, str(path))
     value = os.environ.get(SIGNING_KEY_ENV)
     if not value:
