@@ -234,5 +234,5 @@ def test_the_readme_names_exactly_the_complex_items_the_reader_flattens() -> Non
     from mavplan.mission.qgc_plan import FLATTENED_COMPLEX_TYPES
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
     bullet = readme[readme.index("- `.plan` (JSON, QGC's format)"):].split("\n- ", 1)[0]
-    named = set(re.findall(r"`(\w+)` (?:and `(\w+)` )?ComplexItems", bullet)[0]) - {""}
+    named = set(re.findall(r"`(\w+)`\s+(?:and\s+`(\w+)`\s+)?ComplexItems", bullet)[0]) - {""}
     assert named == set(FLATTENED_COMPLEX_TYPES)
