@@ -219,7 +219,8 @@ class FlightDisplay:
 def transfer_progress(label: str, stream: TextIO | None = None, enabled: bool = True
                       ) -> Callable[[str, int, int], None]:
     """The mission protocol's progress(stage, done, total) callback for upload/download:
-    one bar per stage ("upload", then "download" when the upload is verified)."""
+    one bar per stage ("upload", then "verify" when the upload is read back and compared;
+    "download")."""
     bar = Progress(label, None, unit="items", stream=stream, enabled=enabled)
     finished: set[tuple[str, int]] = set()
 

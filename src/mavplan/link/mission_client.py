@@ -13,6 +13,17 @@ min(k, 3) times: duplicates are harmless (the protocol ignores out-of-sequence c
 and a lost retry becomes much less likely. Verification downloads the stored items and compares them at wire
 precision; any difference is a LinkError.
 
+The waits adapt to the link (`mavplan.link.retransmit.RetransmitTimer`): the round trip of
+each unambiguous exchange (an item or the count requested and answered, an item answered
+by the next request, each sent once: Karn's rule) is measured, and the wait is the smoothed
+round trip plus four deviations, at least 50 ms and never more than the devguide's default
+(0.25 s per item, 1.5 s for a transaction's first answer), doubled per timeout of a stage,
+the stage's last wait the full default. Until a round trip is known the waits are the
+defaults. Only how soon a lost packet is re-sent changes: the retries, the cancels and the
+total bounds are the same. The client keeps its timer across transfers, so a verification
+starts from what the upload measured; the results report it (`timer`). `adaptive=False`
+gives the fixed devguide waits.
+
 ArduPilot keeps home in mission item 0: the autopilot module inserts it on upload and
 strips it on download, so callers always see their own items from seq 0.
 """
@@ -20,6 +31,7 @@ strips it on download, so callers always see their own items from seq 0.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -28,13 +40,15 @@ from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.budget import BudgetSpent, WorkBudget
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES, decode_item, differences, encode_item
+from mavplan.link.retransmit import DEFAULT_FLOOR_S, RetransmitTimer, TimerReport
 from mavplan.link.session import LinkTimeout, Session
 from mavplan.mission.model import GeodeticPoint, MissionItem
 
 _log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[str, int, int], None]
-"""Called as progress(stage, done, total), stage "upload" | "download"."""
+"""Called as progress(stage, done, total), stage "upload" | "verify" (the read-back of an
+upload) | "download"."""
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 CANCELLED = mavlink.MAV_MISSION_OPERATION_CANCELLED
@@ -78,6 +92,7 @@ class DownloadResult:
     mission_type: int
     items: tuple[MissionItem, ...]
     home: MissionItem | None = None
+    timer: TimerReport | None = None   # the adaptive wait after the transfer (None: fixed)
 
 
 @dataclass(frozen=True)
@@ -85,17 +100,35 @@ class UploadResult:
     mission_type: int
     item_count: int         # items on the wire, including an ArduPilot home item
     verified: bool
+    timer: TimerReport | None = None   # the adaptive wait after upload and verification
 
 
 class MissionClient:
     """Mission transfers with the session's vehicle (component 1)."""
 
     def __init__(self, session: Session, *, timeout_s: float = 1.5, item_timeout_s: float = 0.25,
-                 retries: int = 5) -> None:
+                 retries: int = 5, adaptive: bool = True,
+                 floor_s: float = DEFAULT_FLOOR_S) -> None:
         self.session = session
         self.timeout_s = timeout_s
         self.item_timeout_s = item_timeout_s
         self.retries = retries
+        self.timer = RetransmitTimer(item_timeout_s, floor_s=floor_s) if adaptive else None
+
+    def _report(self) -> TimerReport | None:
+        return self.timer.report() if self.timer is not None else None
+
+    def _wait_s(self, retries_used: int, *, first_answer: bool = False) -> float:
+        """The wait after `retries_used` re-sends of a stage: an item's, or with
+        `first_answer` the transaction's first (at most `timeout_s`)."""
+        default_s = self.timeout_s if first_answer else self.item_timeout_s
+        if self.timer is None:
+            return default_s
+        return self.timer.wait_s(retries_used, self.retries, default_s)
+
+    def _timed_out(self) -> None:
+        if self.timer is not None:
+            self.timer.timed_out()
 
     # ---------------------------------------------------------------- helpers
     def _for_us(self, mission_type: int) -> Callable[[Any], bool]:
@@ -134,8 +167,11 @@ class MissionClient:
                                                    .items)):
                 raise
         if verify:
+            def verify_progress(stage: str, done: int, total: int) -> None:
+                if progress is not None:
+                    progress("verify", done, total)
             try:
-                stored = self.download(mission_type=mission_type)
+                stored = self.download(mission_type=mission_type, progress=verify_progress)
             except LinkError as error:
                 # The vehicle accepted the upload; only reading it back failed.
                 raise LinkError(f"{kind} upload accepted by the vehicle but not verified: "
@@ -144,7 +180,7 @@ class MissionClient:
             if problems:
                 raise LinkError(f"{kind} upload verification failed: " + "; ".join(problems[:3])
                                 + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else ""))
-        return UploadResult(mission_type, len(wire), verify)
+        return UploadResult(mission_type, len(wire), verify, self._report())
 
     def _transfer_up(self, wire: list[MissionItem], mission_type: int, kind: str,
                      progress: ProgressCallback | None) -> None:
@@ -173,12 +209,22 @@ class MissionClient:
                 send(session.mav.mission_count_encode(*target, count, mission_type))
             send_count()
             highest_requested, last_sent, retries_used = -1, -1, 0
-            wait_s = self.timeout_s
+            # Karn's rule: an item's first send time, dropped once it is sent again
+            first_sent_at: dict[int, float] = {}
+            resent: set[int] = set()
+
+            def sample(answered: int) -> None:
+                sent_at = first_sent_at.get(answered)
+                if self.timer is not None and sent_at is not None and answered not in resent:
+                    self.timer.observe(time.monotonic() - sent_at)
+
             while True:
+                wait_s = self._wait_s(retries_used, first_answer=highest_requested < 0)
                 try:
                     message = inbox.get(budget.wait_s(wait_s))
                 except LinkTimeout:
                     budget.remaining_s()   # the wait was cut short by the total bound
+                    self._timed_out()
                     if retries_used >= self.retries:
                         final = highest_requested == count - 1
                         if not final:
@@ -196,6 +242,7 @@ class MissionClient:
                             send_count()
                         else:   # answer the newest request again, not a late duplicate
                             send(encode_item(session.mav, wire[highest_requested], *target))
+                            resent.add(highest_requested)
                     continue
                 budget.message()
                 if message.get_type() == "MISSION_ACK":
@@ -205,6 +252,7 @@ class MissionClient:
                         raise LinkError(f"{kind} upload rejected by the vehicle "
                                         f"({mission_result_name(message.type)}) after {where}")
                     if count == 0 or highest_requested == count - 1:
+                        sample(count - 1)
                         if progress is not None:
                             progress("upload", count, count)
                         return
@@ -212,13 +260,18 @@ class MissionClient:
                 seq = message.seq
                 if not 0 <= seq < count:
                     continue
+                if seq > highest_requested:
+                    sample(seq - 1)
                 send(encode_item(session.mav, wire[seq], *target))
+                if seq in first_sent_at:
+                    resent.add(seq)
+                else:
+                    first_sent_at[seq] = time.monotonic()
                 last_sent = seq
                 if seq > highest_requested:
                     highest_requested, retries_used = seq, 0
                     if progress is not None:
                         progress("upload", seq, count)
-                wait_s = self.item_timeout_s
 
     @staticmethod
     def _upload_stage(highest_requested: int, count: int) -> str:
@@ -244,8 +297,8 @@ class MissionClient:
                 inbox, lambda: session.send(session.mav.mission_request_list_encode(
                     *target, mission_type)),
                 lambda m: m.count if m.get_type() == "MISSION_COUNT" else None,
-                self.timeout_s, f"{kind} download: no MISSION_COUNT after MISSION_REQUEST_LIST",
-                mission_type, budget)
+                f"{kind} download: no MISSION_COUNT after MISSION_REQUEST_LIST",
+                mission_type, budget, first_answer=True)
             budget = transfer_budget(f"{kind} download", count, timeout_s=self.timeout_s,
                                      item_timeout_s=self.item_timeout_s, retries=self.retries,
                                      endpoint=session.endpoint)
@@ -256,8 +309,7 @@ class MissionClient:
                         *target, s, mission_type)),
                     lambda m, s=seq: m if m.get_type().startswith("MISSION_ITEM")
                     and m.seq == s else None,
-                    self.item_timeout_s, f"{kind} download: no item {seq} of {count}",
-                    mission_type, budget)
+                    f"{kind} download: no item {seq} of {count}", mission_type, budget)
                 items.append(decode_item(message))
                 if progress is not None:
                     progress("download", seq + 1, count)
@@ -265,29 +317,34 @@ class MissionClient:
         if progress is not None and count == 0:
             progress("download", 0, 0)
         home, own = self.session.autopilot.mission_items_from_download(items)
-        return DownloadResult(mission_type, tuple(own), home)
+        return DownloadResult(mission_type, tuple(own), home, self._report())
 
     def _exchange(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
-                  timeout_s: float, stage: str, mission_type: int, budget: WorkBudget) -> Any:
+                  stage: str, mission_type: int, budget: WorkBudget, *,
+                  first_answer: bool = False) -> Any:
         """Send, wait for an acceptable answer, re-send on timeout up to the retries; the
-        whole transfer's `budget` bounds the messages handled and the time."""
+        whole transfer's `budget` bounds the messages handled and the time. The waits are
+        an item's, or with `first_answer` the transaction's first answer's (`_wait_s`)."""
         try:
-            return self._exchange_loop(inbox, send, accept, timeout_s, stage, mission_type,
-                                       budget)
+            return self._exchange_loop(inbox, send, accept, stage, mission_type, budget,
+                                       first_answer)
         except BudgetSpent:
             self._send_ack(CANCELLED, mission_type)
             raise
 
     def _exchange_loop(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
-                       timeout_s: float, stage: str, mission_type: int,
-                       budget: WorkBudget) -> Any:
+                       stage: str, mission_type: int, budget: WorkBudget,
+                       first_answer: bool) -> Any:
         send()
+        sent_at = time.monotonic()
         retries_used = 0
         while True:
+            wait_s = self._wait_s(retries_used, first_answer=first_answer)
             try:
-                message = inbox.get(budget.wait_s(timeout_s))
+                message = inbox.get(budget.wait_s(wait_s))
             except LinkTimeout:
                 budget.remaining_s()   # the wait was cut short by the total bound
+                self._timed_out()
                 if retries_used >= self.retries:
                     self._send_ack(CANCELLED, mission_type)
                     raise LinkError(f"{stage} after {self.retries} retries "
@@ -305,6 +362,8 @@ class MissionClient:
                 continue
             answer = accept(message)
             if answer is not None:
+                if retries_used == 0 and self.timer is not None:   # Karn's rule
+                    self.timer.observe(time.monotonic() - sent_at)
                 return answer
 
     # ------------------------------------------------------------------ clear
