@@ -8,7 +8,9 @@ HEARTBEAT at 4 Hz and HOME_POSITION at 20 Hz once a GCS has spoken, and implemen
 - PARAM_SET / PARAM_REQUEST_READ → PARAM_VALUE;
 - the mission protocol for every mission_type, with vehicle-side re-requests every
   `rerequest_s`, optionally answering with legacy MISSION_REQUEST, and (ArduPilot
-  flavour) home written into mission item 0 on download.
+  flavour) home written into mission item 0 on download;
+- with `only_own_target`, messages addressed to another system id are ignored (several
+  vehicles on one link).
 """
 
 from __future__ import annotations
@@ -36,8 +38,12 @@ class Upload:
 class ScriptedVehicle:
     def __init__(self, autopilot: int = PX4, *, system_id: int = 1, rerequest_s: float = 0.25,
                  legacy_requests: bool = False, home: tuple[float, float, float] =
-                 (47.397742, 8.545594, 488.0), signing_key: bytes | None = None) -> None:
+                 (47.397742, 8.545594, 488.0), signing_key: bytes | None = None,
+                 only_own_target: bool = False) -> None:
         self.autopilot = autopilot
+        self.system_id = system_id
+        # like a real autopilot on a shared link: ignore messages addressed to another system
+        self.only_own_target = only_own_target
         self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=system_id,
                                                source_component=1)
         if signing_key is not None:
@@ -102,6 +108,9 @@ class ScriptedVehicle:
                 self.conn.select(0.01)
                 continue
             if message.get_type() == "BAD_DATA":
+                continue
+            if self.only_own_target and getattr(message, "target_system", 0) not in (
+                    0, self.system_id):
                 continue
             self.gcs_seen.set()
             self.received_types.append(message.get_type())
