@@ -31,7 +31,9 @@ def test_px4_round_trip_of_mission_fence_and_rally_with_progress() -> None:
         assert stored(vehicle) == [WireItem.of(item) for item in items]
         assert vehicle.missions[0][1].x == round(items[1].x * 1e7)
         assert math.isnan(vehicle.missions[0][1].param4)
-        assert seen[0] == ("upload", 0, 12) and seen[-1] == ("upload", 12, 12)
+        uploaded = [p for p in seen if p[0] == "upload"]
+        assert uploaded[0] == ("upload", 0, 12) and uploaded[-1] == ("upload", 12, 12)
+        assert seen[-1] == ("verify", 12, 12)      # then the read-back reports its own
         client.upload(fence(), mission_type=1)
         client.upload(rally(), mission_type=2)
         assert [WireItem.of(i) for i in client.download(mission_type=1).items] == \
