@@ -77,15 +77,20 @@ def main(argv: list[str] | None = None) -> int:
     for seed in args.seeds:
         for adaptive in (False, True):
             elapsed_s, note, whole = measure(seed, adaptive)
-            times[adaptive].append(elapsed_s)
+            if whole:
+                times[adaptive].append(elapsed_s)
             ok &= whole or "old mission kept" in note
             print(f"seed {seed} {'adaptive' if adaptive else 'fixed   '}: upload+verify "
                   f"{elapsed_s:6.1f} s  {'verified, stored == sent' if whole else ''}  "
                   f"({note})", flush=True)
     for adaptive in (False, True):
         figures = times[adaptive]
-        print(f"{'adaptive' if adaptive else 'fixed   '}: median {statistics.median(figures):.1f} s, "
-              f"range {min(figures):.1f}-{max(figures):.1f} s over {len(figures)} seeds")
+        name = "adaptive" if adaptive else "fixed   "
+        if not figures:
+            print(f"{name}: no run verified")
+            continue
+        print(f"{name}: verified in {len(figures)} of {len(args.seeds)} runs, median "
+              f"{statistics.median(figures):.1f} s, range {min(figures):.1f}-{max(figures):.1f} s")
     return 0 if ok else 1
 
 
