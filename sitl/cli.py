@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, NoReturn
 
 from sitl.autopilot.defaults import DEFAULT_ENDPOINTS
 from sitl.autopilot.geo import parse_home
-from sitl.autopilot.px4_params import ParamTable
 from sitl.autopilot.signing import SigningKeyError, load_key
 
 if TYPE_CHECKING:  # the server loads pymavlink: only when the simulator runs
@@ -66,6 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="endpoint udpout://HOST:PORT, udpin://HOST:PORT or tcpin://HOST:PORT "
                              f"(repeatable; default {' and '.join(DEFAULT_ENDPOINTS)}); "
                              "--mavlink is the older name")
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="personality: PX4 (default) or ArduPilot Copter 4.x")
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="home position, degrees and metres AMSL (default PX4 SITL's Zurich home)")
     parser.add_argument("--speed", type=_argument(0.0, MAX_SPEED, "--speed"), default=1.0,
@@ -97,7 +98,10 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
     from sitl.autopilot.server import SitlConfig
     from sitl.autopilot.transport import parse_endpoint
 
-    config = SitlConfig(seed=args.seed, sysid=args.sysid, speed=args.speed)
+    from sitl.autopilot.server import personality
+
+    config = SitlConfig(seed=args.seed, sysid=args.sysid, speed=args.speed,
+                        autopilot=getattr(args, "autopilot", "px4"))
     if args.mavlink:
         for url in args.mavlink:
             parse_endpoint(url)
@@ -119,7 +123,7 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         if not sep:
             raise ValueError(f"--param {item[:80]!r}: expected NAME=VALUE")
         config.params[name.strip().upper()] = finite(value, -1e9, 1e9, f"--param {name[:40]}")
-    ParamTable(config.params)  # raises KeyError for unknown names
+    personality(config.autopilot)[1](config.params)  # raises KeyError for unknown names
     if args.signing_key:
         config.signing_key = load_key(args.signing_key)
         config.signing_state_path = args.signing_state or f"{args.signing_key}.state"

@@ -36,7 +36,14 @@ GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its 
 
 
 class Autopilot:
-    """State of the simulated PX4 and everything that changes it."""
+    """State of the simulated PX4 and everything that changes it.
+
+    A personality (sitl.ardupilot) subclasses it and overrides the hooks marked "personality":
+    the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching.
+    """
+
+    MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
+    LABEL = "PX4 quadrotor"
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None,
@@ -87,6 +94,7 @@ class Autopilot:
         self.last_setpoint_rejection = ""
         self.param_list_requests = 0
         self.ftp_refusals = 0
+        self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
 
     # -- snapshot used by telemetry ----------------------------------------------------------
     @property
@@ -162,6 +170,34 @@ class Autopilot:
     @property
     def offboard_signal(self) -> bool:
         return self.sim.time_s - self.offboard_time_s <= self.params["COM_OF_LOSS_T"]
+
+    # -- personality hooks ----------------------------------------------------------------
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode of the current mode."""
+        return self.mode.custom_mode
+
+    @property
+    def mode_flags(self) -> int:
+        """MAV_MODE_FLAG bits of the current mode besides CUSTOM and ARMED."""
+        return 16 | 8 | (4 if self.mode.value[0] in (4, 6) else 64)  # stabilize|guided|auto/manual
+
+    @property
+    def in_mission_mode(self) -> bool:
+        return self.mode is Mode.MISSION
+
+    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+        """One COMMAND_LONG/INT (p = param1..7, NaN = unset) → MAV_RESULT."""
+        return commands.execute(self, cmd, p, src)
+
+    def handle_set_mode(self, custom_mode: int) -> None:
+        commands.set_mode_message(self, custom_mode)
+
+    def handle_local_ned_target(self, msg: Any) -> None:
+        commands.local_ned_target(self, msg)
+
+    def handle_global_target(self, msg: Any) -> None:
+        commands.global_target(self, msg)
 
     # -- output ------------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> None:

@@ -11,7 +11,6 @@ from . import telemetry
 from .mission_exec import MAX_DISTANCE_FROM_HOME_M
 from .modes import Mode, ModeRequest, decode_custom_mode, decode_mode
 from .offboard import OffboardTarget, decode_attitude_target, decode_local_ned
-from .px4_params import decode_wire, encode_wire, in_range
 
 if TYPE_CHECKING:
     from .autopilot import Autopilot
@@ -40,12 +39,9 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     if kind in ("COMMAND_LONG", "COMMAND_INT"):
         _command(ap, msg, src)
     elif kind == "SET_POSITION_TARGET_LOCAL_NED":
-        target, reason = decode_local_ned(
-            msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
-            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, ap.state.attitude_wxyz)
-        _offboard(ap, target, reason)
+        ap.handle_local_ned_target(msg)
     elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
-        _offboard_global(ap, msg)
+        ap.handle_global_target(msg)
     elif kind == "SET_ATTITUDE_TARGET":
         target, reason = decode_attitude_target(msg.type_mask, tuple(msg.q), msg.thrust, ap.sim.hover_thrust)
         _offboard(ap, target, reason)
@@ -54,9 +50,7 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     elif kind.startswith("PARAM_"):
         _param(ap, kind, msg)
     elif kind == "SET_MODE":
-        request, mode = decode_custom_mode(msg.custom_mode)
-        if mode is not None and not ap.mode_refusal(mode):
-            ap.set_mode(mode)
+        ap.handle_set_mode(msg.custom_mode)
     elif kind == "TIMESYNC":
         if msg.tc1 == 0:
             ap.send("timesync", tc1=int(ap.now_s * 1e9), ts1=msg.ts1)
@@ -68,6 +62,21 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         _refuse_ftp(ap, msg, src)
 
 
+def local_ned_target(ap: Autopilot, msg: Any) -> None:
+    """SET_POSITION_TARGET_LOCAL_NED as PX4 takes it (offboard proof of life in any mode)."""
+    target, reason = decode_local_ned(
+        msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+        (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, ap.state.attitude_wxyz)
+    _offboard(ap, target, reason)
+
+
+def set_mode_message(ap: Autopilot, custom_mode: int) -> None:
+    """SET_MODE with a PX4 custom_mode word."""
+    _request, mode = decode_custom_mode(custom_mode)
+    if mode is not None and not ap.mode_refusal(mode):
+        ap.set_mode(mode)
+
+
 def _offboard(ap: Autopilot, target: OffboardTarget | None, reason: str) -> None:
     if target is None:  # PX4 drops it: no proof of life, no new setpoint
         ap.rejected_setpoints += 1
@@ -77,7 +86,7 @@ def _offboard(ap: Autopilot, target: OffboardTarget | None, reason: str) -> None
     ap.offboard_time_s = ap.now_s
 
 
-def _offboard_global(ap: Autopilot, msg: Any) -> None:
+def global_target(ap: Autopilot, msg: Any) -> None:
     if msg.coordinate_frame not in (5, 6, 11) or msg.type_mask & 7 == 7:
         _offboard(ap, None, "unsupported")
         return
@@ -113,7 +122,7 @@ def _param_value(ap: Autopilot, index: int) -> None:
     p = ap.params.at(index)
     if p is None:
         return
-    ap.send("param_value", param_id=p.name.encode("ascii"), param_value=encode_wire(p.value, p.param_type),
+    ap.send("param_value", param_id=p.name.encode("ascii"), param_value=ap.params.encode(p.value, p.param_type),
             param_type=p.param_type, param_count=len(ap.params), param_index=index)
 
 
@@ -139,8 +148,8 @@ def _param(ap: Autopilot, kind: str, msg: Any) -> None:
             ap.statustext(4, f"Unknown parameter {name[:16]}")
             return
         p = ap.params.at(index)
-        value = decode_wire(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
-        if value is not None and in_range(name, value):
+        value = ap.params.decode(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
+        if value is not None and ap.params.accepts(name, value):
             ap.params.set(name, value)
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
@@ -157,8 +166,9 @@ def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         p += [lat if (msg.x, msg.y) != (0, 0) else math.nan, lon if (msg.x, msg.y) != (0, 0) else math.nan, alt]
     else:
         p += [msg.param5, msg.param6, msg.param7]
+    ap.command_frame = msg.frame if msg.get_type() == "COMMAND_INT" else None
     try:
-        result = _execute(ap, cmd, p, src)
+        result = ap.execute_command(cmd, p, src)
     except (ValueError, OverflowError, TypeError, struct.error):  # absurd parameters: refused, never fatal
         result = DENIED
     ap.send("command_ack", command=cmd, result=result, target_system=src[0], target_component=src[1])
@@ -173,7 +183,8 @@ def _later(ap: Autopilot, fn: Any) -> None:
     ap._followup = fn  # type: ignore[attr-defined]
 
 
-def _execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+    """PX4's handling of one command (p = param1..7, NaN = unset); returns the MAV_RESULT."""
     s = ap.state
     if cmd == 400:  # COMPONENT_ARM_DISARM
         force = int(p[1]) == FORCE_MAGIC if math.isfinite(p[1]) else False

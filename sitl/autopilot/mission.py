@@ -118,6 +118,7 @@ class MissionProtocol:
         self._on_set_current = on_set_current
         self._statustext = statustext
         self._clock = clock
+        self.validate: Callable[[MissionItem], int] = validate   # personality: what is storable
         self.plans: dict[int, list[MissionItem]] = {MISSION: [], FENCE: [], RALLY: []}
         self.plan_ids: dict[int, int] = {MISSION: 0, FENCE: 0, RALLY: 0}
         self._upload: _Upload | None = None
@@ -205,7 +206,7 @@ class MissionProtocol:
             self._ack(src, mtype, INVALID_SEQUENCE)
             return
         item = item_from_message(msg, mtype)
-        result = validate(item)
+        result = self.validate(item)
         if result != ACCEPTED:
             self._upload = None
             self._statustext(3, f"Mission item {seq} rejected: command {item.command} frame {item.frame}")

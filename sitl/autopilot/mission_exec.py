@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 from .geo import Home
 from .mission import MissionItem
@@ -46,6 +47,10 @@ class MissionRunner:
         self._arrived_s: float | None = None
         self._rtl: Rtl | None = None
         self._yaw = math.nan
+        # personality: the first item flown (ArduPilot: 1, item 0 is home) and commands flown
+        # as a waypoint passed without a stop (ArduPilot's NAV_SPLINE_WAYPOINT)
+        self.first_item = 0
+        self.pass_commands: frozenset[int] = frozenset()
 
     # -- plan management -------------------------------------------------------------------
     def load(self, items: list[MissionItem]) -> None:
@@ -53,7 +58,8 @@ class MissionRunner:
         self._jumps.clear()
         self.speed_m_s = None
         flagged = [i for i, it in enumerate(self.items) if it.current]
-        self._set_index(flagged[0] if flagged else 0)
+        first = flagged[0] if flagged else 0
+        self._set_index(max(first, self.first_item) if len(self.items) > self.first_item else 0)
         self.state = NOT_STARTED if self.items else NO_MISSION
         self.invalid_reason = self._check()
         if self.invalid_reason:
@@ -99,7 +105,7 @@ class MissionRunner:
             self.state = ACTIVE
             self._on_current(self.current)
         elif self.state == COMPLETE:  # PX4 restarts a finished mission from the top
-            self._set_index(0)
+            self._set_index(self.first_item if len(self.items) > self.first_item else 0)
             self._jumps.clear()
             self.state = ACTIVE
 
@@ -148,6 +154,8 @@ class MissionRunner:
 
     def _nav(self, item: MissionItem, position: Vec3, landed: bool, now_s: float) -> Guidance | None:
         p = self.params
+        if item.command in self.pass_commands:
+            item = replace(item, command=16)
         cmd = item.command
         if cmd == 178:  # DO_CHANGE_SPEED: p2 speed, -1 = no change
             if math.isfinite(item.param2) and item.param2 > 0:

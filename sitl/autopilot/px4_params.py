@@ -116,18 +116,38 @@ class Param:
 
 
 class ParamTable:
-    """Ordered parameter table; index = position in the table (PARAM_VALUE.param_index)."""
+    """Ordered parameter table; index = position in the table (PARAM_VALUE.param_index).
+
+    A personality with other parameters subclasses it and replaces DEFAULTS and RANGES
+    (and the wire encoding, `encode`/`decode`).
+    """
+
+    DEFAULTS: dict[str, tuple[float, int]] = _DEFAULTS
+    RANGES: dict[str, tuple[float, float]] = RANGES
 
     def __init__(self, overrides: dict[str, float] | None = None) -> None:
-        self._params: list[Param] = [Param(n, float(v), t) for n, (v, t) in _DEFAULTS.items()]
+        self._params: list[Param] = [Param(n, float(v), t) for n, (v, t) in self.DEFAULTS.items()]
         self._index = {p.name: i for i, p in enumerate(self._params)}
         for name, value in (overrides or {}).items():
             if name not in self._index:
                 raise KeyError(f"unknown parameter {name}")
-            if not in_range(name, value):
-                lo, hi = RANGES[name]
+            if not self.accepts(name, value):
+                lo, hi = self.RANGES[name]
                 raise KeyError(f"parameter {name} must be within {lo:g}..{hi:g}")
             self.set(name, value)
+
+    def accepts(self, name: str, value: float) -> bool:
+        """Whether a PARAM_SET of `value` is within the sanity range of `name`."""
+        lo, hi = self.RANGES.get(name, (-_FLOAT32_MAX, _FLOAT32_MAX))
+        return lo <= value <= hi
+
+    def encode(self, value: float, param_type: int) -> float:
+        """PARAM_VALUE.param_value for a stored value (PX4: INT32 byte-wise)."""
+        return encode_wire(value, param_type)
+
+    def decode(self, wire_value: float, wire_type: int, table_type: int) -> float | None:
+        """The value a PARAM_SET carries; None if unusable."""
+        return decode_wire(wire_value, wire_type, table_type)
 
     def __len__(self) -> int:
         return len(self._params)

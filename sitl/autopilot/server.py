@@ -49,6 +49,21 @@ class SitlConfig:
     # replay protection across restarts (sitl.autopilot.signing.SigningState); None: in memory
     signing_state_path: str | None = None
     physics_rate_hz: float = PHYSICS_RATE_HZ   # must be a multiple of the 500 Hz rate loop
+    autopilot: str = "px4"                     # personality: "px4" or "ardupilot" (Copter)
+
+
+AUTOPILOTS = ("px4", "ardupilot")
+
+
+def personality(name: str) -> tuple[type[Autopilot], type[ParamTable]]:
+    """The autopilot class and parameter table of a personality name."""
+    if name == "px4":
+        return Autopilot, ParamTable
+    if name == "ardupilot":
+        from sitl.ardupilot.copter import Copter
+        from sitl.ardupilot.params import CopterParams
+        return Copter, CopterParams
+    raise ValueError(f"--autopilot must be one of {', '.join(AUTOPILOTS)}, not {name[:40]!r}")
 
 
 class _Fanout:
@@ -76,7 +91,8 @@ class Sitl:
             raise ValueError("--wind and --gusts must be finite")
         self.config = config
         endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
-        params = ParamTable(config.params)
+        autopilot_class, param_class = personality(config.autopilot)
+        params = param_class(config.params)
         wind = _wind_params(config)
         sim = Simulator(wind=wind, seed=config.seed, rate_hz=config.physics_rate_hz)
         self.links: list[Link] = []
@@ -92,7 +108,7 @@ class Sitl:
             self.close()
             raise
         self._fanout = _Fanout(self.links)
-        self.autopilot = Autopilot(sim, self._fanout, home=config.home, sysid=config.sysid,
+        self.autopilot = autopilot_class(sim, self._fanout, home=config.home, sysid=config.sysid,
                                    params=params, signing_key=config.signing_key,
                                    signing_state=self.signing_state)
         self._steps = int(round(CONTROL_DT_S * config.physics_rate_hz))
@@ -117,7 +133,7 @@ class Sitl:
                         for link in self.links)
         speed = "max" if self.config.speed == 0 else f"{self.config.speed:g}x"
         signed = ", signed" if self.config.signing_key is not None else ""
-        return (f"sitl: PX4 quadrotor sysid {self.config.sysid} on {eps}; home {h.lat_deg:.7f},"
+        return (f"sitl: {self.autopilot.LABEL} sysid {self.config.sysid} on {eps}; home {h.lat_deg:.7f},"
                 f"{h.lon_deg:.7f},{h.alt_m:.1f}; speed {speed}{signed}")
 
     # -- lifecycle -------------------------------------------------------------------------------

@@ -73,10 +73,10 @@ def _deg7(v: float) -> int:
 
 
 def heartbeat(ap: Autopilot) -> None:
-    base = 1 | 16 | 8 | (4 if ap.mode.value[0] in (4, 6) else 64)  # custom|stabilize|guided|auto/manual
+    base = 1 | ap.mode_flags  # CUSTOM_MODE_ENABLED | the mode's flags
     if ap.armed:
         base |= 128
-    ap.send("heartbeat", type=2, autopilot=12, base_mode=base, custom_mode=ap.mode.custom_mode,
+    ap.send("heartbeat", type=2, autopilot=ap.MAV_AUTOPILOT, base_mode=base, custom_mode=ap.custom_mode,
             system_status=4 if ap.armed else 3, mavlink_version=3)
 
 
@@ -177,7 +177,7 @@ def position_target_local_ned(ap: Autopilot) -> None:
 def mission_current(ap: Autopilot) -> None:
     r = ap.runner
     ap.send("mission_current", seq=min(r.current, max(len(r.items) - 1, 0)), total=len(r.items),
-            mission_state=r.state, mission_mode=1 if ap.mode.name == "MISSION" else 2)
+            mission_state=r.state, mission_mode=1 if ap.in_mission_mode else 2)
 
 
 def autopilot_version(ap: Autopilot) -> None:

@@ -85,11 +85,13 @@ class SitlProcess:
 def start_sitl(*, speed: float = 5.0, home: GeodeticPoint | None = None,
                wind_ned_m_s: tuple[float, float, float] | None = None, gusts_m_s: float = 0.0,
                seed: int = 0, params: dict[str, float] | None = None, port: int = 0,
-               timeout_s: float = 15.0) -> SitlProcess:
-    """Start the simulator on loopback (`port` 0: a free one); LinkError if it does not
-    come up."""
+               timeout_s: float = 15.0, autopilot: str = "px4") -> SitlProcess:
+    """Start the simulator on loopback (`port` 0: a free one) with the `autopilot`
+    personality ("px4" or "ardupilot"); LinkError if it does not come up."""
     command = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}",
                "--mavlink", f"udpin://127.0.0.1:{port}", "--seed", str(seed)]
+    if autopilot != "px4":
+        command += ["--autopilot", autopilot]
     if home is not None:
         command += ["--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}"]
     if wind_ned_m_s is not None:
@@ -110,12 +112,17 @@ def start_sitl(*, speed: float = 5.0, home: GeodeticPoint | None = None,
     return SitlProcess(process, int(match.group(1)))
 
 
-def vehicle_params_for(plan: Any) -> dict[str, float]:
-    """PX4 speed, acceleration and tilt limits (MPC_*) that let the vehicle follow the plan
+def vehicle_params_for(plan: Any, autopilot: str = "px4") -> dict[str, float]:
+    """Vehicle parameters for `plan` on the `autopilot` personality ("px4": MPC_*;
+    "ardupilot": ardupilot_params_for).
+
+    PX4 speed, acceleration and tilt limits (MPC_*) that let the vehicle follow the plan
     with margin, so `fly` need not slow it down, and a take-off at the plan's climb rate.
 
     PX4's defaults cap the descent at 1.5 m/s; a plan compiled for 2 m/s would be re-timed
     to fit (or, with --no-retime, clipped)."""
+    if autopilot == "ardupilot":
+        return ardupilot_params_for(plan)
     limits = plan.limits
     return {"MPC_XY_VEL_MAX": max(12.0, 1.25 * limits.horizontal_speed_m_s),
             "MPC_ACC_HOR": max(3.0, 1.25 * limits.effective_horizontal_acceleration_m_s2),
@@ -124,6 +131,18 @@ def vehicle_params_for(plan: Any) -> dict[str, float]:
             "MPC_TILTMAX_AIR": max(45.0, limits.tilt_max_deg + 10.0),
             # take off as fast as the plan climbs (PX4's default is 1.5 m/s)
             "MPC_TKO_SPEED": max(1.5, limits.vertical_speed_m_s)}
+
+
+def ardupilot_params_for(plan: Any) -> dict[str, float]:
+    """The same margins in ArduCopter's parameters and units (cm/s, cm/s², centidegrees),
+    within ArduPilot's ranges (AC_WPNav.cpp: WPNAV_SPEED ≤ 2000, WPNAV_SPEED_DN ≤ 500,
+    WPNAV_ACCEL ≤ 500; Parameters.cpp: ANGLE_MAX ≤ 8000)."""
+    limits = plan.limits
+    return {"WPNAV_SPEED": min(2000.0, max(1200.0, 125.0 * limits.horizontal_speed_m_s)),
+            "WPNAV_ACCEL": min(500.0, max(300.0, 125.0 * limits.effective_horizontal_acceleration_m_s2)),
+            "WPNAV_SPEED_UP": min(1000.0, max(300.0, 125.0 * limits.vertical_speed_m_s)),
+            "WPNAV_SPEED_DN": min(500.0, max(150.0, 125.0 * limits.vertical_speed_m_s)),
+            "ANGLE_MAX": min(8000.0, max(4500.0, 100.0 * (limits.tilt_max_deg + 10.0)))}
 
 
 @dataclass(frozen=True)
@@ -140,7 +159,7 @@ class DemoResult:
 def run_demo(out_dir: str | Path, *, speed: float = 5.0, mission_path: str | Path | None = None,
              mode: str = "reference", wind_ned_m_s: tuple[float, float, float] | None = None,
              gusts_m_s: float = 0.0, progress: Callable[[Any], None] | None = None,
-             events: Callable[[str], None] | None = None) -> DemoResult:
+             events: Callable[[str], None] | None = None, autopilot: str = "px4") -> DemoResult:
     """Compile, start the simulator, upload, fly, record; write the results to `out_dir`."""
     from mavplan.compiler import compile_mission
     from mavplan.link.fly import FlyOptions, fly_plan
@@ -170,7 +189,8 @@ def run_demo(out_dir: str | Path, *, speed: float = 5.0, mission_path: str | Pat
     say(f"compiled {mission_file}: {plan.segment_count} segments, {plan.duration_s:.1f} s "
         f"-> {plan_path}")
     with start_sitl(speed=speed, home=plan.home, wind_ned_m_s=wind_ned_m_s,
-                    gusts_m_s=gusts_m_s, params=vehicle_params_for(plan)) as sitl:
+                    gusts_m_s=gusts_m_s, params=vehicle_params_for(plan, autopilot),
+                    autopilot=autopilot) as sitl:
         say(f"simulator running at {speed:g}x on {sitl.url}")
         with Session(sitl.url) as session:
             session.wait_vehicle(timeout_s=10.0)

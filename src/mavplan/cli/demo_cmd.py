@@ -36,6 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              f"{WIND_COMPONENT_M_S.text}")
     parser.add_argument("--gusts", type=GUSTS_M_S, default=0.0, metavar="W20",
                         help=f"Dryden turbulence intensity in the simulator, {GUSTS_M_S.text}")
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="simulator personality: PX4 (default) or ArduPilot Copter")
     parser.set_defaults(func=run)
 
 
@@ -47,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_demo(args.out, speed=args.speed, mission_path=args.mission, mode=args.mode,
                           wind_ned_m_s=args.wind, gusts_m_s=args.gusts,
-                          progress=display.progress, events=display.event)
+                          progress=display.progress, events=display.event,
+                          autopilot=args.autopilot)
     finally:
         display.close()
     if not (args.quiet and result.summary.completed):

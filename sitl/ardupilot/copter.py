@@ -1,0 +1,357 @@
+"""The ArduCopter 4.x personality: Copter's modes and HEARTBEAT, GUIDED, commands, failsafes.
+
+Sources (github.com/ArduPilot/ardupilot): ArduCopter/mode.h (mode numbers, requires_GPS,
+allows_arming), ArduCopter/mode.cpp `Copter::set_mode` ("Mode change to %s failed: %s"),
+ArduCopter/GCS_MAVLink_Copter.cpp (NAV_TAKEOFF: p7 metres above home, GUIDED only, armed and
+landed, else MAV_RESULT_FAILED; MISSION_START needs p1 = p2 = 0; base_mode flags;
+SET_POSITION_TARGET_* only in GUIDED), ArduCopter/mode_guided.cpp (velocity and acceleration
+targets stop after GUID_TIMEOUT, position targets persist), ArduCopter/mode_auto.cpp
+("Auto: Missing Takeoff Cmd"), ArduCopter/events.cpp (FS_GCS_ENABLE actions),
+libraries/AP_Arming/AP_Arming.cpp ("PreArm: " / "Arm: " prefixes, MAV_RESULT_FAILED).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sitl.autopilot import commands as shared_commands
+from sitl.autopilot import telemetry
+from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.geo import Home
+from sitl.autopilot.mission import MISSION
+from sitl.autopilot.modes import Mode
+from sitl.autopilot.navigator import Guidance, climb
+from sitl.core.sim import Simulator
+
+from . import guided
+from .mission import FLOWN_AS_PASS, copter_validate, home_item
+from .modes import (ARMABLE, AUTO, BEHAVIOUR, BRAKE, GUIDED, LAND, LOITER, NAMES, NUMBER_OF,
+                    REQUIRES_POSITION, RTL, STABILIZE)
+from .params import CopterParams
+
+ACCEPTED, DENIED, UNSUPPORTED, FAILED = 0, 2, 3, 4
+FORCE_MAGIC = 21196
+GCS_TYPE = 6
+TAKEOFF_DONE_M = 0.1   # GUIDED take-off is complete this close below its altitude
+# FS_GCS_ENABLE → mode: 1 RTL, 2 continue AUTO (else RTL), 3 SmartRTL→RTL, 4 SmartRTL or
+# Land → LAND, 5 LAND, 6 DO_LAND_START→RTL, 7 BRAKE
+_GCS_FS_MODES = {1: RTL, 2: RTL, 3: RTL, 4: LAND, 5: LAND, 6: RTL, 7: BRAKE}
+
+
+class Copter(Autopilot):
+    """A simulated ArduCopter on the shared vehicle machinery."""
+
+    MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
+    LABEL = "ArduPilot Copter"
+
+    def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
+                 params: CopterParams | None = None, signing_key: bytes | None = None,
+                 signing_state: Any = None) -> None:
+        self.copter_mode = STABILIZE        # ArduCopter boots in STABILIZE
+        super().__init__(sim, writer, home=home, sysid=sysid, params=params or CopterParams(),
+                         signing_key=signing_key, signing_state=signing_state)
+        self.runner.first_item = 1
+        self.runner.pass_commands = FLOWN_AS_PASS
+        self.protocol.validate = copter_validate
+        self.protocol.plans[MISSION] = [home_item(self.home)]
+        self.last_gcs_heartbeat_s: float | None = None
+        self.gcs_failsafe = False
+
+    # -- identity --------------------------------------------------------------------------
+    @property
+    def custom_mode(self) -> int:
+        return self.copter_mode
+
+    @property
+    def mode_name(self) -> str:
+        return NAMES.get(self.copter_mode, str(self.copter_mode))
+
+    @property
+    def mode_flags(self) -> int:
+        # GCS_MAVLink_Copter.cpp base_mode(): STABILIZE_ENABLED | MANUAL_INPUT_ENABLED, and
+        # GUIDED_ENABLED for modes that need a position
+        return 16 | 64 | (8 if self.copter_mode in REQUIRES_POSITION else 0)
+
+    @property
+    def in_mission_mode(self) -> bool:
+        return self.copter_mode == AUTO
+
+    # -- modes -----------------------------------------------------------------------------
+    def copter_mode_refusal(self, number: int) -> str:
+        """Why Copter::set_mode would refuse `number` now ("" = allowed)."""
+        if number not in BEHAVIOUR:
+            return "unknown mode" if number not in NAMES else "not simulated"
+        if number in REQUIRES_POSITION and not self.gps_fix:
+            return "requires position"
+        if number == AUTO:
+            if not self.runner.valid:
+                return self.runner.invalid_reason or "no mission"
+            if self.armed and self.state.landed and not self._starts_with_takeoff():
+                return "Missing Takeoff Cmd"
+        return ""
+
+    def _starts_with_takeoff(self) -> bool:
+        for item in self.runner.items[max(self.runner.current, 1):]:
+            if item.command in (16, 17, 18, 19, 20, 21, 22, 82, 93):
+                return item.command == 22
+        return False
+
+    def switch(self, number: int) -> int:
+        """Copter::set_mode: MAV_RESULT_ACCEPTED, or FAILED with ArduPilot's STATUSTEXT."""
+        if number == self.copter_mode and self.mode in (BEHAVIOUR.get(number), Mode.TAKEOFF):
+            return ACCEPTED
+        why = self.copter_mode_refusal(number)
+        if why:
+            name = NAMES.get(number, str(number))
+            self.statustext(2 if why == "Missing Takeoff Cmd" else 4,
+                            "Auto: Missing Takeoff Cmd" if why == "Missing Takeoff Cmd"
+                            else f"Mode change to {name} failed: {why}")
+            return FAILED
+        self.set_mode(BEHAVIOUR[number], number=number)
+        return ACCEPTED
+
+    def set_mode(self, mode: Mode, *, takeoff_alt_m: float | None = None,
+                 number: int | None = None) -> None:
+        # the autopilot's own switches (fence, failsafe) report the Copter mode that flies them
+        self.copter_mode = number if number is not None else NUMBER_OF.get(mode, LOITER)
+        if mode is Mode.OFFBOARD:
+            self.offboard_target = None
+        super().set_mode(mode, takeoff_alt_m=takeoff_alt_m)
+
+    def handle_set_mode(self, custom_mode: int) -> None:
+        self.switch(int(custom_mode))
+
+    def mode_refusal(self, mode: Mode) -> str:
+        return self.copter_mode_refusal(NUMBER_OF.get(mode, LOITER))
+
+    # -- arming ----------------------------------------------------------------------------
+    def _arm_refusal(self, force: bool) -> str:
+        if self.copter_mode not in ARMABLE:
+            return "Arm: Mode not armable"
+        if force or self.params["ARMING_CHECK"] == 0:
+            return ""
+        if not self.gps_fix and (self.copter_mode in REQUIRES_POSITION or self.params["GF_ACTION"] != 0):
+            return "PreArm: Need Position Estimate"
+        if not self.prearm_ok:
+            return "PreArm: Battery 1 below minimum arming capacity"
+        fence = self.geofence.arming_refusal(self.geodetic, self.home)
+        return f"PreArm: Fence: {fence}" if fence else ""
+
+    def disarm(self, reason: str = "") -> None:
+        """ArduPilot keeps its mode when disarmed (a GUIDED take-off becomes plain GUIDED)."""
+        self.armed = False
+        self.battery.armed = False
+        self.sim.disarm()
+        if self.mode is Mode.TAKEOFF:
+            self.mode = Mode.OFFBOARD
+        if self.mode is Mode.MISSION:
+            self.runner.pause()
+        self.offboard_target = None
+        if reason:
+            self.statustext(6, reason)
+        telemetry.heartbeat(self)
+
+    # -- inbound ---------------------------------------------------------------------------
+    def handle(self, msg: Any, src: tuple[int, int]) -> None:
+        if msg.get_type() == "HEARTBEAT" and msg.type == GCS_TYPE \
+                and src[0] == int(self.params["SYSID_MYGCS"]):
+            self.last_gcs_heartbeat_s = self.now_s
+        super().handle(msg, src)
+
+    def handle_local_ned_target(self, msg: Any) -> None:
+        if self.copter_mode != GUIDED:
+            self.rejected_setpoints += 1          # dropped silently outside GUIDED
+            self.last_setpoint_rejection = "not in GUIDED"
+            return
+        target, why = guided.decode(msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+                                    (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz),
+                                    msg.yaw, msg.yaw_rate, self.state.position_ned_m, self.yaw_rad)
+        self._guided_target(target, why)
+
+    def handle_global_target(self, msg: Any) -> None:
+        if self.copter_mode != GUIDED:
+            self.rejected_setpoints += 1
+            self.last_setpoint_rejection = "not in GUIDED"
+            return
+        position = (math.nan, math.nan, math.nan)
+        if not msg.type_mask & guided.POS_IGNORE:
+            if msg.coordinate_frame not in (5, 6, 11):
+                self._guided_target(None, f"frame {msg.coordinate_frame} unsupported")
+                return
+            alt = msg.alt if msg.coordinate_frame == 5 else self.home.alt_m + msg.alt
+            position = self.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+        target, why = guided.decode(1, msg.type_mask, position, (msg.vx, msg.vy, msg.vz),
+                                    (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate,
+                                    self.state.position_ned_m, self.yaw_rad)
+        self._guided_target(target, why)
+
+    def _guided_target(self, target: Any, why: str) -> None:
+        if target is None:                       # mode_guided.init(true): stop where it is
+            self.rejected_setpoints += 1
+            self.last_setpoint_rejection = why
+            if self.mode is Mode.OFFBOARD:
+                self.offboard_target = None
+                self._hold = self._stopping_point()
+            return
+        self.offboard_target = target
+        self.offboard_time_s = self.now_s
+        if self.mode is Mode.TAKEOFF:            # a new destination ends the take-off
+            self.mode = Mode.OFFBOARD
+
+    # -- commands --------------------------------------------------------------------------
+    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+        given = [v if math.isfinite(v) else 0.0 for v in p]   # ArduPilot reads unset as 0
+        if cmd == 400:
+            return self._arm_command(given)
+        if cmd == 176:        # DO_SET_MODE: p2 = Copter mode number
+            return self.switch(int(given[1]))
+        if cmd == 22:
+            return self._takeoff(p[6])
+        if cmd == 21:
+            return self.switch(LAND)
+        if cmd == 20:
+            return self.switch(RTL)
+        if cmd == 17:
+            return self.switch(LOITER)
+        if cmd == 300:        # MISSION_START: p1 = p2 = 0 only
+            if given[0] != 0 or given[1] != 0:
+                return DENIED
+            result = self.switch(AUTO)
+            if result == ACCEPTED:
+                self.runner.start()
+            return result
+        if cmd == 178:        # DO_CHANGE_SPEED: p2 m/s
+            if 0.0 < given[1] <= 100.0:
+                self.runner.speed_m_s = given[1]
+                return ACCEPTED
+            return FAILED
+        if cmd == 192:        # DO_REPOSITION: GUIDED, or p2 bit 0 (CHANGE_MODE)
+            return self._reposition(p)
+        if cmd in (224, 179, 510, 511, 512, 520):
+            result = shared_commands.execute(self, cmd, p, src)
+            if cmd == 179 and result == ACCEPTED and self.protocol.plans[MISSION]:
+                self.protocol.plans[MISSION][0] = home_item(self.home)
+            return result
+        return UNSUPPORTED
+
+    def _arm_command(self, p: list[float]) -> int:
+        force = int(p[1]) == FORCE_MAGIC
+        if p[0] == 1.0:
+            if self.armed:
+                return ACCEPTED
+            if not shared_commands.state_finite(self.state):
+                return FAILED
+            why = self._arm_refusal(force)
+            if why:
+                self.statustext(2, why)
+                return FAILED
+            self.arm()
+            return ACCEPTED
+        if not self.armed:
+            return ACCEPTED
+        if not self.state.landed and not force:
+            return FAILED
+        self.disarm()
+        return ACCEPTED
+
+    def _takeoff(self, p7: float) -> int:
+        """GCS_MAVLink_Copter.cpp: p7 metres above home (COMMAND_INT: frame 3 only)."""
+        if self.command_frame is None:
+            alt = p7 if math.isfinite(p7) else 0.0
+        elif self.command_frame in (3, 6):
+            alt = p7 - self.home.alt_m
+        else:
+            return DENIED
+        if self.copter_mode != GUIDED or not self.armed or not self.state.landed or not alt > 0.0:
+            return FAILED
+        pos = self.state.position_ned_m
+        self.mode = Mode.TAKEOFF
+        self._takeoff_alt_m = alt
+        self._hold = pos
+        self.offboard_target = None
+        return ACCEPTED
+
+    def _reposition(self, p: list[float]) -> int:
+        change_mode = math.isfinite(p[1]) and int(p[1]) & 1
+        if self.copter_mode != GUIDED and not change_mode:
+            return DENIED
+        if not (math.isfinite(p[4]) and math.isfinite(p[5])) or abs(p[4]) > 90 or abs(p[5]) > 180:
+            return DENIED
+        if not self.armed or self.state.landed:
+            return FAILED
+        if self.copter_mode != GUIDED and self.switch(GUIDED) != ACCEPTED:
+            return FAILED
+        alt = p[6] if math.isfinite(p[6]) else self.geodetic[2]
+        target = self.home.to_ned(p[4], p[5], alt)
+        from sitl.autopilot.offboard import OffboardTarget
+        self._guided_target(OffboardTarget(position_ned_m=target), "")
+        return ACCEPTED
+
+    # -- missions ----------------------------------------------------------------------------
+    def _on_plan_changed(self, mission_type: int) -> None:
+        if mission_type != MISSION:
+            super()._on_plan_changed(mission_type)
+            return
+        items = list(self.protocol.plans[MISSION])
+        items = [home_item(self.home)] + items[1:]
+        self.protocol.plans[MISSION] = items
+        self.runner.load(items if len(items) > 1 else [])
+        if self.mode is Mode.MISSION and self.armed:
+            self.runner.start()
+
+    # -- control period ------------------------------------------------------------------------
+    def tick(self, dt_s: float, steps: int) -> None:
+        self._gcs_failsafe()
+        super().tick(dt_s, steps)
+
+    def _gcs_failsafe(self) -> None:
+        action = int(self.params["FS_GCS_ENABLE"])
+        seen = self.last_gcs_heartbeat_s
+        lost = seen is not None and self.now_s - seen > self.params["FS_GCS_TIMEOUT"]
+        if not lost:
+            if self.gcs_failsafe:
+                self.gcs_failsafe = False
+                self.statustext(2, "GCS Failsafe Cleared")
+            return
+        if self.gcs_failsafe or action == 0 or not self.armed:
+            return
+        self.gcs_failsafe = True
+        self.failsafe_events.append((self.now_s, "gcs"))
+        self.statustext(2, "GCS Failsafe")
+        if self.state.landed:
+            self.disarm()
+        elif not (action == 2 and self.copter_mode == AUTO):
+            number = _GCS_FS_MODES.get(action, RTL)
+            if self.switch(number) != ACCEPTED:
+                self.switch(LAND)
+
+    def _guidance(self) -> Any:
+        if not self.armed:
+            return None
+        if self.mode is Mode.TAKEOFF:
+            pos = self.state.position_ned_m
+            if -pos[2] >= self._takeoff_alt_m - TAKEOFF_DONE_M:
+                self.mode = Mode.OFFBOARD
+                hold = self._hold or pos
+                self._hold = (hold[0], hold[1], -self._takeoff_alt_m)
+            else:
+                return climb(self.params, self._hold or pos, self._takeoff_alt_m, self._hold_yaw)
+        if self.mode is Mode.OFFBOARD:
+            return self._guided()
+        return super()._guidance()
+
+    def _guided(self) -> Any:
+        s = self.state
+        target = self.offboard_target
+        if target is not None and all(math.isnan(v) for v in target.position_ned_m) \
+                and self.now_s - self.offboard_time_s > self.params["GUID_TIMEOUT"]:
+            self.offboard_target = target = None        # velocity/accel timed out: stop
+            self._hold = self._stopping_point()
+        if s.landed and (self._hold or s.position_ned_m)[2] >= s.position_ned_m[2] - 0.3:
+            return None                                  # on the ground: idle until a take-off
+        if target is not None:
+            return target
+        p = self.params
+        return Guidance(self._hold or s.position_ned_m, self._hold_yaw, p["MPC_XY_CRUISE"],
+                        p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"])
