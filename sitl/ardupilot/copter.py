@@ -119,6 +119,14 @@ class Copter(Autopilot):
             self.offboard_target = None
         super().set_mode(mode, takeoff_alt_m=takeoff_alt_m)
 
+    def hold_at(self, position: tuple[float, float, float], yaw: float,
+                speed_m_s: float | None = None) -> None:
+        """The fence's "brake" (FENCE_ACTION 4) holds in BRAKE."""
+        self.set_mode(Mode.LOITER, number=BRAKE)
+        self._hold, self._hold_speed_m_s = position, speed_m_s
+        if math.isfinite(yaw):
+            self._hold_yaw = yaw
+
     def handle_set_mode(self, custom_mode: int) -> None:
         self.switch(int(custom_mode))
 

@@ -163,3 +163,26 @@ def test_auto_on_the_ground_needs_a_takeoff_item() -> None:
         assert gcs.command(400, 1).result == 0
         assert gcs.command(176, 1, 3).result == 4
         _wait_statustext(sitl, "Auto: Missing Takeoff Cmd")
+
+
+@pytest.mark.parametrize(("fence_action", "expected_mode"), [(1, 6), (4, 17)])
+def test_fence_action_on_a_circle_breach(fence_action: int, expected_mode: int) -> None:
+    """FENCE_ENABLE 1, FENCE_TYPE 2 (circle), FENCE_RADIUS 30 m: crossing it in GUIDED is
+    answered by FENCE_ACTION (1 RTL, 4 brake) through the shared geofence."""
+    params = {"FENCE_ENABLE": 1, "FENCE_TYPE": 2, "FENCE_RADIUS": 30, "FENCE_ACTION": fence_action}
+    with _ardupilot(params=params) as sitl, gcs_for(sitl) as gcs:
+        ap = sitl.autopilot
+        wait_until(lambda: ap.gps_fix, 3.0)
+        assert gcs.command(176, 1, 4).result == 0
+        assert gcs.command(400, 1).result == 0
+        assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 0
+        wait_until(lambda: ap.mode.name == "OFFBOARD", 10.0)
+        gcs.drain()
+        gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0x0DF8, 60.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
+        wait_until(lambda: ap.geofence.breaches, 20.0)
+        wait_until(lambda: ap.custom_mode == expected_mode, 3.0)
+        north = ap.state.position_ned_m[0]
+        assert 28.0 < north < 40.0                       # stopped or turned back at the circle
+        if expected_mode == 6:
+            wait_until(lambda: ap.state.position_ned_m[0] < 5.0, 30.0)   # RTL brings it home
+
