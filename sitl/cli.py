@@ -1,4 +1,5 @@
-"""`python -m sitl` / `mavplan sitl`: a simulated PX4 quadrotor speaking MAVLink."""
+"""`python -m sitl` / `mavplan sitl`: a simulated quadrotor speaking MAVLink, as PX4 (default)
+or as ArduPilot Copter (`--autopilot ardupilot`)."""
 
 from __future__ import annotations
 

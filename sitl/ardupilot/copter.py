@@ -44,6 +44,7 @@ class Copter(Autopilot):
 
     MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
     LABEL = "ArduPilot Copter"
+    FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: CopterParams | None = None, signing_key: bytes | None = None,

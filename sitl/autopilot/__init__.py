@@ -1,4 +1,6 @@
-"""A PX4-personality MAVLink autopilot on top of the sitl.core simulator.
+"""The MAVLink vehicle on top of the sitl.core simulator: the PX4 personality and the machinery
+every personality shares (transport, signing, telemetry, parameter and mission stores, mission
+protocol, failsafes, geofence); sitl.ardupilot adds the ArduPilot Copter personality.
 
 `Sitl(SitlConfig(...)).start()` runs it in a thread (tests, `mavplan demo`); `python -m sitl`
 runs it in the foreground.

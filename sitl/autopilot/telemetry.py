@@ -184,7 +184,7 @@ def autopilot_version(ap: Autopilot) -> None:
     # MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|SET_POSITION_TARGET_LOCAL_NED|
     # SET_POSITION_TARGET_GLOBAL_INT|MAVLINK2|MISSION_FENCE|MISSION_RALLY (no FTP: refused)
     caps = 1 | 2 | 4 | 8 | 128 | 256 | 8192 | 16384 | 32768
-    ap.send("autopilot_version", capabilities=caps, flight_sw_version=(1 << 24) | (15 << 16) | 0xFF,
+    ap.send("autopilot_version", capabilities=caps, flight_sw_version=ap.FLIGHT_SW_VERSION,
             middleware_sw_version=0, os_sw_version=0, board_version=0,
             flight_custom_version=[0] * 8, middleware_custom_version=[0] * 8,
             os_custom_version=[0] * 8, vendor_id=0, product_id=0, uid=0x5171 + ap.sysid)

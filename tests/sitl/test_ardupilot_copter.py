@@ -186,3 +186,18 @@ def test_fence_action_on_a_circle_breach(fence_action: int, expected_mode: int) 
         if expected_mode == 6:
             wait_until(lambda: ap.state.position_ned_m[0] < 5.0, 30.0)   # RTL brings it home
 
+
+
+def test_command_line_selects_the_personality_and_its_parameters(capsys) -> None:
+    from sitl.cli import build_parser, config_from_args, main
+    config = config_from_args(build_parser().parse_args(
+        ["--autopilot", "ardupilot", "--param", "WPNAV_SPEED=500"]))
+    assert config.autopilot == "ardupilot" and config.params == {"WPNAV_SPEED": 500.0}
+    with pytest.raises(KeyError, match="unknown parameter MPC_XY_CRUISE"):
+        config_from_args(build_parser().parse_args(["--autopilot", "ardupilot",
+                                                    "--param", "MPC_XY_CRUISE=5"]))
+    assert config_from_args(build_parser().parse_args([])).autopilot == "px4"
+    assert main(["--autopilot", "inav"]) == 2
+    assert "--autopilot" in capsys.readouterr().err
+    with _ardupilot() as sitl:
+        assert sitl.status_line().startswith("sitl: ArduPilot Copter sysid 1")
