@@ -4,6 +4,8 @@ not know is refused with MAV_MISSION_UNSUPPORTED (AP_Mission::mavlink_int_to_mis
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from sitl.autopilot.geo import Home
 from sitl.autopilot.mission import (DO_COMMANDS, MISSION, NAV_COMMANDS, UNSUPPORTED, MissionItem,
                                     validate)
@@ -28,5 +30,5 @@ def copter_validate(item: MissionItem) -> int:
         if item.command not in COPTER_NAV | DO_COMMANDS:
             return UNSUPPORTED
         if item.command == NAV_SPLINE_WAYPOINT:
-            return validate(item.__class__(**{**item.__dict__, "command": 16}))
+            return validate(replace(item, command=16))   # stored as a positional waypoint
     return validate(item)
