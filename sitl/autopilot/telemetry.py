@@ -73,10 +73,10 @@ def _deg7(v: float) -> int:
 
 
 def heartbeat(ap: Autopilot) -> None:
-    base = 1 | 16 | 8 | (4 if ap.mode.value[0] in (4, 6) else 64)  # custom|stabilize|guided|auto/manual
+    base = 1 | ap.mode_flags  # CUSTOM_MODE_ENABLED | the mode's flags
     if ap.armed:
         base |= 128
-    ap.send("heartbeat", type=2, autopilot=12, base_mode=base, custom_mode=ap.mode.custom_mode,
+    ap.send("heartbeat", type=2, autopilot=ap.MAV_AUTOPILOT, base_mode=base, custom_mode=ap.custom_mode,
             system_status=4 if ap.armed else 3, mavlink_version=3)
 
 
@@ -177,14 +177,14 @@ def position_target_local_ned(ap: Autopilot) -> None:
 def mission_current(ap: Autopilot) -> None:
     r = ap.runner
     ap.send("mission_current", seq=min(r.current, max(len(r.items) - 1, 0)), total=len(r.items),
-            mission_state=r.state, mission_mode=1 if ap.mode.name == "MISSION" else 2)
+            mission_state=r.state, mission_mode=1 if ap.in_mission_mode else 2)
 
 
 def autopilot_version(ap: Autopilot) -> None:
     # MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|SET_POSITION_TARGET_LOCAL_NED|
     # SET_POSITION_TARGET_GLOBAL_INT|MAVLINK2|MISSION_FENCE|MISSION_RALLY (no FTP: refused)
     caps = 1 | 2 | 4 | 8 | 128 | 256 | 8192 | 16384 | 32768
-    ap.send("autopilot_version", capabilities=caps, flight_sw_version=(1 << 24) | (15 << 16) | 0xFF,
+    ap.send("autopilot_version", capabilities=caps, flight_sw_version=ap.FLIGHT_SW_VERSION,
             middleware_sw_version=0, os_sw_version=0, board_version=0,
             flight_custom_version=[0] * 8, middleware_custom_version=[0] * 8,
             os_custom_version=[0] * 8, vendor_id=0, product_id=0, uid=0x5171 + ap.sysid)
