@@ -37,11 +37,13 @@ def _template(shape: tuple[int, ...], integral: np.ndarray) -> str:
     for size in shape[:0:-1]:
         span *= size
         closes += index % span == 0
-    separators = np.array(["]" * j + "," + "[" * j for j in range(len(shape))],
-                          dtype=object)[closes]
-    separators[-1] = ""
-    codes = np.where(integral.ravel(), "%.1f", "%.17g").astype(object)
-    return "[" * len(shape) + "".join((codes + separators).tolist()) + "]" * len(shape)
+    depth = len(shape)
+    separators = np.array([b"]" * j + b"," + b"[" * j for j in range(depth)])[closes]
+    separators[-1] = b""
+    codes = np.where(integral.ravel(), b"%.1f", b"%.17g")
+    # fixed-width byte strings padded with NULs: one join and one replace in C
+    cells = np.strings.add(codes, separators)
+    return "[" * depth + cells.tobytes().replace(b"\0", b"").decode("ascii") + "]" * depth
 
 
 def json_float_array(values: ArrayLike) -> str:

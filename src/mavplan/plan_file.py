@@ -157,12 +157,18 @@ def plan_to_json(plan: Plan) -> str:
     nonce = secrets.token_hex(16)
     large = {key: f"mavplan-{nonce}-{key}" for key in texts}
     text = json.dumps(_document(plan, large), allow_nan=False, separators=(",", ":"))
+    places = []
     for key, token in large.items():
         quoted = json.dumps(token)
         if text.count(quoted) != 1:   # cannot happen (a random token), but never guess
             raise AssertionError(f"plan file placeholder {key} not found once")
-        text = text.replace(quoted, texts[key], 1)
-    return text + "\n"
+        start = text.index(quoted)
+        places.append((start, start + len(quoted), texts[key]))
+    pieces, done = [], 0
+    for start, end, part in sorted(places):
+        pieces += [text[done:start], part]
+        done = end
+    return "".join(pieces) + text[done:] + "\n"
 
 
 def plan_document(plan: Plan) -> dict[str, object]:
