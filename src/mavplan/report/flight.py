@@ -295,6 +295,8 @@ def extract_flight(log: Tlog | TlogScan) -> Flight:
         telemetry_gap_count=int(tlog.sources.gap_count[sysid]) if sysid is not None else 0,
         max_gap_s=float(clock.from_log_s(tlog.sources.max_gap_us[sysid] * 1e-6))
         if sysid is not None else 0.0,
-        dropped=dict(tlog.dropped), stride=dict(tlog.stride),
+        # GPS_RAW_INT is kept only for the first 3-D fix: the rest is not missed
+        dropped={k: v for k, v in tlog.dropped.items() if k != "GPS_RAW_INT"},
+        stride=dict(tlog.stride),
         seq_lost=lost, seq_expected=expected, end_s=float(clock.from_log_s(stats.duration_s)),
         local=local, setpoints=setpoints, clock=clock)

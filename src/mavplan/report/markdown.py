@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 MAX_ROWS = 40
+MAX_EVENTS_TEXT = "100 000"   # report.flight.MAX_EVENTS
 
 
 def format_number(value: float | None, spec: str) -> str:
@@ -39,6 +40,11 @@ def render_markdown(report: dict[str, Any]) -> str:
               f"{f['min_altitude_rel_m']:.1f} m; farthest {f['max_distance_from_origin_m']:.1f} m"
               f" from the origin (track from {f['track_source']}, {f['track_samples']} samples)",
               f"- Modes seen: {', '.join(report['modes_seen']) or 'none'}",
+              *[f"- A long log: 1 in {every} {name} samples kept (figures and plots from "
+                f"those)" for name, every in report.get("kept", {}).get("decimated_every",
+                                                                       {}).items()],
+              *[f"- {count} {name} messages beyond the first {MAX_EVENTS_TEXT} not kept"
+                for name, count in report.get("kept", {}).get("not_kept", {}).items()],
               f"- Mission items reached: {report['mission']['reached_count']}"
               + (f" (from {report['mission']['source']})"
                  if report["mission"].get("source") not in (None, "none") else ""), ""]

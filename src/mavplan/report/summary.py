@@ -127,5 +127,9 @@ def summarise(flight: Flight, source: str) -> dict[str, Any]:
                       "text": text} for t, sev, text in flight.statustext
                      if sev <= SEVERITY_WARNING],
         "link": link_figures(flight),
+        # a log longer than the report keeps at full rate (flight.MAX_SAMPLES a type):
+        # every Nth sample of these types, and records of capped event types not kept
+        "kept": {"decimated_every": dict(flight.stride or {}),
+                 "not_kept": dict(flight.dropped or {})},
         "message_counts": dict(sorted(flight.stats.counts.items())),
     }
