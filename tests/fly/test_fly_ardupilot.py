@@ -27,7 +27,7 @@ def test_demo_on_ardupilot_tracks_the_paper_mission_within_10_cm(tmp_path, missi
     assert any("(GUID_TIMEOUT)" in e and "3 s" in e for e in events)   # the guard, read from the vehicle
     assert any("switching ArduPilot" in e for e in events)
     assert result.summary.setpoint_lead_ms > 0
-    assert result.summary.message == "plan flown, vehicle in land"
+    assert result.summary.message.startswith("plan flown, vehicle in land; landed and disarmed ")
 
 
 def test_upload_puts_the_vehicle_home_at_item_0(tmp_path, missions_dir, capsys) -> None:

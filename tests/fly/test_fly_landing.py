@@ -63,3 +63,30 @@ def test_a_landing_that_takes_too_long_ends_the_wait(tmp_path: Path) -> None:
     assert summary.completed, summary.message
     assert summary.message.endswith("not landed and disarmed within 1 s: stopped waiting "
                                     "(and recording)")
+
+
+def test_a_restart_while_landing_is_a_restart_not_a_landing(tmp_path: Path) -> None:
+    """The simulator is killed and started anew on the same port once fly waits for the
+    landing: the new vehicle is disarmed on the ground, which must not pass for a landing."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from reliability_rig import start_vehicle
+
+    (tmp_path / "hop.yaml").write_text(HOP)
+    plan = compile_mission(load_mission(tmp_path / "hop.yaml"))
+    vehicles = [start_vehicle(plan, speed=8.0, seed=3)]
+    try:
+        def event(text: str) -> None:
+            if text.startswith("waiting for the vehicle to land"):
+                vehicles[0].kill()
+                vehicles.append(start_vehicle(plan, speed=8.0, seed=3,
+                                              port=vehicles[0].ports[0]))
+        with Session(vehicles[0].url()) as session:
+            summary = fly_plan(session, plan, FlyOptions(events=event))
+    finally:
+        for vehicle in vehicles:
+            vehicle.stop()
+    assert len(vehicles) == 2
+    assert summary.outcome == "vehicle restarted", summary.message
+    assert "landed and disarmed" not in summary.message

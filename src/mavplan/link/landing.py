@@ -5,7 +5,8 @@ The wait commands nothing: the vehicle is flying its own landing. It ends when t
 is disarmed and, where it reports EXTENDED_SYS_STATE, on the ground; when the bound passes
 (vehicle time: the way home and down at slow speeds plus a margin, unless given); or when
 the vehicle falls silent for longer than the link timeout. Whichever it was is returned, in
-words, for the flight's summary.
+words, for the flight's summary. A vehicle that restarts meanwhile raises its
+VehicleRestartError (fly reports the restart and commands nothing).
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ def wait_landed(session: Any, autopilot: Any, clock: Any, watch: Any, *,
     # The vehicle clock is estimated from its stamps; the wall bound holds if it stops.
     wall_deadline = start_wall + bound_s / max(clock.rate, 1e-3) + link_timeout_s
     while True:
+        # a rebooted vehicle is disarmed on the ground too: that is a restart, not a landing
+        watch.check_restart()
         now = time.monotonic()
         waited_s = clock.vehicle_s(now) - start_vehicle
         if is_landed(session, autopilot):
