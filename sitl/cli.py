@@ -107,9 +107,9 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         for url in args.mavlink:
             parse_endpoint(url)
         config.endpoints = list(args.mavlink)
-    if args.home:
+    if args.home is not None:   # `--home=` is an error, not the default
         config.home = parse_home(args.home)
-    if args.wind:
+    if args.wind is not None:
         texts = args.wind.split(",")
         if len(texts) not in (2, 3):
             raise ValueError("--wind must be VN,VE or VN,VE,VD")

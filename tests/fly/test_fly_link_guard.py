@@ -1,12 +1,14 @@
 """The link-loss guard of the setpoint stream, on synthetic stamps and a synthetic wall clock:
 a silence or a stalled ground station longer than the vehicle's setpoint timeout ends the
-stream; shorter ones and stale packets do not; a reboot ends it as a restart. A real
+stream; shorter ones and stale packets do not; a reboot ends it as a restart, and so does a vehicle heard again whose clock did not run
+through the silence. A real
 streamer on real time sends nothing more once its stream ended, even when the link returns.
 And the lead's slew limit."""
 
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from types import SimpleNamespace
@@ -14,6 +16,7 @@ from types import SimpleNamespace
 import pytest
 
 from mavplan.link._mavlink import mavlink
+from mavplan.link.fly_ending import explain_failure
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.streamer import (LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
                                    slew_toward)
@@ -185,3 +188,50 @@ def test_the_lead_starts_at_its_value_then_moves_at_most_one_step_per_tick() -> 
     assert slew_toward(0.35, 0.5, 0.002) == pytest.approx(0.352)
     assert slew_toward(0.35, 0.349, 0.002) == pytest.approx(0.349)
     assert slew_toward(0.35, 0.0, 0.002) == pytest.approx(0.348)
+
+
+class RebootingFeeder(StampFeeder):
+    """StampFeeder whose vehicle, once the link returns, may have rebooted: its clock then
+    resumes `set_back_s` below where it was, so time_boot_ms never goes back far enough to
+    read as a reboot (a reboot lasting about as long as the vehicle had been up)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.offset_s = 0.0
+
+    def _run(self) -> None:
+        while not self.stop.wait(0.005):
+            if not self.cut.is_set():
+                now_s = time.monotonic() - self.t0 - self.offset_s
+                stamp = SimpleNamespace(time_boot_ms=int(now_s * 1000))
+                for callback in list(self.callbacks):
+                    callback(stamp)
+
+
+@pytest.mark.parametrize("rebooted", [False, True])
+def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(rebooted) -> None:
+    feeder = RebootingFeeder()
+    clock = VehicleClock()
+    watch = TelemetryWatch(feeder, clock)
+    feeder.thread.start()
+    try:
+        deadline = time.monotonic() + 2.0
+        while not (clock.ready and clock.span_s > 0.3) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        feeder.cut.set()
+        time.sleep(0.6)
+        if rebooted:     # the new clock resumes just above the old one: not "went back"
+            feeder.offset_s = 0.55
+        feeder.cut.clear()
+        error = explain_failure(LinkLostError("link lost: no telemetry"), watch=watch,
+                                rate=clock.rate, setpoint_timeout_s=0.2, link_timeout_s=2.0,
+                                source=None, streamer=None)
+    finally:
+        feeder.stop.set()
+        feeder.thread.join(1.0)
+    if rebooted:
+        assert isinstance(error, VehicleRestartError)
+        assert re.search(r"heard again after 0\.[6-9] s \(wall\) of silence with its clock "
+                         r"only 0\.[0-2] s further", str(error)), error
+    else:
+        assert type(error) is LinkLostError and "heard again after 0." in str(error), error

@@ -19,6 +19,10 @@ from mavplan.link.pacing import VehicleRestartError
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
 
+# A vehicle heard again whose clock ran less than this fraction of the silence (at its
+# measured rate) did not keep running through it: it rebooted.
+CLOCK_RUN_FRACTION = 0.5
+
 
 def stop_stream(source: Any | None, streamer: SetpointStreamer | None) -> None:
     """End the plan source and the setpoint stream (both may be None)."""
@@ -55,7 +59,7 @@ def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
         error = LinkLostError(f"link lost: the vehicle had been silent for {silence_s:.1f} s "
                               f"(wall) when a command failed ({error})")
     stop_stream(source, streamer)
-    last_wall_s = watch.last_wall_s
+    last_wall_s, last_vehicle_s = watch.last_wall_s, watch.last_vehicle_s
     deadline = last_wall_s + link_timeout_s
     interrupted = ""
     try:
@@ -69,6 +73,14 @@ def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
     if watch.last_wall_s == last_wall_s:
         return LinkLostError(f"{error}; not heard from for {watch.silence_wall_s():.1f} s "
                              f"(wall){interrupted}")
+    ran_s = watch.last_vehicle_s - last_vehicle_s
+    silent_wall_s = watch.last_wall_s - last_wall_s
+    if ran_s < CLOCK_RUN_FRACTION * rate * silent_wall_s:
+        # Its clock did not run through the silence: a vehicle that rebooted for longer
+        # than it had been up (its new time_boot_ms never went below the old one).
+        return VehicleRestartError(
+            f"vehicle restarted: heard again after {silent_wall_s:.1f} s (wall) of silence "
+            f"with its clock only {ran_s:.1f} s further")
     gap = watch.last_gap_vehicle_s
     after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
     return LinkLostError(f"{error}; heard again{after}")
