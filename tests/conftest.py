@@ -22,3 +22,28 @@ def testdata() -> Path:
 @pytest.fixture(scope="session")
 def missions_dir() -> Path:
     return MISSIONS_DIR
+
+
+# Flights against a simulator paced to the wall clock (tracking, failsafe and link timing
+# asserts) run one after another on one xdist worker, so at most one of them shares the
+# machine with the CPU-bound tests on the other: two at once on 2 cores skew their timing.
+PACED_FLIGHT_FILES = (
+    "fly/",
+    "reliability/test_fault_",
+    "reliability/test_security_",
+    "report/test_report_fly.py",
+    "link/test_link_timesync.py",
+    "sitl/test_ardupilot_mavproxy.py",
+    "sitl/test_ardupilot_mavsdk.py",
+    "sitl/test_ap_mavsdk.py",
+    "sitl/test_ap_mavproxy.py",
+    "sitl/test_fleet_mavsdk.py",
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    tests_root = Path(__file__).resolve().parent
+    for item in items:
+        relative = Path(item.fspath).resolve().relative_to(tests_root).as_posix()
+        if relative.startswith(PACED_FLIGHT_FILES):
+            item.add_marker(pytest.mark.xdist_group("paced_flights"))

@@ -3,7 +3,9 @@
 Control periods of CONTROL_DT_S simulated seconds run back to back; before each one the
 loop serves the sockets until the period's wall-clock deadline t0 + sim_time / K (absolute
 deadlines, so the pace never drifts). When the machine cannot keep up the loop runs flat
-out and re-bases the deadline instead of bursting to catch up. `speed=0` means as fast as
+out and re-bases the deadline instead of bursting to catch up: at most MAX_CATCH_UP_S of
+simulated time runs in a burst, so a stall of the machine slips the vehicle's clock, as a
+lockstep simulator does, rather than flying it a second ahead of its setpoints. `speed=0` means as fast as
 possible. Sockets are served between periods, so clients with wall-clock timeouts (MAVSDK:
 0.5 s) are answered promptly at any speed.
 """
@@ -29,7 +31,9 @@ from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
 CONTROL_DT_S = 0.01          # autopilot period (100 Hz), simulated seconds
 PHYSICS_RATE_HZ = 1000.0
 SIGNING_STATE_SAVE_S = 10.0  # wall seconds between saves of the signing clock (devguide: ≤ 60)
-MAX_LAG_S = 0.25             # wall seconds behind schedule before re-basing the pace
+# Simulated seconds behind schedule before re-basing the pace: far below any setpoint timeout
+# (PX4's COM_OF_LOSS_T, ArduPilot's GUID_TIMEOUT) and a few control periods of tracking.
+MAX_CATCH_UP_S = 0.05
 DEFAULT_HOME = Home(47.397742, 8.545594, 488.0)   # PX4 SITL's default home (Zurich)
 
 
@@ -226,7 +230,7 @@ class Sitl:
                         if remaining <= 0 or self._stop.is_set():
                             break
                         self._serve(min(remaining, 0.05))
-                    if -remaining > MAX_LAG_S:
+                    if -remaining * speed > MAX_CATCH_UP_S:
                         wall0, sim0 = time.monotonic(), ap.now_s
                         self.lag_rebases += 1
                     if remaining < 0:
