@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
 
 from sitl.autopilot.defaults import DEFAULT_ENDPOINTS
+from sitl.autopilot.fleet import DEFAULT_SPACING_M, MAX_SPACING_M, MAX_VEHICLES
 from sitl.autopilot.geo import parse_home
 from sitl.autopilot.signing import SigningKeyError, load_key
 
@@ -60,6 +61,23 @@ def _argument(low: float, high: float, name: str, integer: bool = False):
     return parse
 
 
+def _spacing(text: str) -> float:
+    """An argparse `type` for --spacing: finite, above 0 (a fleet stacked at one point collides)
+    and at most MAX_SPACING_M metres."""
+    try:
+        value = finite(text, 0.0, MAX_SPACING_M)
+    except ValueError:
+        value = 0.0
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number of metres above 0 (vehicles stacked at one point collide) "
+            f"and at most {MAX_SPACING_M:g}, not {str(text)[:_NUMBER_TEXT]!r}")
+    return value
+
+
+_spacing.__name__ = "number"
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options shared by `python -m sitl` and `mavplan sitl`."""
     parser.add_argument("--connect", "--mavlink", dest="mavlink", action="append", metavar="URL",
@@ -82,7 +100,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=_argument(0, MAX_SEED, "--seed", integer=True), default=0,
                         help=f"random seed of the turbulence, 0..{MAX_SEED}")
     parser.add_argument("--sysid", type=_argument(1, 254, "--sysid", integer=True), default=1,
-                        help="MAVLink system id (1..254)")
+                        help="MAVLink system id (1..254); with --vehicles, the first one's")
+    parser.add_argument("--vehicles", type=_argument(1, MAX_VEHICLES, "--vehicles", integer=True),
+                        default=1, metavar="N",
+                        help=f"simulate N vehicles (1..{MAX_VEHICLES}) on the same endpoints, system "
+                             "ids --sysid.. --sysid+N-1, each its own autopilot with its own "
+                             "parameters, missions and turbulence seed, all on one simulated clock; "
+                             "messages go to the vehicle their target_system names (0: to all)")
+    parser.add_argument("--spacing", type=_spacing, default=DEFAULT_SPACING_M, metavar="M",
+                        help=f"with --vehicles: metres east between consecutive homes, the first at "
+                             f"--home (default {DEFAULT_SPACING_M:g}; above 0, at most {MAX_SPACING_M:g})")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="set a PX4 parameter at start (repeatable), e.g. MIS_TAKEOFF_ALT=5")
     parser.add_argument("--signing-key", default=None, metavar="FILE",
@@ -102,7 +129,9 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
     from sitl.autopilot.server import personality
 
     config = SitlConfig(seed=args.seed, sysid=args.sysid, speed=args.speed,
-                        autopilot=getattr(args, "autopilot", "px4"))
+                        autopilot=getattr(args, "autopilot", "px4"),
+                        vehicles=getattr(args, "vehicles", 1),
+                        spacing_m=getattr(args, "spacing", DEFAULT_SPACING_M))
     if args.mavlink:
         for url in args.mavlink:
             parse_endpoint(url)

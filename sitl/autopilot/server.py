@@ -22,6 +22,7 @@ from sitl.core.wind import WindParams
 
 from .autopilot import Autopilot
 from .defaults import DEFAULT_ENDPOINTS
+from .fleet import DEFAULT_SPACING_M, Router, check_fleet, vehicle_home, vehicle_seed
 from .geo import Home
 from .px4_params import ParamTable
 from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
@@ -50,6 +51,8 @@ class SitlConfig:
     signing_state_path: str | None = None
     physics_rate_hz: float = PHYSICS_RATE_HZ   # must be a multiple of the 500 Hz rate loop
     autopilot: str = "px4"                     # personality: "px4" or "ardupilot" (Copter)
+    vehicles: int = 1                          # system ids sysid..sysid+vehicles-1 (sitl.autopilot.fleet)
+    spacing_m: float = DEFAULT_SPACING_M       # east, between consecutive vehicles' homes
 
 
 AUTOPILOTS = ("px4", "ardupilot")
@@ -80,7 +83,11 @@ class _Fanout:
 
 
 class Sitl:
-    """A simulated PX4 vehicle on MAVLink; run in the foreground (`run`) or a thread."""
+    """Simulated vehicles (one by default) on MAVLink; run in the foreground (`run`) or a thread.
+
+    `autopilots` holds every vehicle, in system-id order; `autopilot` is the first. All of them
+    step in one loop on one simulated clock and share the links.
+    """
 
     def __init__(self, config: SitlConfig) -> None:
         if not (config.speed >= 0.0 and math.isfinite(config.speed)):
@@ -89,12 +96,11 @@ class Sitl:
             raise ValueError("--sysid must be within 1..254")
         if not all(math.isfinite(v) for v in (*config.wind_ned_m_s, config.gusts_m_s)):
             raise ValueError("--wind and --gusts must be finite")
+        check_fleet(config.sysid, config.vehicles, config.spacing_m)
         self.config = config
         endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
         autopilot_class, param_class = personality(config.autopilot)
-        params = param_class(config.params)
         wind = _wind_params(config)
-        sim = Simulator(wind=wind, seed=config.seed, rate_hz=config.physics_rate_hz)
         self.links: list[Link] = []
         self.signing_state = None
         if config.signing_key is not None and config.signing_state_path is not None:
@@ -108,9 +114,15 @@ class Sitl:
             self.close()
             raise
         self._fanout = _Fanout(self.links)
-        self.autopilot = autopilot_class(sim, self._fanout, home=config.home, sysid=config.sysid,
-                                   params=params, signing_key=config.signing_key,
-                                   signing_state=self.signing_state)
+        self.autopilots: list[Autopilot] = [
+            autopilot_class(Simulator(wind=wind, seed=vehicle_seed(config.seed, index),
+                                      rate_hz=config.physics_rate_hz),
+                            self._fanout, home=vehicle_home(config.home, index, config.spacing_m),
+                            sysid=config.sysid + index, params=param_class(config.params),
+                            signing_key=config.signing_key, signing_state=self.signing_state)
+            for index in range(config.vehicles)]
+        self.autopilot = self.autopilots[0]
+        self.router = Router(self.autopilots)
         self._steps = int(round(CONTROL_DT_S * config.physics_rate_hz))
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -133,8 +145,12 @@ class Sitl:
                         for link in self.links)
         speed = "max" if self.config.speed == 0 else f"{self.config.speed:g}x"
         signed = ", signed" if self.config.signing_key is not None else ""
-        return (f"sitl: {self.autopilot.LABEL} sysid {self.config.sysid} on {eps}; home {h.lat_deg:.7f},"
-                f"{h.lon_deg:.7f},{h.alt_m:.1f}; speed {speed}{signed}")
+        n, first = self.config.vehicles, self.config.sysid
+        who = (f"{self.autopilot.LABEL} sysid {first}" if n == 1 else
+               f"{n} vehicles ({self.autopilot.LABEL}), sysids {first}..{first + n - 1}")
+        spaced = "" if n == 1 else f" (then every {self.config.spacing_m:g} m east)"
+        return (f"sitl: {who} on {eps}; home {h.lat_deg:.7f},"
+                f"{h.lon_deg:.7f},{h.alt_m:.1f}{spaced}; speed {speed}{signed}")
 
     # -- lifecycle -------------------------------------------------------------------------------
     def start(self) -> "Sitl":
@@ -184,11 +200,13 @@ class Sitl:
         return len(msgs)
 
     def _handle(self, msg: Any) -> None:
-        try:
-            self.autopilot.handle(msg, (msg.get_srcSystem(), msg.get_srcComponent()))
-        except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
-            self.autopilot.handler_errors += 1
-            self.autopilot.last_handler_error = f"{msg.get_type()}: {error!r}"
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        for ap in self.router.recipients(msg, src):
+            try:
+                ap.handle(msg, src)
+            except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
+                ap.handler_errors += 1
+                ap.last_handler_error = f"{msg.get_type()}: {error!r}"
 
     def _serve(self, timeout_s: float) -> None:
         socks = [s for link in self.links for s in link.sockets()]
@@ -204,7 +222,8 @@ class Sitl:
                             self._handle(msg)
                     break
         with self.lock:
-            self.autopilot.protocol.poll()
+            for ap in self.autopilots:
+                ap.protocol.poll()
 
     # -- the loop ----------------------------------------------------------------------------------
     def run(self) -> None:
@@ -234,16 +253,21 @@ class Sitl:
                 else:
                     self._serve(0.0)
                 with self.lock:
-                    try:
-                        ap.tick(CONTROL_DT_S, self._steps)
-                    except Exception as error:  # noqa: BLE001 (keep flying and heartbeating; record it)
-                        self.loop_errors += 1
-                        self.last_loop_error = f"{type(error).__name__}: {error}"
-                        if self.loop_errors == 1:
-                            import traceback
-                            self.last_loop_error += "\n" + traceback.format_exc()
+                    for vehicle in self.autopilots:   # one clock: every vehicle steps each period
+                        self._tick(vehicle)
         finally:
             self.wall_elapsed_s = time.monotonic() - start_wall
+
+    def _tick(self, vehicle: Autopilot) -> None:
+        try:
+            vehicle.tick(CONTROL_DT_S, self._steps)
+        except Exception as error:  # noqa: BLE001 (keep flying and heartbeating; record it)
+            self.loop_errors += 1
+            prefix = f"sysid {vehicle.sysid}: " if len(self.autopilots) > 1 else ""
+            self.last_loop_error = f"{prefix}{type(error).__name__}: {error}"
+            if self.loop_errors == 1:
+                import traceback
+                self.last_loop_error += "\n" + traceback.format_exc()
 
 
 def _wind_params(config: SitlConfig) -> WindParams:

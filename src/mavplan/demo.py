@@ -85,13 +85,20 @@ class SitlProcess:
 def start_sitl(*, speed: float = 5.0, home: GeodeticPoint | None = None,
                wind_ned_m_s: tuple[float, float, float] | None = None, gusts_m_s: float = 0.0,
                seed: int = 0, params: dict[str, float] | None = None, port: int = 0,
-               timeout_s: float = 15.0, autopilot: str = "px4") -> SitlProcess:
+               timeout_s: float = 15.0, autopilot: str = "px4", vehicles: int = 1,
+               spacing_m: float | None = None) -> SitlProcess:
     """Start the simulator on loopback (`port` 0: a free one) with the `autopilot`
-    personality ("px4" or "ardupilot"); LinkError if it does not come up."""
+    personality ("px4" or "ardupilot"), `vehicles` of them (system ids 1..vehicles, homes
+    `spacing_m` apart eastwards, the simulator's default if None); LinkError if it does not
+    come up."""
     command = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}",
                "--mavlink", f"udpin://127.0.0.1:{port}", "--seed", str(seed)]
     if autopilot != "px4":
         command += ["--autopilot", autopilot]
+    if vehicles != 1:
+        command += ["--vehicles", str(vehicles)]
+    if spacing_m is not None:
+        command += ["--spacing", f"{spacing_m!r}"]
     if home is not None:
         command += ["--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}"]
     if wind_ned_m_s is not None:
