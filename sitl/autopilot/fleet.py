@@ -40,8 +40,9 @@ def check_fleet(first_sysid: int, vehicles: int, spacing_m: float) -> None:
 
 
 def vehicle_home(home: Home, index: int, spacing_m: float) -> Home:
-    """Home of vehicle `index`: `index × spacing_m` metres east of `home` in its local frame,
-    at the same altitude AMSL (the ground does not follow the tangent plane's rise)."""
+    """Home of vehicle `index`: `index × spacing_m` metres east of `home` in home's local NED
+    (tangent-plane) frame, at home's altitude AMSL: the ground does not rise with the plane, so
+    the point drops along its vertical, which at 10 km brings it 1.2 cm nearer (d³/2R²)."""
     if index == 0:
         return home
     lat_deg, lon_deg, _ = home.to_geodetic(0.0, index * spacing_m, 0.0)
