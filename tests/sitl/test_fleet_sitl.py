@@ -172,3 +172,57 @@ def test_each_vehicle_keeps_its_own_parameters() -> None:
                 assert [ap.params["MAV_SYS_ID"] for ap in sitl.autopilots] == [1, 2]
         finally:
             gcs.close()
+
+
+def test_cli_fleet_options_reach_every_vehicle() -> None:
+    from sitl.autopilot import Sitl
+    from sitl.cli import build_parser, config_from_args
+
+    args = build_parser().parse_args(["--mavlink", "udpin://127.0.0.1:0", "--vehicles", "4", "--sysid", "9",
+                                      "--spacing", "12", "--seed", "5", "--wind", "3,-1", "--gusts", "7.7",
+                                      "--param", "NAV_ACC_RAD=2.5", "--home", "10,20,30"])
+    sitl = Sitl(config_from_args(args))
+    try:
+        aps = sitl.autopilots
+        assert [ap.sysid for ap in aps] == [9, 10, 11, 12] and [ap.mav.srcSystem for ap in aps] == [9, 10, 11, 12]
+        assert [ap.params["MAV_SYS_ID"] for ap in aps] == [9, 10, 11, 12]
+        assert all(ap.params["NAV_ACC_RAD"] == 2.5 for ap in aps)
+        assert len({id(ap.params) for ap in aps}) == 4 and len({id(ap.protocol) for ap in aps}) == 4
+        assert [ap.sim.seed for ap in aps] == [vehicle_seed(5, index) for index in range(4)]
+        assert all(ap.sim.wind_params.steady_ned_m_s == (3.0, -1.0, 0.0) for ap in aps)  # one air mass
+        assert all(ap.sim.wind_params.turbulence_w20_m_s == 7.7 for ap in aps)
+        home = aps[0].home
+        assert (home.lat_deg, home.lon_deg, home.alt_m) == (10, 20, 30)
+        east_m = [home.to_ned(ap.home.lat_deg, ap.home.lon_deg, ap.home.alt_m)[1] for ap in aps]
+        assert east_m == pytest.approx([0.0, 12.0, 24.0, 36.0], abs=1e-3)
+        assert sitl.status_line().startswith("sitl: 4 vehicles (PX4 quadrotor), sysids 9..12 on udpin://")
+    finally:
+        sitl.close()
+
+
+def test_a_signed_fleet_answers_only_signed_commands_each_vehicle_signing_its_own_stream(tmp_path) -> None:
+    from sitl_ap_helpers import Gcs
+
+    key = bytes(range(32))
+    with running_sitl(vehicles=2, speed=SPEED, signing_key=key) as sitl:
+        good, unsigned = Gcs(sitl.ports[0], signing_key=key), Gcs(sitl.ports[0])
+        try:
+            senders = set()
+            deadline = time.monotonic() + 3.0
+            while senders != {1, 2} and time.monotonic() < deadline:
+                hb = good.recv("HEARTBEAT", 0.5, lambda m: m.get_srcComponent() == 1)
+                if hb is not None:
+                    assert hb._signed
+                    senders.add(hb.get_srcSystem())
+            assert senders == {1, 2}
+            wait_until(lambda: all(ap.gps_fix for ap in sitl.autopilots), 3.0)
+            unsigned.mav.command_long_send(1, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            good.mav.command_long_send(2, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            ack = good.recv("COMMAND_ACK", 3.0, lambda m: m.command == MAV_CMD_COMPONENT_ARM_DISARM)
+            assert ack is not None and ack._signed and (ack.get_srcSystem(), ack.result) == (2, 0)
+            with sitl.lock:
+                assert [ap.armed for ap in sitl.autopilots] == [False, True]
+                assert sitl.links[0].rx_errors >= 1       # the unsigned command was dropped
+        finally:
+            good.close()
+            unsigned.close()
