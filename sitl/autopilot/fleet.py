@@ -10,10 +10,9 @@ station's HEARTBEAT), and to none when it names a system that is not in the flee
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
 from typing import Any, Protocol
-
-import numpy as np
 
 from .geo import Home
 
@@ -51,10 +50,12 @@ def vehicle_home(home: Home, index: int, spacing_m: float) -> Home:
 
 def vehicle_seed(seed: int, index: int) -> int:
     """Turbulence seed of vehicle `index`: the first keeps `seed` (a one-vehicle run is
-    unchanged); the others get independent 32-bit streams derived from (seed, index)."""
+    unchanged); the others get 32 bits of SHA-256 of (seed, index): reproducible, and unlike
+    seed + index, a neighbouring --seed does not give the same turbulence shifted by one vehicle."""
     if index == 0:
         return seed
-    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+    digest = hashlib.sha256(f"sitl-vehicle-seed:{seed}:{index}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
 
 
 class Router:
