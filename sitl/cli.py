@@ -1,5 +1,6 @@
 """`python -m sitl` / `mavplan sitl`: a simulated quadrotor speaking MAVLink, as PX4 (default)
-or as ArduPilot Copter (`--autopilot ardupilot`)."""
+or as ArduPilot Copter (`--autopilot ardupilot`); `--vehicles N` simulates N of them on the
+same endpoints."""
 
 from __future__ import annotations
 

@@ -13,6 +13,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "sitl", help="run the built-in simulated quadrotor (PX4 or ArduPilot) on MAVLink",
         description="A simulated quadrotor with a PX4 (default) or ArduPilot Copter "
                     "(--autopilot ardupilot) personality: sends to udp 127.0.0.1:14540 and :14550 "
-                    "by default and answers whoever talks to it. Stop it with Ctrl-C.")
+                    "by default and answers whoever talks to it. --vehicles N simulates N of them "
+                    "on the same endpoints (system ids 1..N). Stop it with Ctrl-C.")
     add_arguments(parser)
     parser.set_defaults(func=run)
