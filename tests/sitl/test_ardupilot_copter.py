@@ -201,3 +201,44 @@ def test_command_line_selects_the_personality_and_its_parameters(capsys) -> None
     assert "--autopilot" in capsys.readouterr().err
     with _ardupilot() as sitl:
         assert sitl.status_line().startswith("sitl: ArduPilot Copter sysid 1")
+
+
+def _wait_heartbeating(gcs, predicate, timeout_s: float) -> None:  # type: ignore[no-untyped-def]
+    """Wait for `predicate` while the ground station heartbeats every 0.02 s wall (0.4 s of
+    vehicle time at 20×, well inside FS_GCS_TIMEOUT)."""
+    def beating() -> bool:
+        gcs.heartbeat()
+        return bool(predicate())
+    wait_until(beating, timeout_s)
+
+
+@pytest.mark.parametrize("enabled", [0, 1])
+def test_gcs_failsafe_returns_when_the_ground_station_falls_silent(enabled: int) -> None:
+    """FS_GCS_ENABLE 1: no ground-station HEARTBEAT for FS_GCS_TIMEOUT (2 s) while flying in
+    GUIDED switches to RTL with ArduPilot's "GCS Failsafe"; heartbeats back clear it. With
+    FS_GCS_ENABLE 0 the same silence changes nothing."""
+    params = {"FS_GCS_ENABLE": enabled, "FS_GCS_TIMEOUT": 2.0}
+    with _ardupilot(params=params) as sitl, gcs_for(sitl) as gcs:
+        ap = sitl.autopilot
+        _wait_heartbeating(gcs, lambda: ap.gps_fix, 3.0)
+        assert gcs.command(176, 1, 4).result == 0
+        assert gcs.command(400, 1).result == 0
+        assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 0
+        _wait_heartbeating(gcs, lambda: ap.mode.name == "OFFBOARD", 10.0)
+        gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0x0DF8, 20.0, 0.0, -5.0,
+                                                   0, 0, 0, 0, 0, 0, 0, 0)
+        _wait_heartbeating(gcs, lambda: ap.state.position_ned_m[0] > 10.0, 10.0)
+        assert ap.custom_mode == 4 and not ap.gcs_failsafe   # heartbeats keep it in GUIDED
+        silent_from_s = ap.now_s
+        wait_until(lambda: ap.now_s - silent_from_s > 3.0, 5.0)   # no heartbeat: 3 s silent
+        if not enabled:
+            assert ap.custom_mode == 4 and not ap.gcs_failsafe
+            assert not any("GCS Failsafe" in t for _, _, t in list(ap.statustexts))
+            return
+        wait_until(lambda: ap.custom_mode == 6, 3.0)                  # RTL
+        fired_s = next(t for t, kind in ap.failsafe_events if kind == "gcs")
+        assert 2.0 < fired_s - silent_from_s < 2.2                    # at FS_GCS_TIMEOUT
+        _wait_statustext(sitl, "GCS Failsafe")
+        _wait_heartbeating(gcs, lambda: not ap.gcs_failsafe, 3.0)
+        _wait_statustext(sitl, "GCS Failsafe Cleared")
+        assert ap.custom_mode == 6                                    # the pilot takes over
