@@ -19,6 +19,7 @@ from sitl.autopilot import commands as shared_commands
 from sitl.autopilot import telemetry
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.geo import Home
+from sitl.autopilot.geofence import FenceWording
 from sitl.autopilot.mission import MISSION
 from sitl.autopilot.modes import Mode
 from sitl.autopilot.navigator import Guidance, climb
@@ -37,6 +38,11 @@ TAKEOFF_DONE_M = 0.1   # GUIDED take-off is complete this close below its altitu
 # FS_GCS_ENABLE → mode: 1 RTL, 2 continue AUTO (else RTL), 3 SmartRTL→RTL, 4 SmartRTL or
 # Land → LAND, 5 LAND, 6 DO_LAND_START→RTL, 7 BRAKE
 _GCS_FS_MODES = {1: RTL, 2: RTL, 3: RTL, 4: LAND, 5: LAND, 6: RTL, 7: BRAKE}
+# ArduCopter/fence.cpp: a new breach while not landed says "Fence Breached" (MAV_SEVERITY_NOTICE);
+# the action (RTL, brake, land) says nothing more.
+FENCE_WORDING = FenceWording(
+    breach_lines=lambda triggers, landed: [] if landed else [(5, "Fence Breached")],
+    failsafe_text=None)
 
 
 class Copter(Autopilot):
@@ -44,6 +50,7 @@ class Copter(Autopilot):
 
     MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
     LABEL = "ArduPilot Copter"
+    FENCE_WORDING = FENCE_WORDING
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,

@@ -21,7 +21,7 @@ from sitl.core.sim import Simulator
 from . import commands, failsafe, telemetry
 from .battery import Battery
 from .geo import Home
-from .geofence import Geofence
+from .geofence import PX4_WORDING, Geofence
 from .mission import FENCE, MISSION, MissionProtocol
 from .mission_exec import MissionRunner
 from .modes import Mode
@@ -45,6 +45,7 @@ class Autopilot:
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
+    FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None,
@@ -68,7 +69,7 @@ class Autopilot:
                                     self._on_reached, self._on_current)
         self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
                                         self.statustext)
-        self.geofence = Geofence(self.params)
+        self.geofence = Geofence(self.params, self.FENCE_WORDING)
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
         self.active_target: OffboardTarget | None = None

@@ -28,6 +28,9 @@ Sources (PX4/PX4-Autopilot):
   entering Hold for N seconds\\t"; a Return while already returning or landing stays a warning;
   Warning sends only the health report above.
 
+The words are a personality's (`FenceWording`): PX4_WORDING above; ArduPilot's Copter says
+"Fence Breached" (ArduCopter/fence.cpp, MAV_SEVERITY_NOTICE) and nothing on the action.
+
 Terminate: PX4 enters flight termination (actuators to their failsafe values, parachute). The
 simulator stops the motors by disarming, so HEARTBEAT shows the vehicle disarmed where a real
 PX4 would still report it armed in termination.
@@ -178,6 +181,20 @@ class Breach:
                                         (self.fence, FENCE_TEXT)) if flag]
 
 
+@dataclass(frozen=True)
+class FenceWording:
+    """What the vehicle says: `breach_lines(triggers, landed)` gives the (severity, text) lines
+    for a new set of triggers; `failsafe_text` is said when an action engages (None: nothing)."""
+
+    breach_lines: Callable[[Breach, bool], list[tuple[int, str]]]
+    failsafe_text: str | None
+
+
+PX4_WORDING = FenceWording(
+    breach_lines=lambda triggers, landed: [(SEVERITY_CRITICAL, t) for t in triggers.messages],
+    failsafe_text=FAILSAFE_TEXT)
+
+
 class FenceVehicle(Protocol):
     """What the geofence reads from, and asks of, the autopilot (sitl.autopilot.Autopilot)."""
 
@@ -203,8 +220,9 @@ class FenceVehicle(Protocol):
 class Geofence:
     """The vehicle's fence areas and breach state; `update(ap)` runs every control tick."""
 
-    def __init__(self, params: ParamTable) -> None:
+    def __init__(self, params: ParamTable, wording: FenceWording = PX4_WORDING) -> None:
         self.params = params
+        self.wording = wording
         self.areas: tuple[Area, ...] = ()
         self.breaches: list[tuple[float, Breach]] = []   # (vehicle s, triggers) at each action
         self._projection: Projection | None = None
@@ -293,8 +311,8 @@ class Geofence:
         if self._hold_after_breach:
             triggers = triggers | self._triggers
         if triggers and triggers != self._triggers:
-            for text in triggers.messages:
-                ap.statustext(SEVERITY_CRITICAL, text)
+            for severity, text in self.wording.breach_lines(triggers, ap.state.landed):
+                ap.statustext(severity, text)
         self._triggers = triggers
         if not ap.armed:   # the failsafe acts only while armed (framework.cpp)
             return
@@ -324,12 +342,12 @@ class Geofence:
         if action == GF_WARN:
             return
         if action == GF_HOLD:
-            ap.statustext(SEVERITY_CRITICAL, FAILSAFE_TEXT)
+            self._say_failsafe(ap)
             ap.hold_at(ap.state.position_ned_m, math.nan)
             self._failsafe_mode, self._hold_after_breach = Mode.LOITER, True
             return
         if action == GF_TERMINATE:
-            ap.statustext(SEVERITY_CRITICAL, FAILSAFE_TEXT)
+            self._say_failsafe(ap)
             ap.disarm()
             return
         target = Mode.RTL if action == GF_RTL else Mode.LAND
@@ -345,8 +363,12 @@ class Geofence:
         else:
             self._enter(ap, target)
 
+    def _say_failsafe(self, ap: FenceVehicle) -> None:
+        if self.wording.failsafe_text is not None:
+            ap.statustext(SEVERITY_CRITICAL, self.wording.failsafe_text)
+
     def _enter(self, ap: FenceVehicle, mode: Mode) -> None:
-        ap.statustext(SEVERITY_CRITICAL, FAILSAFE_TEXT)
+        self._say_failsafe(ap)
         if ap.mode is not mode:
             ap.set_mode(mode)
         self._failsafe_mode = mode

@@ -183,6 +183,9 @@ def test_fence_action_on_a_circle_breach(fence_action: int, expected_mode: int) 
         wait_until(lambda: ap.custom_mode == expected_mode, 3.0)
         north = ap.state.position_ned_m[0]
         assert 28.0 < north < 40.0                       # stopped or turned back at the circle
+        texts = [(severity, text) for _, severity, text in list(ap.statustexts)]
+        assert (5, "Fence Breached") in texts            # ArduCopter's words, not PX4's
+        assert not any("Geofence" in t or "Failsafe activated" in t for _, t in texts)
         if expected_mode == 6:
             wait_until(lambda: ap.state.position_ned_m[0] < 5.0, 30.0)   # RTL brings it home
 
