@@ -174,8 +174,26 @@ def test_holds_add_stationary_segments_and_shift_waypoint_breakpoints() -> None:
     np.testing.assert_allclose(traj.evaluate([0.0, 1.5, 3.0]), points[[0, 0, 0]], atol=1e-12)
 
 
-def test_uniform_scaling_fallback_meets_every_limit() -> None:
-    """With the stretching rounds cut to one, the exact uniform time scaling must finish."""
+def _junction_jumps(coefficients: np.ndarray, durations_s: np.ndarray) -> list[float]:
+    """Largest jump of position, velocity and acceleration across the interior waypoints of a
+    PPoly-layout `(6, K, 3)` trajectory."""
+    from scipy.interpolate import PPoly
+    pp = PPoly(coefficients, np.r_[0.0, np.cumsum(durations_s)])
+    jumps = []
+    for order in range(3):
+        q = pp.derivative(order) if order else pp
+        powers = durations_s[:-1, None] ** np.arange(q.c.shape[0] - 1, -1, -1)[None, :]
+        left = np.einsum("kd,dkj->kj", powers, q.c[:, :-1])       # each segment at its end
+        right = q.c[-1, 1:]                                        # the next at its start
+        jumps.append(float(np.abs(left - right).max()))
+    return jumps
+
+
+@pytest.mark.parametrize("max_rounds", [0, 1])
+def test_stretching_cut_short_still_ends_c2_within_every_limit(max_rounds: int) -> None:
+    """With the stretching rounds cut to none or one, the plan is solved again for the last
+    durations and, if still over, slowed uniformly (exact): every limit holds and the
+    waypoints join C2 (coefficients of earlier durations once left 2.2 m/s velocity jumps)."""
     from mavplan.trajectory.timing import enforce_limits, initial_durations
 
     rng = np.random.default_rng(4)
@@ -185,12 +203,13 @@ def test_uniform_scaling_fallback_meets_every_limit() -> None:
     limits = Limits(tilt_max_deg=20.0)
     first = initial_durations(points, stop, limits) * 0.5  # far too fast: every segment violates
     timed = enforce_limits(points, first, np.full((40, 3), np.nan), stop, limits, 1.0, 0.1,
-                           max_rounds=1)
-    assert timed.uniformly_scaled
+                           max_rounds=max_rounds)
+    assert timed.uniformly_scaled == (max_rounds == 0)
     thr = limit_vector(limits)
     assert np.all(timed.maxima.value <= thr[:, None])
     sampled = sampled_quantities(timed.coefficients, timed.durations_s).max(axis=2)
     assert np.all(sampled <= thr[:, None])
+    assert max(_junction_jumps(timed.coefficients, timed.durations_s)) < 1e-9
 
 
 def test_small_sampled_excess_is_cleared_by_uniform_scaling_in_one_round():

@@ -202,7 +202,13 @@ def enforce_limits(waypoints_ned_m: FloatArray, durations_s: FloatArray,
                     return _timed(c, t2, maxima2, rounds, False)
         persistence = np.where(need > 1.0, persistence + 1, 0)
         t = t * window_factors(need, persistence)
+    # The last stretch changed the durations unevenly: solve again for them (coefficients of
+    # other durations would not join C2 at the waypoints), then check exactly.
+    c = solve_quintics(waypoints_ned_m, t, fixed_velocity_ned_m_s, stop, c3, jerk_weight_s2,
+                       tau=True)
     maxima = segment_maxima(c, t, thr, tau=True)
+    if within_limits(maxima, thr):
+        return _timed(c, t, maxima, rounds, False)
     need = stretch_factors(maxima, thr)
     if moving_fixed:
         k, name, value, limit = worst_violation(maxima, thr)
