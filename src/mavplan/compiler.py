@@ -35,6 +35,7 @@ from mavplan.certify import Certificate, Corridors
 from mavplan.errors import InfeasibleError, InputError
 from mavplan.mission.model import Limits, Mission, Waypoint
 from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics
+from mavplan.plan_check import check_trajectory
 from mavplan.plan_yaw import yaw_schedule
 from mavplan.trajectory.extrema import QUANTITIES, limit_vector, segment_maxima
 from mavplan.trajectory.piecewise import PiecewiseQuintic
@@ -111,9 +112,18 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     if trajectory.duration_s > max_duration_s:   # load_plan would refuse the file
         raise InputError(source, _too_long(trajectory.duration_s, float(holds.sum()), len(wps),
                                            max_duration_s), item="mission")
-    return _plan(mission, trajectory, report.waypoint_times_s, built["table"], built["peaks"],
+    plan = _plan(mission, trajectory, report.waypoint_times_s, built["table"], built["peaks"],
                  report.energy_m2_s3, waypoints=fitted.waypoints, tau=fitted.tau_coefficients,
                  certificate=fitted.certificate, corridors=fitted.corridors)
+    # The checks load_plan makes (C2 joins, waypoints met, sane values), so nothing is written
+    # that fly would refuse; a plan longer than a plan file holds (max_duration_s beyond it,
+    # for benchmarks) cannot be written anyway.
+    if plan.duration_s <= MAX_PLAN_DURATION_S:
+        try:
+            check_trajectory(plan)
+        except ValueError as error:
+            raise InfeasibleError(f"compiled plan failed its own check: {error}") from None
+    return plan
 
 
 def _build(mission: Mission, wps: Sequence[Waypoint], leg_of_motion: NDArray[np.intp]):
