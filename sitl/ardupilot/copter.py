@@ -45,6 +45,7 @@ class Copter(Autopilot):
     MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
     LABEL = "ArduPilot Copter"
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
+    TAKEOFF_TEXT, LANDING_TEXT = "", ""    # PX4's land-detector texts; Copter has none
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: CopterParams | None = None, signing_key: bytes | None = None,
@@ -167,6 +168,11 @@ class Copter(Autopilot):
                 and src[0] == int(self.params["SYSID_MYGCS"]):
             self.last_gcs_heartbeat_s = self.now_s
         super().handle(msg, src)
+
+    def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
+        """ArduPilot answers no parameter reply for a name it lacks (no PARAM_ERROR)."""
+        if index < 0 and name:
+            self.statustext(4, f"Unknown parameter {name[:16]}")
 
     def handle_local_ned_target(self, msg: Any) -> None:
         if self.copter_mode != GUIDED:

@@ -32,6 +32,7 @@ from .px4_params import ParamTable
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
+PARAM_BURST = 20   # PARAM_VALUEs per control period while listing (PX4: 20 per send over UDP)
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
 
 
@@ -45,6 +46,8 @@ class Autopilot:
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
+    # personality: what the land detector announces (PX4 Commander), "" = nothing
+    TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected", "Landing detected"
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None,
@@ -94,6 +97,7 @@ class Autopilot:
         self.rejected_setpoints = 0
         self.last_setpoint_rejection = ""
         self.param_list_requests = 0
+        self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
         self.ftp_refusals = 0
         self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
 
@@ -200,6 +204,24 @@ class Autopilot:
     def handle_global_target(self, msg: Any) -> None:
         commands.global_target(self, msg)
 
+    def request_param_list(self) -> None:
+        """Start (or restart) sending every parameter, PARAM_BURST per control period, as PX4
+        paces its list so that a burst of several hundred does not overflow a socket."""
+        self.param_list_requests += 1
+        self._param_list_next = 0
+
+    def _send_param_burst(self) -> None:
+        if self._param_list_next is None:
+            return
+        end = min(self._param_list_next + PARAM_BURST, len(self.params))
+        for index in range(self._param_list_next, end):
+            commands.param_value(self, index)
+        self._param_list_next = end if end < len(self.params) else None
+
+    def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
+        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks."""
+        commands.param_error(self, name, index, src)
+
     # -- output ------------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> None:
         self.mav.send(getattr(self.mav, name + "_encode")(**fields))
@@ -211,6 +233,8 @@ class Autopilot:
         self.statustexts.append((self.now_s, severity, text))
         data = text.encode("ascii", "replace")
         chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
+        if len(chunks) > 1 and len(chunks[-1]) == 50:
+            chunks.append(b"")  # a receiver finds the end at the chunk that holds a NUL
         if len(chunks) > 1:
             self._statustext_id = self._statustext_id % 0xFFFF + 1
         for seq, chunk in enumerate(chunks):
@@ -321,6 +345,7 @@ class Autopilot:
         self.battery.step(dt_s)
         self.geofence.update(self)
         failsafe.auto_disarm(self)
+        self._send_param_burst()
         for msg_id in self.scheduler.due(self.now_s):
             try:
                 telemetry.BUILDERS[msg_id](self)

@@ -22,6 +22,7 @@ _MISSION_MSGS = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_R
                  "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT",
                  "MISSION_ACK"}
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+PARAM_ERROR_DOES_NOT_EXIST = 1
 
 
 def _for_us(ap: Autopilot, msg: Any) -> bool:
@@ -48,7 +49,7 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     elif kind in _MISSION_MSGS:
         ap.protocol.handle(msg, src)
     elif kind.startswith("PARAM_"):
-        _param(ap, kind, msg)
+        _param(ap, kind, msg, src)
     elif kind == "SET_MODE":
         ap.handle_set_mode(msg.custom_mode)
     elif kind == "TIMESYNC":
@@ -118,7 +119,8 @@ def _refuse_ftp(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
             target_component=src[1], payload=list(reply))
 
 
-def _param_value(ap: Autopilot, index: int) -> None:
+def param_value(ap: Autopilot, index: int) -> None:
+    """PARAM_VALUE of the parameter at `index` (nothing if there is none)."""
     p = ap.params.at(index)
     if p is None:
         return
@@ -132,20 +134,30 @@ def _param_name(raw: Any) -> str:
     return str(raw).split("\0", 1)[0].strip()
 
 
-def _param(ap: Autopilot, kind: str, msg: Any) -> None:
+def param_error(ap: Autopilot, name: str, index: int, src: tuple[int, int]) -> None:
+    """PX4's answer to an unknown parameter name or index (mavlink_parameters.cpp, since PX4
+    v1.16: PARAM_ERROR MAV_PARAM_ERROR_DOES_NOT_EXIST to the asker; up to v1.15 it stayed
+    silent, which left a client such as MAVSDK retrying until its timeout)."""
+    ap.send("param_error", target_system=src[0], target_component=src[1],
+            param_id=name[:16].encode("ascii", "replace"), param_index=index,
+            error=PARAM_ERROR_DOES_NOT_EXIST)
+
+
+def _param(ap: Autopilot, kind: str, msg: Any, src: tuple[int, int]) -> None:
     if kind == "PARAM_REQUEST_LIST":
-        ap.param_list_requests += 1
-        for i in range(len(ap.params)):
-            _param_value(ap, i)
+        ap.request_param_list()
     elif kind == "PARAM_REQUEST_READ":
-        index = msg.param_index if msg.param_index >= 0 else ap.params.index_of(_param_name(msg.param_id))
-        if index is not None:
-            _param_value(ap, index)
+        name = _param_name(msg.param_id) if msg.param_index < 0 else ""
+        index = msg.param_index if msg.param_index >= 0 else ap.params.index_of(name)
+        if index is not None and ap.params.at(index) is not None:
+            param_value(ap, index)
+        else:
+            ap.unknown_param(name, msg.param_index if msg.param_index >= 0 else -1, src)
     elif kind == "PARAM_SET":
         name = _param_name(msg.param_id)
         index = ap.params.index_of(name)
         if index is None:
-            ap.statustext(4, f"Unknown parameter {name[:16]}")
+            ap.unknown_param(name, -1, src)
             return
         p = ap.params.at(index)
         value = ap.params.decode(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
@@ -153,7 +165,7 @@ def _param(ap: Autopilot, kind: str, msg: Any) -> None:
             ap.params.set(name, value)
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
-        _param_value(ap, index)
+        param_value(ap, index)
 
 
 def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
@@ -199,13 +211,14 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
                 ap.statustext(4, f"Arming denied: {why}")
                 return TEMPORARILY_REJECTED
             ap.arm()
+            ap.statustext(6, "Armed by external command")   # Commander: "Armed by %s"
             return ACCEPTED
         if not ap.armed:
             return ACCEPTED
         if not s.landed and not force:
             ap.statustext(4, "Disarming denied: not landed")
             return TEMPORARILY_REJECTED
-        ap.disarm("Disarmed by command")
+        ap.disarm("Disarmed by external command")
         return ACCEPTED
     if cmd == 176:  # DO_SET_MODE: p1 base mode, p2 main, p3 sub
         # PX4 answers every refused switch with TEMPORARILY_REJECTED (Commander.cpp DO_SET_MODE)

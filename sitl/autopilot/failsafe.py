@@ -31,16 +31,22 @@ def auto_disarm(ap: Autopilot) -> None:
     if not ap.armed:
         return
     if not s.landed:
+        if ap.landed_since_s is not None or not ap.airborne_since_arm:
+            if ap.TAKEOFF_TEXT:
+                ap.statustext(6, ap.TAKEOFF_TEXT)
         ap.airborne_since_arm = True
         ap.landed_since_s = None
         return
     if ap.landed_since_s is None:
         ap.landed_since_s = ap.now_s
+        if ap.airborne_since_arm and ap.LANDING_TEXT:
+            ap.statustext(6, ap.LANDING_TEXT)
+    # Commander's wording: "Disarmed by %s" with arm_disarm_reason_str
     if ap.airborne_since_arm:
         limit = ap.params["COM_DISARM_LAND"]
-        why = "Landing detected, disarming"
+        why = "Disarmed by landing"
     else:
         limit = ap.params["COM_DISARM_PRFLT"]
-        why = "Disarmed: no take-off after arming"
+        why = "Disarmed by auto preflight disarming"
     if limit > 0 and ap.now_s - ap.landed_since_s >= limit:
         ap.disarm(why)

@@ -2,9 +2,15 @@
 
 Flown: NAV_TAKEOFF (and VTOL_TAKEOFF), NAV_WAYPOINT (hold time p1, acceptance radius p2, yaw
 p4), NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LOITER_TO_ALT, NAV_DELAY, NAV_LAND (and VTOL_LAND),
-NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME. Every other item is skipped with a
-STATUSTEXT. Frames 3/6 are heights above home, 0/5 altitudes AMSL. Lat/lon 0,0 on a take-off,
-land or loiter item means "here" (the Mission Planner convention the test missions use).
+NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME. Payload items (camera, gimbal,
+ROI, servo, gripper, winch) pass as PX4's navigator passes them on to a payload the simulator
+does not have: silently, the mission goes on. Any other item is skipped with a short STATUSTEXT.
+Frames 3/6 are heights above home, 0/5 altitudes AMSL. Lat/lon 0,0 on a take-off, land or loiter
+item means "here" (the Mission Planner convention the test missions use).
+
+Started on the ground with a first item that is not a take-off, PX4 (navigator mission.cpp,
+do_need_vertical_takeoff / calculate_takeoff_altitude) climbs vertically to the item's altitude,
+at least MIS_TAKEOFF_ALT, before it moves; so does the runner.
 """
 
 from __future__ import annotations
@@ -23,6 +29,13 @@ MAX_DISTANCE_FROM_HOME_M = 50_000.0
 _HERE_COMMANDS = {17, 18, 19, 21, 22, 31, 84, 85}
 _POSITION_COMMANDS = {16, 17, 18, 19, 21, 22, 31, 84, 85}
 _TAKEOFF, _LAND = {22, 84}, {21, 85}
+_NAV_FLOWN = frozenset({16, 17, 19, 20, 21, 22, 31, 84, 85, 93})
+# DO items PX4 hands to a camera, gimbal or other payload (vehicle_command) and moves past:
+# ROI 195-197/201, servo/relay/actuator 181-187, camera 200/203/206/214/2000-2004/2500/2501/530-532,
+# mount and gimbal manager 204/205/1000/1001, gripper 211, winch 42600, VTOL transition 3000.
+PAYLOAD_COMMANDS = frozenset({181, 182, 183, 184, 187, 195, 196, 197, 200, 201, 203, 204, 205, 206,
+                              211, 214, 530, 531, 532, 1000, 1001, 2000, 2001, 2003, 2004, 2500,
+                              2501, 3000, 42600})
 Vec3 = tuple[float, float, float]
 
 
@@ -47,6 +60,7 @@ class MissionRunner:
         self._arrived_s: float | None = None
         self._rtl: Rtl | None = None
         self._yaw = math.nan
+        self._ground_takeoff: Vec3 | None = None   # the vertical climb before a ground start
         # personality: the first item flown (ArduPilot: 1, item 0 is home) and commands flown
         # as a waypoint passed without a stop (ArduPilot's NAV_SPLINE_WAYPOINT)
         self.first_item = 0
@@ -98,6 +112,7 @@ class MissionRunner:
         self._target = None
         self._arrived_s = None
         self._rtl = None
+        self._ground_takeoff = None
         self._on_current(seq)
 
     def start(self) -> None:
@@ -175,13 +190,22 @@ class MissionRunner:
         if cmd == 179:  # DO_SET_HOME is applied by the autopilot; nothing to fly
             self._advance(None)
             return None
-        if cmd not in (16, 17, 19, 20, 21, 22, 31, 84, 85, 93):
-            self._statustext(6, f"Mission item {item.seq}: command {cmd} not supported, skipped")
+        if cmd in PAYLOAD_COMMANDS:
             self._advance(None)
             return None
-        if landed and cmd not in _TAKEOFF and cmd not in _LAND and self.current == self._first_nav():
-            # On the ground: PX4 takes off to MIS_TAKEOFF_ALT before the first item.
-            return climb(p, position, max(p["MIS_TAKEOFF_ALT"], 1.0), self._yaw)
+        if cmd not in _NAV_FLOWN:
+            self._statustext(6, f"Mission item {item.seq}: cmd {cmd} unsupported, skipped")
+            self._advance(None)
+            return None
+        if self._ground_takeoff is None and landed and cmd not in _TAKEOFF | _LAND \
+                and self.current == self._first_nav():
+            height = max(-self._item_position(item, position)[2], p["MIS_TAKEOFF_ALT"], 1.0)
+            self._ground_takeoff = (position[0], position[1], -height)
+        if self._ground_takeoff is not None and not landed and \
+                abs(position[2] - self._ground_takeoff[2]) <= p["NAV_MC_ALT_RAD"]:
+            self._ground_takeoff = (math.nan, math.nan, math.nan)   # climbed: fly the item
+        if self._ground_takeoff is not None and math.isfinite(self._ground_takeoff[2]):
+            return climb(p, self._ground_takeoff, -self._ground_takeoff[2], self._yaw)
         if self._target is None:
             self._target = self._item_position(item, position)
             if cmd in _TAKEOFF:
@@ -231,7 +255,7 @@ class MissionRunner:
 
     def _first_nav(self) -> int:
         for i, it in enumerate(self.items):
-            if it.command in (16, 17, 19, 20, 21, 22, 31, 84, 85, 93):
+            if it.command in _NAV_FLOWN:
                 return i
         return -1
 
@@ -245,5 +269,6 @@ class MissionRunner:
 
     @property
     def taking_off(self) -> bool:
+        climbing = self._ground_takeoff is not None and math.isfinite(self._ground_takeoff[2])
         return self.state == ACTIVE and self.current < len(self.items) and \
-            self.items[self.current].command in _TAKEOFF
+            (self.items[self.current].command in _TAKEOFF or climbing)

@@ -1,10 +1,12 @@
 """SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT → simulator setpoints, as PX4's receiver does.
 
 PX4 (mavlink_receiver.cpp, facts §2): each ignored field becomes NaN; the FORCE bit with an
-acceleration is rejected; only LOCAL_NED (1) and BODY_NED (8) frames are accepted; in BODY_NED
-position is dropped and velocity/acceleration are rotated by the vehicle's attitude; a message
-with no finite position, velocity or acceleration component is invalid. A valid message is the
-offboard "proof of life" whatever the mode.
+acceleration is rejected; only LOCAL_NED (1) and BODY_NED (8) frames are accepted (BODY_OFFSET_NED
+and LOCAL_OFFSET_NED are dropped as invalid); in BODY_NED position is dropped, velocity is rotated
+by the heading only (forward/right/down in a level frame, so a forward velocity flies level
+whatever the pitch) and acceleration by the full attitude (PX4-Autopilot issue 23255 describes
+this asymmetry); a message with no finite position, velocity or acceleration component is
+invalid. A valid message is the offboard "proof of life" whatever the mode.
 """
 
 from __future__ import annotations
@@ -85,12 +87,19 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
     if frame == FRAME_BODY_NED:
         pos = NAN3
         if any(not math.isnan(v) for v in vel):
-            vel = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(v) else v for v in vel))  # type: ignore[arg-type]
+            vel = rotate_by_heading(tuple(0.0 if math.isnan(v) else v for v in vel),  # type: ignore[arg-type]
+                                    quat_yaw(attitude_wxyz))
         if has_acc:
             acc = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
     if all(math.isnan(v) for v in pos + vel + acc):
         return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
     return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""
+
+
+def rotate_by_heading(v_frd: Vec3, yaw_rad: float) -> Vec3:
+    """A (forward, right, down) vector in the heading-aligned level frame → NED."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return (c * v_frd[0] - s * v_frd[1], s * v_frd[0] + c * v_frd[1], v_frd[2])
 
 
 ATTITUDE_IGNORE = 128

@@ -11,12 +11,15 @@ import math
 import struct
 from dataclasses import dataclass
 
+from .px4_param_defaults import COMMON
+
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 
 # name -> (default, type). Defaults from PX4's parameter reference (v1.14/1.15);
-# the ones marked "behaviour" are read by the autopilot.
-_DEFAULTS: dict[str, tuple[float, int]] = {
+# the ones marked "behaviour" are read by the autopilot (px4_param_defaults has the rest of
+# PX4's common set, and the manual-flight and orbit parameters read in manual.py / orbit.py).
+_BEHAVIOUR: dict[str, tuple[float, int]] = {
     "MIS_TAKEOFF_ALT": (2.5, MAV_PARAM_TYPE_REAL32),    # behaviour: take-off altitude [m]
     "MIS_YAW_TMT": (-1.0, MAV_PARAM_TYPE_REAL32),
     "MPC_XY_VEL_MAX": (12.0, MAV_PARAM_TYPE_REAL32),    # behaviour: horizontal speed cap [m/s]
@@ -58,6 +61,8 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
     "COM_FAIL_ACT_T": (5.0, MAV_PARAM_TYPE_REAL32),     # behaviour: hold before a Return/Land failsafe [s]
     "MIS_DIST_1WP": (900.0, MAV_PARAM_TYPE_REAL32),
 }
+# PX4 numbers its parameters in name order (param_index); so does the table.
+_DEFAULTS: dict[str, tuple[float, int]] = dict(sorted({**COMMON, **_BEHAVIOUR}.items()))
 
 
 # Sanity ranges. PX4 itself does not enforce its parameter metadata (QGC does), so these are

@@ -78,7 +78,7 @@ def test_hold_radius_jump_speed_loiter_and_skip() -> None:
         _wp(2, 30, 30, 10, p2=6.0),                 # fly-through, 6 m acceptance
         _do(3, 178, 1.0, 2.0),                      # DO_CHANGE_SPEED 2 m/s
         _wp(4, 0, 30, 10, p2=1.0),
-        _do(5, 203),                                # DO_DIGICAM_CONTROL: skipped
+        _do(5, 203),                                # DO_DIGICAM_CONTROL: passed to no camera
         _wp(6, 0, 0, 10, cmd=19, p1=4.0),           # LOITER_TIME 4 s
         _do(7, 177, 4.0, 1.0),                      # DO_JUMP to 4, once
         _wp(8, 0, 0, 0, cmd=21),
@@ -99,7 +99,7 @@ def test_hold_radius_jump_speed_loiter_and_skip() -> None:
     assert max(before) > 4.0  # MPC_XY_CRUISE 5 m/s until the speed change
     arrive6 = _first_within(trace, (0.0, 0.0, -10.0), ap.params["NAV_ACC_RAD"], after_s=times[4])
     assert times[6] - arrive6 == pytest.approx(4.0, abs=0.1)
-    assert any("203 not supported, skipped" in t for _, _, t in ap.statustexts)
+    assert not any("203" in t for _, _, t in ap.statustexts)  # PX4 passes payload items silently
     assert [m.seq for m in rec.of("MISSION_ITEM_REACHED")] == reached
     assert ap.state.landed
     ap.tick(CONTROL_DT_S, 5)
@@ -114,6 +114,10 @@ def test_frames_amsl_and_relative_agree_and_ground_start_takes_off() -> None:
         assert ap.runner.state == COMPLETE and ap.reached_events[0][1] == 0
         assert math.dist(ap.state.position_ned_m, (20.0, 0.0, -8.0)) < 1.1
         assert ap.mode is Mode.MISSION and not ap.state.landed  # hovers at the end, as PX4
+    # PX4 climbs vertically to the first item's altitude before it moves (do_need_vertical_takeoff)
+    _, _, trace = _fly([_wp(0, 20, 0, 8, p2=1.0)])
+    below = [p for _, p, _, _ in trace if -p[2] < 8.0 - rel.params["NAV_MC_ALT_RAD"]]
+    assert len(below) > 100 and max(math.hypot(p[0], p[1]) for p in below) < 0.3
     bad, _, _ = _fly([_wp(0, 20, 0, -30, p2=1.0)], limit_s=5)
     assert not bad.runner.valid and "below home" in bad.runner.invalid_reason
 
