@@ -24,15 +24,18 @@ from .geo import Home
 from .geofence import Geofence
 from .mission import FENCE, MISSION, MissionProtocol
 from .mission_exec import MissionRunner
-from .modes import Mode
+from .manual import ManualFlight, Sticks, sticks_from_manual_control
+from .modes import STICK_MODES, Mode
 from .navigator import Guidance, Rtl, climb, descend, to_setpoint
 from .offboard import OffboardTarget
+from .orbit import Orbit
 from .px4_params import ParamTable
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
-PARAM_BURST = 20   # PARAM_VALUEs per control period while listing (PX4: 20 per send over UDP)
+PARAM_BURST = 4    # PARAM_VALUEs per 10 ms control period while listing: 400/s of vehicle time,
+                   # paced so that a reader's default socket buffer (~270 datagrams) keeps up
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
 
 
@@ -75,6 +78,10 @@ class Autopilot:
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
         self.active_target: OffboardTarget | None = None
+        self.sticks: Sticks | None = None          # the last MANUAL_CONTROL
+        self.manual = ManualFlight(self.params)
+        self.orbit: Orbit | None = None
+        self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
         self.failsafe_events: list[tuple[float, str]] = []
         self.reached_events: list[tuple[float, int]] = []
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
@@ -127,7 +134,7 @@ class Autopilot:
 
     @property
     def gps_fix(self) -> bool:
-        return self.sim.time_s >= GPS_FIX_AFTER_S
+        return self.sim.time_s >= GPS_FIX_AFTER_S and commands.FAILURE_UNIT_GPS not in self.failed_units
 
     @property
     def prearm_ok(self) -> bool:
@@ -171,6 +178,12 @@ class Autopilot:
         return self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl is not None
                                           and self._rtl.phase.name == "LAND") or \
             (self.mode is Mode.MISSION and self.runner.landing)
+
+    @property
+    def manual_signal(self) -> bool:
+        """MANUAL_CONTROL heard within COM_RC_LOSS_T (vehicle time)."""
+        return self.sticks is not None and \
+            self.sim.time_s - self.sticks.time_s <= self.params["COM_RC_LOSS_T"]
 
     @property
     def offboard_signal(self) -> bool:
@@ -217,6 +230,33 @@ class Autopilot:
         for index in range(self._param_list_next, end):
             commands.param_value(self, index)
         self._param_list_next = end if end < len(self.params) else None
+
+    def handle_manual_control(self, msg: Any) -> None:
+        """MANUAL_CONTROL for this system (PX4 takes it from a joystick ground station)."""
+        if msg.target in (0, self.sysid) and commands.FAILURE_UNIT_RC_SIGNAL not in self.failed_units:
+            self.sticks = sticks_from_manual_control(msg.x, msg.y, msg.z, msg.r, self.now_s)
+
+    def inject_failure(self, unit: int, off: bool) -> None:
+        """INJECT_FAILURE (SYS_FAILURE_EN = 1): turn a FAILURE_UNIT off, or back on."""
+        if off:
+            self.failed_units.add(unit)
+        else:
+            self.failed_units.discard(unit)
+        _log.info("t %.1f s: failure unit %d %s", self.now_s, unit, "off" if off else "ok")
+
+    def start_orbit(self, p: list[float]) -> None:
+        """DO_ORBIT (p = param1..7, NaN = keep; p5/p6 degrees, p7 m AMSL): enter or change it."""
+        yaw = self.yaw_rad
+        if self.mode is not Mode.ORBIT or self.orbit is None:
+            self.set_mode(Mode.ORBIT)
+        centre = None
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
+            n, e, _ = self.home.to_ned(p[4], p[5], self.home.alt_m)
+            centre = (n, e)
+        down = self.home.alt_m - p[6] if math.isfinite(p[6]) else None
+        self.orbit.apply(p[0], p[1], p[2], centre, down, yaw)  # type: ignore[union-attr]
+        _log.info("t %.1f s: orbit r %.1f m at %.1f m/s around %s", self.now_s,
+                  self.orbit.radius_m, self.orbit.speed_m_s, self.orbit.centre_ned_m)  # type: ignore[union-attr]
 
     def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
         """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks."""
@@ -267,6 +307,8 @@ class Autopilot:
             return "no global position"
         if mode is Mode.OFFBOARD and not self.offboard_signal:
             return "no offboard signal"
+        if mode in STICK_MODES and not self.manual_signal:
+            return "no manual control input"
         if mode is Mode.MISSION and not self.runner.valid:
             return self.runner.invalid_reason or "no valid mission available"
         return ""
@@ -288,6 +330,10 @@ class Autopilot:
             self._land_xy = pos
         elif mode is Mode.MISSION and self.armed:
             self.runner.start()
+        elif mode in STICK_MODES:
+            self.manual.reset()
+        elif mode is Mode.ORBIT:
+            self.orbit = Orbit(self.params, pos, self.yaw_rad)
         telemetry.heartbeat(self)
 
     def _stopping_point(self) -> tuple[float, float, float]:
@@ -340,6 +386,7 @@ class Autopilot:
     def tick(self, dt_s: float, steps: int) -> None:
         """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
         failsafe.offboard_loss(self)
+        failsafe.manual_control_loss(self)
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
@@ -360,6 +407,11 @@ class Autopilot:
         pos, yaw = s.position_ned_m, self._hold_yaw
         if self.mode is Mode.OFFBOARD:
             return self.offboard_target
+        if self.mode in STICK_MODES and self.sticks is not None:
+            return self.manual.guidance(self.mode is Mode.POSCTL, self.sticks, pos,
+                                        s.velocity_ned_m_s, self.yaw_rad, s.landed)
+        if self.mode is Mode.ORBIT and self.orbit is not None:
+            return None if s.landed else self.orbit.guidance(pos, self.yaw_rad)
         if self.mode is Mode.TAKEOFF:
             if abs(pos[2] + self._takeoff_alt_m) <= self.params["NAV_MC_ALT_RAD"] * 0.5:
                 self.set_mode(Mode.LOITER)

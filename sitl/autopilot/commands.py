@@ -23,6 +23,11 @@ _MISSION_MSGS = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_R
                  "MISSION_ACK"}
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
 PARAM_ERROR_DOES_NOT_EXIST = 1
+INT32_MAX = 2**31 - 1
+# FAILURE_UNIT values the simulator can honour, and FAILURE_TYPE OK / OFF
+FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL = 4, 104
+INJECTABLE_UNITS = frozenset({FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL})
+FAILURE_OK, FAILURE_OFF = 0, 1
 
 
 def _for_us(ap: Autopilot, msg: Any) -> bool:
@@ -50,6 +55,8 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         ap.protocol.handle(msg, src)
     elif kind.startswith("PARAM_"):
         _param(ap, kind, msg, src)
+    elif kind == "MANUAL_CONTROL":
+        ap.handle_manual_control(msg)
     elif kind == "SET_MODE":
         ap.handle_set_mode(msg.custom_mode)
     elif kind == "TIMESYNC":
@@ -175,7 +182,10 @@ def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         lat = msg.x * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
         lon = msg.y * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
         alt = msg.z + (ap.home.alt_m if msg.frame in (3, 6) else 0.0)
-        p += [lat if (msg.x, msg.y) != (0, 0) else math.nan, lon if (msg.x, msg.y) != (0, 0) else math.nan, alt]
+        # 0,0 and INT32_MAX mean "not given"; INT32_MIN is what a NaN latitude becomes when a
+        # client (MAVSDK 4's do_orbit) casts it to an integer
+        unset = (msg.x, msg.y) == (0, 0) or bool({INT32_MAX, -INT32_MAX - 1} & {msg.x, msg.y})
+        p += [math.nan if unset else lat, math.nan if unset else lon, alt]
     else:
         p += [msg.param5, msg.param6, msg.param7]
     ap.command_frame = msg.frame if msg.get_type() == "COMMAND_INT" else None
@@ -264,6 +274,30 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
             return DENIED
         speed = p[0] if math.isfinite(p[0]) and 0.0 < p[0] <= 100.0 else None  # p1 ground speed
         ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan, speed)
+        return ACCEPTED
+    if cmd == 34:  # DO_ORBIT: p1 radius (sign = direction), p2 speed, p3 yaw, p5/p6/p7 centre
+        if not ap.armed or s.landed:
+            return TEMPORARILY_REJECTED
+        if ap.mode_refusal(Mode.ORBIT):
+            return TEMPORARILY_REJECTED
+        if math.isfinite(p[4]) != math.isfinite(p[5]) or \
+                (math.isfinite(p[4]) and not (abs(p[4]) <= 90 and abs(p[5]) <= 180)):
+            return DENIED
+        if ap.command_frame in (3, 6) and math.isfinite(p[6]):
+            p[6] -= ap.home.alt_m   # PX4 takes an orbit's z as AMSL whatever the frame (MAVSDK: 3)
+        if math.isfinite(p[6]) and abs(p[6] - ap.home.alt_m) > MAX_HEIGHT_M:
+            return DENIED
+        ap.start_orbit(p)
+        return ACCEPTED
+    if cmd == 420:  # INJECT_FAILURE: p1 unit, p2 type (0 OK, 1 OFF), p3 instance (0 = all)
+        if ap.params["SYS_FAILURE_EN"] != 1:
+            ap.statustext(4, "Failure injection disabled")
+            return DENIED
+        unit = int(p[0]) if math.isfinite(p[0]) else -1
+        kind = int(p[1]) if math.isfinite(p[1]) else -1
+        if unit not in INJECTABLE_UNITS or kind not in (FAILURE_OK, FAILURE_OFF):
+            return UNSUPPORTED
+        ap.inject_failure(unit, kind == FAILURE_OFF)
         return ACCEPTED
     if cmd == 178:  # DO_CHANGE_SPEED: p2 speed
         if math.isfinite(p[1]) and 0 < p[1] <= 100.0:

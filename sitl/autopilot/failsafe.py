@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from .modes import Mode
+from .modes import STICK_MODES, Mode
 
 if TYPE_CHECKING:
     from .autopilot import Autopilot
@@ -23,6 +23,22 @@ def offboard_loss(ap: Autopilot) -> None:
             ap.disarm("Failsafe: terminate")
         else:
             ap.set_mode(names.get(action, Mode.LAND))
+
+
+def manual_control_loss(ap: Autopilot) -> None:
+    """Sticks silent for COM_RC_LOSS_T (vehicle time) in a stick-flown mode, in the air →
+    NAV_RCL_ACT (1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm; 0 = no action)."""
+    if ap.mode not in STICK_MODES or not ap.armed or ap.manual_signal or ap.state.landed:
+        return
+    action = int(ap.params["NAV_RCL_ACT"])
+    if action == 0:
+        return
+    ap.failsafe_events.append((ap.now_s, "manual control"))
+    ap.statustext(2, "Failsafe activated: manual control lost")
+    if action in (5, 6):
+        ap.disarm("Failsafe: terminate" if action == 5 else "Disarmed by failsafe")
+    else:
+        ap.set_mode({1: Mode.LOITER, 3: Mode.LAND}.get(action, Mode.RTL))
 
 
 def auto_disarm(ap: Autopilot) -> None:

@@ -10,12 +10,15 @@ from enum import Enum
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
 MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED, MAIN_RATTITUDE = 5, 6, 7, 8
 SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
+SUB_POSCTL_ORBIT = 1   # POSCTL's sub mode while PX4 flies an orbit (NAVIGATION_STATE_ORBIT)
 
 
 class Mode(Enum):
     """Modes the simulated vehicle flies; value = (main_mode, sub_mode)."""
 
     POSCTL = (MAIN_POSCTL, 0)
+    ALTCTL = (MAIN_ALTCTL, 0)
+    ORBIT = (MAIN_POSCTL, SUB_POSCTL_ORBIT)
     OFFBOARD = (MAIN_OFFBOARD, 0)
     TAKEOFF = (MAIN_AUTO, SUB_TAKEOFF)
     LOITER = (MAIN_AUTO, SUB_LOITER)
@@ -34,8 +37,10 @@ class Mode(Enum):
 
 
 _BY_PAIR = {m.value: m for m in Mode}
-# Modes PX4 has but that need a pilot's sticks (RC), which the simulator never has.
-_MANUAL_MAINS = {MAIN_MANUAL, MAIN_ALTCTL, MAIN_ACRO, MAIN_STABILIZED, MAIN_RATTITUDE}
+# Modes PX4 has that the simulator does not fly (attitude and rate stick modes).
+_MANUAL_MAINS = {MAIN_MANUAL, MAIN_ACRO, MAIN_STABILIZED, MAIN_RATTITUDE}
+# Modes that fly MANUAL_CONTROL's sticks (PX4: mode_req_manual_control).
+STICK_MODES = frozenset({Mode.POSCTL, Mode.ALTCTL})
 
 
 class ModeRequest(Enum):
@@ -51,7 +56,7 @@ def decode_mode(main_mode: int, sub_mode: int) -> tuple[ModeRequest, Mode | None
     """
     if main_mode == MAIN_AUTO and sub_mode in (0, SUB_READY):
         return ModeRequest.OK, Mode.LOITER
-    if main_mode != MAIN_AUTO:
+    if main_mode != MAIN_AUTO and not (main_mode, sub_mode) == (MAIN_POSCTL, SUB_POSCTL_ORBIT):
         sub_mode = 0
     mode = _BY_PAIR.get((main_mode, sub_mode))
     if mode is not None:

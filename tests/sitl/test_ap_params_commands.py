@@ -19,10 +19,12 @@ def _name(msg) -> str:
 
 def test_custom_mode_encoding_matches_px4() -> None:
     assert {m.label: m.custom_mode for m in Mode} == {
-        "POSCTL": 196608, "OFFBOARD": 393216, "AUTO.TAKEOFF": 33816576, "AUTO.LOITER": 50593792,
+        "POSCTL": 196608, "ALTCTL": 131072, "ORBIT": 16973824, "OFFBOARD": 393216, "AUTO.TAKEOFF": 33816576, "AUTO.LOITER": 50593792,
         "AUTO.MISSION": 67371008, "AUTO.RTL": 84148224, "AUTO.LAND": 100925440}
     assert decode_custom_mode(67371008) == (ModeRequest.OK, Mode.MISSION)
-    assert decode_mode(1, 0) == (ModeRequest.NEEDS_RC, None)      # MANUAL needs sticks
+    assert decode_mode(1, 0) == (ModeRequest.NEEDS_RC, None)      # MANUAL: attitude sticks
+    assert decode_mode(3, 1) == (ModeRequest.OK, Mode.ORBIT)        # POSCTL sub mode ORBIT
+    assert decode_mode(2, 7) == (ModeRequest.OK, Mode.ALTCTL)
     assert decode_mode(9, 0) == (ModeRequest.UNKNOWN, None)
 
 
@@ -96,7 +98,7 @@ def test_message_intervals() -> None:
 
 
 def test_command_results_and_requests() -> None:
-    with running_sitl(speed=4.0) as sitl, gcs_for(sitl) as gcs:
+    with running_sitl(speed=4.0, params={"COM_RC_LOSS_T": 60.0}) as sitl, gcs_for(sitl) as gcs:
         ack = gcs.command(512, 148)
         assert ack.result == 0 and ack.target_system == 255 and ack.target_component == 190
         version = gcs.recv("AUTOPILOT_VERSION", 2.0)
@@ -116,6 +118,8 @@ def test_command_results_and_requests() -> None:
         assert gcs.command(22, *([math.nan] * 7)).result == 0
         wait_until(lambda: sitl.autopilot.mode is Mode.LOITER, 10)
         assert gcs.command(400, 0).result == 1                   # disarm in the air: refused
+        assert gcs.command(176, 129, 3, 0).result == 1           # POSCTL without sticks: refused
+        gcs.mav.manual_control_send(1, 0, 0, 500, 0, 0)          # centred sticks, heard for 60 s
         for mode, params in ((Mode.POSCTL, (129, 3, 0)), (Mode.RTL, (129, 4, 5)), (Mode.LOITER, (129, 4, 3))):
             assert gcs.command(176, *params).result == 0
             assert gcs.recv("HEARTBEAT", 2, lambda m, c=mode.custom_mode: m.custom_mode == c
