@@ -105,6 +105,7 @@ class Autopilot:
         self.last_setpoint_rejection = ""
         self.param_list_requests = 0
         self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
+        self._param_changed: list[int] = []        # set parameters PX4 announces once more
         self.ftp_refusals = 0
         self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
 
@@ -223,7 +224,17 @@ class Autopilot:
         self.param_list_requests += 1
         self._param_list_next = 0
 
+    def announce_param_later(self, index: int) -> None:
+        """A PARAM_SET changed parameter `index`: PX4 sends every changed value once more a few
+        ms later (mavlink_parameters.cpp send_untransmitted), which a client that watches the
+        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update."""
+        if index not in self._param_changed:
+            self._param_changed.append(index)
+
     def _send_param_burst(self) -> None:
+        for index in self._param_changed:
+            commands.param_value(self, index)
+        self._param_changed.clear()
         if self._param_list_next is None:
             return
         end = min(self._param_list_next + PARAM_BURST, len(self.params))

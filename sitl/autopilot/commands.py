@@ -172,6 +172,7 @@ def _param(ap: Autopilot, kind: str, msg: Any, src: tuple[int, int]) -> None:
             ap.params.set(name, value)
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
+            ap.announce_param_later(index)
         param_value(ap, index)
 
 

@@ -62,8 +62,8 @@ class Drone:
 
 
 @pytest.fixture
-def drone(request: pytest.FixtureRequest) -> Iterator[Drone]:
-    with running_sitl(speed=SPEED, params=getattr(request, "param", {})) as sitl:
+def drone() -> Iterator[Drone]:
+    with running_sitl(speed=SPEED) as sitl:
         with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as m:
             yield Drone(sitl, m)
 
@@ -231,10 +231,15 @@ def test_texts_on_arming_takeoff_and_a_camera_mission(drone: Drone) -> None:
     wait_until(lambda: long in drone.texts, 2)
 
 
-@pytest.mark.parametrize("drone", [{"SYS_FAILURE_EN": 1}], indirect=True)
 def test_failure_injection_turns_the_gps_off_and_on(drone: Drone) -> None:
-    # MAVSDK's failure plugin reads SYS_FAILURE_EN once, when it connects
     failure = Failure(drone.system)
+    with pytest.raises(Exception, match="DENIED|DISABLED"):   # SYS_FAILURE_EN 0: refused
+        failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
+    # as the failure_injection example does; the plugin sees the change because the vehicle
+    # announces a changed parameter once more, as PX4 does
+    drone.param.set_param_int("SYS_FAILURE_EN", 1)
+    wait_until(lambda: drone.ap.params["SYS_FAILURE_EN"] == 1, 2)
+    time.sleep(0.1)
     failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0)
     wait_until(lambda: drone.telemetry.gps_info().fix_type.value < 3, 3)
     assert not drone.ap.gps_fix
