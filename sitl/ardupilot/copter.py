@@ -169,6 +169,9 @@ class Copter(Autopilot):
             self.last_gcs_heartbeat_s = self.now_s
         super().handle(msg, src)
 
+    def announce_param_later(self, index: int) -> None:
+        """ArduPilot answers a PARAM_SET with one PARAM_VALUE and says no more."""
+
     def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
         """ArduPilot answers no parameter reply for a name it lacks (no PARAM_ERROR)."""
         if index < 0 and name:

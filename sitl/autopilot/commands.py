@@ -277,10 +277,9 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
         ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan, speed)
         return ACCEPTED
     if cmd == 34:  # DO_ORBIT: p1 radius (sign = direction), p2 speed, p3 yaw, p5/p6/p7 centre
-        if not ap.armed or s.landed:
-            return TEMPORARILY_REJECTED
-        if ap.mode_refusal(Mode.ORBIT):
-            return TEMPORARILY_REJECTED
+        if ap.mode_refusal(Mode.ORBIT):   # Commander: FAILED, "Orbit command rejected"
+            ap.statustext(2, "Orbit command rejected")
+            return FAILED
         if math.isfinite(p[4]) != math.isfinite(p[5]) or \
                 (math.isfinite(p[4]) and not (abs(p[4]) <= 90 and abs(p[5]) <= 180)):
             return DENIED

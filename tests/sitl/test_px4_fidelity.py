@@ -145,7 +145,10 @@ def test_orbit_parameters_are_sanitised_as_px4_does() -> None:
 
 def test_orbit_command_results() -> None:
     ap, _ = _vehicle()
-    assert _command(ap, 34, 10.0, 2.0) == 1           # on the ground
+    assert _command(ap, 34, 10.0, 2.0) == 0 and ap.mode is Mode.ORBIT   # PX4 switches, even here
+    _run(ap, 1.0)
+    assert ap.state.landed                            # ... and an orbit does not take off
+    assert _command(ap, 17) == 0
     _airborne(ap)
     assert _command(ap, 34, 10.0, 2.0, 0, NAN, 91.0, 8.0) == 2   # latitude out of range
     assert _command(ap, 34, 10.0, 2.0, 0, NAN, 47.4, NAN) == 2   # latitude without longitude

@@ -18,6 +18,7 @@ import pytest
 from sitl_ap_helpers import running_sitl, wait_until
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action, OrbitYawBehavior
+from mavsdk.plugins.calibration import Calibration, CalibrationResult
 from mavsdk.plugins.failure import Failure, FailureType, FailureUnit
 from mavsdk.plugins.manual_control import ManualControl
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
@@ -247,3 +248,10 @@ def test_failure_injection_turns_the_gps_off_and_on(drone: Drone) -> None:
     wait_until(lambda: drone.telemetry.gps_info().fix_type.value >= 3, 3)
     with pytest.raises(Exception):        # a motor failure the simulator cannot fly: unsupported
         failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)
+
+
+def test_calibration_is_answered_unsupported_at_once(drone: Drone) -> None:
+    results: list = []
+    Calibration(drone.system).calibrate_gyro_async(lambda result, *_: results.append(result))
+    wait_until(lambda: results, 1.0)   # an ACK, not a timeout
+    assert results[0] == CalibrationResult.UNSUPPORTED
