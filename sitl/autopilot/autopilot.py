@@ -49,8 +49,9 @@ class Autopilot:
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
-    # personality: what the land detector announces (PX4 Commander), "" = nothing
-    TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected", "Landing detected"
+    # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
+    # text that also goes out as an event with a tab (ground stations that read events drop it)
+    TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None,

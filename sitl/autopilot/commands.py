@@ -222,14 +222,14 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
                 ap.statustext(4, f"Arming denied: {why}")
                 return TEMPORARILY_REJECTED
             ap.arm()
-            ap.statustext(6, "Armed by external command")   # Commander: "Armed by %s"
+            ap.statustext(6, "Armed by external command\t")   # Commander: "Armed by %s\t"
             return ACCEPTED
         if not ap.armed:
             return ACCEPTED
         if not s.landed and not force:
             ap.statustext(4, "Disarming denied: not landed")
             return TEMPORARILY_REJECTED
-        ap.disarm("Disarmed by external command")
+        ap.disarm("Disarmed by external command\t")
         return ACCEPTED
     if cmd == 176:  # DO_SET_MODE: p1 base mode, p2 main, p3 sub
         # PX4 answers every refused switch with TEMPORARILY_REJECTED (Commander.cpp DO_SET_MODE)

@@ -57,12 +57,12 @@ def auto_disarm(ap: Autopilot) -> None:
         ap.landed_since_s = ap.now_s
         if ap.airborne_since_arm and ap.LANDING_TEXT:
             ap.statustext(6, ap.LANDING_TEXT)
-    # Commander's wording: "Disarmed by %s" with arm_disarm_reason_str
+    # Commander's wording: "Disarmed by %s\t" with arm_disarm_reason_str
     if ap.airborne_since_arm:
         limit = ap.params["COM_DISARM_LAND"]
-        why = "Disarmed by landing"
+        why = "Disarmed by landing\t"
     else:
         limit = ap.params["COM_DISARM_PRFLT"]
-        why = "Disarmed by auto preflight disarming"
+        why = "Disarmed by auto preflight disarming\t"
     if limit > 0 and ap.now_s - ap.landed_since_s >= limit:
         ap.disarm(why)

@@ -200,8 +200,8 @@ def test_statustexts_arming_landing_and_long_chunks() -> None:
     assert _command(ap, 21) == 0
     _run(ap, 12.0)
     texts = [m.text for m in rec.of("STATUSTEXT")]
-    assert texts == ["Armed by external command", "Takeoff detected", "Landing detected",
-                     "Disarmed by landing"]
+    assert texts == ["Armed by external command\t", "Takeoff detected\t", "Landing detected\t",
+                     "Disarmed by landing\t"]   # Commander's words; the tab marks an event twin
     before = len(rec.of("STATUSTEXT"))
     ap.statustext(6, "x" * 100)                        # an exact multiple of 50 bytes
     chunks = rec.of("STATUSTEXT")[before:]

@@ -223,8 +223,8 @@ def test_texts_on_arming_takeoff_and_a_camera_mission(drone: Drone) -> None:
     assert max(rising) < 0.3
     wait_until(mission.is_mission_finished, 10)
     assert math.dist(drone.ap.state.position_ned_m, (12.0, 0.0, -6.0)) < 1.2
-    wait_until(lambda: "Takeoff detected" in drone.texts, 2)
-    assert drone.texts[:2] == ["Armed by external command", "Takeoff detected"]
+    wait_until(lambda: len(drone.texts) >= 2, 2)
+    assert drone.texts[:2] == ["Armed by external command\t", "Takeoff detected\t"]  # PX4's tabs
     assert not any("unsupported" in t or "skipped" in t for t in drone.texts)  # payload items pass
     # a text longer than one STATUSTEXT (50 bytes) arrives whole, in MAVLink 2 chunks
     long = "Preflight Fail: " + "a text PX4 would send that does not fit in fifty bytes"
