@@ -26,7 +26,7 @@ from .mission import FENCE, MISSION, MissionProtocol
 from .mission_exec import MissionRunner
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
 from .modes import STICK_MODES, Mode
-from .navigator import Guidance, Rtl, climb, descend, to_setpoint
+from .navigator import Guidance, Rtl, climb, descend, stopping_point, to_setpoint
 from .offboard import OffboardTarget
 from .orbit import Orbit
 from .px4_params import ParamTable
@@ -351,12 +351,8 @@ class Autopilot:
     def _stopping_point(self) -> tuple[float, float, float]:
         """Where a hold entered now ends up: PX4 brakes at MPC_ACC_HOR rather than snapping back."""
         s = self.state
-        pos, v = s.position_ned_m, s.velocity_ned_m_s
-        if s.landed:
-            return pos
-        speed = math.hypot(v[0], v[1])
-        k = speed / (2.0 * max(self.params["MPC_ACC_HOR"], 0.5))
-        return (pos[0] + v[0] * k, pos[1] + v[1] * k, pos[2])
+        return s.position_ned_m if s.landed else stopping_point(self.params, s.position_ned_m,
+                                                                  s.velocity_ned_m_s)
 
     def hold_at(self, position: tuple[float, float, float], yaw: float,
                 speed_m_s: float | None = None) -> None:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from sitl.core.params import GRAVITY_M_S2
 
+from .navigator import stopping_point
 from .offboard import NAN3, OffboardTarget, rotate_by_heading
 from .px4_params import ParamTable
 
@@ -99,8 +100,7 @@ class ManualFlight:
         if position_mode:
             if pitch == 0.0 and roll == 0.0:
                 if self._hold_xy is None:   # brake at MPC_ACC_HOR to the stopping point
-                    k = math.hypot(velocity[0], velocity[1]) / (2.0 * max(p["MPC_ACC_HOR"], 0.5))
-                    self._hold_xy = (position[0] + velocity[0] * k, position[1] + velocity[1] * k)
+                    self._hold_xy = stopping_point(p, position, velocity)[:2]
                 pos[0], pos[1] = self._hold_xy
             else:
                 self._hold_xy = None

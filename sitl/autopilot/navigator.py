@@ -63,6 +63,13 @@ def descend(params: ParamTable, xy: Vec3, position: Vec3, yaw: float) -> Guidanc
                     params["MPC_Z_VEL_MAX_UP"], rate, landing=True)
 
 
+def stopping_point(params: ParamTable, position: Vec3, velocity: Vec3) -> Vec3:
+    """Where braking at MPC_ACC_HOR from `velocity` ends (PX4 does not snap back to where a
+    hold was asked): position + v·|v| / (2·a), horizontally."""
+    k = math.hypot(velocity[0], velocity[1]) / (2.0 * max(params["MPC_ACC_HOR"], 0.5))
+    return (position[0] + velocity[0] * k, position[1] + velocity[1] * k, position[2])
+
+
 def reached(params: ParamTable, position: Vec3, target: Vec3, radius_m: float | None = None) -> bool:
     """PX4 multicopter acceptance: inside the horizontal radius and NAV_MC_ALT_RAD vertically."""
     radius = radius_m if radius_m is not None and radius_m > 0.0 else params["NAV_ACC_RAD"]
