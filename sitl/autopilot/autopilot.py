@@ -24,14 +24,18 @@ from .geo import Home
 from .geofence import PX4_WORDING, Geofence
 from .mission import FENCE, MISSION, MissionProtocol
 from .mission_exec import MissionRunner
-from .modes import Mode
-from .navigator import Guidance, Rtl, climb, descend, to_setpoint
+from .manual import ManualFlight, Sticks, sticks_from_manual_control
+from .modes import STICK_MODES, Mode
+from .navigator import Guidance, Rtl, climb, descend, stopping_point, to_setpoint
 from .offboard import OffboardTarget
+from .orbit import Orbit
 from .px4_params import ParamTable
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
+PARAM_BURST = 4    # PARAM_VALUEs per 10 ms control period while listing: 400/s of vehicle time,
+                   # paced so that a reader's default socket buffer (~270 datagrams) keeps up
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
 
 
@@ -46,6 +50,9 @@ class Autopilot:
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
+    # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
+    # text that also goes out as an event with a tab (ground stations that read events drop it)
+    TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamTable | None = None, signing_key: bytes | None = None,
@@ -73,6 +80,10 @@ class Autopilot:
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
         self.active_target: OffboardTarget | None = None
+        self.sticks: Sticks | None = None          # the last MANUAL_CONTROL
+        self.manual = ManualFlight(self.params)
+        self.orbit: Orbit | None = None
+        self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
         self.failsafe_events: list[tuple[float, str]] = []
         self.reached_events: list[tuple[float, int]] = []
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
@@ -95,6 +106,8 @@ class Autopilot:
         self.rejected_setpoints = 0
         self.last_setpoint_rejection = ""
         self.param_list_requests = 0
+        self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
+        self._param_changed: list[int] = []        # set parameters PX4 announces once more
         self.ftp_refusals = 0
         self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
 
@@ -124,7 +137,7 @@ class Autopilot:
 
     @property
     def gps_fix(self) -> bool:
-        return self.sim.time_s >= GPS_FIX_AFTER_S
+        return self.sim.time_s >= GPS_FIX_AFTER_S and commands.FAILURE_UNIT_GPS not in self.failed_units
 
     @property
     def prearm_ok(self) -> bool:
@@ -170,6 +183,12 @@ class Autopilot:
             (self.mode is Mode.MISSION and self.runner.landing)
 
     @property
+    def manual_signal(self) -> bool:
+        """MANUAL_CONTROL heard within COM_RC_LOSS_T (vehicle time)."""
+        return self.sticks is not None and \
+            self.sim.time_s - self.sticks.time_s <= self.params["COM_RC_LOSS_T"]
+
+    @property
     def offboard_signal(self) -> bool:
         return self.sim.time_s - self.offboard_time_s <= self.params["COM_OF_LOSS_T"]
 
@@ -201,6 +220,61 @@ class Autopilot:
     def handle_global_target(self, msg: Any) -> None:
         commands.global_target(self, msg)
 
+    def request_param_list(self) -> None:
+        """Start (or restart) sending every parameter, PARAM_BURST per control period, as PX4
+        paces its list so that a burst of several hundred does not overflow a socket."""
+        self.param_list_requests += 1
+        self._param_list_next = 0
+
+    def announce_param_later(self, index: int) -> None:
+        """A PARAM_SET changed parameter `index`: PX4 sends every changed value once more a few
+        ms later (mavlink_parameters.cpp send_untransmitted), which a client that watches the
+        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update."""
+        if index not in self._param_changed:
+            self._param_changed.append(index)
+
+    def _send_param_burst(self) -> None:
+        for index in self._param_changed:
+            commands.param_value(self, index)
+        self._param_changed.clear()
+        if self._param_list_next is None:
+            return
+        end = min(self._param_list_next + PARAM_BURST, len(self.params))
+        for index in range(self._param_list_next, end):
+            commands.param_value(self, index)
+        self._param_list_next = end if end < len(self.params) else None
+
+    def handle_manual_control(self, msg: Any) -> None:
+        """MANUAL_CONTROL for this system (PX4 takes it from a joystick ground station)."""
+        if msg.target in (0, self.sysid) and commands.FAILURE_UNIT_RC_SIGNAL not in self.failed_units:
+            self.sticks = sticks_from_manual_control(msg.x, msg.y, msg.z, msg.r, self.now_s)
+
+    def inject_failure(self, unit: int, off: bool) -> None:
+        """INJECT_FAILURE (SYS_FAILURE_EN = 1): turn a FAILURE_UNIT off, or back on."""
+        if off:
+            self.failed_units.add(unit)
+        else:
+            self.failed_units.discard(unit)
+        _log.info("t %.1f s: failure unit %d %s", self.now_s, unit, "off" if off else "ok")
+
+    def start_orbit(self, p: list[float]) -> None:
+        """DO_ORBIT (p = param1..7, NaN = keep; p5/p6 degrees, p7 m AMSL): enter or change it."""
+        yaw = self.yaw_rad
+        if self.mode is not Mode.ORBIT or self.orbit is None:
+            self.set_mode(Mode.ORBIT)
+        centre = None
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
+            n, e, _ = self.home.to_ned(p[4], p[5], self.home.alt_m)
+            centre = (n, e)
+        down = self.home.alt_m - p[6] if math.isfinite(p[6]) else None
+        self.orbit.apply(p[0], p[1], p[2], centre, down, yaw)  # type: ignore[union-attr]
+        _log.info("t %.1f s: orbit r %.1f m at %.1f m/s around %s", self.now_s,
+                  self.orbit.radius_m, self.orbit.speed_m_s, self.orbit.centre_ned_m)  # type: ignore[union-attr]
+
+    def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
+        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks."""
+        commands.param_error(self, name, index, src)
+
     # -- output ------------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> None:
         self.mav.send(getattr(self.mav, name + "_encode")(**fields))
@@ -212,6 +286,8 @@ class Autopilot:
         self.statustexts.append((self.now_s, severity, text))
         data = text.encode("ascii", "replace")
         chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
+        if len(chunks) > 1 and len(chunks[-1]) == 50:
+            chunks.append(b"")  # a receiver finds the end at the chunk that holds a NUL
         if len(chunks) > 1:
             self._statustext_id = self._statustext_id % 0xFFFF + 1
         for seq, chunk in enumerate(chunks):
@@ -244,6 +320,8 @@ class Autopilot:
             return "no global position"
         if mode is Mode.OFFBOARD and not self.offboard_signal:
             return "no offboard signal"
+        if mode in STICK_MODES and not self.manual_signal:
+            return "no manual control input"
         if mode is Mode.MISSION and not self.runner.valid:
             return self.runner.invalid_reason or "no valid mission available"
         return ""
@@ -265,17 +343,17 @@ class Autopilot:
             self._land_xy = pos
         elif mode is Mode.MISSION and self.armed:
             self.runner.start()
+        elif mode in STICK_MODES:
+            self.manual.reset()
+        elif mode is Mode.ORBIT:
+            self.orbit = Orbit(self.params, pos, self.yaw_rad)
         telemetry.heartbeat(self)
 
     def _stopping_point(self) -> tuple[float, float, float]:
         """Where a hold entered now ends up: PX4 brakes at MPC_ACC_HOR rather than snapping back."""
         s = self.state
-        pos, v = s.position_ned_m, s.velocity_ned_m_s
-        if s.landed:
-            return pos
-        speed = math.hypot(v[0], v[1])
-        k = speed / (2.0 * max(self.params["MPC_ACC_HOR"], 0.5))
-        return (pos[0] + v[0] * k, pos[1] + v[1] * k, pos[2])
+        return s.position_ned_m if s.landed else stopping_point(self.params, s.position_ned_m,
+                                                                  s.velocity_ned_m_s)
 
     def hold_at(self, position: tuple[float, float, float], yaw: float,
                 speed_m_s: float | None = None) -> None:
@@ -317,11 +395,13 @@ class Autopilot:
     def tick(self, dt_s: float, steps: int) -> None:
         """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
         failsafe.offboard_loss(self)
+        failsafe.manual_control_loss(self)
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
         self.geofence.update(self)
         failsafe.auto_disarm(self)
+        self._send_param_burst()
         for msg_id in self.scheduler.due(self.now_s):
             try:
                 telemetry.BUILDERS[msg_id](self)
@@ -336,6 +416,11 @@ class Autopilot:
         pos, yaw = s.position_ned_m, self._hold_yaw
         if self.mode is Mode.OFFBOARD:
             return self.offboard_target
+        if self.mode in STICK_MODES and self.sticks is not None:
+            return self.manual.guidance(self.mode is Mode.POSCTL, self.sticks, pos,
+                                        s.velocity_ned_m_s, self.yaw_rad, s.landed)
+        if self.mode is Mode.ORBIT and self.orbit is not None:
+            return None if s.landed else self.orbit.guidance(pos, self.yaw_rad)
         if self.mode is Mode.TAKEOFF:
             if abs(pos[2] + self._takeoff_alt_m) <= self.params["NAV_MC_ALT_RAD"] * 0.5:
                 self.set_mode(Mode.LOITER)
