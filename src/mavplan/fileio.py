@@ -19,10 +19,11 @@ Reading inputs is bounded here too (`read_input`: regular files only, at most a 
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import secrets
 import stat
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,15 +34,11 @@ from mavplan.errors import InputError
 _CHUNK_BYTES = 1 << 20
 
 
-def _read_umask() -> int:
-    # os.umask can only be read by setting it; do it once, at import, before threads start.
-    umask = os.umask(0)
-    os.umask(umask)
-    return umask
-
-
-# 0o666 less the umask: the mode `open()` would have given a new file.
-_DEFAULT_FILE_MODE = 0o666 & ~_read_umask()
+# A new file's mode before the umask: the kernel applies the process's umask (and a folder's
+# default ACL) to it, so an output gets the mode `open()` would have given it, and the umask
+# is never read (reading it means setting it: process-wide state).
+_NEW_FILE_MODE = 0o666
+_TEMPORARY_NAME_TRIES = 100
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
@@ -145,14 +142,28 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[str | Path | None]
     return [c.real for c in checked]
 
 
+def _create_temporary(folder: Path, name: str) -> tuple[int, str]:
+    """A new file `.NAME.RANDOM.tmp` in `folder`, opened for writing: (descriptor, path).
+    Created exclusively (never an existing file or link) with `_NEW_FILE_MODE`, which the
+    kernel reduces by the umask, as `tempfile.mkstemp` does but with the ordinary mode
+    (mkstemp's is 0o600)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(_TEMPORARY_NAME_TRIES):
+        tmp_name = os.path.join(folder, f".{name}.{secrets.token_hex(6)}.tmp")
+        try:
+            return os.open(tmp_name, flags, _NEW_FILE_MODE), tmp_name
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no unused temporary file name", str(folder))
+
+
 def _stage(real: Path, payload: bytes) -> str:
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{real.name}.", suffix=".tmp", dir=real.parent)
+    fd, tmp_name = _create_temporary(real.parent, real.name)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(payload)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp_name, _DEFAULT_FILE_MODE)
     except BaseException:
         _unlink(tmp_name)
         raise

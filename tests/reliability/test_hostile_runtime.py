@@ -161,6 +161,8 @@ def test_a_diverged_simulator_refuses_arm_even_forced() -> None:
 # ---------------------------------------------------------------- outputs
 import io  # noqa: E402
 import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 from contextlib import redirect_stderr, redirect_stdout  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -303,6 +305,28 @@ def test_write_outputs_is_all_or_nothing_and_leaves_no_temporary_file(tmp_path: 
     write_outputs([(Output(good, "-o"), "a"), (Output(bad / "b.txt", "--b"), "b")])
     assert good.read_text() == "a" and (bad / "b.txt").read_text() == "b"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "sub"]
+
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_outputs_get_the_mode_open_gives_and_the_umask_is_never_touched(
+        tmp_path: Path, umask: int) -> None:
+    # In a child process: the umask is process-wide, this test must not change its own.
+    target = tmp_path / "out.txt"
+    probe = ("import os, sys\n"
+             f"os.umask({umask:#o})\n"
+             "from mavplan.fileio import Output, write_outputs\n"
+             "after_import = os.umask(0o011); os.umask(after_import)\n"
+             f"write_outputs([(Output({str(target)!r}, '-o'), 'plan')])\n"
+             "after_write = os.umask(0o011)\n"
+             "print(oct(after_import), oct(after_write))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=60, check=True, env={**os.environ, "PYTHONPATH": os.pathsep
+                                                       .join(sys.path)})
+    assert done.stdout.split() == [oct(umask), oct(umask)]
+    assert target.read_text() == "plan"
+    assert target.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]   # no temporary file left
 
 
 # ---------------------------------------------------------------- signed replay after a restart
