@@ -59,6 +59,7 @@ import json
 import math
 import secrets
 from itertools import chain
+from operator import attrgetter
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -68,7 +69,8 @@ from numpy.typing import NDArray
 from mavplan.certificate_json import (airspace_from_json, airspace_json, certificate_from_json,
                                       certificate_json, corridors_from_json, corridors_json)
 from mavplan.errors import InputError
-from mavplan.json_numbers import json_float_array
+from mavplan.json_numbers import (NAN_NULL, json_float_array, json_objects, json_rows,
+                                  number_codes)
 from mavplan.mission import ranges as R
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.plan_check import check_trajectory
@@ -99,47 +101,38 @@ def _item_json(item: MissionItem) -> dict[str, object]:
             for f in _ITEM_FIELDS}
 
 
-def float_texts(values: Any) -> list[str]:
-    """The JSON text of each number of a 1-D array (`json_numbers`); NaN and infinities as
-    the strings "NaN", "inf", "-inf"; None where `values` holds None."""
-    raw = np.asarray([math.nan if v is None else v for v in values] if isinstance(values, list)
-                     else values, dtype=np.float64)
-    out = np.full(raw.size, '"NaN"', dtype=object)
-    finite = np.isfinite(raw)
-    if finite.any():
-        out[finite] = json_float_array(raw[finite])[1:-1].split(",")
-    out[np.isposinf(raw)] = '"inf"'
-    out[np.isneginf(raw)] = '"-inf"'
-    return out.tolist()
-
-
 def _items_text(items: tuple[MissionItem, ...]) -> str:
     """`[_item_json(i) for i in items]` as JSON text, its numbers formatted array-wise."""
     if len(items) < 64:
         return json.dumps([_item_json(i) for i in items], allow_nan=False,
                           separators=(",", ":"))
-    columns = {f: ([str(int(getattr(i, f))) for i in items] if f in _INT_ITEM_FIELDS
-                   else float_texts([float(getattr(i, f)) for i in items]))
-               for f in _ITEM_FIELDS}
-    rows = zip(*(columns[f] for f in _ITEM_FIELDS))
-    keys = [f'"{f}":' for f in _ITEM_FIELDS]
-    return "[" + ",".join("{" + ",".join(k + v for k, v in zip(keys, row)) + "}"
-                          for row in rows) + "]"
+    rows = list(map(_ITEM_VALUES, items))
+    floats = np.array([row[3:10] for row in rows], dtype=np.float64)
+    codes = np.empty((len(rows), len(_ITEM_FIELDS)), dtype="S16")
+    codes[:] = b"%d"                       # seq, frame, command, flags, mission_type
+    codes[:, 3:10] = number_codes(floats)  # param1..param4, x, y, z
+    return json_objects(_ITEM_FIELDS, codes, list(chain.from_iterable(rows)))
+
+
+_ITEM_VALUES = attrgetter(*_ITEM_FIELDS)
+_WAYPOINT_PREFIXES = ('{"position_ned_m":[', ",", ",", '],"time_s":', ',"hold_s":',
+                      ',"yaw_deg":', ',"source_seq":')
 
 
 def _waypoints_text(plan: Plan) -> str:
     """The "waypoints" list as JSON text, its numbers formatted array-wise."""
-    p = plan.waypoints_ned_m
-    north, east, down = (float_texts(p[:, k]) for k in range(3))
-    times, holds = float_texts(plan.waypoint_times_s), float_texts(plan.waypoint_hold_s)
-    yaw = np.asarray(plan.waypoint_yaw_deg, dtype=np.float64)
-    yaws = float_texts(np.where(np.isnan(yaw), 0.0, yaw))
-    yaws = ["null" if missing else y for y, missing in zip(yaws, np.isnan(yaw).tolist())]
-    seqs = ["null" if q is None else str(int(q)) for q in plan.waypoint_source_seq]
-    return "[" + ",".join(
-        f'{{"position_ned_m":[{n},{e},{d}],"time_s":{t},"hold_s":{h},"yaw_deg":{y},'
-        f'"source_seq":{q}}}'
-        for n, e, d, t, h, y, q in zip(north, east, down, times, holds, yaws, seqs)) + "]"
+    if len(plan.waypoints_ned_m) < 64:
+        return json.dumps(_document(plan, None)["waypoints"], allow_nan=False,
+                          separators=(",", ":"))
+    p = np.asarray(plan.waypoints_ned_m, dtype=np.float64).reshape(-1, 3)
+    columns = np.column_stack([p, plan.waypoint_times_s, plan.waypoint_hold_s,
+                               plan.waypoint_yaw_deg])
+    codes = np.empty((len(p), 7), dtype="S16")
+    codes[:, :5] = number_codes(columns[:, :5])
+    codes[:, 5] = number_codes(columns[:, 5], NAN_NULL)      # yaw_deg: NaN is null
+    codes[:, 6] = [b"null%.0s" if q is None else b"%d" for q in plan.waypoint_source_seq]
+    values = chain.from_iterable(zip(*columns.T.tolist(), plan.waypoint_source_seq))
+    return json_rows(_WAYPOINT_PREFIXES, codes, list(values))
 
 
 def plan_to_json(plan: Plan) -> str:

@@ -114,3 +114,43 @@ def test_unreadable_path(tmp_path):
         load_plan(tmp_path / "absent.json")
     with pytest.raises(InputError, match="cannot read"):
         load_plan(tmp_path)  # a directory
+
+
+def _reprs(value):
+    """Parsed JSON with every float as its repr: -0.0 differs from 0.0, 20.0 from 20."""
+    if isinstance(value, dict):
+        return {k: _reprs(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_reprs(v) for v in value]
+    return repr(value) if isinstance(value, float) else value
+
+
+def test_large_items_and_waypoints_are_the_objects_json_writes():
+    # >= 64 entries: written from one template; every special value where it can occur
+    plan = make_plan()
+    rng = np.random.default_rng(5)
+    specials = [math.nan, math.inf, -math.inf, -0.0, 0.0, 1e22, 5e-324, 20.0, 0.1, -7e-3]
+    items = tuple(dataclasses.replace(plan.items[0], seq=k, param1=specials[k % 10],
+                                      param2=float(rng.normal() * 1e3), param3=float(k),
+                                      param4=specials[(3 * k) % 10], x=47.0 + k * 1e-5,
+                                      z=specials[(7 * k) % 10] if k % 10 not in (0, 1, 2) else 5.0)
+                  for k in range(130))
+    n = 90
+    yaw = rng.uniform(0, 360, n)
+    yaw[::3] = math.nan
+    big = dataclasses.replace(
+        plan, items=items,
+        waypoints_ned_m=rng.normal(size=(n, 3)) * 100.0,
+        waypoint_times_s=np.cumsum(rng.uniform(0.5, 2.0, n)) - 0.5,
+        waypoint_hold_s=np.where(np.arange(n) % 4 == 0, 2.0, 0.0),
+        waypoint_yaw_deg=yaw,
+        waypoint_source_seq=tuple(None if k % 5 == 0 else k for k in range(n)))
+    text = plan_to_json(big)
+    doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-standard constant {c}"))
+    from mavplan.plan_file import plan_document
+    expected = json.loads(json.dumps(plan_document(big), allow_nan=False))
+    for key in ("items", "waypoints"):
+        assert _reprs(doc[key]) == _reprs(expected[key]), key
+    assert doc["items"][1]["param1"] == "inf" and doc["items"][2]["param1"] == "-inf"
+    assert doc["waypoints"][0]["yaw_deg"] is None and doc["waypoints"][0]["source_seq"] is None
+    assert all(type(w["source_seq"]) is int for w in doc["waypoints"][1:5])
