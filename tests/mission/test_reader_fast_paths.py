@@ -12,8 +12,11 @@ from hypothesis import strategies as st
 
 from mavplan.errors import InputError
 from mavplan.mission import ranges as R
+from mavplan.mission.model import GeodeticPoint
 from mavplan.mission.qgc_plan import _checked_simple_item, _plain_simple_item
 from mavplan.mission.wpl import _parse_line, _parse_lines_at_once
+from mavplan.mission.yaml_format import _plain_waypoints
+from mavplan.mission.yaml_format import _Reader as _YamlReader
 
 SOURCE = Path("m.waypoints")
 NUMBERS = (st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -105,3 +108,63 @@ def test_items_fit_is_item_fits_over_columns() -> None:
         assert not R.item_fits(bad) and not R.items_fit(*columns(good + [bad]))
     nan = MissionItem(seq=9, frame=3, command=16, param1=math.nan, param4=-math.inf)
     assert R.item_fits(nan) and R.items_fit(*columns(good + [nan]))
+
+
+YAML_NUMBERS = (NUMBERS | st.integers(-200_000, 200_000) | st.sampled_from(
+    [10**400, True, "1e-3", "5", None, 99_999.99, 100_000.0, 70_710.7, 70_711.0, 10_000,
+     -10_000.5]))
+YAML_HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+
+
+def _yaml_row(frame: str, values: list, down: bool, extra: str | None) -> dict:
+    keys = (["north_m", "east_m", "down_m" if down else "alt_m"] if frame == "local"
+            else ["lat_deg", "lon_deg", "alt_m"])
+    row = dict(zip(keys, values))
+    if extra is not None:
+        row[extra] = 1.0
+    return row
+
+
+@settings(max_examples=400, deadline=None, derandomize=True, database=None)
+@given(frame=st.sampled_from(["local", "global"]),
+       rows=st.lists(st.tuples(st.lists(YAML_NUMBERS, min_size=3, max_size=3), st.booleans(),
+                               st.sampled_from([None] * 6 + ["hold_s", "speed_m_s", "color"])),
+                     min_size=1, max_size=5),
+       repeat=st.booleans())
+def test_yaml_waypoints_at_once_are_the_waypoints_one_by_one(frame: str, rows: list,
+                                                             repeat: bool) -> None:
+    raws = [_yaml_row(frame, *row) for row in rows]
+    if frame == "global":   # mostly near home, so that most rows are plain
+        for raw in raws:
+            for key, centre in (("lat_deg", YAML_HOME.lat_deg), ("lon_deg", YAML_HOME.lon_deg)):
+                if type(raw.get(key)) is float and math.isfinite(raw[key]):
+                    raw[key] = centre + (raw[key] % 1.0) * 1e-2
+    if repeat:
+        raws.append(dict(raws[-1]))          # the same point twice: merged or refused
+    fast = _plain_waypoints(raws, frame, YAML_HOME)
+    reader = _YamlReader(Path("m.yaml"))
+    try:
+        slow = [reader.waypoint(raw, f"waypoints[{k}]", frame, YAML_HOME, source_seq=k)
+                for k, raw in enumerate(raws)]
+    except InputError:
+        assert fast is None                  # the one-by-one reader names the problem
+        return
+    if fast is not None:
+        assert fast == slow                  # dataclass equality: every field, exactly
+        assert not repeat
+    elif not repeat and not any(row[2] for row in rows):
+        # declined although every row reads: only near a limit (100 km) or a short leg
+        points = [w.position.as_tuple() for w in slow]
+        near = any(math.hypot(p[0], p[1]) > 99_000 for p in points) if frame == "local" \
+            else True
+        short = any(math.dist(a, b) <= 0.02 for a, b in zip(points, points[1:]))
+        assert near or short, raws
+
+
+def test_yaml_fast_path_takes_the_usual_waypoints() -> None:
+    raws = [{"north_m": 0, "east_m": 0, "alt_m": 10}, {"north_m": 40.5, "east_m": -3,
+                                                        "down_m": -12.25}]
+    fast = _plain_waypoints(raws, "local", YAML_HOME)
+    assert fast is not None and [w.position.as_tuple() for w in fast] == [
+        (0.0, 0.0, -10.0), (40.5, -3.0, -12.25)]
+    assert [w.source_seq for w in fast] == [0, 1]

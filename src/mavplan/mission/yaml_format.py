@@ -171,7 +171,8 @@ class _Reader(DocumentReader):
                             f"+-{MAX_HEIGHT_ABOVE_HOME_M:.0f} m)")
         return PositionNed(float(north), float(east), float(down))
 
-    def waypoint(self, raw: Any, where: str, frame: str, home: GeodeticPoint) -> Waypoint:
+    def waypoint(self, raw: Any, where: str, frame: str, home: GeodeticPoint,
+                 source_seq: int | None = None) -> Waypoint:
         if not isinstance(raw, dict):
             raise self.fail(where, f"expected a mapping, got {type(raw).__name__}")
         position = self.position(raw, where, frame, home)
@@ -188,7 +189,7 @@ class _Reader(DocumentReader):
                               for key in ("corridor_m", "corridor_vertical_m"))
         return Waypoint(position, speed_m_s=speed, hold_s=hold, yaw_deg=yaw,
                         acceptance_radius_m=radius, corridor_m=corridor,
-                        corridor_vertical_m=vertical)
+                        corridor_vertical_m=vertical, source_seq=source_seq)
 
     def corridor(self, raw: dict[str, Any], key: str, where: str,
                  default: float | None) -> float | None:
@@ -281,6 +282,70 @@ class _Reader(DocumentReader):
         return {k: self.number(v, f"{where}.{k}", allowed=ranges[k]) for k, v in values.items()}
 
 
+_PLAIN_KEYS = {"local": ({"north_m", "east_m", "alt_m"}, {"north_m", "east_m", "down_m"}),
+               "global": ({"lat_deg", "lon_deg", "alt_m"},) * 2}
+# A gap this much above SAME_POINT_M is a gap whatever the rounding of its computation.
+_CLEAR_GAP_M = 2 * SAME_POINT_M
+
+
+def _plain_column(raws: list[dict[str, Any]], key: str, allowed: R.Range) -> np.ndarray | None:
+    """`raw[key]` of every waypoint as floats, if each is a number (int or float, not bool)
+    within `allowed`; None otherwise."""
+    values = [raw[key] for raw in raws]
+    if not all(type(v) is float or type(v) is int for v in values):
+        return None
+    try:
+        column = np.array(values, dtype=np.float64)
+    except OverflowError:   # an integer beyond any float
+        return None
+    if not ((column >= allowed.low) & (column <= allowed.high)).all():   # NaN fails too
+        return None
+    return column
+
+
+def _plain_waypoints(raws: Any, frame: str, home: GeodeticPoint) -> list[Waypoint] | None:
+    """The waypoints the waypoint-by-waypoint loop of `load_yaml_mission` gives, column by
+    column, when every waypoint is plain: a mapping with the position keys only (local:
+    north_m, east_m and alt_m or down_m; global: lat_deg, lon_deg, alt_m), every number
+    within its range, within 100 km of home, and no two consecutive ones near the same
+    point (those are merged or refused there). None otherwise, and that loop names the
+    problem."""
+    first_keys, second_keys = _PLAIN_KEYS[frame]
+    for raw in raws:
+        if type(raw) is not dict or (raw.keys() != first_keys and raw.keys() != second_keys):
+            return None
+    if frame == "local":
+        north = _plain_column(raws, "north_m", R.OFFSET_FROM_HOME_M)
+        east = _plain_column(raws, "east_m", R.OFFSET_FROM_HOME_M)
+        up_raws = [raw for raw in raws if "alt_m" in raw]
+        down_raws = [raw for raw in raws if "down_m" in raw]
+        up = _plain_column(up_raws, "alt_m", R.HEIGHT_ABOVE_HOME_M)
+        down_given = _plain_column(down_raws, "down_m", R.HEIGHT_ABOVE_HOME_M)
+        if north is None or east is None or up is None or down_given is None:
+            return None
+        down = np.empty(len(raws))
+        has_up = np.array(["alt_m" in raw for raw in raws], dtype=bool)
+        down[has_up], down[~has_up] = -up, down_given
+        distance = np.hypot(north, east)
+    else:
+        lat = _plain_column(raws, "lat_deg", R.LAT_DEG)
+        lon = _plain_column(raws, "lon_deg", R.LON_DEG)
+        up = _plain_column(raws, "alt_m", R.HEIGHT_ABOVE_HOME_M)
+        if lat is None or lon is None or up is None:
+            return None
+        north, east, _ = (np.atleast_1d(v) for v in geodetic_to_ned(lat, lon, home.alt_m, home))
+        distance = np.atleast_1d(ground_distance_m(lat, lon, home))
+        down = -up
+    if not (distance < MAX_DISTANCE_FROM_HOME_M * (1 - 1e-9)).all():   # clear of the limit
+        return None
+    points = np.stack([north, east, down], axis=1)
+    if len(points) > 1 and not (np.linalg.norm(np.diff(points, axis=0), axis=1)
+                                > _CLEAR_GAP_M).all():
+        return None
+    return [Waypoint(PositionNed(n, e, d), source_seq=index)
+            for index, (n, e, d) in enumerate(points.tolist())]
+
+
 def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> list[MissionItem]:
     """MAVLink items for upload (frame 3, heights above home)."""
     items: list[MissionItem] = []
@@ -295,13 +360,15 @@ def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> li
     ned = np.array([w.position.as_tuple() for w in waypoints[1:]], dtype=float).reshape(-1, 3)
     lats, lons, alts = (np.atleast_1d(v).tolist()
                         for v in ned_to_geodetic(ned[:, 0], ned[:, 1], ned[:, 2], home))
+    home_alt, append, nan = home.alt_m, items.append, math.nan
     for waypoint, lat, lon, alt in zip(waypoints[1:], lats, lons, alts):
         if waypoint.speed_m_s:
             add(C.DO_CHANGE_SPEED, param1=1.0, param2=waypoint.speed_m_s, param3=-1.0)
-        add(C.NAV_WAYPOINT, param1=waypoint.hold_s,
-            param2=waypoint.acceptance_radius_m or 0.0,
-            param4=math.nan if waypoint.yaw_deg is None else waypoint.yaw_deg,
-            x=lat, y=lon, z=alt - home.alt_m)
+        yaw = waypoint.yaw_deg
+        # positionally: this runs for every waypoint (seq, frame, command, param1..4, x, y, z)
+        append(MissionItem(len(items), 3, C.NAV_WAYPOINT, waypoint.hold_s,
+                           waypoint.acceptance_radius_m or 0.0, 0.0,
+                           nan if yaw is None else yaw, lat, lon, alt - home_alt))
     if end is EndAction.LAND:
         add(C.NAV_LAND)
     elif end is EndAction.RTL:
@@ -333,11 +400,11 @@ def load_yaml_mission(path: str | Path, text: str | None = None) -> Mission:
     raw_waypoints = root["waypoints"]
     if not isinstance(raw_waypoints, list) or not raw_waypoints:
         raise r.fail("waypoints", "must be a non-empty list")
-    waypoints: list[Waypoint] = []
-    for index, raw in enumerate(raw_waypoints):
+    plain = _plain_waypoints(raw_waypoints, frame, home)
+    waypoints: list[Waypoint] = plain if plain is not None else []
+    for index, raw in enumerate(raw_waypoints if plain is None else ()):
         where = f"waypoints[{index}]"
-        waypoint = r.waypoint(raw, where, frame, home)
-        waypoint = replace(waypoint, source_seq=index)
+        waypoint = r.waypoint(raw, where, frame, home, source_seq=index)
         if waypoints and math.dist(waypoint.position.as_tuple(),
                                    waypoints[-1].position.as_tuple()) <= SAME_POINT_M:
             if waypoint.hold_s <= 0:

@@ -46,8 +46,8 @@ class _Collection:
     def __init__(self, value: list | dict, line: int) -> None:
         self.value, self.line = value, line
         self.key: Any = _NO_KEY
-        self.key_line = 0
-        self.key_lines: dict[Any, int] = {}
+        self.key_line: yaml.Event | None = None        # the event of the pending key
+        self.key_lines: dict[Any, yaml.Event] = {}      # key -> its event (line on error)
 
 
 _NO_KEY = object()
@@ -67,8 +67,8 @@ def _resolve(event: yaml.ScalarEvent) -> str:
     """The tag of a scalar without an explicit one, as yaml.resolver.Resolver decides it
     (this reader never uses path-dependent resolvers)."""
     value = event.value
-    if event.implicit[0]:   # plain
-        for tag, pattern in _IMPLICIT.get(value[:1] or None, ()):
+    if event.implicit[0]:   # plain; an empty value looks up "" (null), as PyYAML does
+        for tag, pattern in (*_IMPLICIT.get(value[:1], ()), *_IMPLICIT.get(None, ())):
             if pattern.match(value):
                 return tag
     return _TAG + "str"
@@ -104,90 +104,122 @@ def _scalar(source: Path, event: yaml.ScalarEvent) -> Any:
                          item=f"line {_line(event)}") from None
 
 
+# Plain scalars that the core schema resolves to float or int for certain (the first
+# resolver that matches them is float's, or int's): read directly. YAML 1.1 reads "-.5" as
+# a string, so a signed number needs a digit before its dot.
+_SURE_FLOAT = re.compile(r"(?:[-+]?[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+][0-9]+)?\Z")
+_SURE_INT = _PLAIN_INT
+_PLAIN_STRINGS_CACHED = 4096   # distinct plain strings (keys) whose resolution is kept
+
+
 def parse_yaml(source: str | Path, text: str) -> Any:
     """The YAML document in `text` as plain Python values (dict, list, str, int, float, bool,
     None, date), or InputError (see the module docstring). An empty document is None."""
-    builder = _Builder(Path(source))
+    path = Path(source)
+    loader = _LOADER(text)
     try:
-        for event in yaml.parse(text, Loader=_LOADER):
-            builder.add(event)
+        return _document(path, loader)
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else "file"
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         if "nesting depth" in problem:   # libyaml's own limit, met while scanning ahead
-            raise InputError(builder.source, "YAML nested too deeply", item=where) from None
-        raise InputError(builder.source, f"not valid YAML: {problem}", item=where) from None
-    return builder.root
+            raise InputError(path, "YAML nested too deeply", item=where) from None
+        raise InputError(path, f"not valid YAML: {problem}", item=where) from None
+    finally:
+        loader.dispose()
 
 
-class _Builder:
-    """The document built from events: a stack of open lists and mappings."""
+def _fail(source: Path, event: yaml.Event, problem: str) -> InputError:
+    return InputError(source, problem, item=f"line {_line(event)}")
 
-    def __init__(self, source: Path) -> None:
-        self.source = source
-        self.stack: list[_Collection] = []
-        self.root: Any = None
-        self.documents = self.nodes = 0
 
-    def fail(self, event: yaml.Event, problem: str) -> InputError:
-        return InputError(self.source, problem, item=f"line {_line(event)}")
-
-    def add(self, event: yaml.Event) -> None:
+def _document(source: Path, loader: Any) -> Any:
+    """The document built from the parser's events: a stack of open lists and mappings, in
+    one loop (it runs for every value of a file of up to 100 000 waypoints)."""
+    scalar_event, sequence_start, mapping_start = (yaml.ScalarEvent, yaml.SequenceStartEvent,
+                                                   yaml.MappingStartEvent)
+    collection_end = (yaml.SequenceEndEvent, yaml.MappingEndEvent)
+    sure_float, sure_int = _SURE_FLOAT.match, _SURE_INT.match
+    strings: dict[str, Any] = {}       # plain scalar -> its value, for repeated keys
+    stack: list[_Collection] = []
+    root: Any = None
+    documents = nodes = 0
+    get_event = loader.get_event
+    while True:
+        event = get_event()
         kind = type(event)
-        if kind is yaml.ScalarEvent or kind is yaml.SequenceStartEvent \
-                or kind is yaml.MappingStartEvent:
+        if kind is scalar_event or kind is sequence_start or kind is mapping_start:
             if event.anchor is not None:
-                raise self.fail(event, f"YAML anchor '&{event.anchor:.40}' is not allowed")
-            self.nodes += 1
-            if self.nodes > MAX_YAML_NODES:
-                raise self.fail(event, f"more than {thousands(MAX_YAML_NODES)} YAML values")
-            if kind is yaml.ScalarEvent:
-                self.attach(_scalar(self.source, event), event)
-                return
-            expected = _TAG + ("seq" if kind is yaml.SequenceStartEvent else "map")
-            if event.tag not in (None, "!", expected):
-                raise self.fail(event, f"YAML tag {event.tag!r:.60} is not allowed")
-            if len(self.stack) >= MAX_YAML_DEPTH:
-                raise self.fail(event, f"YAML nested too deeply (more than {MAX_YAML_DEPTH} "
-                                "levels)")
-            collection = _Collection([] if kind is yaml.SequenceStartEvent else {},
-                                     _line(event))
-            self.attach(collection.value, event, container=True)
-            self.stack.append(collection)
-        elif kind is yaml.SequenceEndEvent or kind is yaml.MappingEndEvent:
-            self.stack.pop()
-        elif kind is yaml.AliasEvent:
-            raise self.fail(event, f"YAML alias '*{event.anchor:.40}' is not allowed (write "
-                            "the value out)")
-        elif kind is yaml.DocumentStartEvent:
-            self.documents += 1
-            if self.documents > 1:
-                raise self.fail(event, "more than one YAML document (a second '---')")
-
-    def attach(self, value: Any, event: yaml.Event, container: bool = False) -> None:
-        if not self.stack:
-            self.root = value
-            return
-        parent = self.stack[-1]
-        if type(parent.value) is list:
-            if len(parent.value) >= MAX_MISSION_ITEMS:
-                raise InputError(self.source, f"a list of more than "
-                                 f"{thousands(MAX_MISSION_ITEMS)} entries (the limit for "
-                                 "waypoints and items)", item=f"line {parent.line}")
-            parent.value.append(value)
-        elif parent.key is _NO_KEY:
+                raise _fail(source, event, f"YAML anchor '&{event.anchor:.40}' is not allowed")
+            nodes += 1
+            if nodes > MAX_YAML_NODES:
+                raise _fail(source, event, f"more than {thousands(MAX_YAML_NODES)} YAML "
+                            "values")
+            container = kind is not scalar_event
+            if not container:
+                text = event.value
+                if event.tag is None and event.implicit[0]:   # plain, no tag
+                    if len(text) > MAX_NUMBER_CHARACTERS:
+                        value = _scalar(source, event)
+                    elif sure_float(text):
+                        value = float(text)
+                    elif sure_int(text):
+                        value = int(text)
+                    elif text in strings:
+                        value = strings[text]
+                    else:
+                        value = _scalar(source, event)
+                        if type(value) is str and len(strings) < _PLAIN_STRINGS_CACHED:
+                            strings[text] = value
+                else:
+                    value = _scalar(source, event)
+            else:
+                expected = _TAG + ("seq" if kind is sequence_start else "map")
+                if event.tag not in (None, "!", expected):
+                    raise _fail(source, event, f"YAML tag {event.tag!r:.60} is not allowed")
+                if len(stack) >= MAX_YAML_DEPTH:
+                    raise _fail(source, event, f"YAML nested too deeply (more than "
+                                f"{MAX_YAML_DEPTH} levels)")
+                opened = _Collection([] if kind is sequence_start else {}, _line(event))
+                value = opened.value
+            if not stack:
+                root = value
+            else:
+                parent = stack[-1]
+                into = parent.value
+                if type(into) is list:
+                    if len(into) >= MAX_MISSION_ITEMS:
+                        raise InputError(source, f"a list of more than "
+                                         f"{thousands(MAX_MISSION_ITEMS)} entries (the limit "
+                                         "for waypoints and items)", item=f"line {parent.line}")
+                    into.append(value)
+                elif parent.key is _NO_KEY:
+                    if container:
+                        raise _fail(source, event, "a key must be a plain value, not a list "
+                                    "or mapping")
+                    first = parent.key_lines.get(value)   # scalars are hashable
+                    if first is not None:
+                        raise _fail(source, event, f"duplicate key '{str(value):.60}' (first "
+                                    f"at line {_line(first)})")
+                    parent.key, parent.key_line = value, event   # its line, when needed
+                else:
+                    parent.key_lines[parent.key] = parent.key_line
+                    into[parent.key] = value
+                    parent.key = _NO_KEY
             if container:
-                raise self.fail(event, "a key must be a plain value, not a list or mapping")
-            first = parent.key_lines.get(value)   # scalars are hashable
-            if first is not None:
-                raise self.fail(event, f"duplicate key '{str(value):.60}' (first at line "
-                                f"{first})")
-            parent.key, parent.key_line = value, _line(event)
-        else:
-            parent.key_lines[parent.key] = parent.key_line
-            parent.value[parent.key] = value
-            parent.key = _NO_KEY
+                stack.append(opened)
+        elif kind in collection_end:
+            stack.pop()
+        elif kind is yaml.AliasEvent:
+            raise _fail(source, event, f"YAML alias '*{event.anchor:.40}' is not allowed "
+                        "(write the value out)")
+        elif kind is yaml.DocumentStartEvent:
+            documents += 1
+            if documents > 1:
+                raise _fail(source, event, "more than one YAML document (a second '---')")
+        elif kind is yaml.StreamEndEvent:
+            return root
 
 
 class DocumentReader:
