@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from mavplan.errors import InputError
 from mavplan.mission import ranges as R
 from mavplan.mission.model import GeodeticPoint
-from mavplan.mission.qgc_plan import _checked_simple_item, _plain_simple_item
+from mavplan.mission.qgc_plan import _checked_simple_item, _plain_simple_item, _plain_simple_items
 from mavplan.mission.wpl import _parse_line, _parse_lines_at_once
 from mavplan.mission.yaml_format import _plain_waypoints
 from mavplan.mission.yaml_format import _Reader as _YamlReader
@@ -168,3 +168,101 @@ def test_yaml_fast_path_takes_the_usual_waypoints() -> None:
     assert fast is not None and [w.position.as_tuple() for w in fast] == [
         (0.0, 0.0, -10.0), (40.5, -3.0, -12.25)]
     assert [w.source_seq for w in fast] == [0, 1]
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(rows=st.lists(st.tuples(VALUES, VALUES, VALUES, st.lists(VALUES, min_size=6, max_size=8)),
+                     min_size=1, max_size=5),
+       kind=st.sampled_from(["SimpleItem"] * 5 + ["ComplexItem", None]))
+def test_plan_items_at_once_are_the_items_one_by_one(rows: list, kind: str | None) -> None:
+    raws = [{"type": "SimpleItem", "command": c, "frame": f, "autoContinue": a, "params": p}
+            for c, f, a, p in rows]
+    raws[-1]["type"] = kind
+    fast = _plain_simple_items(raws, 1)
+    try:
+        slow = [_checked_simple_item(Path("m.plan"), raw, 1 + k) for k, raw in enumerate(raws)]
+    except InputError:
+        assert fast is None
+        return
+    if kind != "SimpleItem":
+        assert fast is None
+    elif fast is not None:
+        assert _same(fast, slow)
+
+
+def test_plan_fast_path_takes_the_usual_items() -> None:
+    raws = [{"type": "SimpleItem", "command": 22, "frame": 3, "autoContinue": True,
+             "params": [0, 0, 0, None, 47.39, 8.54, 15]},
+            {"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True,
+             "params": [2.5, 0.0, 0, -90.0, 47.391, 8.541, 20.0]},
+            {"type": "SimpleItem", "command": 178, "frame": 2, "autoContinue": 1,
+             "params": [1, 5, -1, 0, None, None, 0]}]
+    fast = _plain_simple_items(raws, 1)
+    assert fast is not None
+    assert _same(fast, [_checked_simple_item(Path("m.plan"), raw, 1 + k)
+                        for k, raw in enumerate(raws)])
+
+
+BUILD_HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
+ITEM_FLOATS = st.sampled_from([0.0, math.nan, 2.5, -1.0, 0.0005, 90000.0, 361.0, -90.0, 1500.0])
+
+
+@st.composite
+def _mission_items(draw: st.DrawFn) -> list:
+    from mavplan.mission.model import MissionItem
+    count = draw(st.integers(1, 40))
+    items, lat, lon = [], BUILD_HOME.lat_deg, BUILD_HOME.lon_deg
+    for seq in range(1, count + 1):
+        if draw(st.integers(0, 9)) < 8:   # mostly plain: runs long enough to go at once
+            lat += 4e-5
+            items.append(MissionItem(seq=seq, frame=3, command=16, x=lat, y=lon, z=20.0))
+            continue
+        command = draw(st.sampled_from([16] * 12 + [82, 178, 19, 22, 21, 203, 93]))
+        frame = draw(st.sampled_from([3] * 8 + [6, 0, 5, 10, 2]))
+        if draw(st.integers(0, 9)) > 0:   # mostly a new point a few metres on
+            lat += draw(st.sampled_from([1e-5, -3e-5, 4e-5, 1e-9, 1.0]))
+            lon += draw(st.sampled_from([2e-5, -1e-5, 0.0, 5e-10]))
+        x, y = draw(st.sampled_from([(lat, lon)] * 10 + [(0.0, 0.0), (math.nan, lon)]))
+        z = draw(st.sampled_from([20.0] * 6 + [25.5, 0.0, 500.0, 12_000.0, math.nan, -3.0]))
+        if frame in (0, 5) and z not in (0.0,) and math.isfinite(z):
+            z += BUILD_HOME.alt_m
+        p1, p2, p4 = (draw(st.sampled_from([0.0] * 6 + [math.nan]) | ITEM_FLOATS)
+                      for _ in range(3))
+        items.append(MissionItem(seq=seq, frame=frame, command=command, param1=p1, param2=p2,
+                                 param4=p4, x=x, y=y, z=z))
+    return items
+
+
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@given(items=_mission_items(), home_alt_known=st.booleans())
+def test_runs_of_plain_waypoints_build_what_item_by_item_builds(items: list,
+                                                                 home_alt_known: bool) -> None:
+    from mavplan.mission.build import _Builder, project_items
+    from mavplan.mission.model import Limits
+
+    def build(at_once: bool) -> tuple | str:
+        builder = _Builder(Path("m.plan"), BUILD_HOME, home_alt_known, Limits(),
+                           projected=project_items(items, BUILD_HOME))
+        try:
+            if at_once:
+                builder.items(items)
+            else:
+                for item in items:
+                    builder.item(item)
+        except InputError as error:
+            return str(error)
+        return (builder.waypoints, builder.not_flown, builder.end_action, builder.speed_m_s)
+
+    assert build(True) == build(False)
+
+
+def test_a_long_run_of_waypoints_is_built_at_once() -> None:
+    from mavplan.mission.build import _Builder, project_items
+    from mavplan.mission.model import Limits, MissionItem
+    items = [MissionItem(seq=k, frame=3, command=16, x=BUILD_HOME.lat_deg + k * 1e-5,
+                         y=BUILD_HOME.lon_deg, z=20.0) for k in range(1, 30)]
+    builder = _Builder(Path("m.plan"), BUILD_HOME, True, Limits(),
+                       projected=project_items(items, BUILD_HOME))
+    builder.item(items[0])                     # the take-off point and the first waypoint
+    assert builder.plain_waypoints(items, 1) == (28, 28)
+    assert [w.source_seq for w in builder.waypoints[-28:]] == list(range(2, 30))

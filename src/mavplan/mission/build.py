@@ -51,6 +51,9 @@ MIN_TAKEOFF_ALT_M = float(R.TAKEOFF_ALT_M.low)                  # 1 m
 SAME_POINT_M = 0.01
 TAKEOFF_POSITION_TOLERANCE_M = 1.0
 SPEED_CAP_FRACTION = 0.9  # of the horizontal speed limit: room for the curve between
+_PLAIN_COMMANDS = frozenset({C.NAV_WAYPOINT, C.NAV_SPLINE_WAYPOINT})
+_PLAIN_FRAMES = AMSL_FRAMES | RELATIVE_FRAMES
+_PLAIN_RUN = 8   # shorter runs of plain waypoints are added item by item
 
 
 def validate_home(source: str | Path, home: GeodeticPoint, item: str = "home") -> None:
@@ -293,6 +296,70 @@ class _Builder:
         elif cmd == C.NAV_RETURN_TO_LAUNCH:
             self.finish(item, EndAction.RTL)
 
+    def items(self, items: Sequence[MissionItem]) -> None:
+        """`item` for each of `items`, in order; runs of plain waypoints at once."""
+        index = 0
+        while index < len(items):
+            added, run = self.plain_waypoints(items, index)   # a run at once, or nothing
+            if added:
+                index += added
+                continue
+            end = index + max(1, run)   # a refused run: item by item (item names the problem)
+            for item in items[index:end]:
+                self.item(item)
+            index = end
+
+    def plain_waypoints(self, items: Sequence[MissionItem], start: int) -> tuple[int, int]:
+        """Add the run of plain waypoints that starts at `items[start]` in one pass over
+        arrays: (how many were added, the run's length); (0, length) when the run is
+        shorter than `_PLAIN_RUN` or refused. Plain: once the mission has started and before it ends, a NAV_WAYPOINT
+        or NAV_SPLINE_WAYPOINT in a global frame whose altitude is known, with a projected
+        position (`project_items`) and an altitude other than 0. The run is added exactly
+        as `item` would add each of them when every value is within its range and every
+        waypoint is clear of the one before (more than 2 cm: none merged); otherwise
+        nothing is added, and the run is left to `item`, which names the problem."""
+        if not self.waypoints or self.ended_by is not None:
+            return 0, 0
+        frames = _PLAIN_FRAMES if self.home_alt_known else RELATIVE_FRAMES
+        projected, stop = self.projected, start
+        while stop < len(items):
+            item = items[stop]
+            if not (item.command in _PLAIN_COMMANDS and item.frame in frames
+                    and id(item) in projected and math.isfinite(item.z) and item.z != 0.0):
+                break
+            stop += 1
+        run = items[start:stop]
+        if len(run) < _PLAIN_RUN:
+            return 0, len(run)
+        distance, north, east = np.array([projected[id(i)] for i in run]).T
+        z, hold, radius, yaw = np.array([(i.z, i.param1, i.param2, i.param4)
+                                         for i in run], dtype=np.float64).T
+        amsl = np.array([i.frame in AMSL_FRAMES for i in run], dtype=bool)
+        up = np.where(amsl, z - self.home.alt_m, z)
+        hold = np.where(np.isnan(hold), 0.0, hold)
+        given_yaw = ~(np.isnan(yaw) | (yaw == 0.0))
+        given_radius = ~(np.isnan(radius) | (radius == 0.0))
+        points = np.stack([north, east, -up], axis=1)
+        gaps = np.linalg.norm(np.diff(np.vstack([self.current.as_tuple(), points]), axis=0),
+                              axis=1)
+        if not ((distance <= MAX_DISTANCE_FROM_HOME_M).all()
+                and (np.abs(up) <= MAX_HEIGHT_ABOVE_HOME_M).all()
+                and ((hold == 0.0) | ((hold >= R.MIN_HOLD_S) & (hold <= R.HOLD_S.high))).all()
+                and ((np.abs(yaw) <= R.YAW_DEG.high) | ~given_yaw).all()
+                and (((radius > 0) & (radius <= R.ACCEPTANCE_RADIUS_M.high))
+                     | ~given_radius).all()
+                and (gaps > 2 * SAME_POINT_M).all()):
+            return 0, len(run)
+        speed = self.speed_m_s
+        yaws = np.where(given_yaw, yaw % 360.0, np.nan).tolist()
+        radii = np.where(given_radius, radius, np.nan).tolist()
+        self.waypoints.extend(
+            Waypoint(PositionNed(n, e, d), speed_m_s=speed, hold_s=h,
+                     yaw_deg=None if w != w else w, acceptance_radius_m=None if r != r else r,
+                     source_seq=i.seq)
+            for i, (n, e, d), h, w, r in zip(run, points.tolist(), hold.tolist(), yaws, radii))
+        return len(run), len(run)
+
     def change_speed(self, item: MissionItem) -> None:
         speed, kind = item.param2, item.param1
         if not math.isfinite(speed) or kind not in (0.0, 1.0) or speed <= 0:
@@ -340,8 +407,7 @@ def build_mission(source: str | Path, home: GeodeticPoint, items: Sequence[Missi
     validate_home(source, home)
     builder = _Builder(source, home, home_alt_known, limits or Limits(),
                        projected=project_items(items, home))
-    for item in items:
-        builder.item(item)
+    builder.items(items)
     if not builder.waypoints:
         found = ", ".join(sorted({command_name(i.command) for i in items})) or "no items"
         raise InputError(source, f"no waypoints to fly ({found})", item="mission")

@@ -72,8 +72,11 @@ import json
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
+from itertools import chain
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from mavplan.errors import InputError
 from mavplan.fileio import parse_json, write_atomic
@@ -167,10 +170,50 @@ def _checked_simple_item(source: Path, raw: Any, seq: int) -> MissionItem:
     return R.check_item(item, source, where)
 
 
+_NUMBER_TYPES = {float, int, type(None)}
+
+
+def _plain_simple_items(raws: list[Any], first_seq: int) -> list[MissionItem] | None:
+    """The items `_plain_simple_item` gives for a list of SimpleItems numbered from
+    `first_seq`, column by column: None unless every one is plain there (then the
+    item-by-item reader names the problem)."""
+    for raw in raws:
+        if type(raw) is not dict or raw.get("type") != "SimpleItem":
+            return None
+    command = [raw.get("command") for raw in raws]
+    frame = [raw.get("frame") for raw in raws]
+    auto = [raw.get("autoContinue") for raw in raws]
+    params = [raw.get("params") for raw in raws]
+    if not (set(map(type, command)) == {int} and set(map(type, frame)) == {int}
+            and set(map(type, params)) == {list} and set(map(len, params)) == {7}
+            and set(map(type, auto)) <= {bool, int}):
+        return None
+    flat = list(chain.from_iterable(params))
+    if not set(map(type, flat)) <= _NUMBER_TYPES:   # bool, strings, lists: not plain
+        return None
+    try:
+        values = np.array([math.nan if v is None else v for v in flat],
+                          dtype=np.float64).reshape(-1, 7)
+    except OverflowError:   # an integer beyond any float
+        return None
+    values[:, 4:6][np.isnan(values[:, 4:6])] = 0.0   # MAVSDK's null latitude/longitude
+    auto = [int(a) for a in auto]
+    seq = list(range(first_seq, first_seq + len(raws)))
+    p1, p2, p3, p4, x, y, z = values.T.tolist()
+    # every field against MISSION_ITEM_INT (an integer's magnitude too: ints are never inf)
+    if not R.items_fit(seq, command, frame, auto, [0] * len(raws), (p1, p2, p3, p4, z), x, y):
+        return None
+    # positional arguments, in MissionItem's field order (faster than keywords)
+    return list(map(MissionItem, seq, frame, command, p1, p2, p3, p4, x, y, z, auto))
+
+
 def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:
     if not isinstance(raw_items, list):
         raise InputError(source, "mission.items must be a list", item="mission")
     R.check_count(len(raw_items), "mission items", source, "mission")
+    plain = _plain_simple_items(raw_items, FIRST_ITEM_NUMBER) if raw_items else None
+    if plain is not None:   # the usual file: SimpleItems only, each plain
+        return plain
     items: list[MissionItem] = []
     for index, raw in enumerate(raw_items):
         kind = raw.get("type") if isinstance(raw, dict) else None

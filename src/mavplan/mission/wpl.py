@@ -92,22 +92,24 @@ def _parse_lines_at_once(lines: list[str]) -> list[MissionItem] | None:
     fields = [line.split() for line in lines]
     if any(len(f) != 12 for f in fields):
         return None
-    columns = list(zip(*fields))
-    if max(len(token) for column in columns for token in column) > R.MAX_NUMBER_CHARACTERS:
+    # no line longer than the limit: no field is (the usual case, checked without a loop
+    # over the fields)
+    if max(map(len, lines)) > R.MAX_NUMBER_CHARACTERS and max(
+            len(token) for line in fields for token in line) > R.MAX_NUMBER_CHARACTERS:
         return None
+    columns = list(zip(*fields))
     try:
-        ints = {k: [int(v) for v in columns[k]] for k in _INT_COLUMNS}
-        floats = {k: [float(v) for v in columns[k]] for k in _FLOAT_COLUMNS}
+        ints = {k: list(map(int, columns[k])) for k in _INT_COLUMNS}
+        floats = {k: list(map(float, columns[k])) for k in _FLOAT_COLUMNS}
     except ValueError:
         return None
     seq, current, frame, command, autocontinue = (ints[k] for k in _INT_COLUMNS)
     p1, p2, p3, p4, x, y, z = (floats[k] for k in _FLOAT_COLUMNS)
     if not R.items_fit(seq, command, frame, autocontinue, current, (p1, p2, p3, p4, z), x, y):
         return None
-    return [MissionItem(seq=a, frame=b, command=c, param1=d, param2=e, param3=f, param4=g,
-                        x=h, y=i, z=j, autocontinue=k, current=m)
-            for a, b, c, d, e, f, g, h, i, j, k, m in zip(seq, frame, command, p1, p2, p3, p4,
-                                                          x, y, z, autocontinue, current)]
+    # positional arguments, in MissionItem's field order (faster than keywords)
+    return list(map(MissionItem, seq, frame, command, p1, p2, p3, p4, x, y, z, autocontinue,
+                    current))
 
 
 def read_wpl_items(path: str | Path,
