@@ -6,12 +6,15 @@ Usage: python bench/bench_compile_files.py [--sizes 3,1000,10000,100000] [--repe
 Each mission is a seeded, gently turning random walk of 2-3 m legs at 10-30 m above home, inside a 1.5 km
 square around home (so even 100 000 waypoints fly within a plan file's day), written by
 mavplan's own writers (`format_wpl`, `format_qgc_plan`) and as native YAML (frame local).
-For each file, in this process, best of --repeat runs (the machine is shared: contention
-only ever slows a run down):
+Times are CPU time (user + system) of this process, and of the child for the CLI, best of
+--repeat runs: the machine is shared, and contention only ever slows a run down, but wall-clock
+time under load mostly measures the other processes (each row's log line also gives the
+CLI's wall-clock time). For each file, in this process:
 - read: `load_mission(FILE)` (text, parse, every field ranged, Mission built);
 - maths: `compile_mission(mission)` (trajectory, exact limits, certificate);
 - write: `save_plan(plan, FILE)` (the plan file, fsynced and renamed);
-and, in a child process, `mavplan compile FILE -o PLAN -q` end to end (best of 3). "cost over
+and, in a child process, `mavplan compile FILE -o PLAN -q` end to end (best of --repeat, at
+least 3; 100 000 waypoints: once). "cost over
 3 waypoints" is the end-to-end time less that of the 3-waypoint file of the same format;
 "/ maths" divides it by the in-process compile of the same mission: the issue's measure
 (at most 5×, goal 2×).
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import resource
 import subprocess
 import sys
 import tempfile
@@ -76,22 +80,30 @@ def write_missions(folder: Path, n: int) -> dict[str, Path]:
 
 
 def best_s(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
+    """The least CPU time of `repeat` calls of `fn`, s."""
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = time.process_time()
         fn()
-        times.append(time.perf_counter() - start)
+        times.append(time.process_time() - start)
     return min(times)
 
 
-def cli_s(path: Path, out: Path, repeat: int = 3) -> float:
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def cli_s(path: Path, out: Path, repeat: int = 3) -> tuple[float, float]:
+    """(least CPU time, least wall-clock time) of `repeat` runs of `mavplan compile`, s."""
     command = [sys.executable, "-m", "mavplan", "compile", str(path), "-o", str(out), "-q"]
-    times = []
+    cpu, wall = [], []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), _children_cpu_s()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
-        times.append(time.perf_counter() - start)
-    return min(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(_children_cpu_s() - start_cpu)
+    return min(cpu), min(wall)
 
 
 def main() -> None:
@@ -114,8 +126,8 @@ def main() -> None:
                 maths = best_s(lambda: compile_mission(mission), repeat)
                 out = folder / f"{path.name}.mavplan.json"
                 write = best_s(lambda: save_plan(plan, out), repeat)
-                end_to_end = cli_s(path, folder / f"{path.name}.cli.json",
-                                   3 if n <= 10_000 else 1)
+                end_to_end, wall = cli_s(path, folder / f"{path.name}.cli.json",
+                                         max(3, args.repeat) if n <= 10_000 else 1)
                 if kind not in base:
                     base[kind] = end_to_end
                 over = end_to_end - base[kind]
@@ -123,7 +135,9 @@ def main() -> None:
                              over, over / maths if n > sizes[0] else math.nan))
                 print(f"{n:>7} {kind:<5} read {read * 1e3:8.1f} ms  maths {maths * 1e3:8.1f} ms"
                       f"  write {write * 1e3:8.1f} ms  cli {end_to_end * 1e3:8.1f} ms  "
-                      f"over 3 wp {over * 1e3:8.1f} ms", flush=True)
+                      f"over 3 wp {over * 1e3:8.1f} ms  (cli wall-clock {wall * 1e3:.0f} ms)",
+                      flush=True)
+    print("\nCPU time, best of the runs:")
     print("\n| waypoints | file | read (ms) | maths: compile_mission (ms) | write plan (ms) "
           "| `mavplan compile` (ms) | cost over 3 waypoints (ms) | / maths |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|")
