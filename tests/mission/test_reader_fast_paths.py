@@ -7,6 +7,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -266,3 +267,22 @@ def test_a_long_run_of_waypoints_is_built_at_once() -> None:
     builder.item(items[0])                     # the take-off point and the first waypoint
     assert builder.plain_waypoints(items, 1) == (28, 28)
     assert [w.source_seq for w in builder.waypoints[-28:]] == list(range(2, 30))
+
+
+def test_many_makes_the_instances_the_constructor_makes() -> None:
+    from mavplan.mission.model import Limits, MissionItem, PositionNed, Waypoint, many
+    rows = [(k, 3, 16, 0.5, math.nan, -0.0, 90.0, 47.0 + k, 8.5, 20.0, 1, 0, 0) for k in range(4)]
+    made, built = many(MissionItem, rows), [MissionItem(*row) for row in rows]
+    assert _same(made, built) and [hash(m) for m in made[1:]] == [hash(b) for b in built[1:]]
+    assert made[2] == built[2] and made[2].x == 49.0 and type(made[2]) is MissionItem
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made[0].seq = 7
+    position = many(PositionNed, [(1.0, 2.0, -3.0)])[0]
+    waypoint = many(Waypoint, [(position, None, 2.0, None, 0.5, 4, None, 1.5)])[0]
+    assert waypoint == Waypoint(PositionNed(1.0, 2.0, -3.0), hold_s=2.0,
+                                acceptance_radius_m=0.5, source_seq=4, corridor_vertical_m=1.5)
+    with pytest.raises(TypeError):
+        many(PositionNed, [(1.0, 2.0)])          # every field, in order
+    with pytest.raises(TypeError):
+        many(dict, [()])                          # frozen dataclasses only
+    assert many(Limits, [(1.0, 2.0, 3.0, 4.0, 5.0)]) == [Limits(1.0, 2.0, 3.0, 4.0, 5.0)]

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +42,7 @@ from mavplan.mission import ranges as R
 from mavplan.mission.commands import Support, command_name, frame_name, rule_for
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
 from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
-                                   NotFlown, PositionNed, Waypoint, Weights)
+                                   NotFlown, PositionNed, Waypoint, Weights, many)
 from mavplan.mission.ranges import (AMSL_FRAMES, GLOBAL_FRAMES, MISSION_FRAME,
                                     RELATIVE_FRAMES, TERRAIN_FRAMES)
 
@@ -312,12 +313,13 @@ class _Builder:
     def plain_waypoints(self, items: Sequence[MissionItem], start: int) -> tuple[int, int]:
         """Add the run of plain waypoints that starts at `items[start]` in one pass over
         arrays: (how many were added, the run's length); (0, length) when the run is
-        shorter than `_PLAIN_RUN` or refused. Plain: once the mission has started and before it ends, a NAV_WAYPOINT
-        or NAV_SPLINE_WAYPOINT in a global frame whose altitude is known, with a projected
-        position (`project_items`) and an altitude other than 0. The run is added exactly
-        as `item` would add each of them when every value is within its range and every
-        waypoint is clear of the one before (more than 2 cm: none merged); otherwise
-        nothing is added, and the run is left to `item`, which names the problem."""
+        shorter than `_PLAIN_RUN` or refused. Plain: once the mission has started and
+        before it ends, a NAV_WAYPOINT or NAV_SPLINE_WAYPOINT in a global frame whose
+        altitude is known, with a projected position (`project_items`) and an altitude
+        other than 0. The run is added exactly as `item` would add each of them when every
+        value is within its range and every waypoint is clear of the one before (more than
+        2 cm: none merged); otherwise nothing is added, and the run is left to `item`,
+        which names the problem."""
         if not self.waypoints or self.ended_by is not None:
             return 0, 0
         frames = _PLAIN_FRAMES if self.home_alt_known else RELATIVE_FRAMES
@@ -350,14 +352,14 @@ class _Builder:
                      | ~given_radius).all()
                 and (gaps > 2 * SAME_POINT_M).all()):
             return 0, len(run)
-        speed = self.speed_m_s
-        yaws = np.where(given_yaw, yaw % 360.0, np.nan).tolist()
-        radii = np.where(given_radius, radius, np.nan).tolist()
-        self.waypoints.extend(
-            Waypoint(PositionNed(n, e, d), speed_m_s=speed, hold_s=h,
-                     yaw_deg=None if w != w else w, acceptance_radius_m=None if r != r else r,
-                     source_seq=i.seq)
-            for i, (n, e, d), h, w, r in zip(run, points.tolist(), hold.tolist(), yaws, radii))
+        yaws = [None if w != w else w  # NaN: not given
+                for w in np.where(given_yaw, yaw % 360.0, np.nan).tolist()]
+        radii = [None if r != r else r for r in np.where(given_radius, radius, np.nan).tolist()]
+        # Waypoint's field order: position, speed, hold, yaw, acceptance radius, source_seq,
+        # corridor_m, corridor_vertical_m
+        self.waypoints.extend(many(Waypoint, zip(
+            many(PositionNed, points.tolist()), repeat(self.speed_m_s), hold.tolist(), yaws,
+            radii, [i.seq for i in run], repeat(None), repeat(None))))
         return len(run), len(run)
 
     def change_speed(self, item: MissionItem) -> None:

@@ -8,12 +8,36 @@ in metres above mean sea level (AMSL).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, fields, is_dataclass
 from enum import Enum
 from pathlib import Path
+from typing import Any, TypeVar
 
 from mavplan.mission.airspace import (DEFAULT_CORRIDOR_M, DEFAULT_CORRIDOR_VERTICAL_M,
                                       Airspace)
+
+
+_Frozen = TypeVar("_Frozen")
+
+
+def many(cls: type[_Frozen], rows: Iterable[Sequence[Any]]) -> list[_Frozen]:
+    """`[cls(*row) for row in rows]` for a frozen dataclass `cls` without __post_init__,
+    each row giving every field in order. The generated __init__ of a frozen dataclass sets
+    each field through object.__setattr__, which for a file of 100 000 items costs more than
+    reading and checking them; here each instance's fields go into its __dict__ at once."""
+    if not (is_dataclass(cls) and cls.__dataclass_params__.frozen  # type: ignore[attr-defined]
+            and not hasattr(cls, "__post_init__") and not hasattr(cls, "__slots__")):
+        raise TypeError(f"{getattr(cls, '__name__', cls)}: not a plain frozen dataclass")
+    names = tuple(f.name for f in fields(cls))
+    new, count, made = object.__new__, len(names), []
+    for row in rows:
+        if len(row) != count:
+            raise TypeError(f"{cls.__name__} takes {count} fields, got {len(row)}")
+        instance = new(cls)
+        instance.__dict__.update(zip(names, row))
+        made.append(instance)
+    return made
 
 
 @dataclass(frozen=True)

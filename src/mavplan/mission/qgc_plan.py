@@ -72,7 +72,7 @@ import json
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
-from itertools import chain
+from itertools import chain, repeat
 from pathlib import Path
 from typing import Any
 
@@ -85,7 +85,8 @@ from mavplan.mission.airspace import polygon_problem
 from mavplan.mission import ranges as R
 from mavplan.mission.build import build_mission
 from mavplan.mission.fences import airspace_from_fence
-from mavplan.mission.model import GeodeticPoint, Limits, Mission, MissionItem, Waypoint
+from mavplan.mission.model import (GeodeticPoint, Limits, Mission, MissionItem, Waypoint,
+                                   many)
 
 FLATTENED_COMPLEX_TYPES = {"survey": 5, "CorridorScan": None}  # type -> required version
 MIN_TRANSECT_SPACING_M = 0.5  # QGC TransectStyleComplexItem: below it, a single transect
@@ -203,8 +204,8 @@ def _plain_simple_items(raws: list[Any], first_seq: int) -> list[MissionItem] | 
     # every field against MISSION_ITEM_INT (an integer's magnitude too: ints are never inf)
     if not R.items_fit(seq, command, frame, auto, [0] * len(raws), (p1, p2, p3, p4, z), x, y):
         return None
-    # positional arguments, in MissionItem's field order (faster than keywords)
-    return list(map(MissionItem, seq, frame, command, p1, p2, p3, p4, x, y, z, auto))
+    return many(MissionItem, zip(seq, frame, command, p1, p2, p3, p4, x, y, z, auto,
+                                 repeat(0), repeat(0)))   # MissionItem's field order
 
 
 def _mission_items(source: Path, raw_items: Any) -> list[MissionItem]:

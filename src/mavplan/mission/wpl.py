@@ -34,13 +34,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from itertools import repeat
 from pathlib import Path
 
 from mavplan.errors import InputError
 from mavplan.fileio import write_atomic
 from mavplan.mission import ranges as R
 from mavplan.mission.build import build_mission
-from mavplan.mission.model import GeodeticPoint, Mission, MissionItem
+from mavplan.mission.model import GeodeticPoint, Mission, MissionItem, many
 
 HEADER = "QGC WPL 110"
 _HOME_COMMANDS = (16, 0)
@@ -107,9 +108,8 @@ def _parse_lines_at_once(lines: list[str]) -> list[MissionItem] | None:
     p1, p2, p3, p4, x, y, z = (floats[k] for k in _FLOAT_COLUMNS)
     if not R.items_fit(seq, command, frame, autocontinue, current, (p1, p2, p3, p4, z), x, y):
         return None
-    # positional arguments, in MissionItem's field order (faster than keywords)
-    return list(map(MissionItem, seq, frame, command, p1, p2, p3, p4, x, y, z, autocontinue,
-                    current))
+    return many(MissionItem, zip(seq, frame, command, p1, p2, p3, p4, x, y, z, autocontinue,
+                                 current, repeat(0)))   # MissionItem's field order
 
 
 def read_wpl_items(path: str | Path,

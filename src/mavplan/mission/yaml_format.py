@@ -81,6 +81,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -98,7 +99,7 @@ from mavplan.mission.build import (MAX_DISTANCE_FROM_HOME_M, MAX_HEIGHT_ABOVE_HO
 from mavplan.mission.fences import airspace_from_fence
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m, ned_to_geodetic
 from mavplan.mission.model import (EndAction, GeodeticPoint, Limits, Mission, MissionItem,
-                                   PositionNed, Waypoint, Weights)
+                                   PositionNed, Waypoint, Weights, many)
 from mavplan.mission.qgc_plan import geofence_items
 
 TOP_KEYS = {"name", "home", "frame", "takeoff_alt_m", "waypoints", "limits", "weights",
@@ -342,8 +343,11 @@ def _plain_waypoints(raws: Any, frame: str, home: GeodeticPoint) -> list[Waypoin
     if len(points) > 1 and not (np.linalg.norm(np.diff(points, axis=0), axis=1)
                                 > _CLEAR_GAP_M).all():
         return None
-    return [Waypoint(PositionNed(n, e, d), source_seq=index)
-            for index, (n, e, d) in enumerate(points.tolist())]
+    # Waypoint's field order: position, speed, hold, yaw, acceptance radius, source_seq,
+    # corridor_m, corridor_vertical_m
+    return many(Waypoint, zip(many(PositionNed, points.tolist()), repeat(None), repeat(0.0),
+                              repeat(None), repeat(None), range(len(points)), repeat(None),
+                              repeat(None)))
 
 
 def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> list[MissionItem]:
