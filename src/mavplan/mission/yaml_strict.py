@@ -41,10 +41,10 @@ _CONSTRUCTOR = SafeConstructor()
 class _Collection:
     """A list or mapping being built, with what the checks need."""
 
-    __slots__ = ("value", "line", "key", "key_line", "key_lines")
+    __slots__ = ("value", "start", "key", "key_line", "key_lines")
 
-    def __init__(self, value: list | dict, line: int) -> None:
-        self.value, self.line = value, line
+    def __init__(self, value: list | dict, start: yaml.Event) -> None:
+        self.value, self.start = value, start   # its start event (line on error)
         self.key: Any = _NO_KEY
         self.key_line: yaml.Event | None = None        # the event of the pending key
         self.key_lines: dict[Any, yaml.Event] = {}      # key -> its event (line on error)
@@ -160,14 +160,14 @@ def _document(source: Path, loader: Any) -> Any:
             if not container:
                 text = event.value
                 if event.tag is None and event.implicit[0]:   # plain, no tag
-                    if len(text) > MAX_NUMBER_CHARACTERS:
+                    if text in strings:
+                        value = strings[text]
+                    elif len(text) > MAX_NUMBER_CHARACTERS:
                         value = _scalar(source, event)
                     elif sure_float(text):
                         value = float(text)
                     elif sure_int(text):
                         value = int(text)
-                    elif text in strings:
-                        value = strings[text]
                     else:
                         value = _scalar(source, event)
                         if type(value) is str and len(strings) < _PLAIN_STRINGS_CACHED:
@@ -181,7 +181,7 @@ def _document(source: Path, loader: Any) -> Any:
                 if len(stack) >= MAX_YAML_DEPTH:
                     raise _fail(source, event, f"YAML nested too deeply (more than "
                                 f"{MAX_YAML_DEPTH} levels)")
-                opened = _Collection([] if kind is sequence_start else {}, _line(event))
+                opened = _Collection([] if kind is sequence_start else {}, event)
                 value = opened.value
             if not stack:
                 root = value
@@ -192,7 +192,7 @@ def _document(source: Path, loader: Any) -> Any:
                     if len(into) >= MAX_MISSION_ITEMS:
                         raise InputError(source, f"a list of more than "
                                          f"{thousands(MAX_MISSION_ITEMS)} entries (the limit "
-                                         "for waypoints and items)", item=f"line {parent.line}")
+                                         "for waypoints and items)", item=f"line {_line(parent.start)}")
                     into.append(value)
                 elif parent.key is _NO_KEY:
                     if container:
