@@ -364,15 +364,19 @@ def _items(waypoints: list[Waypoint], home: GeodeticPoint, end: EndAction) -> li
     ned = np.array([w.position.as_tuple() for w in waypoints[1:]], dtype=float).reshape(-1, 3)
     lats, lons, alts = (np.atleast_1d(v).tolist()
                         for v in ned_to_geodetic(ned[:, 0], ned[:, 1], ned[:, 2], home))
-    home_alt, append, nan = home.alt_m, items.append, math.nan
+    # MissionItem's fields in order: seq, frame, command, param1..4, x, y, z, autocontinue,
+    # current, mission_type (`model.many`: this runs for every waypoint)
+    rows: list[tuple] = []
+    home_alt, nan = home.alt_m, math.nan
     for waypoint, lat, lon, alt in zip(waypoints[1:], lats, lons, alts):
         if waypoint.speed_m_s:
-            add(C.DO_CHANGE_SPEED, param1=1.0, param2=waypoint.speed_m_s, param3=-1.0)
+            rows.append((len(items) + len(rows), 3, C.DO_CHANGE_SPEED, 1.0,
+                         waypoint.speed_m_s, -1.0, 0.0, 0.0, 0.0, 0.0, 1, 0, 0))
         yaw = waypoint.yaw_deg
-        # positionally: this runs for every waypoint (seq, frame, command, param1..4, x, y, z)
-        append(MissionItem(len(items), 3, C.NAV_WAYPOINT, waypoint.hold_s,
-                           waypoint.acceptance_radius_m or 0.0, 0.0,
-                           nan if yaw is None else yaw, lat, lon, alt - home_alt))
+        rows.append((len(items) + len(rows), 3, C.NAV_WAYPOINT, waypoint.hold_s,
+                     waypoint.acceptance_radius_m or 0.0, 0.0, nan if yaw is None else yaw,
+                     lat, lon, alt - home_alt, 1, 0, 0))
+    items.extend(many(MissionItem, rows))
     if end is EndAction.LAND:
         add(C.NAV_LAND)
     elif end is EndAction.RTL:
