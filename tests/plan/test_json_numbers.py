@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -52,3 +53,28 @@ def test_nice_numbers_stay_short_and_specials_are_refused() -> None:
     # integers in exponent form stay floats too
     assert json.loads(json_float_array(np.full(100, 1e22)))[0] == 1e22
     assert json_float_array(np.full(100, 1e22)).startswith("[1e+22,")
+
+
+@pytest.mark.parametrize("alike", [True, False])
+def test_json_objects_are_the_objects_json_writes(alike: bool) -> None:
+    from mavplan.json_numbers import NAN_NULL, json_objects, number_codes
+    rng = np.random.default_rng(8)
+    floats = rng.normal(size=(200, 2)) * 1e3
+    if not alike:
+        floats[::7, 0] = np.trunc(floats[::7, 0])      # whole numbers: another code
+        floats[3, 1], floats[4, 1], floats[5, 0] = np.nan, -np.inf, -0.0
+    codes = np.empty((200, 3), dtype="S16")
+    codes[:, 0] = b"%d"
+    codes[:, 1] = number_codes(floats[:, 0])
+    codes[:, 2] = number_codes(floats[:, 1], NAN_NULL)
+    assert (codes == codes[:1]).all() == alike
+    values = [v for k, (a, b) in enumerate(floats.tolist()) for v in (k, a, b)]
+    text = json_objects(("seq", "a", "b"), codes, values)
+    parsed = json.loads(text)
+    expected = [{"seq": k, "a": a, "b": None if math.isnan(b) else ("-inf" if b == -np.inf
+                                                                      else b)}
+                for k, (a, b) in enumerate(floats.tolist())]
+    assert [(d["seq"], repr(d["a"]), repr(d["b"])) for d in parsed] == \
+        [(d["seq"], repr(d["a"]), repr(d["b"])) for d in expected]
+    with pytest.raises(ValueError):
+        json_objects(("seq", "a"), codes, values)       # 3 codes a row, 2 keys
