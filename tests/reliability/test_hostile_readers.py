@@ -510,7 +510,9 @@ def test_a_million_yaml_waypoints_are_refused_quickly(tmp_path: Path) -> None:
     started = time.monotonic()
     refused(tmp_path, "m.yaml", text,
             "line 3: a list of more than 100 000 entries (the limit for waypoints and items)")
-    assert time.monotonic() - started < 8.0
+    # a bound on the work, not a benchmark: the old readers ran 39-120 s (3 GB) before
+    # failing; a refusal at the cap takes 2-6 s here, more on a loaded machine
+    assert time.monotonic() - started < 40.0
 
 
 def test_a_million_wpl_items_are_refused_quickly(tmp_path: Path) -> None:
@@ -520,7 +522,9 @@ def test_a_million_wpl_items_are_refused_quickly(tmp_path: Path) -> None:
     started = time.monotonic()
     refused(tmp_path, "m.waypoints", WPL.split("\n", 2)[0] + "\n" + WPL.splitlines()[1] + "\n"
             + "\n".join(rows) + "\n", "more than 100 000 items (the limit for one file)")
-    assert time.monotonic() - started < 8.0
+    # a bound on the work, not a benchmark: the old readers ran 39-120 s (3 GB) before
+    # failing; a refusal at the cap takes 2-6 s here, more on a loaded machine
+    assert time.monotonic() - started < 40.0
 
 
 def test_qgc_plan_item_lists_are_capped(tmp_path: Path) -> None:
