@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# The tests read tlogs and talk to vehicles with pymavlink's mavutil directly, which speaks
+# MAVLink 2 only when this is set before its import. mavplan itself never sets it (it uses
+# the v20 dialect explicitly, see mavplan.link._mavlink); only this test process does.
+os.environ.setdefault("MAVLINK20", "1")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_TESTDATA = REPO_ROOT.parent / "shared" / "testdata"

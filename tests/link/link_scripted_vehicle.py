@@ -20,7 +20,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from mavplan.link._mavlink import mavlink, mavutil
+from pymavlink import mavutil
+
+from mavplan.link._mavlink import mavlink, use_mavlink2
 
 PX4, ARDUPILOT = mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
@@ -44,8 +46,8 @@ class ScriptedVehicle:
         self.system_id = system_id
         # like a real autopilot on a shared link: ignore messages addressed to another system
         self.only_own_target = only_own_target
-        self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=system_id,
-                                               source_component=1)
+        self.conn = use_mavlink2(mavutil.mavlink_connection(
+            "udpin:127.0.0.1:0", source_system=system_id, source_component=1))
         if signing_key is not None:
             self.conn.setup_signing(signing_key, sign_outgoing=True, link_id=7)
         self.port = self.conn.port.getsockname()[1]

@@ -9,7 +9,9 @@ import pytest
 from link_scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
 
 from mavplan.errors import InputError, LinkError
-from mavplan.link._mavlink import mavlink, mavutil
+from pymavlink import mavutil
+
+from mavplan.link._mavlink import mavlink, use_mavlink2
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
 from mavplan.link.session import LinkTimeout, Session
 from mavplan.link.signing import load_signing_key
@@ -69,8 +71,8 @@ def test_discovery_detects_autopilot_and_gcs_heartbeat_uses_our_ids(autopilot: i
 def test_other_systems_are_ignored_once_the_vehicle_is_chosen() -> None:
     with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url) as session:
         session.wait_vehicle(timeout_s=3.0)
-        intruder = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.port}",
-                                              source_system=42, source_component=1)
+        intruder = use_mavlink2(mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{vehicle.port}", source_system=42, source_component=1))
         try:
             # The intruder's packets reach the vehicle, not the session, so inject them
             # through the session's own dispatcher as if they had arrived on the link.

@@ -14,7 +14,8 @@ from lossy_relay import Impairment, LossyRelay  # noqa: E402
 
 from mavplan.demo import start_sitl  # noqa: E402
 from mavplan.errors import LinkError  # noqa: E402
-from mavplan.link.autopilot import FlightMode, autopilot_for  # noqa: E402
+from mavplan.link.autopilot import FlightMode  # noqa: E402
+from mavplan.link.personality import autopilot_for  # noqa: E402
 from mavplan.link.commands import CommandSender  # noqa: E402
 from mavplan.link.session import Session  # noqa: E402
 

@@ -18,7 +18,6 @@ from mavplan.link._mavlink import mavlink
 
 if TYPE_CHECKING:
     from mavplan.link.commands import CommandSender
-    from mavplan.link.session import Session
     from mavplan.mission.model import GeodeticPoint, MissionItem
 
 
@@ -74,7 +73,7 @@ class Autopilot:
     # the vehicle has counts (firmware versions rename them).
     follow_limit_params: tuple[LimitParam, ...] = ()
 
-    def __init__(self, session: "Session", commands: "CommandSender | None" = None) -> None:
+    def __init__(self, session: Any, commands: "CommandSender | None" = None) -> None:
         from mavplan.link.commands import CommandSender
         self.session = session
         self.commands = commands or CommandSender(session)
@@ -200,20 +199,3 @@ class Autopilot:
                     heartbeats.get(remaining)
                 except LinkError:
                     continue
-
-
-def autopilot_for(session: "Session", commands: "CommandSender | None" = None) -> Autopilot:
-    """The Autopilot for the session's vehicle, chosen from its HEARTBEAT.autopilot.
-    Cached on the session, so `session.autopilot` is always the same object."""
-    cached = getattr(session, "_autopilot_cache", None)
-    if cached is not None and commands is None:
-        return cached
-    vehicle = session.vehicle
-    if vehicle.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        from mavplan.link.ardupilot import ArduPilot as implementation
-    else:
-        from mavplan.link.px4 import Px4 as implementation
-    autopilot: Autopilot = implementation(session, commands)
-    if commands is None:
-        session._autopilot_cache = autopilot  # type: ignore[attr-defined]
-    return autopilot

@@ -21,7 +21,7 @@ from typing import Any
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.budget import WorkBudget
-from mavplan.link.session import LinkTimeout, Session
+from mavplan.link.subscription import LinkTimeout
 
 MAX_PROGRESS_ACKS = 1000
 MAX_IN_PROGRESS_S = 120.0
@@ -82,7 +82,7 @@ class CommandSender:
     by raising (`mavplan fly` uses it so no command goes out once its stream has ended).
     """
 
-    def __init__(self, session: Session, *, timeout_s: float = 1.0, retries: int = 3,
+    def __init__(self, session: Any, *, timeout_s: float = 1.0, retries: int = 3,
                  in_progress_timeout_s: float = 3.0, max_in_progress_s: float = MAX_IN_PROGRESS_S,
                  may_send: Callable[[], None] | None = None) -> None:
         self.session = session

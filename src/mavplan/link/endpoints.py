@@ -128,18 +128,21 @@ def _unsupported(text: str) -> InputError:
 def open_connection(endpoint: Endpoint, source_system: int, source_component: int
                     ) -> mavutil.mavfile:
     """Open the transport; an unreachable endpoint is a LinkError naming it."""
-    from mavplan.link._mavlink import mavutil
+    from pymavlink import mavutil
+
+    from mavplan.link._mavlink import use_mavlink2
 
     try:
         if endpoint.scheme == "serial":
-            return mavutil.mavlink_connection(endpoint.host, baud=endpoint.baud or DEFAULT_BAUD,
-                                              source_system=source_system,
-                                              source_component=source_component)
+            return use_mavlink2(mavutil.mavlink_connection(
+                endpoint.host, baud=endpoint.baud or DEFAULT_BAUD, source_system=source_system,
+                source_component=source_component))
         conn = mavutil.mavlink_connection(endpoint.mavutil_device(), source_system=source_system,
                                           source_component=source_component,
                                           retries=0, autoreconnect=False)
     except (OSError, ValueError) as error:
         raise LinkError(f"cannot open {endpoint.url}: {error}") from error
+    use_mavlink2(conn)
     if endpoint.scheme == "udpin":
         _defer_peer_learning(conn)
     return conn

@@ -25,7 +25,6 @@ station also leaves the vehicle's offboard-loss failsafe in charge.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,7 +35,8 @@ import numpy as np
 
 from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
-from mavplan.link.autopilot import Autopilot, FlightMode, autopilot_for
+from mavplan.link.autopilot import Autopilot, FlightMode
+from mavplan.link.personality import autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.fly_ending import end_after_failure
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
@@ -99,14 +99,7 @@ def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> Fli
     (outcome "interrupted", "link lost", "vehicle restarted", "failsafe" or "aborted").
     """
     check_flyable(plan)
-    # Wake the streamer thread promptly: with the default 5 ms GIL switch interval a busy
-    # receive thread can delay a tick by 5 ms, 50 ms of vehicle time at 10x.
-    previous = sys.getswitchinterval()
-    sys.setswitchinterval(min(previous, 0.0005))
-    try:
-        return _Flight(session, plan, options).run()
-    finally:
-        sys.setswitchinterval(previous)
+    return _Flight(session, plan, options).run()
 
 
 class _Flight:

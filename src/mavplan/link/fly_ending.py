@@ -13,7 +13,7 @@ import time
 from typing import Any
 
 from mavplan.errors import LinkError
-from mavplan.link.autopilot import autopilot_for
+from mavplan.link.personality import autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.pacing import VehicleRestartError
 from mavplan.link.streamer import LinkLostError, SetpointStreamer

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
-from mavplan.link.session import LinkTimeout, Session
+from mavplan.link.subscription import LinkTimeout
 
 
 def _param_id(message: object) -> str:
@@ -12,7 +14,7 @@ def _param_id(message: object) -> str:
     return raw.decode("ascii", "replace").rstrip("\0") if isinstance(raw, bytes) else str(raw)
 
 
-def get_param(session: Session, name: str, *, timeout_s: float = 1.0, retries: int = 3) -> float:
+def get_param(session: Any, name: str, *, timeout_s: float = 1.0, retries: int = 3) -> float:
     """PARAM_REQUEST_READ → PARAM_VALUE; LinkError after the retries."""
     vehicle = session.vehicle
     with session.subscribe("PARAM_VALUE", condition=lambda m: _param_id(m) == name) as values:
@@ -26,7 +28,7 @@ def get_param(session: Session, name: str, *, timeout_s: float = 1.0, retries: i
     raise LinkError(f"parameter {name}: no PARAM_VALUE after {retries + 1} requests")
 
 
-def set_param(session: Session, name: str, value: float, *,
+def set_param(session: Any, name: str, value: float, *,
               param_type: int = mavlink.MAV_PARAM_TYPE_REAL32, timeout_s: float = 1.0,
               retries: int = 3) -> float:
     """PARAM_SET → PARAM_VALUE echo; returns the value the vehicle reports."""

@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from mavplan.errors import LinkError
-from mavplan.link._mavlink import mavlink, mavutil
+from mavplan.link._mavlink import mavlink
 from mavplan.link.endpoints import (DEFAULT_ENDPOINT, Endpoint, learn_last_sender, open_connection,
                                     parse_endpoint)
 from mavplan.link.signing import apply_signing
@@ -71,7 +71,7 @@ class Session:
         self._last_heartbeat_monotonic: float | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._conn: mavutil.mavfile | None = None
+        self._conn: Any | None = None
         self.reconnect_interval_s = 1.0
         self.reconnects = 0
         self.link_down = False
@@ -130,7 +130,7 @@ class Session:
         self.close()
 
     def _open_transport(self, initial_timestamp: int | None,
-                        stream_timestamps: dict | None = None) -> mavutil.mavfile:
+                        stream_timestamps: dict | None = None) -> Any:
         conn = open_connection(self.endpoint, self.system_id, self.component_id)
         conn.mav.set_send_callback(self._on_sent)
         if self.endpoint.scheme == "tcpout":
@@ -221,7 +221,7 @@ class Session:
     @property
     def autopilot(self) -> Any:
         """The per-autopilot behaviour object (px4.Px4 or ardupilot.ArduPilot)."""
-        from mavplan.link.autopilot import autopilot_for
+        from mavplan.link.personality import autopilot_for
         return autopilot_for(self)
 
     def latest(self, message_type: str) -> Any | None:

@@ -5,13 +5,10 @@ from __future__ import annotations
 import queue
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
-
-if TYPE_CHECKING:
-    from mavplan.link.session import Session
 
 MessageFilter = Callable[[Any], bool]
 
@@ -56,7 +53,7 @@ MAX_QUEUED = 10_000   # messages a subscription holds before dropping its oldest
 class Subscription:
     """A queue of vehicle messages of some types, filled by the receive thread."""
 
-    def __init__(self, session: "Session", types: frozenset[str], condition: MessageFilter | None,
+    def __init__(self, session: Any, types: frozenset[str], condition: MessageFilter | None,
                  any_component: bool) -> None:
         self._session = session
         self.types = types
