@@ -315,12 +315,6 @@ def verify_limits(trajectory: PiecewiseQuintic, limits: Limits,
     return peaks
 
 
-def compile_file(path: str | Path) -> Plan:
-    """load_mission + compile_mission."""
-    from mavplan.mission.loader import load_mission
-    return compile_mission(load_mission(path))
-
-
 _PEAK_LABELS = {
     "horizontal_speed_m_s": "horizontal speed (m/s)",
     "vertical_speed_m_s": "vertical speed (m/s)",

@@ -24,7 +24,10 @@ from mavplan.certify import Certificate, Corridors
 from mavplan.mission.airspace import Airspace
 from mavplan.mission.model import EndAction, GeodeticPoint, Limits, MissionItem, NotFlown, Weights
 from mavplan.trajectory.frames import SegmentFrames, segment_frames, wrap_angle_rad
-from mavplan.trajectory.optimal_law import gains, gains_scalar, inverse_weights
+from mavplan.trajectory.optimal_law import (GUIDANCE_MIN_TIME_TO_GO_S, gains,
+                                            guidance_acceleration, guidance_time_to_go_s,
+                                            inverse_weights)
+from mavplan.trajectory.quintic import quintic_state
 from mavplan.plan_yaw import YawSchedule
 from mavplan.trajectory.piecewise import Outside, PiecewiseQuintic
 
@@ -249,16 +252,10 @@ class Plan:
             t_s = start if t_s < start else end
         k = bisect.bisect_right(breaks, t_s) - 1
         k = 0 if k < 0 else (len(coef) - 1 if k >= len(coef) else k)
-        s = t_s - breaks[k]
-        pos, vel, acc = [], [], []
-        for c0, c1, c2, c3, c4, c5 in coef[k]:
-            pos.append(((((c0 * s + c1) * s + c2) * s + c3) * s + c4) * s + c5)
-            if held:
-                vel.append(0.0)
-                acc.append(0.0)
-            else:
-                vel.append((((5.0 * c0 * s + 4.0 * c1) * s + 3.0 * c2) * s + 2.0 * c3) * s + c4)
-                acc.append(((20.0 * c0 * s + 12.0 * c1) * s + 6.0 * c2) * s + 2.0 * c3)
+        position, velocity, acceleration = quintic_state(coef[k], t_s - breaks[k])
+        pos, vel, acc = list(position), list(velocity), list(acceleration)
+        if held:
+            vel, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
         return k, t_s, pos, vel, acc, held
 
     def setpoint_at(self, t_s: float, outside: Outside = "raise") -> PlanSetpoint:
@@ -272,31 +269,32 @@ class Plan:
 
     def guidance_acceleration(self, t_s: float, position_ned_m: tuple[float, float, float],
                               velocity_ned_m_s: tuple[float, float, float], *,
-                              time_to_go: TimeToGo = "schedule",
-                              outside: Outside = "hold") -> tuple[float, float, float]:
+                              time_to_go: TimeToGo = "schedule", outside: Outside = "hold",
+                              min_time_to_go_s: float | None = None
+                              ) -> tuple[float, float, float]:
         """Reference acceleration plus the optimal-law correction, NED m/s², plain floats:
-        a = a_ref − A_v·(v − v_ref) − A_z·(p − p_ref), gains from the plan's weights.
+        a = a_ref − A_v·(v − v_ref) − A_z·(p − p_ref), gains from the plan's weights: the
+        law `mavplan fly --mode guidance` flies (trajectory.optimal_law.guidance_acceleration).
 
         `time_to_go`: "schedule" uses t_f − t of the current segment (exact); "range" uses
         eq (32), range to the segment's end point over the closing speed, falling back to
-        the schedule when not closing. Time-to-go is floored at `min_time_to_go_s`.
+        the schedule when not closing. Time-to-go is floored at `min_time_to_go_s`
+        (default `guidance_min_time_to_go_s`, the flown floor).
         """
         k, t_eval, pos, vel, acc, _ = self._state(t_s, outside)
         breaks, _, ends = self._scalar
-        tau = breaks[k + 1] - t_eval
-        if time_to_go == "range":
-            rel = [ends[k][i] - position_ned_m[i] for i in range(3)]
-            rng = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
-            closing = (rel[0] * velocity_ned_m_s[0] + rel[1] * velocity_ned_m_s[1]
-                       + rel[2] * velocity_ned_m_s[2])
-            if rng > 0.0 and closing > 1e-3 * rng:
-                tau = rng * rng / closing
-        elif time_to_go != "schedule":
-            raise ValueError(f"time_to_go must be 'schedule' or 'range', not {time_to_go!r}")
+        tau = guidance_time_to_go_s(breaks[k + 1] - t_eval, position_ned_m, velocity_ned_m_s,
+                                    ends[k], time_to_go)
         w1, w2 = self._inverse_weights
-        a_v, a_z = gains_scalar(tau, w1, w2, self.min_time_to_go_s)
-        return tuple(acc[i] - a_v * (velocity_ned_m_s[i] - vel[i]) - a_z * (position_ned_m[i] - pos[i])
-                     for i in range(3))  # type: ignore[return-value]
+        return guidance_acceleration(tuple(pos), tuple(vel), tuple(acc),  # type: ignore[arg-type]
+                                     position_ned_m, velocity_ned_m_s, tau, w1, w2,
+                                     min_time_to_go_s=self.guidance_min_time_to_go_s
+                                     if min_time_to_go_s is None else min_time_to_go_s)
+
+    @property
+    def guidance_min_time_to_go_s(self) -> float:
+        """Floor on time-to-go where the law is flown (s)."""
+        return GUIDANCE_MIN_TIME_TO_GO_S
 
     @cached_property
     def _inverse_weights(self) -> tuple[float, float]:

@@ -200,7 +200,7 @@ def test_tcpin_waits_for_a_vehicle_that_connects() -> None:
         thread.start()
         try:
             found = session.wait_vehicle(timeout_s=8.0)
-            assert (found.system_id, found.autopilot, found.vehicle_type) == (7, 12, 2)
+            assert (found.system_id, found.autopilot_type, found.vehicle_type) == (7, 12, 2)
             assert heard_gcs.wait(5.0)                 # and our heartbeat reached it
         finally:
             stop.set()

@@ -50,7 +50,7 @@ def test_udpin_finds_a_sitl_that_sends_to_us() -> None:
         port = probe.getsockname()[1]
     with Session(f"udpin://127.0.0.1:{port}") as session:
         with server.Sitl(server.SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"])):
-            assert session.wait_vehicle(timeout_s=5.0).autopilot == 12
+            assert session.wait_vehicle(timeout_s=5.0).autopilot_type == 12
             MissionClient(session).upload(survey(5)[:-1])   # replies reach the sender
 
 
@@ -59,7 +59,7 @@ def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
     with server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         with Session(f"tcpout://127.0.0.1:{vehicle.ports[0]}") as session:
             found = session.wait_vehicle(timeout_s=5.0)
-            assert found.autopilot == 12
+            assert found.autopilot_type == 12
             MissionClient(session).upload(survey(6)[:-1])
             assert len(MissionClient(session).download().items) == 5
 

@@ -65,7 +65,7 @@ class PtyVehicle:
 def test_serial_endpoint_discovers_and_commands_over_a_pty() -> None:
     with PtyVehicle() as vehicle, Session(f"serial://{vehicle.device}:57600") as session:
         found = session.wait_vehicle(timeout_s=3.0)
-        assert (found.system_id, found.autopilot) == (3, mavlink.MAV_AUTOPILOT_PX4)
+        assert (found.system_id, found.autopilot_type) == (3, mavlink.MAV_AUTOPILOT_PX4)
         ack = CommandSender(session).long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED
         assert vehicle.commands == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM]

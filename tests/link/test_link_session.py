@@ -54,7 +54,7 @@ def test_discovery_detects_autopilot_and_gcs_heartbeat_uses_our_ids(autopilot: i
             Session(vehicle.url, system_id=250, component_id=191,
                     raw_hook=lambda p, d: packets.append((p, d))) as session:
         found = session.wait_vehicle(timeout_s=3.0)
-        assert (found.system_id, found.component_id, found.autopilot) == (1, 1, autopilot)
+        assert (found.system_id, found.component_id, found.autopilot_type) == (1, 1, autopilot)
         assert session.autopilot.name == ("PX4" if autopilot == PX4 else "ArduPilot")
         session.wait_message("HEARTBEAT", timeout_s=2.0)
         assert session.heartbeat_age_s() < 1.0

@@ -91,7 +91,8 @@ def test_guidance_equals_vectorised_error_feedback():
         tau = PLAN.trajectory.breakpoints_s[k + 1] - t
         w = PLAN.weights
         expected = error_feedback(PLAN.evaluate(t, 2), pos - PLAN.evaluate(t), vel - PLAN.evaluate(t, 1),
-                                  tau, w.c1, w.c2, w.c3, min_time_to_go_s=PLAN.min_time_to_go_s)
+                                  tau, w.c1, w.c2, w.c3,
+                                  min_time_to_go_s=PLAN.guidance_min_time_to_go_s)
         got = PLAN.guidance_acceleration(t, tuple(pos), tuple(vel))
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
@@ -122,7 +123,9 @@ def test_guidance_flies_a_perturbed_double_integrator_back_onto_the_plan():
     t0 = plan.trajectory.breakpoints_s[1]
 
     def rhs(t, y):
-        return np.concatenate([y[3:], plan.guidance_acceleration(t, tuple(y[:3]), tuple(y[3:]))])
+        # The exact terminal constraint needs τ → 0: one stream period, not the flown 1 s.
+        return np.concatenate([y[3:], plan.guidance_acceleration(
+            t, tuple(y[:3]), tuple(y[3:]), min_time_to_go_s=plan.min_time_to_go_s)])
 
     y0 = np.concatenate([plan.evaluate(t0) + [3.0, -2.0, 1.0], plan.evaluate(t0, 1)])
     sol = solve_ivp(rhs, (t0, t_end), y0, max_step=0.02, rtol=1e-9, atol=1e-9)

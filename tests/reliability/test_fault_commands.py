@@ -15,7 +15,6 @@ from lossy_relay import Impairment, LossyRelay  # noqa: E402
 from mavplan.demo import start_sitl  # noqa: E402
 from mavplan.errors import LinkError  # noqa: E402
 from mavplan.link.autopilot import FlightMode  # noqa: E402
-from mavplan.link.personality import autopilot_for  # noqa: E402
 from mavplan.link.commands import CommandSender  # noqa: E402
 from mavplan.link.session import Session  # noqa: E402
 
@@ -29,7 +28,8 @@ def test_arm_and_set_mode_with_every_ack_lost_trust_the_heartbeat() -> None:
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
         session.wait_vehicle(5.0)
         time.sleep(0.3)                                   # the simulated GPS fix
-        autopilot = autopilot_for(session, CommandSender(session, timeout_s=0.2, retries=1))
+        autopilot = session.autopilot.with_commands(
+            CommandSender(session, timeout_s=0.2, retries=1))
         autopilot.arm()                                   # no ACK ever arrives
         assert autopilot.is_armed()
         autopilot.set_mode(FlightMode.LAND)
@@ -49,7 +49,8 @@ def test_takeoff_with_every_ack_lost_climbs() -> None:
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
         session.wait_vehicle(5.0)
         time.sleep(0.3)
-        autopilot = autopilot_for(session, CommandSender(session, timeout_s=0.2, retries=1))
+        autopilot = session.autopilot.with_commands(
+            CommandSender(session, timeout_s=0.2, retries=1))
         autopilot.takeoff(5.0)
         deadline = time.monotonic() + 5.0
         while -session.latest("LOCAL_POSITION_NED").z < 4.5:

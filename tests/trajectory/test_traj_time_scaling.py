@@ -34,7 +34,7 @@ def test_scaled_trajectory_is_the_same_path_slower(seed: int, k: int, factor: fl
     t = np.linspace(0.0, trajectory.duration_s, 997)
     for order in range(4):
         # d^n/dt^n x(t/α) = α^−n x^(n)(t/α); PPoly of the original is the oracle.
-        oracle = np.stack([PPoly(trajectory.to_ppoly_coefficients(a), trajectory.breakpoints_s)
+        oracle = np.stack([PPoly(trajectory.coefficients[:, :, a], trajectory.breakpoints_s)
                            (t, nu=order) for a in range(3)], axis=-1)
         got = scaled.evaluate(t * factor, order)
         np.testing.assert_allclose(got * factor**order, oracle, rtol=1e-9,

@@ -10,7 +10,6 @@ from typing import Any
 
 from mavplan.cli.numbers import Number
 
-MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
 LINK_TIMEOUT_S = Number(0, 600, low_open=True, unit="s")
 REPLAN_THRESHOLD_M = Number(0, 1000, low_open=True, unit="m")
 
@@ -65,9 +64,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def load_flyable(path: str | Path) -> Any:
-    """A Plan from a plan file, or compiled from a mission file (by suffix)."""
-    path = Path(path)   # the readers refuse what is absent or not a regular file
-    if path.suffix.lower() in MISSION_SUFFIXES:
+    """A Plan from a compiled plan file, or compiled from a mission file
+    (mavplan.file_kinds tells them apart)."""
+    from mavplan.file_kinds import is_mission_kind, kind_of_file
+    path = Path(path)
+    if is_mission_kind(kind_of_file(path)):   # InputError for what is absent or unknown
         from mavplan.compiler import compile_mission
         from mavplan.mission import load_mission
         return compile_mission(load_mission(path))

@@ -1,11 +1,15 @@
 """The only place that speaks MAVLink for the planner.
 
     endpoints       MAVSDK-style URLs (udpin://, udpout://, tcpout://, serial://) → mavutil
-    session         Session: transport, 1 Hz GCS heartbeat, receive thread, vehicle
-                    discovery, subscriptions, raw-bytes hook (tlog), signing, reconnect
-    subscription    Vehicle, LinkTimeout, Subscription (used through Session)
+    connection      Connection: transport, 1 Hz GCS heartbeat, receive thread, signing,
+                    raw-bytes hook (tlog), reconnect, a Vehicle per system id heard
+    vehicle         Vehicle (MAVSDK's System): its autopilot, commands, mission client,
+                    parameters, clock, telemetry and subscriptions
+    session         Session: a Connection and its first Vehicle (one-vehicle convenience)
+    subscription    LinkTimeout, Subscription, as_vehicle (shared by connection and vehicle)
     commands        CommandSender: COMMAND_LONG/INT, COMMAND_ACK matching, retries, IN_PROGRESS
-    autopilot       Autopilot base class, FlightMode, autopilot_for(session)
+    autopilot       Autopilot base class, FlightMode
+    personality     which Autopilot a vehicle gets (from its HEARTBEAT, once)
     px4, ardupilot  the per-autopilot behaviour (modes, take-off, offboard/GUIDED, item 0)
     params          read/set one parameter
     mission_wire    MissionItem ↔ MISSION_ITEM_INT, wire-precision comparison
@@ -19,5 +23,6 @@
                     (SetpointStreamer, LinkLossGuard), plan_source (reference / guidance),
                     flight_summary, fly (the sequence), fly_ending (failure, safe stop)
 
-MAVLink 2 is forced (see _mavlink); import pymavlink through `mavplan.link._mavlink`.
+MAVLink 2 and the dialect are chosen in _mavlink (explicitly, no environment variable);
+import the dialect through `mavplan.link._mavlink`.
 """

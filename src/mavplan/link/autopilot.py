@@ -1,9 +1,8 @@
 """What every autopilot offers, and which implementation a vehicle gets.
 
 PX4/ArduPilot differences live in px4.py and ardupilot.py; code elsewhere talks to an
-`Autopilot` (usually `session.autopilot`) in terms of the portable `FlightMode`.
-Vehicles that are neither (MAV_AUTOPILOT_GENERIC, e.g. MAVSDK's autopilot server) get the
-PX4 behaviour, as MAVSDK does.
+`Autopilot` (a vehicle's `vehicle.autopilot`) in terms of the portable `FlightMode`.
+Which one a vehicle gets is personality.py's choice, made once per Vehicle.
 """
 
 from __future__ import annotations
@@ -73,10 +72,17 @@ class Autopilot:
     # the vehicle has counts (firmware versions rename them).
     follow_limit_params: tuple[LimitParam, ...] = ()
 
-    def __init__(self, session: Any, commands: "CommandSender | None" = None) -> None:
+    def __init__(self, vehicle: Any, commands: "CommandSender | None" = None) -> None:
+        """`vehicle`: the link.vehicle.Vehicle this talks to; `commands` the sender to use
+        (default: a CommandSender with its defaults)."""
         from mavplan.link.commands import CommandSender
-        self.session = session
-        self.commands = commands or CommandSender(session)
+        self.vehicle = vehicle
+        self.commands = commands or CommandSender(vehicle)
+
+    def with_commands(self, commands: "CommandSender") -> "Autopilot":
+        """The same personality for the same vehicle, sending through `commands` (e.g.
+        shorter timeouts, or a sender that stops once a setpoint stream has ended)."""
+        return type(self)(self.vehicle, commands)
 
     # ---------------------------------------------------------------- modes
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
@@ -91,13 +97,13 @@ class Autopilot:
         raise NotImplementedError
 
     def current_mode(self) -> FlightMode:
-        heartbeat = self.session.heartbeat
+        heartbeat = self.vehicle.heartbeat
         if not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return FlightMode.UNKNOWN
         return self.decode_mode(heartbeat.base_mode, heartbeat.custom_mode)
 
     def is_armed(self) -> bool:
-        return bool(self.session.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        return bool(self.vehicle.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
     def set_mode(self, mode: FlightMode, *, timeout_s: float = 3.0) -> None:
         """DO_SET_MODE, then wait until the vehicle's HEARTBEAT shows `mode`."""
@@ -187,11 +193,11 @@ class Autopilot:
     # -------------------------------------------------------------- helpers
     def _wait_heartbeat(self, done: Any, timeout_s: float, what: str) -> None:
         deadline = time.monotonic() + timeout_s
-        with self.session.subscribe("HEARTBEAT") as heartbeats:
+        with self.vehicle.subscribe("HEARTBEAT") as heartbeats:
             while not done():
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    hb = self.session.heartbeat
+                    hb = self.vehicle.heartbeat
                     raise LinkError(f"vehicle accepted the command but its HEARTBEAT did not "
                                     f"show {what} within {timeout_s:g} s (mode "
                                     f"{self.mode_name(hb.base_mode, hb.custom_mode)})")

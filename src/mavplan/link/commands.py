@@ -21,7 +21,7 @@ from typing import Any
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.budget import WorkBudget
-from mavplan.link.subscription import LinkTimeout
+from mavplan.link.subscription import LinkTimeout, as_vehicle
 
 MAX_PROGRESS_ACKS = 1000
 MAX_IN_PROGRESS_S = 120.0
@@ -74,7 +74,8 @@ class CommandAck:
 
 
 class CommandSender:
-    """Sends commands to the session's vehicle (component 1 unless told otherwise).
+    """Sends commands to a vehicle (component 1 unless told otherwise); `vehicle` is a
+    link.vehicle.Vehicle (or a Session, meaning its vehicle).
 
     Defaults: 1.0 s per try and 3 retries (4 sends), 3 s per IN_PROGRESS update.
     Parameters given as None are "unset": NaN for PX4, 0 for ArduPilot (its convention).
@@ -82,10 +83,10 @@ class CommandSender:
     by raising (`mavplan fly` uses it so no command goes out once its stream has ended).
     """
 
-    def __init__(self, session: Any, *, timeout_s: float = 1.0, retries: int = 3,
+    def __init__(self, vehicle: Any, *, timeout_s: float = 1.0, retries: int = 3,
                  in_progress_timeout_s: float = 3.0, max_in_progress_s: float = MAX_IN_PROGRESS_S,
                  may_send: Callable[[], None] | None = None) -> None:
-        self.session = session
+        self.vehicle = as_vehicle(vehicle)
         self.max_in_progress_s = max_in_progress_s
         self.may_send = may_send
         self.timeout_s = timeout_s
@@ -99,11 +100,11 @@ class CommandSender:
              retries: int | None = None, progress: ProgressCallback | None = None) -> CommandAck:
         """Send COMMAND_LONG with up to 7 params; return the ACCEPTED ack or raise."""
         values = self._params(params, 7)
-        vehicle = self.session.vehicle
+        vehicle = self.vehicle
         component = vehicle.component_id if target_component is None else target_component
 
         def encode(confirmation: int) -> Any:
-            return self.session.mav.command_long_encode(vehicle.system_id, component, command,
+            return vehicle.mav.command_long_encode(vehicle.system_id, component, command,
                                                         min(confirmation, 255), *values)
         return self._run(command, component, encode, timeout_s, retries, progress)
 
@@ -114,11 +115,11 @@ class CommandSender:
              progress: ProgressCallback | None = None) -> CommandAck:
         """Send COMMAND_INT (params 1-4; x/y int32 deg·1e7 or m·1e4; z float)."""
         values = self._params(params, 4)
-        vehicle = self.session.vehicle
+        vehicle = self.vehicle
         component = vehicle.component_id if target_component is None else target_component
 
         def encode(_confirmation: int) -> Any:
-            return self.session.mav.command_int_encode(vehicle.system_id, component, frame, command,
+            return vehicle.mav.command_int_encode(vehicle.system_id, component, frame, command,
                                                        current, autocontinue, *values, x, y, z)
         return self._run(command, component, encode, timeout_s, retries, progress)
 
@@ -131,15 +132,13 @@ class CommandSender:
         return [unset if value is None else float(value) for value in padded]
 
     def _unset_value(self) -> float:
-        try:
-            return float(self.session.autopilot.unset_param_value)
-        except LinkError:
-            return math.nan
+        autopilot = getattr(self.vehicle, "autopilot", None)   # None while it is being made
+        return float(autopilot.unset_param_value) if autopilot is not None else math.nan
 
     def _send(self, message: Any) -> None:
         if self.may_send is not None:
             self.may_send()
-        self.session.send(message)
+        self.vehicle.send(message)
 
     def _lock_for(self, command: int) -> threading.Lock:
         with self._busy_lock:
@@ -150,24 +149,23 @@ class CommandSender:
              progress: ProgressCallback | None) -> CommandAck:
         timeout = self.timeout_s if timeout_s is None else timeout_s
         budget = self.retries if retries is None else retries
-        session = self.session
-        vehicle = session.vehicle
+        vehicle = self.vehicle
 
         def matches(ack: Any) -> bool:
             return (ack.command == command
                     and (component == 0 or ack.get_srcComponent() == component)
-                    and ack.target_system in (0, session.system_id)
-                    and ack.target_component in (0, session.component_id))
+                    and ack.target_system in (0, vehicle.gcs_system_id)
+                    and ack.target_component in (0, vehicle.gcs_component_id))
 
         name = command_name(command)
         # One command of a given id in flight at a time: their ACKs are indistinguishable.
-        with self._lock_for(command), session.subscribe("COMMAND_ACK", condition=matches,
+        with self._lock_for(command), vehicle.subscribe("COMMAND_ACK", condition=matches,
                                                         any_component=True) as acks:
             total = WorkBudget(name, max_sends=budget + 1,
                                max_messages=budget + 1 + MAX_PROGRESS_ACKS,
                                deadline_s=2.0 * timeout * (budget + 1) + 1.0
                                + self.max_in_progress_s,
-                               endpoint=session.endpoint)
+                               endpoint=vehicle.endpoint)
             sends = 1
             self._send(encode(0))
             wait_s, in_progress = timeout, False
@@ -182,7 +180,7 @@ class CommandSender:
                     if sends > budget:
                         raise LinkError(f"{name}: no COMMAND_ACK from {vehicle.system_id}/"
                                         f"{component} after {sends} sends, {timeout:g} s each "
-                                        f"(on {session.endpoint})") from None
+                                        f"(on {vehicle.endpoint})") from None
                     self._send(encode(sends))
                     sends += 1
                     continue

@@ -2,7 +2,7 @@
 recorder that collects its track.
 
 `track_figures` turns the recorded arrays into the summary's figures with the pure measures
-of `mavplan.report.measures`; `FlightRecorder` collects the arrays from a session during the
+of `mavplan.report.measures`; `FlightRecorder` collects the arrays from a vehicle during the
 flight.
 """
 
@@ -171,7 +171,7 @@ def no_track_figures() -> dict[str, Any]:
 
 
 class FlightRecorder:
-    """Collects what the summary needs from the session's receive thread.
+    """Collects what the summary needs from the vehicle (in the receive thread).
 
     track: LOCAL_POSITION_NED as (vehicle time s, x, y, z, vx, vy, vz) in the vehicle's
     local frame; messages: STATUSTEXT lines with severity ≤ WARNING; mode changes the
@@ -179,7 +179,7 @@ class FlightRecorder:
     `mode_name(base_mode, custom_mode)` names modes for the messages.
     """
 
-    def __init__(self, session: Any, mode_of: Callable[[Any], Any],
+    def __init__(self, vehicle: Any, mode_of: Callable[[Any], Any],
                  mode_name: Callable[[int, int], str]) -> None:
         self._mode_of = mode_of
         self._mode_name = mode_name
@@ -190,9 +190,9 @@ class FlightRecorder:
         self.uncommanded = threading.Event()
         self._last_mode: Any = None
         self._unregister = [
-            session.on_message(("LOCAL_POSITION_NED",), self._on_position),
-            session.on_message(("STATUSTEXT",), self._on_text),
-            session.on_message(("HEARTBEAT",), self._on_heartbeat),
+            vehicle.on_message(("LOCAL_POSITION_NED",), self._on_position),
+            vehicle.on_message(("STATUSTEXT",), self._on_text),
+            vehicle.on_message(("HEARTBEAT",), self._on_heartbeat),
         ]
 
     def close(self) -> None:

@@ -36,7 +36,6 @@ import numpy as np
 from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode
-from mavplan.link.personality import autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.fly_ending import end_after_failure
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
@@ -49,7 +48,6 @@ from mavplan.link.preflight import (DEFAULT_SETPOINT_TIMEOUT_S, PreflightError,
                                     check_stream_timing, check_vehicle, fit_to_vehicle,
                                     plan_origin_ned, setpoint_timeout_s, wait_telemetry)
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
-from mavplan.link.telemetry_watch import TelemetryWatch
 from mavplan.link.timesync import RoundTripMeter
 from mavplan.mission.model import EndAction
 from mavplan.tlog import TlogWriter
@@ -79,6 +77,7 @@ class FlyOptions:
     takeoff_timeout_s: float = 60.0
     takeoff_tolerance_m: float = 0.3
     replan_threshold_m: float = 0.5     # guidance mode
+    time_to_go: str = "schedule"        # guidance mode: or "range" (eq 32)
     tlog_path: Path | None = None
     # After a plan that ends in LAND or RTL, keep going (and recording) until the vehicle
     # has landed and disarmed; at most `landed_timeout_s` vehicle seconds (None: the way
@@ -90,8 +89,10 @@ class FlyOptions:
     events: Callable[[str], None] | None = None
 
 
-def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
-    """Fly `plan` (mavplan.plan.Plan) on the session's vehicle and return the summary.
+def fly_plan(link: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
+    """Fly `plan` (mavplan.plan.Plan) on a vehicle and return the summary. `link` is the
+    link.vehicle.Vehicle, or a Session / Connection whose vehicle is waited for (up to
+    `options.connect_timeout_s`).
 
     Raises InputError for a plan figure out of range (before connecting), LinkError
     (PreflightError, no vehicle, command refused) before take-off; from the take-off
@@ -99,12 +100,12 @@ def fly_plan(session: Any, plan: Any, options: FlyOptions = FlyOptions()) -> Fli
     (outcome "interrupted", "link lost", "vehicle restarted", "failsafe" or "aborted").
     """
     check_flyable(plan)
-    return _Flight(session, plan, options).run()
+    return _Flight(link, plan, options).run()
 
 
 class _Flight:
-    def __init__(self, session: Any, plan: Any, options: FlyOptions) -> None:
-        self.session, self.plan, self.options = session, plan, options
+    def __init__(self, link: Any, plan: Any, options: FlyOptions) -> None:
+        self.link, self.plan, self.options = link, plan, options
         self.clock = VehicleClock()
         self.source: PlanSource | None = None
         self.streamer: SetpointStreamer | None = None
@@ -133,16 +134,18 @@ class _Flight:
             except (OSError, ValueError):   # never let logging stop the receive thread
                 self.tlog_errors += 1
         hook = record if writer else None
+        connection = self.link.connection if hasattr(self.link, "connection") else self.link
         if hook:
-            self.session.add_raw_hook(hook)
+            connection.add_raw_hook(hook)
         found = False
         try:
-            self.vehicle = self.session.wait_vehicle(self.options.connect_timeout_s)
+            self.vehicle = (self.link.wait_vehicle(self.options.connect_timeout_s)
+                            if hasattr(self.link, "wait_vehicle") else self.link)
             found = True
-            self.autopilot: Autopilot = self.session.autopilot
-            self.watch = TelemetryWatch(self.session, self.clock)
+            self.autopilot: Autopilot = self.vehicle.autopilot
+            self.clock, self.watch = self.vehicle.new_clock()
             self.recorder = FlightRecorder(
-                self.session, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
+                self.vehicle, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
                 self.autopilot.mode_name)
             try:
                 self._fly()
@@ -151,7 +154,7 @@ class _Flight:
                     raise   # nothing flown yet: a plain error for the caller
                 # The one place every failure after take-off ends: stopped safely, reported.
                 self.outcome, self.message = end_after_failure(
-                    error, session=self.session, recorder=self.recorder, watch=self.watch,
+                    error, autopilot=self.autopilot, recorder=self.recorder, watch=self.watch,
                     rate=self.clock.rate, setpoint_timeout_s=self.setpoint_timeout_s,
                     link_timeout_s=self.options.link_timeout_s, source=self.source,
                     streamer=self.streamer)
@@ -159,13 +162,12 @@ class _Flight:
                 if self.streamer is not None:
                     self.streamer.stop()
                 self.recorder.close()
-                self.watch.close()
                 if self.meter is not None:
                     self.meter.stop()
             return self._summary(writer)
         finally:
             if hook:
-                self.session.remove_raw_hook(hook)
+                connection.remove_raw_hook(hook)
             if writer:
                 writer.close()
                 if not found:   # only our own heartbeats: no log of a flight that never was
@@ -183,8 +185,8 @@ class _Flight:
         plan = self.plan
         # Mode commands sent while streaming are never sent, nor re-sent, once the stream
         # has ended: the vehicle may be in its failsafe by then.
-        self.streaming_autopilot = autopilot_for(
-            self.session, CommandSender(self.session, may_send=self._stream_alive))
+        self.streaming_autopilot = self.autopilot.with_commands(
+            CommandSender(self.vehicle, may_send=self._stream_alive))
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
         if self.outcome != "completed":
@@ -215,39 +217,39 @@ class _Flight:
         streamer built (returned, not started): whatever is made from the plan's figures is
         made before anything is armed."""
         options = self.options
-        wait_telemetry(self.session, self.clock, options.connect_timeout_s)
-        check_vehicle(self.session, self.autopilot, self.plan, home_range_m=options.home_range_m,
+        wait_telemetry(self.vehicle, self.clock, options.connect_timeout_s)
+        check_vehicle(self.vehicle, self.autopilot, self.plan, home_range_m=options.home_range_m,
                       health_deadline_wall_s=self.wall_start_s + options.connect_timeout_s,
                       force=options.force, warn=self._event)
         if options.setpoint_timeout_s is not None:
             timeout_s, read_from = options.setpoint_timeout_s, "given"
         else:
-            timeout_s, read_from = setpoint_timeout_s(self.session, self.autopilot)
+            timeout_s, read_from = setpoint_timeout_s(self.vehicle, self.autopilot)
         self.setpoint_timeout_s = timeout_s
         self._event(f"vehicle setpoint timeout {timeout_s:g} s ({read_from}): a longer "
                     f"silence ends the stream")
         rate = float(self.plan.stream_rate_hz)
         check_stream_timing(rate, timeout_s, self.watch.stamp_interval_s(), self._event)
-        fit = fit_to_vehicle(self.session, self.autopilot, self.plan, retime=options.retime,
+        fit = fit_to_vehicle(self.vehicle, self.autopilot, self.plan, retime=options.retime,
                              say=self._event)
         self.plan, self.retime_factor = fit.plan, fit.factor
         self.retime_note = fit.describe() if fit.retimed else ""
-        self.origin = plan_origin_ned(self.session, self.autopilot, self.plan.home, self._event)
+        self.origin = plan_origin_ned(self.vehicle, self.autopilot, self.plan.home, self._event)
         if options.latency_lead:   # measuring from now gives it the take-off to settle
-            self.meter = RoundTripMeter(self.session).start()
+            self.meter = RoundTripMeter(self.vehicle).start()
         self.source = PlanSource(self.plan, self.origin, mode=self.options.mode,
                                  state=self.recorder.latest_state,
                                  replan_threshold_m=self.options.replan_threshold_m,
-                                 on_replan=self._event)
+                                 on_replan=self._event, time_to_go=self.options.time_to_go)
         return SetpointStreamer(
-            mav=self.session.mav, send=self.session.send, clock=self.clock, source=self.source,
+            mav=self.vehicle.mav, send=self.vehicle.send, clock=self.clock, source=self.source,
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
             rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
             max_silence_wall_s=options.link_timeout_s,
             lead_s=self._lead_s if self.meter else None)
 
     def _at_rest_near(self, target: np.ndarray) -> bool:
-        here = self.session.latest("LOCAL_POSITION_NED")
+        here = self.vehicle.latest("LOCAL_POSITION_NED")
         return (math.dist((here.x, here.y, here.z), target) < self.options.takeoff_tolerance_m
                 and math.hypot(here.vx, here.vy, here.vz) < 0.3)
 
@@ -293,12 +295,12 @@ class _Flight:
         if self.options.wait_landed and action in (EndAction.LAND, EndAction.RTL):
             self._event("waiting for the vehicle to land and disarm")
             self.message += "; " + wait_landed(
-                self.session, self.autopilot, self.clock, self.watch,
+                self.vehicle, self.autopilot, self.clock, self.watch,
                 timeout_vehicle_s=self.options.landed_timeout_s,
                 link_timeout_s=self.options.link_timeout_s)
 
     def _takeoff(self) -> None:
-        extended = self.session.latest("EXTENDED_SYS_STATE")
+        extended = self.vehicle.latest("EXTENDED_SYS_STATE")
         in_air = extended is not None and extended.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
         if self.autopilot.is_armed() and in_air:
             self._event("vehicle already airborne: no take-off")
@@ -312,7 +314,7 @@ class _Flight:
         wall_timeout = self.options.takeoff_timeout_s / max(self.clock.rate, 1e-3) + 5.0
         deadline = time.monotonic() + wall_timeout
         while True:
-            here = self.session.latest("LOCAL_POSITION_NED")
+            here = self.vehicle.latest("LOCAL_POSITION_NED")
             if abs(here.z - target_z) < self.options.takeoff_tolerance_m and abs(here.vz) < 0.3:
                 return
             if time.monotonic() > deadline:

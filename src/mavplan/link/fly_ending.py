@@ -13,7 +13,6 @@ import time
 from typing import Any
 
 from mavplan.errors import LinkError
-from mavplan.link.personality import autopilot_for
 from mavplan.link.commands import CommandSender
 from mavplan.link.pacing import VehicleRestartError
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
@@ -86,7 +85,7 @@ def explain_failure(error: LinkError, *, watch: TelemetryWatch, rate: float,
     return LinkLostError(f"{error}; heard again{after}")
 
 
-def safe_stop(session: Any, recorder: Any, source: Any | None,
+def safe_stop(autopilot: Any, recorder: Any, source: Any | None,
               streamer: SetpointStreamer | None, *, try_s: float) -> str:
     """Stop streaming, then command hold (land if hold fails), each command tried for about
     2 × `try_s` seconds; `try_s` 0 commands nothing. Returns what was done, for the
@@ -94,7 +93,8 @@ def safe_stop(session: Any, recorder: Any, source: Any | None,
     stop_stream(source, streamer)
     if try_s <= 0:
         return "stopped streaming; the vehicle's own failsafe is in charge"
-    quick = autopilot_for(session, CommandSender(session, timeout_s=try_s, retries=1))
+    quick = autopilot.with_commands(CommandSender(autopilot.vehicle, timeout_s=try_s,
+                                                  retries=1))
     recorder.expected_modes = set()
     errors = []
     for name, action in (("hold", quick.hold), ("land", quick.land)):
@@ -107,7 +107,7 @@ def safe_stop(session: Any, recorder: Any, source: Any | None,
             f"failsafe is in charge ({errors[0]})")
 
 
-def end_after_failure(error: BaseException, *, session: Any, recorder: Any,
+def end_after_failure(error: BaseException, *, autopilot: Any, recorder: Any,
                       watch: TelemetryWatch, rate: float, setpoint_timeout_s: float,
                       link_timeout_s: float, source: Any | None,
                       streamer: SetpointStreamer | None) -> tuple[str, str]:
@@ -141,7 +141,7 @@ def end_after_failure(error: BaseException, *, session: Any, recorder: Any,
         outcome, try_s = "aborted", 0.5
         what = f"{type(error).__name__}: {error} ({type(inner).__name__} while explaining it);"
     try:
-        stopped = safe_stop(session, recorder, source, streamer, try_s=try_s)
+        stopped = safe_stop(autopilot, recorder, source, streamer, try_s=try_s)
     except KeyboardInterrupt:
         stopped = "interrupted while stopping"
     except Exception as inner:

@@ -24,10 +24,10 @@ MAX_WAIT_S = 600.0         # vehicle seconds, whatever the distance
 POLL_S = 0.02              # wall
 
 
-def landing_bound_s(session: Any) -> float:
+def landing_bound_s(vehicle: Any) -> float:
     """Vehicle seconds to allow for the landing, from where the vehicle is now."""
-    here = session.latest("LOCAL_POSITION_NED")
-    home = session.latest("HOME_POSITION")
+    here = vehicle.latest("LOCAL_POSITION_NED")
+    home = vehicle.latest("HOME_POSITION")
     if here is None:
         return MAX_WAIT_S
     home_xyz = (home.x, home.y, home.z) if home is not None else (0.0, 0.0, 0.0)
@@ -36,22 +36,22 @@ def landing_bound_s(session: Any) -> float:
     return min(MARGIN_S + away_m / RETURN_SPEED_M_S + up_m / DESCENT_SPEED_M_S, MAX_WAIT_S)
 
 
-def is_landed(session: Any, autopilot: Any) -> bool:
+def is_landed(vehicle: Any, autopilot: Any) -> bool:
     """Disarmed, and on the ground where the vehicle says (EXTENDED_SYS_STATE)."""
     if autopilot.is_armed():
         return False
-    extended = session.latest("EXTENDED_SYS_STATE")
+    extended = vehicle.latest("EXTENDED_SYS_STATE")
     return extended is None or extended.landed_state in (mavlink.MAV_LANDED_STATE_ON_GROUND,
                                                          mavlink.MAV_LANDED_STATE_UNDEFINED)
 
 
-def wait_landed(session: Any, autopilot: Any, clock: Any, watch: Any, *,
+def wait_landed(vehicle: Any, autopilot: Any, clock: Any, watch: Any, *,
                 timeout_vehicle_s: float | None, link_timeout_s: float) -> str:
     """Wait until the vehicle has landed and disarmed; returns what happened, in words.
 
     clock: the flight's VehicleClock (vehicle seconds of a wall time, and its rate);
     watch: its TelemetryWatch (wall seconds of silence)."""
-    bound_s = landing_bound_s(session) if timeout_vehicle_s is None else timeout_vehicle_s
+    bound_s = landing_bound_s(vehicle) if timeout_vehicle_s is None else timeout_vehicle_s
     start_wall = time.monotonic()
     start_vehicle = clock.vehicle_s(start_wall)
     # The vehicle clock is estimated from its stamps; the wall bound holds if it stops.
@@ -61,7 +61,7 @@ def wait_landed(session: Any, autopilot: Any, clock: Any, watch: Any, *,
         watch.check_restart()
         now = time.monotonic()
         waited_s = clock.vehicle_s(now) - start_vehicle
-        if is_landed(session, autopilot):
+        if is_landed(vehicle, autopilot):
             return f"landed and disarmed {waited_s:.1f} s later"
         if waited_s > bound_s or now > wall_deadline:
             return (f"not landed and disarmed within {bound_s:.0f} s: stopped waiting (and "

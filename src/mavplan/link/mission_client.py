@@ -41,7 +41,7 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.budget import BudgetSpent, WorkBudget
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES, decode_item, differences, encode_item
 from mavplan.link.retransmit import DEFAULT_FLOOR_S, RetransmitTimer, TimerReport
-from mavplan.link.session import LinkTimeout, Session
+from mavplan.link.subscription import LinkTimeout, as_vehicle
 from mavplan.mission.model import GeodeticPoint, MissionItem
 
 _log = logging.getLogger(__name__)
@@ -104,12 +104,13 @@ class UploadResult:
 
 
 class MissionClient:
-    """Mission transfers with the session's vehicle (component 1)."""
+    """Mission transfers with a vehicle (component 1): a link.vehicle.Vehicle, or a
+    Session's vehicle."""
 
-    def __init__(self, session: Session, *, timeout_s: float = 1.5, item_timeout_s: float = 0.25,
+    def __init__(self, vehicle: Any, *, timeout_s: float = 1.5, item_timeout_s: float = 0.25,
                  retries: int = 5, adaptive: bool = True,
                  floor_s: float = DEFAULT_FLOOR_S) -> None:
-        self.session = session
+        self.vehicle = as_vehicle(vehicle)
         self.timeout_s = timeout_s
         self.item_timeout_s = item_timeout_s
         self.retries = retries
@@ -132,7 +133,7 @@ class MissionClient:
 
     # ---------------------------------------------------------------- helpers
     def _for_us(self, mission_type: int) -> Callable[[Any], bool]:
-        own = (self.session.system_id, self.session.component_id)
+        own = (self.vehicle.gcs_system_id, self.vehicle.gcs_component_id)
 
         def check(message: Any) -> bool:
             return (message.target_system in (0, own[0])
@@ -141,11 +142,11 @@ class MissionClient:
         return check
 
     def _target(self) -> tuple[int, int]:
-        vehicle = self.session.vehicle
+        vehicle = self.vehicle
         return vehicle.system_id, vehicle.component_id
 
     def _send_ack(self, result: int, mission_type: int) -> None:
-        self.session.send(self.session.mav.mission_ack_encode(*self._target(), result,
+        self.vehicle.send(self.vehicle.mav.mission_ack_encode(*self._target(), result,
                                                               mission_type))
 
     # ----------------------------------------------------------------- upload
@@ -158,7 +159,7 @@ class MissionClient:
         kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
         own = [replace(item, seq=index, mission_type=mission_type)
                for index, item in enumerate(items)]
-        wire = self.session.autopilot.mission_items_for_upload(own, home) if own else []
+        wire = self.vehicle.autopilot.mission_items_for_upload(own, home) if own else []
         try:
             self._transfer_up(wire, mission_type, kind, progress)
         except _FinalAckLost:
@@ -184,7 +185,7 @@ class MissionClient:
 
     def _transfer_up(self, wire: list[MissionItem], mission_type: int, kind: str,
                      progress: ProgressCallback | None) -> None:
-        session, count = self.session, len(wire)
+        session, count = self.vehicle, len(wire)
         budget = transfer_budget(f"{kind} upload", count, timeout_s=self.timeout_s,
                                  item_timeout_s=self.item_timeout_s, retries=self.retries,
                                  endpoint=session.endpoint)
@@ -196,7 +197,7 @@ class MissionClient:
 
     def _upload_loop(self, wire: list[MissionItem], mission_type: int, kind: str,
                      progress: ProgressCallback | None, budget: WorkBudget) -> None:
-        session, count = self.session, len(wire)
+        session, count = self.vehicle, len(wire)
         target = self._target()
         types = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
 
@@ -286,7 +287,7 @@ class MissionClient:
                  progress: ProgressCallback | None = None) -> DownloadResult:
         """Read the vehicle's stored items of one type (home stripped for ArduPilot)."""
         kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
-        session, target = self.session, self._target()
+        session, target = self.vehicle, self._target()
         types = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK")
         with session.subscribe(*types, condition=self._for_us(mission_type)) as inbox:
             # until the count is known: the budget of an empty transfer
@@ -316,7 +317,7 @@ class MissionClient:
             self._send_ack(ACCEPTED, mission_type)
         if progress is not None and count == 0:
             progress("download", 0, 0)
-        home, own = self.session.autopilot.mission_items_from_download(items)
+        home, own = self.vehicle.autopilot.mission_items_from_download(items)
         return DownloadResult(mission_type, tuple(own), home, self._report())
 
     def _exchange(self, inbox: Any, send: Callable[[], None], accept: Callable[[Any], Any],
@@ -348,7 +349,7 @@ class MissionClient:
                 if retries_used >= self.retries:
                     self._send_ack(CANCELLED, mission_type)
                     raise LinkError(f"{stage} after {self.retries} retries "
-                                    f"(on {self.session.endpoint})") from None
+                                    f"(on {self.vehicle.endpoint})") from None
                 retries_used += 1
                 _log.debug("%s: no answer, retry %d of %d", stage, retries_used, self.retries)
                 for _ in range(_copies(retries_used)):
@@ -370,13 +371,13 @@ class MissionClient:
     def clear(self, *, mission_type: int = 0) -> None:
         """MISSION_CLEAR_ALL → MISSION_ACK(ACCEPTED); LinkError otherwise."""
         kind = MISSION_TYPE_NAMES.get(mission_type, f"type {mission_type}")
-        session, target = self.session, self._target()
+        session, target = self.vehicle, self._target()
         with session.subscribe("MISSION_ACK", condition=self._for_us(mission_type)) as inbox:
             self._clear_wait(inbox, target, mission_type, kind)
 
     def _clear_wait(self, inbox: Any, target: tuple[int, int], mission_type: int,
                     kind: str) -> Any:
-        session = self.session
+        session = self.vehicle
         for attempt in range(self.retries + 1):
             for _ in range(_copies(attempt)):
                 session.send(session.mav.mission_clear_all_encode(*target, mission_type))

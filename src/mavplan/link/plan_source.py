@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from mavplan.link.streamer import SetpointNed, Vec3
-from mavplan.trajectory.optimal_law import gains_scalar, inverse_weights
-from mavplan.trajectory.quintic import quintic_coefficients
+from mavplan.trajectory.optimal_law import (TIME_TO_GO_MODES, guidance_acceleration,
+                                            guidance_time_to_go_s, inverse_weights)
+from mavplan.trajectory.quintic import quintic_coefficients, quintic_state
 
-MIN_GUIDANCE_TIME_TO_GO_S = 1.0   # floor on the law's time-to-go (caps its gains)
 MAX_EXTRAPOLATION_S = 0.25        # how far a position sample is carried forward
 REPLAN_COOLDOWN_S = 1.0           # plan seconds between two re-plans
 
@@ -36,7 +36,8 @@ class PlanSource:
     mode "guidance": position and velocity of the reference, and as acceleration the plan's
     closed-form optimal law applied to the measured state (`state()` returns the latest
     (vehicle time s, local position, velocity) or None), the correction limited to the
-    plan's acceleration limits. When the measured position is more
+    plan's acceleration limits. `time_to_go` is "schedule" (t_f − t) or "range" (eq 32, see
+    trajectory.optimal_law.guidance_time_to_go_s). When the measured position is more
     than `replan_threshold_m` from the reference, the rest of the current segment is
     re-planned from the measured state: a new quintic reaching the plan's state at the
     segment's end, and `on_replan(text)` is told.
@@ -45,9 +46,13 @@ class PlanSource:
     def __init__(self, plan: Any, origin_ned_m: Vec3, *, mode: str = "reference",
                  state: Callable[[], tuple[float, Vec3, Vec3] | None] | None = None,
                  replan_threshold_m: float = 0.5, replan_min_time_s: float = 0.5,
-                 on_replan: Callable[[str], None] | None = None) -> None:
+                 on_replan: Callable[[str], None] | None = None,
+                 time_to_go: str = "schedule") -> None:
         if mode not in ("reference", "guidance"):
             raise ValueError(f"mode must be 'reference' or 'guidance', not {mode!r}")
+        if time_to_go not in TIME_TO_GO_MODES:
+            raise ValueError(f"time_to_go must be 'schedule' or 'range', not {time_to_go!r}")
+        self.time_to_go = time_to_go
         if mode == "guidance" and state is None:
             raise ValueError("guidance mode needs the measured state")
         self.plan = plan
@@ -82,7 +87,7 @@ class PlanSource:
         sp = self.plan.setpoint_at(min(max(plan_s, 0.0), self.duration_s))
         replan = self._replan
         if replan is not None and replan[1] <= plan_s < replan[2]:
-            return (*_horner(replan[3], plan_s - replan[1]), sp.yaw_rad)
+            return (*quintic_state(replan[3], plan_s - replan[1]), sp.yaw_rad)
         return sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2, sp.yaw_rad
 
     def __call__(self, vehicle_s: float) -> SetpointNed | None:
@@ -116,12 +121,11 @@ class PlanSource:
                 and plan_s - self._last_replan_s >= REPLAN_COOLDOWN_S):
             self._start_replan(k, plan_s, t_end, p_m, v_m, a, deviation)
             p, v, a, _ = self.reference(plan_s)
-        # The plan's closed-form law (eqs 27-30 in error coordinates, its weights), with
-        # time-to-go floored: the telemetry loop has delay, and the hard-constraint gains
-        # grow without bound as the segment's end nears.
-        tau = max(t_end - plan_s, MIN_GUIDANCE_TIME_TO_GO_S)
-        a_v, a_z = gains_scalar(tau, *self._weights)
-        correction = [-a_v * (v_m[i] - v[i]) - a_z * (p_m[i] - p[i]) for i in range(3)]
+        # The plan's closed-form law (eqs 27-30 in error coordinates, its weights).
+        end = self.plan.setpoint_at(t_end).position_ned_m if self.time_to_go == "range" else p
+        tau = guidance_time_to_go_s(t_end - plan_s, p_m, v_m, end, self.time_to_go)
+        law = guidance_acceleration(p, v, a, p_m, v_m, tau, *self._weights)
+        correction = [law[i] - a[i] for i in range(3)]
         # Never ask for more than the plan's own acceleration limits on top of the reference.
         horizontal = math.hypot(correction[0], correction[1])
         limit_h = self.plan.limits.effective_horizontal_acceleration_m_s2
@@ -146,13 +150,3 @@ class PlanSource:
         if self.on_replan:
             self.on_replan(text)
 
-
-def _horner(coef: list[list[float]], s: float) -> tuple[Vec3, Vec3, Vec3]:
-    """Position, velocity, acceleration of one quintic (per axis 6 coefficients, highest
-    power first) at local time s."""
-    pos, vel, acc = [], [], []
-    for c0, c1, c2, c3, c4, c5 in coef:
-        pos.append(((((c0 * s + c1) * s + c2) * s + c3) * s + c4) * s + c5)
-        vel.append((((5.0 * c0 * s + 4.0 * c1) * s + 3.0 * c2) * s + 2.0 * c3) * s + c4)
-        acc.append(((20.0 * c0 * s + 12.0 * c1) * s + 6.0 * c2) * s + 2.0 * c3)
-    return (pos[0], pos[1], pos[2]), (vel[0], vel[1], vel[2]), (acc[0], acc[1], acc[2])

@@ -1,8 +1,8 @@
 """Before `mavplan fly` takes off: telemetry present, vehicle fit and free, its limits (and
 the plan fitted to them), where home is.
 
-Each function takes the session (and what it needs of the plan) and either returns what it
-found or raises LinkError: PreflightError for a vehicle that should not fly the plan.
+Each function takes the vehicle (a link.vehicle.Vehicle, or a Session) and what it needs of
+the plan, and either returns what it found or raises LinkError: PreflightError for a vehicle that should not fly the plan.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode
 from mavplan.link.params import get_param
 from mavplan.link.pacing import VehicleClock
+from mavplan.link.subscription import as_vehicle
 from mavplan.mission.geodesy import geodetic_to_ned, ground_distance_m
 from mavplan.mission.model import GeodeticPoint
 from mavplan.plan_retime import FollowLimits, PlanFit, fit_plan
@@ -34,41 +35,42 @@ class PreflightError(LinkError):
     """The vehicle is not in a state to fly the plan (and --force was not given)."""
 
 
-def wait_telemetry(session: Any, clock: VehicleClock, timeout_s: float) -> None:
+def wait_telemetry(vehicle: Any, clock: VehicleClock, timeout_s: float) -> None:
     """Wait (≤ timeout_s wall) for the messages the flight reads and a measured clock."""
+    vehicle = as_vehicle(vehicle)
     deadline = time.monotonic() + timeout_s
     needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
     while True:
-        missing = [t for t in needed if session.latest(t) is None]
+        missing = [t for t in needed if vehicle.latest(t) is None]
         if not missing and clock.ready:
             return
         if time.monotonic() > deadline:
             what = ", ".join(missing) if missing else "enough time stamps"
-            raise LinkError(f"vehicle {session.vehicle.system_id} on {session.endpoint} "
+            raise LinkError(f"vehicle {vehicle.system_id} on {vehicle.endpoint} "
                             f"sent no {what} within {timeout_s:g} s")
         time.sleep(0.05)
 
 
-def _unhealthy_sensors(session: Any) -> int:
-    status = session.latest("SYS_STATUS")
+def _unhealthy_sensors(vehicle: Any) -> int:
+    status = vehicle.latest("SYS_STATUS")
     return (_REQUIRED_SENSORS & status.onboard_control_sensors_present
             & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
 
 
-def check_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, home_range_m: float,
+def check_vehicle(vehicle: Any, autopilot: Autopilot, plan: Any, *, home_range_m: float,
                   health_deadline_wall_s: float, force: bool, warn: Warn) -> None:
     """Refuse (PreflightError) an unhealthy vehicle, one more than `home_range_m` from the
     plan's home or one already flying a mission; with `force`, only warn. A vehicle that
     just booted gets until `health_deadline_wall_s` (monotonic) for its GPS fix and pre-arm
     checks."""
     problems = []
-    while (bad := _unhealthy_sensors(session)) and time.monotonic() < health_deadline_wall_s:
+    while (bad := _unhealthy_sensors(vehicle)) and time.monotonic() < health_deadline_wall_s:
         time.sleep(0.05)
     if bad:
         names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in
                  mavlink.enums["MAV_SYS_STATUS_SENSOR"].items() if bit & bad]
         problems.append(f"unhealthy: {', '.join(names)}")
-    position = session.latest("GLOBAL_POSITION_INT")
+    position = vehicle.latest("GLOBAL_POSITION_INT")
     distance = ground_distance_m(position.lat / 1e7, position.lon / 1e7, plan.home)
     if distance > home_range_m:
         problems.append(f"{distance:.0f} m from the plan's home (limit {home_range_m:g} m)")
@@ -82,7 +84,7 @@ def check_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, home_range_m
         warn(f"warning (forced): {problem}")
 
 
-def read_follow_limits(session: Any, autopilot: Autopilot, warn: Warn) -> FollowLimits:
+def read_follow_limits(vehicle: Any, autopilot: Autopilot, warn: Warn) -> FollowLimits:
     """What the vehicle follows at most, in SI units, from its parameters
     (`autopilot.follow_limit_params`, per autopilot in px4.py / ardupilot.py). A limit whose
     parameter is missing, or is not positive (or a tilt not below 90°), is left out and said.
@@ -95,7 +97,7 @@ def read_follow_limits(session: Any, autopilot: Autopilot, warn: Warn) -> Follow
         if param.quantity in values:
             continue   # an earlier name for it was read
         try:
-            raw = get_param(session, param.name, timeout_s=0.4, retries=2)
+            raw = get_param(vehicle, param.name, timeout_s=0.4, retries=2)
         except LinkError:
             if not answered:
                 warn(f"warning: the vehicle did not answer a read of {param.name}: its speed "
@@ -118,13 +120,13 @@ def read_follow_limits(session: Any, autopilot: Autopilot, warn: Warn) -> Follow
     return FollowLimits(values, sources)
 
 
-def fit_to_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, retime: bool,
+def fit_to_vehicle(vehicle: Any, autopilot: Autopilot, plan: Any, *, retime: bool,
                    say: Warn) -> PlanFit:
     """Read the vehicle's limits and fit the plan to them (plan_retime.fit_plan: uniform
     time scaling, the path kept). With `retime`, say in one line what was done and return
     the fit (fly `fit.plan`); without, warn of each limit the plan exceeds and return a fit
     of factor 1 (the plan as it is)."""
-    fit = fit_plan(plan, read_follow_limits(session, autopilot, say))
+    fit = fit_plan(plan, read_follow_limits(vehicle, autopilot, say))
     if retime:
         if fit.retimed:
             say(fit.describe())
@@ -134,7 +136,7 @@ def fit_to_vehicle(session: Any, autopilot: Autopilot, plan: Any, *, retime: boo
     return replace(fit, plan=plan, factor=1.0, driver=None, peaks_after=fit.peaks_before)
 
 
-def setpoint_timeout_s(session: Any, autopilot: Autopilot) -> tuple[float, str]:
+def setpoint_timeout_s(vehicle: Any, autopilot: Autopilot) -> tuple[float, str]:
     """(seconds, where from): how long the vehicle keeps following a stream that stopped,
     read from its parameter (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT, four tries on a
     lossy link); PX4's default when it has none, says 0 or does not answer, and "where
@@ -143,7 +145,7 @@ def setpoint_timeout_s(session: Any, autopilot: Autopilot) -> tuple[float, str]:
     if name is None:
         return DEFAULT_SETPOINT_TIMEOUT_S, "PX4's default"
     try:
-        value = get_param(session, name, timeout_s=0.5, retries=3)
+        value = get_param(vehicle, name, timeout_s=0.5, retries=3)
     except LinkError:
         return DEFAULT_SETPOINT_TIMEOUT_S, f"{name} unreadable: PX4's default assumed"
     if not (math.isfinite(value) and value > 0):
@@ -166,14 +168,14 @@ def check_stream_timing(rate_hz: float, timeout_s: float, stamp_interval_s: floa
              f"streaming may stop in mid-flight (raise its LOCAL_POSITION_NED rate)")
 
 
-def plan_origin_ned(session: Any, autopilot: Autopilot, plan_home: GeodeticPoint,
+def plan_origin_ned(vehicle: Any, autopilot: Autopilot, plan_home: GeodeticPoint,
                     warn: Warn) -> tuple[float, float, float]:
     """The plan's home in the vehicle's local NED frame (m), from HOME_POSITION (asked for if
     not streamed), else from the current position."""
-    home = session.latest("HOME_POSITION")
+    home = vehicle.latest("HOME_POSITION")
     if home is None:
         try:
-            with session.subscribe("HOME_POSITION") as sub:
+            with vehicle.subscribe("HOME_POSITION") as sub:
                 autopilot.commands.long(mavlink.MAV_CMD_REQUEST_MESSAGE,
                                         (mavlink.MAVLINK_MSG_ID_HOME_POSITION,),
                                         timeout_s=0.5, retries=2)
@@ -185,8 +187,8 @@ def plan_origin_ned(session: Any, autopilot: Autopilot, plan_home: GeodeticPoint
                                      home.altitude / 1e3)
         local = (home.x, home.y, home.z)
     else:
-        position = session.latest("GLOBAL_POSITION_INT")
-        here = session.latest("LOCAL_POSITION_NED")
+        position = vehicle.latest("GLOBAL_POSITION_INT")
+        here = vehicle.latest("LOCAL_POSITION_NED")
         vehicle_home = GeodeticPoint(position.lat / 1e7, position.lon / 1e7, position.alt / 1e3)
         local = (here.x, here.y, here.z)
         warn("no HOME_POSITION: using the current position as the plan's home")

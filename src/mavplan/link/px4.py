@@ -99,7 +99,7 @@ class Px4(Autopilot):
         gets NAV_TAKEOFF with p7 = home AMSL altitude + `altitude_m` instead."""
         params: tuple[float | None, ...] = ()
         try:
-            set_param(self.session, "MIS_TAKEOFF_ALT", altitude_m, retries=1)
+            set_param(self.vehicle, "MIS_TAKEOFF_ALT", altitude_m, retries=1)
         except LinkError as error:
             home_alt_m = self._home_altitude_m()
             if home_alt_m is None:
@@ -119,7 +119,7 @@ class Px4(Autopilot):
         # NAV_TAKEOFF while disarmed and then waits on the ground. When a lossy link delayed
         # the command that long, arm again: armed in AUTO.TAKEOFF, PX4 climbs.
         try:
-            self.session.wait_message("HEARTBEAT", timeout_s=1.5)   # one sent after the ACK
+            self.vehicle.wait_message("HEARTBEAT", timeout_s=1.5)   # one sent after the ACK
         except LinkError:
             return
         if not self.is_armed():
@@ -127,10 +127,10 @@ class Px4(Autopilot):
 
     def _home_altitude_m(self) -> float | None:
         """Home altitude AMSL (m) from HOME_POSITION, else GLOBAL_POSITION_INT."""
-        home = self.session.latest("HOME_POSITION")
+        home = self.vehicle.latest("HOME_POSITION")
         if home is not None:
             return home.altitude / 1000.0
-        position = self.session.latest("GLOBAL_POSITION_INT")
+        position = self.vehicle.latest("GLOBAL_POSITION_INT")
         if position is not None:
             return (position.alt - position.relative_alt) / 1000.0
         return None

@@ -1,10 +1,10 @@
-"""Vehicle identity, the timeout error, and message subscriptions used by Session."""
+"""What the Connection and its Vehicles share: which HEARTBEAT is a vehicle's, the timeout
+error, message subscriptions, and `as_vehicle` (a Vehicle, or a Session's vehicle)."""
 
 from __future__ import annotations
 
 import queue
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from mavplan.errors import LinkError
@@ -37,25 +37,21 @@ class LinkTimeout(LinkError):
     """A bounded wait ended with nothing received. Retry loops catch this one."""
 
 
-@dataclass(frozen=True)
-class Vehicle:
-    """The discovered vehicle: ids and what its HEARTBEAT says it is."""
-
-    system_id: int
-    component_id: int
-    autopilot: int      # MAV_AUTOPILOT (3 ArduPilot, 12 PX4, 0 generic)
-    vehicle_type: int   # MAV_TYPE
-
-
 MAX_QUEUED = 10_000   # messages a subscription holds before dropping its oldest
 
 
-class Subscription:
-    """A queue of vehicle messages of some types, filled by the receive thread."""
+def as_vehicle(link: Any) -> Any:
+    """The `link.vehicle.Vehicle` that `link` is: a Vehicle itself, or a Session's vehicle
+    (LinkError before it is heard)."""
+    return link.as_vehicle()
 
-    def __init__(self, session: Any, types: frozenset[str], condition: MessageFilter | None,
+
+class Subscription:
+    """A queue of one vehicle's messages of some types, filled by the receive thread."""
+
+    def __init__(self, owner: Any, types: frozenset[str], condition: MessageFilter | None,
                  any_component: bool) -> None:
-        self._session = session
+        self._owner = owner   # the Vehicle (its _remove_subscription)
         self.types = types
         self.condition = condition
         self.any_component = any_component
@@ -92,7 +88,7 @@ class Subscription:
             return None
 
     def close(self) -> None:
-        self._session._remove_subscription(self)
+        self._owner._remove_subscription(self)
 
     def __enter__(self) -> "Subscription":
         return self

@@ -42,6 +42,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mavplan.errors import LinkError
+from mavplan.link.subscription import as_vehicle
 
 __all__ = ["RoundTripMeter"]
 
@@ -60,8 +61,8 @@ class RoundTripMeter:
     """Measures the round-trip delay of a `Session`'s link with TIMESYNC.
 
     Arguments:
-        session: an open `mavplan.link.session.Session`; replies are taken from its vehicle
-            component only (the session filters them).
+        vehicle: the link.vehicle.Vehicle (or a Session's); replies are taken from its
+            autopilot component only (the connection routes them).
         rate_hz: requests per wall second (2–5 Hz is plenty; tests use more to be quick).
         window: how many recent round trips the figures use.
         min_samples: replies needed before any figure is reported.
@@ -71,10 +72,10 @@ class RoundTripMeter:
         clock_ns: the wall clock, monotonic nanoseconds (injectable for tests).
 
     Thread safety: the figures may be read from any thread; replies are handled in the
-    session's receive thread.
+    connection's receive thread.
     """
 
-    def __init__(self, session: Any, *, rate_hz: float = 4.0, window: int = 20,
+    def __init__(self, vehicle: Any, *, rate_hz: float = 4.0, window: int = 20,
                  min_samples: int = 3, timeout_s: float = 1.0, max_lead_s: float = 0.5,
                  clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
         if not (rate_hz > 0 and math.isfinite(rate_hz)):
@@ -83,7 +84,7 @@ class RoundTripMeter:
             raise ValueError(f"need 1 <= min_samples <= window, got {min_samples}, {window}")
         if not (timeout_s > 0 and max_lead_s >= 0):
             raise ValueError("timeout_s must be positive and max_lead_s non-negative")
-        self.session = session
+        self.vehicle = as_vehicle(vehicle)
         self.period_s = 1.0 / rate_hz
         self.min_samples = min_samples
         self.timeout_s = timeout_s
@@ -111,7 +112,7 @@ class RoundTripMeter:
         if self._thread is not None:
             return self
         self._stop.clear()
-        self._unregister = self.session.on_message(["TIMESYNC"], self.handle_message)
+        self._unregister = self.vehicle.on_message(["TIMESYNC"], self.handle_message)
         self._thread = threading.Thread(target=self._run, name="mavplan-timesync", daemon=True)
         self._thread.start()
         return self
@@ -150,7 +151,7 @@ class RoundTripMeter:
             while len(self._pending) > self._max_pending:
                 self._pending.popitem(last=False)
         try:
-            self.session.send(self._request(stamp_ns))
+            self.vehicle.send(self._request(stamp_ns))
         except (LinkError, OSError):
             self.send_errors += 1     # closed or failing transport: the next poll retries
             with self._lock:
@@ -159,16 +160,13 @@ class RoundTripMeter:
         self.requests_sent += 1
 
     def _request(self, stamp_ns: int) -> Any:
-        mav = self.session.mav
+        mav = self.vehicle.mav
         if self._with_targets is None:
             self._with_targets = _encoder_has_targets(mav)
         if self._with_targets:
-            try:
-                vehicle = self.session.vehicle
-                return mav.timesync_encode(tc1=0, ts1=stamp_ns, target_system=vehicle.system_id,
-                                           target_component=vehicle.component_id)
-            except LinkError:
-                pass   # no vehicle chosen yet: broadcast
+            vehicle = self.vehicle
+            return mav.timesync_encode(tc1=0, ts1=stamp_ns, target_system=vehicle.system_id,
+                                       target_component=vehicle.component_id)
         return mav.timesync_encode(tc1=0, ts1=stamp_ns)
 
     def _expire(self, now_ns: int) -> None:
@@ -181,7 +179,7 @@ class RoundTripMeter:
 
     # ------------------------------------------------------------------ replies
     def handle_message(self, message: Any) -> None:
-        """Take one TIMESYNC from the vehicle (registered with `session.on_message`)."""
+        """Take one TIMESYNC from the vehicle (registered with `vehicle.on_message`)."""
         now_ns = self._clock_ns()
         tc1 = getattr(message, "tc1", None)
         ts1 = getattr(message, "ts1", None)
@@ -210,8 +208,8 @@ class RoundTripMeter:
         target_component = getattr(message, "target_component", 0)
         if target_system == 0 and target_component == 0:
             return True
-        return (target_system == self.session.system_id
-                and target_component in (0, self.session.component_id))
+        return (target_system == self.vehicle.gcs_system_id
+                and target_component in (0, self.vehicle.gcs_component_id))
 
     # ------------------------------------------------------------------ figures
     def round_trips_s(self) -> tuple[float, ...]:

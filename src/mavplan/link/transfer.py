@@ -17,11 +17,10 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.commands import CommandSender
 from mavplan.link.mission_client import DownloadResult, MissionClient, ProgressCallback, UploadResult
 from mavplan.link.mission_wire import MISSION_TYPE_NAMES
-from mavplan.link.session import Session
+from mavplan.link.subscription import as_vehicle
 from mavplan.mission.model import GeodeticPoint, MissionItem
 
 TYPE_CODES = {name: code for code, name in MISSION_TYPE_NAMES.items()}
-PLAN_FORMAT_KEY = "mavplan.plan"
 
 
 def mission_types(choice: str) -> tuple[int, ...]:
@@ -52,9 +51,8 @@ def load_upload_source(path: str | Path, densify: bool = False) -> Any:
 
 
 def _is_plan_file(path: Path) -> bool:
-    from mavplan.fileio import read_input_head
-    head = read_input_head(path, 4096).decode("utf-8", "replace")
-    return head.lstrip().startswith("{") and f'"{PLAN_FORMAT_KEY}"' in head.replace(" ", "")
+    from mavplan.file_kinds import COMPILED_PLAN, kind_of_file
+    return kind_of_file(path) == COMPILED_PLAN
 
 
 def items_for_upload(source: Any, mission_type: int,
@@ -77,13 +75,13 @@ def items_for_upload(source: Any, mission_type: int,
         raise InputError(None, str(error), item="--tolerance") from None
 
 
-def upload_source(session: Session, source: Any, *, types: Iterable[int] = (0, 1, 2),
+def upload_source(vehicle: Any, source: Any, *, types: Iterable[int] = (0, 1, 2),
                   densify_tolerance_m: float | None = None, verify: bool = True,
                   skip_empty: bool = True, progress: ProgressCallback | None = None,
                   client: MissionClient | None = None) -> list[UploadResult]:
     """Upload each requested type; with `skip_empty`, types with no items are left alone
     on the vehicle (an explicit empty upload would clear them)."""
-    client = client or MissionClient(session)
+    client = client or MissionClient(vehicle)
     results = []
     for mission_type in types:
         items = items_for_upload(source, mission_type, densify_tolerance_m)
@@ -94,17 +92,18 @@ def upload_source(session: Session, source: Any, *, types: Iterable[int] = (0, 1
     return results
 
 
-def vehicle_home(session: Session, downloaded: DownloadResult | None = None,
+def vehicle_home(vehicle: Any, downloaded: DownloadResult | None = None,
                  timeout_s: float = 1.0) -> GeodeticPoint | None:
     """Home: ArduPilot's mission item 0, else HOME_POSITION (requested), else None."""
     if downloaded is not None and downloaded.home is not None:
         item = downloaded.home
         return GeodeticPoint(item.x, item.y, item.z)
-    message = session.latest("HOME_POSITION")
+    vehicle = as_vehicle(vehicle)
+    message = vehicle.latest("HOME_POSITION")
     if message is None:
-        with session.subscribe("HOME_POSITION") as homes:
+        with vehicle.subscribe("HOME_POSITION") as homes:
             try:
-                CommandSender(session, timeout_s=timeout_s, retries=1).long(
+                CommandSender(vehicle, timeout_s=timeout_s, retries=1).long(
                     mavlink.MAV_CMD_REQUEST_MESSAGE, (mavlink.MAVLINK_MSG_ID_HOME_POSITION,))
                 message = homes.get(timeout_s)
             except LinkError:
@@ -120,7 +119,7 @@ class DownloadSummary:
     warnings: tuple[str, ...]
 
 
-def download_to_file(session: Session, path: str | Path, *,
+def download_to_file(vehicle: Any, path: str | Path, *,
                      progress: ProgressCallback | None = None,
                      client: MissionClient | None = None) -> DownloadSummary:
     """Download the mission (and for .plan files fence and rally) and write `path`
@@ -129,7 +128,8 @@ def download_to_file(session: Session, path: str | Path, *,
     suffix = path.suffix.lower()
     if suffix not in (".waypoints", ".txt", ".plan"):
         raise InputError(path, "output must end in .waypoints, .txt or .plan")
-    client = client or MissionClient(session)
+    vehicle = as_vehicle(vehicle)
+    client = client or MissionClient(vehicle)
     mission = client.download(mission_type=0, progress=progress)
     counts = {"mission": len(mission.items)}
     warnings: list[str] = []
@@ -142,7 +142,7 @@ def download_to_file(session: Session, path: str | Path, *,
                 counts[name] = len(extra[mission_type])
             except LinkError as error:   # many vehicles store no fence or rally points
                 warnings.append(f"{name} not downloaded: {error}")
-    home = vehicle_home(session, mission)
+    home = vehicle_home(vehicle, mission)
     if home is None:
         first = next((i for i in mission.items if i.frame in (0, 3, 5, 6, 10, 11)), None)
         home = GeodeticPoint(first.x, first.y, 0.0) if first else GeodeticPoint(0.0, 0.0, 0.0)
@@ -155,23 +155,22 @@ def download_to_file(session: Session, path: str | Path, *,
             warnings.append(f"{len(left_out)} fence/rally item(s) not written, the vehicle's "
                             f"values make no fence or point: {'; '.join(left_out[:3])}"
                             + ("; ..." if len(left_out) > 3 else ""))
-        vehicle = session.vehicle
         write_qgc_plan(path, home, mission.items, fence=extra[1], rally=extra[2],
-                       autopilot=vehicle.autopilot, vehicle_type=vehicle.vehicle_type)
+                       autopilot=vehicle.autopilot_type, vehicle_type=vehicle.vehicle_type)
     else:
         write_wpl(path, home, mission.items)
     return DownloadSummary(path, home, counts, tuple(warnings))
 
 
-def clear_types(session: Session, types: Iterable[int],
+def clear_types(vehicle: Any, types: Iterable[int],
                 client: MissionClient | None = None) -> None:
-    client = client or MissionClient(session)
+    client = client or MissionClient(vehicle)
     for mission_type in types:
         client.clear(mission_type=mission_type)
 
 
-def describe_vehicle(session: Session) -> str:
-    vehicle = session.vehicle
-    return f"vehicle {vehicle.system_id}/{vehicle.component_id} ({session.autopilot.name}) " \
-           f"on {session.endpoint}"
+def describe_vehicle(vehicle: Any) -> str:
+    vehicle = as_vehicle(vehicle)
+    return f"vehicle {vehicle.system_id}/{vehicle.component_id} ({vehicle.autopilot.name}) " \
+           f"on {vehicle.endpoint}"
 

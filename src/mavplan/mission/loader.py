@@ -8,13 +8,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mavplan.errors import InputError
+from mavplan.file_kinds import is_mission_kind, kind_of_text
 from mavplan.fileio import read_input
 from mavplan.mission.model import GeodeticPoint, Mission, MissionItem
 from mavplan.mission.ranges import MAX_MISSION_FILE_BYTES
-
-YAML_SUFFIXES = {".yaml", ".yml"}
-PLAN_SUFFIXES = {".plan", ".json"}
-WPL_SUFFIXES = {".waypoints", ".txt", ".mission"}
 
 
 def load_mission(path: str | Path, fence_path: str | Path | None = None,
@@ -74,24 +71,10 @@ def read_mission_text(source: Path) -> str:
 
 
 def _file_kind(source: Path, text: str) -> str:
-    """"wpl", "plan" or "yaml": the content decides first, then the extension."""
-    from mavplan.mission.wpl import is_wpl
-
-    if not text.strip():
-        raise InputError(source, "empty file", item="file")
-    suffix = source.suffix.lower()
-    if is_wpl(text):
-        return "wpl"
-    if text.lstrip().startswith("{") and suffix not in YAML_SUFFIXES:
-        return "plan"
-    if suffix in YAML_SUFFIXES:
-        return "yaml"
-    if suffix in PLAN_SUFFIXES:
-        return "plan"
-    if suffix in WPL_SUFFIXES:
-        return "wpl"
-    raise InputError(source, f"unknown mission format (extension '{suffix}'; expected "
-                     ".yaml, .plan or .waypoints/.txt)", item="file")
+    """"wpl", "plan" or "yaml" (mavplan.file_kinds decides; a compiled file is JSON, so
+    the .plan reader reports it)."""
+    kind = kind_of_text(source, text)
+    return kind if is_mission_kind(kind) else "plan"
 
 
 def _read_mission(source: Path, home: GeodeticPoint | None = None) -> Mission:

@@ -46,11 +46,6 @@ HEADER = "QGC WPL 110"
 _HOME_COMMANDS = (16, 0)
 
 
-def is_wpl(text: str) -> bool:
-    """True if the text starts with a QGC WPL header (any version)."""
-    return text.lstrip("\ufeff").lstrip().startswith("QGC WPL")
-
-
 def _parse_line(source: Path, line_no: int, line: str) -> MissionItem:
     fields = line.split()
     where = f"line {line_no}"

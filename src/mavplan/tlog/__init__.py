@@ -19,17 +19,11 @@ A tlog (QGC, Mission Planner, MAVProxy, MAVSDK, `mavplan fly`) is a sequence of 
 recorded setpoint stream back into a Plan; `synthetic` packs test flights with pymavlink.
 """
 
-from pathlib import Path
-
 from mavplan.tlog.dialect import Dialect, load_dialect
 from mavplan.tlog.reader import MessageArrays, ScanStats, Tlog
 from mavplan.tlog.stream import Keep, TlogScan, scan_tlog
 from mavplan.tlog.writer import LINK_OUTGOING, TlogWriter
 
 __all__ = ["Dialect", "Keep", "LINK_OUTGOING", "MessageArrays", "ScanStats", "Tlog", "TlogScan",
-           "TlogWriter", "load_dialect", "open_tlog", "scan_tlog"]
+           "TlogWriter", "load_dialect", "scan_tlog"]
 
-
-def open_tlog(path: str | Path, dialect: str = "ardupilotmega") -> Tlog:
-    """Read and index a tlog file (see `Tlog`)."""
-    return Tlog.open(path, dialect)

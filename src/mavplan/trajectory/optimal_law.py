@@ -43,6 +43,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 DEFAULT_MIN_TIME_TO_GO_S = 1e-3
+# Floor on time-to-go where the law is flown (`mavplan fly --mode guidance`, and
+# Plan.guidance_acceleration, the same law): the telemetry loop has delay, and the
+# hard-constraint gains grow without bound (as 1/τ²) as a segment's end nears.
+GUIDANCE_MIN_TIME_TO_GO_S = 1.0
+TIME_TO_GO_MODES = ("schedule", "range")
 
 
 class Gains(NamedTuple):
@@ -162,3 +167,42 @@ def time_to_go_range(position: ArrayLike, velocity: ArrayLike, target: ArrayLike
     with np.errstate(divide="ignore", invalid="ignore"):
         estimate = rng * rng / closing  # D / (rel·v / D)
     return np.where(ok, estimate, np.asarray(fallback_s, dtype=float))
+
+
+Vec3 = tuple[float, float, float]
+
+
+def guidance_time_to_go_s(schedule_s: float, position: Vec3, velocity: Vec3, target: Vec3,
+                          mode: str = "schedule", *,
+                          min_closing_speed_m_s: float = 1e-3) -> float:
+    """Time-to-go of the flown law, plain floats (per tick): "schedule" is `schedule_s`
+    (t_f − t of the current segment, exact); "range" is eq (32), range to the segment's end
+    point `target` over the closing speed, falling back to the schedule when not closing
+    (closing speed below `min_closing_speed_m_s`, or at the target). Units m, m/s, s."""
+    if mode == "schedule":
+        return schedule_s
+    if mode != "range":
+        raise ValueError(f"time_to_go must be 'schedule' or 'range', not {mode!r}")
+    rel = (target[0] - position[0], target[1] - position[1], target[2] - position[2])
+    rng = math.sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2])
+    closing = rel[0] * velocity[0] + rel[1] * velocity[1] + rel[2] * velocity[2]
+    if rng > 0.0 and closing > min_closing_speed_m_s * rng:
+        return rng * rng / closing
+    return schedule_s
+
+
+def guidance_acceleration(reference_position: Vec3, reference_velocity: Vec3,
+                          reference_acceleration: Vec3, position: Vec3, velocity: Vec3,
+                          time_to_go_s: float, w1: float, w2: float, *,
+                          min_time_to_go_s: float = GUIDANCE_MIN_TIME_TO_GO_S) -> Vec3:
+    """The flown law in error coordinates, plain floats (per tick), NED m/s²:
+    a = a_ref − A_v·(v − v_ref) − A_z·(p − p_ref), gains from the inverse weights at
+    time-to-go floored at `min_time_to_go_s`. The one implementation both the plan
+    (Plan.guidance_acceleration) and `mavplan fly --mode guidance` use."""
+    a_v, a_z = gains_scalar(time_to_go_s, w1, w2, min_time_to_go_s)
+    return (reference_acceleration[0] - a_v * (velocity[0] - reference_velocity[0])
+            - a_z * (position[0] - reference_position[0]),
+            reference_acceleration[1] - a_v * (velocity[1] - reference_velocity[1])
+            - a_z * (position[1] - reference_position[1]),
+            reference_acceleration[2] - a_v * (velocity[2] - reference_velocity[2])
+            - a_z * (position[2] - reference_position[2]))

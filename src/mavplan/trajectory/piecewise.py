@@ -15,6 +15,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mavplan.trajectory.roots import horner
+
 Outside = Literal["raise", "hold"]
 
 # d^n/ds^n of sum_j c_j s^(5-j): multipliers per derivative order, highest power first.
@@ -95,9 +97,8 @@ class PiecewiseQuintic:
         k = self.segment_index(clamped)
         s = clamped - self.breakpoints_s[k]
         c = _derivative_coefficients(self.coefficients, derivative)
-        result = np.zeros(t.shape + (3,))
-        for row in c:  # Horner over powers, vectorised over times and axes
-            result = result * s[..., None] + row[k]
+        # Ascending powers of each time's segment, (d+1, *t.shape, 3), at its local time.
+        result = horner(c[::-1][:, k], s[..., None])
         if outside == "hold" and derivative > 0:
             result[before | after] = 0.0
         return result
@@ -113,7 +114,3 @@ class PiecewiseQuintic:
         scale = float(factor) ** -_POWERS.astype(float)
         return PiecewiseQuintic(self.breakpoints_s * factor,
                                 self.coefficients * scale[:, None, None])
-
-    def to_ppoly_coefficients(self, axis: int) -> NDArray[np.float64]:
-        """`(6, K)` coefficients of one axis, as `scipy.interpolate.PPoly(c, x)` takes them."""
-        return self.coefficients[:, :, axis]

@@ -75,13 +75,6 @@ _ENERGY_GRAMS = np.vstack([ACCELERATION_GRAM, JERK_GRAM])  # (12, 6)
 _BLOCK = 4096  # segments per block in the energy sums
 
 
-def boundary_scaling(durations_s: ArrayLike) -> FloatArray:
-    """`(K, 6)` diagonal of D = diag(1, T, T², 1, T, T²) mapping physical to τ boundary values."""
-    t = np.asarray(durations_s, dtype=float)
-    one = np.ones_like(t)
-    return np.stack([one, t, t * t, one, t, t * t], axis=-1)
-
-
 def quintic_tau_coefficients(p0: ArrayLike, v0: ArrayLike, a0: ArrayLike, p1: ArrayLike,
                              v1: ArrayLike, a1: ArrayLike, durations_s: ArrayLike) -> FloatArray:
     """Ascending τ-coefficients `(6, K, 3)` of the quintics meeting the end states.
@@ -222,3 +215,18 @@ def _cost_table(c3: float, jerk_weight: float) -> FloatArray:
         table[m_exp + 5] += np.where(exponent - 3 == m_exp, c3 * ga, 0.0)
         table[m_exp + 5] += np.where(exponent - 5 == m_exp, jerk_weight * gj, 0.0)
     return table.reshape(7, 36)
+
+
+Vec3 = tuple[float, float, float]
+
+
+def quintic_state(axes: "list[list[float]]", s: float) -> tuple[Vec3, Vec3, Vec3]:
+    """Position, velocity and acceleration of one quintic at local time `s` (s), plain
+    floats (per tick, no numpy): `axes` holds per axis its 6 coefficients, highest power
+    first (units m/s^j). Horner's scheme; the one scalar evaluator of a quintic."""
+    pos, vel, acc = [], [], []
+    for c0, c1, c2, c3, c4, c5 in axes:
+        pos.append(((((c0 * s + c1) * s + c2) * s + c3) * s + c4) * s + c5)
+        vel.append((((5.0 * c0 * s + 4.0 * c1) * s + 3.0 * c2) * s + 2.0 * c3) * s + c4)
+        acc.append(((20.0 * c0 * s + 12.0 * c1) * s + 6.0 * c2) * s + 2.0 * c3)
+    return (pos[0], pos[1], pos[2]), (vel[0], vel[1], vel[2]), (acc[0], acc[1], acc[2])
