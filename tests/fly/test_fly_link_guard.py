@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import pytest
 
 from mavplan.link._mavlink import mavlink
-from mavplan.link.fly_ending import explain_failure
+from mavplan.link.fly import Flight, FlyOptions
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.streamer import (LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
                                    slew_toward)
@@ -223,9 +223,9 @@ def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(rebo
         if rebooted:     # the new clock resumes just above the old one: not "went back"
             feeder.offset_s = 0.55
         feeder.cut.clear()
-        error = explain_failure(LinkLostError("link lost: no telemetry"), watch=watch,
-                                rate=clock.rate, setpoint_timeout_s=0.2, link_timeout_s=2.0,
-                                source=None, streamer=None)
+        flight = Flight(feeder, plan=None, options=FlyOptions(link_timeout_s=2.0))
+        flight.clock, flight.watch, flight.setpoint_timeout_s = clock, watch, 0.2
+        error = flight.explain_failure(LinkLostError("link lost: no telemetry"))
     finally:
         feeder.stop.set()
         feeder.thread.join(1.0)

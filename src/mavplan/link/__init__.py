@@ -21,7 +21,8 @@
     `mavplan fly`:  preflight (checks, setpoint timeout, plan origin), telemetry_watch (stamps,
                     silences, reboots), pacing (vehicle clock, deadline pacer), streamer
                     (SetpointStreamer, LinkLossGuard), plan_source (reference / guidance),
-                    flight_summary, fly (the sequence), fly_ending (failure, safe stop)
+                    flight_summary, fly (Flight: the state machine), fly_ending (its failure
+                    explanation and safe stop)
 
 MAVLink 2 and the dialect are chosen in _mavlink (explicitly, no environment variable);
 import the dialect through `mavplan.link._mavlink`.

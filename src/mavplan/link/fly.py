@@ -11,8 +11,12 @@ wait until the vehicle rests at the plan's start, fly the plan, then end as the 
 says (hold, land, RTL) and stop streaming; after LAND or RTL, wait (bounded, landing.py)
 until the vehicle has landed and disarmed, so the tlog holds the whole flight.
 
+The sequence is a `Flight`, a state machine through FlightPhase (preflight, take-off,
+mode switch, streaming, ending, done) whose steps can also be driven one by one (a fleet
+flies several in lockstep, fleet_flight.py).
+
 Safety: from the take-off command on, every exception ends in one place,
-`fly_ending.end_after_failure`, which stops the stream and, unless the vehicle's failsafe
+`Flight.end_after_failure` (fly_ending.FlightEnding), which stops the stream and, unless the vehicle's failsafe
 is in charge, commands hold (land if hold fails); the flight then returns its summary.
 Ctrl-C, a refused command and any fault of the ground station itself command hold. A lost
 link (telemetry silent past the vehicle's own setpoint timeout, see streamer.py) and a
@@ -28,6 +32,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +42,7 @@ from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode
 from mavplan.link.commands import CommandSender
-from mavplan.link.fly_ending import end_after_failure
+from mavplan.link.fly_ending import FlightEnding
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
                                          no_track_figures, track_figures)
 from mavplan.link.flyable import check_flyable
@@ -52,7 +57,7 @@ from mavplan.link.timesync import RoundTripMeter
 from mavplan.mission.model import EndAction
 from mavplan.tlog import TlogWriter
 
-__all__ = ["FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
+__all__ = ["Flight", "FlightPhase", "FlightProgress", "FlyOptions", "PreflightError", "fly_plan"]
 
 
 @dataclass(frozen=True)
@@ -100,12 +105,32 @@ def fly_plan(link: Any, plan: Any, options: FlyOptions = FlyOptions()) -> Flight
     (outcome "interrupted", "link lost", "vehicle restarted", "failsafe" or "aborted").
     """
     check_flyable(plan)
-    return _Flight(link, plan, options).run()
+    return Flight(link, plan, options).run()
 
 
-class _Flight:
+class FlightPhase(str, Enum):
+    """Where a Flight is; each step moves it on (a failure moves it to ENDING)."""
+
+    PREFLIGHT = "preflight"      # vehicle found, checked, plan fitted, streamer built
+    TAKEOFF = "take-off"         # armed and climbing to the plan's first altitude
+    MODE_SWITCH = "mode switch"  # streaming the start, offboard, going to the start
+    STREAMING = "streaming"      # flying the plan from its start moment
+    ENDING = "ending"            # the end action, or the safe stop after a failure
+    DONE = "done"                # stopped; `summary()` says how
+
+
+class Flight(FlightEnding):
+    """One vehicle flying one plan. `run()` does it all and returns the summary; a fleet
+    drives the steps itself: `connect`, `preflight`, `take_off`, `switch_mode`,
+    `start_plan(at_vehicle_s)`, `check()` while streaming, `end`, and on any failure
+    after take-off `fail(error)` (explain, safe stop); `close()` then `summary()`.
+
+    `link`: the link.vehicle.Vehicle, or a Session / Connection whose vehicle is waited for.
+    """
+
     def __init__(self, link: Any, plan: Any, options: FlyOptions) -> None:
         self.link, self.plan, self.options = link, plan, options
+        self.phase = FlightPhase.PREFLIGHT
         self.clock = VehicleClock()
         self.source: PlanSource | None = None
         self.streamer: SetpointStreamer | None = None
@@ -116,6 +141,9 @@ class _Flight:
         self.meter: RoundTripMeter | None = None
         self.retime_factor, self.retime_note = 1.0, ""
         self.wall_start_s = time.monotonic()
+        self.tlog_errors = 0
+        self.tlog_path: str | None = None
+        self.recorder: FlightRecorder | None = None
 
     # ------------------------------------------------------------------ top level
     def run(self) -> FlightSummary:
@@ -139,32 +167,18 @@ class _Flight:
             connection.add_raw_hook(hook)
         found = False
         try:
-            self.vehicle = (self.link.wait_vehicle(self.options.connect_timeout_s)
-                            if hasattr(self.link, "wait_vehicle") else self.link)
+            self.connect()
             found = True
-            self.autopilot: Autopilot = self.vehicle.autopilot
-            self.clock, self.watch = self.vehicle.new_clock()
-            self.recorder = FlightRecorder(
-                self.vehicle, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
-                self.autopilot.mode_name)
             try:
                 self._fly()
             except (Exception, KeyboardInterrupt) as error:
                 if not self.airborne:
                     raise   # nothing flown yet: a plain error for the caller
-                # The one place every failure after take-off ends: stopped safely, reported.
-                self.outcome, self.message = end_after_failure(
-                    error, autopilot=self.autopilot, recorder=self.recorder, watch=self.watch,
-                    rate=self.clock.rate, setpoint_timeout_s=self.setpoint_timeout_s,
-                    link_timeout_s=self.options.link_timeout_s, source=self.source,
-                    streamer=self.streamer)
+                self.fail(error)
             finally:
-                if self.streamer is not None:
-                    self.streamer.stop()
-                self.recorder.close()
-                if self.meter is not None:
-                    self.meter.stop()
-            return self._summary(writer)
+                self.close()
+            self.tlog_path = str(writer.path) if writer else None
+            return self.summary()
         finally:
             if hook:
                 connection.remove_raw_hook(hook)
@@ -177,11 +191,60 @@ class _Flight:
         if self.options.events:
             self.options.events(text)
 
-    # ------------------------------------------------------------------ the flight
+    # ------------------------------------------------------------------ the steps
+    def connect(self) -> None:
+        """Find the vehicle (waiting up to `connect_timeout_s` when given a connection) and
+        start watching its clock and telemetry."""
+        self.vehicle = (self.link.wait_vehicle(self.options.connect_timeout_s)
+                        if hasattr(self.link, "wait_vehicle") else self.link)
+        self.autopilot: Autopilot = self.vehicle.autopilot
+        self.clock, self.watch = self.vehicle.new_clock()
+        self.recorder = FlightRecorder(
+            self.vehicle, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
+            self.autopilot.mode_name)
+
+    def fail(self, error: BaseException) -> None:
+        """The one place every failure after take-off ends: stopped safely, reported."""
+        self.phase = FlightPhase.ENDING
+        self.outcome, self.message = self.end_after_failure(error)
+        self.phase = FlightPhase.DONE
+
+    def close(self) -> None:
+        """Stop the stream and everything the flight started (safe to call twice)."""
+        if self.streamer is not None:
+            self.streamer.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+        if self.meter is not None:
+            self.meter.stop()
+        self.phase = FlightPhase.DONE
+
     def _fly(self) -> None:
-        streamer = self._prepare()
+        self.preflight()
+        self.take_off()
+        if not self.switch_mode():
+            return
+        self.start_plan()
+        self._monitor(until_vehicle_s=self.plan_end_vehicle_s, phase="flying")
+        if self.outcome == "completed":
+            self.end()
+
+    def preflight(self) -> None:
+        """Everything before take-off (see `_prepare`); the streamer is built, not started."""
+        self.phase = FlightPhase.PREFLIGHT
+        self._streamer_built = self._prepare()
+
+    def take_off(self) -> None:
+        """Arm and climb to the plan's first altitude (nothing when already airborne)."""
+        self.phase = FlightPhase.TAKEOFF
         self._takeoff()
-        self.streamer = streamer.start()
+
+    def switch_mode(self, wait_for_start: bool = True) -> bool:
+        """Stream the start point for the lead-in, switch to the setpoint-following mode and
+        (with `wait_for_start`) fly to the plan's start; False when the vehicle took charge
+        (the outcome says how). Without the wait, `at_start()` tells when it is there."""
+        self.phase = FlightPhase.MODE_SWITCH
+        self.streamer = self._streamer_built.start()
         plan = self.plan
         # Mode commands sent while streaming are never sent, nor re-sent, once the stream
         # has ended: the vehicle may be in its failsafe by then.
@@ -190,26 +253,59 @@ class _Flight:
         lead_end = self._now_vehicle_s() + self.options.lead_in_s
         self._monitor(until_vehicle_s=lead_end, phase="lead-in")
         if self.outcome != "completed":
-            return
+            return False
         self._event(f"switching {self.autopilot.name} to its setpoint-following mode")
         self.recorder.expected_modes = {self.autopilot.current_mode(), FlightMode.OFFBOARD}
         self.streaming_autopilot.start_offboard()
         self.recorder.expected_modes = {FlightMode.OFFBOARD}
         # The plan starts at rest at its first point: get there first (the vehicle's home,
         # where it took off, may be a few metres from the plan's).
-        start = np.add(plan.waypoints_ned_m[0], self.origin)
+        self._start_local = np.add(plan.waypoints_ned_m[0], self.origin)
+        if not wait_for_start:
+            return True
         self._monitor(until_vehicle_s=self._now_vehicle_s() + self.options.takeoff_timeout_s,
-                      phase="to start", done=lambda: self._at_rest_near(start))
+                      phase="to start", done=self.at_start)
         if self.outcome != "completed":
-            return
-        if not self._at_rest_near(start):
+            return False
+        if not self.at_start():
             raise LinkError(f"the vehicle did not reach the plan's start within "
                             f"{self.options.takeoff_timeout_s:g} s")
-        self.source.start_vehicle_s = self._now_vehicle_s() + self.options.settle_s
-        end = self.source.start_vehicle_s + plan.duration_s + self.options.end_settle_s
-        self._monitor(until_vehicle_s=end, phase="flying")
-        if self.outcome == "completed":
-            self._end_action()
+        return True
+
+    def at_start(self) -> bool:
+        """At rest at the plan's first point (after `switch_mode`)."""
+        return self._at_rest_near(self._start_local)
+
+    def start_plan(self, at_vehicle_s: float | None = None) -> float:
+        """Start the plan at vehicle time `at_vehicle_s` (default: after the settle time);
+        returns the vehicle time the flight ends (plan end plus the end settle)."""
+        assert self.source is not None
+        self.phase = FlightPhase.STREAMING
+        start = self._now_vehicle_s() + self.options.settle_s if at_vehicle_s is None \
+            else at_vehicle_s
+        self.source.start_vehicle_s = start
+        self.plan_end_vehicle_s = start + self.plan.duration_s + self.options.end_settle_s
+        return self.plan_end_vehicle_s
+
+    def check(self) -> bool:
+        """One look at the stream: raise on trouble (stream ended, restart); False once the
+        vehicle took charge (a failsafe: stream stopped, outcome "failsafe")."""
+        assert self.streamer is not None
+        self.watch.check_restart()
+        if not self.streamer.running:
+            raise self.streamer.error or LinkError("setpoint stream ended")
+        if self.recorder is not None and self.recorder.uncommanded.is_set():
+            self.streamer.stop()
+            self.outcome = "failsafe"
+            self.message = (f"{self.recorder.failsafes[-1]}: stopped streaming, the "
+                            f"vehicle is in charge")
+            return False
+        return True
+
+    def end(self) -> None:
+        """The plan's end action (hold, land, RTL), then stop streaming."""
+        self.phase = FlightPhase.ENDING
+        self._end_action()
 
     def _prepare(self) -> SetpointStreamer:
         """Everything before take-off: the vehicle checked, its setpoint timeout and limits
@@ -259,15 +355,7 @@ class _Flight:
         trouble."""
         next_progress = 0.0
         while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
-            assert self.streamer is not None
-            self.watch.check_restart()
-            if not self.streamer.running:
-                raise self.streamer.error or LinkError("setpoint stream ended")
-            if self.recorder.uncommanded.is_set():
-                self.streamer.stop()
-                self.outcome = "failsafe"
-                self.message = (f"{self.recorder.failsafes[-1]}: stopped streaming, the "
-                                f"vehicle is in charge")
+            if not self.check():
                 return
             now = time.monotonic()
             if self.options.progress and now >= next_progress:
@@ -367,7 +455,8 @@ class _Flight:
         return FlightProgress(phase, source.segment_at(t_clamped) + 1, plan.segment_count,
                               max(t, 0.0), plan.duration_s, distance, error)
 
-    def _summary(self, writer: TlogWriter | None) -> FlightSummary:
+    def summary(self) -> FlightSummary:
+        """What the flight did (after `close()`)."""
         plan, source = self.plan, self.source
         start = source.start_vehicle_s if source is not None else math.inf
         message = self.message
@@ -385,7 +474,7 @@ class _Flight:
             vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,
             failsafes=tuple(self.recorder.failsafes),
             replans=tuple(source.replans if source else ()),
-            tlog_path=str(writer.path) if writer else None, plan_start_vehicle_s=start,
+            tlog_path=self.tlog_path, plan_start_vehicle_s=start,
             round_trip_ms=_ms(self.meter.round_trip_s if self.meter else None),
             setpoint_lead_ms=_ms(self.streamer.lead_now_s if self.streamer else None),
             retime_factor=self.retime_factor, retime_note=self.retime_note,
