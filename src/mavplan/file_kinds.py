@@ -29,8 +29,6 @@ QGC_PLAN_SUFFIXES = frozenset({".plan", ".json"})
 WPL_SUFFIXES = frozenset({".waypoints", ".txt", ".mission"})
 HEAD_BYTES = 4096   # where a compiled file names its format (the first key written)
 
-_FORMAT_KEYS = {'"format":"mavplan.plan"': COMPILED_PLAN, '"mavplan.plan"': COMPILED_PLAN,
-                '"format":"mavplan.fleet"': FLEET_PLAN}
 
 
 def kind_of_text(path: str | Path, text: str) -> str:
@@ -44,9 +42,10 @@ def kind_of_text(path: str | Path, text: str) -> str:
         return WPL
     if body.startswith("{") and suffix not in YAML_SUFFIXES:
         compact = "".join(body[:HEAD_BYTES].split())
-        for key, kind in _FORMAT_KEYS.items():
-            if key in compact:
-                return kind
+        if compact.startswith('{"format":"mavplan.fleet"'):   # its first key (a fleet
+            return FLEET_PLAN                                 # holds plans, named too)
+        if '"mavplan.plan"' in compact:
+            return COMPILED_PLAN
         return QGC_PLAN
     if suffix in YAML_SUFFIXES:
         return YAML

@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "clock, and end with hold, land or RTL as the mission says. Ctrl-C stops "
                     "streaming and commands hold. Every packet is recorded in a tlog.")
     parser.add_argument("plan", help="compiled plan (.json from `mavplan compile`) or a mission "
-                                     "file (.yaml, .plan, .waypoints), compiled first")
+                                     "file (.yaml, .plan, .waypoints), compiled first; or a "
+                                     "compiled fleet (FLEET.mavplan.json): every vehicle "
+                                     "over one connection")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="reference: stream the quintic's p/v/a (default); guidance: close "
                              "the loop with the plan's optimal law and re-plan on deviation")
@@ -87,8 +89,12 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.flyable import check_flyable
     from mavplan.link.options import session_from_args
 
+    from mavplan.file_kinds import FLEET_PLAN, kind_of_file
+
     tlog = args.tlog or default_tlog_path()
     check_outputs([Output(tlog, "--tlog", new_only=True)], [args.plan, args.signing_key])
+    if kind_of_file(args.plan) == FLEET_PLAN:
+        return run_fleet(args, tlog)
     plan = load_flyable(args.plan)
     check_flyable(plan, args.plan)
     session = session_from_args(args)   # a bad URL or key is an input error before connecting
@@ -106,9 +112,32 @@ def run(args: argparse.Namespace) -> int:
     return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
 
 
+def run_fleet(args: argparse.Namespace, tlog: Path) -> int:
+    """`mavplan fly FLEET.mavplan.json`: every vehicle of the fleet over one connection."""
+    from mavplan.cli.progress import FlightDisplay
+    from mavplan.fleet.fleet_file import load_fleet_plan
+    from mavplan.link.fleet_flight import fly_fleet
+    from mavplan.link.fly import FlyOptions
+    from mavplan.link.options import connection_from_args
+
+    fleet = load_fleet_plan(args.plan)
+    connection = connection_from_args(args)   # a bad URL or key is an input error first
+    display = FlightDisplay(sys.stderr, enabled=not args.quiet)
+    options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
+                         connect_timeout_s=args.timeout,
+                         replan_threshold_m=args.replan_threshold, tlog_path=tlog,
+                         latency_lead=not args.no_lead, wait_landed=not args.no_wait_landed)
+    with connection:
+        try:
+            summary = fly_fleet(connection, fleet, options, events=display.event)
+        finally:
+            display.close()
+    return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
+
+
 def print_flight_summary(summary: Any, *, json_output: bool = False,
                          quiet: bool = False) -> int:
-    """Print a FlightSummary (its lines, or with `json_output` its JSON; with `quiet` only
+    """Print a FlightSummary or FleetFlightSummary (its lines, or with `json_output` its JSON; with `quiet` only
     when the flight did not complete); exit status 0 completed, 130 Ctrl-C, 1 otherwise
     (the headline, one line on stderr)."""
     if json_output:

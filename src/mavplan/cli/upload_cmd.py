@@ -43,7 +43,10 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.options import connect, session_from_args
     from mavplan.link.transfer import (describe_vehicle, items_for_upload, load_upload_source,
                                        mission_types, upload_source)
+    from mavplan.file_kinds import FLEET_PLAN, kind_of_file
     log = logging.getLogger("mavplan.cli")
+    if kind_of_file(args.source) == FLEET_PLAN:
+        return run_fleet(args)
     source = load_upload_source(args.source, densify=args.densify)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None
@@ -63,4 +66,39 @@ def run(args: argparse.Namespace) -> int:
     check = "verified" if not args.no_verify else "not verified"
     if not args.quiet:
         print(f"uploaded {', '.join(parts)} item(s) ({check})")
+    return 0
+
+
+def run_fleet(args: argparse.Namespace) -> int:
+    """A compiled fleet (FLEET.mavplan.json): each vehicle's plan to that vehicle, over one
+    connection (--target-system does not apply: the fleet names the systems)."""
+    from mavplan.cli.progress import transfer_progress
+    from mavplan.fleet.fleet_file import load_fleet_plan
+    from mavplan.link.mission_wire import MISSION_TYPE_NAMES
+    from mavplan.link.options import connection_from_args
+    from mavplan.link.transfer import (describe_vehicle, items_for_upload, mission_types,
+                                       upload_source)
+    log = logging.getLogger("mavplan.cli")
+    fleet = load_fleet_plan(args.source)
+    types = mission_types(args.type)
+    tolerance = args.tolerance if args.densify else None
+    for vehicle in fleet.vehicles:   # input errors before connecting
+        for mission_type in types:
+            items_for_upload(vehicle.plan, mission_type, tolerance)
+    connection = connection_from_args(args)
+    with connection:
+        found = connection.wait_vehicles([v.system_id for v in fleet.vehicles], args.timeout)
+        for vehicle in fleet.vehicles:
+            target = found[vehicle.system_id]
+            log.info(f"uploading {vehicle.mission} to {describe_vehicle(target)}")
+            results = upload_source(target, vehicle.plan, types=types,
+                                    densify_tolerance_m=tolerance, verify=not args.no_verify,
+                                    progress=transfer_progress(
+                                        f"{args.source} vehicle {vehicle.system_id}",
+                                        sys.stderr, enabled=not args.quiet))
+            if not args.quiet:
+                counts = ", ".join(f"{r.item_count} {MISSION_TYPE_NAMES[r.mission_type]}"
+                                   for r in results)
+                print(f"vehicle {vehicle.system_id}: uploaded {vehicle.mission} "
+                      f"({counts} item(s), {'not ' if args.no_verify else ''}verified)")
     return 0

@@ -209,6 +209,15 @@ class Flight(FlightEnding):
         self.outcome, self.message = self.end_after_failure(error)
         self.phase = FlightPhase.DONE
 
+    def hold(self, reason: str, outcome: str = "held") -> None:
+        """Stop streaming and command hold for a reason outside this flight (a fleet's
+        other vehicle failed): the summary's outcome is `outcome`, its message the reason
+        and what was done."""
+        self.phase = FlightPhase.ENDING
+        self.outcome = outcome
+        self.message = f"{reason}; {self.safe_stop(try_s=0.5)}"
+        self.phase = FlightPhase.DONE
+
     def close(self) -> None:
         """Stop the stream and everything the flight started (safe to call twice)."""
         if self.streamer is not None:
@@ -306,6 +315,7 @@ class Flight(FlightEnding):
         """The plan's end action (hold, land, RTL), then stop streaming."""
         self.phase = FlightPhase.ENDING
         self._end_action()
+        self.phase = FlightPhase.DONE
 
     def _prepare(self) -> SetpointStreamer:
         """Everything before take-off: the vehicle checked, its setpoint timeout and limits

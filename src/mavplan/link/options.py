@@ -22,6 +22,7 @@ from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
 from mavplan.link.signing import SIGNING_KEY_ENV, load_signing_key
 
 if TYPE_CHECKING:  # the session (and pymavlink) load when a command connects, not at start-up
+    from mavplan.link.connection import Connection
     from mavplan.link.session import RawHook, Session
 
 # `--type` of upload and clear: one mission type or all of them.
@@ -69,6 +70,16 @@ def session_from_args(args: argparse.Namespace, raw_hook: RawHook | None = None)
         raise InputError(None, f"must be in {TIMEOUT_S.text}", item="--timeout")
     return Session(endpoint, system_id=args.sysid, component_id=args.compid,
                    target_system=args.target_system, signing_key=key, raw_hook=raw_hook)
+
+
+def connection_from_args(args: argparse.Namespace) -> Connection:
+    """An unopened Connection to every vehicle on the link, from the parsed options
+    (InputError for a bad URL or key); --target-system does not apply."""
+    from mavplan.link.connection import Connection
+
+    session = session_from_args(args)   # the same checks of URL, key and timeout
+    return Connection(session.endpoint, system_id=args.sysid, component_id=args.compid,
+                      signing_key=load_signing_key(getattr(args, "signing_key", None)))
 
 
 def connect(args: argparse.Namespace, raw_hook: RawHook | None = None) -> Session:
