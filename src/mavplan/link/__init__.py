@@ -23,6 +23,8 @@
                     (SetpointStreamer, LinkLossGuard), plan_source (reference / guidance),
                     flight_summary, fly (Flight: the state machine), fly_ending (its failure
                     explanation and safe stop)
+    `mavplan fly FLEET.mavplan.json`: fleet_flight (every vehicle over one Connection, one
+                    start moment, the others hold when one fails)
 
 MAVLink 2 and the dialect are chosen in _mavlink (explicitly, no environment variable);
 import the dialect through `mavplan.link._mavlink`.
