@@ -170,10 +170,12 @@ def _fly(flights: dict[int, Flight], starts_s: dict[int, float], options: FlyOpt
         try:
             flight.connect()
             flight.preflight()
-        except LinkError as error:
+        except (Exception, KeyboardInterrupt) as error:   # nothing armed: stop, say why
             for other in flights.values():
                 other.close()
-            raise LinkError(f"vehicle {system_id}: {error}") from None
+            if isinstance(error, LinkError):
+                raise LinkError(f"vehicle {system_id}: {error}") from None
+            raise
     start_wall_s = math.nan
     try:
         try:
