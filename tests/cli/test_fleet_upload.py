@@ -6,6 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import pytest
+
 from mavplan.cli.main import main
 from mavplan.demo import start_sitl
 
@@ -18,8 +20,11 @@ def _waypoint_altitudes(path: Path) -> list[float]:
     return [float(row[10]) for row in rows[1:]]   # row 0 is home
 
 
-def test_a_fleet_file_uploads_each_vehicle_its_own_mission(tmp_path: Path, capsys) -> None:
-    fleet_path = compiled_fleet(tmp_path, 2)   # vehicle i flies at 5 + i m
+@pytest.mark.parametrize("source", ["fleet.mavplan.json", "fleet.yaml"])
+def test_a_fleet_file_uploads_each_vehicle_its_own_mission(tmp_path: Path, capsys,
+                                                            source: str) -> None:
+    compiled_fleet(tmp_path, 2)   # vehicle i flies at 5 + i m
+    fleet_path = tmp_path / source
     with start_sitl(speed=5.0, home=HOME, vehicles=2, spacing_m=SPACING_M) as sitl:
         assert main(["upload", str(fleet_path), "--connect", sitl.url, "--type", "mission"]) == 0
         out = capsys.readouterr().out

@@ -89,12 +89,13 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.flyable import check_flyable
     from mavplan.link.options import session_from_args
 
-    from mavplan.file_kinds import FLEET_PLAN, kind_of_file
+    from mavplan.cli.fleet_input import fleet_from_file
 
     tlog = args.tlog or default_tlog_path()
     check_outputs([Output(tlog, "--tlog", new_only=True)], [args.plan, args.signing_key])
-    if kind_of_file(args.plan) == FLEET_PLAN:
-        return run_fleet(args, tlog)
+    fleet = fleet_from_file(args.plan)
+    if fleet is not None:
+        return run_fleet(args, fleet, tlog)
     plan = load_flyable(args.plan)
     check_flyable(plan, args.plan)
     session = session_from_args(args)   # a bad URL or key is an input error before connecting
@@ -112,15 +113,14 @@ def run(args: argparse.Namespace) -> int:
     return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
 
 
-def run_fleet(args: argparse.Namespace, tlog: Path) -> int:
-    """`mavplan fly FLEET.mavplan.json`: every vehicle of the fleet over one connection."""
+def run_fleet(args: argparse.Namespace, fleet: Any, tlog: Path) -> int:
+    """`mavplan fly FLEET.mavplan.json` (or a fleet file): every vehicle of the fleet over one
+    connection."""
     from mavplan.cli.progress import FlightDisplay
-    from mavplan.fleet.fleet_file import load_fleet_plan
     from mavplan.link.fleet_flight import fly_fleet
     from mavplan.link.fly import FlyOptions
     from mavplan.link.options import connection_from_args
 
-    fleet = load_fleet_plan(args.plan)
     connection = connection_from_args(args)   # a bad URL or key is an input error first
     display = FlightDisplay(sys.stderr, enabled=not args.quiet)
     options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,

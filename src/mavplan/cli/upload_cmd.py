@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import Any
 
 from mavplan.cli.numbers import Number
 from mavplan.limits import MAX_POINTS, MAX_TOLERANCE_M, MIN_TOLERANCE_M
@@ -22,7 +23,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "tolerance instead, for flying in AUTO without the ground station.")
     parser.add_argument("source", metavar="PLAN_OR_MISSION",
                         help="plan file from `mavplan compile`, or a mission file "
-                             "(.yaml, .plan, .waypoints)")
+                             "(.yaml, .plan, .waypoints); a fleet (FLEET.mavplan.json or a "
+                             "fleet file) sends each vehicle its own mission")
     parser.add_argument("--type", choices=TYPE_CHOICES, default="all",
                         help="what to upload (default all: whatever the file contains)")
     parser.add_argument("--densify", action="store_true",
@@ -43,10 +45,11 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.options import connect, session_from_args
     from mavplan.link.transfer import (describe_vehicle, items_for_upload, load_upload_source,
                                        mission_types, upload_source)
-    from mavplan.file_kinds import FLEET_PLAN, kind_of_file
+    from mavplan.cli.fleet_input import fleet_from_file
     log = logging.getLogger("mavplan.cli")
-    if kind_of_file(args.source) == FLEET_PLAN:
-        return run_fleet(args)
+    fleet = fleet_from_file(args.source)
+    if fleet is not None:
+        return run_fleet(args, fleet)
     source = load_upload_source(args.source, densify=args.densify)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None
@@ -69,17 +72,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_fleet(args: argparse.Namespace) -> int:
-    """A compiled fleet (FLEET.mavplan.json): each vehicle's plan to that vehicle, over one
-    connection (--target-system does not apply: the fleet names the systems)."""
+def run_fleet(args: argparse.Namespace, fleet: Any) -> int:
+    """A fleet (FLEET.mavplan.json, or a fleet file compiled): each vehicle's plan to that
+    vehicle, over one connection (--target-system does not apply: the fleet names the
+    systems)."""
     from mavplan.cli.progress import transfer_progress
-    from mavplan.fleet.fleet_file import load_fleet_plan
     from mavplan.link.mission_wire import MISSION_TYPE_NAMES
     from mavplan.link.options import connection_from_args
     from mavplan.link.transfer import (describe_vehicle, items_for_upload, mission_types,
                                        upload_source)
     log = logging.getLogger("mavplan.cli")
-    fleet = load_fleet_plan(args.source)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None
     for vehicle in fleet.vehicles:   # input errors before connecting
