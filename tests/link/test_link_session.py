@@ -9,7 +9,9 @@ import pytest
 from link_scripted_vehicle import ARDUPILOT, PX4, ScriptedVehicle
 
 from mavplan.errors import InputError, LinkError
-from mavplan.link._mavlink import mavlink, mavutil
+from pymavlink import mavutil
+
+from mavplan.link._mavlink import mavlink, use_mavlink2
 from mavplan.link.endpoints import DEFAULT_ENDPOINT, parse_endpoint
 from mavplan.link.session import LinkTimeout, Session
 from mavplan.link.signing import load_signing_key
@@ -52,7 +54,7 @@ def test_discovery_detects_autopilot_and_gcs_heartbeat_uses_our_ids(autopilot: i
             Session(vehicle.url, system_id=250, component_id=191,
                     raw_hook=lambda p, d: packets.append((p, d))) as session:
         found = session.wait_vehicle(timeout_s=3.0)
-        assert (found.system_id, found.component_id, found.autopilot) == (1, 1, autopilot)
+        assert (found.system_id, found.component_id, found.autopilot_type) == (1, 1, autopilot)
         assert session.autopilot.name == ("PX4" if autopilot == PX4 else "ArduPilot")
         session.wait_message("HEARTBEAT", timeout_s=2.0)
         assert session.heartbeat_age_s() < 1.0
@@ -69,8 +71,8 @@ def test_discovery_detects_autopilot_and_gcs_heartbeat_uses_our_ids(autopilot: i
 def test_other_systems_are_ignored_once_the_vehicle_is_chosen() -> None:
     with ScriptedVehicle(PX4) as vehicle, Session(vehicle.url) as session:
         session.wait_vehicle(timeout_s=3.0)
-        intruder = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.port}",
-                                              source_system=42, source_component=1)
+        intruder = use_mavlink2(mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{vehicle.port}", source_system=42, source_component=1))
         try:
             # The intruder's packets reach the vehicle, not the session, so inject them
             # through the session's own dispatcher as if they had arrived on the link.

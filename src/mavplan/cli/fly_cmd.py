@@ -10,7 +10,6 @@ from typing import Any
 
 from mavplan.cli.numbers import Number
 
-MISSION_SUFFIXES = (".yaml", ".yml", ".plan", ".waypoints", ".txt")
 LINK_TIMEOUT_S = Number(0, 600, low_open=True, unit="s")
 REPLAN_THRESHOLD_M = Number(0, 1000, low_open=True, unit="m")
 
@@ -24,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "clock, and end with hold, land or RTL as the mission says. Ctrl-C stops "
                     "streaming and commands hold. Every packet is recorded in a tlog.")
     parser.add_argument("plan", help="compiled plan (.json from `mavplan compile`) or a mission "
-                                     "file (.yaml, .plan, .waypoints), compiled first")
+                                     "file (.yaml, .plan, .waypoints), compiled first; or a "
+                                     "compiled fleet (FLEET.mavplan.json): every vehicle "
+                                     "over one connection")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="reference: stream the quintic's p/v/a (default); guidance: close "
                              "the loop with the plan's optimal law and re-plan on deviation")
@@ -65,9 +66,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def load_flyable(path: str | Path) -> Any:
-    """A Plan from a plan file, or compiled from a mission file (by suffix)."""
-    path = Path(path)   # the readers refuse what is absent or not a regular file
-    if path.suffix.lower() in MISSION_SUFFIXES:
+    """A Plan from a compiled plan file, or compiled from a mission file
+    (mavplan.file_kinds tells them apart)."""
+    from mavplan.file_kinds import is_mission_kind, kind_of_file
+    path = Path(path)
+    if is_mission_kind(kind_of_file(path)):   # InputError for what is absent or unknown
         from mavplan.compiler import compile_mission
         from mavplan.mission import load_mission
         return compile_mission(load_mission(path))
@@ -86,8 +89,13 @@ def run(args: argparse.Namespace) -> int:
     from mavplan.link.flyable import check_flyable
     from mavplan.link.options import session_from_args
 
+    from mavplan.cli.fleet_input import fleet_from_file
+
     tlog = args.tlog or default_tlog_path()
     check_outputs([Output(tlog, "--tlog", new_only=True)], [args.plan, args.signing_key])
+    fleet = fleet_from_file(args.plan)
+    if fleet is not None:
+        return run_fleet(args, fleet, tlog)
     plan = load_flyable(args.plan)
     check_flyable(plan, args.plan)
     session = session_from_args(args)   # a bad URL or key is an input error before connecting
@@ -105,9 +113,31 @@ def run(args: argparse.Namespace) -> int:
     return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
 
 
+def run_fleet(args: argparse.Namespace, fleet: Any, tlog: Path) -> int:
+    """`mavplan fly FLEET.mavplan.json` (or a fleet file): every vehicle of the fleet over one
+    connection."""
+    from mavplan.cli.progress import FlightDisplay
+    from mavplan.link.fleet_flight import fly_fleet
+    from mavplan.link.fly import FlyOptions
+    from mavplan.link.options import connection_from_args
+
+    connection = connection_from_args(args)   # a bad URL or key is an input error first
+    display = FlightDisplay(sys.stderr, enabled=not args.quiet)
+    options = FlyOptions(mode=args.mode, force=args.force, link_timeout_s=args.link_timeout,
+                         connect_timeout_s=args.timeout,
+                         replan_threshold_m=args.replan_threshold, tlog_path=tlog,
+                         latency_lead=not args.no_lead, wait_landed=not args.no_wait_landed)
+    with connection:
+        try:
+            summary = fly_fleet(connection, fleet, options, events=display.event)
+        finally:
+            display.close()
+    return print_flight_summary(summary, json_output=args.json, quiet=args.quiet)
+
+
 def print_flight_summary(summary: Any, *, json_output: bool = False,
                          quiet: bool = False) -> int:
-    """Print a FlightSummary (its lines, or with `json_output` its JSON; with `quiet` only
+    """Print a FlightSummary or FleetFlightSummary (its lines, or with `json_output` its JSON; with `quiet` only
     when the flight did not complete); exit status 0 completed, 130 Ctrl-C, 1 otherwise
     (the headline, one line on stderr)."""
     if json_output:
