@@ -13,8 +13,6 @@ LINK = SRC / "link"
 # Calls that change state for the whole process (and every other library in it).
 PROCESS_WIDE_CALLS = {("sys", "setswitchinterval"), ("os", "umask"), ("os", "putenv"),
                       ("os", "unsetenv"), ("mavutil", "set_dialect")}
-# fileio.py reads the umask (by setting it back at once) at import; it is being replaced.
-EXEMPT = {SRC / "fileio.py"}
 
 
 def _module_name(path: Path) -> str:
@@ -129,7 +127,7 @@ def test_the_state_checker_sees_each_kind_of_change() -> None:
 
 def test_nothing_in_mavplan_changes_process_wide_state() -> None:
     offenders = {str(path.relative_to(SRC)): changes for path in SRC.rglob("*.py")
-                 if path not in EXEMPT and (changes := _process_wide_changes(path))}
+                 if (changes := _process_wide_changes(path))}
     assert offenders == {}
 
 
