@@ -395,3 +395,16 @@ def test_sitl_keeps_its_signing_state_beside_the_key_by_default(tmp_path: Path) 
     status = sitl_main(["--signing-key", str(key), "--signing-state",
                         str(tmp_path / "none" / "s"), "--mavlink", "udpin://127.0.0.1:0"])
     assert status == 2                                    # cannot be written: refused at start
+
+
+def test_upload_of_more_items_than_mavlink_can_count_is_refused_before_connecting(
+        tmp_path: Path) -> None:
+    """MISSION_COUNT.count is 16 bits (and ArduPilot adds its home as item 0): 65 535 items
+    (the home row and 65 535 waypoints: the file's home is not uploaded) are refused in one line, before any link is opened."""
+    rows = [f"{i}\t0\t3\t16\t0\t0\t0\t0\t{47 + (i % 200) * 1e-4:.7f}\t{8 + (i // 200) * 1e-4:.7f}"
+            f"\t20\t1" for i in range(1, 65_536)]
+    path = tmp_path / "many.waypoints"
+    path.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47\t8\t488\t1\n" + "\n".join(rows) + "\n")
+    err = _refused(["upload", path, "--connect", "udpout://127.0.0.1:9", "--timeout", "0.5"],
+                   tmp_path, "many.waypoints")
+    assert "65535 mission items: MAVLink's mission protocol carries at most 65534" in err

@@ -53,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     source = load_upload_source(args.source, densify=args.densify)
     types = mission_types(args.type)
     tolerance = args.tolerance if args.densify else None
-    planned = {t: items_for_upload(source, t, tolerance) for t in types}  # input errors first
+    planned = {t: items_for_upload(source, t, tolerance, path=args.source)   # input errors
+               for t in types}                                               # first
     session_from_args(args)  # a bad URL or key is an input error before connecting
     if not any(planned.values()):
         log.warning(f"{args.source}: nothing to upload")
@@ -86,7 +87,7 @@ def run_fleet(args: argparse.Namespace, fleet: Any) -> int:
     tolerance = args.tolerance if args.densify else None
     for vehicle in fleet.vehicles:   # input errors before connecting
         for mission_type in types:
-            items_for_upload(vehicle.plan, mission_type, tolerance)
+            items_for_upload(vehicle.plan, mission_type, tolerance, path=vehicle.mission)
     connection = connection_from_args(args)
     with connection:
         found = connection.wait_vehicles([v.system_id for v in fleet.vehicles], args.timeout)

@@ -55,9 +55,27 @@ def _is_plan_file(path: Path) -> bool:
     return kind_of_file(path) == COMPILED_PLAN
 
 
+# MISSION_COUNT.count is a uint16; an ArduPilot vehicle also takes its home as item 0.
+MAX_UPLOAD_ITEMS = 65_534
+
+
 def items_for_upload(source: Any, mission_type: int,
-                     densify_tolerance_m: float | None = None) -> list[MissionItem]:
-    """The items of one type that `upload` sends for `source`."""
+                     densify_tolerance_m: float | None = None, *,
+                     path: str | Path | None = None) -> list[MissionItem]:
+    """The items of one type that `upload` sends for `source` (read from `path`, named in
+    errors); InputError when MAVLink's mission protocol cannot carry that many."""
+    items = _items_for_upload(source, mission_type, densify_tolerance_m)
+    if len(items) > MAX_UPLOAD_ITEMS:
+        kind = {1: "fence", 2: "rally"}.get(mission_type, "mission")
+        raise InputError(path,
+                         f"{len(items)} {kind} items: MAVLink's mission protocol carries at "
+                         f"most {MAX_UPLOAD_ITEMS} (its count is 16 bits, with the home item)",
+                         item=kind)
+    return items
+
+
+def _items_for_upload(source: Any, mission_type: int,
+                      densify_tolerance_m: float | None) -> list[MissionItem]:
     if mission_type == 1:
         return list(source.fence)
     if mission_type == 2:
