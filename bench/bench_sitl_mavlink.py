@@ -25,9 +25,9 @@ import time
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
-from sitl.autopilot.mission import MissionItem  # noqa: E402
-from sitl.autopilot.modes import Mode  # noqa: E402
-from sitl.autopilot.server import CONTROL_DT_S, DEFAULT_HOME, personality  # noqa: E402
+from sitl.vehicle.mission import MissionItem  # noqa: E402
+from sitl.px4.modes import Mode  # noqa: E402
+from sitl.server import CONTROL_DT_S, DEFAULT_HOME, personality  # noqa: E402
 from sitl.core.sim import Setpoint, Simulator  # noqa: E402
 
 HOME = DEFAULT_HOME
@@ -124,7 +124,7 @@ class _Null:
 
 def in_process_autopilot(autopilot: str = "px4") -> tuple[float, float]:
     """Same mission, same autopilot and telemetry encoding, no sockets."""
-    cls, _ = personality(autopilot)
+    cls = personality(autopilot).vehicle
     ap = cls(Simulator(), _Null(), home=HOME)
     ap.protocol.plans[0] = mission_items(autopilot)
     ap._on_plan_changed(0)     # as the mission protocol does once an upload completes

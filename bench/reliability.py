@@ -66,7 +66,7 @@ def mission_transfer(seed: int, work_dir: Path, *, loss: float = 0.3, count: int
     it must always be the whole old or the whole new mission."""
     from mavplan.link.mission_client import MissionClient
     from mavplan.link.session import Session
-    from sitl.autopilot import Sitl, SitlConfig
+    from sitl.server import Sitl, SitlConfig
     old, new = survey(12, lat0=47.3960), survey(count)
     old_wire, new_wire = _wire(old), _wire(new)
     result = RunResult(seed, passed=False)

@@ -12,13 +12,13 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, NoReturn
 
-from sitl.autopilot.defaults import DEFAULT_ENDPOINTS
-from sitl.autopilot.fleet import DEFAULT_SPACING_M, MAX_SPACING_M, MAX_VEHICLES
-from sitl.autopilot.geo import parse_home
-from sitl.autopilot.signing import SigningKeyError, load_key
+from sitl.vehicle.defaults import DEFAULT_ENDPOINTS
+from sitl.vehicle.fleet import DEFAULT_SPACING_M, MAX_SPACING_M, MAX_VEHICLES
+from sitl.vehicle.geo import parse_home
+from sitl.vehicle.signing import SigningKeyError, load_key
 
 if TYPE_CHECKING:  # the server loads pymavlink: only when the simulator runs
-    from sitl.autopilot.server import SitlConfig
+    from sitl.server import SitlConfig
 
 # Ranges of the numeric options (each value must also be finite): name -> (low, high).
 MAX_SPEED = 1000.0          # × real time (0 = as fast as possible)
@@ -124,10 +124,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> SitlConfig:
     """Build the configuration; raises ValueError with a one-line reason on bad options."""
-    from sitl.autopilot.server import SitlConfig
-    from sitl.autopilot.transport import parse_endpoint
-
-    from sitl.autopilot.server import personality
+    from sitl.personalities import personality
+    from sitl.server import SitlConfig
+    from sitl.vehicle.transport import parse_endpoint
 
     config = SitlConfig(seed=args.seed, sysid=args.sysid, speed=args.speed,
                         autopilot=getattr(args, "autopilot", "px4"),
@@ -154,7 +153,7 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         if not sep:
             raise ValueError(f"--param {item[:80]!r}: expected NAME=VALUE")
         config.params[name.strip().upper()] = finite(value, -1e9, 1e9, f"--param {name[:40]}")
-    personality(config.autopilot)[1](config.params)  # raises KeyError for unknown names
+    personality(config.autopilot).params(config.params)  # raises KeyError for unknown names
     if args.signing_key:
         config.signing_key = load_key(args.signing_key)
         config.signing_state_path = args.signing_state or f"{args.signing_key}.state"
@@ -165,7 +164,7 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
 
 def run(args: argparse.Namespace) -> int:
     """Run until SIGINT/SIGTERM; exit status 2 on bad options, 0 on a clean stop."""
-    from sitl.autopilot.server import Sitl
+    from sitl.server import Sitl
 
     try:
         config = config_from_args(args)

@@ -15,15 +15,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sitl.autopilot import commands as shared_commands
-from sitl.autopilot import telemetry
-from sitl.autopilot.autopilot import Autopilot
-from sitl.autopilot.geo import Home
-from sitl.autopilot.geofence import FenceWording
-from sitl.autopilot.mission import MISSION
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.navigator import Guidance, climb
 from sitl.core.sim import Simulator
+from sitl.px4.autopilot import Autopilot
+from sitl.px4.geofence import FenceWording
+from sitl.px4.modes import Mode
+from sitl.px4.navigator import Guidance, climb
+from sitl.px4.offboard import OffboardTarget
+from sitl.vehicle import telemetry
+from sitl.vehicle.commands import state_finite
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import MISSION
 
 from . import guided
 from .mission import FLOWN_AS_PASS, copter_validate, home_item
@@ -53,6 +54,9 @@ class Copter(Autopilot):
     FENCE_WORDING = FENCE_WORDING
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
     TAKEOFF_TEXT, LANDING_TEXT = "", ""    # PX4's land-detector texts; Copter has none
+    MISSION_FIRST_ITEM = 1                 # item 0 is home
+    MISSION_PASS_COMMANDS = FLOWN_AS_PASS
+    MISSION_VALIDATE = staticmethod(copter_validate)
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: CopterParams | None = None, signing_key: bytes | None = None,
@@ -60,10 +64,7 @@ class Copter(Autopilot):
         self.copter_mode = STABILIZE        # ArduCopter boots in STABILIZE
         super().__init__(sim, writer, home=home, sysid=sysid, params=params or CopterParams(),
                          signing_key=signing_key, signing_state=signing_state)
-        self.runner.first_item = 1
-        self.runner.pass_commands = FLOWN_AS_PASS
-        self.protocol.validate = copter_validate
-        self.protocol.plans[MISSION] = [home_item(self.home)]
+        self.protocol.store(MISSION, [home_item(self.home)])
         self.last_gcs_heartbeat_s: float | None = None
         self.gcs_failsafe = False
 
@@ -225,14 +226,15 @@ class Copter(Autopilot):
             self.mode = Mode.OFFBOARD
 
     # -- commands --------------------------------------------------------------------------
-    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
+    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int],
+                        frame: int | None = None) -> int:
         given = [v if math.isfinite(v) else 0.0 for v in p]   # ArduPilot reads unset as 0
         if cmd == 400:
             return self._arm_command(given)
         if cmd == 176:        # DO_SET_MODE: p2 = Copter mode number
             return self.switch(int(given[1]))
         if cmd == 22:
-            return self._takeoff(p[6])
+            return self._takeoff(p[6], frame)
         if cmd == 21:
             return self.switch(LAND)
         if cmd == 20:
@@ -248,24 +250,26 @@ class Copter(Autopilot):
             return result
         if cmd == 178:        # DO_CHANGE_SPEED: p2 m/s
             if 0.0 < given[1] <= 100.0:
-                self.runner.speed_m_s = given[1]
+                self.runner.change_speed(given[1])
                 return ACCEPTED
             return FAILED
         if cmd == 192:        # DO_REPOSITION: GUIDED, or p2 bit 0 (CHANGE_MODE)
             return self._reposition(p)
-        if cmd in (224, 179, 510, 511, 512, 520):
-            result = shared_commands.execute(self, cmd, p, src)
-            if cmd == 179 and result == ACCEPTED and self.protocol.plans[MISSION]:
-                self.protocol.plans[MISSION][0] = home_item(self.home)
-            return result
         return UNSUPPORTED
+
+    def set_home(self, home: Home) -> None:
+        """DO_SET_HOME also moves mission item 0, which is home on ArduPilot."""
+        super().set_home(home)
+        items = self.protocol.plans[MISSION]
+        if items:
+            self.protocol.store(MISSION, [home_item(self.home)] + items[1:])
 
     def _arm_command(self, p: list[float]) -> int:
         force = int(p[1]) == FORCE_MAGIC
         if p[0] == 1.0:
             if self.armed:
                 return ACCEPTED
-            if not shared_commands.state_finite(self.state):
+            if not state_finite(self.state):
                 return FAILED
             why = self._arm_refusal(force)
             if why:
@@ -280,11 +284,12 @@ class Copter(Autopilot):
         self.disarm()
         return ACCEPTED
 
-    def _takeoff(self, p7: float) -> int:
-        """GCS_MAVLink_Copter.cpp: p7 metres above home (COMMAND_INT: frame 3 only)."""
-        if self.command_frame is None:
+    def _takeoff(self, p7: float, frame: int | None) -> int:
+        """GCS_MAVLink_Copter.cpp: p7 metres above home (COMMAND_INT: frame 3 only; `frame`
+        None for a COMMAND_LONG)."""
+        if frame is None:
             alt = p7 if math.isfinite(p7) else 0.0
-        elif self.command_frame in (3, 6):
+        elif frame in (3, 6):
             alt = p7 - self.home.alt_m
         else:
             return DENIED
@@ -309,7 +314,6 @@ class Copter(Autopilot):
             return FAILED
         alt = p[6] if math.isfinite(p[6]) else self.geodetic[2]
         target = self.home.to_ned(p[4], p[5], alt)
-        from sitl.autopilot.offboard import OffboardTarget
         self._guided_target(OffboardTarget(position_ned_m=target), "")
         return ACCEPTED
 
@@ -320,7 +324,7 @@ class Copter(Autopilot):
             return
         items = list(self.protocol.plans[MISSION])
         items = [home_item(self.home)] + items[1:]
-        self.protocol.plans[MISSION] = items
+        self.protocol.store(MISSION, items)
         self.runner.load(items if len(items) > 1 else [])
         if self.mode is Mode.MISSION and self.armed:
             self.runner.start()
@@ -342,7 +346,7 @@ class Copter(Autopilot):
         if self.gcs_failsafe or action == 0 or not self.armed:
             return
         self.gcs_failsafe = True
-        self.failsafe_events.append((self.now_s, "gcs"))
+        self.record_failsafe("gcs")
         self.statustext(2, "GCS Failsafe")
         if self.state.landed:
             self.disarm()

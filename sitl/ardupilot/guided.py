@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from sitl.autopilot.offboard import NAN3, OffboardTarget
+from sitl.px4.offboard import NAN3, OffboardTarget
 
 POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111000, 0b111000000
 FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048

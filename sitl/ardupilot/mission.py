@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from sitl.autopilot.geo import Home
-from sitl.autopilot.mission import (DO_COMMANDS, MISSION, NAV_COMMANDS, UNSUPPORTED, MissionItem,
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import (DO_COMMANDS, MISSION, NAV_COMMANDS, UNSUPPORTED, MissionItem,
                                     validate)
 
 NAV_SPLINE_WAYPOINT = 82

@@ -8,7 +8,7 @@ switch to them fails as an unknown mode does.
 
 from __future__ import annotations
 
-from sitl.autopilot.modes import Mode
+from sitl.px4.modes import Mode
 
 STABILIZE, ACRO, ALT_HOLD, AUTO, GUIDED, LOITER, RTL, CIRCLE, LAND = 0, 1, 2, 3, 4, 5, 6, 7, 9
 POSHOLD, BRAKE, SMART_RTL = 16, 17, 21
@@ -21,7 +21,7 @@ NAMES: dict[int, str] = {
     28: "TURTLE",
 }
 
-# Copter mode number → the sitl.autopilot behaviour that flies it (GUIDED: the guided
+# Copter mode number → the shared flight behaviour (sitl.px4.modes.Mode) that flies it (GUIDED: the guided
 # controller in copter.py; Mode.TAKEOFF is GUIDED while its take-off climbs).
 BEHAVIOUR: dict[int, Mode] = {
     STABILIZE: Mode.LOITER, ALT_HOLD: Mode.LOITER, LOITER: Mode.LOITER, POSHOLD: Mode.LOITER,

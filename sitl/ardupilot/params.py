@@ -9,7 +9,7 @@ FENCE_TYPE 7, FENCE_ACTION 1, FENCE_ALT_MAX 100 m, FENCE_RADIUS 300 m), AP_Armin
 ArduPilot sends every value in PARAM_VALUE.param_value as a plain float (a C cast, whatever
 param_type says) and takes PARAM_SET the same way (GCS_Param.cpp), unlike PX4's byte-wise ints.
 
-The shared machinery of sitl.autopilot reads SI quantities under its own names (MPC_XY_CRUISE…);
+The shared flight machinery (sitl.px4 navigator, mission runner) reads SI quantities under its own names (MPC_XY_CRUISE…);
 `CopterParams[...]` derives each of them from the ArduPilot parameters, so one source of truth
 is stored and listed, in ArduPilot's units.
 """
@@ -20,7 +20,7 @@ import math
 import struct
 from collections.abc import Callable
 
-from sitl.autopilot.px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 INT8, INT16, INT32, REAL32 = 2, 4, 6, 9
 
@@ -47,7 +47,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "FENCE_ACTION": (0, 7), "FENCE_ALT_MAX": (10, 1000), "FENCE_RADIUS": (30, 10000),
 }
 
-# AC_Fence FENCE_ACTION → the shared geofence's action (sitl/autopilot/geofence.py GF_*):
+# AC_Fence FENCE_ACTION → the shared geofence's action (sitl/px4/geofence.py GF_*):
 # 0 report only → warning; 1 RTL or land, 3 SmartRTL or RTL → return; 2 land, 5 SmartRTL or
 # land → land; 4 brake or land → hold.
 _FENCE_ACTIONS = {0: 1, 1: 3, 2: 5, 3: 3, 4: 2, 5: 5}
@@ -91,7 +91,7 @@ def _float32(value: float) -> float:
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
-class CopterParams(ParamTable):
+class CopterParams(ParamStore):
     """ArduCopter's parameter table; derived SI values for the shared machinery."""
 
     DEFAULTS = _DEFAULTS

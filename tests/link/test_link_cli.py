@@ -20,7 +20,7 @@ from mavplan.mission import load_mission
 
 @pytest.fixture
 def sitl_url() -> Iterator[str]:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     with server.Sitl(server.SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         yield f"udpout://127.0.0.1:{vehicle.ports[0]}"
 
@@ -44,7 +44,7 @@ def test_upload_then_download_round_trip_against_sitl(sitl_url: str, missions_di
 
 def test_udpin_finds_a_sitl_that_sends_to_us() -> None:
     import socket
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
@@ -55,7 +55,7 @@ def test_udpin_finds_a_sitl_that_sends_to_us() -> None:
 
 
 def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     with server.Sitl(server.SitlConfig(endpoints=["tcpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         with Session(f"tcpout://127.0.0.1:{vehicle.ports[0]}") as session:
             found = session.wait_vehicle(timeout_s=5.0)
@@ -65,7 +65,7 @@ def test_tcpout_endpoint_reaches_sitl_tcp_server() -> None:
 
 
 def test_signed_tcp_session_survives_a_vehicle_restart() -> None:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     key = bytes(range(100, 132))
     stamps: list[int] = []
 

@@ -30,7 +30,7 @@ LOITER_TURNS = """QGC WPL 110
 
 @pytest.fixture
 def sitl_url() -> Iterator[str]:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     with server.Sitl(server.SitlConfig(endpoints=["udpin://127.0.0.1:0"], speed=1.0)) as vehicle:
         yield f"udpout://127.0.0.1:{vehicle.ports[0]}"
 

@@ -14,7 +14,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink2
 
 from mavplan.link.session import Session
-from sitl.autopilot import Sitl, SitlConfig
+from sitl.server import Sitl, SitlConfig
 
 N_DATAGRAMS = 2000
 

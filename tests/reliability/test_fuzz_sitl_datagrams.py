@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl.autopilot import Sitl, SitlConfig
-from sitl.autopilot.mission import MAX_ITEMS
-from sitl.autopilot.server import CONTROL_DT_S
+from sitl.server import Sitl, SitlConfig
+from sitl.vehicle.mission import MAX_ITEMS
+from sitl.server import CONTROL_DT_S
 
 SECONDS_PER_EXAMPLE = 5.0
 NASTY = [math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e-45, 0.0, -0.0, 1.0, -1.0,

@@ -155,7 +155,7 @@ def test_security_command_line_without_the_right_key_changes_nothing(
     """`mavplan upload` and `mavplan fly` with no key, a wrong key file or a wrong key in the
     environment against a signed vehicle: exit 1 with one line, the vehicle (read in
     process) still disarmed, in its mode, with no mission; no tlog is left behind."""
-    from sitl.autopilot import Sitl, SitlConfig
+    from sitl.server import Sitl, SitlConfig
 
     plan_path = tmp_path / "hop.mavplan.json"
     save_plan(compile_mission(load_mission_text(tmp_path)), plan_path)

@@ -1,6 +1,6 @@
 """MAVLink 2 signing end to end between mavplan's link layer and the simulated PX4.
 
-The vehicle is the in-process simulator (sitl.autopilot.Sitl) so its state (armed, mode,
+The vehicle is the in-process simulator (sitl.server.Sitl) so its state (armed, mode,
 stored mission) is read directly; the ground station is mavplan's Session. Attackers are
 plain UDP sockets or Sessions with no key or the wrong key.
 """
@@ -20,7 +20,7 @@ from mavplan.errors import LinkError
 from mavplan.link.mission_client import MissionClient
 from mavplan.link.session import Session
 from mavplan.mission.model import MissionItem
-from sitl.autopilot import Sitl, SitlConfig
+from sitl.server import Sitl, SitlConfig
 
 KEY = bytes.fromhex("5ec0" * 16)
 WRONG_KEY = bytes(range(100, 132))

@@ -20,7 +20,7 @@ from mavplan.link.commands import CommandError, CommandSender
 from mavplan.link.mission_client import MissionClient
 from mavplan.link.session import Session
 from mavplan.mission.model import MissionItem
-from sitl.autopilot import Sitl, SitlConfig
+from sitl.server import Sitl, SitlConfig
 
 IMPOSTORS = ((42, 1), (1, 99), (42, 99))   # another system; the vehicle's id, another part
 OFFBOARD_CUSTOM_MODE = 6 << 16             # a mode the vehicle is never put in here

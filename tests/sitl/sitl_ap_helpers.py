@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from sitl.autopilot import Sitl, SitlConfig
+from sitl.server import Sitl, SitlConfig
 
 
 @contextlib.contextmanager

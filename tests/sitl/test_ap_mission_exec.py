@@ -11,12 +11,12 @@ import pymap3d
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl.autopilot.autopilot import Autopilot
-from sitl.autopilot.geo import Home
-from sitl.autopilot.mission import MissionItem
-from sitl.autopilot.mission_exec import COMPLETE
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.server import CONTROL_DT_S
+from sitl.px4.autopilot import Autopilot
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import MissionItem
+from sitl.px4.mission_exec import COMPLETE
+from sitl.px4.modes import Mode
+from sitl.server import CONTROL_DT_S
 from sitl.core.sim import Simulator
 from sitl_ap_helpers import running_sitl, wait_until
 
@@ -131,7 +131,7 @@ def test_waypoint_yaw_is_flown() -> None:
 
 
 def test_hold_brakes_to_a_stop_ahead() -> None:
-    from sitl.autopilot.offboard import OffboardTarget
+    from sitl.px4.offboard import OffboardTarget
 
     ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
     while not ap.prearm_ok:
@@ -156,10 +156,10 @@ def test_hold_brakes_to_a_stop_ahead() -> None:
 
 
 def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
-    from sitl.autopilot.offboard import OffboardTarget
-    from sitl.autopilot.px4_params import ParamTable
+    from sitl.px4.offboard import OffboardTarget
+    from sitl.px4.params import Px4Params
 
-    params = ParamTable({"MPC_XY_VEL_MAX": 3.0, "MPC_Z_VEL_MAX_UP": 1.0, "MPC_TILTMAX_AIR": 15.0})
+    params = Px4Params({"MPC_XY_VEL_MAX": 3.0, "MPC_Z_VEL_MAX_UP": 1.0, "MPC_TILTMAX_AIR": 15.0})
     ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME, params=params)
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)

@@ -7,7 +7,7 @@ import time
 
 from sitl_ap_helpers import gcs_for, running_sitl
 
-from sitl.autopilot.mission import RETRY_INTERVAL_S
+from sitl.vehicle.mission import RETRY_INTERVAL_S
 
 HOME = (47.397742, 8.545594, 488.0)
 
@@ -134,7 +134,7 @@ def test_legacy_mission_request_is_answered_with_mission_item() -> None:
 
 def test_positionless_nav_items_are_accepted_in_the_mission_frame() -> None:
     """QGC writes RTL (and NAV_DELAY) in MAV_FRAME_MISSION; PX4 stores them."""
-    from sitl.autopilot.mission import ACCEPTED, UNSUPPORTED_FRAME, MissionItem, validate
+    from sitl.vehicle.mission import ACCEPTED, UNSUPPORTED_FRAME, MissionItem, validate
 
     def item(command: int, frame: int) -> MissionItem:
         return MissionItem(0, frame, command, 0, 1, 0.0, 0.0, 0.0, 0.0, 0, 0, 0.0)

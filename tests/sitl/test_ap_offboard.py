@@ -9,8 +9,8 @@ import threading
 import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.offboard import FORCE_SET, IGNORE_YAW, IGNORE_YAW_RATE, decode_local_ned
+from sitl.px4.modes import Mode
+from sitl.px4.offboard import FORCE_SET, IGNORE_YAW, IGNORE_YAW_RATE, decode_local_ned
 from sitl.core.rotation import quat_rotate as rotate
 
 LEVEL = (1.0, 0.0, 0.0, 0.0)
@@ -55,7 +55,7 @@ def test_body_frame_rotates_and_bad_input_is_ignored() -> None:
 
 
 def test_attitude_target_becomes_the_equivalent_acceleration() -> None:
-    from sitl.autopilot.offboard import decode_attitude_target
+    from sitl.px4.offboard import decode_attitude_target
 
     level, _ = decode_attitude_target(7, LEVEL, 0.5, 0.5)
     assert level.acceleration_ned_m_s2 == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)

@@ -8,8 +8,8 @@ import struct
 import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
-from sitl.autopilot.modes import Mode, ModeRequest, decode_custom_mode, decode_mode
-from sitl.autopilot.px4_params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, ParamTable
+from sitl.px4.modes import Mode, ModeRequest, decode_custom_mode, decode_mode
+from sitl.px4.params import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32, Px4Params
 
 
 def _name(msg) -> str:
@@ -32,7 +32,7 @@ def test_parameter_round_trip() -> None:
     with running_sitl(speed=2.0) as sitl, gcs_for(sitl) as gcs:
         gcs.mav.param_request_list_send(1, 1)
         table = {}
-        while len(table) < len(ParamTable()):
+        while len(table) < len(Px4Params()):
             msg = gcs.recv("PARAM_VALUE", 2.0)
             assert msg is not None
             table[_name(msg)] = msg

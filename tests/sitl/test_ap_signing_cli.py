@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from sitl_ap_helpers import Gcs, running_sitl
 
-from sitl.autopilot.signing import SigningKeyError, load_key
+from sitl.vehicle.signing import SigningKeyError, load_key
 
 KEY_HEX = "3f" * 16 + "a5" * 16
 
@@ -119,7 +119,7 @@ def test_mavplan_sitl_subcommand_has_the_same_options() -> None:
 def test_cli_options_reach_the_vehicle() -> None:
     import argparse
 
-    from sitl.autopilot import Sitl
+    from sitl.server import Sitl
     from sitl.cli import add_arguments, config_from_args
 
     parser = argparse.ArgumentParser()

@@ -9,7 +9,7 @@ import socket
 import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
-from sitl.autopilot.transport import parse_endpoint
+from sitl.vehicle.transport import parse_endpoint
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402

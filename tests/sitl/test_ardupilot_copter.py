@@ -16,7 +16,7 @@ HOME = (-35.363262, 149.165237, 584.0)   # ArduPilot SITL's CMAC home
 
 
 def _ardupilot(**kwargs):  # type: ignore[no-untyped-def]
-    from sitl.autopilot.geo import Home
+    from sitl.vehicle.geo import Home
     return running_sitl(autopilot="ardupilot", speed=SPEED, home=Home(*HOME), **kwargs)
 
 
@@ -110,7 +110,7 @@ MISSION = [  # (command, frame, p1, p2, lat offset m N, lon offset m E, z)
 
 
 def test_item0_home_upload_download_and_auto_to_the_end() -> None:
-    from sitl.autopilot.geo import Home
+    from sitl.vehicle.geo import Home
     home = Home(*HOME)
     with _ardupilot(params={"RTL_ALT": 1000}) as sitl, gcs_for(sitl) as gcs:
         ap = sitl.autopilot
@@ -153,7 +153,7 @@ def test_item0_home_upload_download_and_auto_to_the_end() -> None:
 def test_auto_on_the_ground_needs_a_takeoff_item() -> None:
     with _ardupilot() as sitl, gcs_for(sitl) as gcs:
         ap = sitl.autopilot
-        from sitl.autopilot.mission import MissionItem
+        from sitl.vehicle.mission import MissionItem
         ap.protocol.plans[0] = [MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0),
                                 MissionItem(1, 3, 16, 0, 1, 0, 0, 0, 0, -353630000, 1491650000, 10.0)]
         with sitl.lock:

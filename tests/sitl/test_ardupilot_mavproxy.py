@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from sitl_ap_helpers import running_sitl, wait_until
 
-from sitl.autopilot.geo import Home
+from sitl.vehicle.geo import Home
 
 pytestmark = pytest.mark.peers
 

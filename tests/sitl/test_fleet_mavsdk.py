@@ -8,7 +8,7 @@ from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 
-from sitl.autopilot.geo import Home
+from sitl.vehicle.geo import Home
 from sitl_ap_helpers import running_sitl, wait_until
 
 pytestmark = pytest.mark.peers

@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from sitl.autopilot.fleet import MAX_VEHICLES, Router, vehicle_home, vehicle_seed
-from sitl.autopilot.geo import Home
+from sitl.vehicle.fleet import MAX_VEHICLES, Router, vehicle_home, vehicle_seed
+from sitl.vehicle.geo import Home
 from sitl.cli import main
 from sitl_ap_helpers import running_sitl, wait_until
 
@@ -175,7 +175,7 @@ def test_each_vehicle_keeps_its_own_parameters() -> None:
 
 
 def test_cli_fleet_options_reach_every_vehicle() -> None:
-    from sitl.autopilot import Sitl
+    from sitl.server import Sitl
     from sitl.cli import build_parser, config_from_args
 
     args = build_parser().parse_args(["--mavlink", "udpin://127.0.0.1:0", "--vehicles", "4", "--sysid", "9",

@@ -16,15 +16,15 @@ from typing import Any
 import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
-from sitl.autopilot.geo import Home
-from sitl.autopilot.geofence import (CHECK_INTERVAL_S, FAILSAFE_TEXT, FENCE_TEXT, MAX_ALTITUDE_TEXT,
+from sitl.vehicle.geo import Home
+from sitl.px4.geofence import (CHECK_INTERVAL_S, FAILSAFE_TEXT, FENCE_TEXT, MAX_ALTITUDE_TEXT,
                                      MAX_DISTANCE_TEXT, NO_HOME_TEXT, NO_VEHICLE_TEXT, CircleArea,
                                      Geofence, PolygonArea, Projection, horizontal_distance_m,
                                      parse_fence)
-from sitl.autopilot.mission import MissionItem
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.px4_params import ParamTable
-from sitl.autopilot.server import DEFAULT_HOME
+from sitl.vehicle.mission import MissionItem
+from sitl.px4.modes import Mode
+from sitl.px4.params import Px4Params
+from sitl.server import DEFAULT_HOME
 
 SPEED = 8.0
 FENCE, MISSION = 1, 0
@@ -268,7 +268,7 @@ def test_circle_distance_is_px4s_sphere() -> None:
     assert east == pytest.approx(111.05 * 6_371_000.0 / prime_vertical, abs=1e-4)
     assert north == pytest.approx(111.05 * 6_371_000.0 / meridian, abs=1e-4)
     assert 111.05 - east == pytest.approx(0.334, abs=0.001)
-    fence = Geofence(ParamTable())
+    fence = Geofence(Px4Params())
     fence.load([_item(0, CIRCLE_OUT, 111.05, h.lat_deg, h.lon_deg + 0.01)], h, None, lambda *_: None)
     centre = fence.areas[0]
     just_out = h.to_geodetic(*_east_of(centre, 111.05 + 0.2), 0.0)

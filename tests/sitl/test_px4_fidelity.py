@@ -8,14 +8,14 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from sitl.autopilot.autopilot import Autopilot
-from sitl.autopilot.geo import Home
-from sitl.autopilot.manual import expo_deadzone, sticks_from_manual_control
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.offboard import decode_local_ned
-from sitl.autopilot.orbit import Orbit
-from sitl.autopilot.px4_params import ParamTable
-from sitl.autopilot.server import CONTROL_DT_S
+from sitl.px4.autopilot import Autopilot
+from sitl.vehicle.geo import Home
+from sitl.px4.manual import expo_deadzone, sticks_from_manual_control
+from sitl.px4.modes import Mode
+from sitl.px4.offboard import decode_local_ned
+from sitl.px4.orbit import Orbit
+from sitl.px4.params import Px4Params
+from sitl.server import CONTROL_DT_S
 from sitl.core.rotation import quat_from_euler, quat_rotate
 from sitl.core.sim import Simulator
 
@@ -43,7 +43,7 @@ _ENCODER = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 
 def _vehicle(**params: float) -> tuple[Autopilot, _Recorder]:
     rec = _Recorder()
-    ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME, params=ParamTable(params))
+    ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME, params=Px4Params(params))
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
     return ap, rec
@@ -131,7 +131,7 @@ def test_altitude_mode_tilts_on_the_sticks_and_drifts_when_centred() -> None:
 
 
 def test_orbit_parameters_are_sanitised_as_px4_does() -> None:
-    params = ParamTable()
+    params = Px4Params()
     orbit = Orbit(params, (1.0, 2.0, -5.0), 0.3)
     assert (orbit.radius_m, orbit.speed_m_s, orbit.centre_ned_m) == (1.0, 1.0, (1.0, 2.0, -5.0))
     orbit.apply(-0.2, 30.0, NAN, None, None, 0.3)    # radius ≥ 1 m; speed within v² < 2 m/s²·r

@@ -26,9 +26,9 @@ from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed
 from mavsdk.plugins.param import Param, ParamError, ParamResult
 from mavsdk.plugins.telemetry import Telemetry
 
-from sitl.autopilot import Sitl
-from sitl.autopilot.modes import Mode
-from sitl.autopilot.px4_params import MAV_PARAM_TYPE_INT32, ParamTable
+from sitl.server import Sitl
+from sitl.px4.modes import Mode
+from sitl.px4.params import MAV_PARAM_TYPE_INT32, Px4Params
 
 pytestmark = pytest.mark.peers
 SPEED = 5.0
@@ -78,7 +78,7 @@ def _angle_error_deg(a: float, b: float) -> float:
 
 
 def test_every_parameter_and_unknown_names_answer_at_once(drone: Drone) -> None:
-    table = ParamTable()
+    table = Px4Params()
     everything = drone.param.get_all_params()
     ints = {p.name: p.value for p in everything.int_params}
     floats = {p.name: p.value for p in everything.float_params}

@@ -32,7 +32,7 @@ def short_log(tmp_path: Path) -> Path:
 
 
 def test_replay_onto_a_port_where_the_simulator_sends_warns(short_log: Path, capsys) -> None:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     port = free_udp_port()       # no ground station here yet: the simulator sends to it
     url = f"udpout://127.0.0.1:{port}"
     with server.Sitl(server.SitlConfig(endpoints=[url], speed=1.0, sysid=1)):
@@ -49,7 +49,7 @@ def test_replay_onto_a_port_where_the_simulator_sends_warns(short_log: Path, cap
 
 def test_no_warning_for_another_system_id_a_quiet_port_or_a_held_one(
         short_log: Path, caplog) -> None:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     tlog = Tlog.open(short_log)
     assert log_vehicle_sysids(tlog) == {1}               # the GCS's heartbeats are not a vehicle
     port = free_udp_port()
@@ -69,7 +69,7 @@ def test_no_warning_for_another_system_id_a_quiet_port_or_a_held_one(
 
 
 def test_udpin_replay_whose_peer_is_a_live_vehicle_warns(short_log: Path, caplog) -> None:
-    server = pytest.importorskip("sitl.autopilot.server")
+    server = pytest.importorskip("sitl.server")
     port = free_udp_port()
     caplog.set_level(logging.WARNING, logger="mavplan")
     with server.Sitl(server.SitlConfig(endpoints=[f"udpout://127.0.0.1:{port}"], speed=1.0)):

@@ -19,10 +19,10 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 
-from .geo import Home
-from .mission import MissionItem
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import MissionItem
 from .navigator import Guidance, Rtl, climb, descend, goto, heading_to, horizontal_distance, reached
-from .px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5
 MAX_DISTANCE_FROM_HOME_M = 50_000.0
@@ -42,9 +42,10 @@ Vec3 = tuple[float, float, float]
 class MissionRunner:
     """Walks the plan; `guidance()` is called every control tick while in AUTO.MISSION."""
 
-    def __init__(self, params: ParamTable, home: Callable[[], Home],
+    def __init__(self, params: ParamStore, home: Callable[[], Home],
                  statustext: Callable[[int, str], None], on_reached: Callable[[int], None],
-                 on_current: Callable[[int], None]) -> None:
+                 on_current: Callable[[int], None], *, first_item: int = 0,
+                 pass_commands: frozenset[int] = frozenset()) -> None:
         self.params = params
         self._home = home
         self._statustext = statustext
@@ -63,10 +64,14 @@ class MissionRunner:
         self._ground_takeoff: Vec3 | None = None   # the vertical climb before a ground start
         # personality: the first item flown (ArduPilot: 1, item 0 is home) and commands flown
         # as a waypoint passed without a stop (ArduPilot's NAV_SPLINE_WAYPOINT)
-        self.first_item = 0
-        self.pass_commands: frozenset[int] = frozenset()
+        self.first_item = first_item
+        self.pass_commands = pass_commands
 
     # -- plan management -------------------------------------------------------------------
+    def change_speed(self, speed_m_s: float) -> None:
+        """DO_CHANGE_SPEED from a command: the speed of the legs flown from now on [m/s]."""
+        self.speed_m_s = speed_m_s
+
     def load(self, items: list[MissionItem]) -> None:
         self.items = list(items)
         self._jumps.clear()

@@ -7,10 +7,78 @@ Each builder reads the autopilot's current snapshot and emits one message throug
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import Any, Protocol
 
-if TYPE_CHECKING:
-    from .autopilot import Autopilot
+from sitl.core.types import VehicleState
+
+from .battery import Battery
+from .geo import Home
+
+
+class MissionProgress(Protocol):
+    """What MISSION_CURRENT reports of the mission being flown."""
+
+    current: int
+    items: Sequence[Any]
+    state: int
+
+
+class TargetView(Protocol):
+    """What POSITION_TARGET_LOCAL_NED reports of the active setpoint (NaN = not given)."""
+
+    position_ned_m: tuple[float, float, float]
+    velocity_ned_m_s: tuple[float, float, float]
+    acceleration_ned_m_s2: tuple[float, float, float]
+    yaw_rad: float
+    yaw_rate_rad_s: float
+
+    @property
+    def type_mask(self) -> int: ...
+
+
+class TelemetrySource(Protocol):
+    """What the builders read from a vehicle of any personality, and its one output."""
+
+    MAV_AUTOPILOT: int
+    FLIGHT_SW_VERSION: int
+    sysid: int
+    armed: bool
+    home: Home
+    battery: Battery
+    runner: MissionProgress
+    active_target: TargetView | None
+
+    @property
+    def state(self) -> VehicleState: ...
+    @property
+    def time_boot_ms(self) -> int: ...
+    @property
+    def time_boot_us(self) -> int: ...
+    @property
+    def unix_time_us(self) -> int: ...
+    @property
+    def gps_fix(self) -> bool: ...
+    @property
+    def prearm_ok(self) -> bool: ...
+    @property
+    def geodetic(self) -> tuple[float, float, float]: ...
+    @property
+    def euler_rad(self) -> tuple[float, float, float]: ...
+    @property
+    def yaw_rad(self) -> float: ...
+    @property
+    def throttle_fraction(self) -> float: ...
+    @property
+    def landed_state(self) -> int: ...
+    @property
+    def custom_mode(self) -> int: ...
+    @property
+    def mode_flags(self) -> int: ...
+    @property
+    def in_mission_mode(self) -> bool: ...
+
+    def send(self, name: str, **fields: Any) -> None: ...
 
 HEARTBEAT, SYS_STATUS, SYSTEM_TIME, GPS_RAW_INT, ATTITUDE, ATTITUDE_QUATERNION = 0, 1, 2, 24, 30, 31
 LOCAL_POSITION_NED, GLOBAL_POSITION_INT, MISSION_CURRENT, VFR_HUD = 32, 33, 42, 74
@@ -72,7 +140,7 @@ def _deg7(v: float) -> int:
     return int(round(v * 1e7))
 
 
-def heartbeat(ap: Autopilot) -> None:
+def heartbeat(ap: TelemetrySource) -> None:
     base = 1 | ap.mode_flags  # CUSTOM_MODE_ENABLED | the mode's flags
     if ap.armed:
         base |= 128
@@ -80,7 +148,7 @@ def heartbeat(ap: Autopilot) -> None:
             system_status=4 if ap.armed else 3, mavlink_version=3)
 
 
-def sys_status(ap: Autopilot) -> None:
+def sys_status(ap: TelemetrySource) -> None:
     health = SENSORS | (PREARM_CHECK if ap.prearm_ok else 0) | (MOTOR_OUTPUTS if ap.armed else 0)
     present = SENSORS | PREARM_CHECK | MOTOR_OUTPUTS
     b = ap.battery
@@ -91,11 +159,11 @@ def sys_status(ap: Autopilot) -> None:
             errors_count1=0, errors_count2=0, errors_count3=0, errors_count4=0)
 
 
-def system_time(ap: Autopilot) -> None:
+def system_time(ap: TelemetrySource) -> None:
     ap.send("system_time", time_unix_usec=ap.unix_time_us, time_boot_ms=ap.time_boot_ms)
 
 
-def gps_raw_int(ap: Autopilot) -> None:
+def gps_raw_int(ap: TelemetrySource) -> None:
     lat, lon, alt = ap.geodetic
     v = ap.state.velocity_ned_m_s
     cog = math.degrees(math.atan2(v[1], v[0])) % 360.0
@@ -104,7 +172,7 @@ def gps_raw_int(ap: Autopilot) -> None:
             vel=int(math.hypot(v[0], v[1]) * 100), cog=int(cog * 100) % 36000, satellites_visible=14)
 
 
-def global_position_int(ap: Autopilot) -> None:
+def global_position_int(ap: TelemetrySource) -> None:
     lat, lon, alt = ap.geodetic
     s = ap.state
     v = s.velocity_ned_m_s
@@ -114,39 +182,39 @@ def global_position_int(ap: Autopilot) -> None:
             hdg=int(math.degrees(ap.yaw_rad) % 360.0 * 100) % 36000)
 
 
-def local_position_ned(ap: Autopilot) -> None:
+def local_position_ned(ap: TelemetrySource) -> None:
     s = ap.state
     p, v = s.position_ned_m, s.velocity_ned_m_s
     ap.send("local_position_ned", time_boot_ms=ap.time_boot_ms, x=p[0], y=p[1], z=p[2],
             vx=v[0], vy=v[1], vz=v[2])
 
 
-def attitude(ap: Autopilot) -> None:
+def attitude(ap: TelemetrySource) -> None:
     roll, pitch, yaw = ap.euler_rad
     r = ap.state.body_rates_frd_rad_s
     ap.send("attitude", time_boot_ms=ap.time_boot_ms, roll=roll, pitch=pitch, yaw=yaw,
             rollspeed=r[0], pitchspeed=r[1], yawspeed=r[2])
 
 
-def attitude_quaternion(ap: Autopilot) -> None:
+def attitude_quaternion(ap: TelemetrySource) -> None:
     q = ap.state.attitude_wxyz
     r = ap.state.body_rates_frd_rad_s
     ap.send("attitude_quaternion", time_boot_ms=ap.time_boot_ms, q1=q[0], q2=q[1], q3=q[2], q4=q[3],
             rollspeed=r[0], pitchspeed=r[1], yawspeed=r[2])
 
 
-def extended_sys_state(ap: Autopilot) -> None:
+def extended_sys_state(ap: TelemetrySource) -> None:
     ap.send("extended_sys_state", vtol_state=0, landed_state=ap.landed_state)
 
 
-def home_position(ap: Autopilot) -> None:
+def home_position(ap: TelemetrySource) -> None:
     h = ap.home
     ap.send("home_position", latitude=_deg7(h.lat_deg), longitude=_deg7(h.lon_deg),
             altitude=int(h.alt_m * 1000), x=0.0, y=0.0, z=0.0, q=(1.0, 0.0, 0.0, 0.0),
             approach_x=0.0, approach_y=0.0, approach_z=0.0, time_usec=ap.time_boot_us)
 
 
-def battery_status(ap: Autopilot) -> None:
+def battery_status(ap: TelemetrySource) -> None:
     b = ap.battery
     cell_mv = int(b.voltage_v / b.cells * 1000)
     voltages = [cell_mv] * b.cells + [65535] * (10 - b.cells)
@@ -155,7 +223,7 @@ def battery_status(ap: Autopilot) -> None:
             energy_consumed=-1, battery_remaining=int(round(b.remaining_fraction * 100)))
 
 
-def vfr_hud(ap: Autopilot) -> None:
+def vfr_hud(ap: TelemetrySource) -> None:
     s = ap.state
     v = s.velocity_ned_m_s
     ground = math.hypot(v[0], v[1])
@@ -163,7 +231,7 @@ def vfr_hud(ap: Autopilot) -> None:
             throttle=int(ap.throttle_fraction * 100), alt=ap.geodetic[2], climb=-v[2])
 
 
-def position_target_local_ned(ap: Autopilot) -> None:
+def position_target_local_ned(ap: TelemetrySource) -> None:
     t = ap.active_target
     if t is None:
         return
@@ -174,13 +242,13 @@ def position_target_local_ned(ap: Autopilot) -> None:
             afx=z(a[0]), afy=z(a[1]), afz=z(a[2]), yaw=z(t.yaw_rad), yaw_rate=z(t.yaw_rate_rad_s))
 
 
-def mission_current(ap: Autopilot) -> None:
+def mission_current(ap: TelemetrySource) -> None:
     r = ap.runner
     ap.send("mission_current", seq=min(r.current, max(len(r.items) - 1, 0)), total=len(r.items),
             mission_state=r.state, mission_mode=1 if ap.in_mission_mode else 2)
 
 
-def autopilot_version(ap: Autopilot) -> None:
+def autopilot_version(ap: TelemetrySource) -> None:
     # MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|SET_POSITION_TARGET_LOCAL_NED|
     # SET_POSITION_TARGET_GLOBAL_INT|MAVLINK2|MISSION_FENCE|MISSION_RALLY (no FTP: refused)
     caps = 1 | 2 | 4 | 8 | 128 | 256 | 8192 | 16384 | 32768

@@ -19,7 +19,7 @@ import math
 
 from .navigator import Guidance
 from .offboard import OffboardTarget
-from .px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 Vec3 = tuple[float, float, float]
 RADIUS_MIN_M = 1.0
@@ -32,7 +32,7 @@ YAW_TO_CENTRE, YAW_HOLD_INITIAL, YAW_UNCONTROLLED, YAW_TANGENT, YAW_PILOT = 0, 1
 class Orbit:
     """One orbit: centre (local NED), signed speed (positive clockwise), radius, yaw rule."""
 
-    def __init__(self, params: ParamTable, position: Vec3, yaw_rad: float) -> None:
+    def __init__(self, params: ParamStore, position: Vec3, yaw_rad: float) -> None:
         self.params = params
         self.centre_ned_m: Vec3 = position
         self.radius_m, self.speed_m_s = self._sanitise(RADIUS_MIN_M, 1.0)

@@ -17,19 +17,22 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl.core.sim import Simulator
+from sitl.vehicle import telemetry
+from sitl.vehicle.battery import Battery
+from sitl.vehicle.commands import dispatch, param_value
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import FENCE, MISSION, MissionProtocol, validate
+from sitl.vehicle.params import ParamStore
 
-from . import commands, failsafe, telemetry
-from .battery import Battery
-from .geo import Home
+from . import commands, failsafe
 from .geofence import PX4_WORDING, Geofence
-from .mission import FENCE, MISSION, MissionProtocol
-from .mission_exec import MissionRunner
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
-from .modes import STICK_MODES, Mode
+from .mission_exec import MissionRunner
+from .modes import STICK_MODES, Mode, decode_custom_mode
 from .navigator import Guidance, Rtl, climb, descend, stopping_point, to_setpoint
-from .offboard import OffboardTarget
+from .offboard import OffboardTarget, decode_attitude_target, decode_local_ned
 from .orbit import Orbit
-from .px4_params import ParamTable
+from .params import Px4Params
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
@@ -37,6 +40,7 @@ ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
 PARAM_BURST = 4    # PARAM_VALUEs per 10 ms control period while listing: 400/s of vehicle time,
                    # paced so that a reader's default socket buffer (~270 datagrams) keeps up
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
+PARAM_ERROR_DOES_NOT_EXIST = 1
 
 
 class Autopilot:
@@ -53,29 +57,36 @@ class Autopilot:
     # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
     # text that also goes out as an event with a tab (ground stations that read events drop it)
     TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"
+    # personality: mission semantics (the first item flown, commands flown as a pass, what
+    # the store accepts)
+    MISSION_FIRST_ITEM = 0
+    MISSION_PASS_COMMANDS: frozenset[int] = frozenset()
+    MISSION_VALIDATE = staticmethod(validate)
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
-                 params: ParamTable | None = None, signing_key: bytes | None = None,
+                 params: ParamStore | None = None, signing_key: bytes | None = None,
                  signing_state: Any = None) -> None:
         self.sim = sim
         self._state, self._state_time_s = sim.state, sim.time_s
         self.sysid = sysid
         self.home = home
-        self.params = params or ParamTable()
+        self.params = params or Px4Params()
         self.params.set("MAV_SYS_ID", sysid)
         self.battery = Battery(capacity_mah=self.params["BAT1_CAPACITY"])
         self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
         if signing_key is not None:
-            from .signing import configure
+            from sitl.vehicle.signing import configure
             configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
         self.scheduler = telemetry.Scheduler()
         self.mode = Mode.LOITER
         self.armed = False
         self.unix_start_s = time.time()
         self.runner = MissionRunner(self.params, lambda: self.home, self.statustext,
-                                    self._on_reached, self._on_current)
+                                    self._on_reached, self._on_current,
+                                    first_item=self.MISSION_FIRST_ITEM,
+                                    pass_commands=self.MISSION_PASS_COMMANDS)
         self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
-                                        self.statustext)
+                                        self.statustext, validate=self.MISSION_VALIDATE)
         self.geofence = Geofence(self.params, self.FENCE_WORDING)
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
@@ -94,8 +105,7 @@ class Autopilot:
         self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
         self._rtl: Rtl | None = None
         self._land_xy: tuple[float, float, float] | None = None
-        self.landed_since_s: float | None = None
-        self.airborne_since_arm = False
+        self.land_detector = failsafe.LandDetector()
         self._limits: tuple[float, float, float, float] | None = None
         self._last_current_sent: tuple[int, int] = (-1, -1)
         self.telemetry_errors = 0
@@ -109,7 +119,6 @@ class Autopilot:
         self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
         self._param_changed: list[int] = []        # set parameters PX4 announces once more
         self.ftp_refusals = 0
-        self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
 
     # -- snapshot used by telemetry ----------------------------------------------------------
     @property
@@ -207,18 +216,73 @@ class Autopilot:
     def in_mission_mode(self) -> bool:
         return self.mode is Mode.MISSION
 
-    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
-        """One COMMAND_LONG/INT (p = param1..7, NaN = unset) → MAV_RESULT."""
-        return commands.execute(self, cmd, p, src)
+    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int],
+                        frame: int | None = None) -> int:
+        """One COMMAND_LONG/INT (p = param1..7, NaN = unset; `frame` of a COMMAND_INT, None
+        for a COMMAND_LONG) → MAV_RESULT. The commands every personality answers alike are
+        sitl.vehicle.commands.common_command's."""
+        return commands.execute(self, cmd, p, frame)
 
     def handle_set_mode(self, custom_mode: int) -> None:
-        commands.set_mode_message(self, custom_mode)
+        """SET_MODE with a PX4 custom_mode word."""
+        _request, mode = decode_custom_mode(custom_mode)
+        if mode is not None and not self.mode_refusal(mode):
+            self.set_mode(mode)
 
     def handle_local_ned_target(self, msg: Any) -> None:
-        commands.local_ned_target(self, msg)
+        """SET_POSITION_TARGET_LOCAL_NED as PX4 takes it (offboard proof of life in any mode)."""
+        target, reason = decode_local_ned(
+            msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, self.state.attitude_wxyz)
+        self._offboard(target, reason)
 
     def handle_global_target(self, msg: Any) -> None:
-        commands.global_target(self, msg)
+        """SET_POSITION_TARGET_GLOBAL_INT as PX4 takes it."""
+        if msg.coordinate_frame not in (5, 6, 11) or msg.type_mask & 7 == 7:
+            self._offboard(None, "unsupported")
+            return
+        alt = msg.alt if msg.coordinate_frame == 5 else self.home.alt_m + msg.alt
+        if not (abs(msg.lat_int) <= 900_000_000 and abs(msg.lon_int) <= 1_800_000_000 and math.isfinite(alt)):
+            self._offboard(None, "out of range")
+            return
+        n, e, d = self.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+        target, reason = decode_local_ned(1, msg.type_mask, (n, e, d), (msg.vx, msg.vy, msg.vz),
+                                          (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate,
+                                          self.state.attitude_wxyz)
+        self._offboard(target, reason)
+
+    def handle_attitude_target(self, msg: Any) -> None:
+        """SET_ATTITUDE_TARGET as PX4's offboard takes it."""
+        target, reason = decode_attitude_target(msg.type_mask, tuple(msg.q), msg.thrust,
+                                                self.sim.hover_thrust)
+        self._offboard(target, reason)
+
+    def _offboard(self, target: OffboardTarget | None, reason: str) -> None:
+        if target is None:  # PX4 drops it: no proof of life, no new setpoint
+            self.rejected_setpoints += 1
+            self.last_setpoint_rejection = reason
+            return
+        self.offboard_target = target
+        self.offboard_time_s = self.now_s
+
+    @property
+    def mission_cursor(self) -> MissionRunner:
+        """What DO_SET_MISSION_CURRENT moves."""
+        return self.runner
+
+    def set_home(self, home: Home) -> None:
+        """DO_SET_HOME: the new home (its HOME_POSITION follows the COMMAND_ACK)."""
+        self.home = home
+
+    def param_was_set(self, index: int, name: str, value: float) -> None:
+        """A PARAM_SET stored `value` in parameter `index` called `name`."""
+        if name == "BAT1_CAPACITY" and value > 0:
+            self.battery.capacity_mah = value
+        self.announce_param_later(index)
+
+    def ftp_refused(self) -> None:
+        """A MAVLink-FTP request was NAKed (counted for tests and diagnostics)."""
+        self.ftp_refusals += 1
 
     def request_param_list(self) -> None:
         """Start (or restart) sending every parameter, PARAM_BURST per control period, as PX4
@@ -235,13 +299,13 @@ class Autopilot:
 
     def _send_param_burst(self) -> None:
         for index in self._param_changed:
-            commands.param_value(self, index)
+            param_value(self, index)
         self._param_changed.clear()
         if self._param_list_next is None:
             return
         end = min(self._param_list_next + PARAM_BURST, len(self.params))
         for index in range(self._param_list_next, end):
-            commands.param_value(self, index)
+            param_value(self, index)
         self._param_list_next = end if end < len(self.params) else None
 
     def handle_manual_control(self, msg: Any) -> None:
@@ -272,8 +336,13 @@ class Autopilot:
                   self.orbit.radius_m, self.orbit.speed_m_s, self.orbit.centre_ned_m)  # type: ignore[union-attr]
 
     def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
-        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks."""
-        commands.param_error(self, name, index, src)
+        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks as PX4
+        does (mavlink_parameters.cpp, since PX4 v1.16: PARAM_ERROR
+        MAV_PARAM_ERROR_DOES_NOT_EXIST to the asker; up to v1.15 it stayed silent, which left a
+        client such as MAVSDK retrying until its timeout)."""
+        self.send("param_error", target_system=src[0], target_component=src[1],
+                  param_id=name[:16].encode("ascii", "replace"), param_index=index,
+                  error=PARAM_ERROR_DOES_NOT_EXIST)
 
     # -- output ------------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> None:
@@ -365,8 +434,7 @@ class Autopilot:
     def arm(self) -> None:
         _log.info("t %.1f s: armed", self.now_s)
         self.armed = True
-        self.airborne_since_arm = False
-        self.landed_since_s = None
+        self.land_detector.armed()
         self.battery.armed = True
         self.sim.arm()
         self._hold = self.state.position_ned_m
@@ -389,18 +457,46 @@ class Autopilot:
 
     # -- inbound -------------------------------------------------------------------------------
     def handle(self, msg: Any, src: tuple[int, int]) -> None:
-        commands.dispatch(self, msg, src)
+        dispatch(self, msg, src)
+
+    # -- failsafes -------------------------------------------------------------------------------
+    def record_failsafe(self, kind: str) -> None:
+        """A failsafe of `kind` fired now (failsafe_events: tests and diagnostics)."""
+        self.failsafe_events.append((self.now_s, kind))
+
+    def _carry_out(self, fired: failsafe.Failsafe | None) -> None:
+        if fired is None:
+            return
+        self.record_failsafe(fired.kind)
+        self.statustext(2, fired.text)
+        if fired.mode is None:
+            self.disarm(fired.disarm_reason)
+        else:
+            self.set_mode(fired.mode)
+
+    def _auto_disarm(self) -> None:
+        """The land detector's texts and automatic disarming, while armed."""
+        if not self.armed:
+            return
+        event = self.land_detector.update(self.params, self.now_s, self.state.landed)
+        if event.took_off and self.TAKEOFF_TEXT:
+            self.statustext(6, self.TAKEOFF_TEXT)
+        if event.landed and self.LANDING_TEXT:
+            self.statustext(6, self.LANDING_TEXT)
+        if event.disarm_reason:
+            self.disarm(event.disarm_reason)
 
     # -- control period --------------------------------------------------------------------------
     def tick(self, dt_s: float, steps: int) -> None:
         """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
-        failsafe.offboard_loss(self)
-        failsafe.manual_control_loss(self)
+        self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
+        self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
+                                                     self.manual_signal, self.state.landed))
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
         self.geofence.update(self)
-        failsafe.auto_disarm(self)
+        self._auto_disarm()
         self._send_param_burst()
         for msg_id in self.scheduler.due(self.now_s):
             try:

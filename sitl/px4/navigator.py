@@ -14,7 +14,7 @@ from enum import Enum
 from sitl.core.sim import Setpoint
 
 from .offboard import OffboardTarget
-from .px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 Vec3 = tuple[float, float, float]
 LAND_SLOW_ALT_M = 10.0   # below this height PX4 descends at MPC_LAND_SPEED (MPC_LAND_ALT1-like)
@@ -43,19 +43,19 @@ def heading_to(src: Vec3, dst: Vec3, fallback: float) -> float:
     return math.atan2(dst[1] - src[1], dst[0] - src[0])
 
 
-def goto(params: ParamTable, target: Vec3, yaw: float, speed_m_s: float | None = None) -> Guidance:
+def goto(params: ParamStore, target: Vec3, yaw: float, speed_m_s: float | None = None) -> Guidance:
     cruise = speed_m_s if speed_m_s is not None else params["MPC_XY_CRUISE"]
     cruise = max(0.5, min(cruise, params["MPC_XY_VEL_MAX"]))
     return Guidance(target, yaw, cruise, params["MPC_Z_VEL_MAX_UP"], params["MPC_Z_VEL_MAX_DN"])
 
 
-def climb(params: ParamTable, xy: Vec3, altitude_m: float, yaw: float) -> Guidance:
+def climb(params: ParamStore, xy: Vec3, altitude_m: float, yaw: float) -> Guidance:
     """Vertical take-off to `altitude_m` above home at MPC_TKO_SPEED."""
     return Guidance((xy[0], xy[1], -altitude_m), yaw, params["MPC_XY_CRUISE"],
                     min(params["MPC_TKO_SPEED"], params["MPC_Z_VEL_MAX_UP"]), params["MPC_Z_VEL_MAX_DN"])
 
 
-def descend(params: ParamTable, xy: Vec3, position: Vec3, yaw: float) -> Guidance:
+def descend(params: ParamStore, xy: Vec3, position: Vec3, yaw: float) -> Guidance:
     """Land at xy: the target lies below ground so the descent rate limit sets the speed."""
     height = -position[2]
     rate = params["MPC_LAND_SPEED"] if height < LAND_SLOW_ALT_M else params["MPC_Z_VEL_MAX_DN"]
@@ -63,14 +63,14 @@ def descend(params: ParamTable, xy: Vec3, position: Vec3, yaw: float) -> Guidanc
                     params["MPC_Z_VEL_MAX_UP"], rate, landing=True)
 
 
-def stopping_point(params: ParamTable, position: Vec3, velocity: Vec3) -> Vec3:
+def stopping_point(params: ParamStore, position: Vec3, velocity: Vec3) -> Vec3:
     """Where braking at MPC_ACC_HOR from `velocity` ends (PX4 does not snap back to where a
     hold was asked): position + v·|v| / (2·a), horizontally."""
     k = math.hypot(velocity[0], velocity[1]) / (2.0 * max(params["MPC_ACC_HOR"], 0.5))
     return (position[0] + velocity[0] * k, position[1] + velocity[1] * k, position[2])
 
 
-def reached(params: ParamTable, position: Vec3, target: Vec3, radius_m: float | None = None) -> bool:
+def reached(params: ParamStore, position: Vec3, target: Vec3, radius_m: float | None = None) -> bool:
     """PX4 multicopter acceptance: inside the horizontal radius and NAV_MC_ALT_RAD vertically."""
     radius = radius_m if radius_m is not None and radius_m > 0.0 else params["NAV_ACC_RAD"]
     return (horizontal_distance(position, target) <= radius
@@ -86,7 +86,7 @@ class RtlPhase(Enum):
 class Rtl:
     """PX4 RTL: climb to RTL_RETURN_ALT if lower, fly home at that altitude, land."""
 
-    def __init__(self, params: ParamTable, position: Vec3, landed: bool = False) -> None:
+    def __init__(self, params: ParamStore, position: Vec3, landed: bool = False) -> None:
         self.params = params
         self.altitude_m = max(-position[2], params["RTL_RETURN_ALT"])
         self.phase = RtlPhase.CLIMB if -position[2] < self.altitude_m - 0.5 else RtlPhase.RETURN
@@ -113,7 +113,7 @@ class Rtl:
 Limits = tuple[float, float, float, float]  # horizontal, up, down speed (m/s), tilt (deg)
 
 
-def to_setpoint(g: Guidance | OffboardTarget | None, params: ParamTable,
+def to_setpoint(g: Guidance | OffboardTarget | None, params: ParamStore,
                 position: Vec3) -> tuple[Setpoint, Limits, OffboardTarget | None]:
     """The simulator setpoint and limits for this tick, and the target to report in
     POSITION_TARGET_LOCAL_NED (None when idle on the ground)."""

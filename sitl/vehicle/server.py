@@ -17,16 +17,15 @@ import select
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 from sitl.core.sim import Simulator
 from sitl.core.wind import WindParams
 
-from .autopilot import Autopilot
 from .defaults import DEFAULT_ENDPOINTS
 from .fleet import DEFAULT_SPACING_M, Router, check_fleet, vehicle_home, vehicle_seed
 from .geo import Home
-from .px4_params import ParamTable
+from .params import ParamStore
 from .transport import Endpoint, Link, make_parser_factory, parse_endpoint
 
 CONTROL_DT_S = 0.01          # autopilot period (100 Hz), simulated seconds
@@ -51,26 +50,46 @@ class SitlConfig:
     sysid: int = 1
     params: dict[str, float] = field(default_factory=dict)
     signing_key: bytes | None = field(default=None, repr=False)
-    # replay protection across restarts (sitl.autopilot.signing.SigningState); None: in memory
+    # replay protection across restarts (sitl.vehicle.signing.SigningState); None: in memory
     signing_state_path: str | None = None
     physics_rate_hz: float = PHYSICS_RATE_HZ   # must be a multiple of the 500 Hz rate loop
     autopilot: str = "px4"                     # personality: "px4" or "ardupilot" (Copter)
-    vehicles: int = 1                          # system ids sysid..sysid+vehicles-1 (sitl.autopilot.fleet)
+    vehicles: int = 1                          # system ids sysid..sysid+vehicles-1 (sitl.vehicle.fleet)
     spacing_m: float = DEFAULT_SPACING_M       # east, between consecutive vehicles' homes
 
 
-AUTOPILOTS = ("px4", "ardupilot")
+class SimulatedVehicle(Protocol):
+    """What the loop asks of a personality's vehicle (sitl.px4.autopilot.Autopilot,
+    sitl.ardupilot.copter.Copter): it is built from a Simulator and the outgoing encoder's
+    `file`, steps on simulated time and handles decoded messages."""
+
+    sysid: int
+    protocol: Any          # sitl.vehicle.mission.MissionProtocol (polled between periods)
+    handler_errors: int
+    last_handler_error: str
+    LABEL: str
+
+    @property
+    def now_s(self) -> float: ...
+
+    def tick(self, dt_s: float, steps: int) -> None: ...
+
+    def handle(self, msg: Any, src: tuple[int, int]) -> None: ...
 
 
-def personality(name: str) -> tuple[type[Autopilot], type[ParamTable]]:
-    """The autopilot class and parameter table of a personality name."""
-    if name == "px4":
-        return Autopilot, ParamTable
-    if name == "ardupilot":
-        from sitl.ardupilot.copter import Copter
-        from sitl.ardupilot.params import CopterParams
-        return Copter, CopterParams
-    raise ValueError(f"--autopilot must be one of {', '.join(AUTOPILOTS)}, not {name[:40]!r}")
+class VehicleFactory(Protocol):
+    def __call__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int,
+                 params: Any, signing_key: bytes | None,
+                 signing_state: Any) -> SimulatedVehicle: ...
+
+
+@dataclass(frozen=True)
+class Personality:
+    """An autopilot personality: its vehicle class and its parameter table class."""
+
+    name: str
+    vehicle: VehicleFactory
+    params: type[ParamStore]
 
 
 class _Fanout:
@@ -86,14 +105,16 @@ class _Fanout:
             link.send(data)
 
 
-class Sitl:
+class Server:
     """Simulated vehicles (one by default) on MAVLink; run in the foreground (`run`) or a thread.
+
+    The vehicles are those of `personality` (sitl.personalities picks one by name: sitl.server.Sitl).
 
     `autopilots` holds every vehicle, in system-id order; `autopilot` is the first. All of them
     step in one loop on one simulated clock and share the links.
     """
 
-    def __init__(self, config: SitlConfig) -> None:
+    def __init__(self, config: SitlConfig, personality: Personality) -> None:
         if not (config.speed >= 0.0 and math.isfinite(config.speed)):
             raise ValueError("--speed must be a finite number ≥ 0")
         if not 1 <= config.sysid <= 254:
@@ -103,7 +124,7 @@ class Sitl:
         check_fleet(config.sysid, config.vehicles, config.spacing_m)
         self.config = config
         endpoints: list[Endpoint] = [parse_endpoint(u) for u in config.endpoints]
-        autopilot_class, param_class = personality(config.autopilot)
+        autopilot_class, param_class = personality.vehicle, personality.params
         wind = _wind_params(config)
         self.links: list[Link] = []
         self.signing_state = None
@@ -118,7 +139,7 @@ class Sitl:
             self.close()
             raise
         self._fanout = _Fanout(self.links)
-        self.autopilots: list[Autopilot] = [
+        self.autopilots: list[Any] = [
             autopilot_class(Simulator(wind=wind, seed=vehicle_seed(config.seed, index),
                                       rate_hz=config.physics_rate_hz),
                             self._fanout, home=vehicle_home(config.home, index, config.spacing_m),
@@ -157,7 +178,7 @@ class Sitl:
                 f"{h.lon_deg:.7f},{h.alt_m:.1f}{spaced}; speed {speed}{signed}")
 
     # -- lifecycle -------------------------------------------------------------------------------
-    def start(self) -> "Sitl":
+    def start(self) -> "Server":
         """Run the loop in a daemon thread; `stop()` ends it."""
         self._thread = threading.Thread(target=self.run, name="sitl", daemon=True)
         self._thread.start()
@@ -188,7 +209,7 @@ class Sitl:
             self.loop_errors += 1
             self.last_loop_error = str(error)
 
-    def __enter__(self) -> "Sitl":
+    def __enter__(self) -> "Server":
         return self.start()
 
     def __exit__(self, *exc: Any) -> None:
@@ -262,7 +283,7 @@ class Sitl:
         finally:
             self.wall_elapsed_s = time.monotonic() - start_wall
 
-    def _tick(self, vehicle: Autopilot) -> None:
+    def _tick(self, vehicle: SimulatedVehicle) -> None:
         try:
             vehicle.tick(CONTROL_DT_S, self._steps)
         except Exception as error:  # noqa: BLE001 (keep flying and heartbeating; record it)

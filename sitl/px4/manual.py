@@ -22,7 +22,7 @@ from sitl.core.params import GRAVITY_M_S2
 
 from .navigator import stopping_point
 from .offboard import NAN3, OffboardTarget, rotate_by_heading
-from .px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 Vec3 = tuple[float, float, float]
 
@@ -56,7 +56,7 @@ def expo_deadzone(value: float, expo: float, deadzone: float) -> float:
 class ManualFlight:
     """Guidance of the stick-flown modes; holds what the centred sticks lock."""
 
-    def __init__(self, params: ParamTable) -> None:
+    def __init__(self, params: ParamStore) -> None:
         self.params = params
         self._hold_xy: tuple[float, float] | None = None
         self._hold_z: float | None = None

@@ -46,10 +46,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
-from .geo import Home
-from .mission import MissionItem
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import MissionItem
 from .modes import Mode
-from .px4_params import ParamTable
+from sitl.vehicle.params import ParamStore
 
 GF_NONE, GF_WARN, GF_HOLD, GF_RTL, GF_TERMINATE, GF_LAND = 0, 1, 2, 3, 4, 5
 CHECK_INTERVAL_S = 0.2               # navigator GEOFENCE_CHECK_INTERVAL_US
@@ -196,7 +196,7 @@ PX4_WORDING = FenceWording(
 
 
 class FenceVehicle(Protocol):
-    """What the geofence reads from, and asks of, the autopilot (sitl.autopilot.Autopilot)."""
+    """What the geofence reads from, and asks of, the autopilot (sitl.px4.autopilot.Autopilot)."""
 
     armed: bool
     mode: Mode
@@ -220,7 +220,7 @@ class FenceVehicle(Protocol):
 class Geofence:
     """The vehicle's fence areas and breach state; `update(ap)` runs every control tick."""
 
-    def __init__(self, params: ParamTable, wording: FenceWording = PX4_WORDING) -> None:
+    def __init__(self, params: ParamStore, wording: FenceWording = PX4_WORDING) -> None:
         self.params = params
         self.wording = wording
         self.areas: tuple[Area, ...] = ()

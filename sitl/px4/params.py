@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
+from sitl.vehicle.params import (FLOAT32_MAX, MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32,
+                                 ParamStore, to_float32)
 
-from .px4_param_defaults import COMMON
+from .param_defaults import COMMON
 
-MAV_PARAM_TYPE_INT32 = 6
-MAV_PARAM_TYPE_REAL32 = 9
+__all__ = ["MAV_PARAM_TYPE_INT32", "MAV_PARAM_TYPE_REAL32", "Px4Params", "RANGES", "in_range"]
 
 # name -> (default, type). Defaults from PX4's parameter reference (v1.14/1.15);
-# the ones marked "behaviour" are read by the autopilot (px4_param_defaults has the rest of
+# the ones marked "behaviour" are read by the autopilot (param_defaults has the rest of
 # PX4's common set, and the manual-flight and orbit parameters read in manual.py / orbit.py).
 _BEHAVIOUR: dict[str, tuple[float, int]] = {
     "MIS_TAKEOFF_ALT": (2.5, MAV_PARAM_TYPE_REAL32),    # behaviour: take-off altitude [m]
@@ -77,23 +77,18 @@ RANGES: dict[str, tuple[float, float]] = {
     "BAT1_CAPACITY": (-1.0, 1.0e6), "MAV_SYS_ID": (1.0, 250.0),
 }
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
-_FLOAT32_MAX = 3.4028234e38
 
 
 def in_range(name: str, value: float) -> bool:
-    lo, hi = RANGES.get(name, (-_FLOAT32_MAX, _FLOAT32_MAX))
+    lo, hi = RANGES.get(name, (-FLOAT32_MAX, FLOAT32_MAX))
     return lo <= value <= hi
-
-
-def _to_float32(value: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
 def encode_wire(value: float, param_type: int) -> float:
     """The float to put in PARAM_VALUE.param_value (INT32 byte-wise, as PX4 does)."""
     if param_type == MAV_PARAM_TYPE_INT32:
         return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-    return _to_float32(value)
+    return to_float32(value)
 
 
 def decode_wire(wire_value: float, wire_type: int, table_type: int) -> float | None:
@@ -108,43 +103,17 @@ def decode_wire(wire_value: float, wire_type: int, table_type: int) -> float | N
         if not math.isfinite(wire_value) or not _INT32_MIN <= round(wire_value) <= _INT32_MAX:
             return None
         return float(round(wire_value))
-    if not math.isfinite(wire_value) or abs(wire_value) > _FLOAT32_MAX:
+    if not math.isfinite(wire_value) or abs(wire_value) > FLOAT32_MAX:
         return None
-    return _to_float32(wire_value)
+    return to_float32(wire_value)
 
 
-@dataclass
-class Param:
-    name: str
-    value: float
-    param_type: int
-
-
-class ParamTable:
-    """Ordered parameter table; index = position in the table (PARAM_VALUE.param_index).
-
-    A personality with other parameters subclasses it and replaces DEFAULTS and RANGES
-    (and the wire encoding, `encode`/`decode`).
-    """
+class Px4Params(ParamStore):
+    """PX4's parameter table: its common set plus what the simulator's behaviour reads, in
+    name order as PX4 numbers them, INT32 values byte-wise on the wire."""
 
     DEFAULTS: dict[str, tuple[float, int]] = _DEFAULTS
     RANGES: dict[str, tuple[float, float]] = RANGES
-
-    def __init__(self, overrides: dict[str, float] | None = None) -> None:
-        self._params: list[Param] = [Param(n, float(v), t) for n, (v, t) in self.DEFAULTS.items()]
-        self._index = {p.name: i for i, p in enumerate(self._params)}
-        for name, value in (overrides or {}).items():
-            if name not in self._index:
-                raise KeyError(f"unknown parameter {name}")
-            if not self.accepts(name, value):
-                lo, hi = self.RANGES[name]
-                raise KeyError(f"parameter {name} must be within {lo:g}..{hi:g}")
-            self.set(name, value)
-
-    def accepts(self, name: str, value: float) -> bool:
-        """Whether a PARAM_SET of `value` is within the sanity range of `name`."""
-        lo, hi = self.RANGES.get(name, (-_FLOAT32_MAX, _FLOAT32_MAX))
-        return lo <= value <= hi
 
     def encode(self, value: float, param_type: int) -> float:
         """PARAM_VALUE.param_value for a stored value (PX4: INT32 byte-wise)."""
@@ -153,27 +122,3 @@ class ParamTable:
     def decode(self, wire_value: float, wire_type: int, table_type: int) -> float | None:
         """The value a PARAM_SET carries; None if unusable."""
         return decode_wire(wire_value, wire_type, table_type)
-
-    def __len__(self) -> int:
-        return len(self._params)
-
-    def __getitem__(self, name: str) -> float:
-        return self._params[self._index[name]].value
-
-    def get(self, name: str, default: float) -> float:
-        i = self._index.get(name)
-        return default if i is None else self._params[i].value
-
-    def index_of(self, name: str) -> int | None:
-        return self._index.get(name)
-
-    def at(self, index: int) -> Param | None:
-        return self._params[index] if 0 <= index < len(self._params) else None
-
-    def set(self, name: str, value: float) -> Param:
-        p = self._params[self._index[name]]
-        p.value = float(round(value)) if p.param_type == MAV_PARAM_TYPE_INT32 else _to_float32(value)
-        return p
-
-    def __iter__(self):
-        return iter(self._params)

@@ -112,13 +112,14 @@ class MissionProtocol:
 
     def __init__(self, send: Callable[..., None], on_changed: Callable[[int], None],
                  on_set_current: Callable[[int], bool], statustext: Callable[[int, str], None],
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 validate: Callable[[MissionItem], int] = validate) -> None:
         self._send = send
         self._on_changed = on_changed
         self._on_set_current = on_set_current
         self._statustext = statustext
         self._clock = clock
-        self.validate: Callable[[MissionItem], int] = validate   # personality: what is storable
+        self.validate = validate   # personality: what is storable (MAV_MISSION_RESULT)
         self.plans: dict[int, list[MissionItem]] = {MISSION: [], FENCE: [], RALLY: []}
         self.plan_ids: dict[int, int] = {MISSION: 0, FENCE: 0, RALLY: 0}
         self._upload: _Upload | None = None
@@ -163,6 +164,11 @@ class MissionProtocol:
             return
         up.retries += 1
         self._request(up)
+
+    def store(self, mission_type: int, items: list[MissionItem]) -> None:
+        """The vehicle's own edit of a stored plan (ArduPilot's item 0 follows home): replaced
+        without a change notification, as no client uploaded it."""
+        self.plans[mission_type] = list(items)
 
     @property
     def upload_in_progress(self) -> bool:
