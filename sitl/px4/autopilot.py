@@ -1,28 +1,23 @@
-"""The PX4-personality autopilot: vehicle state machine over a sitl.core Simulator.
+"""The PX4 personality: PX4's modes, commands, failsafes and flight behaviours on the shared
+vehicle (sitl.vehicle.vehicle.Vehicle) over a sitl.core Simulator.
 
 `Autopilot.tick(dt)` runs one control period on simulated time (guidance → setpoint →
 physics steps → failsafes → telemetry); `Autopilot.handle(msg)` processes one decoded message.
-Outgoing messages go through one pymavlink MAVLink encoder whose `file` is the transport.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import struct
-import time
-from collections import deque
 from typing import Any
-
-from pymavlink.dialects.v20 import common as mavlink2
 
 from sitl.core.sim import Simulator
 from sitl.vehicle import telemetry
 from sitl.vehicle.battery import Battery
-from sitl.vehicle.commands import dispatch, param_value
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import FENCE, MISSION, MissionProtocol, validate
 from sitl.vehicle.params import ParamStore
+from sitl.vehicle.vehicle import Vehicle
 
 from . import commands, failsafe
 from .geofence import PX4_WORDING, Geofence
@@ -37,17 +32,16 @@ from .params import Px4Params
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
-PARAM_BURST = 4    # PARAM_VALUEs per 10 ms control period while listing: 400/s of vehicle time,
-                   # paced so that a reader's default socket buffer (~270 datagrams) keeps up
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
 PARAM_ERROR_DOES_NOT_EXIST = 1
 
 
-class Autopilot:
+class Autopilot(Vehicle):
     """State of the simulated PX4 and everything that changes it.
 
-    A personality (sitl.ardupilot) subclasses it and overrides the hooks marked "personality":
-    the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching.
+    sitl.ardupilot.copter.Copter flies ArduCopter on the same flight behaviours (hold, take-off,
+    mission runner, RTL, land, guided targets): it overrides the hooks marked "personality"
+    (the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching).
     """
 
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
@@ -66,21 +60,11 @@ class Autopilot:
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamStore | None = None, signing_key: bytes | None = None,
                  signing_state: Any = None) -> None:
-        self.sim = sim
-        self._state, self._state_time_s = sim.state, sim.time_s
-        self.sysid = sysid
-        self.home = home
-        self.params = params or Px4Params()
+        super().__init__(sim, writer, home=home, sysid=sysid, params=params or Px4Params(),
+                         signing_key=signing_key, signing_state=signing_state)
         self.params.set("MAV_SYS_ID", sysid)
         self.battery = Battery(capacity_mah=self.params["BAT1_CAPACITY"])
-        self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
-        if signing_key is not None:
-            from sitl.vehicle.signing import configure
-            configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
-        self.scheduler = telemetry.Scheduler()
         self.mode = Mode.LOITER
-        self.armed = False
-        self.unix_start_s = time.time()
         self.runner = MissionRunner(self.params, lambda: self.home, self.statustext,
                                     self._on_reached, self._on_current,
                                     first_item=self.MISSION_FIRST_ITEM,
@@ -95,10 +79,6 @@ class Autopilot:
         self.manual = ManualFlight(self.params)
         self.orbit: Orbit | None = None
         self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
-        self.failsafe_events: list[tuple[float, str]] = []
-        self.reached_events: list[tuple[float, int]] = []
-        self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
-        self._statustext_id = 0
         self._hold: tuple[float, float, float] | None = None
         self._hold_yaw = math.nan
         self._hold_speed_m_s: float | None = None
@@ -108,41 +88,6 @@ class Autopilot:
         self.land_detector = failsafe.LandDetector()
         self._limits: tuple[float, float, float, float] | None = None
         self._last_current_sent: tuple[int, int] = (-1, -1)
-        self.telemetry_errors = 0
-        self.last_telemetry_error = ""
-        # counters of what was refused or went wrong (never fatal), for tests and diagnostics
-        self.handler_errors = 0
-        self.last_handler_error = ""
-        self.rejected_setpoints = 0
-        self.last_setpoint_rejection = ""
-        self.param_list_requests = 0
-        self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
-        self._param_changed: list[int] = []        # set parameters PX4 announces once more
-        self.ftp_refusals = 0
-
-    # -- snapshot used by telemetry ----------------------------------------------------------
-    @property
-    def state(self):  # noqa: ANN201 (sitl.core VehicleState)
-        t = self.sim.time_s
-        if t != self._state_time_s:  # one snapshot per physics instant, however often read
-            self._state, self._state_time_s = self.sim.state, t
-        return self._state
-
-    @property
-    def now_s(self) -> float:
-        return self.sim.time_s
-
-    @property
-    def time_boot_ms(self) -> int:
-        return int(self.sim.time_s * 1000.0)
-
-    @property
-    def time_boot_us(self) -> int:
-        return int(self.sim.time_s * 1e6)
-
-    @property
-    def unix_time_us(self) -> int:
-        return int((self.unix_start_s + self.sim.time_s) * 1e6)
 
     @property
     def gps_fix(self) -> bool:
@@ -151,28 +96,6 @@ class Autopilot:
     @property
     def prearm_ok(self) -> bool:
         return self.gps_fix and self.battery.remaining_fraction > 0.05
-
-    @property
-    def geodetic(self) -> tuple[float, float, float]:
-        return self.home.to_geodetic(*self.state.position_ned_m)
-
-    @property
-    def euler_rad(self) -> tuple[float, float, float]:
-        w, x, y, z = self.state.attitude_wxyz
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return roll, pitch, yaw
-
-    @property
-    def yaw_rad(self) -> float:
-        return self.euler_rad[2]
-
-    @property
-    def throttle_fraction(self) -> float:
-        thrust = sum(self.state.motor_thrust_n)
-        mass = getattr(getattr(self.sim, "params", None), "mass_kg", 1.5)
-        return max(0.0, min(1.0, thrust / (2.0 * mass * 9.81)))
 
     @property
     def landed_state(self) -> int:
@@ -270,43 +193,11 @@ class Autopilot:
         """What DO_SET_MISSION_CURRENT moves."""
         return self.runner
 
-    def set_home(self, home: Home) -> None:
-        """DO_SET_HOME: the new home (its HOME_POSITION follows the COMMAND_ACK)."""
-        self.home = home
-
     def param_was_set(self, index: int, name: str, value: float) -> None:
         """A PARAM_SET stored `value` in parameter `index` called `name`."""
         if name == "BAT1_CAPACITY" and value > 0:
             self.battery.capacity_mah = value
         self.announce_param_later(index)
-
-    def ftp_refused(self) -> None:
-        """A MAVLink-FTP request was NAKed (counted for tests and diagnostics)."""
-        self.ftp_refusals += 1
-
-    def request_param_list(self) -> None:
-        """Start (or restart) sending every parameter, PARAM_BURST per control period, as PX4
-        paces its list so that a burst of several hundred does not overflow a socket."""
-        self.param_list_requests += 1
-        self._param_list_next = 0
-
-    def announce_param_later(self, index: int) -> None:
-        """A PARAM_SET changed parameter `index`: PX4 sends every changed value once more a few
-        ms later (mavlink_parameters.cpp send_untransmitted), which a client that watches the
-        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update."""
-        if index not in self._param_changed:
-            self._param_changed.append(index)
-
-    def _send_param_burst(self) -> None:
-        for index in self._param_changed:
-            param_value(self, index)
-        self._param_changed.clear()
-        if self._param_list_next is None:
-            return
-        end = min(self._param_list_next + PARAM_BURST, len(self.params))
-        for index in range(self._param_list_next, end):
-            param_value(self, index)
-        self._param_list_next = end if end < len(self.params) else None
 
     def handle_manual_control(self, msg: Any) -> None:
         """MANUAL_CONTROL for this system (PX4 takes it from a joystick ground station)."""
@@ -343,29 +234,6 @@ class Autopilot:
         self.send("param_error", target_system=src[0], target_component=src[1],
                   param_id=name[:16].encode("ascii", "replace"), param_index=index,
                   error=PARAM_ERROR_DOES_NOT_EXIST)
-
-    # -- output ------------------------------------------------------------------------------
-    def send(self, name: str, **fields: Any) -> None:
-        self.mav.send(getattr(self.mav, name + "_encode")(**fields))
-
-    def statustext(self, severity: int, text: str) -> None:
-        """Send `text`; longer than 50 characters it goes in chunks sharing a non-zero id, as
-        PX4's STATUSTEXT stream splits it (a single chunk keeps id 0, "the only chunk")."""
-        _log.info("t %.1f s: %s", self.now_s, text)
-        self.statustexts.append((self.now_s, severity, text))
-        data = text.encode("ascii", "replace")
-        chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
-        if len(chunks) > 1 and len(chunks[-1]) == 50:
-            chunks.append(b"")  # a receiver finds the end at the chunk that holds a NUL
-        if len(chunks) > 1:
-            self._statustext_id = self._statustext_id % 0xFFFF + 1
-        for seq, chunk in enumerate(chunks):
-            self.send("statustext", severity=severity, text=chunk,
-                      id=self._statustext_id if len(chunks) > 1 else 0, chunk_seq=seq)
-
-    def _on_reached(self, seq: int) -> None:
-        self.reached_events.append((self.now_s, seq))
-        self.send("mission_item_reached", seq=seq)
 
     def _on_current(self, seq: int) -> None:
         key = (seq, self.runner.state if hasattr(self, "runner") else 0)
@@ -456,14 +324,7 @@ class Autopilot:
         telemetry.heartbeat(self)
 
     # -- inbound -------------------------------------------------------------------------------
-    def handle(self, msg: Any, src: tuple[int, int]) -> None:
-        dispatch(self, msg, src)
-
     # -- failsafes -------------------------------------------------------------------------------
-    def record_failsafe(self, kind: str) -> None:
-        """A failsafe of `kind` fired now (failsafe_events: tests and diagnostics)."""
-        self.failsafe_events.append((self.now_s, kind))
-
     def _carry_out(self, fired: failsafe.Failsafe | None) -> None:
         if fired is None:
             return
@@ -498,12 +359,7 @@ class Autopilot:
         self.geofence.update(self)
         self._auto_disarm()
         self._send_param_burst()
-        for msg_id in self.scheduler.due(self.now_s):
-            try:
-                telemetry.BUILDERS[msg_id](self)
-            except (struct.error, ValueError, OverflowError) as error:  # never let a value stop the loop
-                self.telemetry_errors += 1
-                self.last_telemetry_error = f"{msg_id}: {error}"
+        self._send_telemetry()
 
     def _guidance(self) -> Guidance | OffboardTarget | None:
         if not self.armed:

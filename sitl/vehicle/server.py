@@ -65,8 +65,6 @@ class SimulatedVehicle(Protocol):
 
     sysid: int
     protocol: Any          # sitl.vehicle.mission.MissionProtocol (polled between periods)
-    handler_errors: int
-    last_handler_error: str
     LABEL: str
 
     @property
@@ -75,6 +73,8 @@ class SimulatedVehicle(Protocol):
     def tick(self, dt_s: float, steps: int) -> None: ...
 
     def handle(self, msg: Any, src: tuple[int, int]) -> None: ...
+
+    def record_handler_error(self, text: str) -> None: ...
 
 
 class VehicleFactory(Protocol):
@@ -230,8 +230,7 @@ class Server:
             try:
                 ap.handle(msg, src)
             except Exception as error:  # noqa: BLE001 (a hostile field must never stop the vehicle)
-                ap.handler_errors += 1
-                ap.last_handler_error = f"{msg.get_type()}: {error!r}"
+                ap.record_handler_error(f"{msg.get_type()}: {error!r}")
 
     def _serve(self, timeout_s: float) -> None:
         socks = [s for link in self.links for s in link.sockets()]
