@@ -48,6 +48,7 @@ class Autopilot(Vehicle):
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
+    TELEMETRY_RATES_HZ = telemetry.DEFAULT_RATES_HZ   # close to PX4's "normal" UDP profile
     # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
     # text that also goes out as an event with a tab (ground stations that read events drop it)
     TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"

@@ -102,8 +102,11 @@ MOTOR_OUTPUTS = 0x8000
 class Scheduler:
     """Per-message intervals on simulated time; interval None = stream off."""
 
-    def __init__(self) -> None:
-        self.intervals_s: dict[int, float | None] = {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()}
+    def __init__(self, rates_hz: dict[int, float] | None = None) -> None:
+        """`rates_hz`: the personality's streams and their default rates (message id → Hz of
+        simulated time); DEFAULT_RATES_HZ when None."""
+        self.default_rates_hz = dict(DEFAULT_RATES_HZ if rates_hz is None else rates_hz)
+        self.intervals_s: dict[int, float | None] = {k: 1.0 / v for k, v in self.default_rates_hz.items()}
         self._next_s: dict[int, float] = {k: 0.0 for k in self.intervals_s}
 
     def set_interval_us(self, msg_id: int, interval_us: float, now_s: float) -> bool:
@@ -113,7 +116,7 @@ class Scheduler:
         if interval_us < 0:
             self.intervals_s[msg_id] = None
         elif interval_us == 0:
-            rate = DEFAULT_RATES_HZ.get(msg_id)
+            rate = self.default_rates_hz.get(msg_id)
             self.intervals_s[msg_id] = None if rate is None else 1.0 / rate
         else:
             self.intervals_s[msg_id] = max(interval_us * 1e-6, 1e-3)

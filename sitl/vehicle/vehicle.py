@@ -38,6 +38,8 @@ class Vehicle:
     MAV_AUTOPILOT = 0   # personality: HEARTBEAT.autopilot
     LABEL = "vehicle"   # personality: how the server's status line names it
     FLIGHT_SW_VERSION = 0   # personality: AUTOPILOT_VERSION.flight_sw_version
+    # personality: the telemetry set, message id → default rate [Hz of simulated time]
+    TELEMETRY_RATES_HZ: dict[int, float] = telemetry.DEFAULT_RATES_HZ
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int, params: ParamStore,
                  signing_key: bytes | None = None, signing_state: Any = None) -> None:
@@ -50,7 +52,7 @@ class Vehicle:
         if signing_key is not None:
             from .signing import configure
             configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
-        self.scheduler = telemetry.Scheduler()
+        self.scheduler = telemetry.Scheduler(self.TELEMETRY_RATES_HZ)
         self.armed = False
         self.unix_start_s = time.time()
         self.failsafe_events: list[tuple[float, str]] = []

@@ -13,6 +13,9 @@ from sitl.vehicle.transport import parse_endpoint
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
+# The MAVLink 2 dialect itself: mavutil.mavlink is whichever dialect an earlier import chose
+# (pymavlink.mavwp imported without MAVLINK20 picks MAVLink 1, whose COMMAND_ACK lacks target_system)
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 
 def test_endpoint_parsing() -> None:
@@ -34,8 +37,8 @@ def test_tcpin_and_udpout_links_together() -> None:
             data, vehicle_addr = listener.recvfrom(512)
             assert data[0] == 0xFD
             # ...and a client at that address (like MAVSDK on udpin://:14540) is answered
-            parser = mavutil.mavlink.MAVLink(None)
-            client = mavutil.mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
+            parser = mavlink2.MAVLink(None)
+            client = mavlink2.MAVLink(None, srcSystem=245, srcComponent=190)
             listener.sendto(client.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(client), vehicle_addr)
             got = None
             for _ in range(200):

@@ -121,3 +121,25 @@ def test_core_imports_only_core() -> None:
     offenders = {name: sorted(t for t in targets if t.startswith("sitl") and not t.startswith("sitl.core"))
                  for name, targets in graph.items() if name.startswith("sitl.core")}
     assert {name: t for name, t in offenders.items() if t} == {}
+
+
+def test_personalities_are_chosen_by_name() -> None:
+    from sitl.personalities import AUTOPILOTS, personality
+    from sitl.vehicle.params import ParamStore
+    from sitl.vehicle.vehicle import Vehicle
+
+    assert AUTOPILOTS == ("px4", "ardupilot")
+    for name in AUTOPILOTS:
+        chosen = personality(name)
+        assert chosen.name == name
+        assert issubclass(chosen.vehicle, Vehicle) and issubclass(chosen.params, ParamStore)
+    assert personality("px4").vehicle.MAV_AUTOPILOT == 12        # MAV_AUTOPILOT_PX4
+    assert personality("ardupilot").vehicle.MAV_AUTOPILOT == 3   # MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert "SYSID_THISMAV" in personality("ardupilot").params.DEFAULTS
+    assert "MPC_XY_CRUISE" in personality("px4").params.DEFAULTS
+    try:
+        personality("inav")
+    except ValueError as error:
+        assert str(error) == "--autopilot must be one of px4, ardupilot, not 'inav'"
+    else:
+        raise AssertionError("an unknown personality was accepted")
