@@ -206,9 +206,10 @@ class Vehicle:
         self._param_list_next = 0
 
     def announce_param_later(self, index: int) -> None:
-        """A PARAM_SET changed parameter `index`: PX4 sends every changed value once more a few
-        ms later (mavlink_parameters.cpp send_untransmitted), which a client that watches the
-        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update."""
+        """A PARAM_SET changed parameter `index`: send it once more in the next control period,
+        as PX4 does (mavlink_parameters.cpp send_untransmitted), which a client that watches the
+        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update. A
+        personality that says no more (ArduPilot) overrides it."""
         if index not in self._param_changed:
             self._param_changed.append(index)
 
