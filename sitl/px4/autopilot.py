@@ -1,81 +1,77 @@
-"""The PX4-personality autopilot: vehicle state machine over a sitl.core Simulator.
+"""The PX4 personality: PX4's modes, commands, failsafes and flight behaviours on the shared
+vehicle (sitl.vehicle.vehicle.Vehicle) over a sitl.core Simulator.
 
 `Autopilot.tick(dt)` runs one control period on simulated time (guidance → setpoint →
 physics steps → failsafes → telemetry); `Autopilot.handle(msg)` processes one decoded message.
-Outgoing messages go through one pymavlink MAVLink encoder whose `file` is the transport.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import struct
-import time
-from collections import deque
 from typing import Any
 
-from pymavlink.dialects.v20 import common as mavlink2
-
 from sitl.core.sim import Simulator
+from sitl.vehicle import telemetry
+from sitl.vehicle.battery import Battery
+from sitl.vehicle.geo import Home
+from sitl.vehicle.mission import FENCE, MISSION, MissionProtocol, validate
+from sitl.vehicle.params import ParamStore
+from sitl.vehicle.vehicle import Vehicle
 
-from . import commands, failsafe, telemetry
-from .battery import Battery
-from .geo import Home
+from . import commands, failsafe
 from .geofence import PX4_WORDING, Geofence
-from .mission import FENCE, MISSION, MissionProtocol
-from .mission_exec import MissionRunner
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
-from .modes import STICK_MODES, Mode
+from .mission_exec import MissionRunner
+from .modes import STICK_MODES, Mode, decode_custom_mode
 from .navigator import Guidance, Rtl, climb, descend, stopping_point, to_setpoint
-from .offboard import OffboardTarget
+from .offboard import OffboardTarget, decode_attitude_target, decode_local_ned
 from .orbit import Orbit
-from .px4_params import ParamTable
+from .params import Px4Params
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
-PARAM_BURST = 4    # PARAM_VALUEs per 10 ms control period while listing: 400/s of vehicle time,
-                   # paced so that a reader's default socket buffer (~270 datagrams) keeps up
 GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
+PARAM_ERROR_DOES_NOT_EXIST = 1
 
 
-class Autopilot:
+class Autopilot(Vehicle):
     """State of the simulated PX4 and everything that changes it.
 
-    A personality (sitl.ardupilot) subclasses it and overrides the hooks marked "personality":
-    the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching.
+    sitl.ardupilot.copter.Copter flies ArduCopter on the same flight behaviours (hold, take-off,
+    mission runner, RTL, land, guided targets): it overrides the hooks marked "personality"
+    (the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching).
     """
 
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
+    TELEMETRY_RATES_HZ = telemetry.DEFAULT_RATES_HZ   # close to PX4's "normal" UDP profile
     # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
     # text that also goes out as an event with a tab (ground stations that read events drop it)
     TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"
+    # personality: mission semantics (the first item flown, commands flown as a pass, what
+    # the store accepts)
+    MISSION_FIRST_ITEM = 0
+    MISSION_PASS_COMMANDS: frozenset[int] = frozenset()
+    MISSION_VALIDATE = staticmethod(validate)
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
-                 params: ParamTable | None = None, signing_key: bytes | None = None,
+                 params: ParamStore | None = None, signing_key: bytes | None = None,
                  signing_state: Any = None) -> None:
-        self.sim = sim
-        self._state, self._state_time_s = sim.state, sim.time_s
-        self.sysid = sysid
-        self.home = home
-        self.params = params or ParamTable()
+        super().__init__(sim, writer, home=home, sysid=sysid, params=params or Px4Params(),
+                         signing_key=signing_key, signing_state=signing_state)
         self.params.set("MAV_SYS_ID", sysid)
         self.battery = Battery(capacity_mah=self.params["BAT1_CAPACITY"])
-        self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
-        if signing_key is not None:
-            from .signing import configure
-            configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
-        self.scheduler = telemetry.Scheduler()
         self.mode = Mode.LOITER
-        self.armed = False
-        self.unix_start_s = time.time()
         self.runner = MissionRunner(self.params, lambda: self.home, self.statustext,
-                                    self._on_reached, self._on_current)
+                                    self._on_reached, self._on_current,
+                                    first_item=self.MISSION_FIRST_ITEM,
+                                    pass_commands=self.MISSION_PASS_COMMANDS)
         self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
-                                        self.statustext)
+                                        self.statustext, validate=self.MISSION_VALIDATE)
         self.geofence = Geofence(self.params, self.FENCE_WORDING)
         self.offboard_target: OffboardTarget | None = None
         self.offboard_time_s = -math.inf
@@ -84,56 +80,15 @@ class Autopilot:
         self.manual = ManualFlight(self.params)
         self.orbit: Orbit | None = None
         self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
-        self.failsafe_events: list[tuple[float, str]] = []
-        self.reached_events: list[tuple[float, int]] = []
-        self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
-        self._statustext_id = 0
         self._hold: tuple[float, float, float] | None = None
         self._hold_yaw = math.nan
         self._hold_speed_m_s: float | None = None
         self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
         self._rtl: Rtl | None = None
         self._land_xy: tuple[float, float, float] | None = None
-        self.landed_since_s: float | None = None
-        self.airborne_since_arm = False
+        self.land_detector = failsafe.LandDetector()
         self._limits: tuple[float, float, float, float] | None = None
         self._last_current_sent: tuple[int, int] = (-1, -1)
-        self.telemetry_errors = 0
-        self.last_telemetry_error = ""
-        # counters of what was refused or went wrong (never fatal), for tests and diagnostics
-        self.handler_errors = 0
-        self.last_handler_error = ""
-        self.rejected_setpoints = 0
-        self.last_setpoint_rejection = ""
-        self.param_list_requests = 0
-        self._param_list_next: int | None = None   # next index of a PARAM_REQUEST_LIST answer
-        self._param_changed: list[int] = []        # set parameters PX4 announces once more
-        self.ftp_refusals = 0
-        self.command_frame: int | None = None   # frame of the COMMAND_INT being handled
-
-    # -- snapshot used by telemetry ----------------------------------------------------------
-    @property
-    def state(self):  # noqa: ANN201 (sitl.core VehicleState)
-        t = self.sim.time_s
-        if t != self._state_time_s:  # one snapshot per physics instant, however often read
-            self._state, self._state_time_s = self.sim.state, t
-        return self._state
-
-    @property
-    def now_s(self) -> float:
-        return self.sim.time_s
-
-    @property
-    def time_boot_ms(self) -> int:
-        return int(self.sim.time_s * 1000.0)
-
-    @property
-    def time_boot_us(self) -> int:
-        return int(self.sim.time_s * 1e6)
-
-    @property
-    def unix_time_us(self) -> int:
-        return int((self.unix_start_s + self.sim.time_s) * 1e6)
 
     @property
     def gps_fix(self) -> bool:
@@ -142,28 +97,6 @@ class Autopilot:
     @property
     def prearm_ok(self) -> bool:
         return self.gps_fix and self.battery.remaining_fraction > 0.05
-
-    @property
-    def geodetic(self) -> tuple[float, float, float]:
-        return self.home.to_geodetic(*self.state.position_ned_m)
-
-    @property
-    def euler_rad(self) -> tuple[float, float, float]:
-        w, x, y, z = self.state.attitude_wxyz
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return roll, pitch, yaw
-
-    @property
-    def yaw_rad(self) -> float:
-        return self.euler_rad[2]
-
-    @property
-    def throttle_fraction(self) -> float:
-        thrust = sum(self.state.motor_thrust_n)
-        mass = getattr(getattr(self.sim, "params", None), "mass_kg", 1.5)
-        return max(0.0, min(1.0, thrust / (2.0 * mass * 9.81)))
 
     @property
     def landed_state(self) -> int:
@@ -207,42 +140,65 @@ class Autopilot:
     def in_mission_mode(self) -> bool:
         return self.mode is Mode.MISSION
 
-    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int]) -> int:
-        """One COMMAND_LONG/INT (p = param1..7, NaN = unset) → MAV_RESULT."""
-        return commands.execute(self, cmd, p, src)
+    def execute_command(self, cmd: int, p: list[float], src: tuple[int, int],
+                        frame: int | None = None) -> int:
+        """One COMMAND_LONG/INT (p = param1..7, NaN = unset; `frame` of a COMMAND_INT, None
+        for a COMMAND_LONG) → MAV_RESULT. The commands every personality answers alike are
+        sitl.vehicle.commands.common_command's."""
+        return commands.execute(self, cmd, p, frame)
 
     def handle_set_mode(self, custom_mode: int) -> None:
-        commands.set_mode_message(self, custom_mode)
+        """SET_MODE with a PX4 custom_mode word."""
+        _request, mode = decode_custom_mode(custom_mode)
+        if mode is not None and not self.mode_refusal(mode):
+            self.set_mode(mode)
 
     def handle_local_ned_target(self, msg: Any) -> None:
-        commands.local_ned_target(self, msg)
+        """SET_POSITION_TARGET_LOCAL_NED as PX4 takes it (offboard proof of life in any mode)."""
+        target, reason = decode_local_ned(
+            msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, self.state.attitude_wxyz)
+        self._offboard(target, reason)
 
     def handle_global_target(self, msg: Any) -> None:
-        commands.global_target(self, msg)
-
-    def request_param_list(self) -> None:
-        """Start (or restart) sending every parameter, PARAM_BURST per control period, as PX4
-        paces its list so that a burst of several hundred does not overflow a socket."""
-        self.param_list_requests += 1
-        self._param_list_next = 0
-
-    def announce_param_later(self, index: int) -> None:
-        """A PARAM_SET changed parameter `index`: PX4 sends every changed value once more a few
-        ms later (mavlink_parameters.cpp send_untransmitted), which a client that watches the
-        parameter (MAVSDK's failure plugin watches SYS_FAILURE_EN) sees as an update."""
-        if index not in self._param_changed:
-            self._param_changed.append(index)
-
-    def _send_param_burst(self) -> None:
-        for index in self._param_changed:
-            commands.param_value(self, index)
-        self._param_changed.clear()
-        if self._param_list_next is None:
+        """SET_POSITION_TARGET_GLOBAL_INT as PX4 takes it."""
+        if msg.coordinate_frame not in (5, 6, 11) or msg.type_mask & 7 == 7:
+            self._offboard(None, "unsupported")
             return
-        end = min(self._param_list_next + PARAM_BURST, len(self.params))
-        for index in range(self._param_list_next, end):
-            commands.param_value(self, index)
-        self._param_list_next = end if end < len(self.params) else None
+        alt = msg.alt if msg.coordinate_frame == 5 else self.home.alt_m + msg.alt
+        if not (abs(msg.lat_int) <= 900_000_000 and abs(msg.lon_int) <= 1_800_000_000 and math.isfinite(alt)):
+            self._offboard(None, "out of range")
+            return
+        n, e, d = self.home.to_ned(msg.lat_int * 1e-7, msg.lon_int * 1e-7, alt)
+        target, reason = decode_local_ned(1, msg.type_mask, (n, e, d), (msg.vx, msg.vy, msg.vz),
+                                          (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate,
+                                          self.state.attitude_wxyz)
+        self._offboard(target, reason)
+
+    def handle_attitude_target(self, msg: Any) -> None:
+        """SET_ATTITUDE_TARGET as PX4's offboard takes it."""
+        target, reason = decode_attitude_target(msg.type_mask, tuple(msg.q), msg.thrust,
+                                                self.sim.hover_thrust)
+        self._offboard(target, reason)
+
+    def _offboard(self, target: OffboardTarget | None, reason: str) -> None:
+        if target is None:  # PX4 drops it: no proof of life, no new setpoint
+            self.rejected_setpoints += 1
+            self.last_setpoint_rejection = reason
+            return
+        self.offboard_target = target
+        self.offboard_time_s = self.now_s
+
+    @property
+    def mission_cursor(self) -> MissionRunner:
+        """What DO_SET_MISSION_CURRENT moves."""
+        return self.runner
+
+    def param_was_set(self, index: int, name: str, value: float) -> None:
+        """A PARAM_SET stored `value` in parameter `index` called `name`."""
+        if name == "BAT1_CAPACITY" and value > 0:
+            self.battery.capacity_mah = value
+        self.announce_param_later(index)
 
     def handle_manual_control(self, msg: Any) -> None:
         """MANUAL_CONTROL for this system (PX4 takes it from a joystick ground station)."""
@@ -272,31 +228,13 @@ class Autopilot:
                   self.orbit.radius_m, self.orbit.speed_m_s, self.orbit.centre_ned_m)  # type: ignore[union-attr]
 
     def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
-        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks."""
-        commands.param_error(self, name, index, src)
-
-    # -- output ------------------------------------------------------------------------------
-    def send(self, name: str, **fields: Any) -> None:
-        self.mav.send(getattr(self.mav, name + "_encode")(**fields))
-
-    def statustext(self, severity: int, text: str) -> None:
-        """Send `text`; longer than 50 characters it goes in chunks sharing a non-zero id, as
-        PX4's STATUSTEXT stream splits it (a single chunk keeps id 0, "the only chunk")."""
-        _log.info("t %.1f s: %s", self.now_s, text)
-        self.statustexts.append((self.now_s, severity, text))
-        data = text.encode("ascii", "replace")
-        chunks = [data[i:i + 50] for i in range(0, len(data), 50)] or [b""]
-        if len(chunks) > 1 and len(chunks[-1]) == 50:
-            chunks.append(b"")  # a receiver finds the end at the chunk that holds a NUL
-        if len(chunks) > 1:
-            self._statustext_id = self._statustext_id % 0xFFFF + 1
-        for seq, chunk in enumerate(chunks):
-            self.send("statustext", severity=severity, text=chunk,
-                      id=self._statustext_id if len(chunks) > 1 else 0, chunk_seq=seq)
-
-    def _on_reached(self, seq: int) -> None:
-        self.reached_events.append((self.now_s, seq))
-        self.send("mission_item_reached", seq=seq)
+        """Answer a PARAM_SET / PARAM_REQUEST_READ of a name or index the table lacks as PX4
+        does (mavlink_parameters.cpp, since PX4 v1.16: PARAM_ERROR
+        MAV_PARAM_ERROR_DOES_NOT_EXIST to the asker; up to v1.15 it stayed silent, which left a
+        client such as MAVSDK retrying until its timeout)."""
+        self.send("param_error", target_system=src[0], target_component=src[1],
+                  param_id=name[:16].encode("ascii", "replace"), param_index=index,
+                  error=PARAM_ERROR_DOES_NOT_EXIST)
 
     def _on_current(self, seq: int) -> None:
         key = (seq, self.runner.state if hasattr(self, "runner") else 0)
@@ -365,8 +303,7 @@ class Autopilot:
     def arm(self) -> None:
         _log.info("t %.1f s: armed", self.now_s)
         self.armed = True
-        self.airborne_since_arm = False
-        self.landed_since_s = None
+        self.land_detector.armed()
         self.battery.armed = True
         self.sim.arm()
         self._hold = self.state.position_ned_m
@@ -388,26 +325,42 @@ class Autopilot:
         telemetry.heartbeat(self)
 
     # -- inbound -------------------------------------------------------------------------------
-    def handle(self, msg: Any, src: tuple[int, int]) -> None:
-        commands.dispatch(self, msg, src)
+    # -- failsafes -------------------------------------------------------------------------------
+    def _carry_out(self, fired: failsafe.Failsafe | None) -> None:
+        if fired is None:
+            return
+        self.record_failsafe(fired.kind)
+        self.statustext(2, fired.text)
+        if fired.mode is None:
+            self.disarm(fired.disarm_reason)
+        else:
+            self.set_mode(fired.mode)
+
+    def _auto_disarm(self) -> None:
+        """The land detector's texts and automatic disarming, while armed."""
+        if not self.armed:
+            return
+        event = self.land_detector.update(self.params, self.now_s, self.state.landed)
+        if event.took_off and self.TAKEOFF_TEXT:
+            self.statustext(6, self.TAKEOFF_TEXT)
+        if event.landed and self.LANDING_TEXT:
+            self.statustext(6, self.LANDING_TEXT)
+        if event.disarm_reason:
+            self.disarm(event.disarm_reason)
 
     # -- control period --------------------------------------------------------------------------
     def tick(self, dt_s: float, steps: int) -> None:
         """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
-        failsafe.offboard_loss(self)
-        failsafe.manual_control_loss(self)
+        self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
+        self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
+                                                     self.manual_signal, self.state.landed))
         self._apply(self._guidance())
         self.sim.step(steps)
         self.battery.step(dt_s)
         self.geofence.update(self)
-        failsafe.auto_disarm(self)
+        self._auto_disarm()
         self._send_param_burst()
-        for msg_id in self.scheduler.due(self.now_s):
-            try:
-                telemetry.BUILDERS[msg_id](self)
-            except (struct.error, ValueError, OverflowError) as error:  # never let a value stop the loop
-                self.telemetry_errors += 1
-                self.last_telemetry_error = f"{msg_id}: {error}"
+        self._send_telemetry()
 
     def _guidance(self) -> Guidance | OffboardTarget | None:
         if not self.armed:
