@@ -7,6 +7,8 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink2
+
 from sitl.server import Sitl, SitlConfig
 
 
@@ -91,3 +93,18 @@ def gcs_for(sitl: Sitl, **kwargs: Any) -> Iterator[Gcs]:
         yield gcs
     finally:
         gcs.close()
+
+
+class PacketRecorder:
+    """The `writer` of an in-process vehicle: its outgoing packets decoded back, as a ground
+    station would see them."""
+
+    def __init__(self) -> None:
+        self.parser = mavlink2.MAVLink(None)
+        self.messages: list = []
+
+    def write(self, data: bytes) -> None:
+        self.messages.extend(self.parser.parse_buffer(data) or [])
+
+    def of(self, kind: str) -> list:
+        return [m for m in self.messages if m.get_type() == kind]

@@ -18,24 +18,10 @@ from sitl.px4.mission_exec import COMPLETE
 from sitl.px4.modes import Mode
 from sitl.server import CONTROL_DT_S
 from sitl.core.sim import Simulator
-from sitl_ap_helpers import running_sitl, wait_until
+from sitl_ap_helpers import PacketRecorder, running_sitl, wait_until
 
 HOME = Home(47.397742, 8.545594, 488.0)
 NAN = math.nan
-
-
-class _Recorder:
-    """Outgoing packets decoded back, as a ground station would see them."""
-
-    def __init__(self) -> None:
-        self.parser = mavlink2.MAVLink(None)
-        self.messages: list = []
-
-    def write(self, data: bytes) -> None:
-        self.messages.extend(self.parser.parse_buffer(data) or [])
-
-    def of(self, kind: str) -> list:
-        return [m for m in self.messages if m.get_type() == kind]
 
 
 def _wp(seq: int, n: float, e: float, alt: float, *, cmd: int = 16, p1: float = 0.0, p2: float = 0.0,
@@ -51,7 +37,7 @@ def _do(seq: int, cmd: int, p1: float = 0.0, p2: float = 0.0) -> MissionItem:
 
 
 def _fly(items: list[MissionItem], limit_s: float = 300.0, record=None):
-    rec = _Recorder()
+    rec = PacketRecorder()
     ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME, params=None)
     ap.protocol.plans[0] = items
     ap.runner.load(items)
@@ -133,7 +119,7 @@ def test_waypoint_yaw_is_flown() -> None:
 def test_hold_brakes_to_a_stop_ahead() -> None:
     from sitl.px4.offboard import OffboardTarget
 
-    ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
+    ap = Autopilot(Simulator(rate_hz=500.0), PacketRecorder(), home=HOME)
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
     ap.offboard_target = OffboardTarget(velocity_ned_m_s=(8.0, 0.0, -1.0))
@@ -160,7 +146,7 @@ def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
     from sitl.px4.params import Px4Params
 
     params = Px4Params({"MPC_XY_VEL_MAX": 3.0, "MPC_Z_VEL_MAX_UP": 1.0, "MPC_TILTMAX_AIR": 15.0})
-    ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME, params=params)
+    ap = Autopilot(Simulator(rate_hz=500.0), PacketRecorder(), home=HOME, params=params)
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
     ap.arm()
@@ -186,7 +172,7 @@ def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
 
 
 def test_auto_disarm_without_takeoff() -> None:
-    ap = Autopilot(Simulator(rate_hz=500.0), _Recorder(), home=HOME)
+    ap = Autopilot(Simulator(rate_hz=500.0), PacketRecorder(), home=HOME)
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
     ap.arm()
@@ -220,7 +206,7 @@ def test_geodesy_matches_pymap3d() -> None:
 
 
 def test_global_setpoints_and_legacy_mission_items_in_process() -> None:
-    rec = _Recorder()
+    rec = PacketRecorder()
     ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME)
     gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
     lat, lon, _ = HOME.to_geodetic(12.0, -4.0, 0.0)

@@ -18,31 +18,18 @@ from sitl.px4.params import Px4Params
 from sitl.server import CONTROL_DT_S
 from sitl.core.rotation import quat_from_euler, quat_rotate
 from sitl.core.sim import Simulator
+from sitl_ap_helpers import PacketRecorder
 
 HOME = Home(47.397742, 8.545594, 488.0)
 GCS = (255, 190)
 NAN = math.nan
 
 
-class _Recorder:
-    """Outgoing packets decoded back, as a ground station would see them."""
-
-    def __init__(self) -> None:
-        self.parser = mavlink2.MAVLink(None)
-        self.messages: list = []
-
-    def write(self, data: bytes) -> None:
-        self.messages.extend(self.parser.parse_buffer(data) or [])
-
-    def of(self, kind: str) -> list:
-        return [m for m in self.messages if m.get_type() == kind]
-
-
 _ENCODER = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 
 
-def _vehicle(**params: float) -> tuple[Autopilot, _Recorder]:
-    rec = _Recorder()
+def _vehicle(**params: float) -> tuple[Autopilot, PacketRecorder]:
+    rec = PacketRecorder()
     ap = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME, params=Px4Params(params))
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
