@@ -95,6 +95,7 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
                                                          progress_interval_s=0.05))
     finally:
         sitl.stop()
+    assert killed_at, f"the flight never reached plan t = 2 s: {summary.headline}"
     ended_after_s = time.monotonic() - killed_at[0]
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
