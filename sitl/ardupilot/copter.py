@@ -19,6 +19,7 @@ from sitl.autopilot import commands as shared_commands
 from sitl.autopilot import telemetry
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.geo import Home
+from sitl.autopilot.geofence import FenceWording
 from sitl.autopilot.mission import MISSION
 from sitl.autopilot.modes import Mode
 from sitl.autopilot.navigator import Guidance, climb
@@ -37,6 +38,11 @@ TAKEOFF_DONE_M = 0.1   # GUIDED take-off is complete this close below its altitu
 # FS_GCS_ENABLE → mode: 1 RTL, 2 continue AUTO (else RTL), 3 SmartRTL→RTL, 4 SmartRTL or
 # Land → LAND, 5 LAND, 6 DO_LAND_START→RTL, 7 BRAKE
 _GCS_FS_MODES = {1: RTL, 2: RTL, 3: RTL, 4: LAND, 5: LAND, 6: RTL, 7: BRAKE}
+# ArduCopter/fence.cpp: a new breach while not landed says "Fence Breached" (MAV_SEVERITY_NOTICE);
+# the action (RTL, brake, land) says nothing more.
+FENCE_WORDING = FenceWording(
+    breach_lines=lambda triggers, landed: [] if landed else [(5, "Fence Breached")],
+    failsafe_text=None)
 
 
 class Copter(Autopilot):
@@ -44,7 +50,9 @@ class Copter(Autopilot):
 
     MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
     LABEL = "ArduPilot Copter"
+    FENCE_WORDING = FENCE_WORDING
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
+    TAKEOFF_TEXT, LANDING_TEXT = "", ""    # PX4's land-detector texts; Copter has none
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: CopterParams | None = None, signing_key: bytes | None = None,
@@ -167,6 +175,14 @@ class Copter(Autopilot):
                 and src[0] == int(self.params["SYSID_MYGCS"]):
             self.last_gcs_heartbeat_s = self.now_s
         super().handle(msg, src)
+
+    def announce_param_later(self, index: int) -> None:
+        """ArduPilot answers a PARAM_SET with one PARAM_VALUE and says no more."""
+
+    def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None:
+        """ArduPilot answers no parameter reply for a name it lacks (no PARAM_ERROR)."""
+        if index < 0 and name:
+            self.statustext(4, f"Unknown parameter {name[:16]}")
 
     def handle_local_ned_target(self, msg: Any) -> None:
         if self.copter_mode != GUIDED:

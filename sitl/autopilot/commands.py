@@ -22,6 +22,12 @@ _MISSION_MSGS = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_R
                  "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT",
                  "MISSION_ACK"}
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+PARAM_ERROR_DOES_NOT_EXIST = 1
+INT32_MAX = 2**31 - 1
+# FAILURE_UNIT values the simulator can honour, and FAILURE_TYPE OK / OFF
+FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL = 4, 104
+INJECTABLE_UNITS = frozenset({FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL})
+FAILURE_OK, FAILURE_OFF = 0, 1
 
 
 def _for_us(ap: Autopilot, msg: Any) -> bool:
@@ -48,7 +54,9 @@ def dispatch(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
     elif kind in _MISSION_MSGS:
         ap.protocol.handle(msg, src)
     elif kind.startswith("PARAM_"):
-        _param(ap, kind, msg)
+        _param(ap, kind, msg, src)
+    elif kind == "MANUAL_CONTROL":
+        ap.handle_manual_control(msg)
     elif kind == "SET_MODE":
         ap.handle_set_mode(msg.custom_mode)
     elif kind == "TIMESYNC":
@@ -118,7 +126,8 @@ def _refuse_ftp(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
             target_component=src[1], payload=list(reply))
 
 
-def _param_value(ap: Autopilot, index: int) -> None:
+def param_value(ap: Autopilot, index: int) -> None:
+    """PARAM_VALUE of the parameter at `index` (nothing if there is none)."""
     p = ap.params.at(index)
     if p is None:
         return
@@ -132,20 +141,30 @@ def _param_name(raw: Any) -> str:
     return str(raw).split("\0", 1)[0].strip()
 
 
-def _param(ap: Autopilot, kind: str, msg: Any) -> None:
+def param_error(ap: Autopilot, name: str, index: int, src: tuple[int, int]) -> None:
+    """PX4's answer to an unknown parameter name or index (mavlink_parameters.cpp, since PX4
+    v1.16: PARAM_ERROR MAV_PARAM_ERROR_DOES_NOT_EXIST to the asker; up to v1.15 it stayed
+    silent, which left a client such as MAVSDK retrying until its timeout)."""
+    ap.send("param_error", target_system=src[0], target_component=src[1],
+            param_id=name[:16].encode("ascii", "replace"), param_index=index,
+            error=PARAM_ERROR_DOES_NOT_EXIST)
+
+
+def _param(ap: Autopilot, kind: str, msg: Any, src: tuple[int, int]) -> None:
     if kind == "PARAM_REQUEST_LIST":
-        ap.param_list_requests += 1
-        for i in range(len(ap.params)):
-            _param_value(ap, i)
+        ap.request_param_list()
     elif kind == "PARAM_REQUEST_READ":
-        index = msg.param_index if msg.param_index >= 0 else ap.params.index_of(_param_name(msg.param_id))
-        if index is not None:
-            _param_value(ap, index)
+        name = _param_name(msg.param_id) if msg.param_index < 0 else ""
+        index = msg.param_index if msg.param_index >= 0 else ap.params.index_of(name)
+        if index is not None and ap.params.at(index) is not None:
+            param_value(ap, index)
+        else:
+            ap.unknown_param(name, msg.param_index if msg.param_index >= 0 else -1, src)
     elif kind == "PARAM_SET":
         name = _param_name(msg.param_id)
         index = ap.params.index_of(name)
         if index is None:
-            ap.statustext(4, f"Unknown parameter {name[:16]}")
+            ap.unknown_param(name, -1, src)
             return
         p = ap.params.at(index)
         value = ap.params.decode(msg.param_value, msg.param_type, p.param_type)  # type: ignore[union-attr]
@@ -153,7 +172,8 @@ def _param(ap: Autopilot, kind: str, msg: Any) -> None:
             ap.params.set(name, value)
             if name == "BAT1_CAPACITY" and value > 0:
                 ap.battery.capacity_mah = value
-        _param_value(ap, index)
+            ap.announce_param_later(index)
+        param_value(ap, index)
 
 
 def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
@@ -163,7 +183,10 @@ def _command(ap: Autopilot, msg: Any, src: tuple[int, int]) -> None:
         lat = msg.x * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
         lon = msg.y * 1e-7 if msg.frame in (0, 3, 5, 6) else math.nan
         alt = msg.z + (ap.home.alt_m if msg.frame in (3, 6) else 0.0)
-        p += [lat if (msg.x, msg.y) != (0, 0) else math.nan, lon if (msg.x, msg.y) != (0, 0) else math.nan, alt]
+        # 0,0 and INT32_MAX mean "not given"; INT32_MIN is what a NaN latitude becomes when a
+        # client (MAVSDK 4's do_orbit) casts it to an integer
+        unset = (msg.x, msg.y) == (0, 0) or bool({INT32_MAX, -INT32_MAX - 1} & {msg.x, msg.y})
+        p += [math.nan if unset else lat, math.nan if unset else lon, alt]
     else:
         p += [msg.param5, msg.param6, msg.param7]
     ap.command_frame = msg.frame if msg.get_type() == "COMMAND_INT" else None
@@ -199,13 +222,14 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
                 ap.statustext(4, f"Arming denied: {why}")
                 return TEMPORARILY_REJECTED
             ap.arm()
+            ap.statustext(6, "Armed by external command\t")   # Commander: "Armed by %s\t"
             return ACCEPTED
         if not ap.armed:
             return ACCEPTED
         if not s.landed and not force:
             ap.statustext(4, "Disarming denied: not landed")
             return TEMPORARILY_REJECTED
-        ap.disarm("Disarmed by command")
+        ap.disarm("Disarmed by external command\t")
         return ACCEPTED
     if cmd == 176:  # DO_SET_MODE: p1 base mode, p2 main, p3 sub
         # PX4 answers every refused switch with TEMPORARILY_REJECTED (Commander.cpp DO_SET_MODE)
@@ -251,6 +275,29 @@ def execute(ap: Autopilot, cmd: int, p: list[float], src: tuple[int, int]) -> in
             return DENIED
         speed = p[0] if math.isfinite(p[0]) and 0.0 < p[0] <= 100.0 else None  # p1 ground speed
         ap.hold_at(target, p[3] if math.isfinite(p[3]) else math.nan, speed)
+        return ACCEPTED
+    if cmd == 34:  # DO_ORBIT: p1 radius (sign = direction), p2 speed, p3 yaw, p5/p6/p7 centre
+        if ap.mode_refusal(Mode.ORBIT):   # Commander: FAILED, "Orbit command rejected"
+            ap.statustext(2, "Orbit command rejected")
+            return FAILED
+        if math.isfinite(p[4]) != math.isfinite(p[5]) or \
+                (math.isfinite(p[4]) and not (abs(p[4]) <= 90 and abs(p[5]) <= 180)):
+            return DENIED
+        if ap.command_frame in (3, 6) and math.isfinite(p[6]):
+            p[6] -= ap.home.alt_m   # PX4 takes an orbit's z as AMSL whatever the frame (MAVSDK: 3)
+        if math.isfinite(p[6]) and abs(p[6] - ap.home.alt_m) > MAX_HEIGHT_M:
+            return DENIED
+        ap.start_orbit(p)
+        return ACCEPTED
+    if cmd == 420:  # INJECT_FAILURE: p1 unit, p2 type (0 OK, 1 OFF), p3 instance (0 = all)
+        if ap.params["SYS_FAILURE_EN"] != 1:
+            ap.statustext(4, "Failure injection disabled")
+            return DENIED
+        unit = int(p[0]) if math.isfinite(p[0]) else -1
+        kind = int(p[1]) if math.isfinite(p[1]) else -1
+        if unit not in INJECTABLE_UNITS or kind not in (FAILURE_OK, FAILURE_OFF):
+            return UNSUPPORTED
+        ap.inject_failure(unit, kind == FAILURE_OFF)
         return ACCEPTED
     if cmd == 178:  # DO_CHANGE_SPEED: p2 speed
         if math.isfinite(p[1]) and 0 < p[1] <= 100.0:
