@@ -56,8 +56,11 @@ class Connection:
                  component_id: int = 190, target_system: int | None = None,
                  signing_key: bytes | None = None, allow_unsigned: bool = False,
                  heartbeat_rate_hz: float = 1.0, raw_hook: RawHook | None = None,
-                 max_vehicles: int | None = None) -> None:
+                 max_vehicles: int | None = None, transport: Any | None = None) -> None:
         self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
+        # An already open transport in pymavlink's mavfile shape (`mav`, `recv_msg`, `select`,
+        # `close`), used instead of opening `endpoint`: e.g. link.memory_transport.
+        self._given_transport = transport
         self.system_id = system_id          # the ground station's own ids
         self.component_id = component_id
         self.target_system = target_system  # only this system is a vehicle, if given
@@ -132,9 +135,27 @@ class Connection:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def open_polled(self) -> "Connection":
+        """Open the transport without the receive thread: the caller calls `poll()` (a
+        lockstep simulation, where nothing may run on the wall clock). No GCS heartbeat is
+        sent by itself then: call `send_heartbeat()`."""
+        if self._conn is None:
+            self._conn = self._open_transport(initial_timestamp=None)
+        return self
+
+    def poll(self) -> int:
+        """Receive and dispatch every message the transport has now (after `open_polled`);
+        returns how many."""
+        conn, count = self._conn, 0
+        while conn is not None and (message := conn.recv_msg()) is not None:
+            self._dispatch(message)
+            count += 1
+        return count
+
     def _open_transport(self, initial_timestamp: int | None,
                         stream_timestamps: dict | None = None) -> Any:
-        conn = open_connection(self.endpoint, self.system_id, self.component_id)
+        conn = (self._given_transport if self._given_transport is not None else
+                open_connection(self.endpoint, self.system_id, self.component_id))
         conn.mav.set_send_callback(self._on_sent)
         if self.endpoint.scheme == "tcpout":
             # mavutil prints and returns empty reads on EOF; raise so the loop reconnects.

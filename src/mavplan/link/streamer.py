@@ -232,6 +232,12 @@ class SetpointStreamer:
     def missed(self) -> int:
         return self.pacer.missed if self.pacer else 0
 
+    def tick(self, deadline_s: float) -> bool:
+        """Send the setpoint of one deadline (vehicle s) now, as the thread does at each; for
+        a lockstep driver that paces the stream itself, with no thread. False when the
+        stream is over; raises LinkLostError (VehicleRestartError) as the thread would."""
+        return self._tick(deadline_s, 0)
+
     # ------------------------------------------------------------------ thread
     def _run(self) -> None:
         assert self.pacer is not None

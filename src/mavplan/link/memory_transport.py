@@ -1,0 +1,113 @@
+"""An in-memory MAVLink transport on simulated time, with seeded latency, jitter and loss.
+
+A campaign flies the ground station and an in-process simulated vehicle in one thread, in
+lockstep: nothing here reads the wall clock. `DelayLine` is one direction of the link: a
+packet put at simulated time t is lost with probability `loss`, else delivered at
+t + latency (± uniform jitter), never before a packet put earlier (a serial or radio link
+keeps order). `MemoryTransport` is the ground-station end in the shape the `Connection`
+takes as its transport (pymavlink's mavfile: `mav`, `recv_msg`, `select`, `close`): what
+it sends goes into `uplink`, what it receives comes out of `downlink`.
+
+    clock = lambda: simulated_time_s
+    up, down = DelayLine(rng, 0.05, 0.01, 0.02), DelayLine(rng, 0.05, 0.01, 0.02)
+    transport = MemoryTransport(clock, uplink=up, downlink=down)
+    connection = Connection(MEMORY_ENDPOINT, transport=transport)   # no thread: poll()
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mavplan.link._mavlink import mavlink
+from mavplan.link.endpoints import Endpoint
+
+__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport"]
+
+MEMORY_ENDPOINT = Endpoint("memory", "in-process", 0)
+"""How a Connection over a MemoryTransport names its endpoint in messages."""
+
+
+class DelayLine:
+    """One direction of a simulated link. Times are simulated seconds.
+
+    rng: the seeded generator that draws losses and jitter (one per run, so a seed gives
+    the same link everywhere); latency_s ≥ 0 one-way delay; jitter_s ≥ 0 half-width of the
+    uniform spread around it (a delay is never below 0); loss in [0, 1) the probability a
+    packet is dropped.
+    """
+
+    def __init__(self, rng: np.random.Generator, latency_s: float = 0.0, jitter_s: float = 0.0,
+                 loss: float = 0.0) -> None:
+        if not (latency_s >= 0 and jitter_s >= 0 and 0 <= loss < 1):
+            raise ValueError("latency and jitter must be ≥ 0 and loss in [0, 1)")
+        self.rng = rng
+        self.latency_s, self.jitter_s, self.loss = latency_s, jitter_s, loss
+        self._queue: list[tuple[float, int, bytes]] = []
+        self._order = 0
+        self._last_due_s = 0.0
+        self.sent = 0
+        self.dropped = 0
+
+    def put(self, data: bytes, now_s: float) -> None:
+        """Send one packet at `now_s`."""
+        self.sent += 1
+        if self.loss and self.rng.random() < self.loss:
+            self.dropped += 1
+            return
+        delay_s = self.latency_s
+        if self.jitter_s:
+            delay_s = max(0.0, delay_s + self.jitter_s * (2.0 * self.rng.random() - 1.0))
+        due_s = max(now_s + delay_s, self._last_due_s)   # in order, as a serial link is
+        self._last_due_s = due_s
+        self._order += 1
+        heapq.heappush(self._queue, (due_s, self._order, bytes(data)))
+
+    def take(self, now_s: float) -> list[bytes]:
+        """Every packet due by `now_s`, in order."""
+        due = []
+        while self._queue and self._queue[0][0] <= now_s:
+            due.append(heapq.heappop(self._queue)[2])
+        return due
+
+
+class MemoryTransport:
+    """The ground-station end of an in-memory link (the `Connection`'s transport).
+
+    clock(): simulated seconds now; uplink: where sent packets go; downlink: where received
+    ones come from. `recv_msg()` returns the next decoded message due, or None.
+    """
+
+    def __init__(self, clock: Callable[[], float], *, uplink: DelayLine, downlink: DelayLine,
+                 source_system: int = 255, source_component: int = 190) -> None:
+        self.clock = clock
+        self.uplink, self.downlink = uplink, downlink
+        self.mav = mavlink.MAVLink(self, srcSystem=source_system, srcComponent=source_component,
+                                   use_native=False)
+        self.mav.robust_parsing = True
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._received: deque[Any] = deque()
+        self.closed = False
+
+    # the encoder's file
+    def write(self, data: bytes) -> None:
+        if not self.closed:
+            self.uplink.put(data, self.clock())
+
+    def recv_msg(self) -> Any | None:
+        if not self._received:
+            for packet in self.downlink.take(self.clock()):
+                self._received.extend(self._parser.parse_buffer(packet) or ())
+        return self._received.popleft() if self._received else None
+
+    def select(self, timeout_s: float) -> bool:
+        """Nothing to wait for in lockstep: the caller advances the clock."""
+        return bool(self._received)
+
+    def close(self) -> None:
+        self.closed = True
