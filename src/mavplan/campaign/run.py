@@ -48,7 +48,7 @@ from mavplan.link.timesync import RoundTripMeter
 from mavplan.mission.model import EndAction
 from mavplan.plan_retime import FollowLimits, fit_plan
 
-__all__ = ["RunResult", "fly_run", "fence_clearance_m"]
+__all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed"]
 
 CONTROL_DT_S = 0.01          # the simulator's control period (sitl.autopilot.server)
 PHYSICS_RATE_HZ = 1000.0
@@ -454,3 +454,9 @@ def _result(run: _LockstepRun, plan: Any, origin: Any, start_s: float, outcome: 
         setpoints_sent=run.stream.streamer.sent if run.stream is not None else 0,
         packets_lost=run.uplink.dropped + run.downlink.dropped, retime_factor=float(factor),
         wall_s=wall_s)
+
+
+def fly_seed(plan: Any, spec: Any, seed: int, mode: str = "reference") -> RunResult:
+    """The run of this seed: its conditions drawn from `spec` (conditions.ConditionSpec),
+    then flown (`fly_run`). The unit of work every backend sends."""
+    return fly_run(plan, spec.draw(seed), mode)

@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "mavplan.cli.replay_cmd",
     "mavplan.cli.report_cmd",
     "mavplan.cli.demo_cmd",
+    "mavplan.cli.campaign_cmd",
     "mavplan.cli.sitl_cmd",
 )
 
