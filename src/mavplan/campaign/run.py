@@ -41,7 +41,7 @@ from mavplan.link.flight_summary import FlightRecorder, track_figures
 from mavplan.link.memory_transport import MEMORY_ENDPOINT, DelayLine, MemoryTransport
 from mavplan.link.pacing import DeadlinePacer, VehicleClock
 from mavplan.link.plan_source import PlanSource
-from mavplan.link.preflight import DEFAULT_SETPOINT_TIMEOUT_S, plan_origin_ned
+from mavplan.link.preflight import DEFAULT_SETPOINT_TIMEOUT_S, plan_origin_ned, unhealthy_sensors
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
 from mavplan.link.telemetry_watch import TelemetryWatch
 from mavplan.link.timesync import RoundTripMeter
@@ -299,6 +299,8 @@ def _preflight(run: _LockstepRun) -> tuple[Any, tuple[float, float, float], floa
     needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
     run.until(lambda: all(vehicle.latest(t) is not None for t in needed) and run.clock.ready,
               timeout_s=10.0, what="no telemetry")
+    run.until(lambda: not unhealthy_sensors(vehicle), timeout_s=10.0,
+              what="the vehicle's sensors were not healthy (GPS fix, pre-arm checks)")
     run.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S
     if autopilot.setpoint_timeout_param:
         value = run.read_param(autopilot.setpoint_timeout_param)

@@ -51,7 +51,9 @@ def wait_telemetry(vehicle: Any, clock: VehicleClock, timeout_s: float) -> None:
         time.sleep(0.05)
 
 
-def _unhealthy_sensors(vehicle: Any) -> int:
+def unhealthy_sensors(vehicle: Any) -> int:
+    """MAV_SYS_STATUS_SENSOR bits of the required sensors that are present, enabled and
+    unhealthy in the latest SYS_STATUS (0: healthy)."""
     status = vehicle.latest("SYS_STATUS")
     return (_REQUIRED_SENSORS & status.onboard_control_sensors_present
             & status.onboard_control_sensors_enabled & ~status.onboard_control_sensors_health)
@@ -64,7 +66,7 @@ def check_vehicle(vehicle: Any, autopilot: Autopilot, plan: Any, *, home_range_m
     just booted gets until `health_deadline_wall_s` (monotonic) for its GPS fix and pre-arm
     checks."""
     problems = []
-    while (bad := _unhealthy_sensors(vehicle)) and time.monotonic() < health_deadline_wall_s:
+    while (bad := unhealthy_sensors(vehicle)) and time.monotonic() < health_deadline_wall_s:
         time.sleep(0.05)
     if bad:
         names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in

@@ -1,0 +1,66 @@
+"""One campaign run: a lockstep simulated flight, deterministic per seed."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from mavplan.campaign import ConditionSpec, fly_run, run_campaign
+from mavplan.campaign.conditions import Conditions
+from mavplan.campaign.run import fence_clearance_m
+from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
+
+
+def test_a_calm_run_flies_the_plan_closely(short_plan) -> None:
+    result = fly_run(short_plan, Conditions(seed=1))
+    assert result.outcome == "completed", result.message
+    assert result.failsafes == ()
+    assert result.rms_tracking_error_m < 0.1 and result.worst_waypoint_miss_m < 0.3
+    # fitted to the simulated PX4's MPC_ACC_HOR (3 m/s², flown within 90 %): a little slower
+    assert 1.0 < result.retime_factor < 1.2
+    assert math.isclose(result.plan_flown_s, short_plan.duration_s * result.retime_factor,
+                        abs_tol=0.1)
+    assert result.setpoints_sent > short_plan.duration_s * short_plan.stream_rate_hz
+    assert result.packets_lost == 0 and math.isinf(result.min_fence_clearance_m)
+
+
+def test_the_same_seed_flies_the_same_figures_and_wind_costs_tracking(short_plan) -> None:
+    windy = Conditions(seed=4, wind_ned_m_s=(6.0, 3.0, 0.0), gusts_w20_m_s=4.0,
+                       latency_ms=40.0, jitter_ms=15.0, loss=0.05)
+    first, again = fly_run(short_plan, windy), fly_run(short_plan, windy)
+    assert first.figures() == again.figures()
+    assert first.outcome == "completed" and first.packets_lost > 0
+    other = fly_run(short_plan, replace(windy, seed=5))
+    assert other.figures() != first.figures()
+    calm = fly_run(short_plan, Conditions(seed=4))
+    assert first.rms_tracking_error_m > calm.rms_tracking_error_m
+
+
+def test_guidance_mode_completes(short_plan) -> None:
+    result = fly_run(short_plan, Conditions(seed=2, wind_ned_m_s=(4.0, 0.0, 0.0)), "guidance")
+    assert result.outcome == "completed", result.message
+    assert result.rms_tracking_error_m < 0.3
+
+
+def test_only_seed_reflies_the_run_of_that_seed(short_plan) -> None:
+    spec = ConditionSpec(wind_random={"speed": (0.0, 6.0), "direction": (0.0, 360.0)})
+    results = run_campaign(short_plan, spec, runs=2, seed=11)
+    again = run_campaign(short_plan, spec, runs=5, seed=99, only_seed=results[1].seed)
+    assert len(again) == 1 and again[0].figures() == results[1].figures()
+
+
+def test_fence_clearance_is_signed_distance_to_every_boundary() -> None:
+    airspace = Airspace(
+        circles=(FenceCircle((0.0, 0.0), 50.0, True, "c"),
+                 FenceCircle((30.0, 0.0), 5.0, False, "x")),
+        polygons=(FencePolygon(((-10.0, -10.0), (40.0, -10.0), (40.0, 40.0), (-10.0, 40.0)),
+                               True, "p"),),
+        max_alt_m=20.0)
+    points = np.array([[0.0, 0.0, -10.0], [20.0, 0.0, -12.0]])
+    # point 2: 5 m from the exclusion circle, 10 m from the polygon's west edge, 8 m
+    # below the ceiling; point 1: 10 m from the polygon, 10 m below the ceiling
+    assert math.isclose(fence_clearance_m(airspace, points), 5.0)
+    assert math.isclose(fence_clearance_m(airspace, np.array([[45.0, 0.0, -5.0]])), -5.0)
+    assert math.isinf(fence_clearance_m(Airspace(), points))
