@@ -60,7 +60,7 @@ def run_dask(client: Any, plan: Any, spec: ConditionSpec, seeds: Sequence[int], 
     index_of = {future.key: index for index, future in enumerate(futures)}
     results: list[RunResult | None] = [None] * len(seeds)
     try:
-        for future in as_completed(futures):
+        for future in as_completed(futures, loop=client.loop):   # not a default client
             index = index_of[future.key]
             results[index] = future.result()
             on_result(index, results[index])
