@@ -19,6 +19,7 @@ def run_local(plan: Any, spec: ConditionSpec, seeds: Sequence[int], mode: str, w
               on_result: OnResult) -> list[RunResult]:
     """Fly every seed; results in seed order. `workers` ≥ 1 processes (1: this one)."""
     results: list[RunResult | None] = [None] * len(seeds)
+    workers = min(workers, len(seeds))
     if workers <= 1:
         for index, seed in enumerate(seeds):
             results[index] = fly_seed(plan, spec, seed, mode)

@@ -64,7 +64,8 @@ class RunResult:
     """The figures of one run. Distances in metres, times in simulated seconds.
 
     outcome: "completed", "failsafe" (the vehicle took charge), "link lost" (the ground
-    station stopped streaming, blind), "not flown" (it never got to stream) or "error";
+    station stopped streaming, blind), "not flown" (it never got to stream) or "error" (a
+    step timed out after the stream started, or a fault: the message says which);
     rms / max tracking error over the plan's time; worst_waypoint_miss_m: the largest
     closest approach to a mission waypoint; min_fence_clearance_m: the flown track's least
     clearance to the plan's fences and ceiling (inf when the plan has none, negative
@@ -273,8 +274,11 @@ def fly_run(plan: Any, conditions: Conditions, mode: str = "reference") -> RunRe
         outcome = "not flown" if run.stream is None else "error"
         message = str(error)
         if run.stream is not None:
-            run.stream.live = False
             _watch_after(run)
+    except Exception as error:  # noqa: BLE001 (one run's fault is its outcome, not the campaign's end)
+        outcome, message = "error", f"{type(error).__name__}: {error}"
+    finally:
+        run.connection.close()
     source = run.stream.streamer.source if run.stream is not None else None
     if source is not None and math.isfinite(source.start_vehicle_s):
         start_s = source.start_vehicle_s
@@ -291,7 +295,9 @@ def _preflight(run: _LockstepRun) -> tuple[Any, tuple[float, float, float], floa
     vehicle.on_message(["PARAM_VALUE"], run._on_param)
     autopilot = vehicle.autopilot
     vehicle.telemetry.close()   # its wall-clock watch: this run's clock is simulated
-    run.clock = VehicleClock()
+    # Refit every 0.2 s, not 0.05: on simulated time the rate is exactly 1 and the fit only
+    # follows the link's delay, which is drawn anew per packet anyway (a tenth of the cost).
+    run.clock = VehicleClock(refit_interval_s=0.2)
     run.watch = TelemetryWatch(vehicle, run.clock, now=lambda: run.now_s)
     run.recorder = FlightRecorder(vehicle, lambda hb: autopilot.decode_mode(hb.base_mode,
                                                                             hb.custom_mode),
