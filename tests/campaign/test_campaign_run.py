@@ -64,3 +64,13 @@ def test_fence_clearance_is_signed_distance_to_every_boundary() -> None:
     assert math.isclose(fence_clearance_m(airspace, points), 5.0)
     assert math.isclose(fence_clearance_m(airspace, np.array([[45.0, 0.0, -5.0]])), -5.0)
     assert math.isinf(fence_clearance_m(Airspace(), points))
+
+
+def test_a_slow_lossy_link_flies_late_and_an_almost_dead_one_not_at_all(short_plan) -> None:
+    slow = fly_run(short_plan, Conditions(seed=3, latency_ms=900.0, loss=0.5))
+    # the lead is capped at 0.5 s: 0.9 s each way leaves the vehicle metres behind the plan
+    assert slow.outcome == "completed" and slow.rms_tracking_error_m > 1.0
+    assert slow.packets_lost > 0.4 * slow.setpoints_sent
+    dead = fly_run(short_plan, Conditions(seed=3, loss=0.9))
+    assert dead.outcome == "not flown" and "no vehicle heartbeat" in dead.message
+    assert dead.setpoints_sent == 0 and math.isnan(dead.rms_tracking_error_m)

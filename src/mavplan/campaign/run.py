@@ -57,6 +57,10 @@ TAKEOFF_TIMEOUT_S, TOLERANCE_M, REST_M_S = 60.0, 0.3, 0.3
 LANDED_TIMEOUT_S = 180.0     # simulated seconds after LAND / RTL to be down and disarmed
 AFTER_FAILURE_S = 30.0       # simulated seconds the vehicle is watched after the stream ends
 COMMAND_RETRY_S = 1.0
+# Simulated seconds each ground step before take-off may take: generous, so a slow, lossy
+# link still gets to fly (the figures in flight are what a campaign is for); they cost
+# little, the vehicle being on the ground.
+PREFLIGHT_TIMEOUT_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -222,7 +226,8 @@ class _LockstepRun:
             self.vehicle.system_id, self.vehicle.component_id, command, 0, *values))
 
     def read_param(self, name: str) -> float | None:
-        self.until(lambda: name in self.params, timeout_s=2.0, what=f"no {name}",
+        self.until(lambda: name in self.params, timeout_s=PREFLIGHT_TIMEOUT_S,
+                   what=f"no {name}",
                    resend=lambda: self.vehicle.send(self.vehicle.mav.param_request_read_encode(
                        self.vehicle.system_id, self.vehicle.component_id, name.encode(), -1)),
                    every_s=0.5)
@@ -236,7 +241,7 @@ class _LockstepRun:
     def armed(self) -> bool:
         return bool(self.vehicle.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
-    def set_mode(self, mode: FlightMode, what: str, timeout_s: float = 5.0) -> None:
+    def set_mode(self, mode: FlightMode, what: str, timeout_s: float = 10.0) -> None:
         autopilot = self.vehicle.autopilot
         main, sub = autopilot.mode_command_params(mode)
 
@@ -289,7 +294,7 @@ def fly_run(plan: Any, conditions: Conditions, mode: str = "reference") -> RunRe
 def _preflight(run: _LockstepRun) -> tuple[Any, tuple[float, float, float], float]:
     """Find the vehicle and its telemetry, read its setpoint timeout and limits, fit the
     plan, locate its home: (plan to fly, plan home in local NED, re-time factor)."""
-    run.until(lambda: bool(run.connection.vehicles), timeout_s=10.0,
+    run.until(lambda: bool(run.connection.vehicles), timeout_s=PREFLIGHT_TIMEOUT_S,
               what="no vehicle heartbeat")
     vehicle = run.vehicle = run.connection.vehicles[1]
     vehicle.on_message(["PARAM_VALUE"], run._on_param)
@@ -304,8 +309,8 @@ def _preflight(run: _LockstepRun) -> tuple[Any, tuple[float, float, float], floa
                                   autopilot.mode_name)
     needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
     run.until(lambda: all(vehicle.latest(t) is not None for t in needed) and run.clock.ready,
-              timeout_s=10.0, what="no telemetry")
-    run.until(lambda: not unhealthy_sensors(vehicle), timeout_s=10.0,
+              timeout_s=PREFLIGHT_TIMEOUT_S, what="no telemetry")
+    run.until(lambda: not unhealthy_sensors(vehicle), timeout_s=PREFLIGHT_TIMEOUT_S,
               what="the vehicle's sensors were not healthy (GPS fix, pre-arm checks)")
     run.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S
     if autopilot.setpoint_timeout_param:
@@ -321,7 +326,8 @@ def _preflight(run: _LockstepRun) -> tuple[Any, tuple[float, float, float], floa
         if math.isfinite(value) and 0.0 < value < top:
             values[param.quantity], sources[param.quantity] = value, param.name
     fit = fit_plan(run.plan, FollowLimits(values, sources))
-    run.until(lambda: vehicle.latest("HOME_POSITION") is not None, timeout_s=5.0,
+    run.until(lambda: vehicle.latest("HOME_POSITION") is not None,
+              timeout_s=PREFLIGHT_TIMEOUT_S,
               what="no HOME_POSITION",
               resend=lambda: run.command(mavlink.MAV_CMD_REQUEST_MESSAGE,
                                          mavlink.MAVLINK_MSG_ID_HOME_POSITION), every_s=0.5)
@@ -336,7 +342,7 @@ def _fly(run: _LockstepRun, plan: Any, origin: tuple[float, float, float]) -> fl
     altitude_m = -float(plan.waypoints_ned_m[0][2])
     target_z = origin[2] - altitude_m
     run.until(lambda: run.params.get("MIS_TAKEOFF_ALT") == np.float32(altitude_m),
-              timeout_s=3.0, what="MIS_TAKEOFF_ALT not set", every_s=0.5,
+              timeout_s=PREFLIGHT_TIMEOUT_S, what="MIS_TAKEOFF_ALT not set", every_s=0.5,
               resend=lambda: vehicle.send(vehicle.mav.param_set_encode(
                   vehicle.system_id, vehicle.component_id, b"MIS_TAKEOFF_ALT", altitude_m,
                   mavlink.MAV_PARAM_TYPE_REAL32)))
