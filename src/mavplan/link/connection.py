@@ -21,6 +21,10 @@ reach nobody, and on udpin only a vehicle's address is sent to. The raw hook see
 
 Threads: one background thread receives, dispatches and sends the 1 Hz GCS heartbeat.
 `send` may be called from any thread; callbacks run in the receive thread and must be quick.
+
+Transport: by default the endpoint is opened with mavutil; `transport=` takes an open one of
+the same shape instead (`mav`, `recv_msg`, `select`, `close`; link.memory_transport), and
+`open_polled()` + `poll()` run it with no thread, for a lockstep simulation (campaign/).
 """
 
 from __future__ import annotations
