@@ -198,18 +198,26 @@ class RebootingFeeder(StampFeeder):
     def __init__(self) -> None:
         super().__init__()
         self.offset_s = 0.0
+        self.queue_while_cut = False   # a stalled ground station: the stamps wait, then burst
+        self._backlog: list[SimpleNamespace] = []
 
     def _run(self) -> None:
         while not self.stop.wait(0.005):
-            if not self.cut.is_set():
-                now_s = time.monotonic() - self.t0 - self.offset_s
-                stamp = SimpleNamespace(time_boot_ms=int(now_s * 1000))
+            now_s = time.monotonic() - self.t0 - self.offset_s
+            stamp = SimpleNamespace(time_boot_ms=int(now_s * 1000))
+            if self.cut.is_set():
+                if self.queue_while_cut:
+                    self._backlog.append(stamp)
+                continue
+            for queued in self._backlog + [stamp]:
                 for callback in list(self.callbacks):
-                    callback(stamp)
+                    callback(queued)
+            self._backlog = []
 
 
-@pytest.mark.parametrize("rebooted", [False, True])
-def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(rebooted) -> None:
+@pytest.mark.parametrize("case", ["kept running", "rebooted", "stalled ground station"])
+def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(case) -> None:
+    rebooted = case == "rebooted"
     feeder = RebootingFeeder()
     clock = VehicleClock()
     watch = TelemetryWatch(feeder, clock)
@@ -218,6 +226,7 @@ def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(rebo
         deadline = time.monotonic() + 2.0
         while not (clock.ready and clock.span_s > 0.3) and time.monotonic() < deadline:
             time.sleep(0.01)
+        feeder.queue_while_cut = case == "stalled ground station"
         feeder.cut.set()
         time.sleep(0.6)
         if rebooted:     # the new clock resumes just above the old one: not "went back"
@@ -231,7 +240,9 @@ def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(rebo
         feeder.thread.join(1.0)
     if rebooted:
         assert isinstance(error, VehicleRestartError)
-        assert re.search(r"heard again after 0\.[6-9] s \(wall\) of silence with its clock "
-                         r"only 0\.[0-2] s further", str(error)), error
-    else:
+        assert re.search(r"heard again after 0\.[6-9] s \(wall\) of silence, its clock "
+                         r"0\.[4-6] s behind where it would be", str(error)), error
+    elif case == "kept running":   # its clock jumped by the silence
         assert type(error) is LinkLostError and "heard again after 0." in str(error), error
+    else:                          # the backlog shows no jump: the silence was ours
+        assert type(error) is LinkLostError and str(error).endswith("; heard again"), error

@@ -56,7 +56,10 @@ def test_parameter_round_trip() -> None:
         assert gcs.recv("PARAM_VALUE", 2.0, lambda m: _name(m) == "MIS_TAKEOFF_ALT").param_value == 7.5
         index = table["NAV_ACC_RAD"].param_index
         gcs.mav.param_request_read_send(1, 1, b"", index)
-        assert _name(gcs.recv("PARAM_VALUE", 2.0)) == "NAV_ACC_RAD"
+        # (a changed parameter is announced once more, as PX4 does: skip that repeat)
+        answer = gcs.recv("PARAM_VALUE", 2.0, lambda m: _name(m) not in ("COM_OBL_ACT",
+                                                                         "MIS_TAKEOFF_ALT"))
+        assert _name(answer) == "NAV_ACC_RAD" and answer.param_index == index
         gcs.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", float("nan"), MAV_PARAM_TYPE_REAL32)
         assert gcs.recv("PARAM_VALUE", 2.0, lambda m: _name(m) == "MIS_TAKEOFF_ALT").param_value == 7.5
 

@@ -3,7 +3,7 @@
 The ground station and the simulated PX4 (`sitl`, stepped in this process) meet only on
 the wire: MAVLink 2 packets through a `link.memory_transport` link whose latency, jitter
 and loss are drawn from the run's seed, on simulated time. One thread does everything in
-turn, one 10 ms control period of the simulator at a time (sitl.autopilot.server's
+turn, one 10 ms control period of the simulator at a time (sitl.vehicle.server's
 CONTROL_DT_S), so a seed gives the same flight, to the bit, on any machine:
 
     vehicle: handle the packets due, one control period (1 kHz physics, PX4 cascade,
@@ -50,7 +50,7 @@ from mavplan.plan_retime import FollowLimits, fit_plan
 
 __all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed"]
 
-CONTROL_DT_S = 0.01          # the simulator's control period (sitl.autopilot.server)
+CONTROL_DT_S = 0.01          # the simulator's control period (sitl.vehicle.server)
 PHYSICS_RATE_HZ = 1000.0
 LEAD_IN_S, SETTLE_S, END_SETTLE_S = 1.0, 0.5, 1.0       # as FlyOptions' defaults
 TAKEOFF_TIMEOUT_S, TOLERANCE_M, REST_M_S = 60.0, 0.3, 0.3
@@ -129,9 +129,9 @@ class _LockstepRun:
     """The vehicle, the link and the ground station of one run (see the module docstring)."""
 
     def __init__(self, plan: Any, conditions: Conditions, mode: str) -> None:
-        from sitl.autopilot.geo import Home
-        from sitl.autopilot.server import personality
-        from sitl.autopilot.transport import make_parser_factory
+        from sitl.personalities import personality
+        from sitl.vehicle.geo import Home
+        from sitl.vehicle.transport import make_parser_factory
         from sitl.core.sim import Simulator
         from sitl.core.wind import WindParams
 
@@ -141,7 +141,8 @@ class _LockstepRun:
         rng = np.random.default_rng(np.random.SeedSequence([conditions.seed, 0x11AC]))
         delay = (conditions.latency_ms / 1000.0, conditions.jitter_ms / 1000.0, conditions.loss)
         self.uplink, self.downlink = DelayLine(rng, *delay), DelayLine(rng, *delay)
-        autopilot_class, param_class = personality("px4")
+        px4 = personality("px4")
+        autopilot_class, param_class = px4.vehicle, px4.params
         wind = WindParams(steady_ned_m_s=tuple(conditions.wind_ned_m_s),
                           turbulence_w20_m_s=conditions.gusts_w20_m_s)
         home = Home(plan.home.lat_deg, plan.home.lon_deg, plan.home.alt_m)
@@ -170,8 +171,8 @@ class _LockstepRun:
             for message in self._vehicle_parser.parse_buffer(packet) or ():
                 try:
                     ap.handle(message, (message.get_srcSystem(), message.get_srcComponent()))
-                except Exception:  # noqa: BLE001 (as the simulator's loop: never stop the vehicle)
-                    ap.handler_errors += 1
+                except Exception as error:  # noqa: BLE001 (as the simulator's loop: never stop the vehicle)
+                    ap.record_handler_error(f"{type(error).__name__}: {error}")
         ap.tick(CONTROL_DT_S, self._steps)
         ap.protocol.poll()
         self.period += 1
