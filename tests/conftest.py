@@ -50,6 +50,6 @@ PACED_FLIGHT_FILES = (
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     tests_root = Path(__file__).resolve().parent
     for item in items:
-        relative = Path(item.fspath).resolve().relative_to(tests_root).as_posix()
+        relative = Path(item.path).resolve().relative_to(tests_root).as_posix()
         if relative.startswith(PACED_FLIGHT_FILES):
             item.add_marker(pytest.mark.xdist_group("paced_flights"))
