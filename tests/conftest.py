@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -53,3 +54,28 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         relative = Path(item.path).resolve().relative_to(tests_root).as_posix()
         if relative.startswith(PACED_FLIGHT_FILES):
             item.add_marker(pytest.mark.xdist_group("paced_flights"))
+
+
+_PACED_FLAG = "paced-flights-running"
+_priority_lowered = False
+
+
+@pytest.fixture(autouse=True)
+def _paced_flights_come_first(request: pytest.FixtureRequest,
+                              tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Under xdist, once the paced flights have started on one worker, the other worker runs
+    its tests at a lower CPU priority (nice +10): on 2 cores a CPU-bound test beside a 5×
+    flight stalls its ground station or simulator for tens of milliseconds, tens of
+    centimetres of tracking. Lowered once, a worker stays lowered (raising needs privileges);
+    the flights' worker is only lowered after its flights."""
+    global _priority_lowered
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        yield
+        return
+    flag = tmp_path_factory.getbasetemp().parent / _PACED_FLAG   # shared by this run's workers
+    if request.node.get_closest_marker("xdist_group") is not None:
+        flag.touch()
+    elif not _priority_lowered and flag.exists():
+        os.nice(10)
+        _priority_lowered = True
+    yield
