@@ -423,30 +423,13 @@ def _watch_after(run: _LockstepRun) -> None:
 def fence_clearance_m(airspace: Any, positions_ned_m: np.ndarray) -> float:
     """Least clearance (m) of positions `(N, 3)` (local NED from the plan's home) to the
     airspace's fences and ceiling: distance to the boundary, negative on the wrong side;
-    inf when there is nothing to clear (or no position)."""
-    from mavplan.mission.airspace import polygon_contains
+    inf when there is nothing to clear (or no position). The certificate's own exact
+    distance for a sampled track (`certify.track_clearances`, as `report --plan` uses)."""
+    from mavplan.certify import track_clearances
 
     p = np.asarray(positions_ned_m, dtype=float).reshape(-1, 3)
-    if not len(p):
-        return math.inf
-    ne = p[:, :2]
-    least = math.inf
-    for circle in airspace.circles:
-        distance = np.linalg.norm(ne - np.asarray(circle.center_ne_m), axis=1) - circle.radius_m
-        least = min(least, float(np.min(-distance if circle.inclusion else distance)))
-    for polygon in airspace.polygons:
-        a = np.asarray(polygon.vertices_ne_m, dtype=float)
-        b = np.roll(a, -1, axis=0)
-        edge = b - a                                            # (V, 2)
-        rel = ne[:, None, :] - a[None, :, :]                    # (N, V, 2)
-        s = np.clip(np.sum(rel * edge, axis=2) / np.sum(edge * edge, axis=1), 0.0, 1.0)
-        gap = np.linalg.norm(rel - s[..., None] * edge, axis=2).min(axis=1)   # (N,)
-        inside = polygon_contains(a, ne)
-        signed = np.where(inside == polygon.inclusion, gap, -gap)
-        least = min(least, float(signed.min()))
-    if airspace.max_alt_m is not None:
-        least = min(least, float(np.min(airspace.max_alt_m + p[:, 2])))
-    return least
+    fences = track_clearances(airspace, np.zeros(len(p)), p)
+    return min((f.clearance_m for f in fences), default=math.inf)
 
 
 def _result(run: _LockstepRun, plan: Any, origin: Any, start_s: float, outcome: str,
