@@ -46,6 +46,8 @@ def test_the_log_holds_the_landing(tmp_path: Path) -> None:
     assert abs(flight.track.altitude_rel_m[-1]) < 0.3
     assert report["link"]["backward_jumps"] == 0
     assert "LAND" in report["modes_seen"]
+    # PX4's Hold after the disarm is the vehicle's own, not an uncommanded failsafe
+    assert not any("not commanded" in text for text in summary.failsafes), summary.failsafes
 
 
 def test_no_wait_landed_stops_at_the_land_command(tmp_path: Path) -> None:

@@ -226,7 +226,11 @@ class FlightRecorder:
         if mode == self._last_mode:
             return
         previous, self._last_mode = self._last_mode, mode
-        if previous is not None and self.expected_modes and mode not in self.expected_modes:
+        armed = bool(m.base_mode & 128)   # MAV_MODE_FLAG_SAFETY_ARMED
+        # A disarmed vehicle's mode is its own business, not a failsafe: PX4 goes to Hold
+        # after it has landed and disarmed at the end of a flight.
+        if (previous is not None and armed and self.expected_modes
+                and mode not in self.expected_modes):
             with self._lock:
                 self.failsafes.append(f"mode changed to {self._mode_name(m.base_mode, m.custom_mode)}"
                                       f" (not commanded)")
