@@ -389,6 +389,11 @@ class Flight(FlightEnding):
         self.recorder.expected_modes = {target}
         self.source.stop()
         self.streamer.join(2.0)
+        guard = self.streamer.guard
+        if guard is not None and guard.doubts_cleared:
+            self._event(f"setpoints held back {guard.doubts_cleared} time(s): unheard past the "
+                        f"setpoint timeout by the wall clock, not by the vehicle's own (it, or "
+                        f"this ground station, stalled)")
         self.message = f"plan flown, vehicle in {action.value}"
         if self.options.wait_landed and action in (EndAction.LAND, EndAction.RTL):
             self._event("waiting for the vehicle to land and disarm")
