@@ -22,7 +22,9 @@ from mavplan.tlog import Tlog
 
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
 SPACING_M = 5.0
-SPEED = 5.0
+# Three vehicles in one simulator at 3x is 9x the physics of one real-time vehicle: within
+# what a loaded 2-core CI machine serves without the simulator slipping behind its pace.
+SPEED = 3.0
 
 
 def mission(index: int, north_m: float = 12.0) -> str:
@@ -71,7 +73,7 @@ def test_three_vehicles_fly_over_one_connection_from_one_moment(tmp_path: Path, 
         assert summary["tlog_path"] == str(tlog)
         print(f"vehicle RMS {summary['rms_tracking_error_m']:.3f} m, max "
               f"{summary['max_tracking_error_m']:.3f} m")
-        assert summary["rms_tracking_error_m"] < 0.15   # 5x, three vehicles in one simulator
+        assert summary["rms_tracking_error_m"] < 0.15   # 3x, three vehicles in one simulator
         starts.append(summary["plan_start_vehicle_s"])
     # One simulator clock: the common moment is the same vehicle time for all (no delays).
     assert max(starts) - min(starts) < 0.05
