@@ -16,6 +16,7 @@ from types import SimpleNamespace
 import pytest
 
 from mavplan.link._mavlink import mavlink
+from mavplan.link.clock import WALL_CLOCK
 from mavplan.link.fly import Flight, FlyOptions
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.streamer import (LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
@@ -91,6 +92,8 @@ def test_a_cut_past_the_timeout_ends_the_stream() -> None:
 
 class StampFeeder:
     """A real-time stand-in for the vehicle's stamped telemetry (rate 1), which can be cut."""
+
+    flight_clock = WALL_CLOCK   # a link's clock: this one runs in real time
 
     def __init__(self) -> None:
         self.callbacks: list = []

@@ -8,7 +8,6 @@ Which one a vehicle gets is personality.py's choice, made once per Vehicle.
 from __future__ import annotations
 
 import math
-import time
 from enum import Enum
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -192,10 +191,11 @@ class Autopilot:
 
     # -------------------------------------------------------------- helpers
     def _wait_heartbeat(self, done: Any, timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
+        now_s = self.vehicle.flight_clock.now_s
+        deadline = now_s() + timeout_s
         with self.vehicle.subscribe("HEARTBEAT") as heartbeats:
             while not done():
-                remaining = deadline - time.monotonic()
+                remaining = deadline - now_s()
                 if remaining <= 0:
                     hb = self.vehicle.heartbeat
                     raise LinkError(f"vehicle accepted the command but its HEARTBEAT did not "

@@ -6,8 +6,9 @@ IN_PROGRESS stops the re-sending: the sender keeps waiting (re-arming
 `in_progress_timeout_s` on each progress ACK) and reports progress through a callback.
 Any final result other than ACCEPTED raises CommandError naming command and result.
 The whole command is bounded too (a vehicle could report IN_PROGRESS for ever): at most
-MAX_PROGRESS_ACKS progress reports, and `max_in_progress_s` wall seconds beyond twice the
-time all sends may take (so a silent vehicle still ends by its retries).
+MAX_PROGRESS_ACKS progress reports, and `max_in_progress_s` seconds beyond twice the
+time all sends may take (so a silent vehicle still ends by its retries). Times are on the
+vehicle's flight clock (link.clock: the wall clock, or a lockstep simulation's).
 """
 
 from __future__ import annotations
@@ -165,7 +166,7 @@ class CommandSender:
                                max_messages=budget + 1 + MAX_PROGRESS_ACKS,
                                deadline_s=2.0 * timeout * (budget + 1) + 1.0
                                + self.max_in_progress_s,
-                               endpoint=vehicle.endpoint)
+                               endpoint=vehicle.endpoint, clock=vehicle.flight_clock.now_s)
             sends = 1
             self._send(encode(0))
             wait_s, in_progress = timeout, False

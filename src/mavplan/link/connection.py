@@ -25,11 +25,17 @@ Threads: one background thread receives, dispatches and sends the 1 Hz GCS heart
 Transport: by default the endpoint is opened with mavutil; `transport=` takes an open one of
 the same shape instead (`mav`, `recv_msg`, `select`, `close`; link.memory_transport), and
 `open_polled()` + `poll()` run it with no thread, for a lockstep simulation (campaign/).
+
+Clock: `flight_clock` (link.clock; the wall clock by default) is what every wait on this
+connection and its vehicles waits on (subscriptions, commands, the flight's steps). A
+polled connection on a `LockstepClock` registers `poll` as the clock's advance hook, so a
+wait anywhere receives what the simulated link delivers meanwhile.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Collection
@@ -37,6 +43,7 @@ from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
+from mavplan.link.clock import WALL_CLOCK, FlightClock
 from mavplan.link.endpoints import (DEFAULT_ENDPOINT, Endpoint, learn_last_sender, open_connection,
                                     parse_endpoint)
 from mavplan.link.signing import apply_signing
@@ -60,7 +67,9 @@ class Connection:
                  component_id: int = 190, target_system: int | None = None,
                  signing_key: bytes | None = None, allow_unsigned: bool = False,
                  heartbeat_rate_hz: float = 1.0, raw_hook: RawHook | None = None,
-                 max_vehicles: int | None = None, transport: Any | None = None) -> None:
+                 max_vehicles: int | None = None, transport: Any | None = None,
+                 flight_clock: FlightClock = WALL_CLOCK) -> None:
+        self.flight_clock = flight_clock
         self.endpoint = parse_endpoint(endpoint) if isinstance(endpoint, str) else endpoint
         # An already open transport in pymavlink's mavfile shape (`mav`, `recv_msg`, `select`,
         # `close`), used instead of opening `endpoint`: e.g. link.memory_transport.
@@ -82,6 +91,8 @@ class Connection:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._conn: Any | None = None
+        self._unpoll: Callable[[], None] | None = None
+        self._next_heartbeat_s = -math.inf
         self.reconnect_interval_s = 1.0
         self.reconnects = 0
         self.link_down = False
@@ -109,6 +120,9 @@ class Connection:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
         self._thread = None
+        if self._unpoll is not None:
+            self._unpoll()
+            self._unpoll = None
         conn, self._conn = self._conn, None
         if conn is not None:
             try:
@@ -140,17 +154,24 @@ class Connection:
         self.close()
 
     def open_polled(self) -> "Connection":
-        """Open the transport without the receive thread: the caller calls `poll()` (a
-        lockstep simulation, where nothing may run on the wall clock). No GCS heartbeat is
-        sent by itself then: call `send_heartbeat()`."""
+        """Open the transport without the receive thread: `poll()` does its work (a
+        lockstep simulation, where nothing may run on the wall clock). On a clock that
+        steps (link.clock.LockstepClock) `poll` runs after each of its steps."""
         if self._conn is None:
             self._conn = self._open_transport(initial_timestamp=None)
+            self._unpoll = self.flight_clock.on_advance(lambda _now_s: self.poll())
         return self
 
     def poll(self) -> int:
-        """Receive and dispatch every message the transport has now (after `open_polled`);
-        returns how many."""
+        """Receive and dispatch every message the transport has now, and send the GCS
+        heartbeat when it is due on the flight clock (after `open_polled`); returns how
+        many messages."""
         conn, count = self._conn, 0
+        now_s = self.flight_clock.now_s()
+        if conn is not None and self.heartbeat_period_s and now_s >= self._next_heartbeat_s:
+            self._next_heartbeat_s = max(self._next_heartbeat_s + self.heartbeat_period_s,
+                                         now_s)
+            self.send_heartbeat()
         while conn is not None and (message := conn.recv_msg()) is not None:
             self._dispatch(message)
             count += 1
@@ -261,6 +282,9 @@ class Connection:
     def _wait(self, found: Callable[[], Any], timeout_s: float) -> Any:
         if self._conn is None:
             self.open()
+        if self._thread is None:   # polled: the flight clock's waiting receives
+            self.flight_clock.wait_for(lambda: found() is not None, timeout_s, poll_s=0.01)
+            return found()
         deadline = time.monotonic() + timeout_s
         with self._vehicle_heard:
             while (result := found()) is None:

@@ -24,12 +24,16 @@ restart command nothing: the vehicle's failsafe has acted or is about to, and th
 station, having been blind, does not override it. A mode change the ground station did not
 ask for stops the stream too. The streamer never outlives its source, so a dead ground
 station also leaves the vehicle's offboard-loss failsafe in charge.
+
+Time: every wait of the sequence is on the link's flight clock (`connection.flight_clock`,
+link.clock): the wall clock for `mavplan fly`, or a lockstep simulation's for a campaign
+run, whose waits advance the in-process simulator and the simulated link. The same steps
+fly both.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -41,6 +45,7 @@ import numpy as np
 from mavplan.errors import InputError, LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.autopilot import Autopilot, FlightMode
+from mavplan.link.clock import FlightClock
 from mavplan.link.commands import CommandSender
 from mavplan.link.fly_ending import FlightEnding
 from mavplan.link.flight_summary import (FlightProgress, FlightRecorder, FlightSummary,
@@ -92,6 +97,13 @@ class FlyOptions:
     progress: Callable[[FlightProgress], None] | None = None
     progress_interval_s: float = 0.25   # wall
     events: Callable[[str], None] | None = None
+    # Wall seconds between refits of the vehicle-clock estimate (pacing.VehicleClock); a
+    # simulation whose clock rate is exactly 1 can afford fewer.
+    clock_refit_interval_s: float = 0.05
+    # After a failure that leaves the vehicle's failsafe in charge (link lost, a failsafe),
+    # keep listening (and recording) up to this many wall seconds until it has disarmed,
+    # so the track and the failsafes say what it did. 0: stop at once.
+    watch_after_failure_s: float = 0.0
 
 
 def fly_plan(link: Any, plan: Any, options: FlyOptions = FlyOptions()) -> FlightSummary:
@@ -125,11 +137,13 @@ class Flight(FlightEnding):
     `start_plan(at_vehicle_s)`, `check()` while streaming, `end`, and on any failure
     after take-off `fail(error)` (explain, safe stop); `close()` then `summary()`.
 
-    `link`: the link.vehicle.Vehicle, or a Session / Connection whose vehicle is waited for.
+    `link`: the link.vehicle.Vehicle, or a Session / Connection whose vehicle is waited for;
+    every wait is on its connection's flight clock (`flight_clock`, link.clock).
     """
 
     def __init__(self, link: Any, plan: Any, options: FlyOptions) -> None:
         self.link, self.plan, self.options = link, plan, options
+        self.flight_clock: FlightClock = link.flight_clock
         self.phase = FlightPhase.PREFLIGHT
         self.clock = VehicleClock()
         self.source: PlanSource | None = None
@@ -140,7 +154,7 @@ class Flight(FlightEnding):
         self.setpoint_timeout_s = DEFAULT_SETPOINT_TIMEOUT_S   # vehicle s, read before take-off
         self.meter: RoundTripMeter | None = None
         self.retime_factor, self.retime_note = 1.0, ""
-        self.wall_start_s = time.monotonic()
+        self.wall_start_s = self.flight_clock.now_s()
         self.tlog_errors = 0
         self.tlog_path: str | None = None
         self.recorder: FlightRecorder | None = None
@@ -170,11 +184,13 @@ class Flight(FlightEnding):
             self.connect()
             found = True
             try:
-                self._fly()
-            except (Exception, KeyboardInterrupt) as error:
-                if not self.airborne:
-                    raise   # nothing flown yet: a plain error for the caller
-                self.fail(error)
+                try:
+                    self._fly()
+                except (Exception, KeyboardInterrupt) as error:
+                    if not self.airborne:
+                        raise   # nothing flown yet: a plain error for the caller
+                    self.fail(error)
+                self._watch_after_failure()
             finally:
                 self.close()
             self.tlog_path = str(writer.path) if writer else None
@@ -198,7 +214,7 @@ class Flight(FlightEnding):
         self.vehicle = (self.link.wait_vehicle(self.options.connect_timeout_s)
                         if hasattr(self.link, "wait_vehicle") else self.link)
         self.autopilot: Autopilot = self.vehicle.autopilot
-        self.clock, self.watch = self.vehicle.new_clock()
+        self.clock, self.watch = self.vehicle.new_clock(self.options.clock_refit_interval_s)
         self.recorder = FlightRecorder(
             self.vehicle, lambda hb: self.autopilot.decode_mode(hb.base_mode, hb.custom_mode),
             self.autopilot.mode_name)
@@ -208,6 +224,18 @@ class Flight(FlightEnding):
         self.phase = FlightPhase.ENDING
         self.outcome, self.message = self.end_after_failure(error)
         self.phase = FlightPhase.DONE
+
+    def _watch_after_failure(self) -> None:
+        """With `watch_after_failure_s`, after a failure that left the vehicle's failsafe in
+        charge: listen until it has disarmed (bounded), so the record shows what it did."""
+        if self.options.watch_after_failure_s <= 0 or self.outcome not in ("link lost",
+                                                                          "failsafe"):
+            return
+        try:
+            self.flight_clock.wait_for(lambda: not self.autopilot.is_armed(),
+                                       self.options.watch_after_failure_s, poll_s=0.05)
+        except LinkError:   # whatever the link does now, the flight is over
+            pass
 
     def hold(self, reason: str, outcome: str = "held") -> None:
         """Stop streaming and command hold for a reason outside this flight (a fleet's
@@ -342,7 +370,7 @@ class Flight(FlightEnding):
         self.retime_note = fit.describe() if fit.retimed else ""
         self.origin = plan_origin_ned(self.vehicle, self.autopilot, self.plan.home, self._event)
         if options.latency_lead:   # measuring from now gives it the take-off to settle
-            self.meter = RoundTripMeter(self.vehicle).start()
+            self.meter = RoundTripMeter(self.vehicle).start()   # on the flight clock
         self.source = PlanSource(self.plan, self.origin, mode=self.options.mode,
                                  state=self.recorder.latest_state,
                                  replan_threshold_m=self.options.replan_threshold_m,
@@ -352,7 +380,7 @@ class Flight(FlightEnding):
             target_system=self.vehicle.system_id, target_component=self.vehicle.component_id,
             rate_hz=rate, watch=self.watch, setpoint_timeout_s=timeout_s,
             max_silence_wall_s=options.link_timeout_s,
-            lead_s=self._lead_s if self.meter else None)
+            lead_s=self._lead_s if self.meter else None, flight_clock=self.flight_clock)
 
     def _at_rest_near(self, target: np.ndarray) -> bool:
         here = self.vehicle.latest("LOCAL_POSITION_NED")
@@ -364,14 +392,15 @@ class Flight(FlightEnding):
         """Watch the stream until a vehicle time (or `done()`); report progress; raise on
         trouble."""
         next_progress = 0.0
+        flight_clock = self.flight_clock
         while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
             if not self.check():
                 return
-            now = time.monotonic()
+            now = flight_clock.now_s()
             if self.options.progress and now >= next_progress:
                 next_progress = now + self.options.progress_interval_s
                 self.options.progress(self._progress(phase))
-            time.sleep(0.02)
+            flight_clock.sleep_s(0.02)
 
     def _end_action(self) -> None:
         action = EndAction(self.plan.end_action)
@@ -410,12 +439,13 @@ class Flight(FlightEnding):
         self.airborne = True
         self.autopilot.takeoff(altitude_m)
         wall_timeout = self.options.takeoff_timeout_s / max(self.clock.rate, 1e-3) + 5.0
-        deadline = time.monotonic() + wall_timeout
+        flight_clock = self.flight_clock
+        deadline = flight_clock.now_s() + wall_timeout
         while True:
             here = self.vehicle.latest("LOCAL_POSITION_NED")
             if abs(here.z - target_z) < self.options.takeoff_tolerance_m and abs(here.vz) < 0.3:
                 return
-            if time.monotonic() > deadline:
+            if flight_clock.now_s() > deadline:
                 raise LinkError(f"take-off did not reach {altitude_m:.1f} m within "
                                 f"{self.options.takeoff_timeout_s:g} s (at {-here.z:.1f} m)")
             self.watch.check_restart()
@@ -425,7 +455,7 @@ class Flight(FlightEnding):
                 self.options.progress(FlightProgress("take-off", 0, self.plan.segment_count, 0.0,
                                                      self.plan.duration_s, abs(here.z - target_z),
                                                      0.0))
-            time.sleep(0.05)
+            flight_clock.sleep_s(0.05)
 
     # ------------------------------------------------------------------ helpers
     def _stream_alive(self) -> None:
@@ -439,7 +469,7 @@ class Flight(FlightEnding):
         return self.meter.lead_vehicle_s(self.clock.rate)
 
     def _now_vehicle_s(self) -> float:
-        return self.clock.vehicle_s(time.monotonic())
+        return self.clock.vehicle_s(self.flight_clock.now_s())
 
     def _plan_state(self) -> tuple[float, np.ndarray | None]:
         assert self.source is not None
@@ -478,7 +508,8 @@ class Flight(FlightEnding):
             message += f" (no tracking figures: {type(error).__name__}: {error})"
         return FlightSummary(
             plan_name=plan.name, mode=self.options.mode, outcome=self.outcome,
-            message=message, wall_duration_s=time.monotonic() - self.wall_start_s, **figures,
+            message=message, wall_duration_s=self.flight_clock.now_s() - self.wall_start_s,
+            **figures,
             setpoints_sent=self.streamer.sent if self.streamer else 0,
             missed_ticks=self.streamer.missed if self.streamer else 0,
             vehicle_clock_rate=self.clock.rate if self.clock.ready else math.nan,

@@ -11,7 +11,6 @@ reboot, a lost link (and whether the vehicle was heard again), or the error itse
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from mavplan.errors import LinkError
@@ -41,6 +40,7 @@ class FlightEnding:
 
     watch: TelemetryWatch
     clock: VehicleClock
+    flight_clock: Any                  # link.clock.FlightClock: what the waits wait on
     setpoint_timeout_s: float          # vehicle s: how long the vehicle follows a stopped stream
     options: Any                       # FlyOptions: link_timeout_s (wall s)
     source: Any | None
@@ -55,7 +55,7 @@ class FlightEnding:
         timeout (vehicle seconds, at the clock's rate), may be a reboot: a rebooted vehicle
         may refuse a command before its first time stamp shows the reboot. The stream is
         stopped, then the vehicle gets until `options.link_timeout_s` (wall) after it fell
-        silent to be heard again. Returns a VehicleRestartError, a LinkLostError saying
+        silent to be heard again (waiting on the vehicle's flight clock, link.clock). Returns a VehicleRestartError, a LinkLostError saying
         whether the vehicle was heard again, or `error` itself."""
         watch, rate = self.watch, self.clock.rate
         setpoint_timeout_s, link_timeout_s = self.setpoint_timeout_s, self.options.link_timeout_s
@@ -77,12 +77,13 @@ class FlightEnding:
                                   f"(wall) when a command failed ({error})")
         stop_stream(self.source, self.streamer)
         last_wall_s, last_vehicle_s = watch.last_wall_s, watch.last_vehicle_s
+        flight_clock = self.flight_clock
         deadline = last_wall_s + link_timeout_s
         interrupted = ""
         try:
-            while (watch.last_wall_s == last_wall_s and not watch.restarted.is_set()
-                   and time.monotonic() < deadline):
-                time.sleep(0.01)
+            flight_clock.wait_for(lambda: (watch.last_wall_s != last_wall_s
+                                           or watch.restarted.is_set()),
+                                  deadline - flight_clock.now_s(), poll_s=0.01)
         except KeyboardInterrupt:   # the summary still says what happened
             interrupted = " (wait interrupted)"
         if watch.restart_error is not None:
@@ -94,10 +95,8 @@ class FlightEnding:
         # backlog of old stamps first), then compare the vehicle's newest stamp with where its
         # clock would be had it kept running.
         heard_wall_s = watch.last_wall_s
-        settle_until = time.monotonic() + SETTLE_WALL_S
         try:
-            while time.monotonic() < settle_until and not watch.restarted.is_set():
-                time.sleep(0.01)
+            flight_clock.wait_for(watch.restarted.is_set, SETTLE_WALL_S, poll_s=0.01)
         except KeyboardInterrupt:
             interrupted = " (wait interrupted)"
         if watch.restart_error is not None:

@@ -12,7 +12,6 @@ VehicleRestartError (fly reports the restart and commands nothing).
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 from mavplan.link._mavlink import mavlink
@@ -21,7 +20,7 @@ MARGIN_S = 30.0            # vehicle seconds beyond the way home and down
 RETURN_SPEED_M_S = 2.0     # slow: an RTL is usually faster
 DESCENT_SPEED_M_S = 0.5    # slow: PX4 and ArduPilot land at 0.5-1 m/s near the ground
 MAX_WAIT_S = 600.0         # vehicle seconds, whatever the distance
-POLL_S = 0.02              # wall
+POLL_S = 0.02              # wall (flight clock)
 
 
 def landing_bound_s(vehicle: Any) -> float:
@@ -50,23 +49,31 @@ def wait_landed(vehicle: Any, autopilot: Any, clock: Any, watch: Any, *,
     """Wait until the vehicle has landed and disarmed; returns what happened, in words.
 
     clock: the flight's VehicleClock (vehicle seconds of a wall time, and its rate);
-    watch: its TelemetryWatch (wall seconds of silence)."""
+    watch: its TelemetryWatch (wall seconds of silence). "Wall" is the vehicle's flight
+    clock (link.clock): the machine's, or a lockstep simulation's."""
     bound_s = landing_bound_s(vehicle) if timeout_vehicle_s is None else timeout_vehicle_s
-    start_wall = time.monotonic()
+    flight_clock = vehicle.flight_clock
+    start_wall = flight_clock.now_s()
     start_vehicle = clock.vehicle_s(start_wall)
     # The vehicle clock is estimated from its stamps; the wall bound holds if it stops.
     wall_deadline = start_wall + bound_s / max(clock.rate, 1e-3) + link_timeout_s
-    while True:
+    ended: list[str] = []
+
+    def over() -> bool:
         # a rebooted vehicle is disarmed on the ground too: that is a restart, not a landing
         watch.check_restart()
-        now = time.monotonic()
+        now = flight_clock.now_s()
         waited_s = clock.vehicle_s(now) - start_vehicle
         if is_landed(vehicle, autopilot):
-            return f"landed and disarmed {waited_s:.1f} s later"
-        if waited_s > bound_s or now > wall_deadline:
-            return (f"not landed and disarmed within {bound_s:.0f} s: stopped waiting (and "
-                    f"recording)")
-        if watch.silence_wall_s() > link_timeout_s:
-            return (f"the vehicle fell silent while landing ({watch.silence_wall_s():.1f} s, "
-                    f"wall): stopped waiting")
-        time.sleep(POLL_S)
+            ended.append(f"landed and disarmed {waited_s:.1f} s later")
+        elif waited_s > bound_s or now > wall_deadline:
+            ended.append(f"not landed and disarmed within {bound_s:.0f} s: stopped waiting "
+                         f"(and recording)")
+        elif watch.silence_wall_s() > link_timeout_s:
+            ended.append(f"the vehicle fell silent while landing "
+                         f"({watch.silence_wall_s():.1f} s, wall): stopped waiting")
+        return bool(ended)
+    # over() ends the wait itself; the timeout only backs it up (a clock that stopped)
+    flight_clock.wait_for(over, wall_deadline - start_wall + 1.0, poll_s=POLL_S)
+    return ended[0] if ended else (f"not landed and disarmed within {bound_s:.0f} s: "
+                                   f"stopped waiting (and recording)")

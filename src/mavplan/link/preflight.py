@@ -8,7 +8,6 @@ the plan, and either returns what it found or raises LinkError: PreflightError f
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -36,19 +35,18 @@ class PreflightError(LinkError):
 
 
 def wait_telemetry(vehicle: Any, clock: VehicleClock, timeout_s: float) -> None:
-    """Wait (≤ timeout_s wall) for the messages the flight reads and a measured clock."""
+    """Wait (≤ timeout_s on the vehicle's flight clock) for the messages the flight reads
+    and a measured clock."""
     vehicle = as_vehicle(vehicle)
-    deadline = time.monotonic() + timeout_s
     needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
-    while True:
-        missing = [t for t in needed if vehicle.latest(t) is None]
-        if not missing and clock.ready:
-            return
-        if time.monotonic() > deadline:
-            what = ", ".join(missing) if missing else "enough time stamps"
-            raise LinkError(f"vehicle {vehicle.system_id} on {vehicle.endpoint} "
-                            f"sent no {what} within {timeout_s:g} s")
-        time.sleep(0.05)
+
+    def missing() -> list[str]:
+        return [t for t in needed if vehicle.latest(t) is None]
+    if not vehicle.flight_clock.wait_for(lambda: not missing() and clock.ready, timeout_s,
+                                         poll_s=0.05):
+        what = ", ".join(missing()) or "enough time stamps"
+        raise LinkError(f"vehicle {vehicle.system_id} on {vehicle.endpoint} "
+                        f"sent no {what} within {timeout_s:g} s")
 
 
 def unhealthy_sensors(vehicle: Any) -> int:
@@ -63,11 +61,13 @@ def check_vehicle(vehicle: Any, autopilot: Autopilot, plan: Any, *, home_range_m
                   health_deadline_wall_s: float, force: bool, warn: Warn) -> None:
     """Refuse (PreflightError) an unhealthy vehicle, one more than `home_range_m` from the
     plan's home or one already flying a mission; with `force`, only warn. A vehicle that
-    just booted gets until `health_deadline_wall_s` (monotonic) for its GPS fix and pre-arm
-    checks."""
+    just booted gets until `health_deadline_wall_s` (on the vehicle's flight clock,
+    link.clock) for its GPS fix and pre-arm checks."""
     problems = []
-    while (bad := unhealthy_sensors(vehicle)) and time.monotonic() < health_deadline_wall_s:
-        time.sleep(0.05)
+    flight_clock = vehicle.flight_clock
+    flight_clock.wait_for(lambda: not unhealthy_sensors(vehicle),
+                          health_deadline_wall_s - flight_clock.now_s(), poll_s=0.05)
+    bad = unhealthy_sensors(vehicle)
     if bad:
         names = [e.name.replace("MAV_SYS_STATUS_", "") for bit, e in
                  mavlink.enums["MAV_SYS_STATUS_SENSOR"].items() if bit & bad]

@@ -2,7 +2,8 @@
 
 A `SetpointStreamer` runs one thread that, at each deadline of a `DeadlinePacer` (vehicle
 time), asks its source for a setpoint and sends it. It stops when the source returns None or
-`stop()` is called.
+`stop()` is called. On a flight clock that steps (link.clock.LockstepClock) there is no
+thread: the clock's advance hook sends every setpoint due by its time (`tick`).
 
 Link loss: the vehicle gives up on an offboard stream after its own setpoint timeout (PX4
 COM_OF_LOSS_T, then its offboard-loss failsafe; ArduPilot GUID_TIMEOUT, then it stops). The
@@ -22,13 +23,13 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
+from mavplan.link.clock import WALL_CLOCK, FlightClock
 from mavplan.link.pacing import DeadlinePacer, VehicleClock, pace
 from mavplan.link.telemetry_watch import TelemetryWatch
 
@@ -179,7 +180,8 @@ class SetpointStreamer:
                  watch: TelemetryWatch | None = None, setpoint_timeout_s: float = 1.0,
                  max_silence_wall_s: float = 3.0,
                  lead_s: Callable[[], float] | None = None,
-                 now: Callable[[], float] = time.monotonic) -> None:
+                 now: Callable[[], float] | None = None,
+                 flight_clock: FlightClock = WALL_CLOCK) -> None:
         self._mav = mav
         self._send = send
         self.clock = clock
@@ -192,9 +194,11 @@ class SetpointStreamer:
                       if watch is not None else None)
         self.lead_s = lead_s
         self.lead_now_s = math.nan
-        self._now = now
+        self._flight_clock = flight_clock
+        self._now = now if now is not None else flight_clock.now_s
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._unhook: Callable[[], None] | None = None
         self.error: BaseException | None = None
         self.sent = 0
         self.pacer: DeadlinePacer | None = None
@@ -207,26 +211,34 @@ class SetpointStreamer:
             raise LinkError("cannot stream setpoints: the vehicle clock is not measured yet")
         start_s = self.clock.vehicle_s(self._now())
         self.pacer = DeadlinePacer(1.0 / self.rate_hz, start_s)
-        self._thread = threading.Thread(target=self._run, name="mavplan-setpoints", daemon=True)
-        self._thread.start()
+        self._unhook = self._flight_clock.on_advance(self._send_due)
+        if self._unhook is None:
+            self._thread = threading.Thread(target=self._run, name="mavplan-setpoints",
+                                            daemon=True)
+            self._thread.start()
         return self
 
     def stop(self, timeout_s: float = 2.0) -> bool:
         """Stop streaming. True when the thread has ended: no further setpoint is sent after
         that (False only if it is stuck in a send for longer than `timeout_s`)."""
         self._stop.set()
+        self._unhooked()
         return self.join(timeout_s)
 
     def join(self, timeout_s: float | None = None) -> bool:
-        """Wait for the stream to end; True if it has."""
+        """Wait for the stream to end; True if it has. On a lockstep clock the wait
+        advances it (at most `timeout_s`, 10 s if None: every lockstep wait is bounded)."""
         thread = self._thread
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout_s)
+        elif self._unhook is not None:
+            self._flight_clock.wait_for(lambda: not self.running,
+                                        10.0 if timeout_s is None else timeout_s)
         return not self.running
 
     @property
     def running(self) -> bool:
-        return self._thread is not None and self._thread.is_alive()
+        return self._unhook is not None or (self._thread is not None and self._thread.is_alive())
 
     @property
     def missed(self) -> int:
@@ -245,6 +257,26 @@ class SetpointStreamer:
             pace(self.clock, self.pacer, self._tick, now=self._now, sleep=self._sleep)
         except BaseException as error:  # reported to the caller through .error
             self.error = error
+
+    def _send_due(self, now_s: float) -> None:
+        """The lockstep clock's hook: every setpoint whose deadline has come, as `pace`
+        sends them (a failure ends the stream with `error`, as in the thread)."""
+        pacer = self.pacer
+        assert pacer is not None
+        try:
+            while self.clock.wall_s(pacer.deadline_s) <= now_s:
+                if not self._tick(pacer.deadline_s, pacer.tick):
+                    self._unhooked()
+                    return
+                pacer.advance(self.clock.vehicle_s(now_s))
+        except BaseException as error:  # reported to the caller through .error
+            self.error = error
+            self._unhooked()
+
+    def _unhooked(self) -> None:
+        unhook, self._unhook = self._unhook, None
+        if unhook is not None:
+            unhook()
 
     def _sleep(self, seconds: float) -> None:
         # Event.wait so stop() interrupts the sleep at once.

@@ -73,9 +73,10 @@ class Subscription:
                         pass
 
     def get(self, timeout_s: float, what: str | None = None) -> Any:
-        """The next message; LinkTimeout naming `what` after `timeout_s` seconds."""
+        """The next message; LinkTimeout naming `what` after `timeout_s` seconds (on the
+        owner's flight clock, link.clock)."""
         try:
-            return self._queue.get(timeout=max(timeout_s, 0.0))
+            return self._owner.flight_clock.take(self._queue, timeout_s)
         except queue.Empty:
             raise LinkTimeout(f"no {what or '/'.join(sorted(self.types))} from the vehicle "
                               f"within {timeout_s:g} s") from None

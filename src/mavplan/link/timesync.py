@@ -36,7 +36,6 @@ import inspect
 import math
 import statistics
 import threading
-import time
 from collections import OrderedDict, deque
 from collections.abc import Callable
 from typing import Any
@@ -69,7 +68,11 @@ class RoundTripMeter:
         timeout_s: wall seconds after which an unanswered request is forgotten (its reply,
             if it ever comes, is ignored).
         max_lead_s: cap on `lead_wall_s` (wall seconds).
-        clock_ns: the wall clock, monotonic nanoseconds (injectable for tests).
+        clock_ns: the wall clock, monotonic nanoseconds (injectable for tests); default:
+            the vehicle's flight clock (link.clock).
+
+    On a flight clock that steps (link.clock.LockstepClock) `start` polls from the clock's
+    advance hook, every `1 / rate_hz` of its seconds, instead of a thread.
 
     Thread safety: the figures may be read from any thread; replies are handled in the
     connection's receive thread.
@@ -77,7 +80,7 @@ class RoundTripMeter:
 
     def __init__(self, vehicle: Any, *, rate_hz: float = 4.0, window: int = 20,
                  min_samples: int = 3, timeout_s: float = 1.0, max_lead_s: float = 0.5,
-                 clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
+                 clock_ns: Callable[[], int] | None = None) -> None:
         if not (rate_hz > 0 and math.isfinite(rate_hz)):
             raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
         if window < 1 or min_samples < 1 or min_samples > window:
@@ -89,7 +92,10 @@ class RoundTripMeter:
         self.min_samples = min_samples
         self.timeout_s = timeout_s
         self.max_lead_s = max_lead_s
-        self._clock_ns = clock_ns
+        self._flight_clock = self.vehicle.flight_clock
+        self._clock_ns = clock_ns if clock_ns is not None else self._flight_clock.now_ns
+        self._unhook: Callable[[], None] | None = None
+        self._next_poll_s = -math.inf
         self._rtts_s: deque[float] = deque(maxlen=window)
         self._pending: OrderedDict[int, int] = OrderedDict()   # ts1 → send time, ns
         self._max_pending = max(4, int(math.ceil(timeout_s * rate_hz)) + 2)
@@ -109,17 +115,23 @@ class RoundTripMeter:
     # ---------------------------------------------------------------- lifecycle
     def start(self) -> "RoundTripMeter":
         """Listen for replies and start sending requests (idempotent)."""
-        if self._thread is not None:
+        if self._thread is not None or self._unhook is not None:
             return self
         self._stop.clear()
         self._unregister = self.vehicle.on_message(["TIMESYNC"], self.handle_message)
-        self._thread = threading.Thread(target=self._run, name="mavplan-timesync", daemon=True)
-        self._thread.start()
+        self._unhook = self._flight_clock.on_advance(self._poll_due)
+        if self._unhook is None:
+            self._thread = threading.Thread(target=self._run, name="mavplan-timesync",
+                                            daemon=True)
+            self._thread.start()
         return self
 
     def stop(self) -> None:
         """Stop sending and stop listening; the figures stay readable. Safe to call twice."""
         self._stop.set()
+        unhook, self._unhook = self._unhook, None
+        if unhook is not None:
+            unhook()
         thread, self._thread = self._thread, None
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
@@ -137,6 +149,12 @@ class RoundTripMeter:
         while not self._stop.is_set():
             self.poll()
             self._stop.wait(self.period_s)
+
+    def _poll_due(self, now_s: float) -> None:
+        """The lockstep clock's hook: a request every `period_s` of its time."""
+        if now_s >= self._next_poll_s:
+            self._next_poll_s = max(self._next_poll_s + self.period_s, now_s)
+            self.poll()
 
     # ------------------------------------------------------------------ sending
     def poll(self) -> None:

@@ -13,6 +13,8 @@ lives as long as the Connection. It holds:
     get_param / set_param            its parameters
     clock, telemetry                 its VehicleClock, fed from its time stamps by a
                                      TelemetryWatch (new_clock() starts both afresh)
+    flight_clock                     the connection's link.clock.FlightClock: what every
+                                     wait about this vehicle waits on
     latest / heartbeat / subscribe   its telemetry and messages (only its own packets reach
     / on_message / wait_message      them: the Connection routes by system and component)
 
@@ -23,7 +25,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -60,7 +61,7 @@ class Vehicle:
         self.commands = self.autopilot.commands
         self.mission = MissionClient(self)
         self.clock = VehicleClock()
-        self.telemetry = TelemetryWatch(self, self.clock)
+        self.telemetry = TelemetryWatch(self, self.clock, now=self.flight_clock.now_s)
 
     def __repr__(self) -> str:
         return (f"Vehicle({self.system_id}/{self.component_id} {self.autopilot.name} "
@@ -73,6 +74,11 @@ class Vehicle:
     @property
     def endpoint(self) -> Any:
         return self.connection.endpoint
+
+    @property
+    def flight_clock(self) -> Any:
+        """The connection's link.clock.FlightClock (time and waiting)."""
+        return self.connection.flight_clock
 
     @property
     def mav(self) -> Any:
@@ -99,12 +105,13 @@ class Vehicle:
         return set_param(self, name, value, **kwargs)
 
     # --------------------------------------------------------------------- clock
-    def new_clock(self) -> tuple[VehicleClock, TelemetryWatch]:
+    def new_clock(self, refit_interval_s: float = 0.05) -> tuple[VehicleClock, TelemetryWatch]:
         """Start the vehicle clock and its telemetry watch afresh (a flight does, so a
-        restart seen before it does not stay with the vehicle)."""
+        restart seen before it does not stay with the vehicle); the clock's fit is redone
+        every `refit_interval_s` (flight-clock seconds) of stamps."""
         self.telemetry.close()
-        self.clock = VehicleClock()
-        self.telemetry = TelemetryWatch(self, self.clock)
+        self.clock = VehicleClock(refit_interval_s=refit_interval_s)
+        self.telemetry = TelemetryWatch(self, self.clock, now=self.flight_clock.now_s)
         return self.clock, self.telemetry
 
     # ----------------------------------------------------------------- telemetry
@@ -122,7 +129,7 @@ class Vehicle:
     def heartbeat_age_s(self) -> float:
         """Seconds since the vehicle's last HEARTBEAT (inf before the first)."""
         last = self._last_heartbeat_monotonic
-        return float("inf") if last is None else time.monotonic() - last
+        return float("inf") if last is None else self.flight_clock.now_s() - last
 
     # ------------------------------------------------------------- subscriptions
     def subscribe(self, *types: str, condition: MessageFilter | None = None,
@@ -168,7 +175,7 @@ class Vehicle:
         if own_component:
             self._latest[message_type] = message
             if message_type == "HEARTBEAT":
-                self._last_heartbeat_monotonic = time.monotonic()
+                self._last_heartbeat_monotonic = self.flight_clock.now_s()
         with self._lock:
             subs = tuple(self._subscriptions)
             callbacks = tuple(self._callbacks)
