@@ -71,6 +71,8 @@ def test_a_slow_lossy_link_flies_late_and_an_almost_dead_one_not_at_all(short_pl
     # the lead is capped at 0.5 s: 0.9 s each way leaves the vehicle metres behind the plan
     assert slow.outcome == "completed" and slow.rms_tracking_error_m > 1.0
     assert slow.packets_lost > 0.4 * slow.setpoints_sent
+    # 90 % each way: the vehicle is found, but arming never gets its ACK through; as `fly`
+    # does after the take-off command, the flight ends in hold, nothing streamed
     dead = fly_run(short_plan, Conditions(seed=3, loss=0.9))
-    assert dead.outcome == "not flown" and "no vehicle heartbeat" in dead.message
+    assert dead.outcome == "aborted" and "ARM_DISARM: no COMMAND_ACK" in dead.message
     assert dead.setpoints_sent == 0 and math.isnan(dead.rms_tracking_error_m)
