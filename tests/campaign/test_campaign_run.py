@@ -76,3 +76,19 @@ def test_a_slow_lossy_link_flies_late_and_an_almost_dead_one_not_at_all(short_pl
     dead = fly_run(short_plan, Conditions(seed=3, loss=0.9))
     assert dead.outcome == "aborted" and "ARM_DISARM: no COMMAND_ACK" in dead.message
     assert dead.setpoints_sent == 0 and math.isnan(dead.rms_tracking_error_m)
+
+
+def test_an_outage_past_the_setpoint_timeout_ends_link_lost_and_the_vehicle_fails_safe(
+        short_plan) -> None:
+    # seed 7 of this model: a spell down once the plan is being flown
+    bursty = Conditions(seed=7, outage_rate_per_min=4.0, outage_mean_s=3.0)
+    lost = fly_run(short_plan, bursty)
+    assert lost.outcome == "link lost", lost.message
+    assert "past its 1 s setpoint timeout" in lost.message and lost.link_down_s > 1.0
+    # the ground station commanded nothing; the simulated PX4's offboard-loss failsafe
+    # (COM_OBL_ACT 0) landed it, seen once the link was back
+    assert "vehicle's own failsafe is in charge" in lost.message
+    assert "mode changed to AUTO.LAND (not commanded)" in lost.failsafes
+    assert fly_run(short_plan, bursty).figures() == lost.figures()   # outages are seeded too
+    calm = fly_run(short_plan, replace(bursty, outage_rate_per_min=0.0))
+    assert calm.outcome == "completed" and calm.link_down_s == 0.0

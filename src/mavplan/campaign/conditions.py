@@ -14,6 +14,11 @@ derived from the campaign seed and the run index with numpy's SeedSequence
     gusts       Dryden turbulence intensity W20, m/s, [0, 25]
 
 A drawn speed and direction replace `--wind`; drawn gusts replace `--gusts`.
+
+`--outage RATE_PER_MIN,MEAN_S` adds bursts to the link (link.memory_transport's
+OutageSchedule, drawn from the run's seed): it goes down RATE_PER_MIN times per simulated
+minute on average, for spells of MEAN_S seconds on average (both exponential), and loses
+every packet both ways meanwhile; `--loss` still applies between them.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ WIND_SPEED_M_S = (0.0, 30.0)
 WIND_DIRECTION_DEG = (0.0, 360.0)
 GUSTS_W20_M_S = (0.0, 25.0)
 LATENCY_MS = (0.0, 2000.0)
+OUTAGE_RATE_PER_MIN = (0.0, 60.0)
+OUTAGE_MEAN_S = (0.0, 600.0)    # open at 0
 RANDOM_KEYS = {"speed": WIND_SPEED_M_S, "direction": WIND_DIRECTION_DEG,
                "gusts": GUSTS_W20_M_S}
 _RANGE = re.compile(r"^([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?):([+-]?\d+(?:\.\d*)?(?:[eE][+-]?\d+)?)$")
@@ -41,7 +48,9 @@ _MAX_SPEC = 200   # characters of a --wind-random or --latency text
 class Conditions:
     """What one run flies in. wind_ned_m_s: the air's velocity (north, east, down), m/s;
     gusts_w20_m_s: Dryden W20 (0 none); latency_ms / jitter_ms: one-way link delay and the
-    half-width of its uniform spread; loss: probability each packet (each way) is lost."""
+    half-width of its uniform spread; loss: probability each packet (each way) is lost;
+    outage_rate_per_min / outage_mean_s: the link's spells down (how often per simulated
+    minute, how long on average; rate 0: none)."""
 
     seed: int
     wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -49,6 +58,8 @@ class Conditions:
     latency_ms: float = 0.0
     jitter_ms: float = 0.0
     loss: float = 0.0
+    outage_rate_per_min: float = 0.0
+    outage_mean_s: float = 0.0
 
     @property
     def wind_speed_m_s(self) -> float:
@@ -71,6 +82,8 @@ class ConditionSpec:
     latency_ms: float = 0.0
     jitter_ms: float = 0.0
     loss: float = 0.0
+    outage_rate_per_min: float = 0.0
+    outage_mean_s: float = 0.0
 
     def draw(self, seed: int) -> Conditions:
         """The conditions of the run with this seed (the same on every machine)."""
@@ -88,7 +101,9 @@ class ConditionSpec:
         gusts = drawn.get("gusts", gusts)
         return Conditions(seed=int(seed), wind_ned_m_s=(float(north), float(east), 0.0),
                           gusts_w20_m_s=float(gusts), latency_ms=self.latency_ms,
-                          jitter_ms=self.jitter_ms, loss=self.loss)
+                          jitter_ms=self.jitter_ms, loss=self.loss,
+                          outage_rate_per_min=self.outage_rate_per_min,
+                          outage_mean_s=self.outage_mean_s)
 
 
 def run_seeds(campaign_seed: int, runs: int) -> list[int]:
@@ -137,3 +152,23 @@ def parse_latency(text: str) -> tuple[float, float]:
         raise InputError(None, f"latency must be in [{low:g}, {high:g}] ms and the jitter "
                          f"in [0, latency], not {latency:g}±{jitter:g}", item=item)
     return latency, jitter
+
+
+def parse_outage(text: str) -> tuple[float, float]:
+    """`RATE_PER_MIN,MEAN_S` → (outages per simulated minute, mean length s); InputError
+    otherwise."""
+    item = "--outage"
+    parts = text.split(",") if len(text) <= _MAX_SPEC else []
+    try:
+        rate, mean = (float(part) for part in parts) if len(parts) == 2 else (math.nan,) * 2
+    except ValueError:
+        rate = mean = math.nan
+    if not (math.isfinite(rate) and math.isfinite(mean)):
+        raise InputError(None, f"{text[:40]!r} is not RATE_PER_MIN,MEAN_S", item=item)
+    if not (OUTAGE_RATE_PER_MIN[0] <= rate <= OUTAGE_RATE_PER_MIN[1]
+            and OUTAGE_MEAN_S[0] < mean <= OUTAGE_MEAN_S[1]):
+        raise InputError(None, f"the rate must be in [{OUTAGE_RATE_PER_MIN[0]:g}, "
+                         f"{OUTAGE_RATE_PER_MIN[1]:g}] per minute and the mean length in "
+                         f"({OUTAGE_MEAN_S[0]:g}, {OUTAGE_MEAN_S[1]:g}] s, not {rate:g},{mean:g}",
+                         item=item)
+    return rate, mean

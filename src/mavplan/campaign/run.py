@@ -34,7 +34,8 @@ from mavplan.errors import LinkError
 from mavplan.link.clock import LockstepClock
 from mavplan.link.connection import Connection
 from mavplan.link.fly import Flight, FlyOptions
-from mavplan.link.memory_transport import MEMORY_ENDPOINT, DelayLine, MemoryTransport
+from mavplan.link.memory_transport import (MEMORY_ENDPOINT, DelayLine, MemoryTransport,
+                                           OutageSchedule)
 
 __all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed", "run_options"]
 
@@ -70,7 +71,8 @@ class RunResult:
     closest approach to a mission waypoint; min_fence_clearance_m: the flown track's least
     clearance to the plan's fences and ceiling (inf when the plan has none, negative
     outside); plan_flown_s: plan time flown; flight_s: simulated time of the whole run;
-    failsafes: the warnings and uncommanded mode changes seen; wall_s: wall time taken.
+    failsafes: the warnings and uncommanded mode changes seen; link_down_s: simulated
+    seconds the link was down (its outages); wall_s: wall time taken.
     """
 
     conditions: Conditions
@@ -85,6 +87,7 @@ class RunResult:
     failsafes: tuple[str, ...] = ()
     setpoints_sent: int = 0
     packets_lost: int = 0
+    link_down_s: float = 0.0
     retime_factor: float = 1.0
     wall_s: float = 0.0
 
@@ -116,8 +119,14 @@ class _SimulatedPx4:
         from sitl.vehicle.transport import make_parser_factory
 
         rng = np.random.default_rng(np.random.SeedSequence([conditions.seed, 0x11AC]))
+        self.outages = None
+        if conditions.outage_rate_per_min > 0:   # its own stream: the spells alone
+            self.outages = OutageSchedule(
+                np.random.default_rng(np.random.SeedSequence([conditions.seed, 0x0A7E])),
+                conditions.outage_rate_per_min / 60.0, conditions.outage_mean_s)
         delay = (conditions.latency_ms / 1000.0, conditions.jitter_ms / 1000.0, conditions.loss)
-        self.uplink, self.downlink = DelayLine(rng, *delay), DelayLine(rng, *delay)
+        self.uplink = DelayLine(rng, *delay, outages=self.outages)
+        self.downlink = DelayLine(rng, *delay, outages=self.outages)
         # Long enough for any flight of the plan and its landing; every wait is bounded
         # anyway, this only guarantees the run ends.
         self.clock = LockstepClock(self.advance, period_s=CONTROL_DT_S,
@@ -148,6 +157,12 @@ class _SimulatedPx4:
         vehicle.tick(CONTROL_DT_S, self._steps)
         vehicle.protocol.poll()
 
+    def down_s(self, until_s: float) -> float:
+        """Simulated seconds the link was down before `until_s`."""
+        if self.outages is None:
+            return 0.0
+        return sum(min(end, until_s) - start for start, end in self.outages.spells_until(until_s))
+
     def connect(self) -> Connection:
         """The ground station's end: a polled Connection on the run's clock."""
         transport = MemoryTransport(self.clock.now_s, uplink=self.uplink,
@@ -175,10 +190,13 @@ def fly_run(plan: Any, conditions: Conditions, mode: str = "reference") -> RunRe
     finally:
         connection.close()
     lost = world.uplink.dropped + world.downlink.dropped
+    flight_s = world.clock.now_s()
+    down_s = world.down_s(flight_s)
     wall_s = time.perf_counter() - wall_start
     if summary is None:
         return RunResult(conditions=conditions, outcome=outcome, message=message,
-                         flight_s=world.clock.now_s(), packets_lost=lost, wall_s=wall_s)
+                         flight_s=flight_s, packets_lost=lost, link_down_s=down_s,
+                         wall_s=wall_s)
     recorder = flight.recorder
     track = recorder.track_array() if recorder is not None else np.zeros((0, 7))
     flown = track[:, 1:4] - np.asarray(flight.origin, dtype=float)
@@ -188,9 +206,9 @@ def fly_run(plan: Any, conditions: Conditions, mode: str = "reference") -> RunRe
         max_tracking_error_m=float(summary.max_tracking_error_m),
         worst_waypoint_miss_m=float(summary.max_waypoint_miss_m),
         min_fence_clearance_m=fence_clearance_m(flight.plan.airspace, flown),
-        plan_flown_s=float(summary.duration_s), flight_s=world.clock.now_s(),
+        plan_flown_s=float(summary.duration_s), flight_s=flight_s,
         failsafes=tuple(summary.failsafes), setpoints_sent=summary.setpoints_sent,
-        packets_lost=lost, retime_factor=float(summary.retime_factor), wall_s=wall_s)
+        packets_lost=lost, link_down_s=down_s, retime_factor=float(summary.retime_factor), wall_s=wall_s)
 
 
 def fence_clearance_m(airspace: Any, positions_ned_m: np.ndarray) -> float:

@@ -47,6 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "jitter (also written MS+-JITTER), e.g. 40±10 (0)")
     parser.add_argument("--loss", type=LOSS, default=0.0, metavar="P",
                         help=f"probability each packet is lost, each way, {LOSS.text} (0)")
+    parser.add_argument("--outage", default=None, metavar="RATE_PER_MIN,MEAN_S",
+                        help="bursts: the link goes down RATE_PER_MIN times per simulated "
+                             "minute on average (0..60), for MEAN_S seconds on average (0..600, "
+                             "both exponential), every packet both ways lost meanwhile; e.g. "
+                             "2,3 (none)")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="as `fly --mode` (reference)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S",
@@ -70,6 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mavplan.campaign import ConditionSpec, parse_latency, parse_wind_random, run_campaign
+    from mavplan.campaign.conditions import parse_outage
     from mavplan.campaign.dask_backend import check_address
     from mavplan.campaign.results import asked_conditions, outputs, result_files
     from mavplan.cli.fly_cmd import load_flyable
@@ -79,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
 
     random = parse_wind_random(args.wind_random) if args.wind_random is not None else {}
     latency_ms, jitter_ms = parse_latency(args.latency)
+    outage_rate, outage_mean_s = (parse_outage(args.outage) if args.outage is not None
+                                  else (0.0, 0.0))
     if args.scheduler is not None:
         check_address(args.scheduler)
     check_outputs(outputs(args.output), [args.plan], create_folders=True)
@@ -86,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     check_flyable(plan, args.plan)
     spec = ConditionSpec(wind_ne_m_s=tuple(args.wind), gusts_w20_m_s=args.gusts,
                          wind_random=random, latency_ms=latency_ms, jitter_ms=jitter_ms,
-                         loss=args.loss)
+                         loss=args.loss, outage_rate_per_min=outage_rate,
+                         outage_mean_s=outage_mean_s)
     runs = 1 if args.only_seed is not None else args.runs
     wall_start = time.perf_counter()
     with Progress("runs", runs, unit="runs", stream=sys.stderr,

@@ -4,7 +4,11 @@ A campaign flies the ground station and an in-process simulated vehicle in one t
 lockstep: nothing here reads the wall clock. `DelayLine` is one direction of the link: a
 packet put at simulated time t is lost with probability `loss`, else delivered at
 t + latency (± uniform jitter), never before a packet put earlier (a serial or radio link
-keeps order). `MemoryTransport` is the ground-station end in the shape the `Connection`
+keeps order). An `OutageSchedule` (optional, shared by both directions) adds bursts: the
+link alternates between up and down (a two-state Gilbert–Elliott channel in continuous
+time), going down at `rate_per_s` (exponential up times) for exponential spells of mean
+`mean_s`; while it is down every packet both ways is lost, while up only the i.i.d. `loss`
+applies. `MemoryTransport` is the ground-station end in the shape the `Connection`
 takes as its transport (pymavlink's mavfile: `mav`, `recv_msg`, `select`, `close`): what
 it sends goes into `uplink`, what it receives comes out of `downlink`.
 
@@ -26,10 +30,46 @@ import numpy as np
 from mavplan.link._mavlink import mavlink
 from mavplan.link.endpoints import Endpoint
 
-__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport"]
+__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule"]
 
 MEMORY_ENDPOINT = Endpoint("memory", "in-process", 0)
 """How a Connection over a MemoryTransport names its endpoint in messages."""
+
+
+class OutageSchedule:
+    """When a simulated link is down (module docstring). Times are simulated seconds.
+
+    rng: its own seeded generator (the spells do not depend on the packets sent);
+    rate_per_s ≥ 0: how often the link goes down while up (0: never); mean_s > 0: the mean
+    length of a spell down. The spells are drawn in order as time is asked about, so they
+    are the same whoever asks when.
+    """
+
+    def __init__(self, rng: np.random.Generator, rate_per_s: float, mean_s: float) -> None:
+        if not (rate_per_s >= 0 and mean_s > 0) or not np.isfinite([rate_per_s, mean_s]).all():
+            raise ValueError("the outage rate must be finite and ≥ 0, its mean length > 0")
+        self.rng, self.rate_per_s, self.mean_s = rng, rate_per_s, mean_s
+        self.spells: list[tuple[float, float]] = []   # (start, end) drawn so far, in order
+        self._next_start_s = self._up_time_s(0.0)
+
+    def _up_time_s(self, after_s: float) -> float:
+        if self.rate_per_s == 0:
+            return np.inf
+        return after_s + float(self.rng.exponential(1.0 / self.rate_per_s))
+
+    def down(self, now_s: float) -> bool:
+        """Is the link down at `now_s` (asked in non-decreasing order, or about the past)?"""
+        while self._next_start_s <= now_s:
+            start = self._next_start_s
+            end = start + float(self.rng.exponential(self.mean_s))
+            self.spells.append((start, end))
+            self._next_start_s = self._up_time_s(end)
+        return bool(self.spells) and self.spells[-1][0] <= now_s < self.spells[-1][1]
+
+    def spells_until(self, end_s: float) -> list[tuple[float, float]]:
+        """Every spell down that starts before `end_s`: (start, end) pairs."""
+        self.down(end_s)
+        return [spell for spell in self.spells if spell[0] < end_s]
 
 
 class DelayLine:
@@ -38,15 +78,16 @@ class DelayLine:
     rng: the seeded generator that draws losses and jitter (one per run, so a seed gives
     the same link everywhere); latency_s ≥ 0 one-way delay; jitter_s ≥ 0 half-width of the
     uniform spread around it (a delay is never below 0); loss in [0, 1) the probability a
-    packet is dropped.
+    packet is dropped; outages: when the link is down (every packet then lost), or None.
     """
 
     def __init__(self, rng: np.random.Generator, latency_s: float = 0.0, jitter_s: float = 0.0,
-                 loss: float = 0.0) -> None:
+                 loss: float = 0.0, outages: OutageSchedule | None = None) -> None:
         if not (latency_s >= 0 and jitter_s >= 0 and 0 <= loss < 1):
             raise ValueError("latency and jitter must be ≥ 0 and loss in [0, 1)")
         self.rng = rng
         self.latency_s, self.jitter_s, self.loss = latency_s, jitter_s, loss
+        self.outages = outages
         self._queue: list[tuple[float, int, bytes]] = []
         self._order = 0
         self._last_due_s = 0.0
@@ -56,6 +97,9 @@ class DelayLine:
     def put(self, data: bytes, now_s: float) -> None:
         """Send one packet at `now_s`."""
         self.sent += 1
+        if self.outages is not None and self.outages.down(now_s):
+            self.dropped += 1
+            return
         if self.loss and self.rng.random() < self.loss:
             self.dropped += 1
             return
