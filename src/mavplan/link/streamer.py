@@ -264,7 +264,9 @@ class SetpointStreamer:
         pacer = self.pacer
         assert pacer is not None
         try:
-            while self.clock.wall_s(pacer.deadline_s) <= now_s:
+            # A deadline that falls on a step is due on it, not a period later for a
+            # rounding of the clock fit.
+            while self.clock.wall_s(pacer.deadline_s) <= now_s + 1e-9:
                 if not self._tick(pacer.deadline_s, pacer.tick):
                     self._unhooked()
                     return
