@@ -47,6 +47,7 @@ def test_writes_the_table_summary_and_plots(short_mission: Path, tmp_path: Path,
     (["--latency", "40±90"], "--latency"),
     (["--scheduler", "http://x:1"], "--scheduler"),
     (["--outage", "2"], "--outage"),
+    (["--autopilot", "inav"], "--autopilot"),
     (["--outage", "2,0"], "--outage"),
     (["--outage", "nan,3"], "--outage"),
 ])
@@ -84,3 +85,19 @@ def test_a_scheduler_that_does_not_answer_exits_1_quickly(short_mission: Path, t
     assert len(error.splitlines()) == 1
     assert time.monotonic() - started < 20
     assert not out.exists()
+
+
+def test_outages_show_link_lost_runs_with_their_seeds(short_mission: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    status = main(["campaign", str(short_mission), "--runs", "4", "--outage", "4,3",
+                   "--seed", "2", "--autopilot", "px4", "-o", str(out)])
+    assert status == 0, capsys.readouterr().err
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    summary = json.loads((out / "summary.json").read_text())
+    lost = [row for row in rows if row["outcome"] == "link lost"]
+    assert lost and summary["outcomes"]["link lost"] == len(lost)
+    assert {int(row["seed"]) for row in lost} <= set(summary["not_completed_seeds"])
+    assert all(float(row["link_down_s"]) > 1.0 for row in lost)   # past the 1 s timeout
+    assert summary["campaign"]["outage_rate_per_min"] == 4.0
+    assert summary["campaign"]["autopilot"] == "px4"

@@ -38,6 +38,15 @@ def test_the_same_seed_flies_the_same_figures_and_wind_costs_tracking(short_plan
     assert first.rms_tracking_error_m > calm.rms_tracking_error_m
 
 
+def test_a_run_flies_against_the_simulated_ardupilot_too(short_plan) -> None:
+    px4 = fly_run(short_plan, Conditions(seed=1))
+    ardupilot = fly_run(short_plan, Conditions(seed=1), autopilot="ardupilot")
+    assert ardupilot.outcome == "completed", ardupilot.message
+    assert ardupilot.failsafes == () and ardupilot.rms_tracking_error_m < 0.1
+    # re-timed to ArduPilot's own limits (its WPNAV parameters), not PX4's
+    assert ardupilot.retime_factor != px4.retime_factor and ardupilot.retime_factor > 1.0
+
+
 def test_guidance_mode_completes(short_plan) -> None:
     result = fly_run(short_plan, Conditions(seed=2, wind_ned_m_s=(4.0, 0.0, 0.0)), "guidance")
     assert result.outcome == "completed", result.message

@@ -26,22 +26,23 @@ __all__ = ["ConditionSpec", "Conditions", "RunResult", "fly_run", "fly_seed", "p
 def run_campaign(plan: Any, spec: ConditionSpec, *, runs: int, seed: int = 0,
                  mode: str = "reference", workers: int = 1, scheduler: str | Any = None,
                  only_seed: int | None = None, connect_timeout_s: float = 10.0,
-                 on_result: Callable[[int, RunResult], None] | None = None
-                 ) -> list[RunResult]:
+                 on_result: Callable[[int, RunResult], None] | None = None,
+                 autopilot: str = "px4") -> list[RunResult]:
     """Fly `runs` runs of `plan` (run seeds from `seed`, `run_seeds`), or with `only_seed`
-    that one run alone; on `workers` local processes, or on the dask cluster at `scheduler`
-    (an address, or a distributed.Client). Results in run order. LinkError when the
-    scheduler does not answer within `connect_timeout_s`."""
+    that one run alone, against the simulated `autopilot` ("px4" or "ardupilot"); on
+    `workers` local processes, or on the dask cluster at `scheduler` (an address, or a
+    distributed.Client). Results in run order. LinkError when the scheduler does not
+    answer within `connect_timeout_s`."""
     seeds = [only_seed] if only_seed is not None else run_seeds(seed, runs)
     report = on_result or (lambda index, result: None)
     if scheduler is None:
         from mavplan.campaign.local_backend import run_local
-        return run_local(plan, spec, seeds, mode, workers, report)
+        return run_local(plan, spec, seeds, mode, workers, report, autopilot)
     from mavplan.campaign.dask_backend import connect, run_dask
     if isinstance(scheduler, str):
         client = connect(scheduler, connect_timeout_s)
         try:
-            return run_dask(client, plan, spec, seeds, mode, report)
+            return run_dask(client, plan, spec, seeds, mode, report, autopilot)
         finally:
             client.close()
-    return run_dask(scheduler, plan, spec, seeds, mode, report)
+    return run_dask(scheduler, plan, spec, seeds, mode, report, autopilot)

@@ -50,13 +50,14 @@ def connect(address: str, timeout_s: float = 10.0) -> Any:
 
 
 def run_dask(client: Any, plan: Any, spec: ConditionSpec, seeds: Sequence[int], mode: str,
-             on_result: OnResult) -> list[RunResult]:
+             on_result: OnResult, autopilot: str = "px4") -> list[RunResult]:
     """Fly every seed on the cluster of `client`; results in seed order."""
     from distributed import as_completed
 
     plan_on_workers = client.scatter(plan, broadcast=True, hash=False)
     futures = client.map(fly_seed, [plan_on_workers] * len(seeds), [spec] * len(seeds),
-                         list(seeds), [mode] * len(seeds), pure=False)
+                         list(seeds), [mode] * len(seeds), [autopilot] * len(seeds),
+                         pure=False)
     index_of = {future.key: index for index, future in enumerate(futures)}
     results: list[RunResult | None] = [None] * len(seeds)
     try:

@@ -16,19 +16,19 @@ OnResult = Callable[[int, RunResult], None]
 
 
 def run_local(plan: Any, spec: ConditionSpec, seeds: Sequence[int], mode: str, workers: int,
-              on_result: OnResult) -> list[RunResult]:
+              on_result: OnResult, autopilot: str = "px4") -> list[RunResult]:
     """Fly every seed; results in seed order. `workers` ≥ 1 processes (1: this one)."""
     results: list[RunResult | None] = [None] * len(seeds)
     workers = min(workers, len(seeds))
     if workers <= 1:
         for index, seed in enumerate(seeds):
-            results[index] = fly_seed(plan, spec, seed, mode)
+            results[index] = fly_seed(plan, spec, seed, mode, autopilot)
             on_result(index, results[index])
         return results  # type: ignore[return-value]
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         futures: dict[Future[RunResult], int] = {
-            pool.submit(fly_seed, plan, spec, seed, mode): index
+            pool.submit(fly_seed, plan, spec, seed, mode, autopilot): index
             for index, seed in enumerate(seeds)}
         try:
             for future in as_completed(futures):

@@ -1,5 +1,5 @@
-"""One campaign run: `fly`'s own Flight, flown against the in-process simulated PX4 in
-lockstep simulated time.
+"""One campaign run: `fly`'s own Flight, flown against the in-process simulated PX4 (or
+ArduPilot) in lockstep simulated time.
 
 The ground station and the simulated vehicle (`sitl`, stepped in this process) meet only
 on the wire: MAVLink 2 packets through a `link.memory_transport` link whose latency,
@@ -107,11 +107,15 @@ class RunResult:
         return row
 
 
-class _SimulatedPx4:
-    """The simulated vehicle of one run and both directions of its link; `advance()` is
-    one control period of it (the lockstep clock's world)."""
+AUTOPILOTS = ("px4", "ardupilot")   # the simulator's personalities (sitl.personalities)
 
-    def __init__(self, plan: Any, conditions: Conditions) -> None:
+
+class _SimulatedVehicle:
+    """The simulated vehicle of one run (`autopilot`: a sitl personality) and both
+    directions of its link; `advance()` is one control period of it (the lockstep clock's
+    world)."""
+
+    def __init__(self, plan: Any, conditions: Conditions, autopilot: str = "px4") -> None:
         from sitl.core.sim import Simulator
         from sitl.core.wind import WindParams
         from sitl.personalities import personality
@@ -131,13 +135,13 @@ class _SimulatedPx4:
         # anyway, this only guarantees the run ends.
         self.clock = LockstepClock(self.advance, period_s=CONTROL_DT_S,
                                    max_s=max(3600.0, 4.0 * float(plan.duration_s) + 900.0))
-        px4 = personality("px4")
+        kind = personality(autopilot)
         wind = WindParams(steady_ned_m_s=tuple(conditions.wind_ned_m_s),
                           turbulence_w20_m_s=conditions.gusts_w20_m_s)
         home = Home(plan.home.lat_deg, plan.home.lon_deg, plan.home.alt_m)
-        self.vehicle = px4.vehicle(
+        self.vehicle = kind.vehicle(
             Simulator(wind=wind, seed=conditions.seed, rate_hz=PHYSICS_RATE_HZ),
-            self, home=home, sysid=1, params=px4.params())
+            self, home=home, sysid=1, params=kind.params())
         self._parser = make_parser_factory(None)()
         self._steps = int(round(CONTROL_DT_S * PHYSICS_RATE_HZ))
 
@@ -171,12 +175,15 @@ class _SimulatedPx4:
                           flight_clock=self.clock).open_polled()
 
 
-def fly_run(plan: Any, conditions: Conditions, mode: str = "reference") -> RunResult:
+def fly_run(plan: Any, conditions: Conditions, mode: str = "reference",
+            autopilot: str = "px4") -> RunResult:
     """Fly `plan` (mavplan.plan.Plan) once in `conditions` (lockstep, simulated time) with
-    `fly`'s Flight and return its figures. Never raises for what happens in flight: the
-    outcome says it."""
+    `fly`'s Flight against the simulated `autopilot` (AUTOPILOTS) and return its figures.
+    Never raises for what happens in flight: the outcome says it."""
+    if autopilot not in AUTOPILOTS:
+        raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, not {autopilot!r}")
     wall_start = time.perf_counter()
-    world = _SimulatedPx4(plan, conditions)
+    world = _SimulatedVehicle(plan, conditions, autopilot)
     connection = world.connect()
     flight = Flight(connection, plan, run_options(mode))
     summary = None
@@ -223,7 +230,8 @@ def fence_clearance_m(airspace: Any, positions_ned_m: np.ndarray) -> float:
     return min((f.clearance_m for f in fences), default=math.inf)
 
 
-def fly_seed(plan: Any, spec: Any, seed: int, mode: str = "reference") -> RunResult:
+def fly_seed(plan: Any, spec: Any, seed: int, mode: str = "reference",
+             autopilot: str = "px4") -> RunResult:
     """The run of this seed: its conditions drawn from `spec` (conditions.ConditionSpec),
     then flown (`fly_run`). The unit of work every backend sends."""
-    return fly_run(plan, spec.draw(seed), mode)
+    return fly_run(plan, spec.draw(seed), mode, autopilot)

@@ -25,9 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "campaign", help="fly a plan many times in seeded wind, gusts, latency and loss "
                          "(simulated, local workers or a Dask cluster)",
         description="Fly the plan N times against the built-in simulated PX4 (its cascade "
-                    "and failsafes), each run in its own seeded conditions, with the same "
-                    "setpoint source, lead, guidance law and lost-link guard as `fly`, in "
-                    "lockstep simulated time: a seed gives the same figures on any machine. "
+                    "and failsafes; or ArduPilot), each run in its own seeded conditions, "
+                    "with `fly`'s own flight sequence (setpoint source, lead, guidance law, "
+                    "lost-link guard), in lockstep simulated time: a seed gives the same "
+                    "figures on any machine. "
                     "Writes DIR/runs.csv (one row per run), DIR/summary.json (p50/p95/p99 and "
                     "the worst run's seed of each figure) and DIR/distributions.png.")
     parser.add_argument("plan", help="compiled plan (.json) or a mission file (.yaml, .plan, "
@@ -54,6 +55,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "2,3 (none)")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="as `fly --mode` (reference)")
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="the simulated autopilot flown against: PX4 (OFFBOARD, its "
+                             "cascade and failsafes) or ArduPilot (GUIDED) (px4)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S",
                         help=f"campaign seed, {SEED.text} (0): the runs' seeds derive from it")
     parser.add_argument("--only-seed", type=RUN_SEED, default=None, metavar="S",
@@ -109,10 +113,11 @@ def run(args: argparse.Namespace) -> int:
         results = run_campaign(plan, spec, runs=args.runs, seed=args.seed, mode=args.mode,
                                workers=args.workers, scheduler=args.scheduler,
                                only_seed=args.only_seed,
-                               connect_timeout_s=args.scheduler_timeout, on_result=on_result)
+                               connect_timeout_s=args.scheduler_timeout, on_result=on_result,
+                               autopilot=args.autopilot)
     wall_s = time.perf_counter() - wall_start
     asked = asked_conditions(spec, runs=runs, seed=args.seed, only_seed=args.only_seed,
-                             mode=args.mode, plan=str(args.plan))
+                             mode=args.mode, autopilot=args.autopilot, plan=str(args.plan))
     write_outputs(result_files(args.output, results, asked), [args.plan], create_folders=True)
     print(summary_line(results, wall_s, args.output))
     return 0
