@@ -215,7 +215,8 @@ def fly_run(plan: Any, conditions: Conditions, mode: str = "reference",
         min_fence_clearance_m=fence_clearance_m(flight.plan.airspace, flown),
         plan_flown_s=float(summary.duration_s), flight_s=flight_s,
         failsafes=tuple(summary.failsafes), setpoints_sent=summary.setpoints_sent,
-        packets_lost=lost, link_down_s=down_s, retime_factor=float(summary.retime_factor), wall_s=wall_s)
+        packets_lost=lost, link_down_s=down_s, retime_factor=float(summary.retime_factor),
+        wall_s=wall_s)
 
 
 def fence_clearance_m(airspace: Any, positions_ned_m: np.ndarray) -> float:

@@ -54,9 +54,10 @@ class FlightEnding:
         A lost link, or a command that failed while the vehicle was silent past its setpoint
         timeout (vehicle seconds, at the clock's rate), may be a reboot: a rebooted vehicle
         may refuse a command before its first time stamp shows the reboot. The stream is
-        stopped, then the vehicle gets until `options.link_timeout_s` (wall) after it fell
-        silent to be heard again (waiting on the vehicle's flight clock, link.clock). Returns a VehicleRestartError, a LinkLostError saying
-        whether the vehicle was heard again, or `error` itself."""
+        stopped, then the vehicle gets until `options.link_timeout_s` (wall: the flight
+        clock, link.clock) after it fell silent to be heard again. Returns a
+        VehicleRestartError, a LinkLostError saying whether the vehicle was heard again, or
+        `error` itself."""
         watch, rate = self.watch, self.clock.rate
         setpoint_timeout_s, link_timeout_s = self.setpoint_timeout_s, self.options.link_timeout_s
         if watch.restart_error is not None:
