@@ -16,6 +16,7 @@ from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 def test_a_calm_run_flies_the_plan_closely(short_plan) -> None:
     result = fly_run(short_plan, Conditions(seed=1))
     assert result.outcome == "completed", result.message
+    assert result.message == "plan flown, vehicle in hold"   # fly's Flight's own words
     assert result.failsafes == ()
     assert result.rms_tracking_error_m < 0.1 and result.worst_waypoint_miss_m < 0.3
     # fitted to the simulated PX4's MPC_ACC_HOR (3 m/s², flown within 90 %): a little slower
@@ -45,6 +46,21 @@ def test_a_run_flies_against_the_simulated_ardupilot_too(short_plan) -> None:
     assert ardupilot.failsafes == () and ardupilot.rms_tracking_error_m < 0.1
     # re-timed to ArduPilot's own limits (its WPNAV parameters), not PX4's
     assert ardupilot.retime_factor != px4.retime_factor and ardupilot.retime_factor > 1.0
+
+
+def test_a_plan_ending_in_land_waits_in_simulated_time_until_landed_and_disarmed(
+        short_plan, short_mission, tmp_path) -> None:
+    from mavplan.compiler import compile_mission
+    from mavplan.mission import load_mission
+    landing = tmp_path / "land.yaml"
+    landing.write_text(short_mission.read_text().replace("end: hold", "end: land"))
+    result = fly_run(compile_mission(load_mission(landing)), Conditions(seed=1))
+    assert result.outcome == "completed", result.message
+    assert result.message.startswith("plan flown, vehicle in land; landed and disarmed ")
+    assert result.failsafes == ()
+    # about 9 m down at PX4's landing speeds after the same flight ending in hold
+    held = fly_run(short_plan, Conditions(seed=1))
+    assert result.flight_s > held.flight_s + 5.0
 
 
 def test_guidance_mode_completes(short_plan) -> None:
