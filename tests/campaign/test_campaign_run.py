@@ -16,6 +16,7 @@ from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 def test_a_calm_run_flies_the_plan_closely(short_plan) -> None:
     result = fly_run(short_plan, Conditions(seed=1))
     assert result.outcome == "completed", result.message
+    assert result.message == "plan flown, vehicle in hold"   # fly's Flight's own words
     assert result.failsafes == ()
     assert result.rms_tracking_error_m < 0.1 and result.worst_waypoint_miss_m < 0.3
     # fitted to the simulated PX4's MPC_ACC_HOR (3 m/s², flown within 90 %): a little slower
@@ -36,6 +37,30 @@ def test_the_same_seed_flies_the_same_figures_and_wind_costs_tracking(short_plan
     assert other.figures() != first.figures()
     calm = fly_run(short_plan, Conditions(seed=4))
     assert first.rms_tracking_error_m > calm.rms_tracking_error_m
+
+
+def test_a_run_flies_against_the_simulated_ardupilot_too(short_plan) -> None:
+    px4 = fly_run(short_plan, Conditions(seed=1))
+    ardupilot = fly_run(short_plan, Conditions(seed=1), autopilot="ardupilot")
+    assert ardupilot.outcome == "completed", ardupilot.message
+    assert ardupilot.failsafes == () and ardupilot.rms_tracking_error_m < 0.1
+    # re-timed to ArduPilot's own limits (its WPNAV parameters), not PX4's
+    assert ardupilot.retime_factor != px4.retime_factor and ardupilot.retime_factor > 1.0
+
+
+def test_a_plan_ending_in_land_waits_in_simulated_time_until_landed_and_disarmed(
+        short_plan, short_mission, tmp_path) -> None:
+    from mavplan.compiler import compile_mission
+    from mavplan.mission import load_mission
+    landing = tmp_path / "land.yaml"
+    landing.write_text(short_mission.read_text().replace("end: hold", "end: land"))
+    result = fly_run(compile_mission(load_mission(landing)), Conditions(seed=1))
+    assert result.outcome == "completed", result.message
+    assert result.message.startswith("plan flown, vehicle in land; landed and disarmed ")
+    assert result.failsafes == ()
+    # about 9 m down at PX4's landing speeds after the same flight ending in hold
+    held = fly_run(short_plan, Conditions(seed=1))
+    assert result.flight_s > held.flight_s + 5.0
 
 
 def test_guidance_mode_completes(short_plan) -> None:
@@ -71,6 +96,24 @@ def test_a_slow_lossy_link_flies_late_and_an_almost_dead_one_not_at_all(short_pl
     # the lead is capped at 0.5 s: 0.9 s each way leaves the vehicle metres behind the plan
     assert slow.outcome == "completed" and slow.rms_tracking_error_m > 1.0
     assert slow.packets_lost > 0.4 * slow.setpoints_sent
+    # 90 % each way: the vehicle is found, but arming never gets its ACK through; as `fly`
+    # does after the take-off command, the flight ends in hold, nothing streamed
     dead = fly_run(short_plan, Conditions(seed=3, loss=0.9))
-    assert dead.outcome == "not flown" and "no vehicle heartbeat" in dead.message
+    assert dead.outcome == "aborted" and "ARM_DISARM: no COMMAND_ACK" in dead.message
     assert dead.setpoints_sent == 0 and math.isnan(dead.rms_tracking_error_m)
+
+
+def test_an_outage_past_the_setpoint_timeout_ends_link_lost_and_the_vehicle_fails_safe(
+        short_plan) -> None:
+    # seed 7 of this model: a spell down once the plan is being flown
+    bursty = Conditions(seed=7, outage_rate_per_min=4.0, outage_mean_s=3.0)
+    lost = fly_run(short_plan, bursty)
+    assert lost.outcome == "link lost", lost.message
+    assert "past its 1 s setpoint timeout" in lost.message and lost.link_down_s > 1.0
+    # the ground station commanded nothing; the simulated PX4's offboard-loss failsafe
+    # (COM_OBL_ACT 0) landed it, seen once the link was back
+    assert "vehicle's own failsafe is in charge" in lost.message
+    assert "mode changed to AUTO.LAND (not commanded)" in lost.failsafes
+    assert fly_run(short_plan, bursty).figures() == lost.figures()   # outages are seeded too
+    calm = fly_run(short_plan, replace(bursty, outage_rate_per_min=0.0))
+    assert calm.outcome == "completed" and calm.link_down_s == 0.0

@@ -25,9 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "campaign", help="fly a plan many times in seeded wind, gusts, latency and loss "
                          "(simulated, local workers or a Dask cluster)",
         description="Fly the plan N times against the built-in simulated PX4 (its cascade "
-                    "and failsafes), each run in its own seeded conditions, with the same "
-                    "setpoint source, lead, guidance law and lost-link guard as `fly`, in "
-                    "lockstep simulated time: a seed gives the same figures on any machine. "
+                    "and failsafes; or ArduPilot), each run in its own seeded conditions, "
+                    "with `fly`'s own flight sequence (setpoint source, lead, guidance law, "
+                    "lost-link guard), in lockstep simulated time: a seed gives the same "
+                    "figures on any machine. "
                     "Writes DIR/runs.csv (one row per run), DIR/summary.json (p50/p95/p99 and "
                     "the worst run's seed of each figure) and DIR/distributions.png.")
     parser.add_argument("plan", help="compiled plan (.json) or a mission file (.yaml, .plan, "
@@ -47,8 +48,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "jitter (also written MS+-JITTER), e.g. 40±10 (0)")
     parser.add_argument("--loss", type=LOSS, default=0.0, metavar="P",
                         help=f"probability each packet is lost, each way, {LOSS.text} (0)")
+    parser.add_argument("--outage", default=None, metavar="RATE_PER_MIN,MEAN_S",
+                        help="bursts: the link goes down RATE_PER_MIN times per simulated "
+                             "minute on average (0..60), for MEAN_S seconds on average (0..600, "
+                             "both exponential), every packet both ways lost meanwhile; e.g. "
+                             "2,3 (none)")
     parser.add_argument("--mode", choices=("reference", "guidance"), default="reference",
                         help="as `fly --mode` (reference)")
+    parser.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                        help="the simulated autopilot flown against: PX4 (OFFBOARD, its "
+                             "cascade and failsafes) or ArduPilot (GUIDED) (px4)")
     parser.add_argument("--seed", type=SEED, default=0, metavar="S",
                         help=f"campaign seed, {SEED.text} (0): the runs' seeds derive from it")
     parser.add_argument("--only-seed", type=RUN_SEED, default=None, metavar="S",
@@ -70,6 +79,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from mavplan.campaign import ConditionSpec, parse_latency, parse_wind_random, run_campaign
+    from mavplan.campaign.conditions import parse_outage
     from mavplan.campaign.dask_backend import check_address
     from mavplan.campaign.results import asked_conditions, outputs, result_files
     from mavplan.cli.fly_cmd import load_flyable
@@ -79,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
 
     random = parse_wind_random(args.wind_random) if args.wind_random is not None else {}
     latency_ms, jitter_ms = parse_latency(args.latency)
+    outage_rate, outage_mean_s = (parse_outage(args.outage) if args.outage is not None
+                                  else (0.0, 0.0))
     if args.scheduler is not None:
         check_address(args.scheduler)
     check_outputs(outputs(args.output), [args.plan], create_folders=True)
@@ -86,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     check_flyable(plan, args.plan)
     spec = ConditionSpec(wind_ne_m_s=tuple(args.wind), gusts_w20_m_s=args.gusts,
                          wind_random=random, latency_ms=latency_ms, jitter_ms=jitter_ms,
-                         loss=args.loss)
+                         loss=args.loss, outage_rate_per_min=outage_rate,
+                         outage_mean_s=outage_mean_s)
     runs = 1 if args.only_seed is not None else args.runs
     wall_start = time.perf_counter()
     with Progress("runs", runs, unit="runs", stream=sys.stderr,
@@ -100,10 +113,11 @@ def run(args: argparse.Namespace) -> int:
         results = run_campaign(plan, spec, runs=args.runs, seed=args.seed, mode=args.mode,
                                workers=args.workers, scheduler=args.scheduler,
                                only_seed=args.only_seed,
-                               connect_timeout_s=args.scheduler_timeout, on_result=on_result)
+                               connect_timeout_s=args.scheduler_timeout, on_result=on_result,
+                               autopilot=args.autopilot)
     wall_s = time.perf_counter() - wall_start
     asked = asked_conditions(spec, runs=runs, seed=args.seed, only_seed=args.only_seed,
-                             mode=args.mode, plan=str(args.plan))
+                             mode=args.mode, autopilot=args.autopilot, plan=str(args.plan))
     write_outputs(result_files(args.output, results, asked), [args.plan], create_folders=True)
     print(summary_line(results, wall_s, args.output))
     return 0
