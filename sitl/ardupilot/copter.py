@@ -16,21 +16,21 @@ import math
 from typing import Any
 
 from sitl.core.sim import Simulator
-from sitl.px4.autopilot import Autopilot
-from sitl.px4.geofence import FenceWording
-from sitl.px4.modes import Mode
-from sitl.px4.navigator import Guidance, climb
-from sitl.px4.offboard import OffboardTarget
-from sitl.vehicle import telemetry
 from sitl.vehicle.commands import state_finite
+from sitl.vehicle.flight.behaviour import Behaviour
+from sitl.vehicle.flight.geofence import FENCE_NONE, FenceWording
+from sitl.vehicle.flight.guidance import Guidance, climb
+from sitl.vehicle.flight.multicopter import Multicopter
+from sitl.vehicle.flight.target import TargetNed
 from sitl.vehicle.geo import Home
-from sitl.vehicle.mission import MISSION
+from sitl.vehicle.mission import MISSION, MissionItem
 
 from . import guided
 from .mission import FLOWN_AS_PASS, copter_validate, home_item
 from .modes import (ARMABLE, AUTO, BEHAVIOUR, BRAKE, GUIDED, LAND, LOITER, NAMES, NUMBER_OF,
                     REQUIRES_POSITION, RTL, STABILIZE)
 from .params import CopterParams
+from .tuning import COPTER_TUNING
 
 ACCEPTED, DENIED, UNSUPPORTED, FAILED = 0, 2, 3, 4
 FORCE_MAGIC = 21196
@@ -41,19 +41,22 @@ TAKEOFF_DONE_M = 0.1   # GUIDED take-off is complete this close below its altitu
 _GCS_FS_MODES = {1: RTL, 2: RTL, 3: RTL, 4: LAND, 5: LAND, 6: RTL, 7: BRAKE}
 # ArduCopter/fence.cpp: a new breach while not landed says "Fence Breached" (MAV_SEVERITY_NOTICE);
 # the action (RTL, brake, land) says nothing more.
+# Arming with a breach: AP_Arming fence_checks "PreArm: Fence: " + AC_Fence::pre_arm_check's
+# reason (the circle and altitude breaches read "vehicle outside fence").
 FENCE_WORDING = FenceWording(
     breach_lines=lambda triggers, landed: [] if landed else [(5, "Fence Breached")],
-    failsafe_text=None)
+    arming_text=lambda triggers: "vehicle outside fence")
 
 
-class Copter(Autopilot):
-    """A simulated ArduCopter on the shared vehicle machinery."""
+class Copter(Multicopter):
+    """A simulated ArduCopter on the shared multicopter behaviours; `copter_mode` is the
+    Copter mode number flown now (sitl.ardupilot.modes)."""
 
     MAV_AUTOPILOT = 3      # MAV_AUTOPILOT_ARDUPILOTMEGA
     LABEL = "ArduPilot Copter"
     FENCE_WORDING = FENCE_WORDING
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
-    TAKEOFF_TEXT, LANDING_TEXT = "", ""    # PX4's land-detector texts; Copter has none
+    TUNING = COPTER_TUNING                 # WPNAV_*, ANGLE_MAX, RTL_ALT… behind the shared tuning
     MISSION_FIRST_ITEM = 1                 # item 0 is home
     MISSION_PASS_COMMANDS = FLOWN_AS_PASS
     MISSION_VALIDATE = staticmethod(copter_validate)
@@ -64,6 +67,7 @@ class Copter(Autopilot):
         self.copter_mode = STABILIZE        # ArduCopter boots in STABILIZE
         super().__init__(sim, writer, home=home, sysid=sysid, params=params or CopterParams(),
                          signing_key=signing_key, signing_state=signing_state)
+        self.params.set("SYSID_THISMAV", sysid)
         self.protocol.store(MISSION, [home_item(self.home)])
         self.last_gcs_heartbeat_s: float | None = None
         self.gcs_failsafe = False
@@ -109,7 +113,7 @@ class Copter(Autopilot):
 
     def switch(self, number: int) -> int:
         """Copter::set_mode: MAV_RESULT_ACCEPTED, or FAILED with ArduPilot's STATUSTEXT."""
-        if number == self.copter_mode and self.mode in (BEHAVIOUR.get(number), Mode.TAKEOFF):
+        if number == self.copter_mode and self.behaviour in (BEHAVIOUR.get(number), Behaviour.TAKEOFF):
             return ACCEPTED
         why = self.copter_mode_refusal(number)
         if why:
@@ -118,30 +122,25 @@ class Copter(Autopilot):
                             "Auto: Missing Takeoff Cmd" if why == "Missing Takeoff Cmd"
                             else f"Mode change to {name} failed: {why}")
             return FAILED
-        self.set_mode(BEHAVIOUR[number], number=number)
+        self.enter(BEHAVIOUR[number], number=number)
         return ACCEPTED
 
-    def set_mode(self, mode: Mode, *, takeoff_alt_m: float | None = None,
-                 number: int | None = None) -> None:
+    def enter(self, behaviour: Behaviour, *, takeoff_alt_m: float | None = None,
+              number: int | None = None) -> None:
         # the autopilot's own switches (fence, failsafe) report the Copter mode that flies them
-        self.copter_mode = number if number is not None else NUMBER_OF.get(mode, LOITER)
-        if mode is Mode.OFFBOARD:
-            self.offboard_target = None
-        super().set_mode(mode, takeoff_alt_m=takeoff_alt_m)
+        self.copter_mode = number if number is not None else NUMBER_OF.get(behaviour, LOITER)
+        if behaviour is Behaviour.FOLLOW:
+            self.follow_target = None
+        super().enter(behaviour, takeoff_alt_m=takeoff_alt_m)
 
     def hold_at(self, position: tuple[float, float, float], yaw: float,
                 speed_m_s: float | None = None) -> None:
         """The fence's "brake" (FENCE_ACTION 4) holds in BRAKE."""
-        self.set_mode(Mode.LOITER, number=BRAKE)
-        self._hold, self._hold_speed_m_s = position, speed_m_s
-        if math.isfinite(yaw):
-            self._hold_yaw = yaw
+        self.enter(Behaviour.HOLD, number=BRAKE)
+        self._set_hold(position, yaw, speed_m_s)
 
     def handle_set_mode(self, custom_mode: int) -> None:
         self.switch(int(custom_mode))
-
-    def mode_refusal(self, mode: Mode) -> str:
-        return self.copter_mode_refusal(NUMBER_OF.get(mode, LOITER))
 
     # -- arming ----------------------------------------------------------------------------
     def _arm_refusal(self, force: bool) -> str:
@@ -149,7 +148,8 @@ class Copter(Autopilot):
             return "Arm: Mode not armable"
         if force or self.params["ARMING_CHECK"] == 0:
             return ""
-        if not self.gps_fix and (self.copter_mode in REQUIRES_POSITION or self.params["GF_ACTION"] != 0):
+        if not self.gps_fix and (self.copter_mode in REQUIRES_POSITION
+                                 or self.tuning.fence_action != FENCE_NONE):
             return "PreArm: Need Position Estimate"
         if not self.prearm_ok:
             return "PreArm: Battery 1 below minimum arming capacity"
@@ -158,17 +158,11 @@ class Copter(Autopilot):
 
     def disarm(self, reason: str = "") -> None:
         """ArduPilot keeps its mode when disarmed (a GUIDED take-off becomes plain GUIDED)."""
-        self.armed = False
-        self.battery.armed = False
-        self.sim.disarm()
-        if self.mode is Mode.TAKEOFF:
-            self.mode = Mode.OFFBOARD
-        if self.mode is Mode.MISSION:
-            self.runner.pause()
-        self.offboard_target = None
-        if reason:
-            self.statustext(6, reason)
-        telemetry.heartbeat(self)
+        self.follow_target = None
+        super().disarm(reason)
+
+    def _behaviour_after_disarm(self, behaviour: Behaviour) -> Behaviour:
+        return Behaviour.FOLLOW if behaviour is Behaviour.TAKEOFF else behaviour
 
     # -- inbound ---------------------------------------------------------------------------
     def handle(self, msg: Any, src: tuple[int, int]) -> None:
@@ -216,14 +210,12 @@ class Copter(Autopilot):
         if target is None:                       # mode_guided.init(true): stop where it is
             self.rejected_setpoints += 1
             self.last_setpoint_rejection = why
-            if self.mode is Mode.OFFBOARD:
-                self.offboard_target = None
-                self._hold = self._stopping_point()
+            if self.behaviour is Behaviour.FOLLOW:
+                self.stop_following()
             return
-        self.offboard_target = target
-        self.offboard_time_s = self.now_s
-        if self.mode is Mode.TAKEOFF:            # a new destination ends the take-off
-            self.mode = Mode.OFFBOARD
+        self.follow(target)
+        if self.behaviour is Behaviour.TAKEOFF:  # a new destination ends the take-off
+            self.behaviour = Behaviour.FOLLOW
 
     # -- commands --------------------------------------------------------------------------
     def execute_command(self, cmd: int, p: list[float], src: tuple[int, int],
@@ -296,10 +288,10 @@ class Copter(Autopilot):
         if self.copter_mode != GUIDED or not self.armed or not self.state.landed or not alt > 0.0:
             return FAILED
         pos = self.state.position_ned_m
-        self.mode = Mode.TAKEOFF
+        self.behaviour = Behaviour.TAKEOFF
         self._takeoff_alt_m = alt
         self._hold = pos
-        self.offboard_target = None
+        self.follow_target = None
         return ACCEPTED
 
     def _reposition(self, p: list[float]) -> int:
@@ -314,27 +306,19 @@ class Copter(Autopilot):
             return FAILED
         alt = p[6] if math.isfinite(p[6]) else self.geodetic[2]
         target = self.home.to_ned(p[4], p[5], alt)
-        self._guided_target(OffboardTarget(position_ned_m=target), "")
+        self._guided_target(TargetNed(position_ned_m=target), "")
         return ACCEPTED
 
     # -- missions ----------------------------------------------------------------------------
-    def _on_plan_changed(self, mission_type: int) -> None:
-        if mission_type != MISSION:
-            super()._on_plan_changed(mission_type)
-            return
-        items = list(self.protocol.plans[MISSION])
-        items = [home_item(self.home)] + items[1:]
+    def _load_mission(self, items: list[MissionItem]) -> None:
+        """Item 0 is served back as the current home; a plan of home alone is no mission."""
+        items = [home_item(self.home)] + list(items[1:])
         self.protocol.store(MISSION, items)
-        self.runner.load(items if len(items) > 1 else [])
-        if self.mode is Mode.MISSION and self.armed:
-            self.runner.start()
+        super()._load_mission(items if len(items) > 1 else [])
 
     # -- control period ------------------------------------------------------------------------
-    def tick(self, dt_s: float, steps: int) -> None:
-        self._gcs_failsafe()
-        super().tick(dt_s, steps)
-
-    def _gcs_failsafe(self) -> None:
+    def _failsafes(self) -> None:
+        """The GCS failsafe (ArduCopter/events.cpp failsafe_gcs_check / failsafe_gcs_on_event)."""
         action = int(self.params["FS_GCS_ENABLE"])
         seen = self.last_gcs_heartbeat_s
         lost = seen is not None and self.now_s - seen > self.params["FS_GCS_TIMEOUT"]
@@ -358,29 +342,29 @@ class Copter(Autopilot):
     def _guidance(self) -> Any:
         if not self.armed:
             return None
-        if self.mode is Mode.TAKEOFF:
+        if self.behaviour is Behaviour.TAKEOFF:
             pos = self.state.position_ned_m
             if -pos[2] >= self._takeoff_alt_m - TAKEOFF_DONE_M:
-                self.mode = Mode.OFFBOARD
+                self.behaviour = Behaviour.FOLLOW
                 hold = self._hold or pos
                 self._hold = (hold[0], hold[1], -self._takeoff_alt_m)
             else:
-                return climb(self.params, self._hold or pos, self._takeoff_alt_m, self._hold_yaw)
-        if self.mode is Mode.OFFBOARD:
+                return climb(self.tuning, self._hold or pos, self._takeoff_alt_m, self._hold_yaw)
+        if self.behaviour is Behaviour.FOLLOW:
             return self._guided()
         return super()._guidance()
 
     def _guided(self) -> Any:
         s = self.state
-        target = self.offboard_target
+        target = self.follow_target
         if target is not None and all(math.isnan(v) for v in target.position_ned_m) \
-                and self.now_s - self.offboard_time_s > self.params["GUID_TIMEOUT"]:
-            self.offboard_target = target = None        # velocity/accel timed out: stop
-            self._hold = self._stopping_point()
+                and self.now_s - self.follow_time_s > self.params["GUID_TIMEOUT"]:
+            self.stop_following()                        # velocity/accel timed out: stop
+            target = None
         if s.landed and (self._hold or s.position_ned_m)[2] >= s.position_ned_m[2] - 0.3:
             return None                                  # on the ground: idle until a take-off
         if target is not None:
             return target
-        p = self.params
-        return Guidance(self._hold or s.position_ned_m, self._hold_yaw, p["MPC_XY_CRUISE"],
-                        p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"])
+        t = self.tuning
+        return Guidance(self._hold or s.position_ned_m, self._hold_yaw, t.cruise_speed_m_s,
+                        t.up_speed_m_s, t.down_speed_m_s)

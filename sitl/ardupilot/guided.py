@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from sitl.px4.offboard import NAN3, OffboardTarget
+from sitl.vehicle.flight.target import NAN3, TargetNed
 
 POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0b111, 0b111000, 0b111000000
 FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
@@ -30,7 +30,7 @@ def _rotate_yaw(v: Vec3, yaw: float) -> Vec3:
 
 def decode(frame: int, type_mask: int, position: Vec3, velocity: Vec3, acceleration: Vec3,
            yaw: float, yaw_rate: float, here_ned_m: Vec3, vehicle_yaw_rad: float
-           ) -> tuple[OffboardTarget | None, str]:
+           ) -> tuple[TargetNed | None, str]:
     """(target, "") for a followed setpoint, or (None, why) for one that makes GUIDED stop."""
     if frame not in (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED):
         return None, f"frame {frame} unsupported"
@@ -58,4 +58,4 @@ def decode(frame: int, type_mask: int, position: Vec3, velocity: Vec3, accelerat
     if body and math.isfinite(yaw_v):
         yaw_v += vehicle_yaw_rad   # body frames: yaw is relative
     rate_v = math.nan if type_mask & YAW_RATE_IGNORE or not math.isfinite(yaw_rate) else float(yaw_rate)
-    return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""  # type: ignore[arg-type]
+    return TargetNed(pos, vel, acc, yaw_v, rate_v), ""  # type: ignore[arg-type]

@@ -8,7 +8,7 @@ switch to them fails as an unknown mode does.
 
 from __future__ import annotations
 
-from sitl.px4.modes import Mode
+from sitl.vehicle.flight.behaviour import Behaviour
 
 STABILIZE, ACRO, ALT_HOLD, AUTO, GUIDED, LOITER, RTL, CIRCLE, LAND = 0, 1, 2, 3, 4, 5, 6, 7, 9
 POSHOLD, BRAKE, SMART_RTL = 16, 17, 21
@@ -21,17 +21,18 @@ NAMES: dict[int, str] = {
     28: "TURTLE",
 }
 
-# Copter mode number → the shared flight behaviour (sitl.px4.modes.Mode) that flies it (GUIDED: the guided
-# controller in copter.py; Mode.TAKEOFF is GUIDED while its take-off climbs).
-BEHAVIOUR: dict[int, Mode] = {
-    STABILIZE: Mode.LOITER, ALT_HOLD: Mode.LOITER, LOITER: Mode.LOITER, POSHOLD: Mode.LOITER,
-    BRAKE: Mode.LOITER, AUTO: Mode.MISSION, GUIDED: Mode.OFFBOARD, RTL: Mode.RTL, LAND: Mode.LAND,
+# Copter mode number → the shared flight behaviour that flies it (GUIDED: FOLLOW, with the
+# guided rules of copter.py; Behaviour.TAKEOFF is GUIDED while its take-off climbs).
+BEHAVIOUR: dict[int, Behaviour] = {
+    STABILIZE: Behaviour.HOLD, ALT_HOLD: Behaviour.HOLD, LOITER: Behaviour.HOLD,
+    POSHOLD: Behaviour.HOLD, BRAKE: Behaviour.HOLD, AUTO: Behaviour.MISSION,
+    GUIDED: Behaviour.FOLLOW, RTL: Behaviour.RTL, LAND: Behaviour.LAND,
 }
 # Modes that need a position estimate (Mode::requires_GPS() in ArduCopter/mode_*.h).
 REQUIRES_POSITION = {AUTO, GUIDED, LOITER, RTL, POSHOLD, BRAKE}
 # Modes that allow arming (Mode::allows_arming: RTL, LAND, AUTO (by default) do not).
 ARMABLE = {STABILIZE, ALT_HOLD, GUIDED, LOITER, POSHOLD, BRAKE}
 # What each behaviour reports when it was entered by the autopilot itself (failsafe, fence).
-NUMBER_OF: dict[Mode, int] = {Mode.LOITER: LOITER, Mode.MISSION: AUTO, Mode.OFFBOARD: GUIDED,
-                              Mode.TAKEOFF: GUIDED, Mode.RTL: RTL, Mode.LAND: LAND,
-                              Mode.POSCTL: LOITER}
+NUMBER_OF: dict[Behaviour, int] = {Behaviour.HOLD: LOITER, Behaviour.MISSION: AUTO,
+                                   Behaviour.FOLLOW: GUIDED, Behaviour.TAKEOFF: GUIDED,
+                                   Behaviour.RTL: RTL, Behaviour.LAND: LAND}

@@ -1,8 +1,9 @@
-"""The PX4 personality: PX4's modes, commands, failsafes and flight behaviours on the shared
-vehicle (sitl.vehicle.vehicle.Vehicle) over a sitl.core Simulator.
+"""The PX4 personality: PX4's modes, commands, failsafes, parameters and words on the shared
+multicopter (sitl.vehicle.flight.multicopter.Multicopter) over a sitl.core Simulator.
 
-`Autopilot.tick(dt)` runs one control period on simulated time (guidance → setpoint →
-physics steps → failsafes → telemetry); `Autopilot.handle(msg)` processes one decoded message.
+`Autopilot.tick(dt)` runs one control period on simulated time (PX4 failsafes → guidance →
+setpoint → physics steps → geofence → land detector → telemetry); `Autopilot.handle(msg)`
+processes one decoded message.
 """
 
 from __future__ import annotations
@@ -13,50 +14,44 @@ from typing import Any
 
 from sitl.core.sim import Simulator
 from sitl.vehicle import telemetry
-from sitl.vehicle.battery import Battery
+from sitl.vehicle.flight.behaviour import STICK_BEHAVIOURS, Behaviour
+from sitl.vehicle.flight.guidance import Guidance
+from sitl.vehicle.flight.land_detector import LANDED, PREFLIGHT
+from sitl.vehicle.flight.multicopter import Multicopter
+from sitl.vehicle.flight.target import TargetNed
 from sitl.vehicle.geo import Home
-from sitl.vehicle.mission import FENCE, MISSION, MissionProtocol, validate
 from sitl.vehicle.params import ParamStore
-from sitl.vehicle.vehicle import Vehicle
 
 from . import commands, failsafe
-from .geofence import PX4_WORDING, Geofence
+from .geofence import PX4_WORDING
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
-from .mission_exec import MissionRunner
-from .modes import STICK_MODES, Mode, decode_custom_mode
-from .navigator import Guidance, Rtl, climb, descend, stopping_point, to_setpoint
-from .offboard import OffboardTarget, decode_attitude_target, decode_local_ned
+from .modes import MODE_OF, STICK_MODES, Mode, decode_custom_mode
+from .offboard import decode_attitude_target, decode_local_ned
 from .orbit import Orbit
 from .params import Px4Params
+from .tuning import PX4_TUNING
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
 
-ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
-GPS_FIX_AFTER_S = 0.5      # simulated GPS needs a moment after boot before its first 3-D fix
 PARAM_ERROR_DOES_NOT_EXIST = 1
 
 
-class Autopilot(Vehicle):
-    """State of the simulated PX4 and everything that changes it.
-
-    sitl.ardupilot.copter.Copter flies ArduCopter on the same flight behaviours (hold, take-off,
-    mission runner, RTL, land, guided targets): it overrides the hooks marked "personality"
-    (the HEARTBEAT identity and mode word, the command and setpoint handlers, mode switching).
-    """
+class Autopilot(Multicopter):
+    """A simulated PX4 multicopter: its modes are (main, sub) pairs (sitl.px4.modes), each
+    flying one shared behaviour; `mode` is the one flown now."""
 
     MAV_AUTOPILOT = 12   # personality: HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4)
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
+    TUNING = PX4_TUNING           # MPC_*, NAV_*, COM_*, GF_* behind the shared tuning
     TELEMETRY_RATES_HZ = telemetry.DEFAULT_RATES_HZ   # close to PX4's "normal" UDP profile
-    # personality: what the land detector announces (PX4 Commander), "" = nothing. PX4 ends a
-    # text that also goes out as an event with a tab (ground stations that read events drop it)
+    # what the land detector announces (PX4 Commander). PX4 ends a text that also goes out as
+    # an event with a tab (ground stations that read events drop it)
     TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"
-    # personality: mission semantics (the first item flown, commands flown as a pass, what
-    # the store accepts)
-    MISSION_FIRST_ITEM = 0
-    MISSION_PASS_COMMANDS: frozenset[int] = frozenset()
-    MISSION_VALIDATE = staticmethod(validate)
+    # Commander's wording: "Disarmed by %s\t" with arm_disarm_reason_str
+    DISARM_TEXTS = {LANDED: "Disarmed by landing\t",
+                    PREFLIGHT: "Disarmed by auto preflight disarming\t"}
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,
                  params: ParamStore | None = None, signing_key: bytes | None = None,
@@ -64,56 +59,23 @@ class Autopilot(Vehicle):
         super().__init__(sim, writer, home=home, sysid=sysid, params=params or Px4Params(),
                          signing_key=signing_key, signing_state=signing_state)
         self.params.set("MAV_SYS_ID", sysid)
-        self.battery = Battery(capacity_mah=self.params["BAT1_CAPACITY"])
-        self.mode = Mode.LOITER
-        self.runner = MissionRunner(self.params, lambda: self.home, self.statustext,
-                                    self._on_reached, self._on_current,
-                                    first_item=self.MISSION_FIRST_ITEM,
-                                    pass_commands=self.MISSION_PASS_COMMANDS)
-        self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
-                                        self.statustext, validate=self.MISSION_VALIDATE)
-        self.geofence = Geofence(self.params, self.FENCE_WORDING)
-        self.offboard_target: OffboardTarget | None = None
-        self.offboard_time_s = -math.inf
-        self.active_target: OffboardTarget | None = None
         self.sticks: Sticks | None = None          # the last MANUAL_CONTROL
-        self.manual = ManualFlight(self.params)
+        self.manual = ManualFlight(self.params, self.tuning)
         self.orbit: Orbit | None = None
         self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
-        self._hold: tuple[float, float, float] | None = None
-        self._hold_yaw = math.nan
-        self._hold_speed_m_s: float | None = None
-        self._takeoff_alt_m = self.params["MIS_TAKEOFF_ALT"]
-        self._rtl: Rtl | None = None
-        self._land_xy: tuple[float, float, float] | None = None
-        self.land_detector = failsafe.LandDetector()
-        self._limits: tuple[float, float, float, float] | None = None
-        self._last_current_sent: tuple[int, int] = (-1, -1)
 
     @property
-    def gps_fix(self) -> bool:
-        return self.sim.time_s >= GPS_FIX_AFTER_S and commands.FAILURE_UNIT_GPS not in self.failed_units
+    def mode(self) -> Mode:
+        """The PX4 mode flown now."""
+        return MODE_OF[self.behaviour]
 
     @property
-    def prearm_ok(self) -> bool:
-        return self.gps_fix and self.battery.remaining_fraction > 0.05
+    def mode_name(self) -> str:
+        return self.mode.label
 
     @property
-    def landed_state(self) -> int:
-        s = self.state
-        if s.landed:
-            return ON_GROUND
-        if self.mode is Mode.TAKEOFF or (self.mode is Mode.MISSION and self.runner.taking_off):
-            return TAKEOFF
-        if self._landing_now:
-            return LANDING
-        return IN_AIR
-
-    @property
-    def _landing_now(self) -> bool:
-        return self.mode is Mode.LAND or (self.mode is Mode.RTL and self._rtl is not None
-                                          and self._rtl.phase.name == "LAND") or \
-            (self.mode is Mode.MISSION and self.runner.landing)
+    def gps_failed(self) -> bool:
+        return commands.FAILURE_UNIT_GPS in self.failed_units
 
     @property
     def manual_signal(self) -> bool:
@@ -123,7 +85,8 @@ class Autopilot(Vehicle):
 
     @property
     def offboard_signal(self) -> bool:
-        return self.sim.time_s - self.offboard_time_s <= self.params["COM_OF_LOSS_T"]
+        """An offboard setpoint heard within COM_OF_LOSS_T (vehicle time)."""
+        return self.sim.time_s - self.follow_time_s <= self.params["COM_OF_LOSS_T"]
 
     # -- personality hooks ----------------------------------------------------------------
     @property
@@ -135,10 +98,6 @@ class Autopilot(Vehicle):
     def mode_flags(self) -> int:
         """MAV_MODE_FLAG bits of the current mode besides CUSTOM and ARMED."""
         return 16 | 8 | (4 if self.mode.value[0] in (4, 6) else 64)  # stabilize|guided|auto/manual
-
-    @property
-    def in_mission_mode(self) -> bool:
-        return self.mode is Mode.MISSION
 
     def execute_command(self, cmd: int, p: list[float], src: tuple[int, int],
                         frame: int | None = None) -> int:
@@ -181,24 +140,12 @@ class Autopilot(Vehicle):
                                                 self.sim.hover_thrust)
         self._offboard(target, reason)
 
-    def _offboard(self, target: OffboardTarget | None, reason: str) -> None:
+    def _offboard(self, target: TargetNed | None, reason: str) -> None:
         if target is None:  # PX4 drops it: no proof of life, no new setpoint
             self.rejected_setpoints += 1
             self.last_setpoint_rejection = reason
             return
-        self.offboard_target = target
-        self.offboard_time_s = self.now_s
-
-    @property
-    def mission_cursor(self) -> MissionRunner:
-        """What DO_SET_MISSION_CURRENT moves."""
-        return self.runner
-
-    def param_was_set(self, index: int, name: str, value: float) -> None:
-        """A PARAM_SET stored `value` in parameter `index` called `name`."""
-        if name == "BAT1_CAPACITY" and value > 0:
-            self.battery.capacity_mah = value
-        self.announce_param_later(index)
+        self.follow(target)
 
     def handle_manual_control(self, msg: Any) -> None:
         """MANUAL_CONTROL for this system (PX4 takes it from a joystick ground station)."""
@@ -236,21 +183,6 @@ class Autopilot(Vehicle):
                   param_id=name[:16].encode("ascii", "replace"), param_index=index,
                   error=PARAM_ERROR_DOES_NOT_EXIST)
 
-    def _on_current(self, seq: int) -> None:
-        key = (seq, self.runner.state if hasattr(self, "runner") else 0)
-        if key != self._last_current_sent:  # PX4 broadcasts MISSION_CURRENT on every change
-            self._last_current_sent = key
-            telemetry.mission_current(self)
-
-    def _on_plan_changed(self, mission_type: int) -> None:
-        if mission_type == MISSION:
-            self.runner.load(self.protocol.plans[MISSION])
-            if self.mode is Mode.MISSION and self.armed:
-                self.runner.start()
-        elif mission_type == FENCE:
-            flying_at = self.geodetic if self.armed and not self.state.landed else None
-            self.geofence.load(self.protocol.plans[FENCE], self.home, flying_at, self.statustext)
-
     # -- modes ---------------------------------------------------------------------------------
     def mode_refusal(self, mode: Mode) -> str:
         """Why PX4 would refuse to switch to `mode` now ("" = allowed)."""
@@ -265,66 +197,21 @@ class Autopilot(Vehicle):
         return ""
 
     def set_mode(self, mode: Mode, *, takeoff_alt_m: float | None = None) -> None:
-        pos = self.state.position_ned_m
-        if self.mode is Mode.MISSION and mode is not Mode.MISSION:
-            self.runner.pause()
-        if mode is not self.mode:
-            _log.info("t %.1f s: mode %s", self.now_s, mode.label)
-        self.mode = mode
-        self._hold, self._hold_yaw, self._hold_speed_m_s = self._stopping_point(), self.yaw_rad, None
-        if mode is Mode.TAKEOFF:
-            self._takeoff_alt_m = max(takeoff_alt_m if takeoff_alt_m is not None
-                                      else self.params["MIS_TAKEOFF_ALT"], -pos[2])
-        elif mode is Mode.RTL:
-            self._rtl = Rtl(self.params, pos, landed=self.state.landed)
-        elif mode is Mode.LAND:
-            self._land_xy = pos
-        elif mode is Mode.MISSION and self.armed:
-            self.runner.start()
-        elif mode in STICK_MODES:
+        """Switch to PX4 mode `mode` (the checks are mode_refusal's)."""
+        self.enter(mode.behaviour, takeoff_alt_m=takeoff_alt_m)
+
+    def _entered(self, behaviour: Behaviour) -> None:
+        if behaviour in STICK_BEHAVIOURS:
             self.manual.reset()
-        elif mode is Mode.ORBIT:
-            self.orbit = Orbit(self.params, pos, self.yaw_rad)
-        telemetry.heartbeat(self)
+        elif behaviour is Behaviour.ORBIT:
+            self.orbit = Orbit(self.params, self.state.position_ned_m, self.yaw_rad)
 
-    def _stopping_point(self) -> tuple[float, float, float]:
-        """Where a hold entered now ends up: PX4 brakes at MPC_ACC_HOR rather than snapping back."""
-        s = self.state
-        return s.position_ned_m if s.landed else stopping_point(self.params, s.position_ned_m,
-                                                                  s.velocity_ned_m_s)
+    def _behaviour_after_disarm(self, behaviour: Behaviour) -> Behaviour:
+        """Modes that forbid arming (Land, Return, Takeoff) hand over to Hold on the ground."""
+        if behaviour in (Behaviour.LAND, Behaviour.RTL, Behaviour.TAKEOFF):
+            return Behaviour.HOLD
+        return behaviour
 
-    def hold_at(self, position: tuple[float, float, float], yaw: float,
-                speed_m_s: float | None = None) -> None:
-        self.set_mode(Mode.LOITER)
-        self._hold, self._hold_speed_m_s = position, speed_m_s
-        if math.isfinite(yaw):
-            self._hold_yaw = yaw
-
-    def arm(self) -> None:
-        _log.info("t %.1f s: armed", self.now_s)
-        self.armed = True
-        self.land_detector.armed()
-        self.battery.armed = True
-        self.sim.arm()
-        self._hold = self.state.position_ned_m
-        if self.mode is Mode.MISSION:
-            self.runner.start()
-        telemetry.heartbeat(self)
-
-    def disarm(self, reason: str = "") -> None:
-        _log.info("t %.1f s: disarmed", self.now_s)
-        self.armed = False
-        self.battery.armed = False
-        self.sim.disarm()
-        if self.mode in (Mode.LAND, Mode.RTL, Mode.TAKEOFF):
-            self.mode = Mode.LOITER  # modes that forbid arming hand over to Hold on the ground
-        if self.mode is Mode.MISSION:
-            self.runner.pause()
-        if reason:
-            self.statustext(6, reason)
-        telemetry.heartbeat(self)
-
-    # -- inbound -------------------------------------------------------------------------------
     # -- failsafes -------------------------------------------------------------------------------
     def _carry_out(self, fired: failsafe.Failsafe | None) -> None:
         if fired is None:
@@ -336,71 +223,20 @@ class Autopilot(Vehicle):
         else:
             self.set_mode(fired.mode)
 
-    def _auto_disarm(self) -> None:
-        """The land detector's texts and automatic disarming, while armed."""
-        if not self.armed:
-            return
-        event = self.land_detector.update(self.params, self.now_s, self.state.landed)
-        if event.took_off and self.TAKEOFF_TEXT:
-            self.statustext(6, self.TAKEOFF_TEXT)
-        if event.landed and self.LANDING_TEXT:
-            self.statustext(6, self.LANDING_TEXT)
-        if event.disarm_reason:
-            self.disarm(event.disarm_reason)
-
     # -- control period --------------------------------------------------------------------------
-    def tick(self, dt_s: float, steps: int) -> None:
-        """One control period of `dt_s` simulated seconds made of `steps` physics steps."""
+    def _failsafes(self) -> None:
         self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
         self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
                                                      self.manual_signal, self.state.landed))
-        self._apply(self._guidance())
-        self.sim.step(steps)
-        self.battery.step(dt_s)
-        self.geofence.update(self)
-        self._auto_disarm()
-        self._send_param_burst()
-        self._send_telemetry()
 
-    def _guidance(self) -> Guidance | OffboardTarget | None:
+    def _guidance(self) -> Guidance | TargetNed | None:
+        """PX4's own behaviours (sticks, orbit); the shared ones are Multicopter's."""
         if not self.armed:
             return None
         s = self.state
-        pos, yaw = s.position_ned_m, self._hold_yaw
-        if self.mode is Mode.OFFBOARD:
-            return self.offboard_target
-        if self.mode in STICK_MODES and self.sticks is not None:
-            return self.manual.guidance(self.mode is Mode.POSCTL, self.sticks, pos,
+        if self.behaviour in STICK_BEHAVIOURS and self.sticks is not None:
+            return self.manual.guidance(self.mode is Mode.POSCTL, self.sticks, s.position_ned_m,
                                         s.velocity_ned_m_s, self.yaw_rad, s.landed)
-        if self.mode is Mode.ORBIT and self.orbit is not None:
-            return None if s.landed else self.orbit.guidance(pos, self.yaw_rad)
-        if self.mode is Mode.TAKEOFF:
-            if abs(pos[2] + self._takeoff_alt_m) <= self.params["NAV_MC_ALT_RAD"] * 0.5:
-                self.set_mode(Mode.LOITER)
-                self._hold = (self._hold[0], self._hold[1], -self._takeoff_alt_m)  # type: ignore[index]
-            else:
-                return climb(self.params, self._hold or pos, self._takeoff_alt_m, yaw)
-        if self.mode is Mode.MISSION:
-            g = self.runner.guidance(pos, self.yaw_rad, s.landed, self.now_s)
-            if g is not None:
-                self._hold = g.position_ned_m if not g.landing else pos
-                return g
-            if s.landed:
-                return None
-        if self.mode is Mode.RTL and self._rtl is not None:
-            return self._rtl.guidance(pos, yaw)
-        if self.mode is Mode.LAND:
-            return descend(self.params, self._land_xy or pos, pos, yaw)
-        hold = self._hold or pos
-        if s.landed and hold[2] >= pos[2] - 0.3:
-            return None  # hold on the ground = stay landed with motors at idle
-        return Guidance(hold, yaw, self._hold_speed_m_s or self.params["MPC_XY_CRUISE"],
-                        self.params["MPC_Z_VEL_MAX_UP"], self.params["MPC_Z_VEL_MAX_DN"])
-
-    def _apply(self, g: Guidance | OffboardTarget | None) -> None:
-        setpoint, limits, self.active_target = to_setpoint(g, self.params, self.state.position_ned_m)
-        if limits != self._limits:
-            self._limits = limits
-            self.sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
-                                down_speed_m_s=limits[2], tilt_max_deg=limits[3])
-        self.sim.set_setpoint(setpoint)
+        if self.behaviour is Behaviour.ORBIT and self.orbit is not None:
+            return None if s.landed else self.orbit.guidance(s.position_ned_m, self.yaw_rad)
+        return super()._guidance()

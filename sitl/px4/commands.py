@@ -10,10 +10,10 @@ from typing import Any, Protocol
 from sitl.core.types import VehicleState
 from sitl.vehicle.commands import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED,
                                    state_finite)
+from sitl.vehicle.flight.mission_runner import MAX_DISTANCE_FROM_HOME_M
 from sitl.vehicle.geo import Home
 from sitl.vehicle.params import ParamStore
 
-from .mission_exec import MAX_DISTANCE_FROM_HOME_M
 from .modes import Mode, ModeRequest, decode_mode
 
 FORCE_MAGIC = 21196

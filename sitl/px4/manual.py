@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 from sitl.core.params import GRAVITY_M_S2
 
-from .navigator import stopping_point
-from .offboard import NAN3, OffboardTarget, rotate_by_heading
+from sitl.vehicle.flight.guidance import stopping_point
+from sitl.vehicle.flight.target import NAN3, TargetNed, rotate_by_heading
+from sitl.vehicle.flight.tuning import Tuning
 from sitl.vehicle.params import ParamStore
 
 Vec3 = tuple[float, float, float]
@@ -56,8 +57,9 @@ def expo_deadzone(value: float, expo: float, deadzone: float) -> float:
 class ManualFlight:
     """Guidance of the stick-flown modes; holds what the centred sticks lock."""
 
-    def __init__(self, params: ParamStore) -> None:
+    def __init__(self, params: ParamStore, tuning: Tuning) -> None:
         self.params = params
+        self.tuning = tuning
         self._hold_xy: tuple[float, float] | None = None
         self._hold_z: float | None = None
         self._hold_yaw: float | None = None
@@ -67,7 +69,7 @@ class ManualFlight:
         self._hold_xy = self._hold_z = self._hold_yaw = None
 
     def guidance(self, position_mode: bool, sticks: Sticks, position: Vec3, velocity: Vec3,
-                 yaw_rad: float, landed: bool) -> OffboardTarget | None:
+                 yaw_rad: float, landed: bool) -> TargetNed | None:
         """The setpoint for this period (None = idle on the ground)."""
         p = self.params
         dz = p["MPC_HOLD_DZ"]
@@ -100,7 +102,7 @@ class ManualFlight:
         if position_mode:
             if pitch == 0.0 and roll == 0.0:
                 if self._hold_xy is None:   # brake at MPC_ACC_HOR to the stopping point
-                    self._hold_xy = stopping_point(p, position, velocity)[:2]
+                    self._hold_xy = stopping_point(self.tuning, position, velocity)[:2]
                 pos[0], pos[1] = self._hold_xy
             else:
                 self._hold_xy = None
@@ -112,4 +114,4 @@ class ManualFlight:
             an, ae, _ = rotate_by_heading((pitch, roll, 0.0), yaw_rad)
             scale = GRAVITY_M_S2 * math.tan(tilt_max)
             acc[0], acc[1] = an * scale, ae * scale
-        return OffboardTarget(tuple(pos), tuple(vel), tuple(acc), yaw, yaw_rate)  # type: ignore[arg-type]
+        return TargetNed(tuple(pos), tuple(vel), tuple(acc), yaw, yaw_rate)  # type: ignore[arg-type]

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from enum import Enum
 
+from sitl.vehicle.flight.behaviour import Behaviour
+
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO = 1, 2, 3, 4
 MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED, MAIN_RATTITUDE = 5, 6, 7, 8
 SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
@@ -34,6 +36,21 @@ class Mode(Enum):
     @property
     def label(self) -> str:
         return self.name if self.value[0] != MAIN_AUTO else f"AUTO.{self.name}"
+
+    @property
+    def behaviour(self) -> Behaviour:
+        """The shared flight behaviour this mode flies."""
+        return BEHAVIOUR_OF[self]
+
+
+# Each PX4 mode flies one shared behaviour, and each behaviour is one PX4 mode.
+BEHAVIOUR_OF: dict[Mode, Behaviour] = {
+    Mode.POSCTL: Behaviour.STICKS_POSITION, Mode.ALTCTL: Behaviour.STICKS_ALTITUDE,
+    Mode.ORBIT: Behaviour.ORBIT, Mode.OFFBOARD: Behaviour.FOLLOW, Mode.TAKEOFF: Behaviour.TAKEOFF,
+    Mode.LOITER: Behaviour.HOLD, Mode.MISSION: Behaviour.MISSION, Mode.RTL: Behaviour.RTL,
+    Mode.LAND: Behaviour.LAND,
+}
+MODE_OF: dict[Behaviour, Mode] = {b: m for m, b in BEHAVIOUR_OF.items()}
 
 
 _BY_PAIR = {m.value: m for m in Mode}

@@ -12,52 +12,18 @@ invalid. A valid message is the offboard "proof of life" whatever the mode.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 from sitl.core.params import GRAVITY_M_S2
 from sitl.core.rotation import quat_normalize, quat_rotate, quat_yaw
+from sitl.vehicle.flight.target import (FORCE_SET, IGNORE_AX, IGNORE_AY, IGNORE_AZ, IGNORE_VX,
+                                       IGNORE_VY, IGNORE_VZ, IGNORE_X, IGNORE_Y, IGNORE_YAW,
+                                       IGNORE_YAW_RATE, IGNORE_Z, NAN3, TargetNed, Vec3,
+                                       rotate_by_heading)
 
-IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
-IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
-IGNORE_AX, IGNORE_AY, IGNORE_AZ = 64, 128, 256
-FORCE_SET = 512
-IGNORE_YAW, IGNORE_YAW_RATE = 1024, 2048
 FRAME_LOCAL_NED, FRAME_BODY_NED = 1, 8
 GLOBAL_FRAMES = {5: "amsl", 6: "relative", 0: "amsl", 3: "relative"}
 
 # Anything beyond this is treated as corrupt rather than a setpoint.
 _MAX_ABS = 1.0e6
-
-Vec3 = tuple[float, float, float]
-NAN3: Vec3 = (math.nan, math.nan, math.nan)
-
-
-@dataclass(frozen=True)
-class OffboardTarget:
-    """A decoded setpoint in local NED; NaN = not given (PX4 semantics)."""
-
-    position_ned_m: Vec3 = NAN3
-    velocity_ned_m_s: Vec3 = NAN3
-    acceleration_ned_m_s2: Vec3 = NAN3
-    yaw_rad: float = math.nan
-    yaw_rate_rad_s: float = math.nan
-
-    @property
-    def type_mask(self) -> int:
-        """The equivalent PX4 type_mask for POSITION_TARGET_LOCAL_NED."""
-        mask = 0
-        bits = ((self.position_ned_m, (IGNORE_X, IGNORE_Y, IGNORE_Z)),
-                (self.velocity_ned_m_s, (IGNORE_VX, IGNORE_VY, IGNORE_VZ)),
-                (self.acceleration_ned_m_s2, (IGNORE_AX, IGNORE_AY, IGNORE_AZ)))
-        for vec, flags in bits:
-            for v, f in zip(vec, flags):
-                if math.isnan(v):
-                    mask |= f
-        if math.isnan(self.yaw_rad):
-            mask |= IGNORE_YAW
-        if math.isnan(self.yaw_rate_rad_s):
-            mask |= IGNORE_YAW_RATE
-        return mask
 
 
 def _pick(values: Vec3, mask: int, flags: tuple[int, int, int]) -> Vec3:
@@ -70,7 +36,7 @@ def _sane(values: Vec3) -> bool:
 
 def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
                      acceleration: Vec3, yaw: float, yaw_rate: float,
-                     attitude_wxyz: tuple[float, float, float, float]) -> tuple[OffboardTarget | None, str]:
+                     attitude_wxyz: tuple[float, float, float, float]) -> tuple[TargetNed | None, str]:
     """Decode one SET_POSITION_TARGET_LOCAL_NED; returns (target, "") or (None, reason)."""
     if frame not in (FRAME_LOCAL_NED, FRAME_BODY_NED):
         return None, f"SET_POSITION_TARGET_LOCAL_NED coordinate frame {frame} unsupported"
@@ -93,20 +59,14 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
             acc = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
     if all(math.isnan(v) for v in pos + vel + acc):
         return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
-    return OffboardTarget(pos, vel, acc, yaw_v, rate_v), ""
-
-
-def rotate_by_heading(v_frd: Vec3, yaw_rad: float) -> Vec3:
-    """A (forward, right, down) vector in the heading-aligned level frame → NED."""
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return (c * v_frd[0] - s * v_frd[1], s * v_frd[0] + c * v_frd[1], v_frd[2])
+    return TargetNed(pos, vel, acc, yaw_v, rate_v), ""
 
 
 ATTITUDE_IGNORE = 128
 
 
 def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, float], thrust: float,
-                           hover_thrust: float) -> tuple[OffboardTarget | None, str]:
+                           hover_thrust: float) -> tuple[TargetNed | None, str]:
     """SET_ATTITUDE_TARGET (q + collective thrust 0..1) as the equivalent acceleration setpoint.
 
     The thrust vector along body -z, scaled so that hover_thrust balances gravity, plus gravity,
@@ -122,5 +82,5 @@ def decode_attitude_target(type_mask: int, q_wxyz: tuple[float, float, float, fl
     q = quat_normalize(q_wxyz)
     specific = thrust / max(hover_thrust, 1e-3) * GRAVITY_M_S2
     ax, ay, az = quat_rotate(q, (0.0, 0.0, -specific))
-    return OffboardTarget(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2),
+    return TargetNed(acceleration_ned_m_s2=(ax, ay, az + GRAVITY_M_S2),
                           yaw_rad=quat_yaw(q)), ""

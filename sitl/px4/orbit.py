@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 
-from .navigator import Guidance
-from .offboard import OffboardTarget
+from sitl.vehicle.flight.guidance import Guidance
+from sitl.vehicle.flight.target import TargetNed
 from sitl.vehicle.params import ParamStore
 
 Vec3 = tuple[float, float, float]
@@ -71,7 +71,7 @@ class Orbit:
         return (abs(math.hypot(position[0] - cn, position[1] - ce) - self.radius_m) < ON_CIRCLE_M
                 and abs(position[2] - cd) < self.params["NAV_MC_ALT_RAD"])
 
-    def guidance(self, position: Vec3, yaw_rad: float) -> Guidance | OffboardTarget:
+    def guidance(self, position: Vec3, yaw_rad: float) -> Guidance | TargetNed:
         cn, ce, cd = self.centre_ned_m
         dn, de = position[0] - cn, position[1] - ce
         dist = math.hypot(dn, de)
@@ -95,4 +95,4 @@ class Orbit:
             pass  # no stick in an orbit: the heading is left alone
         else:
             yaw, yaw_rate = math.atan2(-de, -dn), v / r
-        return OffboardTarget((math.nan, math.nan, cd), velocity, acceleration, yaw, yaw_rate)
+        return TargetNed((math.nan, math.nan, cd), velocity, acceleration, yaw, yaw_rate)

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from sitl.px4.autopilot import Autopilot
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import MissionItem
-from sitl.px4.mission_exec import COMPLETE
+from sitl.vehicle.flight.mission_runner import COMPLETE
 from sitl.px4.modes import Mode
 from sitl.server import CONTROL_DT_S
 from sitl.core.sim import Simulator
@@ -117,17 +117,17 @@ def test_waypoint_yaw_is_flown() -> None:
 
 
 def test_hold_brakes_to_a_stop_ahead() -> None:
-    from sitl.px4.offboard import OffboardTarget
+    from sitl.vehicle.flight.target import TargetNed
 
     ap = Autopilot(Simulator(rate_hz=500.0), PacketRecorder(), home=HOME)
     while not ap.prearm_ok:
         ap.tick(CONTROL_DT_S, 5)
-    ap.offboard_target = OffboardTarget(velocity_ned_m_s=(8.0, 0.0, -1.0))
-    ap.offboard_time_s = ap.now_s
+    ap.follow_target = TargetNed(velocity_ned_m_s=(8.0, 0.0, -1.0))
+    ap.follow_time_s = ap.now_s
     ap.set_mode(Mode.OFFBOARD)
     ap.arm()
     while ap.state.velocity_ned_m_s[0] < 7.9:
-        ap.offboard_time_s = ap.now_s
+        ap.follow_time_s = ap.now_s
         ap.tick(CONTROL_DT_S, 5)
     switch_north = ap.state.position_ned_m[0]
     ap.set_mode(Mode.LOITER)
@@ -142,7 +142,7 @@ def test_hold_brakes_to_a_stop_ahead() -> None:
 
 
 def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
-    from sitl.px4.offboard import OffboardTarget
+    from sitl.vehicle.flight.target import TargetNed
     from sitl.px4.params import Px4Params
 
     params = Px4Params({"MPC_XY_VEL_MAX": 3.0, "MPC_Z_VEL_MAX_UP": 1.0, "MPC_TILTMAX_AIR": 15.0})
@@ -156,12 +156,12 @@ def test_speed_and_tilt_parameters_limit_the_vehicle() -> None:
         ap.tick(CONTROL_DT_S, 5)
         climb.append(-ap.state.velocity_ned_m_s[2])
     assert max(climb) == pytest.approx(1.0, abs=0.15)  # MPC_Z_VEL_MAX_UP below MPC_TKO_SPEED
-    ap.offboard_target = OffboardTarget(velocity_ned_m_s=(10.0, 0.0, 0.0))
-    ap.offboard_time_s = ap.now_s
+    ap.follow_target = TargetNed(velocity_ned_m_s=(10.0, 0.0, 0.0))
+    ap.follow_time_s = ap.now_s
     ap.set_mode(Mode.OFFBOARD)
     speeds, tilts = [], []
     for _ in range(800):
-        ap.offboard_time_s = ap.now_s
+        ap.follow_time_s = ap.now_s
         ap.tick(CONTROL_DT_S, 5)
         speeds.append(math.hypot(*ap.state.velocity_ned_m_s[:2]))
         roll, pitch, _ = ap.euler_rad
@@ -213,11 +213,11 @@ def test_global_setpoints_and_legacy_mission_items_in_process() -> None:
     msg = gcs.set_position_target_global_int_encode(0, 1, 1, 6, 2552, int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                     7.0, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
     ap.handle(mavlink2.MAVLink(None).parse_buffer(msg.pack(gcs))[0], (255, 190))
-    target = ap.offboard_target
+    target = ap.follow_target
     assert target is not None and target.position_ned_m == pytest.approx((12.0, -4.0, -7.0), abs=0.02)
     bad = gcs.set_position_target_global_int_encode(0, 1, 1, 1, 2552, 0, 0, 7.0, 0, 0, 0, 0, 0, 0, 0.0, 0.0)
     ap.handle(mavlink2.MAVLink(None).parse_buffer(bad.pack(gcs))[0], (255, 190))
-    assert ap.offboard_target is target and ap.rejected_setpoints == 1  # frame 1 is not a global frame
+    assert ap.follow_target is target and ap.rejected_setpoints == 1  # frame 1 is not a global frame
 
     # legacy float MISSION_ITEM upload is accepted and stored as MISSION_ITEM_INT
     parse = mavlink2.MAVLink(None)

@@ -137,7 +137,7 @@ def test_offboard_entry_masks_and_loss_failsafe() -> None:
             streamer.stop()
         t_fail, kind = ap.failsafe_events[0]
         assert kind == "offboard"
-        assert t_fail - ap.offboard_time_s == pytest.approx(ap.params["COM_OF_LOSS_T"], abs=0.02)
+        assert t_fail - ap.follow_time_s == pytest.approx(ap.params["COM_OF_LOSS_T"], abs=0.02)
         assert gcs.recv("HEARTBEAT", 2, lambda m: m.custom_mode == Mode.LAND.custom_mode)
 
 
@@ -153,5 +153,5 @@ def test_loss_action_follows_parameters() -> None:
             streamer.stop()
         wait_until(lambda: ap.failsafe_events, 5)
         assert ap.mode is Mode.LOITER  # COM_OBL_ACT 1 = Hold
-        assert ap.failsafe_events[0][0] - ap.offboard_time_s == pytest.approx(2.0, abs=0.02)
+        assert ap.failsafe_events[0][0] - ap.follow_time_s == pytest.approx(2.0, abs=0.02)
         assert len(ap.failsafe_events) == 1  # fired once, not every tick

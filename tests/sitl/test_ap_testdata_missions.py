@@ -11,7 +11,7 @@ from pymavlink import mavwp
 from sitl_ap_helpers import gcs_for, running_sitl
 
 from sitl.vehicle.geo import Home
-from sitl.px4.mission_exec import COMPLETE
+from sitl.vehicle.flight.mission_runner import COMPLETE
 
 NAV = {16, 17, 18, 19, 20, 21, 22, 31, 36, 82, 84, 85, 93, 94}
 REACH_M = 3000.0

@@ -53,8 +53,8 @@ def test_arming_refusals_in_ardupilot_wording_and_params_in_its_units() -> None:
         gcs.mav.param_set_send(1, 1, b"ANGLE_MAX", 4500.0, 4)   # int16 sent as a plain float
         value = gcs.recv("PARAM_VALUE", 3.0, lambda m: m.param_id == "ANGLE_MAX")
         assert value.param_value == 4500.0 and value.param_type == 4
-        assert sitl.autopilot.params["MPC_TILTMAX_AIR"] == 45.0
-        assert sitl.autopilot.params["MPC_XY_CRUISE"] == pytest.approx(10.0)
+        assert sitl.autopilot.tuning.tilt_max_deg == 45.0       # centidegrees → degrees
+        assert sitl.autopilot.tuning.cruise_speed_m_s == pytest.approx(10.0)   # cm/s → m/s
 
 
 def test_guided_takeoff_setpoints_and_guid_timeout() -> None:
@@ -65,7 +65,7 @@ def test_guided_takeoff_setpoints_and_guid_timeout() -> None:
         assert gcs.command(176, 1, 4).result == 0
         assert gcs.command(400, 1).result == 0
         assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 0
-        wait_until(lambda: -ap.state.position_ned_m[2] > 4.85 and ap.mode.name == "OFFBOARD", 10.0)
+        wait_until(lambda: -ap.state.position_ned_m[2] > 4.85 and ap.behaviour.name == "FOLLOW", 10.0)
         gcs.drain()
         assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 4   # already flying
         # position only (mask 0x0DF8): followed and never times out
@@ -73,11 +73,11 @@ def test_guided_takeoff_setpoints_and_guid_timeout() -> None:
         wait_until(lambda: abs(ap.state.position_ned_m[0] - 4.0) < 0.2, 10.0)
         t0 = ap.now_s
         wait_until(lambda: ap.now_s - t0 > 2.0, 5.0)
-        assert ap.offboard_target is not None
+        assert ap.follow_target is not None
         # velocity only (0x0DC7): followed, then stopped after GUID_TIMEOUT (1 s)
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0x0DC7, 0, 0, 0, 0.0, 2.0, 0.0, 0, 0, 0, 0, 0)
         wait_until(lambda: ap.state.velocity_ned_m_s[1] > 1.0, 5.0)
-        wait_until(lambda: ap.offboard_target is None, 5.0)
+        wait_until(lambda: ap.follow_target is None, 5.0)
         wait_until(lambda: abs(ap.state.velocity_ned_m_s[1]) < 0.1, 10.0)
         assert ap.state.position_ned_m[1] > 1.0
         assert ap.custom_mode == 4
@@ -176,7 +176,7 @@ def test_fence_action_on_a_circle_breach(fence_action: int, expected_mode: int) 
         assert gcs.command(176, 1, 4).result == 0
         assert gcs.command(400, 1).result == 0
         assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 0
-        wait_until(lambda: ap.mode.name == "OFFBOARD", 10.0)
+        wait_until(lambda: ap.behaviour.name == "FOLLOW", 10.0)
         gcs.drain()
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0x0DF8, 60.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
         wait_until(lambda: ap.geofence.breaches, 20.0)
@@ -227,7 +227,7 @@ def test_gcs_failsafe_returns_when_the_ground_station_falls_silent(enabled: int)
         assert gcs.command(176, 1, 4).result == 0
         assert gcs.command(400, 1).result == 0
         assert gcs.command(22, 0, 0, 0, 0, 0, 0, 5.0).result == 0
-        _wait_heartbeating(gcs, lambda: ap.mode.name == "OFFBOARD", 10.0)
+        _wait_heartbeating(gcs, lambda: ap.behaviour.name == "FOLLOW", 10.0)
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0x0DF8, 20.0, 0.0, -5.0,
                                                    0, 0, 0, 0, 0, 0, 0, 0)
         _wait_heartbeating(gcs, lambda: ap.state.position_ned_m[0] > 10.0, 10.0)

@@ -17,10 +17,12 @@ import pytest
 from sitl_ap_helpers import gcs_for, running_sitl, wait_until
 
 from sitl.vehicle.geo import Home
-from sitl.px4.geofence import (CHECK_INTERVAL_S, FAILSAFE_TEXT, FENCE_TEXT, MAX_ALTITUDE_TEXT,
-                                     MAX_DISTANCE_TEXT, NO_HOME_TEXT, NO_VEHICLE_TEXT, CircleArea,
-                                     Geofence, PolygonArea, Projection, horizontal_distance_m,
-                                     parse_fence)
+from sitl.px4.geofence import (FAILSAFE_TEXT, FENCE_TEXT, MAX_ALTITUDE_TEXT, MAX_DISTANCE_TEXT,
+                               NO_HOME_TEXT, NO_VEHICLE_TEXT, PX4_WORDING)
+from sitl.px4.tuning import PX4_TUNING
+from sitl.vehicle.flight.geofence import (CHECK_INTERVAL_S, CircleArea, Geofence, PolygonArea,
+                                          Projection, horizontal_distance_m, parse_fence)
+from sitl.vehicle.flight.tuning import Tuning
 from sitl.vehicle.mission import MissionItem
 from sitl.px4.modes import Mode
 from sitl.px4.params import Px4Params
@@ -268,7 +270,7 @@ def test_circle_distance_is_px4s_sphere() -> None:
     assert east == pytest.approx(111.05 * 6_371_000.0 / prime_vertical, abs=1e-4)
     assert north == pytest.approx(111.05 * 6_371_000.0 / meridian, abs=1e-4)
     assert 111.05 - east == pytest.approx(0.334, abs=0.001)
-    fence = Geofence(Px4Params())
+    fence = Geofence(Tuning(Px4Params(), PX4_TUNING), PX4_WORDING)
     fence.load([_item(0, CIRCLE_OUT, 111.05, h.lat_deg, h.lon_deg + 0.01)], h, None, lambda *_: None)
     centre = fence.areas[0]
     just_out = h.to_geodetic(*_east_of(centre, 111.05 + 0.2), 0.0)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from sitl.px4.failsafe import Failsafe, LandDetector, manual_control_loss, offboard_loss
+from sitl.px4.failsafe import Failsafe, manual_control_loss, offboard_loss
+from sitl.px4.tuning import PX4_TUNING
+from sitl.vehicle.flight.land_detector import LANDED, PREFLIGHT, LandDetector
+from sitl.vehicle.flight.tuning import Tuning
 from sitl.px4.modes import Mode
 from sitl.px4.params import Px4Params
 
@@ -36,17 +39,17 @@ def test_manual_control_loss_follows_nav_rcl_act_in_the_air() -> None:
 
 
 def test_land_detector_disarms_after_com_disarm_land_and_prflt() -> None:
-    params = Px4Params({"COM_DISARM_LAND": 2.0, "COM_DISARM_PRFLT": 10.0})
+    params = Tuning(Px4Params({"COM_DISARM_LAND": 2.0, "COM_DISARM_PRFLT": 10.0}), PX4_TUNING)
     detector = LandDetector()
     detector.armed()
-    assert detector.update(params, 0.0, True).disarm_reason == ""
-    assert detector.update(params, 9.99, True).disarm_reason == ""
-    assert detector.update(params, 10.0, True).disarm_reason == "Disarmed by auto preflight disarming\t"
+    assert detector.update(params, 0.0, True).disarm == ""
+    assert detector.update(params, 9.99, True).disarm == ""
+    assert detector.update(params, 10.0, True).disarm == PREFLIGHT
     detector.armed()
     first = detector.update(params, 20.0, False)
     assert first.took_off and not first.landed
     assert not detector.update(params, 25.0, False).took_off            # announced once
     touchdown = detector.update(params, 30.0, True)
-    assert touchdown.landed and touchdown.disarm_reason == ""
-    assert detector.update(params, 31.99, True).disarm_reason == ""
-    assert detector.update(params, 32.0, True).disarm_reason == "Disarmed by landing\t"
+    assert touchdown.landed and touchdown.disarm == ""
+    assert detector.update(params, 31.99, True).disarm == ""
+    assert detector.update(params, 32.0, True).disarm == LANDED

@@ -5,6 +5,8 @@
 - sitl never imports mavplan (the planner and the simulator meet only on the wire);
 - sitl.vehicle imports no personality (sitl.px4, sitl.ardupilot): personalities are chosen by
   name in one place, sitl.personalities;
+- a personality imports no other personality: sitl.px4 and sitl.ardupilot each stand on
+  sitl.vehicle (and sitl.core) alone, and neither vehicle class derives from the other;
 - sitl.core (physics, control cascade) imports nothing of sitl above it.
 """
 
@@ -102,6 +104,33 @@ def test_sitl_imports_have_no_cycle() -> None:
     assert find_cycle(import_graph()) == []
 
 
+def package_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """`graph` with every module replaced by its package (sitl.px4.modes → sitl.px4); a
+    package's own __init__ counts as the package. Imports within one package are dropped."""
+    def package(name: str) -> str:
+        return name if (SITL_DIR.parent / name.replace(".", "/") / "__init__.py").exists() \
+            else name.rpartition(".")[0]
+
+    packages: dict[str, set[str]] = {}
+    for name, targets in graph.items():
+        own = package(name)
+        packages.setdefault(own, set()).update(package(t) for t in targets if t in graph)
+        packages[own].discard(own)
+    return packages
+
+
+def test_sitl_packages_have_no_cycle() -> None:
+    """Layers, not only modules: sitl.core ← sitl.vehicle ← sitl.vehicle.flight ← sitl.px4 /
+    sitl.ardupilot ← sitl.personalities; no package imports one that imports it back."""
+    packages = package_graph(import_graph())
+    assert {"sitl.vehicle", "sitl.vehicle.flight", "sitl.px4", "sitl.ardupilot"} <= set(packages)
+    assert "sitl.vehicle" in packages["sitl.vehicle.flight"]
+    assert find_cycle(packages) == []
+    assert find_cycle(package_graph({"sitl.vehicle.vehicle": {"sitl.vehicle.flight.rtl"},
+                                     "sitl.vehicle.flight.rtl": {"sitl.vehicle.geo"},
+                                     "sitl.vehicle.geo": set()})) != []
+
+
 def test_sitl_never_imports_mavplan() -> None:
     offenders = {name: sorted(t for t in targets if t == "mavplan" or t.startswith("mavplan."))
                  for name, targets in import_graph().items()}
@@ -114,6 +143,66 @@ def test_vehicle_imports_no_personality() -> None:
                               or t == "sitl.server")
                  for name, targets in graph.items() if name.startswith("sitl.vehicle")}
     assert {name: t for name, t in offenders.items() if t} == {}
+
+
+def _personality_of(module: str) -> str | None:
+    for package in PERSONALITIES:
+        if module == package or module.startswith(package + "."):
+            return package
+    return None
+
+
+def personality_crossings(graph: dict[str, set[str]]) -> dict[str, list[str]]:
+    """Modules of one personality that import a module of another: {module: [imported]}."""
+    crossings = {}
+    for name, targets in graph.items():
+        own = _personality_of(name)
+        if own is None:
+            continue
+        foreign = sorted(t for t in targets if _personality_of(t) not in (None, own))
+        if foreign:
+            crossings[name] = foreign
+    return crossings
+
+
+def test_the_crossing_finder_finds_a_crossing() -> None:
+    graph = {"sitl.ardupilot.copter": {"sitl.px4.modes", "sitl.vehicle.flight.rtl"},
+             "sitl.px4.autopilot": {"sitl.px4.modes", "sitl.vehicle.vehicle"},
+             "sitl.px4.modes": {"sitl.ardupilot"}, "sitl.vehicle.vehicle": set()}
+    assert personality_crossings(graph) == {"sitl.ardupilot.copter": ["sitl.px4.modes"],
+                                            "sitl.px4.modes": ["sitl.ardupilot"]}
+
+
+def test_ardupilot_imports_nothing_of_px4_and_px4_nothing_of_ardupilot() -> None:
+    graph = import_graph()
+    assert any(name.startswith("sitl.ardupilot.") for name in graph)
+    assert any(name.startswith("sitl.px4.") for name in graph)
+    assert personality_crossings(graph) == {}
+
+
+def test_personalities_stand_on_the_neutral_vehicle_side_by_side() -> None:
+    from sitl.ardupilot.copter import Copter
+    from sitl.px4.autopilot import Autopilot
+    from sitl.vehicle.flight.multicopter import Multicopter
+    from sitl.vehicle.vehicle import Vehicle
+
+    for vehicle in (Autopilot, Copter):
+        assert issubclass(vehicle, Multicopter) and issubclass(vehicle, Vehicle)
+        # every class it derives from is its own or sitl.vehicle's
+        assert {c.__module__.split(".")[1] for c in vehicle.__mro__[1:] if c is not object} \
+            == {"vehicle"}
+    assert not issubclass(Copter, Autopilot) and not issubclass(Autopilot, Copter)
+
+
+def test_neutral_flight_layer_names_no_personality_parameter() -> None:
+    """The shared behaviours read the SI tuning, never PX4's or ArduPilot's parameter names."""
+    import re
+    flight = SITL_DIR / "vehicle" / "flight"
+    pattern = re.compile(r"""params\[|\[["'](MPC|NAV|MIS|COM|GF|RTL|WPNAV|FENCE|ANGLE)_""")
+    offenders = {p.name: [line.strip() for line in p.read_text(encoding="utf-8").splitlines()
+                          if pattern.search(line)]
+                 for p in sorted(flight.glob("*.py"))}
+    assert {name: lines for name, lines in offenders.items() if lines} == {}
 
 
 def test_core_imports_only_core() -> None:

@@ -1,4 +1,6 @@
-"""AUTO.MISSION execution: the stored plan flown item by item, as PX4's navigator does.
+"""Mission execution: the stored plan flown item by item, as PX4's navigator and ArduCopter's
+AUTO mode (mode_auto.cpp) both do it; a personality declares its first item and the commands
+it flies as a pass (`first_item`, `pass_commands`).
 
 Flown: NAV_TAKEOFF (and VTOL_TAKEOFF), NAV_WAYPOINT (hold time p1, acceptance radius p2, yaw
 p4), NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LOITER_TO_ALT, NAV_DELAY, NAV_LAND (and VTOL_LAND),
@@ -21,8 +23,9 @@ from dataclasses import replace
 
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import MissionItem
-from .navigator import Guidance, Rtl, climb, descend, goto, heading_to, horizontal_distance, reached
-from sitl.vehicle.params import ParamStore
+from .guidance import Guidance, climb, descend, goto, heading_to, horizontal_distance, reached
+from .rtl import Rtl
+from .tuning import Tuning
 
 NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5
 MAX_DISTANCE_FROM_HOME_M = 50_000.0
@@ -40,13 +43,13 @@ Vec3 = tuple[float, float, float]
 
 
 class MissionRunner:
-    """Walks the plan; `guidance()` is called every control tick while in AUTO.MISSION."""
+    """Walks the plan; `guidance()` is called every control tick while flying the mission."""
 
-    def __init__(self, params: ParamStore, home: Callable[[], Home],
+    def __init__(self, tuning: Tuning, home: Callable[[], Home],
                  statustext: Callable[[int, str], None], on_reached: Callable[[int], None],
                  on_current: Callable[[int], None], *, first_item: int = 0,
                  pass_commands: frozenset[int] = frozenset()) -> None:
-        self.params = params
+        self.tuning = tuning
         self._home = home
         self._statustext = statustext
         self._on_reached = on_reached
@@ -173,7 +176,7 @@ class MissionRunner:
         return (n, e, -height)
 
     def _nav(self, item: MissionItem, position: Vec3, landed: bool, now_s: float) -> Guidance | None:
-        p = self.params
+        p = self.tuning
         if item.command in self.pass_commands:
             item = replace(item, command=16)
         cmd = item.command
@@ -204,17 +207,17 @@ class MissionRunner:
             return None
         if self._ground_takeoff is None and landed and cmd not in _TAKEOFF | _LAND \
                 and self.current == self._first_nav():
-            height = max(-self._item_position(item, position)[2], p["MIS_TAKEOFF_ALT"], 1.0)
+            height = max(-self._item_position(item, position)[2], p.takeoff_alt_m, 1.0)
             self._ground_takeoff = (position[0], position[1], -height)
         if self._ground_takeoff is not None and not landed and \
-                abs(position[2] - self._ground_takeoff[2]) <= p["NAV_MC_ALT_RAD"]:
+                abs(position[2] - self._ground_takeoff[2]) <= p.altitude_acceptance_m:
             self._ground_takeoff = (math.nan, math.nan, math.nan)   # climbed: fly the item
         if self._ground_takeoff is not None and math.isfinite(self._ground_takeoff[2]):
             return climb(p, self._ground_takeoff, -self._ground_takeoff[2], self._yaw)
         if self._target is None:
             self._target = self._item_position(item, position)
             if cmd in _TAKEOFF:
-                height = max(-self._target[2], p["MIS_TAKEOFF_ALT"])
+                height = max(-self._target[2], p.takeoff_alt_m)
                 self._target = (position[0], position[1], -height)
         target = self._target
         if cmd in _TAKEOFF:
