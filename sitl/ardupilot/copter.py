@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from pymavlink.dialects.v20 import ardupilotmega
+
 from sitl.core.sim import Simulator
 from sitl.vehicle.commands import state_finite
 from sitl.vehicle.flight.behaviour import Behaviour
@@ -25,7 +27,7 @@ from sitl.vehicle.flight.target import TargetNed
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import MISSION, MissionItem
 
-from . import guided
+from . import guided, telemetry
 from .mission import FLOWN_AS_PASS, copter_validate, home_item
 from .modes import (ARMABLE, AUTO, BEHAVIOUR, BRAKE, GUIDED, LAND, LOITER, NAMES, NUMBER_OF,
                     REQUIRES_POSITION, RTL, STABILIZE)
@@ -57,6 +59,8 @@ class Copter(Multicopter):
     FENCE_WORDING = FENCE_WORDING
     FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 0xFF   # 4.5.7, official
     TUNING = COPTER_TUNING                 # WPNAV_*, ANGLE_MAX, RTL_ALT… behind the shared tuning
+    TELEMETRY_BUILDERS = telemetry.BUILDERS  # its stream groups: sitl.ardupilot.telemetry
+    MAVLINK_DIALECT = ardupilotmega        # MEMINFO, EKF_STATUS_REPORT are ArduPilot's messages
     MISSION_FIRST_ITEM = 1                 # item 0 is home
     MISSION_PASS_COMMANDS = FLOWN_AS_PASS
     MISSION_VALIDATE = staticmethod(copter_validate)
@@ -90,6 +94,19 @@ class Copter(Multicopter):
     @property
     def in_mission_mode(self) -> bool:
         return self.copter_mode == AUTO
+
+    @property
+    def in_guided_mode(self) -> bool:
+        """GUIDED flying (or taking off to) a target (Mode::in_guided_mode)."""
+        return self.copter_mode == GUIDED and self.behaviour in (Behaviour.FOLLOW, Behaviour.TAKEOFF)
+
+    # -- telemetry ---------------------------------------------------------------------------
+    def telemetry_rates_hz(self) -> dict[int, float]:
+        """Each stream group at its SR0_* rate, read at boot as ArduPilot does."""
+        return telemetry.rates_from_params(self.params)
+
+    def handle_request_data_stream(self, stream_id: int, rate_hz: int, start: bool) -> None:
+        telemetry.request_data_stream(self.scheduler, stream_id, rate_hz, start, self.now_s)
 
     # -- modes -----------------------------------------------------------------------------
     def copter_mode_refusal(self, number: int) -> str:

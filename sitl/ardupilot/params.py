@@ -35,6 +35,9 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
     "FENCE_ENABLE": (0, INT8), "FENCE_TYPE": (7, INT8), "FENCE_ACTION": (1, INT8),
     "FENCE_ALT_MAX": (100.0, REAL32), "FENCE_RADIUS": (300.0, REAL32), "FENCE_MARGIN": (2.0, REAL32),
     "WP_YAW_BEHAVIOR": (2, INT8),
+    # stream rates of the first link [Hz] (sitl.ardupilot.telemetry: the simulator's defaults)
+    "SR0_EXT_STAT": (2, INT16), "SR0_RC_CHAN": (2, INT16), "SR0_POSITION": (10, INT16),
+    "SR0_EXTRA1": (10, INT16), "SR0_EXTRA2": (4, INT16), "SR0_EXTRA3": (2, INT16),
 }
 # Ranges from the @Range metadata where ArduPilot gives one; others keep the vehicle flyable.
 _RANGES: dict[str, tuple[float, float]] = {
@@ -44,6 +47,8 @@ _RANGES: dict[str, tuple[float, float]] = {
     "RTL_ALT": (200, 300000), "LAND_SPEED": (30, 200), "DISARM_DELAY": (0, 127),
     "FS_GCS_ENABLE": (0, 7), "FS_GCS_TIMEOUT": (2, 120), "BATT_CAPACITY": (0, 1e6),
     "FENCE_ACTION": (0, 7), "FENCE_ALT_MAX": (10, 1000), "FENCE_RADIUS": (30, 10000),
+    "SR0_EXT_STAT": (0, 50), "SR0_RC_CHAN": (0, 50), "SR0_POSITION": (0, 50),
+    "SR0_EXTRA1": (0, 50), "SR0_EXTRA2": (0, 50), "SR0_EXTRA3": (0, 50),
 }
 
 

@@ -40,6 +40,7 @@ class VehicleInbound(TelemetrySource, Protocol):
     params: ParamStore
     scheduler: Scheduler
     protocol: MissionProtocol
+    TELEMETRY_BUILDERS: dict[int, Callable[[Any], None]]
 
     @property
     def now_s(self) -> float: ...
@@ -54,6 +55,7 @@ class VehicleInbound(TelemetrySource, Protocol):
     def handle_attitude_target(self, msg: Any) -> None: ...
     def handle_manual_control(self, msg: Any) -> None: ...
     def handle_set_mode(self, custom_mode: int) -> None: ...
+    def handle_request_data_stream(self, stream_id: int, rate_hz: int, start: bool) -> None: ...
     def request_param_list(self) -> None: ...
     def unknown_param(self, name: str, index: int, src: tuple[int, int]) -> None: ...
     def param_was_set(self, index: int, name: str, value: float) -> None: ...
@@ -89,6 +91,8 @@ def dispatch(ap: VehicleInbound, msg: Any, src: tuple[int, int]) -> None:
         ap.handle_manual_control(msg)
     elif kind == "SET_MODE":
         ap.handle_set_mode(msg.custom_mode)
+    elif kind == "REQUEST_DATA_STREAM":
+        ap.handle_request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop != 0)
     elif kind == "TIMESYNC":
         if msg.tc1 == 0:
             ap.send("timesync", tc1=int(ap.now_s * 1e9), ts1=msg.ts1)
@@ -211,7 +215,7 @@ def common_command(ap: VehicleInbound, cmd: int, p: list[float]) -> Answer | Non
                                          interval_us=ap.scheduler.interval_us(msg_id))
     if cmd in (512, 520):  # REQUEST_MESSAGE / legacy REQUEST_AUTOPILOT_CAPABILITIES
         msg_id = telemetry.AUTOPILOT_VERSION if cmd == 520 else int(p[0])
-        builder = telemetry.BUILDERS.get(msg_id)
+        builder = ap.TELEMETRY_BUILDERS.get(msg_id)
         if builder is None:
             return DENIED, None
         return ACCEPTED, lambda: builder(ap)

@@ -70,6 +70,8 @@ class TelemetrySource(Protocol):
     @property
     def throttle_fraction(self) -> float: ...
     @property
+    def rotor_thrust_max_n(self) -> float: ...
+    @property
     def landed_state(self) -> int: ...
     @property
     def custom_mode(self) -> int: ...
@@ -84,6 +86,7 @@ HEARTBEAT, SYS_STATUS, SYSTEM_TIME, GPS_RAW_INT, ATTITUDE, ATTITUDE_QUATERNION =
 LOCAL_POSITION_NED, GLOBAL_POSITION_INT, MISSION_CURRENT, VFR_HUD = 32, 33, 42, 74
 POSITION_TARGET_LOCAL_NED, BATTERY_STATUS, AUTOPILOT_VERSION = 85, 147, 148
 EXTENDED_SYS_STATE, HOME_POSITION = 245, 242
+SERVO_OUTPUT_RAW, NAV_CONTROLLER_OUTPUT, RC_CHANNELS = 36, 62, 65
 
 # Default rates in Hz of simulated time (close to PX4's "normal" UDP profile, a bit faster
 # for position so a ground station's plots are smooth).
@@ -99,15 +102,27 @@ PREARM_CHECK = 0x10000000
 MOTOR_OUTPUTS = 0x8000
 
 
+def _interval_s(rate_hz: float) -> float | None:
+    return 1.0 / rate_hz if rate_hz > 0 else None
+
+
 class Scheduler:
     """Per-message intervals on simulated time; interval None = stream off."""
 
     def __init__(self, rates_hz: dict[int, float] | None = None) -> None:
         """`rates_hz`: the personality's streams and their default rates (message id → Hz of
-        simulated time); DEFAULT_RATES_HZ when None."""
+        simulated time; 0 = sent only when asked for); DEFAULT_RATES_HZ when None."""
         self.default_rates_hz = dict(DEFAULT_RATES_HZ if rates_hz is None else rates_hz)
-        self.intervals_s: dict[int, float | None] = {k: 1.0 / v for k, v in self.default_rates_hz.items()}
+        self.intervals_s: dict[int, float | None] = {k: _interval_s(v) for k, v in self.default_rates_hz.items()}
         self._next_s: dict[int, float] = {k: 0.0 for k in self.intervals_s}
+
+    def set_rate_hz(self, msg_id: int, rate_hz: float, now_s: float) -> bool:
+        """Stream `msg_id` at `rate_hz` (0 = off) from `now_s` (REQUEST_DATA_STREAM)."""
+        if msg_id not in self.intervals_s or msg_id == HEARTBEAT:
+            return False
+        self.intervals_s[msg_id] = _interval_s(rate_hz)
+        self._next_s[msg_id] = now_s
+        return True
 
     def set_interval_us(self, msg_id: int, interval_us: float, now_s: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 off, 0 default, >0 period in µs."""
@@ -116,8 +131,7 @@ class Scheduler:
         if interval_us < 0:
             self.intervals_s[msg_id] = None
         elif interval_us == 0:
-            rate = self.default_rates_hz.get(msg_id)
-            self.intervals_s[msg_id] = None if rate is None else 1.0 / rate
+            self.intervals_s[msg_id] = _interval_s(self.default_rates_hz.get(msg_id, 0.0))
         else:
             self.intervals_s[msg_id] = max(interval_us * 1e-6, 1e-3)
         self._next_s[msg_id] = now_s
@@ -245,6 +259,42 @@ def position_target_local_ned(ap: TelemetrySource) -> None:
             afx=z(a[0]), afy=z(a[1]), afz=z(a[2]), yaw=z(t.yaw_rad), yaw_rate=z(t.yaw_rate_rad_s))
 
 
+def servo_output_raw(ap: TelemetrySource) -> None:
+    """Each rotor's thrust as a PWM between 1000 (stopped) and 2000 µs (full), PX4 motor order."""
+    s = ap.state
+    full = max(ap.rotor_thrust_max_n, 1e-6)
+    pwm = [int(round(1000 + 1000 * max(0.0, min(1.0, t / full)))) for t in s.motor_thrust_n]
+    pwm = (pwm + [0] * 16)[:16]
+    ap.send("servo_output_raw", time_usec=ap.time_boot_us % 2**32, port=0,
+            servo1_raw=pwm[0], servo2_raw=pwm[1], servo3_raw=pwm[2], servo4_raw=pwm[3],
+            servo5_raw=0, servo6_raw=0, servo7_raw=0, servo8_raw=0, servo9_raw=0, servo10_raw=0,
+            servo11_raw=0, servo12_raw=0, servo13_raw=0, servo14_raw=0, servo15_raw=0,
+            servo16_raw=0)
+
+
+def rc_channels(ap: TelemetrySource) -> None:
+    """No radio: sticks centred, throttle low, RSSI unknown (the simulator has no receiver)."""
+    ap.send("rc_channels", time_boot_ms=ap.time_boot_ms, chancount=0,
+            chan1_raw=1500, chan2_raw=1500, chan3_raw=1000, chan4_raw=1500,
+            **{f"chan{i}_raw": 65535 for i in range(5, 19)}, rssi=255)
+
+
+def nav_controller_output(ap: TelemetrySource) -> None:
+    """Bearing and distance to the active position target, its height error (m, deg)."""
+    roll, pitch, yaw = ap.euler_rad
+    t = ap.active_target
+    here = ap.state.position_ned_m
+    bearing, distance, alt_error = int(round(math.degrees(yaw))), 0, 0.0
+    if t is not None and all(math.isfinite(v) for v in t.position_ned_m):
+        dn, de = t.position_ned_m[0] - here[0], t.position_ned_m[1] - here[1]
+        distance = min(int(round(math.hypot(dn, de))), 65535)
+        bearing = int(round(math.degrees(math.atan2(de, dn))))
+        alt_error = float(here[2] - t.position_ned_m[2])
+    ap.send("nav_controller_output", nav_roll=math.degrees(roll), nav_pitch=math.degrees(pitch),
+            nav_bearing=int(round(math.degrees(yaw))), target_bearing=bearing, wp_dist=distance,
+            alt_error=alt_error, aspd_error=0.0, xtrack_error=0.0)
+
+
 def mission_current(ap: TelemetrySource) -> None:
     r = ap.runner
     ap.send("mission_current", seq=min(r.current, max(len(r.items) - 1, 0)), total=len(r.items),
@@ -267,4 +317,6 @@ BUILDERS = {
     GLOBAL_POSITION_INT: global_position_int, MISSION_CURRENT: mission_current, VFR_HUD: vfr_hud,
     POSITION_TARGET_LOCAL_NED: position_target_local_ned, BATTERY_STATUS: battery_status,
     EXTENDED_SYS_STATE: extended_sys_state, HOME_POSITION: home_position, AUTOPILOT_VERSION: autopilot_version,
+    SERVO_OUTPUT_RAW: servo_output_raw, RC_CHANNELS: rc_channels,
+    NAV_CONTROLLER_OUTPUT: nav_controller_output,
 }

@@ -2,9 +2,10 @@
 encoder (signed when a key is given), STATUSTEXT, the parameter protocol's pacing, counters of
 what was refused, and the inbound dispatch (sitl.vehicle.commands).
 
-A personality (sitl.px4.autopilot.Autopilot) subclasses `Vehicle` and declares the hooks below
-marked "personality": its identity and modes, its command and setpoint handlers, its answer to
-unknown parameters, and its control period (`tick`).
+A personality (through sitl.vehicle.flight.multicopter.Multicopter) subclasses `Vehicle` and
+declares the hooks below marked "personality": its identity and modes, its telemetry set and
+wire dialect, its command and setpoint handlers, its answer to unknown parameters and to
+REQUEST_DATA_STREAM, and its control period (`tick`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import struct
 import time
 from collections import deque
+from types import ModuleType
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -38,8 +40,12 @@ class Vehicle:
     MAV_AUTOPILOT = 0   # personality: HEARTBEAT.autopilot
     LABEL = "vehicle"   # personality: how the server's status line names it
     FLIGHT_SW_VERSION = 0   # personality: AUTOPILOT_VERSION.flight_sw_version
-    # personality: the telemetry set, message id → default rate [Hz of simulated time]
+    # personality: the telemetry set, message id → default rate [Hz of simulated time; 0 =
+    # only when asked for], and how each message is built
     TELEMETRY_RATES_HZ: dict[int, float] = telemetry.DEFAULT_RATES_HZ
+    TELEMETRY_BUILDERS: dict[int, Any] = telemetry.BUILDERS
+    # personality: the MAVLink dialect it encodes with (its own messages, e.g. ArduPilot's MEMINFO)
+    MAVLINK_DIALECT: ModuleType = mavlink2
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int, params: ParamStore,
                  signing_key: bytes | None = None, signing_state: Any = None) -> None:
@@ -48,11 +54,11 @@ class Vehicle:
         self.sysid = sysid
         self.home = home
         self.params = params
-        self.mav = mavlink2.MAVLink(writer, srcSystem=sysid, srcComponent=1)
+        self.mav = self.MAVLINK_DIALECT.MAVLink(writer, srcSystem=sysid, srcComponent=1)
         if signing_key is not None:
             from .signing import configure
             configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
-        self.scheduler = telemetry.Scheduler(self.TELEMETRY_RATES_HZ)
+        self.scheduler = telemetry.Scheduler(self.telemetry_rates_hz())
         self.armed = False
         self.unix_start_s = time.time()
         self.failsafe_events: list[tuple[float, str]] = []
@@ -113,12 +119,26 @@ class Vehicle:
         return self.euler_rad[2]
 
     @property
+    def rotor_thrust_max_n(self) -> float:
+        """One rotor's full thrust (N), for SERVO_OUTPUT_RAW."""
+        return float(getattr(getattr(self.sim, "params", None), "rotor_thrust_max_n", 7.07))
+
+    @property
     def throttle_fraction(self) -> float:
         thrust = sum(self.state.motor_thrust_n)
         mass = getattr(getattr(self.sim, "params", None), "mass_kg", 1.5)
         return max(0.0, min(1.0, thrust / (2.0 * mass * 9.81)))
 
     # -- personality hooks ----------------------------------------------------------------
+    def telemetry_rates_hz(self) -> dict[int, float]:
+        """personality: the streams at boot, message id → Hz (TELEMETRY_RATES_HZ unless its
+        parameters say otherwise)."""
+        return dict(self.TELEMETRY_RATES_HZ)
+
+    def handle_request_data_stream(self, stream_id: int, rate_hz: int, start: bool) -> None:
+        """personality: REQUEST_DATA_STREAM (deprecated in MAVLink; PX4 does not handle it, so
+        by default it changes nothing)."""
+
     @property
     def custom_mode(self) -> int:
         """personality: HEARTBEAT.custom_mode of the current mode."""
@@ -269,7 +289,7 @@ class Vehicle:
         """The streams due now (sitl.vehicle.telemetry.Scheduler, simulated time)."""
         for msg_id in self.scheduler.due(self.now_s):
             try:
-                telemetry.BUILDERS[msg_id](self)
+                self.TELEMETRY_BUILDERS[msg_id](self)
             except (struct.error, ValueError, OverflowError) as error:  # never let a value stop the loop
                 self.telemetry_errors += 1
                 self.last_telemetry_error = f"{msg_id}: {error}"

@@ -5,7 +5,7 @@ This is the shared half of the acceptance test "the uncertified plan breaches an
 one does not": `fly_with_fence(plan, tmp_path)` flies any Plan the same way and returns a
 `FenceFlight`; a test asserts `breached` (and where) for one plan, `not breached` for another.
 The simulator (`python -m sitl`, a child process at `speed`× real time) enforces the fence as
-PX4 does (sitl/px4/geofence.py): with the default GF_ACTION 2 it switches to AUTO.LOITER
+PX4 does (sitl/vehicle/flight/geofence.py, PX4 wording in sitl/px4/geofence.py): with the default GF_ACTION 2 it switches to AUTO.LOITER
 at the breach, mavplan's fly sees the uncommanded mode change and stops streaming.
 """
 
