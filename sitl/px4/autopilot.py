@@ -29,6 +29,7 @@ from .modes import MODE_OF, STICK_MODES, Mode, decode_custom_mode
 from .offboard import decode_attitude_target, decode_local_ned
 from .orbit import Orbit
 from .params import Px4Params
+from .telemetry import PX4_RATES_HZ
 from .tuning import PX4_TUNING
 
 _log = logging.getLogger(__name__)   # `mavplan sitl -v` shows it; nothing is configured here
@@ -45,7 +46,7 @@ class Autopilot(Multicopter):
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
     TUNING = PX4_TUNING           # MPC_*, NAV_*, COM_*, GF_* behind the shared tuning
-    TELEMETRY_RATES_HZ = telemetry.DEFAULT_RATES_HZ   # close to PX4's "normal" UDP profile
+    TELEMETRY_RATES_HZ = PX4_RATES_HZ   # PX4's "normal" GCS link profile (sitl.px4.telemetry)
     # what the land detector announces (PX4 Commander). PX4 ends a text that also goes out as
     # an event with a tab (ground stations that read events drop it)
     TAKEOFF_TEXT, LANDING_TEXT = "Takeoff detected\t", "Landing detected\t"

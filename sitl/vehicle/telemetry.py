@@ -88,8 +88,8 @@ POSITION_TARGET_LOCAL_NED, BATTERY_STATUS, AUTOPILOT_VERSION = 85, 147, 148
 EXTENDED_SYS_STATE, HOME_POSITION = 245, 242
 SERVO_OUTPUT_RAW, NAV_CONTROLLER_OUTPUT, RC_CHANNELS = 36, 62, 65
 
-# Default rates in Hz of simulated time (close to PX4's "normal" UDP profile, a bit faster
-# for position so a ground station's plots are smooth).
+# Rates of a vehicle that declares no set of its own, in Hz of simulated time (each
+# personality declares its set: sitl.px4.telemetry, sitl.ardupilot.telemetry).
 DEFAULT_RATES_HZ: dict[int, float] = {
     HEARTBEAT: 1.0, SYS_STATUS: 2.0, SYSTEM_TIME: 1.0, GPS_RAW_INT: 5.0, ATTITUDE: 20.0,
     ATTITUDE_QUATERNION: 10.0, LOCAL_POSITION_NED: 10.0, GLOBAL_POSITION_INT: 10.0,

@@ -83,7 +83,7 @@ def _rate_hz(gcs, msg_type: str, n: int) -> float:
 
 def test_message_intervals() -> None:
     with running_sitl(speed=4.0) as sitl, gcs_for(sitl) as gcs:
-        assert _rate_hz(gcs, "ATTITUDE", 21) == pytest.approx(20.0, rel=0.05)      # default
+        assert _rate_hz(gcs, "ATTITUDE", 16) == pytest.approx(15.0, rel=0.05)      # PX4 normal link
         assert gcs.command(511, 30, 1e6 / 50).result == 0
         gcs.recv("ATTITUDE", 1.0)
         assert _rate_hz(gcs, "ATTITUDE", 26) == pytest.approx(50.0, rel=0.05)
@@ -94,9 +94,9 @@ def test_message_intervals() -> None:
         gcs.recv("HEARTBEAT", 1.0)
         assert gcs.recv("ATTITUDE", 1.0) is None
         assert gcs.command(511, 30, 0).result == 0                                # back to default
-        assert _rate_hz(gcs, "ATTITUDE", 11) == pytest.approx(20.0, rel=0.05)
+        assert _rate_hz(gcs, "ATTITUDE", 11) == pytest.approx(15.0, rel=0.05)
         assert gcs.command(510, 30).result == 0
-        assert gcs.recv("MESSAGE_INTERVAL", 2.0).interval_us == 50_000
+        assert gcs.recv("MESSAGE_INTERVAL", 2.0).interval_us == 66_667
         assert gcs.command(511, 9999, 1000).result == 2                           # unknown id: DENIED
 
 

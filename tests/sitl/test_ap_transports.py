@@ -75,7 +75,8 @@ def test_default_telemetry_and_battery_drain() -> None:
         for bit in (1, 2, 4, 32):  # gyro, accel, mag, GPS: present, enabled, healthy
             assert sys_status.onboard_control_sensors_present & bit
             assert sys_status.onboard_control_sensors_health & bit
-        assert seen["GPS_RAW_INT"].fix_type >= 3
+        # PX4 streams GPS_RAW_INT at 1 Hz from boot; the fix comes 0.5 s after it
+        assert gcs.recv("GPS_RAW_INT", 3, lambda m: m.fix_type >= 3) is not None
         assert seen["EXTENDED_SYS_STATE"].landed_state == 1  # on the ground
         boot_ms = seen["SYSTEM_TIME"].time_boot_ms
         assert abs(boot_ms / 1000.0 - sitl.autopilot.now_s) < 2.0  # simulated time, not wall time

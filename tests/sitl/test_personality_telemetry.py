@@ -134,9 +134,15 @@ def test_px4_keeps_its_set_and_ignores_request_data_stream() -> None:
     px4 = Autopilot(Simulator(rate_hz=500.0), rec, home=HOME)
     _run(px4, 2.0)
     n = rec.counts()
-    assert n["ATTITUDE_QUATERNION"] >= 19 and n["EXTENDED_SYS_STATE"] >= 9 and n["HOME_POSITION"] >= 1
+    # mavlink_main.cpp MAVLINK_MODE_NORMAL (positions faster: sitl.px4.telemetry)
+    expected = {"ATTITUDE": 30, "ATTITUDE_QUATERNION": 20, "EXTENDED_SYS_STATE": 2, "HOME_POSITION": 1,
+                "GPS_RAW_INT": 2, "SYS_STATUS": 2, "VFR_HUD": 8, "RC_CHANNELS": 10,
+                "SERVO_OUTPUT_RAW": 2, "NAV_CONTROLLER_OUTPUT": 2, "BATTERY_STATUS": 1,
+                "GLOBAL_POSITION_INT": 20, "LOCAL_POSITION_NED": 20, "HEARTBEAT": 2}
+    for kind, count in expected.items():
+        assert abs(n[kind] - count) <= 1, (kind, n[kind])
     assert n["MEMINFO"] == 0 and n["EKF_STATUS_REPORT"] == 0 and n["POWER_STATUS"] == 0
     px4.handle(common.MAVLink_request_data_stream_message(1, 1, 0, 1, 0), GCS)   # stop all
     rec.messages.clear()
     _run(px4, 1.0)
-    assert abs(rec.counts()["ATTITUDE"] - 20) <= 1
+    assert abs(rec.counts()["ATTITUDE"] - 15) <= 1
