@@ -76,6 +76,7 @@ class Simulator:
         self._phase = 0
         self._status = SimStatus.RUNNING
         self._setpoint = Setpoint(velocity_ned_m_s=(0.0, 0.0, 0.0))
+        self._failed_motors: tuple[bool, bool, bool, bool] = (False, False, False, False)
         if hovering and not self.vehicle.landed:
             self.controller.armed = True
             hover_n = self.params.mass_kg * self.params.gravity_m_s2 / 4.0
@@ -108,6 +109,11 @@ class Simulator:
     def air_velocity_ned_m_s(self) -> tuple[float, float, float]:
         """Wind at the vehicle now (steady plus turbulence), m/s NED, the air's own velocity."""
         return self._air  # type: ignore[return-value]
+
+    @property
+    def failed_motors(self) -> tuple[bool, bool, bool, bool]:
+        """Which rotors (PX4 motor order, 0-based) make no thrust whatever they are told."""
+        return self._failed_motors
 
     @property
     def hover_thrust(self) -> float:
@@ -173,6 +179,15 @@ class Simulator:
         """Run-time limits (PX4 MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP/DN, MPC_TILTMAX_AIR)."""
         self.controller.set_limits(horizontal_speed_m_s, up_speed_m_s, down_speed_m_s, tilt_max_deg)
 
+    def set_motor_failed(self, index: int, failed: bool) -> None:
+        """Rotor `index` (0..3, PX4 motor order) stops making thrust (or works again) from now
+        on; the controller does not know, the rotor spins down with its time constant."""
+        if not 0 <= index < 4:
+            raise ValueError(f"motor index {index} is not 0..3")
+        mask = list(self._failed_motors)
+        mask[index] = bool(failed)
+        self._failed_motors = (mask[0], mask[1], mask[2], mask[3])
+
     def set_wind(self, steady_ned_m_s: Vec3) -> None:
         """Change the steady wind (air velocity, m/s NED) from now on."""
         self.wind.set_steady(steady_ned_m_s)
@@ -195,6 +210,7 @@ class Simulator:
         rate_div = ctl.rate_div
         wind_div = self._wind_div
         gusty = self.wind_params.turbulence_w20_m_s > 0.0
+        failed = self._failed_motors if any(self._failed_motors) else None
         steps, phase = self._steps, self._phase
         remaining = int(n)
         ticks = 0
@@ -209,7 +225,10 @@ class Simulator:
             k = rate_div - phase
             if k > remaining:
                 k = remaining
-            advance(k, ctl.command_n, self._air)
+            command = ctl.command_n
+            if failed:
+                command = tuple(0.0 if off else c for c, off in zip(command, failed))  # type: ignore[assignment]
+            advance(k, command, self._air)
             phase = (phase + k) % rate_div
             steps += k
             remaining -= k

@@ -64,6 +64,7 @@ class Autopilot(Multicopter):
         self.manual = ManualFlight(self.params, self.tuning)
         self.orbit: Orbit | None = None
         self.failed_units: set[int] = set()        # FAILURE_UNITs turned off by INJECT_FAILURE
+        self._gps_lost_at_s: float | None = None   # when the GPS was turned off
 
     @property
     def mode(self) -> Mode:
@@ -77,6 +78,15 @@ class Autopilot(Multicopter):
     @property
     def gps_failed(self) -> bool:
         return commands.FAILURE_UNIT_GPS in self.failed_units
+
+    @property
+    def global_position_valid(self) -> bool:
+        """EKF2's global position: valid with a GPS fix, and for EKF2_NOAID_TOUT after the GPS
+        is lost while it dead-reckons (ekf2 control.cpp, inertial dead reckoning)."""
+        if self.gps_fix:
+            return True
+        lost = self._gps_lost_at_s
+        return lost is not None and self.now_s - lost < self.params["EKF2_NOAID_TOUT"] * 1e-6
 
     @property
     def manual_signal(self) -> bool:
@@ -153,13 +163,25 @@ class Autopilot(Multicopter):
         if msg.target in (0, self.sysid) and commands.FAILURE_UNIT_RC_SIGNAL not in self.failed_units:
             self.sticks = sticks_from_manual_control(msg.x, msg.y, msg.z, msg.r, self.now_s)
 
-    def inject_failure(self, unit: int, off: bool) -> None:
-        """INJECT_FAILURE (SYS_FAILURE_EN = 1): turn a FAILURE_UNIT off, or back on."""
-        if off:
+    def inject_failure(self, unit: int, off: bool, instance: int = 0) -> None:
+        """INJECT_FAILURE (SYS_FAILURE_EN = 1): turn a FAILURE_UNIT off, or back on. A motor
+        (instance 1..4, 0 = all; PX4 motor order) stops making thrust and the physics decides
+        what the vehicle does; instances beyond the quad's four change nothing."""
+        if unit == commands.FAILURE_UNIT_SYSTEM_MOTOR:
+            for index in range(4) if instance == 0 else [instance - 1] if instance <= 4 else []:
+                self.sim.set_motor_failed(index, off)
+            if any(self.sim.failed_motors):
+                self.failed_units.add(unit)
+            else:
+                self.failed_units.discard(unit)
+        elif off:
+            if unit == commands.FAILURE_UNIT_GPS and unit not in self.failed_units:
+                self._gps_lost_at_s = self.now_s
             self.failed_units.add(unit)
         else:
             self.failed_units.discard(unit)
-        _log.info("t %.1f s: failure unit %d %s", self.now_s, unit, "off" if off else "ok")
+        _log.info("t %.1f s: failure unit %d (instance %d) %s", self.now_s, unit, instance,
+                  "off" if off else "ok")
 
     def start_orbit(self, p: list[float]) -> None:
         """DO_ORBIT (p = param1..7, NaN = keep; p5/p6 degrees, p7 m AMSL): enter or change it."""
@@ -229,6 +251,8 @@ class Autopilot(Multicopter):
         self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
         self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
                                                      self.manual_signal, self.state.landed))
+        self._carry_out(failsafe.position_loss(self.mode, self.armed, self.state.landed,
+                                               self.global_position_valid))
 
     def _guidance(self) -> Guidance | TargetNed | None:
         """PX4's own behaviours (sticks, orbit); the shared ones are Multicopter's."""
@@ -240,4 +264,6 @@ class Autopilot(Multicopter):
                                         s.velocity_ned_m_s, self.yaw_rad, s.landed)
         if self.behaviour is Behaviour.ORBIT and self.orbit is not None:
             return None if s.landed else self.orbit.guidance(s.position_ned_m, self.yaw_rad)
+        if self.behaviour is Behaviour.LAND and not self.global_position_valid:
+            return failsafe.descend_blind(self.params, s.landed)
         return super()._guidance()

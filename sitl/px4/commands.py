@@ -18,10 +18,11 @@ from .modes import Mode, ModeRequest, decode_mode
 
 FORCE_MAGIC = 21196
 MAX_HEIGHT_M = 10_000.0
-# FAILURE_UNIT values the simulator can honour, and FAILURE_TYPE OK / OFF
-FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL = 4, 104
-INJECTABLE_UNITS = frozenset({FAILURE_UNIT_GPS, FAILURE_UNIT_RC_SIGNAL})
-FAILURE_OK, FAILURE_OFF = 0, 1
+# FAILURE_UNIT values the simulator can honour, and FAILURE_TYPE OK / OFF / WRONG
+FAILURE_UNIT_GPS, FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_UNIT_RC_SIGNAL = 4, 101, 104
+INJECTABLE_UNITS = frozenset({FAILURE_UNIT_GPS, FAILURE_UNIT_SYSTEM_MOTOR, FAILURE_UNIT_RC_SIGNAL})
+FAILURE_OK, FAILURE_OFF, FAILURE_WRONG = 0, 1, 4
+CONNECTED_ESC_MAX = 8   # esc_status_s: motor instances 1..8 are PX4's
 
 __all__ = ["ACCEPTED", "DENIED", "FAILED", "TEMPORARILY_REJECTED", "UNSUPPORTED", "execute"]
 
@@ -66,7 +67,7 @@ class Px4CommandTarget(Protocol):
     def hold_at(self, position: tuple[float, float, float], yaw: float,
                 speed_m_s: float | None = None) -> None: ...
     def start_orbit(self, p: list[float]) -> None: ...
-    def inject_failure(self, unit: int, off: bool) -> None: ...
+    def inject_failure(self, unit: int, off: bool, instance: int = 0) -> None: ...
 
 
 def execute(ap: Px4CommandTarget, cmd: int, p: list[float], frame: int | None) -> int:
@@ -155,8 +156,11 @@ def execute(ap: Px4CommandTarget, cmd: int, p: list[float], frame: int | None) -
         if ap.params["SYS_FAILURE_EN"] != 1:
             ap.statustext(4, "Failure injection disabled")
             return DENIED
-        unit = int(p[0]) if math.isfinite(p[0]) else -1
-        kind = int(p[1]) if math.isfinite(p[1]) else -1
+        unit = int(p[0] + 0.5) if math.isfinite(p[0]) else -1
+        kind = int(p[1] + 0.5) if math.isfinite(p[1]) else -1
+        instance = int(p[2] + 0.5) if math.isfinite(p[2]) else 0
+        if unit == FAILURE_UNIT_SYSTEM_MOTOR:
+            return _motor_failure(ap, kind, instance)
         if unit not in INJECTABLE_UNITS or kind not in (FAILURE_OK, FAILURE_OFF):
             return UNSUPPORTED
         ap.inject_failure(unit, kind == FAILURE_OFF)
@@ -188,3 +192,22 @@ def _switch(ap: Px4CommandTarget, mode: Mode, **kwargs: Any) -> int:
         return TEMPORARILY_REJECTED
     ap.set_mode(mode, **kwargs)
     return ACCEPTED
+
+
+def _motor_failure(ap: Px4CommandTarget, kind: int, instance: int) -> int:
+    """FAILURE_UNIT_SYSTEM_MOTOR as PX4's FailureInjector (commander) takes it: instance 0 = all
+    motors, 1..8 = one; OFF blocks the motor (in SITL its thrust goes to zero), OK restores it
+    (an OK beyond 1..8 is UNSUPPORTED), WRONG only falsifies the ESC report, which the
+    simulator does not send, so it is accepted and changes nothing."""
+    if kind == FAILURE_OK:
+        if not 0 <= instance <= CONNECTED_ESC_MAX:
+            return UNSUPPORTED
+        ap.inject_failure(FAILURE_UNIT_SYSTEM_MOTOR, False, instance)
+        return ACCEPTED
+    if kind == FAILURE_OFF:
+        if 0 <= instance <= CONNECTED_ESC_MAX:
+            ap.inject_failure(FAILURE_UNIT_SYSTEM_MOTOR, True, instance)
+        return ACCEPTED
+    if kind == FAILURE_WRONG:
+        return ACCEPTED
+    return UNSUPPORTED

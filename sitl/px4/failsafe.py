@@ -1,5 +1,6 @@
-"""Failsafes of the simulated PX4 on vehicle time: offboard loss and manual-control loss (the
-land detector's automatic disarming is shared: sitl.vehicle.flight.land_detector).
+"""Failsafes of the simulated PX4 on vehicle time: offboard loss, manual-control loss and
+position loss (the land detector's automatic disarming is shared:
+sitl.vehicle.flight.land_detector).
 
 Each check decides and returns what should happen (a `Failsafe`); the autopilot that owns the
 state carries it out.
@@ -9,6 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
+from sitl.vehicle.flight.target import TargetNed
 from sitl.vehicle.params import ParamStore
 
 from .modes import STICK_MODES, Mode
@@ -52,3 +56,32 @@ def manual_control_loss(params: ParamStore, mode: Mode, armed: bool, manual_sign
         return Failsafe("manual control", text,
                         disarm_reason="Failsafe: terminate" if action == 5 else "Disarmed by failsafe")
     return Failsafe("manual control", text, {1: Mode.LOITER, 3: Mode.LAND}.get(action, Mode.RTL))
+
+
+# Modes that need a global position (PX4 ModeUtil mode requirements: Hold, Takeoff, Mission,
+# Return, Orbit, Position; Offboard needs a local position or velocity, which EKF2 loses with
+# its aiding)
+POSITION_MODES = frozenset({Mode.LOITER, Mode.TAKEOFF, Mode.MISSION, Mode.RTL, Mode.ORBIT,
+                            Mode.POSCTL, Mode.OFFBOARD})
+
+
+def position_loss(mode: Mode, armed: bool, landed: bool, position_valid: bool) -> Failsafe | None:
+    """Global position lost in a mode that needs it, in the air → Land, flown as Descend.
+
+    PX4 Commander failsafe.cpp `checkModeFallback`: the intended mode cannot run, so the
+    action is RTL; framework.cpp falls back from an action whose mode cannot run either (RTL
+    and Land need a position) to Descend, reported as AUTO.LAND (px4_custom_mode.h), saying
+    "Failsafe activated" (critical). The user may take over in a mode that can run (Altitude).
+    """
+    if not armed or landed or position_valid or mode not in POSITION_MODES:
+        return None
+    return Failsafe("position", "Failsafe activated\t", Mode.LAND)
+
+
+def descend_blind(params: ParamStore, landed: bool) -> TargetNed | None:
+    """PX4's Descend (FlightTaskDescend): no horizontal position: level (no horizontal
+    acceleration), down at MPC_LAND_SPEED, drifting with the wind. None once on the ground."""
+    if landed:
+        return None
+    return TargetNed(velocity_ned_m_s=(math.nan, math.nan, params["MPC_LAND_SPEED"]),
+                     acceleration_ned_m_s2=(0.0, 0.0, math.nan))

@@ -53,7 +53,8 @@ _COM = {
 }
 
 _EKF2 = {
-    "EKF2_EN": (1, I), "EKF2_GPS_CTRL": (7, I), "EKF2_HGT_REF": (1, I), "EKF2_BARO_CTRL": (1, I),
+    "EKF2_EN": (1, I), "EKF2_NOAID_TOUT": (5000000, I), "EKF2_GPS_CTRL": (7, I),
+    "EKF2_HGT_REF": (1, I), "EKF2_BARO_CTRL": (1, I),
     "EKF2_MAG_TYPE": (0, I), "EKF2_EV_CTRL": (15, I), "EKF2_RNG_CTRL": (1, I),
     "EKF2_GPS_DELAY": (110.0, F), "EKF2_BARO_NOISE": (3.5, F), "EKF2_REQ_EPH": (3.0, F),
     "EKF2_REQ_EPV": (5.0, F), "EKF2_REQ_NSATS": (6, I), "EKF2_REQ_GPS_H": (10.0, F),

@@ -172,7 +172,9 @@ def test_failure_injection_needs_sys_failure_en() -> None:
     assert _command(ap, 420, 4, 1, 0) == 2            # SYS_FAILURE_EN 0: DENIED
     assert rec.of("STATUSTEXT")[-1].text == "Failure injection disabled"
     ap.params.set("SYS_FAILURE_EN", 1)
-    assert _command(ap, 420, 101, 1, 1) == 3          # motors: not simulated
+    assert _command(ap, 420, 101, 1, 1) == 0 and ap.sim.failed_motors[0]   # motor 1 off
+    assert _command(ap, 420, 101, 0, 1) == 0 and not any(ap.sim.failed_motors)
+    assert _command(ap, 420, 102, 1, 1) == 3          # servos: not simulated
     assert _command(ap, 420, 4, 1, 0) == 0 and not ap.gps_fix
     assert _command(ap, 400, 1) == 1                  # no GPS: arming refused
     assert _command(ap, 420, 4, 0, 0) == 0 and ap.gps_fix

@@ -246,8 +246,10 @@ def test_failure_injection_turns_the_gps_off_and_on(drone: Drone) -> None:
     assert not drone.ap.gps_fix
     failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)
     wait_until(lambda: drone.telemetry.gps_info().fix_type.value >= 3, 3)
-    with pytest.raises(Exception):        # a motor failure the simulator cannot fly: unsupported
-        failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)
+    failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OFF, 1)   # PX4's motor instance 1
+    assert drone.ap.sim.failed_motors == (True, False, False, False)
+    failure.inject(FailureUnit.SYSTEM_MOTOR, FailureType.OK, 0)    # 0: all motors
+    assert drone.ap.sim.failed_motors == (False,) * 4
 
 
 def test_calibration_is_answered_unsupported_at_once(drone: Drone) -> None:
