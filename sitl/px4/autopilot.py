@@ -13,7 +13,6 @@ import math
 from typing import Any
 
 from sitl.core.sim import Simulator
-from sitl.vehicle import telemetry
 from sitl.vehicle.flight.behaviour import STICK_BEHAVIOURS, Behaviour
 from sitl.vehicle.flight.guidance import Guidance
 from sitl.vehicle.flight.land_detector import LANDED, PREFLIGHT
