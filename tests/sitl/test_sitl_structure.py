@@ -91,7 +91,9 @@ def test_every_personality_module_is_seen() -> None:
             "sitl.ardupilot.copter", "sitl.personalities", "sitl.core.sim"} <= set(graph)
     # the parser resolves relative, package and function-level imports
     assert "sitl.px4.commands" in graph["sitl.px4.autopilot"]
-    assert "sitl.vehicle.telemetry" in graph["sitl.px4.autopilot"]
+    assert "sitl.vehicle.flight.multicopter" in graph["sitl.px4.autopilot"]
+    assert "sitl.ardupilot.telemetry" in graph["sitl.ardupilot.copter"]        # from . import x
+    assert "sitl.vehicle.telemetry" in graph["sitl.vehicle.flight.multicopter"]  # from P import x
     assert {"sitl.px4.autopilot", "sitl.ardupilot.copter"} <= graph["sitl.personalities"]
 
 
