@@ -72,5 +72,8 @@ def test_a_slow_lossy_link_flies_late_and_an_almost_dead_one_not_at_all(short_pl
     assert slow.outcome == "completed" and slow.rms_tracking_error_m > 1.0
     assert slow.packets_lost > 0.4 * slow.setpoints_sent
     dead = fly_run(short_plan, Conditions(seed=3, loss=0.9))
-    assert dead.outcome == "not flown" and "no vehicle heartbeat" in dead.message
+    # which preflight step gives up first (heartbeat, telemetry, a parameter read) depends on
+    # which of the vehicle's packets the seeded loss happens to keep
+    assert dead.outcome == "not flown" and dead.message.startswith("no ") \
+        and dead.message.endswith(" within 30 s")
     assert dead.setpoints_sent == 0 and math.isnan(dead.rms_tracking_error_m)
