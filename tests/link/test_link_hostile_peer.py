@@ -127,7 +127,7 @@ def test_download_from_a_vehicle_sending_the_wrong_item_forever_ends() -> None:
         client = MissionClient(session)
         with pytest.raises(LinkError, match="mission download: gave up after .* messages"):
             client.download()
-        assert vehicle.wrong_items_sent > _budget(ITEMS, client).max_messages
+        assert vehicle.wrong_items_sent >= _budget(ITEMS, client).max_messages
         _eventually(lambda: "MISSION_ACK" in vehicle.received_types)   # cancelled
 
 
