@@ -35,6 +35,17 @@ _DECODE: dict[int, FlightMode] = {number: mode for mode, number in MODES.items()
 _DECODE.update({22: FlightMode.HOLD, 27: FlightMode.RTL})
 
 
+# What is asked of a Copter with REQUEST_DATA_STREAM (MAV_DATA_STREAM id → Hz). Copter
+# defaults every SRn_* stream group to 0 Hz, so a ground station that asks nothing hears only
+# HEARTBEAT; MAVProxy asks every group at 4 Hz on connect. Position and attitude go faster:
+# a setpoint stream is tracked, and the vehicle clock fitted, from them.
+TELEMETRY_REQUEST_HZ: dict[int, int] = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: 2, mavlink.MAV_DATA_STREAM_RC_CHANNELS: 2,
+    mavlink.MAV_DATA_STREAM_POSITION: 10, mavlink.MAV_DATA_STREAM_EXTRA1: 10,
+    mavlink.MAV_DATA_STREAM_EXTRA2: 4, mavlink.MAV_DATA_STREAM_EXTRA3: 2,
+}
+
+
 class ArduPilot(Autopilot):
     name = "ArduPilot"
     unset_param_value = 0.0
@@ -59,6 +70,12 @@ class ArduPilot(Autopilot):
                            LimitParam("tilt_deg", "ANGLE_MAX", 0.01),
                            LimitParam("tilt_deg", "ATC_ANGLE_MAX"))
 
+    def request_telemetry(self) -> None:
+        """REQUEST_DATA_STREAM for each group of TELEMETRY_REQUEST_HZ (start)."""
+        vehicle = self.vehicle
+        for stream_id, rate_hz in TELEMETRY_REQUEST_HZ.items():
+            vehicle.send(vehicle.mav.request_data_stream_encode(
+                vehicle.system_id, vehicle.component_id, stream_id, rate_hz, 1))
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         return _DECODE.get(custom_mode, FlightMode.UNKNOWN)
 

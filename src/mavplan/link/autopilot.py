@@ -78,6 +78,10 @@ class Autopilot:
         self.vehicle = vehicle
         self.commands = commands or CommandSender(vehicle)
 
+    def request_telemetry(self) -> None:
+        """Ask the vehicle for the telemetry a flight reads, where it sends nothing unasked
+        (called when the vehicle is first heard, and again while preflight still waits)."""
+
     def with_commands(self, commands: "CommandSender") -> "Autopilot":
         """The same personality for the same vehicle, sending through `commands` (e.g.
         shorter timeouts, or a sender that stops once a setpoint stream has ended)."""

@@ -370,8 +370,13 @@ class Connection:
                 self._heartbeats_seen[source] = (message.type, message.autopilot)
                 return
             vehicle = self._add_vehicle(source, message)
+            added = True
+        else:
+            added = False
         if self.endpoint.scheme == "udpin":
             learn_last_sender(self._conn)
+        if added:      # once the reply address is known
+            vehicle.autopilot.request_telemetry()
         vehicle.deliver(message, source[1], self._note_callback_error)
 
     def _add_vehicle(self, source: tuple[int, int], heartbeat: Any) -> Vehicle:

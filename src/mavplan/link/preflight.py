@@ -25,6 +25,7 @@ from mavplan.plan_retime import FollowLimits, PlanFit, fit_plan
 _REQUIRED_SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                      | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_GPS
                      | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+TELEMETRY_REASK_S = 1.0           # how often telemetry is asked for again while missing
 DEFAULT_SETPOINT_TIMEOUT_S = 1.0   # PX4's COM_OF_LOSS_T default, for vehicles that do not say
 
 Warn = Callable[[str], None]
@@ -40,10 +41,20 @@ def wait_telemetry(vehicle: Any, clock: VehicleClock, timeout_s: float) -> None:
     vehicle = as_vehicle(vehicle)
     needed = ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HEARTBEAT")
 
+    flight_clock = vehicle.flight_clock
+    asked_s = flight_clock.now_s()
+
     def missing() -> list[str]:
         return [t for t in needed if vehicle.latest(t) is None]
-    if not vehicle.flight_clock.wait_for(lambda: not missing() and clock.ready, timeout_s,
-                                         poll_s=0.05):
+
+    def ready() -> bool:
+        nonlocal asked_s
+        lacking = missing()
+        if lacking and flight_clock.now_s() - asked_s >= TELEMETRY_REASK_S:
+            asked_s = flight_clock.now_s()    # the first request may have been lost
+            vehicle.autopilot.request_telemetry()
+        return not lacking and clock.ready
+    if not flight_clock.wait_for(ready, timeout_s, poll_s=0.05):
         what = ", ".join(missing()) or "enough time stamps"
         raise LinkError(f"vehicle {vehicle.system_id} on {vehicle.endpoint} "
                         f"sent no {what} within {timeout_s:g} s")
