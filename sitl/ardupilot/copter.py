@@ -28,7 +28,7 @@ from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import MISSION, MissionItem
 
 from . import guided, telemetry
-from .mission import FLOWN_AS_PASS, copter_validate, home_item
+from .mission import COPTER_MISSION_WORDING, FLOWN_AS_PASS, copter_validate, home_item
 from .modes import (ARMABLE, AUTO, BEHAVIOUR, BRAKE, GUIDED, LAND, LOITER, NAMES, NUMBER_OF,
                     REQUIRES_POSITION, RTL, STABILIZE)
 from .params import CopterParams
@@ -63,6 +63,7 @@ class Copter(Multicopter):
     MAVLINK_DIALECT = ardupilotmega        # MEMINFO, EKF_STATUS_REPORT are ArduPilot's messages
     MISSION_FIRST_ITEM = 1                 # item 0 is home
     MISSION_PASS_COMMANDS = FLOWN_AS_PASS
+    MISSION_WORDING = COPTER_MISSION_WORDING
     MISSION_VALIDATE = staticmethod(copter_validate)
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int = 1,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from sitl.vehicle.flight.mission_runner import MissionWording, Text
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import (DO_COMMANDS, MISSION, NAV_COMMANDS, UNSUPPORTED, MissionItem,
                                     validate)
@@ -32,3 +33,35 @@ def copter_validate(item: MissionItem) -> int:
         if item.command == NAV_SPLINE_WAYPOINT:
             return validate(replace(item, command=16))   # stored as a positional waypoint
     return validate(item)
+
+
+# AP_Mission::Mission_Command::type(): the names "Mission: <index> <type>" uses.
+COMMAND_NAMES: dict[int, str] = {
+    16: "WP", 82: "SplineWP", 20: "RTL", 17: "LoitUnlim", 19: "LoitTime", 92: "GuidedEnable",
+    18: "LoitTurns", 31: "LoitAltitude", 213: "SetYawSpd", 112: "CondDelay",
+    114: "CondDist", 178: "ChangeSpeed", 179: "SetHome", 183: "SetServo", 181: "SetRelay",
+    184: "RepeatServo", 182: "RepeatRelay", 200: "CtrlVideo", 202: "DigiCamCfg",
+    203: "DigiCamCtrl", 206: "SetCamTrigDst", 201: "SetROI", 222: "GuidedLimits",
+    22: "Takeoff", 21: "Land", 84: "VTOLTakeoff", 85: "VTOLLand", 207: "FenceEnable",
+    115: "CondYaw", 189: "LandStart", 93: "Delay", 211: "Gripper", 94: "PayloadPlace",
+    208: "Parachute", 216: "Sprayer", 218: "AuxFunction", 205: "MountControl",
+    42600: "Winch", 177: "Jump", 193: "PauseContinue", 1000: "GimbalPitchYaw",
+}
+
+
+def _started(item: MissionItem) -> Text:
+    # AP_Mission::start_command: every command, NAV or DO, as it starts (MAV_SEVERITY_INFO)
+    return (6, f"Mission: {item.seq} {COMMAND_NAMES.get(item.command, '?')}")
+
+
+def _reached(item: MissionItem) -> Text | None:
+    # ArduCopter mode_auto.cpp verify_nav_wp / verify_loiter_time: "Reached command #%i"
+    if item.command in (16, NAV_SPLINE_WAYPOINT, 19):
+        return (6, f"Reached command #{item.seq}")
+    return None
+
+
+# Copter says nothing at the mission's end (ModeAuto::exit_mission: loiter, or disarm on the
+# ground) and nothing of a command it cannot start (start_command returns false).
+COPTER_MISSION_WORDING = MissionWording(started=_started, reached=_reached,
+                                        unsupported=lambda item: None, finished=None)

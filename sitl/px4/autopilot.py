@@ -24,6 +24,7 @@ from sitl.vehicle.params import ParamStore
 from . import commands, failsafe
 from .geofence import PX4_WORDING
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
+from .mission import PX4_MISSION_WORDING
 from .modes import MODE_OF, STICK_MODES, Mode, decode_custom_mode
 from .offboard import decode_attitude_target, decode_local_ned
 from .orbit import Orbit
@@ -44,6 +45,7 @@ class Autopilot(Multicopter):
     LABEL = "PX4 quadrotor"
     FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | 0xFF   # AUTOPILOT_VERSION: 1.15, official
     FENCE_WORDING = PX4_WORDING   # what the geofence says on a breach
+    MISSION_WORDING = PX4_MISSION_WORDING
     TUNING = PX4_TUNING           # MPC_*, NAV_*, COM_*, GF_* behind the shared tuning
     TELEMETRY_RATES_HZ = PX4_RATES_HZ   # PX4's "normal" GCS link profile (sitl.px4.telemetry)
     # what the land detector announces (PX4 Commander). PX4 ends a text that also goes out as

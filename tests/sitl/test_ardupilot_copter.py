@@ -148,6 +148,14 @@ def test_item0_home_upload_download_and_auto_to_the_end() -> None:
         wait_until(lambda: not ap.armed, 30.0, step_s=0.1)    # RTL lands at home and disarms
         n, e, _ = ap.state.position_ned_m
         assert math.hypot(n, e) < 1.0
+        # AP_Mission's words: each command as it starts, "Reached command #" for the
+        # waypoints and the timed loiter, and nothing at the end (PX4's "Mission finished")
+        texts = [text for _, _, text in list(ap.statustexts)]
+        started = [t for t in texts if t.startswith("Mission: ")]
+        assert started[:2] == ["Mission: 1 Takeoff", "Mission: 2 WP"], started
+        assert {"Reached command #2", "Reached command #5"} <= set(texts)
+        assert "Reached command #1" not in texts              # a take-off says nothing
+        assert not any("Mission finished" in t or "unsupported" in t for t in texts)
 
 
 def test_auto_on_the_ground_needs_a_takeoff_item() -> None:

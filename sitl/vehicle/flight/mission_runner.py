@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from sitl.vehicle.geo import Home
 from sitl.vehicle.mission import MissionItem
@@ -40,6 +40,22 @@ PAYLOAD_COMMANDS = frozenset({181, 182, 183, 184, 187, 195, 196, 197, 200, 201, 
                               211, 214, 530, 531, 532, 1000, 1001, 2000, 2001, 2003, 2004, 2500,
                               2501, 3000, 42600})
 Vec3 = tuple[float, float, float]
+Text = tuple[int, str]          # (MAV_SEVERITY, STATUSTEXT text)
+
+
+def _silent(_item: MissionItem) -> Text | None:
+    return None
+
+
+@dataclass(frozen=True)
+class MissionWording:
+    """What a personality says while its mission runs (each personality declares its own);
+    None, and the defaults: nothing."""
+
+    started: Callable[[MissionItem], Text | None] = _silent      # an item begins
+    reached: Callable[[MissionItem], Text | None] = _silent      # a position item is reached
+    unsupported: Callable[[MissionItem], Text | None] = _silent  # an item skipped
+    finished: Text | None = None                                 # the last item done
 
 
 class MissionRunner:
@@ -48,7 +64,8 @@ class MissionRunner:
     def __init__(self, tuning: Tuning, home: Callable[[], Home],
                  statustext: Callable[[int, str], None], on_reached: Callable[[int], None],
                  on_current: Callable[[int], None], *, first_item: int = 0,
-                 pass_commands: frozenset[int] = frozenset()) -> None:
+                 pass_commands: frozenset[int] = frozenset(),
+                 wording: MissionWording = MissionWording()) -> None:
         self.tuning = tuning
         self._home = home
         self._statustext = statustext
@@ -69,6 +86,8 @@ class MissionRunner:
         # as a waypoint passed without a stop (ArduPilot's NAV_SPLINE_WAYPOINT)
         self.first_item = first_item
         self.pass_commands = pass_commands
+        self.wording = wording
+        self._announced: int | None = None        # the item whose start was said
 
     # -- plan management -------------------------------------------------------------------
     def change_speed(self, speed_m_s: float) -> None:
@@ -117,6 +136,7 @@ class MissionRunner:
 
     def _set_index(self, seq: int) -> None:
         self.current = seq
+        self._announced = None
         self._target = None
         self._arrived_s = None
         self._rtl = None
@@ -146,18 +166,30 @@ class MissionRunner:
         for _ in range(64):  # bounded: DO_JUMP loops without NAV items cannot hang the loop
             if self.current >= len(self.items):
                 self.state = COMPLETE
-                self._statustext(6, "Mission finished")
+                self._say(self.wording.finished)
                 self._on_current(self.current)
                 return None
             item = self.items[self.current]
+            if self._announced != self.current:
+                self._announced = self.current
+                self._say(self.wording.started(item))
             result = self._nav(item, position, landed, now_s)
             if result is not None:
                 return result
         return None
 
+    def _say(self, text: Text | None) -> None:
+        if text is not None:
+            self._statustext(*text)
+
+    def _reached(self, seq: int) -> None:
+        if 0 <= seq < len(self.items):
+            self._say(self.wording.reached(self.items[seq]))
+        self._on_reached(seq)
+
     def _advance(self, reached_seq: int | None) -> None:
         if reached_seq is not None:
-            self._on_reached(reached_seq)
+            self._reached(reached_seq)
         if self.current + 1 >= len(self.items):
             self.current = len(self.items)
             self._target = None
@@ -202,7 +234,7 @@ class MissionRunner:
             self._advance(None)
             return None
         if cmd not in _NAV_FLOWN:
-            self._statustext(6, f"Mission item {item.seq}: cmd {cmd} unsupported, skipped")
+            self._say(self.wording.unsupported(item))
             self._advance(None)
             return None
         if self._ground_takeoff is None and landed and cmd not in _TAKEOFF | _LAND \
@@ -248,7 +280,7 @@ class MissionRunner:
         if self._arrived_s is None and (cmd == 93 or reached(p, position, target, radius)):
             self._arrived_s = now_s
             if cmd == 17:
-                self._on_reached(item.seq)  # loiter forever: reached, but never complete
+                self._reached(item.seq)  # loiter forever: reached, but never complete
         if self._arrived_s is not None and cmd != 17 and now_s - self._arrived_s >= max(0.0, hold_s):
             self._advance(item.seq)
             return None

@@ -28,7 +28,7 @@ from .behaviour import Behaviour
 from .geofence import FenceWording, Geofence
 from .guidance import Guidance, climb, descend, stopping_point, to_setpoint
 from .land_detector import LandDetector
-from .mission_runner import MissionRunner
+from .mission_runner import MissionRunner, MissionWording
 from .rtl import Rtl, RtlPhase
 from .target import TargetNed
 from .tuning import Tuning, TuningSources
@@ -53,6 +53,7 @@ class Multicopter(Vehicle):
     # the store accepts)
     MISSION_FIRST_ITEM = 0
     MISSION_PASS_COMMANDS: frozenset[int] = frozenset()
+    MISSION_WORDING = MissionWording()          # what the mission says as it runs
     MISSION_VALIDATE = staticmethod(validate)
 
     def __init__(self, sim: Simulator, writer: Any, *, home: Home, sysid: int, params: ParamStore,
@@ -65,7 +66,8 @@ class Multicopter(Vehicle):
         self.runner = MissionRunner(self.tuning, lambda: self.home, self.statustext,
                                     self._on_reached, self._on_current,
                                     first_item=self.MISSION_FIRST_ITEM,
-                                    pass_commands=self.MISSION_PASS_COMMANDS)
+                                    pass_commands=self.MISSION_PASS_COMMANDS,
+                                    wording=self.MISSION_WORDING)
         self.protocol = MissionProtocol(self.send, self._on_plan_changed, self.runner.set_current,
                                         self.statustext, validate=self.MISSION_VALIDATE)
         self.geofence = Geofence(self.tuning, self.FENCE_WORDING)
