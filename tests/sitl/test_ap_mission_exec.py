@@ -85,7 +85,10 @@ def test_hold_radius_jump_speed_loiter_and_skip() -> None:
     assert max(before) > 4.0  # MPC_XY_CRUISE 5 m/s until the speed change
     arrive6 = _first_within(trace, (0.0, 0.0, -10.0), ap.params["NAV_ACC_RAD"], after_s=times[4])
     assert times[6] - arrive6 == pytest.approx(4.0, abs=0.1)
-    assert not any("203" in t for _, _, t in ap.statustexts)  # PX4 passes payload items silently
+    texts = [t for _, _, t in ap.statustexts]
+    assert not any("203" in t for t in texts)  # PX4 passes payload items silently
+    # the navigator's words: nothing per item (no ArduPilot "Mission: N WP"), then the end
+    assert texts.count("Mission finished") == 1 and not any(t.startswith("Mission: ") for t in texts)
     assert [m.seq for m in rec.of("MISSION_ITEM_REACHED")] == reached
     assert ap.state.landed
     ap.tick(CONTROL_DT_S, 5)
