@@ -7,8 +7,9 @@ position loop, 100 Hz wind), in 5 m/s wind with W20 = 3 m/s Dryden gusts, follow
 circle with position, velocity and acceleration feedforward as the campaign's setpoint
 stream does. Each implementation runs in its own child process (the baseline's `sitl`
 extracted with `git archive` into a temporary folder), alternated so that both see the
-same machine load; the figure is CPU time (process time), which another process on the
-machine disturbs less than wall time. Prints µs per control period, the real-time factor
+same machine load; the figure is the best CPU time (process time) of the repeats, which
+another process on the machine disturbs less than wall time (the minimum, as timeit
+reports: disturbances only ever add time). Prints µs per control period, the real-time factor
 (simulated s / CPU s) and the speed-up against the baseline, and checks that both
 implementations end the flight in the same state (to 1e-9).
 
@@ -20,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -89,14 +89,14 @@ def main() -> None:
                 for name, tree in trees.items():
                     runs.setdefault((name, rate_hz), []).append(measure(tree, args.seconds, rate_hz))
     print(f"simulator core, one vehicle, {args.seconds:g} s of a 7.5 m/s circle in 5 m/s wind with "
-          f"W20 3 m/s gusts; median CPU time of {args.repeats}")
+          f"W20 3 m/s gusts; best CPU time of {args.repeats}")
     print(f"{'implementation':<22}{'physics':>9}{'us/period':>11}{'x real time':>13}{'speed-up':>10}")
     reference_us = None
     for rate_hz in rates:
         finals = []
         for name in trees:
             results = runs[(name, rate_hz)]
-            us = statistics.median(r["cpu_s"] for r in results) / results[0]["periods"] * 1e6
+            us = min(r["cpu_s"] for r in results) / results[0]["periods"] * 1e6
             if reference_us is None:
                 reference_us = us
             finals.append(results[0]["final"])

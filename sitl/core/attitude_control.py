@@ -27,19 +27,22 @@ def thrust_to_attitude(thr_n: float, thr_e: float, thr_d: float, yaw_sp_rad: flo
     """Normalised NED thrust vector and yaw → (attitude setpoint quaternion, collective ≥ 0)."""
     collective = math.sqrt(thr_n * thr_n + thr_e * thr_e + thr_d * thr_d)
     if collective < 1e-9:
-        bz = (0.0, 0.0, 1.0)
+        zn, ze, zd = 0.0, 0.0, 1.0
     else:
-        bz = (-thr_n / collective, -thr_e / collective, -thr_d / collective)
+        zn, ze, zd = -thr_n / collective, -thr_e / collective, -thr_d / collective
     ycx, ycy = -math.sin(yaw_sp_rad), math.cos(yaw_sp_rad)
     # body x = y_C × body z (y_C has no down component)
-    bx = (ycy * bz[2], -ycx * bz[2], ycx * bz[1] - ycy * bz[0])
-    if bz[2] < 0.0:
-        bx = (-bx[0], -bx[1], -bx[2])
-    if abs(bz[2]) < 1e-6:
-        bx = (0.0, 0.0, 1.0)
-    n = math.sqrt(bx[0] * bx[0] + bx[1] * bx[1] + bx[2] * bx[2])
-    bx = (bx[0] / n, bx[1] / n, bx[2] / n)
-    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
+    if abs(zd) < 1e-6:
+        xn, xe, xd = 0.0, 0.0, 1.0
+    elif zd < 0.0:
+        xn, xe, xd = -(ycy * zd), -(-ycx * zd), -(ycx * ze - ycy * zn)
+    else:
+        xn, xe, xd = ycy * zd, -ycx * zd, ycx * ze - ycy * zn
+    n = math.sqrt(xn * xn + xe * xe + xd * xd)
+    xn, xe, xd = xn / n, xe / n, xd / n
+    bx = (xn, xe, xd)
+    by = (ze * xd - zd * xe, zd * xn - zn * xd, zn * xe - ze * xn)
+    bz = (zn, ze, zd)
     return quat_from_rotation_columns(bx, by, bz), collective
 
 

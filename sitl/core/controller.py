@@ -18,6 +18,7 @@ from sitl.core.position_control import PositionControl
 from sitl.core.rotation import quat_conjugate, quat_rotate
 
 _NAN = float("nan")
+_IDLE = (0.0, 0.0, 0.0, 0.0)
 _isfinite = math.isfinite
 
 
@@ -40,14 +41,11 @@ def _same(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
 
 def setpoint_valid(pos: tuple[float, float, float], vel: tuple[float, float, float], acc: tuple[float, float, float]) -> bool:
     """PX4 ``PositionControl::_inputValid``: every axis controlled, x/y given in pairs."""
-    for i in range(3):
-        if not (_isfinite(pos[i]) or _isfinite(vel[i]) or _isfinite(acc[i])):
-            return False
-    return (
-        _isfinite(pos[0]) == _isfinite(pos[1])
-        and _isfinite(vel[0]) == _isfinite(vel[1])
-        and _isfinite(acc[0]) == _isfinite(acc[1])
-    )
+    fin = _isfinite
+    px, py, pz = fin(pos[0]), fin(pos[1]), fin(pos[2])
+    vx, vy, vz = fin(vel[0]), fin(vel[1]), fin(vel[2])
+    ax, ay, az = fin(acc[0]), fin(acc[1]), fin(acc[2])
+    return (px or vx or ax) and (py or vy or ay) and (pz or vz or az) and px == py and vx == vy and ax == ay
 
 
 class Controller:
@@ -58,6 +56,7 @@ class Controller:
         self.rate_div = _divider(physics_rate_hz, params.rate_rate_hz, "rate loop")
         self.att_div = _divider(params.rate_rate_hz, params.attitude_rate_hz, "attitude loop")
         self.pos_div = _divider(params.rate_rate_hz, params.position_rate_hz, "position loop")
+        self._pos_dt_s = self.pos_div / params.rate_rate_hz
         self.hover_thrust = vehicle.hover_thrust_fraction
         ff = params.drag_feedforward
         self.position = PositionControl(
@@ -91,7 +90,7 @@ class Controller:
         self._ff_until = 0
         self._last_key: tuple[float, ...] = ()
         self.idle = True
-        self.command_n: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.command_n: tuple[float, float, float, float] = _IDLE
 
     def set_setpoint(
         self,
@@ -102,9 +101,12 @@ class Controller:
         yaw_rate_rad_s: float,
     ) -> bool:
         """Store a setpoint; an invalid one is replaced by PX4's failsafe "stop and wait"."""
-        pos = tuple(float(c) for c in position_ned_m)
-        vel = tuple(float(c) for c in velocity_ned_m_s)
-        acc = tuple(float(c) for c in acceleration_ned_m_s2)
+        pn, pe, pd = position_ned_m
+        vn, ve, vd = velocity_ned_m_s
+        an, ae, ad = acceleration_ned_m_s2
+        pos = (float(pn), float(pe), float(pd))
+        vel = (float(vn), float(ve), float(vd))
+        acc = (float(an), float(ae), float(ad))
         ok = setpoint_valid(pos, vel, acc)  # type: ignore[arg-type]
         if ok:
             self.pos_sp, self.vel_sp, self.acc_sp = pos, vel, acc  # type: ignore[assignment]
@@ -114,7 +116,7 @@ class Controller:
             self.yaw_sp_rad = self.yawspeed_sp_rad_s = _NAN
         self.setpoint_ok = ok
         key = (*self.pos_sp, *self.vel_sp, *self.acc_sp, self.yaw_sp_rad, self.yawspeed_sp_rad_s)
-        if not _same(key, self._last_key):
+        if key != self._last_key and not _same(key, self._last_key):
             # only a change moves the feedforward: callers may repeat a setpoint every cycle
             self._last_key = key
             self._update_rate_feedforward()
@@ -148,19 +150,24 @@ class Controller:
         left to the yaw-rate feedforward; the result is clamped to the rate limits.
         """
         now = self.tick
-        acc, vel = self.acc_sp, self.vel_sp
+        an, ae, ad = self.acc_sp
         k = self.params.attitude_rate_feedforward
-        if k <= 0.0 or not any(_isfinite(c) for c in acc):
+        fin = _isfinite
+        an_ok, ae_ok, ad_ok = fin(an), fin(ae), fin(ad)
+        if k <= 0.0 or not (an_ok or ae_ok or ad_ok):
             self._ff_prev = None
             self.rate_ff = (0.0, 0.0, 0.0)
             return
         pc = self.position
-        v = [c if _isfinite(c) else 0.0 for c in vel]
-        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        vn, ve, vd = self.vel_sp
+        vn, ve, vd = (vn if fin(vn) else 0.0), (ve if fin(ve) else 0.0), (vd if fin(vd) else 0.0)
+        speed = math.sqrt(vn * vn + ve * ve + vd * vd)
         drag = pc.drag_ff_lin + pc.drag_ff_quad * speed
-        a = [(acc[i] if _isfinite(acc[i]) else 0.0) + drag * v[i] for i in range(3)]
-        yaw = self.yaw_sp_rad if _isfinite(self.yaw_sp_rad) else pc.yaw_sp_rad
-        tn, te, td = pc.acceleration_to_thrust(a[0], a[1], a[2])
+        a0 = (an if an_ok else 0.0) + drag * vn
+        a1 = (ae if ae_ok else 0.0) + drag * ve
+        a2 = (ad if ad_ok else 0.0) + drag * vd
+        yaw = self.yaw_sp_rad if fin(self.yaw_sp_rad) else pc.yaw_sp_rad
+        tn, te, td = pc.acceleration_to_thrust(a0, a1, a2)
         qd, collective = thrust_to_attitude(tn, te, td, yaw)
         # desired body down axis (NED); only its turning is fed forward
         bz = (-tn / collective, -te / collective, -td / collective) if collective > 1e-9 else (0.0, 0.0, 1.0)
@@ -192,19 +199,19 @@ class Controller:
         tick = self.tick
         self.tick = tick + 1
         if not self.armed:
-            self.command_n = (0.0, 0.0, 0.0, 0.0)
-            return self.command_n
+            self.command_n = _IDLE
+            return _IDLE
         landed = veh.landed
-        q = (veh.qw, veh.qx, veh.qy, veh.qz)
         if tick % self.pos_div == 0:
             if landed and not self._want_takeoff(veh):
                 self.idle = True
             else:
                 self.idle = False
-                yaw = math.atan2(2.0 * (veh.qw * veh.qz + veh.qx * veh.qy), 1.0 - 2.0 * (veh.qy * veh.qy + veh.qz * veh.qz))
+                qw, qx, qy, qz = veh.qw, veh.qx, veh.qy, veh.qz
+                yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
                 pc = self.position
                 pc.update(
-                    self.pos_div / self.params.rate_rate_hz,
+                    self._pos_dt_s,
                     (veh.pn, veh.pe, veh.pd),
                     (veh.vn, veh.ve, veh.vd),
                     yaw,
@@ -219,14 +226,15 @@ class Controller:
         if self.idle:
             self.position.reset()
             self.rate.reset()
-            self.command_n = (0.0, 0.0, 0.0, 0.0)
-            return self.command_n
+            self.command_n = _IDLE
+            return _IDLE
         if tick % self.att_div == 0:
-            rx, ry, rz = self.attitude.update(q, self.qd, self.position.yawspeed_sp_rad_s)
+            rx, ry, rz = self.attitude.update((veh.qw, veh.qx, veh.qy, veh.qz), self.qd,
+                                              self.position.yawspeed_sp_rad_s)
             if tick > self._ff_until:
                 self.rate_ff = (0.0, 0.0, 0.0)
             fx, fy, fz = self.rate_ff
             self.rate_sp = (rx + fx, ry + fy, rz + fz)
         roll, pitch, yaw_t = self.rate.update((veh.wx, veh.wy, veh.wz), self.rate_sp, landed)
-        self.command_n = self.mixer.mix(self.collective, roll, pitch, yaw_t)
-        return self.command_n
+        command = self.command_n = self.mixer.mix(self.collective, roll, pitch, yaw_t)
+        return command

@@ -87,6 +87,7 @@ class Vehicle:
         t0, t1, t2, t3 = self.thrust_n
         an = ae = ad = 0.0
         landed = self.landed
+        h = 0.5 * dt
         for _ in range(n):
             # rotor lag, exact for a command held over the step
             t0 += (c0 - t0) * (a_up if c0 > t0 else a_dn)
@@ -128,7 +129,6 @@ class Vehicle:
             pe += ve * dt
             pd += vd * dt
             # q̇ = ½ q ⊗ (0, ω), then renormalise
-            h = 0.5 * dt
             dqw = -(qx * wx + qy * wy + qz * wz) * h
             dqx = (qw * wx + qy * wz - qz * wy) * h
             dqy = (qw * wy - qx * wz + qz * wx) * h

@@ -190,30 +190,38 @@ class Simulator:
             return
         veh = self.vehicle
         ctl = self.controller
+        wind = self.wind
         advance = veh.advance
         update = ctl.update
+        sane = self._sane
         rate_div = ctl.rate_div
         wind_div = self._wind_div
+        wind_dt_s = wind_div * self.dt_s
         gusty = self.wind_params.turbulence_w20_m_s > 0.0
+        ground = self.ground_down_m
+        air = self._air
         steps, phase = self._steps, self._phase
         remaining = int(n)
         ticks = 0
         while remaining > 0:
             if phase == 0:
                 if gusty and steps % wind_div == 0:
-                    sn, se, sd = self.wind.steady_ned_m_s
+                    sn, se, sd = wind.steady_ned_m_s
                     airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
-                    self._air = self.wind.step(wind_div * self.dt_s, self.ground_down_m - veh.pd, airspeed)
-                update(veh)
+                    air = self._air = wind.step(wind_dt_s, ground - veh.pd, airspeed)
+                command = update(veh)
                 ticks += 1
-            k = rate_div - phase
+                k = rate_div
+            else:
+                command = ctl.command_n
+                k = rate_div - phase
             if k > remaining:
                 k = remaining
-            advance(k, ctl.command_n, self._air)
+            advance(k, command, air)
             phase = (phase + k) % rate_div
             steps += k
             remaining -= k
-            if veh.crashed or (ticks % 16 == 0 and not self._sane(veh)):
+            if veh.crashed or (ticks % 16 == 0 and not sane(veh)):
                 break
         self._steps, self._phase = steps, phase
         if veh.crashed:

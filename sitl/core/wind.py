@@ -48,31 +48,21 @@ def dryden_scales(altitude_m: float, w20_m_s: float) -> tuple[float, float, floa
     return l_uv, l_w, s_uv, s_w
 
 
-class _SecondOrder:
-    """Exact discrete realisation of σ √(L/πV)(1 + √3 L/V s)/(1 + L/V s)²."""
-
-    __slots__ = ("x1", "x2")
-
-    def __init__(self) -> None:
-        self.x1 = 0.0
-        self.x2 = 0.0
-
-    def step(self, rng: random.Random, a: float, h: float, sigma: float) -> float:
-        e = math.exp(-a * h)
-        e2 = e * e
-        ah = a * h
-        b2 = a * sigma * sigma  # stationary Var(x1) = b²/2a = σ²/2, so Var(y) = σ²
-        q11 = b2 * (1.0 - e2) / (2.0 * a)
-        q12 = b2 * (1.0 - e2 * (1.0 + 2.0 * ah)) / (4.0 * a)
-        q22 = b2 * (2.0 - e2 * (2.0 + 4.0 * ah + 4.0 * ah * ah)) / (8.0 * a)
-        l11 = math.sqrt(q11)
-        l21 = q12 / l11 if l11 > 0.0 else 0.0
-        l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
-        n1, n2 = rng.gauss(0.0, 1.0), rng.gauss(0.0, 1.0)
-        x1, x2 = self.x1, self.x2
-        self.x1 = e * x1 + l11 * n1
-        self.x2 = e * (ah * x1 + x2) + l21 * n1 + l22 * n2
-        return _SQRT3 * self.x1 + (1.0 - _SQRT3) * self.x2
+def _second_order_gains(a: float, h: float, sigma: float) -> tuple[float, float, float, float, float]:
+    """Exact discretisation over a step h of x1' = -a x1 + noise, x2' = a (x1 - x2), the
+    realisation of σ √(L/πV)(1 + √3 L/V s)/(1 + L/V s)²: (e^{-ah}, ah, and the Cholesky
+    factor l11, l21, l22 of the step's noise covariance)."""
+    e = math.exp(-a * h)
+    e2 = e * e
+    ah = a * h
+    b2 = a * sigma * sigma  # stationary Var(x1) = b²/2a = σ²/2, so Var(y) = σ²
+    q11 = b2 * (1.0 - e2) / (2.0 * a)
+    q12 = b2 * (1.0 - e2 * (1.0 + 2.0 * ah)) / (4.0 * a)
+    q22 = b2 * (2.0 - e2 * (2.0 + 4.0 * ah + 4.0 * ah * ah)) / (8.0 * a)
+    l11 = math.sqrt(q11)
+    l21 = q12 / l11 if l11 > 0.0 else 0.0
+    l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
+    return e, ah, l11, l21, l22
 
 
 class Wind:
@@ -86,9 +76,10 @@ class Wind:
 
     def reset(self) -> None:
         self._rng = random.Random(self._seed)
+        # filter states: u (first order), v and w (two states each, see the module docstring)
         self._u = 0.0
-        self._v = _SecondOrder()
-        self._w = _SecondOrder()
+        self._v1 = self._v2 = 0.0
+        self._w1 = self._w2 = 0.0
         self.gust_ned_m_s = (0.0, 0.0, 0.0)
 
     def set_steady(self, steady_ned_m_s: tuple[float, float, float]) -> None:
@@ -108,13 +99,24 @@ class Wind:
             return self.velocity_ned_m_s()
         l_uv, l_w, s_uv, s_w = dryden_scales(altitude_m, w20)
         v_air = max(airspeed_m_s, self.params.min_airspeed_m_s)
+        gauss = self._rng.gauss
         phi = math.exp(-v_air * dt_s / l_uv)
-        self._u = phi * self._u + s_uv * math.sqrt(1.0 - phi * phi) * self._rng.gauss(0.0, 1.0)
-        v = self._v.step(self._rng, v_air / l_uv, dt_s, s_uv)
-        w = self._w.step(self._rng, v_air / l_w, dt_s, s_w)
-        sn, se, _ = self.steady_ned_m_s
+        u = self._u = phi * self._u + s_uv * math.sqrt(1.0 - phi * phi) * gauss(0.0, 1.0)
+        # v and w: two-state filters, each step exact (see _second_order_gains)
+        e, ah, l11, l21, l22 = _second_order_gains(v_air / l_uv, dt_s, s_uv)
+        n1, n2 = gauss(0.0, 1.0), gauss(0.0, 1.0)
+        x1, x2 = self._v1, self._v2
+        x1, x2 = self._v1, self._v2 = e * x1 + l11 * n1, e * (ah * x1 + x2) + l21 * n1 + l22 * n2
+        v = _SQRT3 * x1 + (1.0 - _SQRT3) * x2
+        e, ah, l11, l21, l22 = _second_order_gains(v_air / l_w, dt_s, s_w)
+        n1, n2 = gauss(0.0, 1.0), gauss(0.0, 1.0)
+        x1, x2 = self._w1, self._w2
+        x1, x2 = self._w1, self._w2 = e * x1 + l11 * n1, e * (ah * x1 + x2) + l21 * n1 + l22 * n2
+        w = _SQRT3 * x1 + (1.0 - _SQRT3) * x2
+        sn, se, sd = self.steady_ned_m_s
         hn = math.hypot(sn, se)
         cn, ce = (sn / hn, se / hn) if hn > 1e-6 else (1.0, 0.0)
         # u along the mean wind, v 90° to its right (clockwise seen from above), w down
-        self.gust_ned_m_s = (cn * self._u - ce * v, ce * self._u + cn * v, w)
-        return self.velocity_ned_m_s()
+        gn, ge = cn * u - ce * v, ce * u + cn * v
+        self.gust_ned_m_s = (gn, ge, w)
+        return (sn + gn, se + ge, sd + w)
