@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 
 from sitl.core.attitude_control import AttitudeControl, Mixer, RateControl, thrust_to_attitude
-from sitl.core.dynamics import Vehicle
 from sitl.core.params import ControllerParams, VehicleParams
 from sitl.core.position_control import PositionControl
 from sitl.core.rotation import quat_conjugate, quat_rotate
@@ -190,30 +189,35 @@ class Controller:
         lim = self.attitude.rate_limit
         self.rate_ff = (max(-lim[0], min(lim[0], bx)), max(-lim[1], min(lim[1], by)), 0.0)
 
-    def _want_takeoff(self, veh: Vehicle) -> bool:
-        pz, vz, az = self.pos_sp[2], self.vel_sp[2], self.acc_sp[2]
-        return (_isfinite(pz) and pz < veh.pd) or (_isfinite(vz) and vz < 0.0) or (_isfinite(az) and az < 0.0)
+    def rate_tick(
+        self,
+        pn: float, pe: float, pd: float,
+        vn: float, ve: float, vd: float,
+        qw: float, qx: float, qy: float, qz: float,
+        wx: float, wy: float, wz: float,
+        landed: bool,
+    ) -> tuple[float, float, float, float]:
+        """One rate-loop cycle; runs the outer loops when due. Returns rotor thrusts (N).
 
-    def update(self, veh: Vehicle) -> tuple[float, float, float, float]:
-        """One rate-loop cycle; runs the outer loops when due. Returns rotor thrusts (N)."""
+        The state: position (m, NED), velocity (m/s, NED), attitude (body FRD → NED), body
+        rates (rad/s, FRD), landed; plain arguments, as ``Vehicle.advance`` calls it.
+        """
         tick = self.tick
         self.tick = tick + 1
         if not self.armed:
             self.command_n = _IDLE
             return _IDLE
-        landed = veh.landed
         if tick % self.pos_div == 0:
-            if landed and not self._want_takeoff(veh):
+            if landed and not self._want_takeoff(pd):
                 self.idle = True
             else:
                 self.idle = False
-                qw, qx, qy, qz = veh.qw, veh.qx, veh.qy, veh.qz
                 yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
                 pc = self.position
                 pc.update(
                     self._pos_dt_s,
-                    (veh.pn, veh.pe, veh.pd),
-                    (veh.vn, veh.ve, veh.vd),
+                    (pn, pe, pd),
+                    (vn, ve, vd),
                     yaw,
                     self.pos_sp,
                     self.vel_sp,
@@ -229,12 +233,16 @@ class Controller:
             self.command_n = _IDLE
             return _IDLE
         if tick % self.att_div == 0:
-            rx, ry, rz = self.attitude.update((veh.qw, veh.qx, veh.qy, veh.qz), self.qd,
-                                              self.position.yawspeed_sp_rad_s)
+            rx, ry, rz = self.attitude.update((qw, qx, qy, qz), self.qd, self.position.yawspeed_sp_rad_s)
             if tick > self._ff_until:
                 self.rate_ff = (0.0, 0.0, 0.0)
             fx, fy, fz = self.rate_ff
             self.rate_sp = (rx + fx, ry + fy, rz + fz)
-        roll, pitch, yaw_t = self.rate.update((veh.wx, veh.wy, veh.wz), self.rate_sp, landed)
+        roll, pitch, yaw_t = self.rate.update((wx, wy, wz), self.rate_sp, landed)
         command = self.command_n = self.mixer.mix(self.collective, roll, pitch, yaw_t)
         return command
+
+    def _want_takeoff(self, pd: float) -> bool:
+        """A setpoint asks to climb from the ground at ``pd`` (m, down)."""
+        pz, vz, az = self.pos_sp[2], self.vel_sp[2], self.acc_sp[2]
+        return (_isfinite(pz) and pz < pd) or (_isfinite(vz) and vz < 0.0) or (_isfinite(az) and az < 0.0)

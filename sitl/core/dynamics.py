@@ -13,8 +13,15 @@ vectors of three.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 from sitl.core.params import VehicleParams
+
+# the rate loop run inside the integration: state in, rotor thrust commands (N) out
+RateTick = Callable[
+    [float, float, float, float, float, float, float, float, float, float, float, float, float, bool],
+    tuple[float, float, float, float],
+]
 
 
 class Vehicle:
@@ -68,16 +75,25 @@ class Vehicle:
         n: int,
         command_n: tuple[float, float, float, float],
         wind_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    ) -> None:
-        """Integrate n steps with rotor thrust commands (N) and the air velocity held."""
+        rate_tick: RateTick | None = None,
+        rate_div: int = 1,
+        phase: int = 0,
+    ) -> tuple[int, int]:
+        """Integrate up to n steps with the air velocity held; returns (steps done, phase).
+
+        Without ``rate_tick`` the rotor thrust commands (N) are held for all n steps. With it,
+        the flight controller's rate loop runs inside the integration: ``rate_tick`` is
+        called before every step whose ``phase`` (steps since the last rate-loop cycle,
+        counted modulo ``rate_div``) is 0, with the state then (pn, pe, pd, vn, ve, vd, qw,
+        qx, qy, qz, wx, wy, wz, landed), and returns the commands held until its next call
+        (``command_n`` is held until the first). The state lives in locals for the whole
+        call, so a closed loop costs one Python call per rate-loop cycle. After a crash the
+        integration stops at the next rate-loop cycle.
+        """
         p = self.params
         (dt, inv_m, g, ixx, iyy, izz, kdw, kl, kq, km, x0, x1, x2, x3, y0, y1, y2, y3,
          s0, s1, s2, s3, a_up, a_dn) = self._constants
-        # saturation: a rotor makes between zero and full thrust whatever it is told
         t_max = self._thrust_max_n
-        c0, c1, c2, c3 = command_n
-        if not (0.0 <= c0 <= t_max and 0.0 <= c1 <= t_max and 0.0 <= c2 <= t_max and 0.0 <= c3 <= t_max):
-            c0, c1, c2, c3 = (t_max if c > t_max else (c if c > 0.0 else 0.0) for c in command_n)
         wn, we, wd = wind_ned_m_s
         ground = self.ground_down_m
         pn, pe, pd = self.pn, self.pe, self.pd
@@ -85,76 +101,97 @@ class Vehicle:
         qw, qx, qy, qz = self.qw, self.qx, self.qy, self.qz
         wx, wy, wz = self.wx, self.wy, self.wz
         t0, t1, t2, t3 = self.thrust_n
-        an = ae = ad = 0.0
+        an, ae, ad = self.an, self.ae, self.ad
         landed = self.landed
+        crashed = self.crashed
         h = 0.5 * dt
-        for _ in range(n):
-            # rotor lag, exact for a command held over the step
-            t0 += (c0 - t0) * (a_up if c0 > t0 else a_dn)
-            t1 += (c1 - t1) * (a_up if c1 > t1 else a_dn)
-            t2 += (c2 - t2) * (a_up if c2 > t2 else a_dn)
-            t3 += (c3 - t3) * (a_up if c3 > t3 else a_dn)
-            tsum = t0 + t1 + t2 + t3
-            # thrust along -body z, rotated to NED
-            bzn = 2.0 * (qx * qz + qw * qy)
-            bze = 2.0 * (qy * qz - qw * qx)
-            bzd = 1.0 - 2.0 * (qx * qx + qy * qy)
-            rn, re, rd = vn - wn, ve - we, vd - wd
-            sp = math.sqrt(rn * rn + re * re + rd * rd)
-            kd = kl + kq * sp
-            an = (-tsum * bzn - kd * rn) * inv_m
-            ae = (-tsum * bze - kd * re) * inv_m
-            ad = (-tsum * bzd - kd * rd) * inv_m + g
-            if landed:
-                if ad >= 0.0:
-                    an = ae = ad = 0.0
+        command = command_n
+        remaining = n
+        while remaining > 0:
+            if rate_tick is None:
+                k = remaining
+            else:
+                if phase == 0:
+                    if crashed:
+                        break
+                    command = rate_tick(pn, pe, pd, vn, ve, vd, qw, qx, qy, qz, wx, wy, wz, landed)
+                k = rate_div - phase
+                if k > remaining:
+                    k = remaining
+                phase = (phase + k) % rate_div
+            remaining -= k
+            # saturation: a rotor makes between zero and full thrust whatever it is told
+            c0, c1, c2, c3 = command
+            if not (0.0 <= c0 <= t_max and 0.0 <= c1 <= t_max and 0.0 <= c2 <= t_max and 0.0 <= c3 <= t_max):
+                c0, c1, c2, c3 = (t_max if c > t_max else (c if c > 0.0 else 0.0) for c in command)
+            an = ae = ad = 0.0
+            for _ in range(k):
+                # rotor lag, exact for a command held over the step
+                t0 += (c0 - t0) * (a_up if c0 > t0 else a_dn)
+                t1 += (c1 - t1) * (a_up if c1 > t1 else a_dn)
+                t2 += (c2 - t2) * (a_up if c2 > t2 else a_dn)
+                t3 += (c3 - t3) * (a_up if c3 > t3 else a_dn)
+                tsum = t0 + t1 + t2 + t3
+                # thrust along -body z, rotated to NED
+                bzn = 2.0 * (qx * qz + qw * qy)
+                bze = 2.0 * (qy * qz - qw * qx)
+                bzd = 1.0 - 2.0 * (qx * qx + qy * qy)
+                rn, re, rd = vn - wn, ve - we, vd - wd
+                sp = math.sqrt(rn * rn + re * re + rd * rd)
+                kd = kl + kq * sp
+                an = (-tsum * bzn - kd * rn) * inv_m
+                ae = (-tsum * bze - kd * re) * inv_m
+                ad = (-tsum * bzd - kd * rd) * inv_m + g
+                if landed:
+                    if ad >= 0.0:
+                        an = ae = ad = 0.0
+                        vn = ve = vd = 0.0
+                        wx = wy = wz = 0.0
+                        continue
+                    landed = False
+                # torques (FRD): thrust acts along -z at (x, y, 0); reactions oppose the spin
+                tx = -(y0 * t0 + y1 * t1 + y2 * t2 + y3 * t3)
+                ty = x0 * t0 + x1 * t1 + x2 * t2 + x3 * t3
+                tz = -km * (s0 * t0 + s1 * t1 + s2 * t2 + s3 * t3)
+                dwx = (tx - (wy * wz * (izz - iyy)) - kdw * wx) / ixx
+                dwy = (ty - (wz * wx * (ixx - izz)) - kdw * wy) / iyy
+                dwz = (tz - (wx * wy * (iyy - ixx)) - kdw * wz) / izz
+                vn += an * dt
+                ve += ae * dt
+                vd += ad * dt
+                wx += dwx * dt
+                wy += dwy * dt
+                wz += dwz * dt
+                pn += vn * dt
+                pe += ve * dt
+                pd += vd * dt
+                # q̇ = ½ q ⊗ (0, ω), then renormalise
+                dqw = -(qx * wx + qy * wy + qz * wz) * h
+                dqx = (qw * wx + qy * wz - qz * wy) * h
+                dqy = (qw * wy - qx * wz + qz * wx) * h
+                dqz = (qw * wz + qx * wy - qy * wx) * h
+                qw += dqw
+                qx += dqx
+                qy += dqy
+                qz += dqz
+                inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                qw *= inv
+                qx *= inv
+                qy *= inv
+                qz *= inv
+                if pd >= ground:
+                    # touch-down: too fast or too tilted is a crash; otherwise settle level
+                    impact = vd
+                    tilt_cos = 1.0 - 2.0 * (qx * qx + qy * qy)
+                    if impact > p.crash_speed_m_s or tilt_cos < math.cos(math.radians(p.crash_tilt_deg)):
+                        crashed = True
+                    pd = ground
                     vn = ve = vd = 0.0
                     wx = wy = wz = 0.0
-                    continue
-                landed = False
-            # torques (FRD): thrust acts along -z at (x, y, 0); reactions oppose the spin
-            tx = -(y0 * t0 + y1 * t1 + y2 * t2 + y3 * t3)
-            ty = x0 * t0 + x1 * t1 + x2 * t2 + x3 * t3
-            tz = -km * (s0 * t0 + s1 * t1 + s2 * t2 + s3 * t3)
-            dwx = (tx - (wy * wz * (izz - iyy)) - kdw * wx) / ixx
-            dwy = (ty - (wz * wx * (ixx - izz)) - kdw * wy) / iyy
-            dwz = (tz - (wx * wy * (iyy - ixx)) - kdw * wz) / izz
-            vn += an * dt
-            ve += ae * dt
-            vd += ad * dt
-            wx += dwx * dt
-            wy += dwy * dt
-            wz += dwz * dt
-            pn += vn * dt
-            pe += ve * dt
-            pd += vd * dt
-            # q̇ = ½ q ⊗ (0, ω), then renormalise
-            dqw = -(qx * wx + qy * wy + qz * wz) * h
-            dqx = (qw * wx + qy * wz - qz * wy) * h
-            dqy = (qw * wy - qx * wz + qz * wx) * h
-            dqz = (qw * wz + qx * wy - qy * wx) * h
-            qw += dqw
-            qx += dqx
-            qy += dqy
-            qz += dqz
-            inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            qw *= inv
-            qx *= inv
-            qy *= inv
-            qz *= inv
-            if pd >= ground:
-                # touch-down: too fast or too tilted is a crash; otherwise settle level
-                impact = vd
-                tilt_cos = 1.0 - 2.0 * (qx * qx + qy * qy)
-                if impact > p.crash_speed_m_s or tilt_cos < math.cos(math.radians(p.crash_tilt_deg)):
-                    self.crashed = True
-                pd = ground
-                vn = ve = vd = 0.0
-                wx = wy = wz = 0.0
-                an = ae = ad = 0.0
-                yaw_half = 0.5 * math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-                qw, qx, qy, qz = math.cos(yaw_half), 0.0, 0.0, math.sin(yaw_half)
-                landed = True
+                    an = ae = ad = 0.0
+                    yaw_half = 0.5 * math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+                    qw, qx, qy, qz = math.cos(yaw_half), 0.0, 0.0, math.sin(yaw_half)
+                    landed = True
         self.pn, self.pe, self.pd = pn, pe, pd
         self.vn, self.ve, self.vd = vn, ve, vd
         self.qw, self.qx, self.qy, self.qz = qw, qx, qy, qz
@@ -162,6 +199,8 @@ class Vehicle:
         self.an, self.ae, self.ad = an, ae, ad
         self.thrust_n = [t0, t1, t2, t3]
         self.landed = landed
+        self.crashed = crashed
+        return n - remaining, phase
 
     def is_finite(self) -> bool:
         """True while every state value is a finite number."""

@@ -192,8 +192,7 @@ class Simulator:
         ctl = self.controller
         wind = self.wind
         advance = veh.advance
-        update = ctl.update
-        sane = self._sane
+        rate_tick = ctl.rate_tick
         rate_div = ctl.rate_div
         wind_div = self._wind_div
         wind_dt_s = wind_div * self.dt_s
@@ -202,32 +201,31 @@ class Simulator:
         air = self._air
         steps, phase = self._steps, self._phase
         remaining = int(n)
-        ticks = 0
+        sane = self._sane
+        diverged = False
+        # in blocks of one wind period (the turbulence is held over it), each one call of the
+        # integrator with the rate loop inside; the state is checked after each block
         while remaining > 0:
-            if phase == 0:
-                if gusty and steps % wind_div == 0:
-                    sn, se, sd = wind.steady_ned_m_s
-                    airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
-                    air = self._air = wind.step(wind_dt_s, ground - veh.pd, airspeed)
-                command = update(veh)
-                ticks += 1
-                k = rate_div
-            else:
-                command = ctl.command_n
-                k = rate_div - phase
-            if k > remaining:
-                k = remaining
-            advance(k, command, air)
-            phase = (phase + k) % rate_div
-            steps += k
-            remaining -= k
-            if veh.crashed or (ticks % 16 == 0 and not sane(veh)):
+            at = steps % wind_div
+            if gusty and at == 0:
+                sn, se, sd = wind.steady_ned_m_s
+                airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
+                air = self._air = wind.step(wind_dt_s, ground - veh.pd, airspeed)
+            block = wind_div - at
+            done, phase = advance(block if block < remaining else remaining, ctl.command_n, air,
+                                  rate_tick, rate_div, phase)
+            steps += done
+            remaining -= done
+            if veh.crashed or done < block:
+                break
+            if not sane(veh):
+                diverged = True
                 break
         self._steps, self._phase = steps, phase
         if veh.crashed:
             self._status = SimStatus.CRASHED
             self.disarm()
-        elif not self._sane(veh):
+        elif diverged:
             self._status = SimStatus.DIVERGED
             self.disarm()
         if remaining > 0:
