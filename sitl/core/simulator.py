@@ -13,6 +13,7 @@ from sitl.core.wind import Wind, WindParams
 
 _NAN = float("nan")
 _NAN3 = (_NAN, _NAN, _NAN)
+_new = object.__new__
 
 
 # a state beyond these is numerically lost (far beyond any real quadrotor)
@@ -126,8 +127,11 @@ class Simulator:
             sp, sv = nz.position_std_m, nz.velocity_std_m_s
             pos = tuple(c + rng.gauss(0.0, sp) for c in pos)  # type: ignore[assignment]
             vel = tuple(c + rng.gauss(0.0, sv) for c in vel)  # type: ignore[assignment]
-        return VehicleState(
-            time_s=self.time_s,
+        # read every control period: filled in one step rather than through the frozen
+        # dataclass's per-field __setattr__ (a third of the cost); equal to VehicleState(...)
+        state = _new(VehicleState)
+        state.__dict__.update(
+            time_s=self._steps / self.rate_hz,
             position_ned_m=pos,
             velocity_ned_m_s=vel,
             acceleration_ned_m_s2=(v.an, v.ae, v.ad),
@@ -135,8 +139,9 @@ class Simulator:
             body_rates_frd_rad_s=(v.wx, v.wy, v.wz),
             landed=v.landed,
             armed=self.controller.armed,
-            motor_thrust_n=tuple(v.thrust_n),  # type: ignore[arg-type]
+            motor_thrust_n=tuple(v.thrust_n),
         )
+        return state
 
     # ----------------------------------------------------------------- commands
     def arm(self) -> None:

@@ -163,3 +163,19 @@ def test_px4_parameter_names_map_onto_the_controller() -> None:
     assert set(PX4_PARAMETER_FIELDS.values()) <= set(ControllerParams.__dataclass_fields__)
     with pytest.raises(KeyError):
         controller_params_from_px4({"MPC_XY_PP": 1.0})
+
+
+def test_state_snapshot_is_a_frozen_vehicle_state() -> None:
+    import dataclasses
+
+    from sitl.core.types import VehicleState
+
+    sim = Simulator(initial_position_ned_m=HOME, hovering=True, wind=GUSTY, seed=3)
+    sim.set_setpoint(Setpoint(position_ned_m=(1.0, 0.0, -10.0)))
+    sim.run_for(0.5)
+    s = sim.state
+    rebuilt = VehicleState(**{f.name: getattr(s, f.name) for f in dataclasses.fields(VehicleState)})
+    assert s == rebuilt and hash(s) == hash(rebuilt) and type(s) is VehicleState
+    assert s.time_s == 0.5 and s.armed and 0.0 < s.position_ned_m[0] < 1.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.landed = True  # type: ignore[misc]
