@@ -105,6 +105,8 @@ class Vehicle:
         landed = self.landed
         crashed = self.crashed
         h = 0.5 * dt
+        gyro_x, gyro_y, gyro_z = izz - iyy, ixx - izz, iyy - ixx  # gyroscopic coupling
+        crash_speed, crash_tilt_cos = p.crash_speed_m_s, math.cos(math.radians(p.crash_tilt_deg))
         command = command_n
         remaining = n
         while remaining > 0:
@@ -153,9 +155,9 @@ class Vehicle:
                 tx = -(y0 * t0 + y1 * t1 + y2 * t2 + y3 * t3)
                 ty = x0 * t0 + x1 * t1 + x2 * t2 + x3 * t3
                 tz = -km * (s0 * t0 + s1 * t1 + s2 * t2 + s3 * t3)
-                dwx = (tx - (wy * wz * (izz - iyy)) - kdw * wx) / ixx
-                dwy = (ty - (wz * wx * (ixx - izz)) - kdw * wy) / iyy
-                dwz = (tz - (wx * wy * (iyy - ixx)) - kdw * wz) / izz
+                dwx = (tx - (wy * wz * gyro_x) - kdw * wx) / ixx
+                dwy = (ty - (wz * wx * gyro_y) - kdw * wy) / iyy
+                dwz = (tz - (wx * wy * gyro_z) - kdw * wz) / izz
                 vn += an * dt
                 ve += ae * dt
                 vd += ad * dt
@@ -183,7 +185,7 @@ class Vehicle:
                     # touch-down: too fast or too tilted is a crash; otherwise settle level
                     impact = vd
                     tilt_cos = 1.0 - 2.0 * (qx * qx + qy * qy)
-                    if impact > p.crash_speed_m_s or tilt_cos < math.cos(math.radians(p.crash_tilt_deg)):
+                    if impact > crash_speed or tilt_cos < crash_tilt_cos:
                         crashed = True
                     pd = ground
                     vn = ve = vd = 0.0
