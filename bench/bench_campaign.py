@@ -11,15 +11,23 @@ wall); checks that both backends gave the same figures for every seed.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from mavplan.campaign import ConditionSpec, run_campaign
+from mavplan.campaign.run import PHYSICS_RATE_HZ
 from mavplan.compiler import compile_mission
 from mavplan.demo import default_mission_path
 from mavplan.mission import load_mission
 
 
+def load() -> str:
+    """The machine's load average (1, 5, 15 min): the figures are shared-machine figures."""
+    return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def timed(label: str, **kwargs) -> tuple[list, float]:
+    print(f"{label}: starting, {load()}")
     started = time.perf_counter()
     results = run_campaign(**kwargs)
     wall_s = time.perf_counter() - started
@@ -43,7 +51,8 @@ def main() -> None:
     spec = ConditionSpec(wind_ne_m_s=(5.0, 0.0), gusts_w20_m_s=3.0)
     common = dict(plan=plan, spec=spec, runs=args.runs, seed=args.seed)
     print(f"{plan.name}: {plan.duration_s:.1f} s plan, wind 5 m/s "
-          f"(VN=5), gusts W20 3 m/s, {args.runs} runs, {args.workers} workers")
+          f"(VN=5), gusts W20 3 m/s, {args.runs} runs, {args.workers} workers, "
+          f"{PHYSICS_RATE_HZ:g} Hz physics, {os.cpu_count()} CPUs")
     local, local_wall_s = timed(f"local ({args.workers} processes)", workers=args.workers,
                                 **common)
     with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
@@ -52,6 +61,7 @@ def main() -> None:
         client.wait_for_workers(args.workers, timeout=60)
         on_dask, dask_wall_s = timed(f"dask LocalCluster ({args.workers})", scheduler=client,
                                      **common)
+    print(f"done, {load()}")
     same = [a.figures() for a in local] == [b.figures() for b in on_dask]
     print(f"dask / local wall: {dask_wall_s / local_wall_s:.2f}; same figures for every "
           f"seed: {same}")
