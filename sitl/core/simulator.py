@@ -128,7 +128,7 @@ class Simulator:
             pos = tuple(c + rng.gauss(0.0, sp) for c in pos)  # type: ignore[assignment]
             vel = tuple(c + rng.gauss(0.0, sv) for c in vel)  # type: ignore[assignment]
         # read every control period: filled in one step rather than through the frozen
-        # dataclass's per-field __setattr__ (a third of the cost); equal to VehicleState(...)
+        # dataclass's per-field __setattr__ (a quarter of the cost); equal to VehicleState(...)
         state = _new(VehicleState)
         state.__dict__.update(
             time_s=self._steps / self.rate_hz,
