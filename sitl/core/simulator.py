@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import random
+from typing import Any
 
 from sitl.core.controller import Controller
 from sitl.core.dynamics import Vehicle
@@ -13,6 +14,7 @@ from sitl.core.wind import Wind, WindParams
 
 _NAN = float("nan")
 _NAN3 = (_NAN, _NAN, _NAN)
+_new = object.__new__
 
 
 # a state beyond these is numerically lost (far beyond any real quadrotor)
@@ -132,8 +134,11 @@ class Simulator:
             sp, sv = nz.position_std_m, nz.velocity_std_m_s
             pos = tuple(c + rng.gauss(0.0, sp) for c in pos)  # type: ignore[assignment]
             vel = tuple(c + rng.gauss(0.0, sv) for c in vel)  # type: ignore[assignment]
-        return VehicleState(
-            time_s=self.time_s,
+        # read every control period: filled in one step rather than through the frozen
+        # dataclass's per-field __setattr__ (a quarter of the cost); equal to VehicleState(...)
+        state = _new(VehicleState)
+        state.__dict__.update(
+            time_s=self._steps / self.rate_hz,
             position_ned_m=pos,
             velocity_ned_m_s=vel,
             acceleration_ned_m_s2=(v.an, v.ae, v.ad),
@@ -141,8 +146,9 @@ class Simulator:
             body_rates_frd_rad_s=(v.wx, v.wy, v.wz),
             landed=v.landed,
             armed=self.controller.armed,
-            motor_thrust_n=tuple(v.thrust_n),  # type: ignore[arg-type]
+            motor_thrust_n=tuple(v.thrust_n),
         )
+        return state
 
     # ----------------------------------------------------------------- commands
     def arm(self) -> None:
@@ -205,40 +211,50 @@ class Simulator:
             return
         veh = self.vehicle
         ctl = self.controller
+        wind = self.wind
         advance = veh.advance
-        update = ctl.update
+        rate_tick = ctl.rate_tick
         rate_div = ctl.rate_div
         wind_div = self._wind_div
+        wind_dt_s = wind_div * self.dt_s
         gusty = self.wind_params.turbulence_w20_m_s > 0.0
+        ground = self.ground_down_m
+        air = self._air
         failed = self._failed_motors if any(self._failed_motors) else None
+        command_n = ctl.command_n
+        if failed:       # a failed motor gives no thrust, whatever the rate loop asks
+            def rate_tick(*state: Any, _tick: Any = rate_tick) -> Any:
+                return tuple(0.0 if off else c for c, off in zip(_tick(*state), failed))
+            command_n = tuple(0.0 if off else c for c, off in zip(command_n, failed))
         steps, phase = self._steps, self._phase
         remaining = int(n)
-        ticks = 0
+        sane = self._sane
+        diverged = False
+        # in blocks of one wind period (the turbulence is held over it), each one call of the
+        # integrator with the rate loop inside; the state is checked after each block
         while remaining > 0:
-            if phase == 0:
-                if gusty and steps % wind_div == 0:
-                    sn, se, sd = self.wind.steady_ned_m_s
-                    airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
-                    self._air = self.wind.step(wind_div * self.dt_s, self.ground_down_m - veh.pd, airspeed)
-                update(veh)
-                ticks += 1
-            k = rate_div - phase
-            if k > remaining:
-                k = remaining
-            command = ctl.command_n
-            if failed:
-                command = tuple(0.0 if off else c for c, off in zip(command, failed))  # type: ignore[assignment]
-            advance(k, command, self._air)
-            phase = (phase + k) % rate_div
-            steps += k
-            remaining -= k
-            if veh.crashed or (ticks % 16 == 0 and not self._sane(veh)):
+            at = steps % wind_div
+            if gusty and at == 0:
+                sn, se, sd = wind.steady_ned_m_s
+                airspeed = math.sqrt((veh.vn - sn) ** 2 + (veh.ve - se) ** 2 + (veh.vd - sd) ** 2)
+                air = self._air = wind.step(wind_dt_s, ground - veh.pd, airspeed)
+            block = wind_div - at
+            done, phase = advance(block if block < remaining else remaining, command_n, air,
+                                  rate_tick, rate_div, phase)
+            command_n = ctl.command_n if not failed else \
+                tuple(0.0 if off else c for c, off in zip(ctl.command_n, failed))
+            steps += done
+            remaining -= done
+            if veh.crashed or done < block:
+                break
+            if not sane(veh):
+                diverged = True
                 break
         self._steps, self._phase = steps, phase
         if veh.crashed:
             self._status = SimStatus.CRASHED
             self.disarm()
-        elif not self._sane(veh):
+        elif diverged:
             self._status = SimStatus.DIVERGED
             self.disarm()
         if remaining > 0:

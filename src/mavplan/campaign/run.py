@@ -8,7 +8,7 @@ jitter and loss are drawn from the run's seed, on simulated time. Time is a
 next moment of its sequence), the clock advances the world one 10 ms control period
 (sitl.vehicle.server's CONTROL_DT_S) at a time:
 
-    vehicle: handle the packets due, one control period (1 kHz physics, PX4 cascade,
+    vehicle: handle the packets due, one control period (500 Hz physics, PX4 cascade,
              failsafes, telemetry)
     ground:  the polled Connection receives what is due and sends its GCS heartbeat; the
              setpoint streamer and the TIMESYNC meter do what is due (their clock hooks)
@@ -40,7 +40,11 @@ from mavplan.link.memory_transport import (MEMORY_ENDPOINT, DelayLine, MemoryTra
 __all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed", "run_options"]
 
 CONTROL_DT_S = 0.01          # the simulator's control period (sitl.vehicle.server)
-PHYSICS_RATE_HZ = 1000.0
+# One physics step per 500 Hz rate-loop cycle (PX4's Gazebo worlds and jMAVSim step at 250 Hz;
+# `mavplan sitl` keeps 1 kHz): across 20 seeds of the paper mission in 5 m/s wind and gusts
+# the tracking figures move by at most 0.3 mm RMS, 0.7 mm max (bench/bench_sim_step.py: the
+# simulator core's period costs ~15 % less).
+PHYSICS_RATE_HZ = 500.0
 # Simulated seconds to find the vehicle, its telemetry and its health: generous, so a slow,
 # lossy link still gets to fly (the figures in flight are what a campaign is for); they
 # cost little, the vehicle being on the ground.
