@@ -46,5 +46,5 @@ def test_mavplan_asks_a_silent_copter_for_the_telemetry_a_flight_reads() -> None
     assert vehicle.autopilot.name == "ArduPilot"
     for name in ("SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE"):
         assert vehicle.latest(name) is not None, name
-    # POSITION and EXTRA1 asked at 10 Hz (messages of one simulator tick share a stamp)
-    assert 8 < stamps_per_s < 40
+    # POSITION and EXTRA1 asked at 25 Hz (messages of one simulator tick share a stamp)
+    assert 20 < stamps_per_s < 60

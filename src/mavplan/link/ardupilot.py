@@ -37,11 +37,13 @@ _DECODE.update({22: FlightMode.HOLD, 27: FlightMode.RTL})
 
 # What is asked of a Copter with REQUEST_DATA_STREAM (MAV_DATA_STREAM id → Hz). Copter
 # defaults every SRn_* stream group to 0 Hz, so a ground station that asks nothing hears only
-# HEARTBEAT; MAVProxy asks every group at 4 Hz on connect. Position and attitude go faster:
-# a setpoint stream is tracked, and the vehicle clock fitted, from them.
+# HEARTBEAT; MAVProxy asks every group at 4 Hz on connect. Position and attitude go at 25 Hz:
+# the vehicle clock is fitted from their stamps, and at 10 Hz a loaded ground station's fit
+# lost the timing (the 5x ArduPilot demo beside two CPU-bound processes: 0.133 m RMS at
+# 10 Hz, 0.014-0.024 m at 25 Hz).
 TELEMETRY_REQUEST_HZ: dict[int, int] = {
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: 2, mavlink.MAV_DATA_STREAM_RC_CHANNELS: 2,
-    mavlink.MAV_DATA_STREAM_POSITION: 10, mavlink.MAV_DATA_STREAM_EXTRA1: 10,
+    mavlink.MAV_DATA_STREAM_POSITION: 25, mavlink.MAV_DATA_STREAM_EXTRA1: 25,
     mavlink.MAV_DATA_STREAM_EXTRA2: 4, mavlink.MAV_DATA_STREAM_EXTRA3: 2,
 }
 
