@@ -193,6 +193,8 @@ def test_security_forged_signatures_do_not_cut_the_ground_station_off() -> None:
                                 gcs_address)
                 attacker.sendto(_forged(lambda m: m.command_ack_encode(ARM_DISARM, 0, 0, 0, 255, 190),
                                         link_id), gcs_address)
+                if link_id % 16 == 15:   # paced: a burst of 512 overflowed a loaded receiver's
+                    time.sleep(0.002)    # socket buffer (255 of 512 arrived)
             deadline = time.monotonic() + 3.0
             while gcs.bad_packets < 256 and time.monotonic() < deadline:
                 time.sleep(0.02)

@@ -393,7 +393,11 @@ class Flight(FlightEnding):
         trouble."""
         next_progress = 0.0
         flight_clock = self.flight_clock
-        while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
+        # Never move on while the stream is held back in doubt: the next step (the end
+        # action, say) would command a vehicle that may be lost or rebooted. The guard
+        # settles the doubt within its own bounds.
+        while self.stream_in_doubt() or (self._now_vehicle_s() < until_vehicle_s
+                                          and not (done and done())):
             if not self.check():
                 return
             now = flight_clock.now_s()
@@ -463,6 +467,11 @@ class Flight(FlightEnding):
             flight_clock.sleep_s(0.05)
 
     # ------------------------------------------------------------------ helpers
+    def stream_in_doubt(self) -> bool:
+        """True while the stream's link-loss guard holds setpoints back (streamer.py)."""
+        guard = self.streamer.guard if self.streamer is not None else None
+        return guard is not None and guard.in_doubt
+
     def _stream_alive(self) -> None:
         """Raise why the stream ended, if it has."""
         streamer = self.streamer

@@ -154,6 +154,11 @@ class LinkLossGuard:
         self._doubt: tuple[float, float] | None = None   # (wall s, last stamp s) when it began
         self._heard_again_wall_s: float | None = None    # first check that found fresh stamps
 
+    @property
+    def in_doubt(self) -> bool:
+        """True while setpoints are held back, until the vehicle's clock decides."""
+        return self._doubt is not None
+
     def note_sent(self, wall_s: float) -> None:
         self.last_sent_wall_s = wall_s
         self.last_sent_vehicle_s = self.clock.vehicle_s(wall_s)
