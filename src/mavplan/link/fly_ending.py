@@ -17,11 +17,8 @@ from mavplan.errors import LinkError
 from mavplan.link.commands import CommandSender
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 from mavplan.link.streamer import LinkLostError, SetpointStreamer
-from mavplan.link.telemetry_watch import TelemetryWatch
+from mavplan.link.telemetry_watch import TelemetryWatch, restart_seen_again
 
-# A vehicle heard again whose clock is behind where it would be by more than this fraction
-# of the silence (at its measured rate) did not keep running through it: it rebooted.
-CLOCK_RUN_FRACTION = 0.5
 # Wall seconds to keep listening once it is heard again, before its clock is judged.
 SETTLE_WALL_S = 0.2
 
@@ -102,15 +99,11 @@ class FlightEnding:
             interrupted = " (wait interrupted)"
         if watch.restart_error is not None:
             return watch.restart_error
-        silent_wall_s = heard_wall_s - last_wall_s
-        ran_s = watch.last_vehicle_s - last_vehicle_s
-        behind_s = rate * (watch.last_wall_s - last_wall_s) - ran_s
-        if behind_s > CLOCK_RUN_FRACTION * rate * silent_wall_s:
-            # Its clock did not run through the silence: a vehicle that rebooted for longer
-            # than it had been up (its new time_boot_ms never went below the old one).
-            return VehicleRestartError(
-                f"vehicle restarted: heard again after {silent_wall_s:.1f} s (wall) of silence, "
-                f"its clock {behind_s:.1f} s behind where it would be had it kept running")
+        restart = restart_seen_again(rate, heard_wall_s - last_wall_s,
+                                     watch.last_wall_s - last_wall_s,
+                                     watch.last_vehicle_s - last_vehicle_s)
+        if restart is not None:
+            return restart
         gap = watch.last_gap_vehicle_s
         after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
         return LinkLostError(f"{error}; heard again{after}")

@@ -33,7 +33,7 @@ from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.clock import WALL_CLOCK, FlightClock
 from mavplan.link.pacing import DeadlinePacer, VehicleClock, pace
-from mavplan.link.telemetry_watch import TelemetryWatch
+from mavplan.link.telemetry_watch import TelemetryWatch, restart_seen_again
 
 NAN = math.nan
 Vec3 = tuple[float, float, float]
@@ -151,7 +151,8 @@ class LinkLossGuard:
         self.last_sent_wall_s: float | None = None
         self.last_sent_vehicle_s = -math.inf     # the vehicle's time then (clock estimate)
         self.doubts_cleared = 0
-        self._doubt: tuple[float, float] | None = None   # (wall s, last stamp s) when it began
+        # (wall s, last stamp's vehicle s, its wall s) when the doubt began
+        self._doubt: tuple[float, float, float] | None = None
         self._heard_again_wall_s: float | None = None    # first check that found fresh stamps
 
     @property
@@ -178,12 +179,12 @@ class LinkLossGuard:
             rate = self.clock.rate
             if max(silent_wall_s, unsent_wall_s) * rate <= timeout_s:
                 return True
-            self._doubt = (wall_s, watch.last_vehicle_s)
+            self._doubt = (wall_s, watch.last_vehicle_s, watch.last_wall_s)
         return self._settle_doubt(wall_s, silent_wall_s, unsent_wall_s)
 
     def _settle_doubt(self, wall_s: float, silent_wall_s: float, unsent_wall_s: float) -> bool:
         assert self._doubt is not None
-        doubt_wall_s, heard_before_s = self._doubt
+        doubt_wall_s, heard_before_s, heard_before_wall_s = self._doubt
         timeout_s = self.setpoint_timeout_s
         newest_s = self.watch.last_vehicle_s
         heard_since = self.watch.last_wall_s > doubt_wall_s
@@ -191,6 +192,11 @@ class LinkLossGuard:
         # proof at once; a short one only once the backlog of old stamps has been read.
         unheard_s, unserved_s = newest_s - heard_before_s, newest_s - self.last_sent_vehicle_s
         if unheard_s > timeout_s:
+            silent_wall_s_then = self.watch.last_wall_s - heard_before_wall_s
+            restart = restart_seen_again(self.clock.rate, silent_wall_s_then, silent_wall_s_then,
+                                         unheard_s)
+            if restart is not None:    # its clock resumed above the old one, but too little
+                raise restart
             raise LinkLostError(f"link lost: no telemetry for {unheard_s:.1f} s of vehicle time "
                                 f"(its own clock, heard again), past its {timeout_s:g} s "
                                 f"setpoint timeout: the stream will not resume")

@@ -18,6 +18,25 @@ from typing import Any
 
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
 
+# A vehicle heard again after a silence has restarted if its clock is behind where it would
+# be, had it kept running, by more than this fraction of the silence (in its time): a reboot
+# lasting about as long as it had been up never sends time_boot_ms below the old stamps.
+CLOCK_RUN_FRACTION = 0.5
+
+
+def restart_seen_again(rate: float, silent_wall_s: float, elapsed_wall_s: float,
+                       ran_s: float) -> VehicleRestartError | None:
+    """The restart a vehicle heard again shows, or None. `silent_wall_s`: wall s it was
+    silent; `elapsed_wall_s`: wall s from its last stamp before the silence to its newest;
+    `ran_s`: vehicle s its clock ran meanwhile; `rate`: vehicle s per wall s."""
+    behind_s = rate * elapsed_wall_s - ran_s
+    if behind_s > CLOCK_RUN_FRACTION * rate * silent_wall_s:
+        return VehicleRestartError(
+            f"vehicle restarted: heard again after {silent_wall_s:.1f} s (wall) of silence, "
+            f"its clock {behind_s:.1f} s behind where it would be had it kept running")
+    return None
+
+
 # Vehicle messages stamped with time_boot_ms (ms since the vehicle booted).
 STAMPED_TYPES = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
                  "SYSTEM_TIME", "SCALED_IMU", "POSITION_TARGET_LOCAL_NED")
