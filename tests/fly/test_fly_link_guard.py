@@ -1,10 +1,9 @@
 """The link-loss guard of the setpoint stream, on synthetic stamps and a synthetic wall clock:
-a silence or a stalled ground station longer than the vehicle's setpoint timeout holds the
-stream back, and the vehicle's own clock decides: past the timeout the stream ends, while a
-simulator that stalled with its clock is ridden out; shorter silences and stale packets do
-not count; a reboot ends it as a restart, and so does a vehicle heard again whose clock did
-not run through the silence. A real streamer on real time sends nothing more once its stream
-ended, even when the link returns. And the lead's slew limit."""
+a silence or a stalled ground station longer than the vehicle's setpoint timeout ends the
+stream; shorter ones and stale packets do not; a reboot ends it as a restart, and so does a vehicle heard again whose clock did not run
+through the silence. A real
+streamer on real time sends nothing more once its stream ended, even when the link returns.
+And the lead's slew limit."""
 
 from __future__ import annotations
 
@@ -20,7 +19,7 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.clock import WALL_CLOCK
 from mavplan.link.fly import Flight, FlyOptions
 from mavplan.link.pacing import VehicleClock, VehicleRestartError
-from mavplan.link.streamer import (DOUBT_SETTLE_WALL_S, LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
+from mavplan.link.streamer import (LinkLossGuard, LinkLostError, SetpointNed, SetpointStreamer,
                                    slew_toward)
 from mavplan.link.telemetry_watch import TelemetryWatch
 
@@ -52,25 +51,17 @@ class Vehicle:
         for callback in list(self.callbacks):
             callback(message)
 
-    def run(self, wall_s: float, *, sends: bool = True, ground_sends: bool = True,
-            clock_runs: bool = True) -> int:
-        """Let `wall_s` pass at SPEED (or with the vehicle's clock standing still: a stalled
-        simulator); the vehicle's stamps reach us (or not); the ground station checks and
-        sends a setpoint each period when the guard lets it (or is stalled). Returns how
-        many setpoints the guard held back."""
-        held = 0
+    def run(self, wall_s: float, *, sends: bool = True, ground_sends: bool = True) -> None:
+        """Let `wall_s` pass at SPEED; the vehicle's stamps reach us (or not); the ground
+        station checks and sends a setpoint each period (or is stalled)."""
         for _ in range(round(wall_s / STAMP_PERIOD_S)):
             self.wall_s += STAMP_PERIOD_S
-            if clock_runs:
-                self.vehicle_s += STAMP_PERIOD_S * SPEED
+            self.vehicle_s += STAMP_PERIOD_S * SPEED
             if sends:
                 self.stamp(self.vehicle_s)
             if ground_sends and self.guard is not None:
-                if self.guard.check(self.wall_s):
-                    self.guard.note_sent(self.wall_s)
-                else:
-                    held += 1
-        return held
+                self.guard.check(self.wall_s)
+                self.guard.note_sent(self.wall_s)
 
 
 def guard_for(vehicle: Vehicle) -> LinkLossGuard:
@@ -91,38 +82,12 @@ def test_a_silence_shorter_than_the_setpoint_timeout_is_ridden_out() -> None:
     guard.check(vehicle.now())                # still streaming
 
 
-def test_a_cut_past_the_timeout_holds_the_stream_back_then_ends_it() -> None:
-    vehicle = Vehicle()
-    guard = guard_for(vehicle)
-    # Past the timeout (estimated, 1 s of vehicle time) nothing more is sent...
-    assert vehicle.run(0.3, sends=False) == round(0.1 / STAMP_PERIOD_S)
-    # ...and unconfirmed up to twice the timeout, the stream ends.
-    with pytest.raises(LinkLostError, match=r"no telemetry for 2\.0 s of vehicle time, past "
-                                            r"its 1 s setpoint timeout: the stream will not resume"):
-        vehicle.run(0.3, sends=False)         # the 3 s cut (vehicle time)
-    assert guard.doubts_cleared == 0
-
-
-def test_a_vehicle_heard_again_past_the_timeout_by_its_own_clock_ends_the_stream() -> None:
+def test_a_cut_past_the_timeout_ends_the_stream() -> None:
     vehicle = Vehicle()
     guard_for(vehicle)
-    vehicle.run(0.3, sends=False)             # 1.5 s of vehicle time unheard
-    with pytest.raises(LinkLostError, match=r"no telemetry for 1\.5 s of vehicle time \(its own "
-                                            r"clock, heard again\), past its 1 s setpoint"):
-        vehicle.run(0.01)
-
-
-def test_a_simulator_that_stalled_with_its_clock_is_not_a_lost_link() -> None:
-    vehicle = Vehicle()
-    guard = guard_for(vehicle)
-    # The simulator stalls for 0.3 s wall (1.5 s of vehicle time by the wall clock): no
-    # telemetry, and its clock stands still. Setpoints are held back past the timeout...
-    held = vehicle.run(0.3, sends=False, clock_runs=False)
-    assert held == round(0.1 / STAMP_PERIOD_S)
-    # ...then its stamps show it hardly ran: after the settle time the stream goes on.
-    held = vehicle.run(0.2)
-    assert held == math.ceil(DOUBT_SETTLE_WALL_S / STAMP_PERIOD_S) and guard.doubts_cleared == 1
-    assert guard.check(vehicle.now())
+    with pytest.raises(LinkLostError, match=r"no telemetry for 1\.0 s of vehicle time, past "
+                                            r"its 1 s setpoint timeout: the stream will not resume"):
+        vehicle.run(0.6, sends=False)         # the 3 s cut (vehicle time)
 
 
 class StampFeeder:
@@ -190,7 +155,7 @@ def test_stale_packets_during_a_cut_do_not_end_the_silence() -> None:
     vehicle.stamp(newest_s - 0.3)             # and a reordered older one
     assert guard.watch.silence_wall_s(vehicle.now()) == pytest.approx(0.1)
     with pytest.raises(LinkLostError, match="no telemetry"):
-        vehicle.run(0.35, sends=False)        # 2.25 s in all: past twice the timeout
+        vehicle.run(0.15, sends=False)        # 1.25 s in all: past the timeout
 
 
 def test_a_stalled_ground_station_ends_the_stream_even_when_the_stamps_look_fresh() -> None:

@@ -99,8 +99,7 @@ def test_simulator_killed_mid_flight_ends_with_clear_error_and_readable_tlog(pla
     ended_after_s = time.monotonic() - killed_at[0]
     print(f"\n{summary.outcome}: {summary.message} ({ended_after_s:.1f} s after the kill)")
     assert summary.outcome == "link lost"
-    # Held back past the 1 s timeout, unconfirmed up to twice it: then lost.
-    assert "no telemetry for 2.0 s of vehicle time" in summary.message
+    assert "no telemetry for 1.0 s of vehicle time" in summary.message
     assert re.search(r"not heard from for 1\.\d s \(wall\)", summary.message)
     # Nothing is commanded to a vehicle the ground station cannot hear.
     assert "the vehicle's own failsafe is in charge" in summary.message

@@ -247,8 +247,8 @@ def _stream_all(flights: dict[int, Flight]) -> None:
         for system_id, flight in list(streaming.items()):
             def look(f: Flight = flight) -> bool:
                 _checked(f)
-                if f.stream_in_doubt() or f._now_vehicle_s() < f.plan_end_vehicle_s:
-                    return False      # in doubt, nothing is commanded (Flight._monitor)
+                if f._now_vehicle_s() < f.plan_end_vehicle_s:
+                    return False
                 f.end()
                 return True
             if _step(flight, look):

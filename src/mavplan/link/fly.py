@@ -393,11 +393,7 @@ class Flight(FlightEnding):
         trouble."""
         next_progress = 0.0
         flight_clock = self.flight_clock
-        # Never move on while the stream is held back in doubt: the next step (the end
-        # action, say) would command a vehicle that may be lost or rebooted. The guard
-        # settles the doubt within its own bounds.
-        while self.stream_in_doubt() or (self._now_vehicle_s() < until_vehicle_s
-                                          and not (done and done())):
+        while self._now_vehicle_s() < until_vehicle_s and not (done and done()):
             if not self.check():
                 return
             now = flight_clock.now_s()
@@ -422,11 +418,6 @@ class Flight(FlightEnding):
         self.recorder.expected_modes = {target}
         self.source.stop()
         self.streamer.join(2.0)
-        guard = self.streamer.guard
-        if guard is not None and guard.doubts_cleared:
-            self._event(f"setpoints held back {guard.doubts_cleared} time(s): unheard past the "
-                        f"setpoint timeout by the wall clock, not by the vehicle's own (it, or "
-                        f"this ground station, stalled)")
         self.message = f"plan flown, vehicle in {action.value}"
         if self.options.wait_landed and action in (EndAction.LAND, EndAction.RTL):
             self._event("waiting for the vehicle to land and disarm")
@@ -467,11 +458,6 @@ class Flight(FlightEnding):
             flight_clock.sleep_s(0.05)
 
     # ------------------------------------------------------------------ helpers
-    def stream_in_doubt(self) -> bool:
-        """True while the stream's link-loss guard holds setpoints back (streamer.py)."""
-        guard = self.streamer.guard if self.streamer is not None else None
-        return guard is not None and guard.in_doubt
-
     def _stream_alive(self) -> None:
         """Raise why the stream ended, if it has."""
         streamer = self.streamer

@@ -10,10 +10,8 @@ COM_OF_LOSS_T, then its offboard-loss failsafe; ArduPilot GUID_TIMEOUT, then it 
 stream ends for good, with LinkLostError, once the ground station has been blind that long
 (no fresh telemetry for the timeout, in vehicle time) or has itself sent nothing that long
 (a stalled ground station): from then on a setpoint could reach a vehicle that has already
-failed safe, or move one that stopped to a point far along the plan. The wall clock only
-raises the doubt; the vehicle's own time stamps settle it (`LinkLossGuard`), so a simulator
-that stalled with its clock, under load, is not mistaken for a lost link. Shorter silences
-are ridden out. A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
+failed safe, or move one that stopped to a point far along the plan. Shorter silences are
+ridden out. A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
 Downlink silence alone also ends the stream, even if the uplink still works: the ground
 station does not fly a vehicle it cannot see.
 
@@ -33,7 +31,7 @@ from mavplan.errors import LinkError
 from mavplan.link._mavlink import mavlink
 from mavplan.link.clock import WALL_CLOCK, FlightClock
 from mavplan.link.pacing import DeadlinePacer, VehicleClock, pace
-from mavplan.link.telemetry_watch import TelemetryWatch, restart_seen_again
+from mavplan.link.telemetry_watch import TelemetryWatch
 
 NAN = math.nan
 Vec3 = tuple[float, float, float]
@@ -46,12 +44,6 @@ _ACCELERATION_IGNORE = 64 | 128 | 256
 _YAW_IGNORE = 1024
 _YAW_RATE_IGNORE = 2048
 
-
-# The link-loss guard's doubt (LinkLossGuard): wall seconds of fresh telemetry before the
-# vehicle's clock is believed (the backlog a stalled ground station reads first is old), and
-# how far past the timeout the wall-clock estimate may go unconfirmed.
-DOUBT_SETTLE_WALL_S = 0.02
-DOUBT_LIMIT = 2.0
 
 # How fast the lead may change: vehicle seconds of lead per vehicle second. A step in the
 # measured delay then bends the plan's time by at most 10 % instead of jumping the setpoint.
@@ -130,16 +122,10 @@ Sender = Callable[[Any], None]
 class LinkLossGuard:
     """Decides before each setpoint whether the stream may go on (module docstring).
 
-    The wall clock only raises a doubt; the vehicle's own clock settles it. Once the
-    vehicle has been silent, or `note_sent` has not been called, for longer than
-    `setpoint_timeout_s` of vehicle time *as estimated* from the wall clock, `check(wall_s)`
-    returns False (send nothing: the vehicle may have failed safe) until fresh telemetry has
-    arrived for `DOUBT_SETTLE_WALL_S`. The newest stamp then tells how long the vehicle really
-    went unheard, and unserved: past the timeout, LinkLostError; within it, the stream goes
-    on (`doubts_cleared` counts these: a simulator, or this ground station, that stalled
-    for a moment, while its clock stood still). Without such telemetry, LinkLostError once the
-    estimate reaches `DOUBT_LIMIT` × the timeout, or `max_silence_wall_s` of wall time
-    whatever the rate. VehicleRestartError on a reboot. A stream it ended never resumes.
+    `check(wall_s)` returns when it may; it raises LinkLostError once the vehicle has been
+    silent, or `note_sent` has not been called, for longer than `setpoint_timeout_s` of
+    vehicle time (or, whatever the clock's rate, `max_silence_wall_s` of wall time), and
+    VehicleRestartError on a reboot. A stream it ended never resumes.
     """
 
     def __init__(self, watch: TelemetryWatch, clock: VehicleClock, *,
@@ -149,78 +135,31 @@ class LinkLossGuard:
         self.setpoint_timeout_s = setpoint_timeout_s
         self.max_silence_wall_s = max_silence_wall_s
         self.last_sent_wall_s: float | None = None
-        self.last_sent_vehicle_s = -math.inf     # the vehicle's time then (clock estimate)
-        self.doubts_cleared = 0
-        # (wall s, last stamp's vehicle s, its wall s) when the doubt began
-        self._doubt: tuple[float, float, float] | None = None
-        self._heard_again_wall_s: float | None = None    # first check that found fresh stamps
-
-    @property
-    def in_doubt(self) -> bool:
-        """True while setpoints are held back, until the vehicle's clock decides."""
-        return self._doubt is not None
 
     def note_sent(self, wall_s: float) -> None:
         self.last_sent_wall_s = wall_s
-        self.last_sent_vehicle_s = self.clock.vehicle_s(wall_s)
 
-    def check(self, wall_s: float) -> bool:
-        """True: send the setpoint; False: hold it back while in doubt. Raises as above."""
+    def check(self, wall_s: float) -> None:
         watch = self.watch
         watch.check_restart()
+        rate = self.clock.rate
         timeout_s = self.setpoint_timeout_s
         silent_wall_s = watch.silence_wall_s(wall_s)
-        unsent_wall_s = (0.0 if self.last_sent_wall_s is None
-                         else wall_s - self.last_sent_wall_s)
+        silent_s = silent_wall_s * rate
         if silent_wall_s > self.max_silence_wall_s:
             raise LinkLostError(f"link lost: no telemetry for {silent_wall_s:.1f} s (wall): the "
                                 f"stream will not resume")
-        if self._doubt is None:
-            rate = self.clock.rate
-            if max(silent_wall_s, unsent_wall_s) * rate <= timeout_s:
-                return True
-            self._doubt = (wall_s, watch.last_vehicle_s, watch.last_wall_s)
-        return self._settle_doubt(wall_s, silent_wall_s, unsent_wall_s)
-
-    def _settle_doubt(self, wall_s: float, silent_wall_s: float, unsent_wall_s: float) -> bool:
-        assert self._doubt is not None
-        doubt_wall_s, heard_before_s, heard_before_wall_s = self._doubt
-        timeout_s = self.setpoint_timeout_s
-        newest_s = self.watch.last_vehicle_s
-        heard_since = self.watch.last_wall_s > doubt_wall_s
-        # A stamp is a lower bound on the vehicle's time now: a gap past the timeout is
-        # proof at once; a short one only once the backlog of old stamps has been read.
-        unheard_s, unserved_s = newest_s - heard_before_s, newest_s - self.last_sent_vehicle_s
-        if unheard_s > timeout_s:
-            silent_wall_s_then = self.watch.last_wall_s - heard_before_wall_s
-            restart = restart_seen_again(self.clock.rate, silent_wall_s_then, silent_wall_s_then,
-                                         unheard_s)
-            if restart is not None:    # its clock resumed above the old one, but too little
-                raise restart
-            raise LinkLostError(f"link lost: no telemetry for {unheard_s:.1f} s of vehicle time "
-                                f"(its own clock, heard again), past its {timeout_s:g} s "
-                                f"setpoint timeout: the stream will not resume")
-        if unserved_s > timeout_s:
-            raise LinkLostError(f"link lost: no setpoint sent for {unserved_s:.1f} s of vehicle "
-                                f"time (the ground station stalled), past its {timeout_s:g} s "
-                                f"setpoint timeout: the stream will not resume")
-        if heard_since:
-            if self._heard_again_wall_s is None:
-                self._heard_again_wall_s = wall_s
-            elif wall_s - self._heard_again_wall_s >= DOUBT_SETTLE_WALL_S:
-                self._doubt = self._heard_again_wall_s = None
-                self.doubts_cleared += 1
-                return True
-        rate = self.clock.rate
-        if silent_wall_s * rate > DOUBT_LIMIT * timeout_s:
-            raise LinkLostError(f"link lost: no telemetry for {silent_wall_s * rate:.1f} s of "
-                                f"vehicle time, past its {timeout_s:g} s setpoint timeout: the "
-                                f"stream will not resume")
-        if unsent_wall_s * rate > DOUBT_LIMIT * timeout_s:
-            raise LinkLostError(f"link lost: no setpoint sent for {unsent_wall_s * rate:.1f} s "
-                                f"of vehicle time (the ground station stalled), past its "
-                                f"{timeout_s:g} s setpoint timeout: the stream will not resume")
-        return False
+        if silent_s > timeout_s:
+            raise LinkLostError(f"link lost: no telemetry for {silent_s:.1f} s of vehicle time, "
+                                f"past its {timeout_s:g} s setpoint timeout: the stream will "
+                                f"not resume")
+        if self.last_sent_wall_s is not None:
+            unsent_s = (wall_s - self.last_sent_wall_s) * rate
+            if unsent_s > timeout_s:
+                raise LinkLostError(f"link lost: no setpoint sent for {unsent_s:.1f} s of "
+                                    f"vehicle time (the ground station stalled), past its "
+                                    f"{timeout_s:g} s setpoint timeout: the stream will not "
+                                    f"resume")
 
 
 class SetpointStreamer:
@@ -356,17 +295,16 @@ class SetpointStreamer:
         if self._stop.is_set():
             return False
         now = self._now()
-        if self.guard is not None and not self.guard.check(now):
-            return True                       # in doubt: hold this setpoint back
+        if self.guard is not None:
+            self.guard.check(now)
         # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
         # plus the lead, so the setpoint is current when it reaches the vehicle.
         vehicle_s = max(deadline_s, self.clock.vehicle_s(now)) + self._lead()
         setpoint = self.source(vehicle_s)
         if setpoint is None or self._stop.is_set():
             return False
-        # Again: computing the setpoint may have taken a while.
-        if self.guard is not None and not self.guard.check(self._now()):
-            return True
+        if self.guard is not None:   # again: computing the setpoint may have taken a while
+            self.guard.check(self._now())
         self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
                                    self.target_system, self.target_component))
         self.sent += 1
