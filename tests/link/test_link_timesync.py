@@ -151,8 +151,9 @@ def test_foreign_and_malformed_replies_are_ignored(sitl):
                 run_for(2.0, until=lambda: meter.samples >= 5)
                 other.sendto(ground.heartbeat_encode(6, 8, 0, 0, 4).pack(ground),
                              ("127.0.0.1", sitl.port))
-                for stamp in sorted(foreign_stamps):
+                for stamp in sorted(foreign_stamps):   # paced: a loaded simulator's socket
                     other.sendto(ground.timesync_encode(0, stamp).pack(ground), ("127.0.0.1", sitl.port))
+                    time.sleep(0.005)                 # buffer dropped 4 of a burst of 10
                 garbage = [(-5, meter_stamp) for meter_stamp in (0, 1, -1)] + [
                     (1, -(2**63)), (2**63 - 1, 2**63 - 1), (123, old_ns - 1), (7, 0)]
                 # (-5, x): a negative responder stamp; the others echo stamps never sent.
