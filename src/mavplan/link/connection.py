@@ -362,6 +362,7 @@ class Connection:
         if source == (self.system_id, self.component_id):
             return
         vehicle = self._vehicles.get(source[0])
+        added = vehicle is None
         if vehicle is None:
             if message_type != "HEARTBEAT" or (self.max_vehicles is not None
                                                 and len(self._vehicles) >= self.max_vehicles):
@@ -370,9 +371,6 @@ class Connection:
                 self._heartbeats_seen[source] = (message.type, message.autopilot)
                 return
             vehicle = self._add_vehicle(source, message)
-            added = True
-        else:
-            added = False
         if self.endpoint.scheme == "udpin":
             learn_last_sender(self._conn)
         if added:      # once the reply address is known

@@ -50,8 +50,9 @@ def wait_telemetry(vehicle: Any, clock: VehicleClock, timeout_s: float) -> None:
     def ready() -> bool:
         nonlocal asked_s
         lacking = missing()
-        if lacking and flight_clock.now_s() - asked_s >= TELEMETRY_REASK_S:
-            asked_s = flight_clock.now_s()    # the first request may have been lost
+        now_s = flight_clock.now_s()
+        if lacking and now_s - asked_s >= TELEMETRY_REASK_S:
+            asked_s = now_s                   # the first request may have been lost
             vehicle.autopilot.request_telemetry()
         return not lacking and clock.ready
     if not flight_clock.wait_for(ready, timeout_s, poll_s=0.05):
