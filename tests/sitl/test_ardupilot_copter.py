@@ -248,7 +248,9 @@ def test_gcs_failsafe_returns_when_the_ground_station_falls_silent(enabled: int)
             return
         wait_until(lambda: ap.custom_mode == 6, 3.0)                  # RTL
         fired_s = next(t for t, kind in ap.failsafe_events if kind == "gcs")
-        assert 2.0 < fired_s - silent_from_s < 2.2                    # at FS_GCS_TIMEOUT
+        # at FS_GCS_TIMEOUT after the last heartbeat, which a loaded simulator may have
+        # handled in the very tick silent_from_s was read (then exactly 2.0 s)
+        assert 1.99 < fired_s - silent_from_s < 2.2
         _wait_statustext(sitl, "GCS Failsafe")
         _wait_heartbeating(gcs, lambda: not ap.gcs_failsafe, 3.0)
         _wait_statustext(sitl, "GCS Failsafe Cleared")
