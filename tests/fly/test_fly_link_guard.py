@@ -249,3 +249,30 @@ def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(case
         assert type(error) is LinkLostError and "heard again after 0." in str(error), error
     else:                          # the backlog shows no jump: the silence was ours
         assert type(error) is LinkLostError and str(error).endswith("; heard again"), error
+
+
+def test_setpoints_go_no_further_than_a_few_stamps_beyond_the_last_one_heard() -> None:
+    """A silence shorter than the timeout is ridden out, but the setpoints stop advancing
+    past the last stamp heard + max(4 stamp intervals, 0.2 s, 20 ms of wall time): a simulator
+    that stalled (its clock stopped) wakes up to a setpoint 0.2 s ahead, not 0.5 s."""
+    vehicle = Vehicle()
+    clock = VehicleClock()
+    watch = TelemetryWatch(vehicle, clock, now=vehicle.now)
+    vehicle.run(1.0)
+    sent: list = []
+    streamer = SetpointStreamer(mav=mavlink.MAVLink(None, srcSystem=255), send=sent.append,
+                                clock=clock, source=lambda t: SetpointNed((t, 0.0, 0.0)),
+                                target_system=1, watch=watch, setpoint_timeout_s=TIMEOUT_S,
+                                now=vehicle.now)
+    assert streamer.tick(clock.vehicle_s(vehicle.now()))
+    assert sent[-1].time_boot_ms / 1000 == pytest.approx(vehicle.vehicle_s, abs=0.003)
+    last_heard_s = vehicle.vehicle_s
+    vehicle.run(0.1, sends=False)              # 0.5 s of vehicle time unheard
+    assert clock.vehicle_s(vehicle.now()) == pytest.approx(last_heard_s + 0.5, abs=0.003)
+    assert streamer.tick(clock.vehicle_s(vehicle.now()))
+    limit_s = last_heard_s + max(4 * STAMP_PERIOD_S * SPEED, 0.2, 0.02 * SPEED)   # 0.2 s
+    assert sent[-1].time_boot_ms / 1000 == pytest.approx(limit_s, abs=0.002)
+    assert sent[-1].x == pytest.approx(limit_s, abs=0.002)
+    vehicle.run(0.02)                          # heard again: back on the vehicle's clock
+    assert streamer.tick(clock.vehicle_s(vehicle.now()))
+    assert sent[-1].time_boot_ms / 1000 == pytest.approx(vehicle.vehicle_s, abs=0.003)

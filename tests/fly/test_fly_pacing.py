@@ -101,6 +101,7 @@ def test_deadline_pacing_has_no_drift_over_1e5_ticks(speed: float) -> None:
     # Every tick index is there once; at 20× some are skipped (a 10 ms oversleep is 0.2 s
     # of vehicle time), never doubled.
     assert np.all(np.diff(indices[:count]) >= 1)
+    assert clock.steps == 0 and pacer.rewound == 0   # delay spikes are not slips
     last_deadline = pacer.start_s + indices[count - 1] * period_s
     assert world.vehicle_s(world.now()) - last_deadline < 0.004 * speed + period_s
     if speed == 5.0:   # a 10 ms oversleep is 50 ms of vehicle time: 1-2 ticks skipped
@@ -146,3 +147,60 @@ def test_estimate_follows_a_vehicle_that_stalls_and_catches_up() -> None:
         wall += period
     assert max(errors) < 0.05 * speed            # < 50 ms of wall time, outside the event
     assert clock.rate == pytest.approx(speed, rel=0.01)
+
+
+def _fly_stall(*, vehicle_stalls: bool, stall_s: float = 0.1, speed: float = 5.0):
+    """300 Hz of stamps at `speed`×; at wall 3.0 s either the vehicle stops for `stall_s`
+    (a simulator starved of CPU: its clock slips) or the ground station does (the stamps
+    queue and are handled in one burst at the end). Returns the clock and, per handled
+    stamp after the event, (wall s since the event ended, |estimate − vehicle| in wall s)."""
+    clock = VehicleClock()
+    rng = np.random.default_rng(11)
+    wall, period = 0.0, 1.0 / 300.0
+    queued: list[int] = []
+    after: list[tuple[float, float]] = []
+    while wall < 5.0:
+        in_stall = 3.0 <= wall < 3.0 + stall_s
+        slip_s = stall_s if vehicle_stalls and wall >= 3.0 + stall_s else 0.0
+        vehicle_s = speed * (wall - slip_s)
+        if in_stall and not vehicle_stalls:
+            queued.append(int(vehicle_s * 1000))
+        elif not in_stall:
+            for stamp_ms in queued:              # the backlog, handled in one burst
+                clock.observe(wall, stamp_ms)
+            queued.clear()
+            clock.observe(wall + 0.0002 + rng.exponential(0.0003), int(vehicle_s * 1000))
+            if wall >= 3.0 + stall_s:
+                after.append((wall - 3.0 - stall_s,
+                              abs(clock.vehicle_s(wall) - vehicle_s) / speed))
+        wall += period
+    return clock, np.asarray(after)
+
+
+def test_a_vehicle_clock_slip_is_followed_within_a_few_stamps() -> None:
+    """A 0.1 s simulator stall at 5× puts its clock 0.5 s behind the old line. The estimate
+    re-anchors once three stamps over 8 ms show it (it used to take the 0.3 s window)."""
+    clock, after = _fly_stall(vehicle_stalls=True)
+    assert clock.steps == 1
+    late = after[after[:, 0] >= 0.015]
+    assert late[:, 1].max() < 0.002                       # < 2 ms of wall time off
+    assert after[after[:, 0] < 0.015][:, 1].max() == pytest.approx(0.1, abs=0.01)
+    assert clock.rate == pytest.approx(5.0, rel=0.01)
+
+
+def test_a_ground_station_stall_is_not_taken_for_a_slip() -> None:
+    """The same 0.1 s stall on the ground station's side: the backlog is old, its last stamp
+    fresh, so the vehicle clock did not move and neither does the estimate."""
+    clock, after = _fly_stall(vehicle_stalls=False)
+    assert clock.steps == 0
+    assert after[:, 1].max() < 0.002
+
+
+def test_a_slip_sends_the_pacer_back_to_the_present() -> None:
+    pacer = DeadlinePacer(0.02, start_s=10.0)
+    pacer.tick = 50                                   # deadline 11.0
+    pacer.advance(10.55)                              # no slip: only forward
+    assert pacer.tick == 51 and pacer.rewound == 0
+    pacer.advance(10.55, slipped=True)                # the vehicle is 0.47 s behind tick 52
+    assert pacer.tick == 28 and pacer.rewound == 24
+    assert 0 <= pacer.deadline_s - 10.55 < 0.02

@@ -53,7 +53,15 @@ class VehicleClock:
       delay spikes from a busy machine and a step in the vehicle's clock (a simulator that
       stalled and caught up) do not bias it;
     - the offset is anchored on the least-delayed stamp of the last `recent_s` seconds, so
-      "vehicle time now" follows such a step within a fraction of a second.
+      "vehicle time now" follows such a step within a fraction of a second;
+    - a step back is followed sooner: once `step_samples` stamps in a row, spread over at
+      least `step_wall_s`, all lie further below the fit than the stamps' usual scatter
+      (`step_scatter_factor` × the median delay, at least `step_floor_wall_s`), the vehicle
+      has slipped (a simulator starved of CPU): the offset is re-anchored on the latest stamp,
+      and stamps after it raise it at once (a stamp above the fit refits at once). A delay
+      spike cannot do that: its backlog is handled in one burst (no wall spread), and its
+      last stamp is fresh. The floor (5 ms of wall time) is above the hiccups a simulator
+      catches up on by itself (`sitl` bursts up to 10 ms of wall time at 5×).
 
     `window_s` (wall seconds) bounds memory and lets a rate change be followed;
     `restart_tolerance_s` is how late (wall seconds, so scaled by the rate in vehicle
@@ -62,12 +70,22 @@ class VehicleClock:
 
     def __init__(self, window_s: float = 3.0, bucket_s: float = 0.1, recent_s: float = 0.3,
                  restart_tolerance_s: float = 1.0, initial_rate: float = 1.0,
-                 refit_interval_s: float = 0.05) -> None:
+                 refit_interval_s: float = 0.05, step_samples: int = 3,
+                 step_wall_s: float = 0.012, step_scatter_factor: float = 4.0,
+                 step_floor_wall_s: float = 0.005) -> None:
         self.window_s = window_s
         self.bucket_s = bucket_s
         self.recent_s = recent_s
         self.restart_tolerance_s = restart_tolerance_s
         self.refit_interval_s = refit_interval_s
+        self.step_samples = step_samples
+        self.step_wall_s = step_wall_s
+        self.step_scatter_factor = step_scatter_factor
+        self.step_floor_wall_s = step_floor_wall_s
+        self._scatter_s = 0.0             # median delay below the fit, vehicle seconds
+        self._anchor_wall_s = -math.inf   # the offset uses no stamp received before this
+        self._low_run: list[float] = []   # wall times of the current run of low stamps
+        self.steps = 0                    # slips re-anchored on
         self._samples: deque[tuple[float, float]] = deque()
         self._rate = initial_rate
         self._fit: ClockFit | None = None
@@ -89,9 +107,34 @@ class VehicleClock:
         self.count += 1
         while self._samples and self._samples[0][0] < wall_s - self.window_s:
             self._samples.popleft()
-        if self._fit is None or wall_s - self._last_fit_wall_s >= self.refit_interval_s:
+        if self._fit is None or wall_s - self._last_fit_wall_s >= self.refit_interval_s \
+                or self._stepped(wall_s, vehicle_s):
             self._refit()
             self._last_fit_wall_s = wall_s
+
+    def _stepped(self, wall_s: float, vehicle_s: float) -> bool:
+        """Whether this stamp shows the fit is off now: above it, or ending a run of
+        stamps below it that a delay cannot explain (then the offset is re-anchored)."""
+        assert self._fit is not None
+        below_s = self._fit.vehicle_s(wall_s) - vehicle_s
+        tolerance_s = max(self.step_scatter_factor * self._scatter_s,
+                          self.step_floor_wall_s * self._fit.rate)
+        if below_s < -tolerance_s:           # the vehicle is ahead of the fit: refit now
+            self._low_run.clear()
+            return True
+        if below_s <= tolerance_s:
+            self._low_run.clear()
+            return False
+        self._low_run.append(wall_s)
+        if len(self._low_run) < self.step_samples \
+                or self._low_run[-1] - self._low_run[0] < self.step_wall_s:
+            return False
+        # From this stamp on: the first of the run may be a stamp merely delayed before the
+        # slip, and would hold the offset on the old line.
+        self._anchor_wall_s = wall_s
+        self._low_run.clear()
+        self.steps += 1
+        return True
 
     # -- output ----------------------------------------------------------------------------
     @property
@@ -127,25 +170,45 @@ class VehicleClock:
         wall_ref = float(wall[-1])
         dw = wall - wall_ref
         rate = self._rate
-        if self.ready:
-            bucket = np.floor((wall - wall[0]) / self.bucket_s).astype(np.int64)
-            starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
-            bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
-            for _ in range(2):  # the envelope depends on the rate: iterate once more
-                picks = _envelope(vehicle - rate * dw, bucket, starts)
-                if len(picks) < 2:
-                    break
-                gap = max(1, len(picks) // 3)
-                slopes = ((vehicle[picks[gap:]] - vehicle[picks[:-gap]])
-                          / (wall[picks[gap:]] - wall[picks[:-gap]]))
-                slope = float(np.median(slopes))
-                if slope > 0:
-                    rate = slope
+        if self.ready and self._rate_measurable(wall):
+            rate = self._fit_rate(wall, vehicle, dw, rate)
             self._rate = rate
         residual = vehicle - rate * dw
-        recent = dw >= -self.recent_s
+        recent = (dw >= -self.recent_s) & (wall >= self._anchor_wall_s)
+        if not recent.any():
+            recent = dw >= -self.recent_s
         intercept = float(np.max(residual[recent]))
+        self._scatter_s = float(np.median(intercept - residual[recent]))
         self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
+
+
+    def _rate_measurable(self, wall: np.ndarray) -> bool:
+        """After a slip, the rate is measured again only from stamps after it, once they span
+        half the window; until then the rate measured before it stands."""
+        if wall[0] >= self._anchor_wall_s:
+            return True
+        return wall[-1] - self._anchor_wall_s >= self.window_s / 2
+
+    def _fit_rate(self, wall: np.ndarray, vehicle: np.ndarray, dw: np.ndarray,
+                  rate: float) -> float:
+        """Median slope between upper-envelope points a third of the buckets apart, from the
+        stamps since the last slip (wall, vehicle, dw: (N,) seconds)."""
+        since = wall >= self._anchor_wall_s
+        wall, vehicle, dw = wall[since], vehicle[since], dw[since]
+        bucket = np.floor((wall - wall[0]) / self.bucket_s).astype(np.int64)
+        starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
+        bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
+        for _ in range(2):  # the envelope depends on the rate: iterate once more
+            picks = _envelope(vehicle - rate * dw, bucket, starts)
+            if len(picks) < 2:
+                break
+            gap = max(1, len(picks) // 3)
+            slopes = ((vehicle[picks[gap:]] - vehicle[picks[:-gap]])
+                      / (wall[picks[gap:]] - wall[picks[:-gap]]))
+            slope = float(np.median(slopes))
+            if slope > 0:
+                rate = slope
+        return rate
 
 
 def _envelope(residual: np.ndarray, bucket: np.ndarray, starts: np.ndarray) -> np.ndarray:
@@ -159,7 +222,10 @@ def _envelope(residual: np.ndarray, bucket: np.ndarray, starts: np.ndarray) -> n
 
 class DeadlinePacer:
     """Ticks at `start_s + k · period_s` (vehicle time), skipping ticks that are over a
-    period late instead of bursting to catch up. `missed` counts the skipped ticks."""
+    period late instead of bursting to catch up. `missed` counts the skipped ticks. When the
+    clock estimate stepped back (the vehicle slipped: `VehicleClock.steps`), the next tick
+    may lie far ahead of the vehicle: it goes back to the present instead of waiting for the
+    vehicle to catch up, and `rewound` counts the ticks run again."""
 
     def __init__(self, period_s: float, start_s: float) -> None:
         if not period_s > 0:
@@ -168,19 +234,25 @@ class DeadlinePacer:
         self.start_s = start_s
         self.tick = 0
         self.missed = 0
+        self.rewound = 0
 
     @property
     def deadline_s(self) -> float:
         # From the index, not by repeated addition: exact to one rounding at any k.
         return self.start_s + self.tick * self.period_s
 
-    def advance(self, now_s: float) -> None:
-        """Move to the next tick; if `now_s` is already past it by a period, skip ahead."""
+    def advance(self, now_s: float, *, slipped: bool = False) -> None:
+        """Move to the next tick; if `now_s` is already past it by a period, skip ahead; if
+        the vehicle `slipped` and the tick is still over a period ahead, go back to now."""
         self.tick += 1
         behind = math.floor((now_s - self.deadline_s) / self.period_s)
         if behind >= 1:
             self.tick += behind
             self.missed += behind
+        elif slipped and self.deadline_s - now_s > self.period_s:
+            back = min(math.floor((self.deadline_s - now_s) / self.period_s), self.tick)
+            self.tick -= back
+            self.rewound += back
 
 
 def pace(clock: VehicleClock, pacer: DeadlinePacer,
@@ -190,8 +262,10 @@ def pace(clock: VehicleClock, pacer: DeadlinePacer,
     """Call `tick(vehicle_deadline_s, k)` at each deadline until it returns False.
 
     The wall deadline is recomputed from the clock fit before each sleep, so a rate or
-    offset correction moves future ticks but never the vehicle-time schedule.
+    offset correction moves future ticks but never the vehicle-time schedule; only a slip of
+    the vehicle's clock (`clock.steps` counted one) sends the schedule back to the present.
     """
+    steps_seen = clock.steps
     while True:
         wall_deadline = clock.wall_s(pacer.deadline_s)
         delay = wall_deadline - now()
@@ -199,4 +273,5 @@ def pace(clock: VehicleClock, pacer: DeadlinePacer,
             sleep(delay)
         if not tick(pacer.deadline_s, pacer.tick):
             return
-        pacer.advance(clock.vehicle_s(now()))
+        pacer.advance(clock.vehicle_s(now()), slipped=clock.steps != steps_seen)
+        steps_seen = clock.steps

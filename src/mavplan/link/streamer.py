@@ -11,7 +11,10 @@ stream ends for good, with LinkLostError, once the ground station has been blind
 (no fresh telemetry for the timeout, in vehicle time) or has itself sent nothing that long
 (a stalled ground station): from then on a setpoint could reach a vehicle that has already
 failed safe, or move one that stopped to a point far along the plan. Shorter silences are
-ridden out. A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
+ridden out, but no setpoint is computed for a vehicle time further than a few stamps
+beyond the moment the last one was heard (`LinkLossGuard.heard_limit_s`): a simulator starved of CPU stops
+its clock, and would otherwise find on waking a setpoint from as far ahead as it stalled.
+A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
 Downlink silence alone also ends the stream, even if the uplink still works: the ground
 station does not fly a vehicle it cannot see.
 
@@ -44,6 +47,15 @@ _ACCELERATION_IGNORE = 64 | 128 | 256
 _YAW_IGNORE = 1024
 _YAW_RATE_IGNORE = 2048
 
+
+# How far (vehicle time) beyond the moment the last stamp arrived a setpoint may be computed:
+# this many mean stamp intervals, at least HEARD_AHEAD_S, and at least HEARD_AHEAD_WALL_S of
+# wall time. The floors keep a real vehicle's stream going through the short gaps of a radio
+# link (its clock runs on through them); at `sitl --speed 5` a 0.1 s stall of the simulator
+# then wakes to a setpoint 0.2 s ahead instead of 0.5 s.
+HEARD_AHEAD_STAMPS = 4
+HEARD_AHEAD_S = 0.2
+HEARD_AHEAD_WALL_S = 0.02
 
 # How fast the lead may change: vehicle seconds of lead per vehicle second. A step in the
 # measured delay then bends the plan's time by at most 10 % instead of jumping the setpoint.
@@ -135,6 +147,19 @@ class LinkLossGuard:
         self.setpoint_timeout_s = setpoint_timeout_s
         self.max_silence_wall_s = max_silence_wall_s
         self.last_sent_wall_s: float | None = None
+
+    def heard_limit_s(self) -> float:
+        """The latest vehicle time (s) a setpoint may be computed for, before the lead: the
+        clock's reading when the last fresh stamp arrived (so the link's delay is no gap)
+        plus the larger of HEARD_AHEAD_STAMPS intervals, HEARD_AHEAD_S and
+        HEARD_AHEAD_WALL_S of wall time; inf until two stamps were heard."""
+        watch = self.watch
+        interval_s = watch.stamp_interval_s()
+        if not math.isfinite(interval_s):
+            return math.inf
+        clock = self.clock
+        return clock.vehicle_s(watch.last_wall_s) + max(
+            HEARD_AHEAD_STAMPS * interval_s, HEARD_AHEAD_S, HEARD_AHEAD_WALL_S * clock.rate)
 
     def note_sent(self, wall_s: float) -> None:
         self.last_sent_wall_s = wall_s
@@ -299,7 +324,10 @@ class SetpointStreamer:
             self.guard.check(now)
         # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
         # plus the lead, so the setpoint is current when it reaches the vehicle.
-        vehicle_s = max(deadline_s, self.clock.vehicle_s(now)) + self._lead()
+        vehicle_s = max(deadline_s, self.clock.vehicle_s(now))
+        if self.guard is not None:
+            vehicle_s = min(vehicle_s, self.guard.heard_limit_s())
+        vehicle_s += self._lead()
         setpoint = self.source(vehicle_s)
         if setpoint is None or self._stop.is_set():
             return False
