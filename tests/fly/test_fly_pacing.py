@@ -149,49 +149,63 @@ def test_estimate_follows_a_vehicle_that_stalls_and_catches_up() -> None:
     assert clock.rate == pytest.approx(speed, rel=0.01)
 
 
-def _fly_stall(*, vehicle_stalls: bool, stall_s: float = 0.1, speed: float = 5.0):
+def _fly_stall(*, vehicle_stalls: bool, stall_s: float = 0.1, speed: float = 5.0,
+               drain_s: float = 0.0):
     """300 Hz of stamps at `speed`×; at wall 3.0 s either the vehicle stops for `stall_s`
     (a simulator starved of CPU: its clock slips) or the ground station does (the stamps
-    queue and are handled in one burst at the end). Returns the clock and, per handled
-    stamp after the event, (wall s since the event ended, |estimate − vehicle| in wall s)."""
+    queue, then are handled one by one over `drain_s` of wall time). Returns the clock and,
+    per stamp handled after the event, (wall s since the event ended, |estimate − vehicle|
+    in wall s)."""
     clock = VehicleClock()
     rng = np.random.default_rng(11)
     wall, period = 0.0, 1.0 / 300.0
     queued: list[int] = []
     after: list[tuple[float, float]] = []
+
+    def truth_s(at_wall_s: float) -> float:
+        slipped = vehicle_stalls and at_wall_s >= 3.0 + stall_s
+        return speed * (at_wall_s - (stall_s if slipped else 0.0))
+
     while wall < 5.0:
         in_stall = 3.0 <= wall < 3.0 + stall_s
-        slip_s = stall_s if vehicle_stalls and wall >= 3.0 + stall_s else 0.0
-        vehicle_s = speed * (wall - slip_s)
         if in_stall and not vehicle_stalls:
-            queued.append(int(vehicle_s * 1000))
+            queued.append(int(truth_s(wall) * 1000))
         elif not in_stall:
-            for stamp_ms in queued:              # the backlog, handled in one burst
-                clock.observe(wall, stamp_ms)
-            queued.clear()
-            clock.observe(wall + 0.0002 + rng.exponential(0.0003), int(vehicle_s * 1000))
+            if queued:                           # the backlog, handled one by one
+                for k, stamp_ms in enumerate(queued):
+                    handled_s = wall + k * drain_s / len(queued)
+                    clock.observe(handled_s, stamp_ms)
+                    after.append((handled_s - 3.0 - stall_s,
+                                  abs(clock.vehicle_s(handled_s) - truth_s(handled_s)) / speed))
+                queued.clear()
+                wall += drain_s
+            clock.observe(wall + 0.0002 + rng.exponential(0.0003), int(truth_s(wall) * 1000))
             if wall >= 3.0 + stall_s:
                 after.append((wall - 3.0 - stall_s,
-                              abs(clock.vehicle_s(wall) - vehicle_s) / speed))
+                              abs(clock.vehicle_s(wall) - truth_s(wall)) / speed))
         wall += period
     return clock, np.asarray(after)
 
 
 def test_a_vehicle_clock_slip_is_followed_within_a_few_stamps() -> None:
     """A 0.1 s simulator stall at 5× puts its clock 0.5 s behind the old line. The estimate
-    re-anchors once three stamps over 8 ms show it (it used to take the 0.3 s window)."""
+    re-anchors once stamps over 12 ms show it (it used to take the 0.3 s window)."""
     clock, after = _fly_stall(vehicle_stalls=True)
     assert clock.steps == 1
-    late = after[after[:, 0] >= 0.015]
-    assert late[:, 1].max() < 0.002                       # < 2 ms of wall time off
-    assert after[after[:, 0] < 0.015][:, 1].max() == pytest.approx(0.1, abs=0.01)
-    assert clock.rate == pytest.approx(5.0, rel=0.01)
+    assert after[after[:, 0] < 0.012][:, 1].max() == pytest.approx(0.1, abs=0.01)
+    settled = after[(after[:, 0] >= 0.02) & (after[:, 0] < 0.5)]
+    assert settled[:, 1].max() < 0.001                    # < 1 ms of wall time off
+    # The rate's median still sees the step for a window (3 s): off by < 5 ms meanwhile.
+    assert after[after[:, 0] >= 0.02][:, 1].max() < 0.005
 
 
-def test_a_ground_station_stall_is_not_taken_for_a_slip() -> None:
-    """The same 0.1 s stall on the ground station's side: the backlog is old, its last stamp
-    fresh, so the vehicle clock did not move and neither does the estimate."""
-    clock, after = _fly_stall(vehicle_stalls=False)
+@pytest.mark.parametrize("drain_s", [0.0, 0.03, 0.045])
+def test_a_ground_station_stall_is_not_taken_for_a_slip(drain_s: float) -> None:
+    """The same 0.1 s stall on the ground station's side: the backlog is old, its stamps
+    run faster than the clock while it drains (at once, or slowly on a loaded machine, down
+    to twice the clock's rate), so the vehicle clock did not move and neither does the
+    estimate (a false slip would send the setpoints 0.5 s back along the plan)."""
+    clock, after = _fly_stall(vehicle_stalls=False, drain_s=drain_s)
     assert clock.steps == 0
     assert after[:, 1].max() < 0.002
 

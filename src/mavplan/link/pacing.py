@@ -56,11 +56,14 @@ class VehicleClock:
       "vehicle time now" follows such a step within a fraction of a second;
     - a step back is followed sooner: once `step_samples` stamps in a row, spread over at
       least `step_wall_s`, all lie further below the fit than the stamps' usual scatter
-      (`step_scatter_factor` × the median delay, at least `step_floor_wall_s`), the vehicle
+      (`step_scatter_factor` × the median delay, at least `step_floor_wall_s` and at most
+      `step_cap_wall_s`), the vehicle
       has slipped (a simulator starved of CPU): the offset is re-anchored on the latest stamp,
       and stamps after it raise it at once (a stamp above the fit refits at once). A delay
-      spike cannot do that: its backlog is handled in one burst (no wall spread), and its
-      last stamp is fresh. The floor (5 ms of wall time) is above the hiccups a simulator
+      spike is told apart: its backlog's stamps advance faster than the clock while it is
+      drained (however slowly a loaded ground station drains it), and its last stamp is
+      fresh. Acting on a false slip would be dangerous (the setpoints go back along the
+      plan by the slip), so only a run of stamps advancing at the clock's rate counts. The floor (5 ms of wall time) is above the hiccups a simulator
       catches up on by itself (`sitl` bursts up to 10 ms of wall time at 5×).
 
     `window_s` (wall seconds) bounds memory and lets a rate change be followed;
@@ -72,7 +75,7 @@ class VehicleClock:
                  restart_tolerance_s: float = 1.0, initial_rate: float = 1.0,
                  refit_interval_s: float = 0.05, step_samples: int = 3,
                  step_wall_s: float = 0.012, step_scatter_factor: float = 4.0,
-                 step_floor_wall_s: float = 0.005) -> None:
+                 step_floor_wall_s: float = 0.005, step_cap_wall_s: float = 0.03) -> None:
         self.window_s = window_s
         self.bucket_s = bucket_s
         self.recent_s = recent_s
@@ -82,9 +85,10 @@ class VehicleClock:
         self.step_wall_s = step_wall_s
         self.step_scatter_factor = step_scatter_factor
         self.step_floor_wall_s = step_floor_wall_s
+        self.step_cap_wall_s = step_cap_wall_s
         self._scatter_s = 0.0             # median delay below the fit, vehicle seconds
         self._anchor_wall_s = -math.inf   # the offset uses no stamp received before this
-        self._low_run: list[float] = []   # wall times of the current run of low stamps
+        self._low_run: list[tuple[float, float]] = []   # (wall, vehicle) s of the low run
         self.steps = 0                    # slips re-anchored on
         self._samples: deque[tuple[float, float]] = deque()
         self._rate = initial_rate
@@ -117,17 +121,26 @@ class VehicleClock:
         stamps below it that a delay cannot explain (then the offset is re-anchored)."""
         assert self._fit is not None
         below_s = self._fit.vehicle_s(wall_s) - vehicle_s
-        tolerance_s = max(self.step_scatter_factor * self._scatter_s,
-                          self.step_floor_wall_s * self._fit.rate)
+        rate = self._fit.rate
+        # Capped: stamps falling ever further below (a simulator running slower than its
+        # speed) widen the scatter, which must not hide the slip it is.
+        tolerance_s = min(max(self.step_scatter_factor * self._scatter_s,
+                              self.step_floor_wall_s * rate), self.step_cap_wall_s * rate)
         if below_s < -tolerance_s:           # the vehicle is ahead of the fit: refit now
             self._low_run.clear()
             return True
         if below_s <= tolerance_s:
             self._low_run.clear()
             return False
-        self._low_run.append(wall_s)
-        if len(self._low_run) < self.step_samples \
-                or self._low_run[-1] - self._low_run[0] < self.step_wall_s:
+        run = self._low_run
+        run.append((wall_s, vehicle_s))
+        span_wall_s = wall_s - run[0][0]
+        if len(run) < self.step_samples or span_wall_s < self.step_wall_s:
+            return False
+        if vehicle_s - run[0][1] > 2.0 * rate * span_wall_s:
+            # The stamps run faster than the clock: a backlog being drained (a ground
+            # station starved of CPU), not a vehicle that slipped. Its last stamp decides.
+            del run[:-1]
             return False
         # From this stamp on: the first of the run may be a stamp merely delayed before the
         # slip, and would hold the offset on the old line.
@@ -170,7 +183,7 @@ class VehicleClock:
         wall_ref = float(wall[-1])
         dw = wall - wall_ref
         rate = self._rate
-        if self.ready and self._rate_measurable(wall):
+        if self.ready:
             rate = self._fit_rate(wall, vehicle, dw, rate)
             self._rate = rate
         residual = vehicle - rate * dw
@@ -182,19 +195,11 @@ class VehicleClock:
         self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
 
 
-    def _rate_measurable(self, wall: np.ndarray) -> bool:
-        """After a slip, the rate is measured again only from stamps after it, once they span
-        half the window; until then the rate measured before it stands."""
-        if wall[0] >= self._anchor_wall_s:
-            return True
-        return wall[-1] - self._anchor_wall_s >= self.window_s / 2
-
     def _fit_rate(self, wall: np.ndarray, vehicle: np.ndarray, dw: np.ndarray,
                   rate: float) -> float:
-        """Median slope between upper-envelope points a third of the buckets apart, from the
-        stamps since the last slip (wall, vehicle, dw: (N,) seconds)."""
-        since = wall >= self._anchor_wall_s
-        wall, vehicle, dw = wall[since], vehicle[since], dw[since]
+        """Median slope between upper-envelope points a third of the buckets apart (wall,
+        vehicle, dw: (N,) seconds). All the window's stamps count, slips or not: a simulator
+        short of CPU slips again and again, and its rate must be followed, not held."""
         bucket = np.floor((wall - wall[0]) / self.bucket_s).astype(np.int64)
         starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
         bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
