@@ -95,7 +95,7 @@ def dispatch(ap: VehicleInbound, msg: Any, src: tuple[int, int]) -> None:
         ap.handle_request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop != 0)
     elif kind == "TIMESYNC":
         if msg.tc1 == 0:
-            ap.send("timesync", tc1=int(ap.now_s * 1e9), ts1=msg.ts1)
+            ap.send("timesync", tc1=ap.time_boot_us * 1000, ts1=msg.ts1)
     elif kind == "PING":
         if msg.target_system == 0:
             ap.send("ping", time_usec=ap.time_boot_us, seq=msg.seq, target_system=src[0],

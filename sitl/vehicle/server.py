@@ -34,6 +34,9 @@ SIGNING_STATE_SAVE_S = 10.0  # wall seconds between saves of the signing clock (
 # Simulated seconds behind schedule before re-basing the pace: far below any setpoint timeout
 # (PX4's COM_OF_LOSS_T, ArduPilot's GUID_TIMEOUT) and a few control periods of tracking.
 MAX_CATCH_UP_S = 0.05
+# Vehicle `index` of a fleet booted index × this many seconds before the first: their
+# time_boot_ms differ, as a real fleet's do, so a ground station must map each clock.
+FLEET_BOOT_STAGGER_S = 7.25
 DEFAULT_HOME = Home(47.397742, 8.545594, 488.0)   # PX4 SITL's default home (Zurich)
 
 
@@ -146,6 +149,8 @@ class Server:
                             sysid=config.sysid + index, params=param_class(config.params),
                             signing_key=config.signing_key, signing_state=self.signing_state)
             for index in range(config.vehicles)]
+        for index, autopilot in enumerate(self.autopilots):
+            autopilot.boot_offset_s = index * FLEET_BOOT_STAGGER_S
         self.autopilot = self.autopilots[0]
         self.router = Router(self.autopilots)
         self._steps = int(round(CONTROL_DT_S * config.physics_rate_hz))

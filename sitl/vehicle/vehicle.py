@@ -61,6 +61,9 @@ class Vehicle:
         self.scheduler = telemetry.Scheduler(self.telemetry_rates_hz())
         self.armed = False
         self.unix_start_s = time.time()
+        # How long before the simulation began this vehicle booted (s): its clock reads that
+        # much more (fleet vehicles are staggered, as real ones are never booted together).
+        self.boot_offset_s = 0.0
         self.failsafe_events: list[tuple[float, str]] = []
         self.reached_events: list[tuple[float, int]] = []
         self.statustexts: deque[tuple[float, int, str]] = deque(maxlen=256)
@@ -92,11 +95,11 @@ class Vehicle:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(self.sim.time_s * 1000.0)
+        return int((self.sim.time_s + self.boot_offset_s) * 1000.0)
 
     @property
     def time_boot_us(self) -> int:
-        return int(self.sim.time_s * 1e6)
+        return int((self.sim.time_s + self.boot_offset_s) * 1e6)
 
     @property
     def unix_time_us(self) -> int:

@@ -19,6 +19,7 @@ from mavplan.link.fly import FlyOptions
 from mavplan.mission.geodesy import ned_to_geodetic
 from mavplan.mission.model import GeodeticPoint
 from mavplan.tlog import Tlog
+from sitl.vehicle.server import FLEET_BOOT_STAGGER_S
 
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
 SPACING_M = 5.0
@@ -68,14 +69,16 @@ def test_three_vehicles_fly_over_one_connection_from_one_moment(tmp_path: Path, 
     assert code == 0, report
     assert report["outcome"] == "completed" and sorted(report["vehicles"]) == ["1", "2", "3"]
     starts = []
-    for summary in report["vehicles"].values():
+    for sysid, summary in sorted(report["vehicles"].items()):
         assert summary["outcome"] == "completed", summary["message"]
         assert summary["tlog_path"] == str(tlog)
         print(f"vehicle RMS {summary['rms_tracking_error_m']:.3f} m, max "
               f"{summary['max_tracking_error_m']:.3f} m")
         assert summary["rms_tracking_error_m"] < 0.15   # 3x, three vehicles in one simulator
-        starts.append(summary["plan_start_vehicle_s"])
-    # One simulator clock: the common moment is the same vehicle time for all (no delays).
+        # Back on the simulation's clock: vehicle k booted k × FLEET_BOOT_STAGGER_S earlier.
+        starts.append(summary["plan_start_vehicle_s"]
+                      - (int(sysid) - 1) * FLEET_BOOT_STAGGER_S)
+    # Each vehicle's clock reads differently, and all start at one moment (no delays).
     assert max(starts) - min(starts) < 0.05
     assert setpoint_targets(tlog) == {1, 2, 3}    # one tlog holds every vehicle's stream
 

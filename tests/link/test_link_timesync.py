@@ -179,4 +179,6 @@ def test_foreign_and_malformed_replies_are_ignored(sitl):
     assert meter.replies_ignored >= len(foreign_seen) + len(garbage) + len(replays)
     assert session.bad_packets >= 2                   # corrupt and truncated: never decoded
     assert meter.replies_counted <= meter.requests_sent
-    assert meter.samples >= 20 and max(rtts) < 0.050
+    # A foreign or replayed reply counted would read as a round trip of seconds (old_ns: 3 s);
+    # a loaded machine's own replies reach tens of ms.
+    assert meter.samples >= 20 and max(rtts) < 1.0
