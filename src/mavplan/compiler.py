@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 
 from mavplan.certify import Certificate, Corridors
 from mavplan.errors import InfeasibleError, InputError
-from mavplan.mission.model import Limits, Mission, Waypoint
+from mavplan.mission.model import Limits, Mission, Waypoint, waypoint_names
 from mavplan.plan import MAX_PLAN_DURATION_S, Plan, PlanMetrics
 from mavplan.plan_check import check_trajectory
 from mavplan.plan_yaw import yaw_schedule
@@ -85,10 +85,10 @@ def compile_mission(mission: Mission, *, max_duration_s: float = MAX_PLAN_DURATI
     positions, holds = table[:, :3], table[:, 4]
     if not np.all(np.isfinite(positions)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(positions), axis=1))[0])
-        raise InputError(source, "waypoint position is not finite", item=_item_name(wps[bad], bad))
+        raise InputError(source, "waypoint position is not finite", item=waypoint_names(wps)[bad])
     if len(wps) == 1 and holds[0] <= 0:
         raise InputError(source, "the mission has only its take-off point: no path to fly",
-                         item=_item_name(wps[0], 0))
+                         item=waypoint_names(wps)[0])
     least_s = _least_duration_s(positions, holds, mission.limits)
     if least_s > max_duration_s:   # before the expensive work, which could only confirm it
         raise InputError(source, _too_long(least_s, float(holds.sum()), len(wps), max_duration_s,
@@ -214,12 +214,6 @@ def _plan(mission: Mission, trajectory: PiecewiseQuintic, waypoint_times_s: NDAr
                 certificate=certificate, corridors=corridors)
 
 
-def _item_name(waypoint, index: int) -> str:
-    if waypoint.source_seq is not None:
-        return f"item {waypoint.source_seq}"
-    return f"waypoint {index}"
-
-
 def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
     """The same error with the mission file and the segment's source items named."""
     problem = str(error)
@@ -229,8 +223,8 @@ def _located(error: InfeasibleError, mission: Mission) -> InfeasibleError:
         problem = problem[len(prefix):].lstrip(": ")
     seg = error.segment
     if seg is not None and 0 <= seg < len(mission.waypoints) - 1:
-        a, b = mission.waypoints[seg], mission.waypoints[seg + 1]
-        problem = f"{problem} (from {_item_name(a, seg)} to {_item_name(b, seg + 1)})"
+        names = waypoint_names(mission.waypoints)
+        problem = f"{problem} (from {names[seg]} to {names[seg + 1]})"
     return InfeasibleError(problem, segment=seg, limit=error.limit, source=mission.source_path)
 
 

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from mavplan.certify import (Certificate, Corridors, Measurement, check_straight_legs,
                              describe_fence, measure_trajectory, return_leg_warnings)
 from mavplan.errors import InfeasibleError
-from mavplan.mission.model import EndAction, Mission, PositionNed, Waypoint
+from mavplan.mission.model import EndAction, Mission, PositionNed, Waypoint, waypoint_names
 from mavplan.trajectory.piecewise import PiecewiseQuintic
 from mavplan.trajectory.quintic import local_to_tau
 
@@ -55,13 +55,6 @@ class Fitted:
     corridors: Corridors
 
 
-def waypoint_name(waypoint: Waypoint, index: int) -> str:
-    """'item 3' for a waypoint from the file, 'waypoint 3' for a synthesised one."""
-    if waypoint.source_seq is not None:
-        return f"item {waypoint.source_seq}"
-    return f"waypoint {index}"
-
-
 class _Legs:
     """The mission's legs (waypoint k → k+1) and the working waypoint list with knots."""
 
@@ -69,7 +62,7 @@ class _Legs:
         self.mission = mission
         self.original = list(mission.waypoints)
         self.positions = np.array([w.position.as_tuple() for w in self.original], dtype=float)
-        self.names = [waypoint_name(w, i) for i, w in enumerate(self.original)]
+        self.names = waypoint_names(self.original)
         count = max(len(self.original) - 1, 0)
         arrive = self.original[1:]
         self.allowed_h = np.array([w.corridor_m if w.corridor_m is not None else mission.corridor_m

@@ -107,6 +107,23 @@ class Waypoint:
     corridor_vertical_m: float | None = None
 
 
+def waypoint_names(waypoints: Sequence[Waypoint]) -> list[str]:
+    """How errors and reports name each waypoint `(N,)`: "item 3" for one from the file's item
+    3 (its sequence number, as QGC shows it), "item 1 (point 2)" for the second point one item
+    gave (a take-off's ground point, then its climb), "waypoint 7" for one the loader made."""
+    names: list[str] = []
+    repeat = 1
+    for index, waypoint in enumerate(waypoints):
+        if waypoint.source_seq is None:
+            names.append(f"waypoint {index}")
+            continue
+        previous = waypoints[index - 1].source_seq if index else None
+        repeat = repeat + 1 if previous == waypoint.source_seq else 1
+        suffix = f" (point {repeat})" if repeat > 1 else ""
+        names.append(f"item {waypoint.source_seq}{suffix}")
+    return names
+
+
 @dataclass(frozen=True)
 class Limits:
     """Dynamic limits the plan must satisfy everywhere (checked exactly)."""
