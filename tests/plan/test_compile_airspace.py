@@ -144,6 +144,14 @@ def test_a_narrow_corridor_is_met_by_repair_and_the_repair_is_reported() -> None
     assert plan.duration_s >= free.duration_s  # holding to the line costs time, never less
 
 
+def test_no_corridor_is_too_narrow_a_leg_flown_from_stop_to_stop_stays_on_its_line() -> None:
+    mission = _mission(ZIGZAG, corridor_m=0.001, corridor_vertical_m=0.001)
+    plan = compile_mission(mission)
+    assert any("stop" in r for r in plan.certificate.repairs)
+    assert_certified(plan, mission)
+    assert max(e.horizontal_m for e in plan.certificate.worst_legs) <= 0.001
+
+
 def test_a_per_waypoint_corridor_overrides_the_mission_one() -> None:
     mission = _mission(ZIGZAG, corridor_m=50.0, waypoint_fields={3: {"corridor_m": 0.8}})
     plan = compile_mission(mission)
