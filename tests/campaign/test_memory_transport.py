@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mavplan.link.memory_transport import DelayLine, OutageSchedule
+from pymavlink.dialects.v20 import ardupilotmega, common
+
+from mavplan.link.memory_transport import DelayLine, OutageSchedule, parse_packet
 
 
 def test_loss_fraction_follows_the_probability_and_the_seed() -> None:
@@ -58,3 +60,64 @@ def test_no_outage_rate_means_never_down() -> None:
     assert not any(never.down(t) for t in np.linspace(0, 1e6, 50))
     with pytest.raises(ValueError):
         OutageSchedule(np.random.default_rng(1), rate_per_s=1.0, mean_s=0.0)
+
+
+def _frames(dialect, key: bytes | None) -> list[bytes]:
+    encoder = dialect.MAVLink(None, srcSystem=1, srcComponent=1)
+    if key is not None:
+        encoder.signing.secret_key, encoder.signing.sign_outgoing = key, True
+        encoder.signing.link_id, encoder.signing.timestamp = 1, 10**9
+    frames = []
+    for k in range(4):
+        frames.append(bytes(encoder.attitude_encode(k, 0.1 * k, 0.2, 0.3, 0.4, 0.5, 0.6)
+                            .pack(encoder)))
+        encoder.seq += 1
+        frames.append(bytes(encoder.heartbeat_encode(2, 12, 1, 0, 3, 3).pack(encoder)))
+        encoder.seq += 1
+    return frames
+
+
+def _parser(dialect, key: bytes | None):
+    parser = dialect.MAVLink(None)
+    parser.robust_parsing = True
+    if key is not None:
+        parser.signing.secret_key = key
+        parser.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == 0
+    return parser
+
+
+def _state(parser) -> tuple:
+    signing = parser.signing
+    return (parser.total_bytes_received, parser.total_packets_received,
+            parser.total_receive_errors, parser.expected_length,
+            bytes(parser.buf[parser.buf_index:]), dict(signing.stream_timestamps),
+            signing.goodsig_count, signing.badsig_count, signing.unsigned_count,
+            signing.reject_count)
+
+
+@pytest.mark.parametrize("dialect", [ardupilotmega, common])
+@pytest.mark.parametrize("key", [None, b"k" * 32])
+def test_parse_packet_gives_what_parse_buffer_gives(dialect, key) -> None:
+    frames = _frames(dialect, key)
+    signed = 13 if key else 0
+    bad_crc = bytearray(frames[0])
+    bad_crc[-1 - signed] ^= 0xFF
+    bad_flags = bytearray(frames[1])
+    bad_flags[2] |= 4
+    v1_encoder = dialect.MAVLink(None, srcSystem=3, srcComponent=1)
+    v1 = bytes(v1_encoder.heartbeat_encode(2, 12, 1, 0, 3, 3).pack(v1_encoder,
+                                                                  force_mavlink1=True))
+    packets = [*frames, bytes(bad_crc), bytes(bad_flags), v1, frames[2][:7], frames[2][7:],
+               frames[3] + frames[4], b"\x00\x01" + frames[5], frames[6], frames[0]]
+    reference, fast = _parser(dialect, key), _parser(dialect, key)
+    kinds = []
+    for packet in packets:
+        expected = reference.parse_buffer(packet) or []
+        got = parse_packet(fast, packet)
+        assert [(m.get_type(), str(m), bytes(m.get_msgbuf())) for m in got] == \
+            [(m.get_type(), str(m), bytes(m.get_msgbuf())) for m in expected]
+        assert _state(fast) == _state(reference)
+        kinds += [m.get_type() for m in got]
+    # every case was met: good frames, bad ones (CRC, flags, prefix, a replayed signature)
+    assert kinds.count("ATTITUDE") >= 4 and kinds.count("BAD_DATA") >= 3
+    assert ("HEARTBEAT" in kinds) and fast.total_receive_errors >= 3

@@ -35,7 +35,7 @@ from mavplan.link.clock import LockstepClock
 from mavplan.link.connection import Connection
 from mavplan.link.fly import Flight, FlyOptions
 from mavplan.link.memory_transport import (MEMORY_ENDPOINT, DelayLine, MemoryTransport,
-                                           OutageSchedule)
+                                           OutageSchedule, parse_packet)
 
 __all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed", "run_options"]
 
@@ -156,7 +156,7 @@ class _SimulatedVehicle:
     def advance(self) -> None:
         vehicle = self.vehicle
         for packet in self.uplink.take(self.clock.now_s()):
-            for message in self._parser.parse_buffer(packet) or ():
+            for message in parse_packet(self._parser, packet):
                 try:
                     vehicle.handle(message, (message.get_srcSystem(),
                                              message.get_srcComponent()))

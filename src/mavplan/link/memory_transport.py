@@ -10,7 +10,9 @@ time), going down at `rate_per_s` (exponential up times) for exponential spells 
 `mean_s`; while it is down every packet both ways is lost, while up only the i.i.d. `loss`
 applies. `MemoryTransport` is the ground-station end in the shape the `Connection`
 takes as its transport (pymavlink's mavfile: `mav`, `recv_msg`, `select`, `close`): what
-it sends goes into `uplink`, what it receives comes out of `downlink`.
+it sends goes into `uplink`, what it receives comes out of `downlink`. `parse_packet` is
+how either end reads a packet: what its parser's `parse_buffer` gives, cheaper for the one
+whole frame a packet is.
 
     clock = lambda: simulated_time_s
     up, down = DelayLine(rng, 0.05, 0.01, 0.02), DelayLine(rng, 0.05, 0.01, 0.02)
@@ -20,7 +22,7 @@ it sends goes into `uplink`, what it receives comes out of `downlink`.
 
 from __future__ import annotations
 
-import heapq
+import sys
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -30,7 +32,7 @@ import numpy as np
 from mavplan.link._mavlink import mavlink
 from mavplan.link.endpoints import Endpoint
 
-__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule"]
+__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule", "parse_packet"]
 
 MEMORY_ENDPOINT = Endpoint("memory", "in-process", 0)
 """How a Connection over a MemoryTransport names its endpoint in messages."""
@@ -88,8 +90,9 @@ class DelayLine:
         self.rng = rng
         self.latency_s, self.jitter_s, self.loss = latency_s, jitter_s, loss
         self.outages = outages
-        self._queue: list[tuple[float, int, bytes]] = []
-        self._order = 0
+        # (due, packet): the due times never decrease (a packet never overtakes an earlier
+        # one), so arrival order is queue order and a deque is the whole schedule.
+        self._queue: deque[tuple[float, bytes]] = deque()
         self._last_due_s = 0.0
         self.sent = 0
         self.dropped = 0
@@ -108,15 +111,59 @@ class DelayLine:
             delay_s = max(0.0, delay_s + self.jitter_s * (2.0 * self.rng.random() - 1.0))
         due_s = max(now_s + delay_s, self._last_due_s)   # in order, as a serial link is
         self._last_due_s = due_s
-        self._order += 1
-        heapq.heappush(self._queue, (due_s, self._order, bytes(data)))
+        self._queue.append((due_s, bytes(data)))
 
     def take(self, now_s: float) -> list[bytes]:
         """Every packet due by `now_s`, in order."""
+        queue = self._queue
+        if not queue or queue[0][0] > now_s:
+            return []
         due = []
-        while self._queue and self._queue[0][0] <= now_s:
-            due.append(heapq.heappop(self._queue)[2])
+        while queue and queue[0][0] <= now_s:
+            due.append(queue.popleft()[1])
         return due
+
+
+_MARKER_V2 = mavlink.PROTOCOL_MARKER_V2
+_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+_FRAME_V2_OVERHEAD = mavlink.HEADER_LEN_V2 + 2          # header and checksum, bytes
+_SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+
+
+def parse_packet(parser: Any, packet: bytes) -> list[Any]:
+    """The messages of `packet` exactly as `parser.parse_buffer(packet)` gives them (a
+    pymavlink MAVLink parser of any dialect; its counters, signing state and errors alike).
+
+    What a DelayLine carries is one whole MAVLink 2 frame per packet (a pymavlink encoder
+    writes each frame at once), so such a packet is decoded in one go instead of through
+    the parser's byte-at-a-time state machine, which costs as much again as the decode.
+    Anything else (a MAVLink 1 or partial frame, or bytes the parser still holds, or a
+    parser with a callback) goes through `parse_buffer`.
+    """
+    size = len(packet)
+    if (size >= _FRAME_V2_OVERHEAD and packet[0] == _MARKER_V2 and parser.callback is None
+            and len(parser.buf) == parser.buf_index):
+        flags = packet[2]
+        if packet[1] + _FRAME_V2_OVERHEAD + (_SIGNATURE_LEN if flags & _SIGNED else 0) == size:
+            dialect = sys.modules[type(parser).__module__]   # its own MAVError
+            parser.total_bytes_received += size
+            parser.have_prefix_error = False
+            parser.expected_length = _FRAME_V2_OVERHEAD
+            if parser.buf_index:
+                parser.buf, parser.buf_index = bytearray(), 0
+            try:
+                if flags & ~_SIGNED:
+                    raise dialect.MAVError(f"invalid incompat_flags 0x{flags:x} "
+                                           f"0x{_MARKER_V2:x} {_FRAME_V2_OVERHEAD}")
+                message = parser.decode(bytearray(packet))
+            except dialect.MAVError as reason:
+                if not parser.robust_parsing:
+                    raise
+                message = dialect.MAVLink_bad_data(bytearray(packet), reason.message)
+                parser.total_receive_errors += 1
+            parser.total_packets_received += 1
+            return [message]
+    return parser.parse_buffer(packet) or []
 
 
 class MemoryTransport:
@@ -146,7 +193,7 @@ class MemoryTransport:
     def recv_msg(self) -> Any | None:
         if not self._received:
             for packet in self.downlink.take(self.clock()):
-                self._received.extend(self._parser.parse_buffer(packet) or ())
+                self._received.extend(parse_packet(self._parser, packet))
         return self._received.popleft() if self._received else None
 
     def select(self, timeout_s: float) -> bool:
