@@ -9,7 +9,7 @@ import numpy as np
 
 from mavplan.campaign import ConditionSpec, fly_run, run_campaign
 from mavplan.campaign.conditions import Conditions
-from mavplan.campaign.run import fence_clearance_m
+from mavplan.campaign.run import CLOCK_REFIT_STEADY_S, fence_clearance_m, run_options
 from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 
 
@@ -119,3 +119,17 @@ def test_an_outage_past_the_setpoint_timeout_ends_link_lost_and_the_vehicle_fail
     assert fly_run(short_plan, bursty).figures() == lost.figures()   # outages are seeded too
     calm = fly_run(short_plan, replace(bursty, outage_rate_per_min=0.0))
     assert calm.outcome == "completed" and calm.link_down_s == 0.0
+
+
+def test_a_steady_link_refits_the_clock_once_a_second_and_flies_the_same_figures(
+        short_plan) -> None:
+    # no jitter: a fixed latency, loss and an outage, in wind and gusts
+    steady = Conditions(seed=3, wind_ned_m_s=(4.0, 1.0, 0.0), gusts_w20_m_s=2.0,
+                        latency_ms=30.0, loss=0.05, outage_rate_per_min=2.0, outage_mean_s=0.4)
+    assert run_options(steady_link=True).clock_refit_interval_s == CLOCK_REFIT_STEADY_S
+    cheap = fly_run(short_plan, steady)
+    refitted = fly_run(short_plan, steady, options=run_options(steady_link=False))
+    assert cheap.outcome == "completed" and cheap.packets_lost > 0
+    assert cheap.figures() == refitted.figures()
+    # with jitter the refit follows the delay: the default stays every 0.2 s
+    assert run_options().clock_refit_interval_s < CLOCK_REFIT_STEADY_S

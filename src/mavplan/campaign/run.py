@@ -53,14 +53,21 @@ AFTER_FAILURE_S = 30.0       # simulated seconds the vehicle's failsafe is watch
 # Re-fit the vehicle clock every 0.2 s, not 0.05: on simulated time its rate is exactly 1
 # and the fit only follows the link's delay, drawn anew per packet anyway.
 CLOCK_REFIT_S = 0.2
+# On a link whose delay does not vary (no jitter) the fit has nothing to follow: each refit
+# finds the line the first ones found, so once a second is enough (the fit is ~8 % of a
+# run at 0.2 s). The figures are the same to the bit: 8 seeds of the paper mission in wind
+# and gusts, and 3 with 40 ms latency, 5 % loss and outages.
+CLOCK_REFIT_STEADY_S = 1.0
 
 
-def run_options(mode: str = "reference") -> FlyOptions:
+def run_options(mode: str = "reference", steady_link: bool = False) -> FlyOptions:
     """The FlyOptions of a campaign run: `fly`'s defaults but for the generous connect
-    time, the vehicle watched after a failure and the cheaper clock refit."""
+    time, the vehicle watched after a failure and the cheaper clock refit (cheaper still
+    on a `steady_link`, one without jitter)."""
     return FlyOptions(mode=mode, connect_timeout_s=CONNECT_TIMEOUT_S,
                       watch_after_failure_s=AFTER_FAILURE_S,
-                      clock_refit_interval_s=CLOCK_REFIT_S)
+                      clock_refit_interval_s=CLOCK_REFIT_STEADY_S if steady_link
+                      else CLOCK_REFIT_S)
 
 
 @dataclass(frozen=True)
@@ -180,16 +187,19 @@ class _SimulatedVehicle:
 
 
 def fly_run(plan: Any, conditions: Conditions, mode: str = "reference",
-            autopilot: str = "px4") -> RunResult:
+            autopilot: str = "px4", options: FlyOptions | None = None) -> RunResult:
     """Fly `plan` (mavplan.plan.Plan) once in `conditions` (lockstep, simulated time) with
     `fly`'s Flight against the simulated `autopilot` (AUTOPILOTS) and return its figures.
-    Never raises for what happens in flight: the outcome says it."""
+    `options`: the flight's (default `run_options(mode)`, steady when the link has no
+    jitter). Never raises for what happens in flight: the outcome says it."""
     if autopilot not in AUTOPILOTS:
         raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, not {autopilot!r}")
     wall_start = time.perf_counter()
     world = _SimulatedVehicle(plan, conditions, autopilot)
     connection = world.connect()
-    flight = Flight(connection, plan, run_options(mode))
+    if options is None:
+        options = run_options(mode, steady_link=conditions.jitter_ms == 0)
+    flight = Flight(connection, plan, options)
     summary = None
     try:
         summary = flight.run()
