@@ -115,6 +115,9 @@ class Scheduler:
         self.default_rates_hz = dict(DEFAULT_RATES_HZ if rates_hz is None else rates_hz)
         self.intervals_s: dict[int, float | None] = {k: _interval_s(v) for k, v in self.default_rates_hz.items()}
         self._next_s: dict[int, float] = {k: 0.0 for k in self.intervals_s}
+        # The soonest any stream is next due: most control periods send nothing, and this
+        # says so without a look at every stream (-inf: look, after a rate changed).
+        self._soonest_s = -math.inf
 
     def set_rate_hz(self, msg_id: int, rate_hz: float, now_s: float) -> bool:
         """Stream `msg_id` at `rate_hz` (0 = off) from `now_s` (REQUEST_DATA_STREAM)."""
@@ -122,6 +125,7 @@ class Scheduler:
             return False
         self.intervals_s[msg_id] = _interval_s(rate_hz)
         self._next_s[msg_id] = now_s
+        self._soonest_s = -math.inf
         return True
 
     def set_interval_us(self, msg_id: int, interval_us: float, now_s: float) -> bool:
@@ -135,6 +139,7 @@ class Scheduler:
         else:
             self.intervals_s[msg_id] = max(interval_us * 1e-6, 1e-3)
         self._next_s[msg_id] = now_s
+        self._soonest_s = -math.inf
         return True
 
     def interval_us(self, msg_id: int) -> int:
@@ -142,14 +147,21 @@ class Scheduler:
         return -1 if iv is None else int(round(iv * 1e6))
 
     def due(self, now_s: float) -> list[int]:
+        if now_s + 1e-9 < self._soonest_s:
+            return []
         out = []
+        next_s = self._next_s
+        soonest_s = math.inf
         for msg_id, iv in self.intervals_s.items():
-            if iv is None or now_s + 1e-9 < self._next_s.get(msg_id, 0.0):
+            if iv is None:
                 continue
-            out.append(msg_id)
-            nxt = self._next_s.get(msg_id, now_s) + iv
-            # keep phase (no drift) unless we fell more than one period behind
-            self._next_s[msg_id] = nxt if nxt > now_s else now_s + iv
+            if now_s + 1e-9 >= next_s.get(msg_id, 0.0):
+                out.append(msg_id)
+                nxt = next_s.get(msg_id, now_s) + iv
+                # keep phase (no drift) unless we fell more than one period behind
+                next_s[msg_id] = nxt if nxt > now_s else now_s + iv
+            soonest_s = min(soonest_s, next_s.get(msg_id, 0.0))
+        self._soonest_s = soonest_s
         return out
 
 

@@ -221,7 +221,8 @@ class Connection:
 
     def _on_sent(self, message: Any) -> None:
         self.packets_out += 1
-        self._call_raw_hooks(message.get_msgbuf(), "out")
+        if self._raw_hooks:
+            self._call_raw_hooks(message.get_msgbuf(), "out")
 
     def send_heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
@@ -357,7 +358,8 @@ class Connection:
             self.bad_packets += 1
             return
         self.packets_in += 1
-        self._call_raw_hooks(message.get_msgbuf(), "in")
+        if self._raw_hooks:
+            self._call_raw_hooks(message.get_msgbuf(), "in")
         source = (message.get_srcSystem(), message.get_srcComponent())
         if source == (self.system_id, self.component_id):
             return
