@@ -56,7 +56,8 @@ CLOCK_REFIT_S = 0.2
 # On a link whose delay does not vary (no jitter) the fit has nothing to follow: each refit
 # finds the line the first ones found, so once a second is enough (the fit is ~8 % of a
 # run at 0.2 s). The figures are the same to the bit: 8 seeds of the paper mission in wind
-# and gusts, and 3 with 40 ms latency, 5 % loss and outages.
+# and gusts, 3 more each in guidance mode, against ArduPilot, and with 40 ms latency, 5 %
+# loss and outages.
 CLOCK_REFIT_STEADY_S = 1.0
 
 
