@@ -6,6 +6,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from mavplan.campaign import ConditionSpec, fly_run, run_campaign
 from mavplan.campaign.conditions import Conditions
@@ -130,6 +131,14 @@ def test_a_steady_link_refits_the_clock_once_a_second_and_flies_the_same_figures
     cheap = fly_run(short_plan, steady)
     refitted = fly_run(short_plan, steady, options=run_options(steady_link=False))
     assert cheap.outcome == "completed" and cheap.packets_lost > 0
-    assert cheap.figures() == refitted.figures()
+    # The same line at every refit; the refits a slip check triggers fall elsewhere in the
+    # window, which moves the figures by micrometres.
+    exact, close = cheap.figures(), refitted.figures()
+    assert exact.keys() == close.keys()
+    for key, value in exact.items():
+        if isinstance(value, float):
+            assert value == pytest.approx(close[key], abs=1e-5, rel=1e-6, nan_ok=True), key
+        else:
+            assert value == close[key], key
     # with jitter the refit follows the delay: the default stays every 0.2 s
     assert run_options().clock_refit_interval_s < CLOCK_REFIT_STEADY_S
