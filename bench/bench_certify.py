@@ -3,8 +3,11 @@
 Part 1, cost. A 10 000-waypoint seeded random mission with 100 fences (exclusion circles and
 polygons off the straight legs, one inclusion polygon around everything, a ceiling) and a
 corridor on every leg, compiled by `compile_mission` (build, exact limits, exact certificate,
-repair rounds if any), beside the same compile without certification (the same build and plan
-assembly, no fences, no corridors) measured in the same run. Prints medians (wall and CPU).
+repair rounds if any), beside the same compile without certification (the same build, plan
+assembly and plan check, no airspace work), same inputs, one process, 2 untimed warm-ups
+each, then --repeats rounds interleaved (order reversed every other round, a garbage
+collection before each call). Prints median wall and CPU, best CPU, the ratios (of medians,
+of bests, per round) and the certification steps timed alone (see `part_cost`).
 
 Part 2, campaign. Every shared real mission with fences, plus N seeded random missions with
 random fences and corridors: each is compiled, and every written plan is checked by dense
@@ -12,31 +15,38 @@ sampling (4 000 samples per segment) with an independent numpy distance computat
 certified as compiled, certified after repair, refused (with the reason), uncertified plans
 written (must be 0), intrusions found by sampling (must be 0).
 
-Run: python bench/bench_certify.py [--missions N] (default 1000)
+Run: python bench/bench_certify.py [--missions N] (default 1000) [--repeats R] (15)
+     [--skip-cost] [--skip-campaign]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import statistics
 import sys
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "plan"))
 
+from mavplan.certify import check_straight_legs, measure_trajectory  # noqa: E402
 from mavplan.compiler import _build, _plan, compile_mission  # noqa: E402
 from mavplan.errors import InfeasibleError, InputError  # noqa: E402
 from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon  # noqa: E402
 from mavplan.mission.loader import load_mission  # noqa: E402
 from mavplan.mission.model import GeodeticPoint, Limits, Mission, PositionNed, Waypoint  # noqa: E402
+from mavplan.plan import MAX_PLAN_DURATION_S  # noqa: E402
+from mavplan.plan_check import check_trajectory  # noqa: E402
+from mavplan.repair import _Legs, _segment_leg, fit_to_airspace  # noqa: E402
+from mavplan.trajectory.quintic import local_to_tau  # noqa: E402
 from test_compile_airspace import sampled_clearances, sampled_corridor  # noqa: E402
-
-from bench_compile import median_ms  # noqa: E402  (wall and CPU medians, as everywhere)
 
 HOME = GeodeticPoint(47.397742, 8.545594, 488.0)
 SHARED = REPO.parent / "shared" / "testdata" / "missions"
@@ -97,9 +107,44 @@ def random_fences(points: np.ndarray, count: int, rng: np.random.Generator,
     return tuple(circles), tuple(polygons)
 
 
-def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5, clear_m: float = 30.0,
+def _timed(fn) -> tuple[float, float]:
+    """(wall-clock, process CPU) of one call of `fn`, ms, after a full garbage collection, so
+    garbage one variant left is not collected (and charged) during the other's run."""
+    gc.collect()
+    w0, c0 = time.perf_counter(), time.process_time()
+    fn()
+    return 1e3 * (time.perf_counter() - w0), 1e3 * (time.process_time() - c0)
+
+
+def interleaved_ms(variants: dict[str, Callable[[], object]], repeats: int,
+                   warmup: int = 2) -> dict[str, np.ndarray]:
+    """{name: `(repeats, 2)` wall-clock and CPU ms}: every variant run `warmup` times untimed,
+    then the variants timed in turn, `repeats` rounds, the order reversed every other round, so
+    that load from other processes and the machine's state fall on all of them alike."""
+    names = list(variants)
+    for _ in range(warmup):
+        for name in names:
+            variants[name]()
+    out: dict[str, list[tuple[float, float]]] = {name: [] for name in names}
+    for round_index in range(repeats):
+        for name in names if round_index % 2 == 0 else names[::-1]:
+            out[name].append(_timed(variants[name]))
+    return {name: np.array(times) for name, times in out.items()}
+
+
+def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 15, clear_m: float = 30.0,
               corridor_m: float = 40.0) -> None:
-    """One cost case: fences `clear_m` off the legs and corridors of `corridor_m`."""
+    """One cost case: fences `clear_m` off the legs and corridors of `corridor_m`.
+
+    Timed, on the same mission and waypoints, in one process, interleaved:
+    - without certification: what `compile_mission` does minus `fit_to_airspace`'s airspace
+      work, i.e. `_build` (trajectory and exact limits), `_plan` (plan assembly, metrics, yaw)
+      and `check_trajectory` (the plan's own check, as `compile_mission` makes it);
+    - with certification: `compile_mission` itself (the same, plus the straight-leg check,
+      the exact fence and corridor measurement, the certificate and any repair rounds, each
+      round a whole rebuild).
+    And, alone, the certification steps on the compiled plan's final waypoints.
+    """
     rng = np.random.default_rng(7)
     points = random_walk(n, rng)
     circles, polygons = random_fences(points, fences - 1, rng, clear_m=clear_m)
@@ -113,19 +158,59 @@ def part_cost(n: int = 10_000, fences: int = 100, repeats: int = 5, clear_m: flo
 
     def uncertified() -> None:
         trajectory, report, peaks, table = _build(bare, bare.waypoints, legs)
-        _plan(bare, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
+        plan = _plan(bare, trajectory, report.waypoint_times_s, table, peaks, report.energy_m2_s3)
+        if plan.duration_s <= MAX_PLAN_DURATION_S:
+            check_trajectory(plan)
+
+    def certify() -> None:
+        compile_mission(certified, max_duration_s=float("inf"))
 
     plan = compile_mission(certified, max_duration_s=float("inf"))
     cert = plan.certificate
-    base_w, base_c = median_ms(uncertified, repeats)
-    cert_w, cert_c = median_ms(lambda: compile_mission(certified, max_duration_s=float("inf")),
-                               repeats)
+    # The certification steps alone, on the final (repaired) waypoints' trajectory.
+    work = _Legs(certified)
+    final: dict[str, object] = {"builds": 0}
+
+    def build(waypoints, leg_of_motion):  # type: ignore[no-untyped-def]
+        trajectory, report, _, _ = _build(certified, waypoints, leg_of_motion)
+        final.update(trajectory=trajectory, report=report, leg_of_motion=leg_of_motion,
+                     builds=final["builds"] + 1)
+        return trajectory, report
+
+    fit_to_airspace(certified, build)
+    trajectory = final["trajectory"]
+    tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
+    seg_leg = _segment_leg(final["report"], final["leg_of_motion"], trajectory.segment_count)
+
+    def straight() -> None:
+        check_straight_legs(work.positions, work.names, airspace, None)
+
+    def measure() -> None:
+        measure_trajectory(tau, trajectory.breakpoints_s, seg_leg, work.positions[:-1],
+                           work.positions[1:], work.allowed_h, work.allowed_v, airspace)
+
+    times = interleaved_ms({"base": uncertified, "cert": certify, "legs": lambda: _Legs(certified),
+                            "straight": straight, "measure": measure}, repeats)
+    base, full = times["base"], times["cert"]
+    med = {name: np.median(t, axis=0) for name, t in times.items()}
+    best = {name: t.min(axis=0) for name, t in times.items()}
+    pair = full[:, 1] / base[:, 1]
+    builds = final["builds"]
     print(f"Part 1: {n} waypoints, {len(airspace.circles)} circles + {len(airspace.polygons)} "
           f"polygons + ceiling ({clear_m:g} m off the legs), {corridor_m:g} m corridors on "
-          f"{cert.legs_checked} legs: {len(cert.repairs)} repairs")
-    print(f"  compile without certification   {base_w:8.1f} ms wall {base_c:8.1f} ms CPU")
-    print(f"  compile with certification      {cert_w:8.1f} ms wall {cert_c:8.1f} ms CPU")
-    print(f"  ratio (CPU)                     {cert_c / base_c:8.2f}x   (goal <= 2x)")
+          f"{cert.legs_checked} legs: {len(cert.repairs)} repairs; {repeats} interleaved "
+          f"rounds after 2 warm-ups, load average {os.getloadavg()[0]:.2f}")
+    print(f"  {'':34}{'median wall':>12}{'median CPU':>12}{'best CPU':>10}   (ms)")
+    for label, name in (("compile without certification", "base"),
+                        ("compile with certification", "cert")):
+        print(f"  {label:<34}{med[name][0]:12.1f}{med[name][1]:12.1f}{best[name][1]:10.1f}")
+    print(f"  ratio (CPU): medians {med['cert'][1] / med['base'][1]:.2f}x, best "
+          f"{best['cert'][1] / best['base'][1]:.2f}x, per round {np.median(pair):.2f}x "
+          f"(range {pair.min():.2f}-{pair.max():.2f}x)   (goal <= 2x)")
+    print(f"  certification steps alone (median CPU ms): legs and names "
+          f"{med['legs'][1]:.1f}, straight-leg check {med['straight'][1]:.1f}, exact "
+          f"measurement {med['measure'][1]:.1f} per build ({builds} build"
+          f"{'s' if builds > 1 else ''} in this compile)")
     worst = min(cert.fences, key=lambda f: f.clearance_m)
     print(f"  closest fence {worst.label}: {worst.clearance_m:.3f} m; worst corridor "
           f"{cert.worst_horizontal.horizontal_m:.3f} m of {cert.worst_horizontal.allowed_horizontal_m:g} m")
@@ -213,12 +298,17 @@ def part_campaign(count: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missions", type=int, default=1000)
+    parser.add_argument("--repeats", type=int, default=15, help="timed rounds per cost case")
     parser.add_argument("--skip-cost", action="store_true")
+    parser.add_argument("--skip-campaign", action="store_true")
     args = parser.parse_args()
     if not args.skip_cost:
-        part_cost()                               # certified as compiled: the check's cost
-        part_cost(clear_m=3.0, corridor_m=25.0)   # a few legs repaired: whole rebuilds
-    part_campaign(args.missions)
+        # Certified as compiled: the check's cost.
+        part_cost(repeats=args.repeats)
+        # A few legs repaired: whole rebuilds.
+        part_cost(clear_m=3.0, corridor_m=25.0, repeats=args.repeats)
+    if not args.skip_campaign:
+        part_campaign(args.missions)
 
 
 if __name__ == "__main__":
