@@ -10,13 +10,14 @@ collection before each call). Prints median wall and CPU, best CPU, the ratios (
 of bests, per round) and the certification steps timed alone (see `part_cost`).
 
 Part 2, campaign. Every shared real mission with fences, plus N seeded random missions with
-random fences and corridors: each is compiled, and every written plan is checked by dense
+random exclusion fences and corridors, plus M with an inclusion circle or polygon around home
+and the waypoints as well (some tight enough to force repairs or a refusal): each is compiled, and every written plan is checked by dense
 sampling (4 000 samples per segment) with an independent numpy distance computation. Counts:
 certified as compiled, certified after repair, refused (with the reason), uncertified plans
 written (must be 0), intrusions found by sampling (must be 0).
 
-Run: python bench/bench_certify.py [--missions N] (default 1000) [--repeats R] (15)
-     [--skip-cost] [--skip-campaign]
+Run: python bench/bench_certify.py [--missions N] (1000) [--inclusion-missions M] (1000)
+     [--repeats R] (15) [--skip-cost] [--skip-campaign]
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import re
 import statistics
 import sys
 import time
@@ -32,6 +34,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import ConvexHull
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "plan"))
@@ -105,6 +108,33 @@ def random_fences(points: np.ndarray, count: int, rng: np.random.Generator,
             polygons.append(FencePolygon(tuple((float(c[0]), float(c[1])) for c in corners),
                                          False, f"p{index}"))
     return tuple(circles), tuple(polygons)
+
+
+def random_inclusion(points: np.ndarray, rng: np.random.Generator,
+                     slack_m: float) -> FenceCircle | FencePolygon:
+    """An inclusion fence around home and every waypoint of `points` `(N, 3)` (home is the
+    first), its boundary about `slack_m` beyond the outermost of them (negative: some lie
+    outside, so the mission must be refused). Half circles (centred on the points' bounding
+    box, radius the farthest point plus the slack), half convex polygons (the points' convex
+    hull grown by the slack along each edge's outward normal, which keeps it convex)."""
+    ne = points[:, :2]
+    if rng.random() < 0.5:
+        centre = (ne.min(axis=0) + ne.max(axis=0)) / 2
+        radius = float(np.linalg.norm(ne - centre, axis=1).max()) + slack_m
+        return FenceCircle((float(centre[0]), float(centre[1])), max(radius, 0.5), True,
+                           "inclusion-circle")
+    hull = ConvexHull(ne)
+    corners = ne[hull.vertices]                        # counter-clockwise (north, east)
+    edge = np.roll(corners, -1, axis=0) - corners
+    normal = np.c_[edge[:, 1], -edge[:, 0]] / np.linalg.norm(edge, axis=1)[:, None]
+    if np.mean(np.einsum("ij,ij->i", normal, corners - corners.mean(axis=0))) < 0:
+        normal = -normal                                # outward
+    # Vertex k is where the offset lines of edges k-1 and k meet.
+    prev = np.roll(normal, 1, axis=0)
+    bisector = normal + prev
+    grown = corners + slack_m * bisector / np.maximum(np.einsum("ij,ij->i", bisector, normal),
+                                                      1e-9)[:, None]
+    return FencePolygon(tuple((float(a), float(b)) for a, b in grown), True, "inclusion-polygon")
 
 
 def _timed(fn) -> tuple[float, float]:
@@ -228,8 +258,14 @@ def _check_written(plan, mission) -> tuple[int, int]:
     return fence_bad, corridor_bad
 
 
-def part_campaign(count: int) -> None:
-    outcomes: Counter[str] = Counter()
+def _reason(message: str) -> str:
+    """A refusal's message with its numbers and item names generalised, to count alike ones."""
+    message = re.sub(r"item \d+", "item k", message)
+    return re.sub(r"-?\d+(\.\d+)?", "x", message)
+
+
+def part_campaign(count: int, inclusion: int) -> None:
+    outcomes: Counter[tuple[str, str]] = Counter()
     reasons: Counter[str] = Counter()
     uncertified = intrusions = 0
     rounds: list[int] = []
@@ -240,8 +276,8 @@ def part_campaign(count: int) -> None:
         except InputError:
             continue
         if not mission.airspace.empty:
-            cases.append((path.name, mission))
-    shared_names = {name for name, _ in cases}
+            cases.append((path.name, "shared", mission))
+    shared_names = {name for name, _, _ in cases}
     for seed in range(count):
         rng = np.random.default_rng(1000 + seed)
         points = random_walk(int(rng.integers(4, 12)), rng)
@@ -257,19 +293,37 @@ def part_campaign(count: int) -> None:
                                 airspace.polygons, airspace.max_alt_m, airspace.margin_m)
         mission = mission_from(points, airspace, corridor_m=float(rng.uniform(0.5, 15.0)),
                                corridor_vertical_m=float(rng.uniform(0.5, 5.0)))
-        cases.append((f"random-{seed}", mission))
+        cases.append((f"random-{seed}", "exclusion only", mission))
+    # The same count again with an inclusion fence around home and the waypoints as well, its
+    # boundary -1 to 12 m beyond the outermost of them: below the margin the mission must be
+    # refused, a little above it the smooth curve bulges out and must be repaired.
+    for seed in range(inclusion):
+        rng = np.random.default_rng(500_000 + seed)
+        points = random_walk(int(rng.integers(4, 12)), rng)
+        circles, polygons = random_fences(points, int(rng.integers(0, 5)), rng,
+                                          clear_m=float(rng.uniform(0.5, 3.0)))
+        fence = random_inclusion(points, rng, slack_m=float(rng.uniform(-1.0, 12.0)))
+        if isinstance(fence, FenceCircle):
+            circles, group = circles + (fence,), "incl. circle"
+        else:
+            polygons, group = polygons + (fence,), "incl. polygon"
+        airspace = Airspace(circles, polygons, max_alt_m=float(rng.uniform(62, 90)),
+                            margin_m=float(rng.uniform(0.0, 2.0)))
+        mission = mission_from(points, airspace, corridor_m=float(rng.uniform(0.5, 15.0)),
+                               corridor_vertical_m=float(rng.uniform(0.5, 5.0)))
+        cases.append((f"inclusion-{seed}", f"with {group}", mission))
     t0 = time.perf_counter()
-    for name, mission in cases:
+    for name, group, mission in cases:
         try:
             plan = compile_mission(mission)
         except InputError as error:
-            outcomes["refused (waypoint or straight leg violates a fence)"] += 1
-            reasons[(error.item or "").split(" ")[0] + ": " + error.problem.split(":")[0][:50]
-                    .split(" m ")[-1]] += 1
+            outcomes[group, "refused (waypoint or straight leg violates a fence)"] += 1
+            reasons[_reason(f"{(error.item or '').split(' ')[0]}: {error.problem.split(':')[0]}")] += 1
             continue
         except InfeasibleError as error:
-            outcomes["refused (no repair)"] += 1
-            reasons[str(error)[:80]] += 1
+            outcomes[group, "refused (no repair)"] += 1
+            reasons[_reason(str(error))] += 1
+            print(f"  {name}: refused: {error}")
             continue
         if plan.certificate is None or not plan.certificate.ok:
             uncertified += 1
@@ -277,27 +331,35 @@ def part_campaign(count: int) -> None:
         intrusions += fence_bad + corridor_bad
         repaired = bool(plan.certificate.repairs)
         rounds.append(len(plan.certificate.repairs))
-        outcomes["certified after repair" if repaired else "certified as compiled"] += 1
+        outcomes[group, "certified after repair" if repaired else "certified as compiled"] += 1
         if name in shared_names:
             print(f"  {name}: {len(plan.certificate.repairs)} repairs, closest fence "
                   f"{min(f.clearance_m for f in plan.certificate.fences):.2f} m")
     elapsed = time.perf_counter() - t0
     print(f"Part 2: {len(cases)} missions ({len(shared_names)} shared with fences, "
-          f"{count} random) in {elapsed:.1f} s")
-    for key, value in outcomes.most_common():
-        print(f"  {key:<55}{value:>6}")
+          f"{count} random with exclusion fences, {inclusion} random with an inclusion fence "
+          f"too) in {elapsed:.1f} s")
+    groups = list(dict.fromkeys(group for _, group, _ in cases))
+    kinds = ["certified as compiled", "certified after repair",
+             "refused (waypoint or straight leg violates a fence)", "refused (no repair)"]
+    print(f"  {'':55}" + "".join(f"{g[:18]:>20}" for g in groups))
+    for kind in kinds:
+        print(f"  {kind:<55}" + "".join(f"{outcomes[g, kind]:>20}" for g in groups))
     print(f"  uncertified plans written                              {uncertified:>6}")
     print(f"  intrusions found by dense sampling                     {intrusions:>6}")
     if rounds:
         print(f"  repairs per repaired plan: median "
               f"{statistics.median([r for r in rounds if r] or [0]):.0f}, max {max(rounds)}")
-    for reason, value in reasons.most_common(5):
+    for reason, value in reasons.most_common(8):
         print(f"    {value:>5}  {reason}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--missions", type=int, default=1000)
+    parser.add_argument("--missions", type=int, default=1000,
+                        help="random missions with exclusion fences")
+    parser.add_argument("--inclusion-missions", type=int, default=1000,
+                        help="random missions with an inclusion fence as well")
     parser.add_argument("--repeats", type=int, default=15, help="timed rounds per cost case")
     parser.add_argument("--skip-cost", action="store_true")
     parser.add_argument("--skip-campaign", action="store_true")
@@ -308,7 +370,7 @@ def main() -> None:
         # A few legs repaired: whole rebuilds.
         part_cost(clear_m=3.0, corridor_m=25.0, repeats=args.repeats)
     if not args.skip_campaign:
-        part_campaign(args.missions)
+        part_campaign(args.missions, args.inclusion_missions)
 
 
 if __name__ == "__main__":
