@@ -290,6 +290,15 @@ def check_straight_legs(points_ned_m: FloatArray, names: Sequence[str], airspace
     ("item 3"); the error names the waypoint or the leg, the fence and the distance."""
     if airspace.empty:
         return
+    # Every leg's line holds its start (τ = 0, exactly the waypoint), so the legs and the last
+    # waypoint (a zero-length leg) decide in one pass; only a failure needs the naming below.
+    if points_ned_m.shape[0] >= 2:
+        start = np.concatenate([points_ned_m[:-1], points_ned_m[-1:]])
+        end = np.concatenate([points_ned_m[1:], points_ned_m[-1:]])
+        fences = _fences(airspace, straight_tau_coefficients(start, end),
+                         np.arange(start.shape[0] + 1.0), np.arange(start.shape[0]))
+        if all(f.ok for f in fences):
+            return
     # Each waypoint as a zero-length leg, then each leg: the first failure is the one named.
     for start, end, what in (
             (points_ned_m, points_ned_m, lambda j: f"waypoint {names[j]}"),
