@@ -94,8 +94,10 @@ def _children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def cli_s(path: Path, out: Path, repeat: int = 3) -> tuple[float, float]:
-    """(least CPU time, least wall-clock time) of `repeat` runs of `mavplan compile`, s."""
+def cli_s(path: Path, out: Path, repeat: int = 3) -> tuple[float, float, float]:
+    """(least CPU time, least wall-clock time, most CPU time) of `repeat` runs of
+    `mavplan compile`, s: the spread of the CPU times is the scatter a difference of two
+    end-to-end figures (the cost over 3 waypoints) cannot be read finer than."""
     command = [sys.executable, "-m", "mavplan", "compile", str(path), "-o", str(out), "-q"]
     cpu, wall = [], []
     for _ in range(repeat):
@@ -103,7 +105,7 @@ def cli_s(path: Path, out: Path, repeat: int = 3) -> tuple[float, float]:
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
         wall.append(time.perf_counter() - start)
         cpu.append(_children_cpu_s() - start_cpu)
-    return min(cpu), min(wall)
+    return min(cpu), min(wall), max(cpu)
 
 
 def main() -> None:
@@ -126,8 +128,8 @@ def main() -> None:
                 maths = best_s(lambda: compile_mission(mission), repeat)
                 out = folder / f"{path.name}.mavplan.json"
                 write = best_s(lambda: save_plan(plan, out), repeat)
-                end_to_end, wall = cli_s(path, folder / f"{path.name}.cli.json",
-                                         max(3, args.repeat) if n <= 10_000 else 1)
+                end_to_end, wall, worst = cli_s(path, folder / f"{path.name}.cli.json",
+                                                max(3, args.repeat) if n <= 10_000 else 1)
                 if kind not in base:
                     base[kind] = end_to_end
                 over = end_to_end - base[kind]
@@ -135,7 +137,8 @@ def main() -> None:
                              over, over / maths if n > sizes[0] else math.nan))
                 print(f"{n:>7} {kind:<5} read {read * 1e3:8.1f} ms  maths {maths * 1e3:8.1f} ms"
                       f"  write {write * 1e3:8.1f} ms  cli {end_to_end * 1e3:8.1f} ms  "
-                      f"over 3 wp {over * 1e3:8.1f} ms  (cli wall-clock {wall * 1e3:.0f} ms)",
+                      f"over 3 wp {over * 1e3:8.1f} ms  (cli wall-clock {wall * 1e3:.0f} ms,"
+                      f" its CPU runs {end_to_end * 1e3:.0f}-{worst * 1e3:.0f} ms)",
                       flush=True)
     print("\nCPU time, best of the runs:")
     print("\n| waypoints | file | read (ms) | maths: compile_mission (ms) | write plan (ms) "
