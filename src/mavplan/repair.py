@@ -11,8 +11,9 @@ the plan and builds again. Each violating leg climbs one rung per round:
    optimal junction solve is linear in the positions and gives exactly the straight line.
 
 The straight legs are checked first (`certify.check_straight_legs`), so stopping everywhere
-always certifies; after `MAX_ROUNDS` rounds every leg still violating is stopped at once.
-A plan that still fails after that is refused, naming the leg, the fence and the distance.
+always certifies; after `MAX_ROUNDS` rounds every leg still violating is stopped at once, and
+so is any leg a stop elsewhere breaks, round after round. Only a leg stopped at both ends
+that still fails is refused, naming the leg, the fence and the distance.
 Nothing here writes files: the compiler returns a certified plan or raises.
 """
 
@@ -148,7 +149,9 @@ def fit_to_airspace(mission: Mission, build: Build,
     legs = _Legs(mission)
     check_straight_legs(legs.positions, legs.names, mission.airspace, source)
     repairs: list[str] = []
-    for round_index in range(MAX_ROUNDS + 2):
+    # Past MAX_ROUNDS every round stops at least one more end, so this many always suffice.
+    last_round = MAX_ROUNDS + len(legs.original) + 1
+    for round_index in range(last_round + 1):
         waypoints, leg_of_motion = legs.working()
         trajectory, report = build(waypoints, leg_of_motion)
         tau = local_to_tau(trajectory.coefficients, trajectory.durations_s)
@@ -167,10 +170,16 @@ def fit_to_airspace(mission: Mission, build: Build,
                 certificate = replace(certificate, warnings=return_leg_warnings(
                     legs.positions[-1], mission.airspace, legs.names[-1]))
             return Fitted(trajectory, report, tuple(waypoints), tau, certificate, corridors)
-        if round_index == MAX_ROUNDS + 1:
-            leg, (_, problem) = next(iter(sorted(bad.items())))
-            raise InfeasibleError(f"{legs.leg_name(leg)} {problem} even with a stop at both "
-                                  "ends", segment=leg, limit="airspace", source=source)
+        # A stop on one leg re-solves the whole path and may break another: stop that too.
+        # Only a leg stopped at both ends that still fails (its straight line was cleared, so
+        # never in exact arithmetic) is beyond repair.
+        stuck = [leg for leg in sorted(bad) if legs.stopped[leg] and legs.stopped[leg + 1]]
+        if stuck or round_index == last_round:
+            leg = stuck[0] if stuck else min(bad)
+            how = "even with a stop at both ends" if stuck else \
+                f"after {round_index} rounds of repair"
+            raise InfeasibleError(f"{legs.leg_name(leg)} {bad[leg][1]} {how}", segment=leg,
+                                  limit="airspace", source=source)
         for leg, (time_s, problem) in sorted(bad.items()):
             lam = None
             if legs.rung[leg] < KNOTS_PER_LEG and round_index < MAX_ROUNDS:

@@ -303,3 +303,25 @@ def test_a_version_1_plan_file_still_loads_without_airspace(tmp_path: Path) -> N
     assert loaded.certificate is None and loaded.airspace.empty
     assert loaded.metrics.max_corridor_deviation_m is None
     np.testing.assert_array_equal(loaded.trajectory.coefficients, plan.trajectory.coefficients)
+
+
+# A random mission of bench/bench_certify.py (inclusion group, seed 500 016): stopping one leg
+# in the last knot round re-solved the path and broke another leg, which used to be refused
+# "even with a stop at both ends" without ever being stopped.
+_STOPPED_LATE_POINTS = [[0.0, 0.0, -10.0], [-37.87335142447082, -53.07145214121709, -17.011434994092355], [-61.58206656989054, 2.6546743621815665, -18.518831042345198], [-32.47746732196158, 43.55957984968158, -18.00030495566804], [8.978577172870018, 6.364207572133829, -16.32482773876585], [49.214741761730345, 38.995363209608264, -12.69960420100055], [90.61196836149148, 83.90470035380878, -10.0]]
+_STOPPED_LATE_AIRSPACE = Airspace(
+    (FenceCircle(center_ne_m=(58.709055799765224, -71.91399051986576), radius_m=10.229914223384178, inclusion=False, label='c1'), FenceCircle(center_ne_m=(127.52476684497975, 39.256571687695924), radius_m=6.110803777686623, inclusion=False, label='c2'), FenceCircle(center_ne_m=(57.47691032622339, 123.76214886512858), radius_m=17.620720036546565, inclusion=False, label='c3')),
+    (FencePolygon(vertices_ne_m=((75.72550617263927, -90.21396056419634), (57.24459984815219, -82.23985185308696), (49.270491137042804, -100.72075817757404), (67.75139746152989, -108.69486688868342)), inclusion=False, label='p0'), FencePolygon(vertices_ne_m=((-63.73575042792232, 2.8883578579847438), (-38.4830688691251, -56.4667830032626), (50.5963682286972, 37.70521900975348), (96.92346165971213, 87.962669295477), (-33.6571574023876, 45.16215776244574)), inclusion=True, label='inclusion-polygon')),
+    max_alt_m=76.73212912035137, margin_m=1.362952039946555)
+
+
+def test_a_leg_broken_by_a_stop_elsewhere_is_stopped_too_not_refused() -> None:
+    corridor_h, corridor_v = 14.753271977314956, 3.1697138289345315
+    waypoints = tuple(Waypoint(PositionNed(*p), source_seq=i)
+                      for i, p in enumerate(_STOPPED_LATE_POINTS))
+    mission = Mission(home=HOME, waypoints=waypoints, limits=Limits(),
+                      airspace=_STOPPED_LATE_AIRSPACE, corridor_m=corridor_h,
+                      corridor_vertical_m=corridor_v)
+    plan = compile_mission(mission)
+    assert sum("stop at" in r for r in plan.certificate.repairs) >= 2
+    assert_certified(plan, mission)
