@@ -14,7 +14,8 @@ Rules (one implementation for all of them):
   file and the option.
 
 Reading inputs is bounded here too (`read_input`: regular files only, at most a given size;
-`parse_json`: a bounded JSON parse).
+`parse_json`: a bounded JSON parse; `loads_unique_keys`: the one JSON decode every reader
+uses, refusing a key given twice in an object).
 """
 
 from __future__ import annotations
@@ -294,16 +295,49 @@ def check_json_values(source: str | Path, text: str, max_values: int, what: str 
                          item="file")
 
 
+class _DuplicateKey(Exception):
+    """Raised from inside the decoder; turned into an InputError naming the file."""
+
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _object_without_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    # dict() in C first: only an object whose length shrank is searched for its duplicate.
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set[str] = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKey(key)
+            seen.add(key)
+    return obj
+
+
+def loads_unique_keys(source: str | Path, text: str) -> Any:
+    """`json.loads(text)`, except that a key given twice in one object (JSON's RFC 8259 says
+    the result is then unpredictable; Python keeps the last) is an InputError naming `source`
+    and the key. Decoding errors (JSONDecodeError, RecursionError, ValueError) propagate
+    for the caller to word."""
+    try:
+        return json.loads(text, object_pairs_hook=_object_without_duplicates)
+    except _DuplicateKey as duplicate:
+        raise InputError(source, f"duplicate key {json.dumps(duplicate.key)[:64]} in a JSON "
+                                 "object", item="file") from None
+
+
 def parse_json(source: str | Path, text: str, max_values: int, what: str = "file") -> Any:
     """`json.loads(text)`, bounded, with every failure as InputError naming `source`.
 
     Refused before parsing: a text that may hold more than `max_values` values
     (`check_json_values`). Refused while parsing: invalid JSON,
-    nesting beyond the recursion limit, an integer literal longer than Python converts.
+    nesting beyond the recursion limit, an integer literal longer than Python converts, a
+    duplicate key (`loads_unique_keys`).
     """
     check_json_values(source, text, max_values, what)
     try:
-        return json.loads(text)
+        return loads_unique_keys(source, text)
     except json.JSONDecodeError as exc:
         raise InputError(source, f"not valid JSON: {exc.msg} at line {exc.lineno} "
                          f"column {exc.colno}", item="file") from None

@@ -399,14 +399,14 @@ def _certified(doc: dict) -> dict:
 def load_plan(path: str | Path) -> Plan:
     """Read a plan file; InputError naming the file on any problem (unreadable, not JSON,
     truncated, wrong format or version, missing or malformed fields)."""
-    from mavplan.fileio import check_json_values, read_input
+    from mavplan.fileio import check_json_values, loads_unique_keys, read_input
     try:
         text = read_input(path, R.MAX_PLAN_FILE_BYTES, "plan file").decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(path, "not a plan file (not UTF-8 text)") from None
     check_json_values(path, text, R.MAX_JSON_VALUES["plan"], "plan file")
     try:
-        doc = json.loads(text)
+        doc = loads_unique_keys(path, text)
     except json.JSONDecodeError as error:
         # An error at the very end, or in a string never closed, is a cut-off file.
         # An error in the last few characters (inside a literal such as `nul`) of a document

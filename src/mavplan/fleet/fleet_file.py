@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from mavplan.errors import InputError
+from mavplan.fileio import loads_unique_keys
 from mavplan.fleet.compile import FleetPlan, FleetVehicle
 from mavplan.fleet.frame import VehicleFrame
 from mavplan.fleet.schedule import PairSeparations, SeparationRule
@@ -213,8 +214,8 @@ def load_fleet_plan(path: str | Path) -> FleetPlan:
     if len(raw) > MAX_FLEET_FILE_BYTES:
         raise InputError(source, f"fleet plan file larger than {MAX_FLEET_FILE_BYTES} bytes")
     try:
-        doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        doc = loads_unique_keys(source, raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as error:   # JSONDecodeError too
         raise InputError(source, f"not a fleet plan file ({type(error).__name__})") from None
     if not is_fleet_plan_document(doc):
         raise InputError(source, f'not a mavplan fleet plan file (expected "format": '

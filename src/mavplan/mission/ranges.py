@@ -354,9 +354,10 @@ _TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
      f"{MAX_PLAN_FILE_BYTES // 2**20} MiB; regular files only", "every reader"),
     ("YAML document", "no anchors, aliases, duplicate keys, second documents or tags beyond "
      f"the core ones; at most {thousands(MAX_YAML_NODES)} nodes, {MAX_YAML_DEPTH} levels", _YAML),
-    ("JSON document", f"at most {thousands(MAX_JSON_VALUES['mission'])} values (.plan), "
+    ("JSON document", "no key given twice in one object; "
+     f"at most {thousands(MAX_JSON_VALUES['mission'])} values (.plan), "
      f"{thousands(MAX_JSON_VALUES['plan'])} (plan file); integer literals up to Python's "
-     "4 300 digits, then the field's range", f"{_PLAN}, {_PF}"),
+     "4 300 digits, then the field's range", f"{_PLAN}, {_PF}, fleet plan file"),
     ("number literal", f"at most {thousands(MAX_NUMBER_CHARACTERS)} characters",
      f"{_YAML}, {_WPL}"),
 )
