@@ -2,7 +2,8 @@
 ../shared/testdata and missions/), `export` (plan files), `upload` (up to the point it
 would need a vehicle) and `report` (slices of real tlogs).
 
-Properties, for every input: no traceback (only MavplanError reaches the user); a refusal
+Properties, for every input: no traceback (only MavplanError reaches the user), bounded
+time and memory (`run_cli`: 10 s, and the cap of `fuzz_bounds`); a refusal
 is exit status 2 with exactly one stderr line that names the offending file, and the
 output folder is left exactly as it was; a success writes what it says and it reads back.
 """
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fuzz_bounds import bounded_memory, limit_address_space
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -48,10 +50,12 @@ def run_cli(argv: list[str], seconds: float = SECONDS_PER_EXAMPLE) -> tuple[int,
     """`mavplan ARGV` in-process: (exit status, stdout, stderr). Anything but a clean exit
     (an exception escaping main) fails the test with its traceback, and so does any warning
     (e.g. numpy's RuntimeWarning) the command raised: every one is recorded, not only the
-    first of each place, which is all a user would see."""
+    first of each place, which is all a user would see. The command must finish within
+    `seconds` and peak below `fuzz_bounds.MEMORY_CAP_BYTES`."""
     out, err = io.StringIO(), io.StringIO()
     started = time.monotonic()
-    with redirect_stdout(out), redirect_stderr(err), warnings.catch_warnings(record=True) as seen:
+    with redirect_stdout(out), redirect_stderr(err), warnings.catch_warnings(record=True) as seen, \
+            bounded_memory(f"mavplan {argv}"):
         warnings.simplefilter("always")
         try:
             status = main(argv)
@@ -399,7 +403,8 @@ def test_fuzz_found_plan_files_whose_trajectory_is_not_their_own(
 
 def test_fuzz_refusals_as_separate_processes(real_missions: list[Path], real_plans: list[str],
                                              tmp_path: Path) -> None:
-    """The same refusals from `python -m mavplan` itself: exit 2, one line, no traceback."""
+    """The same refusals from `python -m mavplan` itself: exit 2, one line, no traceback,
+    within a 1 GiB address space (`fuzz_bounds.limit_address_space`)."""
     import subprocess
     import sys
     src, out = fresh_dirs(tmp_path)
@@ -416,7 +421,7 @@ def test_fuzz_refusals_as_separate_processes(real_missions: list[Path], real_pla
     for argv, named in runs:
         before = snapshot(out)
         done = subprocess.run([sys.executable, "-m", "mavplan", *argv], capture_output=True,
-                              text=True, timeout=60)
+                              text=True, timeout=60, preexec_fn=limit_address_space)
         assert "Traceback" not in done.stderr
         assert_refusal(done.returncode, done.stderr, named, out, before)
         assert done.stdout == ""

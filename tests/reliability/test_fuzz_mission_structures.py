@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fuzz_bounds import bounded_memory
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -75,7 +76,8 @@ def test_fuzz_generated_missions_compile_within_limits_or_are_refused(tmp_path: 
     file.write_text(json.dumps(doc))          # JSON is YAML
     started = time.monotonic()
     try:
-        plan = compile_mission(load_mission(file))
+        with bounded_memory("loading and compiling the mission"):
+            plan = compile_mission(load_mission(file))
     except MavplanError as error:
         text = str(error)
         assert "\n" not in text and str(file) in text, text

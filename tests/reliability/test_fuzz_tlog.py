@@ -12,6 +12,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import pytest
+from fuzz_bounds import bounded_memory
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
@@ -68,6 +69,11 @@ def test_fuzz_tlog_reader_on_cut_and_damaged_real_logs(real_tlogs: list[bytes], 
     log = real_tlogs[which % len(real_tlogs)]
     start %= len(log)
     data = _damage(log[start:start + length], edits)
+    with bounded_memory(f"reading and reporting a {len(data)}-byte piece"):
+        _check_damaged_piece(data)
+
+
+def _check_damaged_piece(data: bytes) -> None:
     tlog = Tlog(data)
     stats = tlog.stats()
     assert stats.good + stats.bad_crc + stats.unknown_msgid == stats.records == len(tlog)
@@ -165,7 +171,8 @@ def test_fuzz_tlog_reader_on_random_and_marker_heavy_streams(prefix: bytes, midd
     log in the middle is found whole."""
     log = _SYNTHETIC if with_log else b""
     data = prefix * repeat + log + middle + suffix * repeat
-    tlog = Tlog(data)
+    with bounded_memory(f"reading a {len(data)}-byte stream"):
+        tlog = Tlog(data)
     stats = tlog.stats()
     assert stats.good + stats.bad_crc + stats.unknown_msgid == stats.records == len(tlog)
     assert int(tlog.packet_len.sum()) + 8 * len(tlog) + stats.garbage_bytes \

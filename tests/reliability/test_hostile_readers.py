@@ -15,7 +15,6 @@ import copy
 import json
 import math
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from fuzz_bounds import limit_address_space
 from test_fuzz_cli import _free_udp_port, assert_refusal, run_cli, snapshot
 
 from mavplan.errors import InputError
@@ -350,13 +350,10 @@ def test_alias_bomb_runs_in_bounded_memory_as_a_process(tmp_path: Path) -> None:
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text(_alias_bomb("47.397742"))
 
-    def limit_memory() -> None:
-        resource.setrlimit(resource.RLIMIT_AS, (2**30, 2**30))
-
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     done = subprocess.run([sys.executable, "-m", "mavplan", "compile", str(bomb), "-o",
                            str(tmp_path / "p.json")], capture_output=True, text=True,
-                          timeout=60, preexec_fn=limit_memory, env=env)
+                          timeout=60, preexec_fn=limit_address_space, env=env)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines() == [
         f"mavplan: error: {bomb}: line 1: YAML anchor '&a0' is not allowed"]
