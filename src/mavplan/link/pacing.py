@@ -50,21 +50,22 @@ class VehicleClock:
     observation lies on or below the true line in the (wall, vehicle) plane. The fit uses,
     per wall-time bucket, only the observation with the least delay (the upper envelope):
     - the rate is the median of the slopes between envelope points a few buckets apart, so
-      delay spikes from a busy machine and a step in the vehicle's clock (a simulator that
-      stalled and caught up) do not bias it;
+      delay spikes from a busy machine do not bias it; a step in the vehicle's clock (a
+      simulator that stalled) bends it while the step is in the window (a 0.5 s slip at
+      5×: about 5 % for 3 s), and the offset's refits absorb that;
     - the offset is anchored on the least-delayed stamp of the last `recent_s` seconds, so
       "vehicle time now" follows such a step within a fraction of a second;
     - a step back is followed sooner: once `step_samples` stamps in a row, spread over at
       least `step_wall_s`, all lie further below the fit than the stamps' usual scatter
       (`step_scatter_factor` × the median delay, at least `step_floor_wall_s` and at most
-      `step_cap_wall_s`), the vehicle
-      has slipped (a simulator starved of CPU): the offset is re-anchored on the latest stamp,
-      and stamps after it raise it at once (a stamp above the fit refits at once). A delay
-      spike is told apart: its backlog's stamps advance faster than the clock while it is
-      drained (however slowly a loaded ground station drains it), and its last stamp is
-      fresh. Acting on a false slip would be dangerous (the setpoints go back along the
-      plan by the slip), so only a run of stamps advancing at the clock's rate counts. The floor (5 ms of wall time) is above the hiccups a simulator
-      catches up on by itself (`sitl` bursts up to 10 ms of wall time at 5×).
+      `step_cap_wall_s`), the vehicle has slipped (a simulator starved of CPU): the offset
+      is re-anchored on the latest stamp, and the stamps after it raise it at once (a stamp
+      above the fit refits at once). Acting on a false slip would send the setpoints back
+      along the plan, so a ground station's backlog must not pass for one: while it is
+      drained its stamps advance faster than the clock (a run advancing more than twice
+      the rate is not a slip), and its last stamp is fresh. The floor (5 ms of wall time)
+      is above the hiccups a simulator catches up on by itself (`sitl` bursts up to 10 ms of
+      wall time at 5×).
 
     `window_s` (wall seconds) bounds memory and lets a rate change be followed;
     `restart_tolerance_s` is how late (wall seconds, so scaled by the rate in vehicle
@@ -193,7 +194,6 @@ class VehicleClock:
         intercept = float(np.max(residual[recent]))
         self._scatter_s = float(np.median(intercept - residual[recent]))
         self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
-
 
     def _fit_rate(self, wall: np.ndarray, vehicle: np.ndarray, dw: np.ndarray,
                   rate: float) -> float:

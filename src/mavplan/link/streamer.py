@@ -12,8 +12,9 @@ stream ends for good, with LinkLostError, once the ground station has been blind
 (a stalled ground station): from then on a setpoint could reach a vehicle that has already
 failed safe, or move one that stopped to a point far along the plan. Shorter silences are
 ridden out, but no setpoint is computed for a vehicle time further than a few stamps
-beyond the moment the last one was heard (`LinkLossGuard.heard_limit_s`): a simulator starved of CPU stops
-its clock, and would otherwise find on waking a setpoint from as far ahead as it stalled.
+beyond the moment the last one was heard (`LinkLossGuard.heard_limit_s`): a simulator
+starved of CPU stops its clock, and would otherwise wake to a setpoint from as far ahead as
+it stalled.
 A vehicle reboot (`time_boot_ms` going back) ends it with VehicleRestartError.
 Downlink silence alone also ends the stream, even if the uplink still works: the ground
 station does not fly a vehicle it cannot see.
