@@ -202,6 +202,7 @@ class RebootingFeeder(StampFeeder):
         super().__init__()
         self.offset_s = 0.0
         self.queue_while_cut = False   # a stalled ground station: the stamps wait, then burst
+        self.flush = threading.Event()  # deliver the backlog now, the link staying cut
         self._backlog: list[SimpleNamespace] = []
 
     def _run(self) -> None:
@@ -211,6 +212,13 @@ class RebootingFeeder(StampFeeder):
             if self.cut.is_set():
                 if self.queue_while_cut:
                     self._backlog.append(stamp)
+                if self.flush.is_set():            # the backlog arrives late, then silence
+                    self.flush.clear()
+                    for queued in self._backlog:
+                        for callback in list(self.callbacks):
+                            callback(queued)
+                    self._backlog = []
+                    self.queue_while_cut = False
                 continue
             for queued in self._backlog + [stamp]:
                 for callback in list(self.callbacks):
@@ -249,6 +257,41 @@ def test_a_vehicle_heard_again_is_a_restart_only_when_its_clock_did_not_run(case
         assert type(error) is LinkLostError and "heard again after 0." in str(error), error
     else:                          # the backlog shows no jump: the silence was ours
         assert type(error) is LinkLostError and str(error).endswith("; heard again"), error
+
+
+def test_a_late_backlog_then_silence_then_a_reboot_is_a_restart() -> None:
+    """The old vehicle's last stamps reach us late in one burst (a relay starved of CPU) and
+    it falls silent again; then the rebooted vehicle is heard. The burst is not the vehicle
+    heard again: the reboot it was hiding is reported."""
+    feeder = RebootingFeeder()
+    clock = VehicleClock()
+    watch = TelemetryWatch(feeder, clock)
+    feeder.thread.start()
+    timers: list[threading.Timer] = []
+    try:
+        deadline = time.monotonic() + 2.0
+        while not (clock.ready and clock.span_s > 0.3) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        feeder.queue_while_cut = True
+        feeder.cut.set()
+        time.sleep(0.9)
+
+        def reboot() -> None:           # the new clock starts near 0: it went back
+            feeder.offset_s = time.monotonic() - feeder.t0 - 0.05
+            feeder.cut.clear()
+        timers = [threading.Timer(0.05, feeder.flush.set), threading.Timer(0.8, reboot)]
+        for timer in timers:
+            timer.start()
+        flight = Flight(feeder, plan=None, options=FlyOptions(link_timeout_s=3.0))
+        flight.clock, flight.watch, flight.setpoint_timeout_s = clock, watch, 0.2
+        error = flight.explain_failure(LinkLostError("link lost: no telemetry"))
+    finally:
+        for timer in timers:
+            timer.cancel()
+        feeder.stop.set()
+        feeder.thread.join(1.0)
+    assert isinstance(error, VehicleRestartError), error
+    assert "time_boot_ms went back" in str(error), error
 
 
 def test_setpoints_go_no_further_than_a_few_stamps_beyond_the_last_one_heard() -> None:

@@ -93,17 +93,37 @@ class FlightEnding:
         # backlog of old stamps first), then compare the vehicle's newest stamp with where its
         # clock would be had it kept running.
         heard_wall_s = watch.last_wall_s
-        try:
-            flight_clock.wait_for(watch.restarted.is_set, SETTLE_WALL_S, poll_s=0.01)
-        except KeyboardInterrupt:
-            interrupted = " (wait interrupted)"
-        if watch.restart_error is not None:
-            return watch.restart_error
-        restart = restart_seen_again(rate, heard_wall_s - last_wall_s,
-                                     watch.last_wall_s - last_wall_s,
-                                     watch.last_vehicle_s - last_vehicle_s)
-        if restart is not None:
-            return restart
+        while True:
+            try:
+                flight_clock.wait_for(watch.restarted.is_set, SETTLE_WALL_S, poll_s=0.01)
+            except KeyboardInterrupt:
+                interrupted = " (wait interrupted)"
+            if watch.restart_error is not None:
+                return watch.restart_error
+            restart = restart_seen_again(rate, heard_wall_s - last_wall_s,
+                                         watch.last_wall_s - last_wall_s,
+                                         watch.last_vehicle_s - last_vehicle_s)
+            if restart is not None:
+                return restart
+            # A burst and then silence again is a backlog delivered late (a relay or a socket
+            # starved of CPU), not the vehicle heard again: listen on until the deadline, for
+            # stamps that keep coming or for the reboot the silence may hide.
+            if interrupted or watch.silence_wall_s() < SETTLE_WALL_S / 2:
+                break
+            seen_wall_s = watch.last_wall_s
+            remaining_s = deadline - flight_clock.now_s()
+            if remaining_s <= 0:
+                break
+            try:
+                flight_clock.wait_for(lambda: (watch.last_wall_s != seen_wall_s
+                                               or watch.restarted.is_set()),
+                                      remaining_s, poll_s=0.01)
+            except KeyboardInterrupt:
+                interrupted = " (wait interrupted)"
+            if watch.restart_error is not None:
+                return watch.restart_error
+            if watch.last_wall_s == seen_wall_s:
+                break
         gap = watch.last_gap_vehicle_s
         after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
         return LinkLostError(f"{error}; heard again{after}")
