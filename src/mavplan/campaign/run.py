@@ -55,9 +55,8 @@ AFTER_FAILURE_S = 30.0       # simulated seconds the vehicle's failsafe is watch
 CLOCK_REFIT_S = 0.2
 # On a link whose delay does not vary (no jitter) the fit has nothing to follow: each refit
 # finds the line the first ones found, so once a second is enough (the fit is ~8 % of a
-# run at 0.2 s). The figures are the same to the bit: 8 seeds of the paper mission in wind
-# and gusts, 3 more each in guidance mode, against ArduPilot, and with 40 ms latency, 5 %
-# loss and outages.
+# run at 0.2 s). The figures agree within micrometres (the refits the vehicle clock's slip
+# check triggers fall elsewhere in the window; tests/campaign/test_campaign_run.py).
 CLOCK_REFIT_STEADY_S = 1.0
 
 

@@ -221,8 +221,7 @@ class Connection:
 
     def _on_sent(self, message: Any) -> None:
         self.packets_out += 1
-        if self._raw_hooks:
-            self._call_raw_hooks(message.get_msgbuf(), "out")
+        self._call_raw_hooks(message, "out")
 
     def send_heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
@@ -238,7 +237,11 @@ class Connection:
             if hook in self._raw_hooks:
                 self._raw_hooks.remove(hook)
 
-    def _call_raw_hooks(self, packet: bytes, direction: str) -> None:
+    def _call_raw_hooks(self, message: Any, direction: str) -> None:
+        """Hand `message`'s wire bytes to every raw hook (fetched only when there is one)."""
+        if not self._raw_hooks:
+            return
+        packet = message.get_msgbuf()
         for hook in tuple(self._raw_hooks):
             try:
                 hook(bytes(packet), direction)
@@ -358,8 +361,7 @@ class Connection:
             self.bad_packets += 1
             return
         self.packets_in += 1
-        if self._raw_hooks:
-            self._call_raw_hooks(message.get_msgbuf(), "in")
+        self._call_raw_hooks(message, "in")
         source = (message.get_srcSystem(), message.get_srcComponent())
         if source == (self.system_id, self.component_id):
             return

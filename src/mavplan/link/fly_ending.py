@@ -11,6 +11,7 @@ reboot, a lost link (and whether the vehicle was heard again), or the error itse
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from mavplan.errors import LinkError
@@ -77,13 +78,11 @@ class FlightEnding:
         last_wall_s, last_vehicle_s = watch.last_wall_s, watch.last_vehicle_s
         flight_clock = self.flight_clock
         deadline = last_wall_s + link_timeout_s
-        interrupted = ""
-        try:
-            flight_clock.wait_for(lambda: (watch.last_wall_s != last_wall_s
-                                           or watch.restarted.is_set()),
-                                  deadline - flight_clock.now_s(), poll_s=0.01)
-        except KeyboardInterrupt:   # the summary still says what happened
-            interrupted = " (wait interrupted)"
+
+        def heard_since(wall_s: float) -> Callable[[], bool]:
+            return lambda: watch.last_wall_s != wall_s or watch.restarted.is_set()
+
+        interrupted = self._listen(heard_since(last_wall_s), deadline - flight_clock.now_s())
         if watch.restart_error is not None:
             return watch.restart_error
         if watch.last_wall_s == last_wall_s:
@@ -94,10 +93,7 @@ class FlightEnding:
         # clock would be had it kept running.
         heard_wall_s = watch.last_wall_s
         while True:
-            try:
-                flight_clock.wait_for(watch.restarted.is_set, SETTLE_WALL_S, poll_s=0.01)
-            except KeyboardInterrupt:
-                interrupted = " (wait interrupted)"
+            interrupted = self._listen(watch.restarted.is_set, SETTLE_WALL_S) or interrupted
             if watch.restart_error is not None:
                 return watch.restart_error
             restart = restart_seen_again(rate, heard_wall_s - last_wall_s,
@@ -108,18 +104,11 @@ class FlightEnding:
             # A burst and then silence again is a backlog delivered late (a relay or a socket
             # starved of CPU), not the vehicle heard again: listen on until the deadline, for
             # stamps that keep coming or for the reboot the silence may hide.
-            if interrupted or watch.silence_wall_s() < SETTLE_WALL_S / 2:
+            remaining_s = deadline - flight_clock.now_s()
+            if interrupted or watch.silence_wall_s() < SETTLE_WALL_S / 2 or remaining_s <= 0:
                 break
             seen_wall_s = watch.last_wall_s
-            remaining_s = deadline - flight_clock.now_s()
-            if remaining_s <= 0:
-                break
-            try:
-                flight_clock.wait_for(lambda: (watch.last_wall_s != seen_wall_s
-                                               or watch.restarted.is_set()),
-                                      remaining_s, poll_s=0.01)
-            except KeyboardInterrupt:
-                interrupted = " (wait interrupted)"
+            interrupted = self._listen(heard_since(seen_wall_s), remaining_s)
             if watch.restart_error is not None:
                 return watch.restart_error
             if watch.last_wall_s == seen_wall_s:
@@ -127,6 +116,15 @@ class FlightEnding:
         gap = watch.last_gap_vehicle_s
         after = f" after {gap[1] - gap[0]:.1f} s of its time" if gap is not None else ""
         return LinkLostError(f"{error}; heard again{after}")
+
+    def _listen(self, done: Callable[[], bool], seconds: float) -> str:
+        """Wait on the flight clock until `done()` or `seconds` pass; " (wait interrupted)"
+        if Ctrl-C cut it short (the summary still says what happened), else ""."""
+        try:
+            self.flight_clock.wait_for(done, seconds, poll_s=0.01)
+        except KeyboardInterrupt:
+            return " (wait interrupted)"
+        return ""
 
     def safe_stop(self, *, try_s: float) -> str:
         """Stop streaming, then command hold (land if hold fails), each command tried for
