@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import PPoly
 
+from sitl.core.params import ControllerParams
 from sitl.core.sim import Setpoint, SimResult, SimStatus, Simulator, simulate
 from sitl.core.wind import WindParams
 
@@ -161,10 +162,14 @@ def test_repeating_each_setpoint_every_control_cycle_tracks_as_well() -> None:
     assert max(err) <= 0.2
 
 
-def test_500_hz_physics_flies_the_same_flight_as_1_khz() -> None:
-    # PX4's Gazebo worlds and jMAVSim step their physics at 250 Hz; with the rate loop at
-    # 500 Hz, a 500 Hz physics step (one step per rate-loop cycle) is the cheaper faithful
-    # choice for campaigns: the flight, in gusts, stays within millimetres of the 1 kHz one
+@pytest.mark.parametrize("physics_hz, rate_loop_hz, attitude_loop_hz",
+                         [(500.0, 500.0, 250.0), (200.0, 200.0, 200.0)])
+def test_cheaper_loops_fly_the_same_flight_as_1_khz(physics_hz: float, rate_loop_hz: float,
+                                                    attitude_loop_hz: float) -> None:
+    # PX4's Gazebo worlds and jMAVSim step their physics at 250 Hz. One physics step per
+    # rate-loop cycle at 500 Hz, or everything but the 100 Hz position loop at 200 Hz (a
+    # campaign's, campaign.run.CAMPAIGN_LOOP_RATES), is a cheaper faithful choice: the
+    # flight, in gusts, stays within millimetres of the 1 kHz one under PX4's 500 Hz rate loop
     ref, duration, _ = random_quintic_reference(8)
     gusty = WindParams(steady_ned_m_s=(5.0, 0.0, 0.0), turbulence_w20_m_s=3.0)
 
@@ -172,13 +177,18 @@ def test_500_hz_physics_flies_the_same_flight_as_1_khz() -> None:
         p, v, a = ref(t)
         return Setpoint(tuple(p), tuple(v), tuple(a))
 
-    runs = {rate: simulate(setpoint, round(duration + 1.0, 1), rate_hz=rate, wind=gusty, seed=5, hovering=True,
-                           initial_position_ned_m=tuple(ref(0.0)[0]), setpoint_rate_hz=50.0)
-            for rate in (1000.0, 500.0)}
-    fine, coarse = runs[1000.0], runs[500.0]
+    def fly(rate_hz: float, controller: ControllerParams | None = None) -> SimResult:
+        return simulate(setpoint, round(duration + 1.0, 1), rate_hz=rate_hz, wind=gusty, seed=5,
+                        hovering=True, initial_position_ned_m=tuple(ref(0.0)[0]),
+                        setpoint_rate_hz=50.0, controller=controller)
+
+    fine = fly(1000.0)
+    coarse = fly(physics_hz, ControllerParams(rate_rate_hz=rate_loop_hz,
+                                              attitude_rate_hz=attitude_loop_hz))
     assert np.allclose(fine.time_s, coarse.time_s, rtol=0.0, atol=1e-9)  # the same samples
     reference = np.array([ref(t)[0] for t in fine.time_s])
-    rms = {rate: math.sqrt(np.mean(np.sum((r.position_ned_m - reference) ** 2, axis=1))) for rate, r in runs.items()}
-    assert 0.05 < rms[1000.0] < 0.3  # 5 m/s wind and gusts are felt
-    assert abs(rms[500.0] - rms[1000.0]) < 0.002
+    rms = [math.sqrt(np.mean(np.sum((r.position_ned_m - reference) ** 2, axis=1)))
+           for r in (fine, coarse)]
+    assert 0.05 < rms[0] < 0.3  # 5 m/s wind and gusts are felt
+    assert abs(rms[1] - rms[0]) < 0.002
     assert np.max(np.linalg.norm(coarse.position_ned_m - fine.position_ned_m, axis=1)) < 0.01

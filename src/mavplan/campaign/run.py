@@ -8,7 +8,7 @@ jitter and loss are drawn from the run's seed, on simulated time. Time is a
 next moment of its sequence), the clock advances the world one 10 ms control period
 (sitl.vehicle.server's CONTROL_DT_S) at a time:
 
-    vehicle: handle the packets due, one control period (500 Hz physics, PX4 cascade,
+    vehicle: handle the packets due, one control period (200 Hz physics, PX4 cascade,
              failsafes, telemetry)
     ground:  the polled Connection receives what is due and sends its GCS heartbeat; the
              setpoint streamer and the TIMESYNC meter do what is due (their clock hooks)
@@ -37,14 +37,33 @@ from mavplan.link.fly import Flight, FlyOptions
 from mavplan.link.memory_transport import (MEMORY_ENDPOINT, DelayLine, MemoryTransport,
                                            OutageSchedule, parse_packet)
 
-__all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed", "run_options"]
+__all__ = ["CAMPAIGN_LOOP_RATES", "LoopRates", "RunResult", "fence_clearance_m", "fly_run",
+           "fly_seed", "run_options"]
 
 CONTROL_DT_S = 0.01          # the simulator's control period (sitl.vehicle.server)
-# One physics step per 500 Hz rate-loop cycle (PX4's Gazebo worlds and jMAVSim step at 250 Hz;
-# `mavplan sitl` keeps 1 kHz): across 20 seeds of the paper mission in 5 m/s wind and gusts
-# the tracking figures move by at most 0.3 mm RMS, 0.7 mm max (bench/bench_sim_step.py: the
-# simulator core's period costs ~15 % less).
-PHYSICS_RATE_HZ = 500.0
+
+
+@dataclass(frozen=True)
+class LoopRates:
+    """The simulated vehicle's physics step and controller loop rates (Hz). The rate loop
+    runs every k-th physics step, the attitude and position loops every k-th rate-loop
+    cycle, each k whole (sitl.core.params.ControllerParams), and the physics steps a
+    whole number of times per 10 ms control period."""
+
+    physics_hz: float
+    rate_loop_hz: float
+    attitude_loop_hz: float
+    position_loop_hz: float = 100.0
+
+
+# A campaign's: physics and rate loop at 200 Hz (one step per rate-loop cycle), attitude on
+# every cycle, position at PX4's 100 Hz. `mavplan sitl` steps 1 kHz physics under PX4's
+# 500 Hz rate loop and 250 Hz attitude loop; PX4's Gazebo worlds and jMAVSim step at 250 Hz,
+# which is not a whole number of steps per control period. Across 20 seeds of the paper
+# mission in 5 m/s wind and gusts the figures stay within a millimetre of `sitl`'s rates
+# (bench/bench_campaign_fidelity.py); a run costs ~15 % less than at 500 Hz.
+CAMPAIGN_LOOP_RATES = LoopRates(200.0, 200.0, 200.0)
+PHYSICS_RATE_HZ = CAMPAIGN_LOOP_RATES.physics_hz
 # Simulated seconds to find the vehicle, its telemetry and its health: generous, so a slow,
 # lossy link still gets to fly (the figures in flight are what a campaign is for); they
 # cost little, the vehicle being on the ground.
@@ -126,7 +145,9 @@ class _SimulatedVehicle:
     directions of its link; `advance()` is one control period of it (the lockstep clock's
     world)."""
 
-    def __init__(self, plan: Any, conditions: Conditions, autopilot: str = "px4") -> None:
+    def __init__(self, plan: Any, conditions: Conditions, autopilot: str = "px4",
+                 loop_rates: LoopRates = CAMPAIGN_LOOP_RATES) -> None:
+        from sitl.core.params import ControllerParams
         from sitl.core.sim import Simulator
         from sitl.core.wind import WindParams
         from sitl.personalities import personality
@@ -151,10 +172,18 @@ class _SimulatedVehicle:
                           turbulence_w20_m_s=conditions.gusts_w20_m_s)
         home = Home(plan.home.lat_deg, plan.home.lon_deg, plan.home.alt_m)
         self.vehicle = kind.vehicle(
-            Simulator(wind=wind, seed=conditions.seed, rate_hz=PHYSICS_RATE_HZ),
+            Simulator(controller=ControllerParams(
+                          rate_rate_hz=loop_rates.rate_loop_hz,
+                          attitude_rate_hz=loop_rates.attitude_loop_hz,
+                          position_rate_hz=loop_rates.position_loop_hz),
+                      wind=wind, seed=conditions.seed, rate_hz=loop_rates.physics_hz),
             self, home=home, sysid=1, params=kind.params())
         self._parser = make_parser_factory(None)()
-        self._steps = int(round(CONTROL_DT_S * PHYSICS_RATE_HZ))
+        steps = CONTROL_DT_S * loop_rates.physics_hz
+        if abs(steps - round(steps)) > 1e-9:
+            raise ValueError(f"{loop_rates.physics_hz:g} Hz physics is not a whole number of "
+                             f"steps per {CONTROL_DT_S * 1000:g} ms control period")
+        self._steps = int(round(steps))
 
     def write(self, data: bytes) -> None:
         """The vehicle's outgoing file: packets enter the downlink at simulated time."""
@@ -187,15 +216,17 @@ class _SimulatedVehicle:
 
 
 def fly_run(plan: Any, conditions: Conditions, mode: str = "reference",
-            autopilot: str = "px4", options: FlyOptions | None = None) -> RunResult:
+            autopilot: str = "px4", options: FlyOptions | None = None,
+            loop_rates: LoopRates = CAMPAIGN_LOOP_RATES) -> RunResult:
     """Fly `plan` (mavplan.plan.Plan) once in `conditions` (lockstep, simulated time) with
     `fly`'s Flight against the simulated `autopilot` (AUTOPILOTS) and return its figures.
     `options`: the flight's (default `run_options(mode)`, steady when the link has no
-    jitter). Never raises for what happens in flight: the outcome says it."""
+    jitter); `loop_rates`: the simulated vehicle's. Never raises for what happens in
+    flight: the outcome says it."""
     if autopilot not in AUTOPILOTS:
         raise ValueError(f"autopilot must be one of {', '.join(AUTOPILOTS)}, not {autopilot!r}")
     wall_start = time.perf_counter()
-    world = _SimulatedVehicle(plan, conditions, autopilot)
+    world = _SimulatedVehicle(plan, conditions, autopilot, loop_rates)
     connection = world.connect()
     if options is None:
         options = run_options(mode, steady_link=conditions.jitter_ms == 0)
