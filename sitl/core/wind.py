@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 _FT = 0.3048
 _SQRT3 = math.sqrt(3.0)
+_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,7 @@ class Wind:
 
     def reset(self) -> None:
         self._rng = random.Random(self._seed)
+        self._spare_normal: float | None = None   # the second of a Box–Muller pair, unused yet
         # filter states: u (first order), v and w (two states each, see the module docstring)
         self._u = 0.0
         self._v1 = self._v2 = 0.0
@@ -92,6 +94,26 @@ class Wind:
         gn, ge, gd = self.gust_ned_m_s
         return (sn + gn, se + ge, sd + gd)
 
+    def _normals(self) -> tuple[float, float, float, float, float]:
+        """The next five standard normal draws: exactly what five calls of the generator's
+        gauss(0, 1) give (its Box–Muller pairs, the second of a pair kept for the next
+        call), without five calls' overhead at every update."""
+        random, log, sqrt, cos, sin = self._rng.random, math.log, math.sqrt, math.cos, math.sin
+        spare = self._spare_normal
+        x2pi = random() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        a, b = cos(x2pi) * g2rad, sin(x2pi) * g2rad
+        x2pi = random() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        c, d = cos(x2pi) * g2rad, sin(x2pi) * g2rad
+        if spare is not None:   # two pairs complete the five
+            self._spare_normal = None
+            return spare, a, b, c, d
+        x2pi = random() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        self._spare_normal = sin(x2pi) * g2rad
+        return a, b, c, d, cos(x2pi) * g2rad
+
     def step(self, dt_s: float, altitude_m: float, airspeed_m_s: float) -> tuple[float, float, float]:
         """Advance the turbulence by dt_s and return the air velocity (m/s NED)."""
         w20 = self.params.turbulence_w20_m_s
@@ -99,19 +121,17 @@ class Wind:
             return self.velocity_ned_m_s()
         l_uv, l_w, s_uv, s_w = dryden_scales(altitude_m, w20)
         v_air = max(airspeed_m_s, self.params.min_airspeed_m_s)
-        gauss = self._rng.gauss
+        n0, n1, n2, n3, n4 = self._normals()
         phi = math.exp(-v_air * dt_s / l_uv)
-        u = self._u = phi * self._u + s_uv * math.sqrt(1.0 - phi * phi) * gauss(0.0, 1.0)
+        u = self._u = phi * self._u + s_uv * math.sqrt(1.0 - phi * phi) * n0
         # v and w: two-state filters, each step exact (see _second_order_gains)
         e, ah, l11, l21, l22 = _second_order_gains(v_air / l_uv, dt_s, s_uv)
-        n1, n2 = gauss(0.0, 1.0), gauss(0.0, 1.0)
         x1, x2 = self._v1, self._v2
         x1, x2 = self._v1, self._v2 = e * x1 + l11 * n1, e * (ah * x1 + x2) + l21 * n1 + l22 * n2
         v = _SQRT3 * x1 + (1.0 - _SQRT3) * x2
         e, ah, l11, l21, l22 = _second_order_gains(v_air / l_w, dt_s, s_w)
-        n1, n2 = gauss(0.0, 1.0), gauss(0.0, 1.0)
         x1, x2 = self._w1, self._w2
-        x1, x2 = self._w1, self._w2 = e * x1 + l11 * n1, e * (ah * x1 + x2) + l21 * n1 + l22 * n2
+        x1, x2 = self._w1, self._w2 = e * x1 + l11 * n3, e * (ah * x1 + x2) + l21 * n3 + l22 * n4
         w = _SQRT3 * x1 + (1.0 - _SQRT3) * x2
         sn, se, sd = self.steady_ned_m_s
         hn = math.hypot(sn, se)

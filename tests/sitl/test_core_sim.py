@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 import pytest
@@ -179,3 +180,15 @@ def test_state_snapshot_is_a_frozen_vehicle_state() -> None:
     assert s.time_s == 0.5 and s.armed and 0.0 < s.position_ned_m[0] < 1.0
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.landed = True  # type: ignore[misc]
+
+
+def test_the_wind_draws_exactly_what_the_generators_gauss_draws() -> None:
+    # Wind._normals replaces five gauss(0, 1) calls per update: the same numbers, bit for bit,
+    # whichever way the Box–Muller pairs fall across updates
+    wind = Wind(WindParams(turbulence_w20_m_s=3.0), seed=7)
+    reference = random.Random(7)
+    for _ in range(101):
+        assert wind._normals() == tuple(reference.gauss(0.0, 1.0) for _ in range(5))
+    wind.reset()
+    reference = random.Random(7)
+    assert wind._normals() == tuple(reference.gauss(0.0, 1.0) for _ in range(5))
