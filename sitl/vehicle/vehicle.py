@@ -55,6 +55,10 @@ class Vehicle:
         self.home = home
         self.params = params
         self.mav = self.MAVLINK_DIALECT.MAVLink(writer, srcSystem=sysid, srcComponent=1)
+        # A writer in the same process as its reader may take the message itself instead of
+        # its bytes: `writer.send_message(mav, message)` does what `mav.send(message)` would
+        # (sequence, counters) and returns True, or returns False (then the bytes are sent).
+        self._send_message = getattr(writer, "send_message", None)
         if signing_key is not None:
             from .signing import configure
             configure(self.mav, signing_key, sign_outgoing=True, state=signing_state)
@@ -262,7 +266,9 @@ class Vehicle:
 
     # -- output ------------------------------------------------------------------------------
     def send(self, name: str, **fields: Any) -> None:
-        self.mav.send(getattr(self.mav, name + "_encode")(**fields))
+        message = getattr(self.mav, name + "_encode")(**fields)
+        if self._send_message is None or not self._send_message(self.mav, message):
+            self.mav.send(message)
 
     def statustext(self, severity: int, text: str) -> None:
         """Send `text`; longer than 50 characters it goes in chunks sharing a non-zero id, as

@@ -3,7 +3,9 @@ ArduPilot) in lockstep simulated time.
 
 The ground station and the simulated vehicle (`sitl`, stepped in this process) meet only
 on the wire: MAVLink 2 packets through a `link.memory_transport` link whose latency,
-jitter and loss are drawn from the run's seed, on simulated time. Time is a
+jitter and loss are drawn from the run's seed, on simulated time. Both ends being in this
+process, each packet travels as the message its receiver would decode from its bytes
+(link.handover: the same values, header and counters, without the packing and CRC). Time is a
 `link.clock.LockstepClock`: whenever the flight waits (for a telemetry message, an ACK, the
 next moment of its sequence), the clock advances the world one 10 ms control period
 (sitl.vehicle.server's CONTROL_DT_S) at a time:
@@ -34,8 +36,9 @@ from mavplan.errors import LinkError
 from mavplan.link.clock import LockstepClock
 from mavplan.link.connection import Connection
 from mavplan.link.fly import Flight, FlyOptions
+from mavplan.link.handover import hand_over
 from mavplan.link.memory_transport import (MEMORY_ENDPOINT, DelayLine, MemoryTransport,
-                                           OutageSchedule, parse_packet)
+                                           OutageSchedule, receive)
 
 __all__ = ["RunResult", "fence_clearance_m", "fly_run", "fly_seed", "run_options"]
 
@@ -126,7 +129,8 @@ class _SimulatedVehicle:
     directions of its link; `advance()` is one control period of it (the lockstep clock's
     world)."""
 
-    def __init__(self, plan: Any, conditions: Conditions, autopilot: str = "px4") -> None:
+    def __init__(self, plan: Any, conditions: Conditions, autopilot: str = "px4",
+                 hand_over_messages: bool = True) -> None:
         from sitl.core.sim import Simulator
         from sitl.core.wind import WindParams
         from sitl.personalities import personality
@@ -155,15 +159,28 @@ class _SimulatedVehicle:
             self, home=home, sysid=1, params=kind.params())
         self._parser = make_parser_factory(None)()
         self._steps = int(round(CONTROL_DT_S * PHYSICS_RATE_HZ))
+        # messages cross the link as objects (module docstring); False: as their bytes
+        self._hand_over = hand_over_messages
+        self._ground_parser: Any = None     # the ground station's, once connected
 
     def write(self, data: bytes) -> None:
         """The vehicle's outgoing file: packets enter the downlink at simulated time."""
         self.downlink.put(data, self.clock.now_s())
 
+    def send_message(self, mav: Any, message: Any) -> bool:
+        """The vehicle's send seam (sitl.vehicle.vehicle.Vehicle.send): `message` from its
+        encoder `mav` enters the downlink as what the ground station's parser would decode
+        of it; False (nothing sent) when it must go as bytes."""
+        parser = self._ground_parser
+        return parser is not None and hand_over(mav, message, parser, self._put_downlink)
+
+    def _put_downlink(self, message: Any) -> None:
+        self.downlink.put_message(message, self.clock.now_s())
+
     def advance(self) -> None:
         vehicle = self.vehicle
         for packet in self.uplink.take(self.clock.now_s()):
-            for message in parse_packet(self._parser, packet):
+            for message in receive(self._parser, packet):
                 try:
                     vehicle.handle(message, (message.get_srcSystem(),
                                              message.get_srcComponent()))
@@ -181,7 +198,10 @@ class _SimulatedVehicle:
     def connect(self) -> Connection:
         """The ground station's end: a polled Connection on the run's clock."""
         transport = MemoryTransport(self.clock.now_s, uplink=self.uplink,
-                                    downlink=self.downlink)
+                                    downlink=self.downlink,
+                                    peer_parser=self._parser if self._hand_over else None)
+        if self._hand_over:
+            self._ground_parser = transport.parser
         return Connection(MEMORY_ENDPOINT, transport=transport,
                           flight_clock=self.clock).open_polled()
 

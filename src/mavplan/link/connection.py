@@ -46,6 +46,7 @@ from mavplan.link._mavlink import mavlink
 from mavplan.link.clock import WALL_CLOCK, FlightClock
 from mavplan.link.endpoints import (DEFAULT_ENDPOINT, Endpoint, learn_last_sender, open_connection,
                                     parse_endpoint)
+from mavplan.link.handover import wire_frame
 from mavplan.link.signing import apply_signing
 from mavplan.link.subscription import TransportLost, is_vehicle_heartbeat
 from mavplan.link.vehicle import Vehicle
@@ -238,10 +239,11 @@ class Connection:
                 self._raw_hooks.remove(hook)
 
     def _call_raw_hooks(self, message: Any, direction: str) -> None:
-        """Hand `message`'s wire bytes to every raw hook (fetched only when there is one)."""
+        """Hand `message`'s wire bytes to every raw hook (fetched only when there is one;
+        made then for a message an in-memory link handed over without its frame)."""
         if not self._raw_hooks:
             return
-        packet = message.get_msgbuf()
+        packet = wire_frame(message)
         for hook in tuple(self._raw_hooks):
             try:
                 hook(bytes(packet), direction)

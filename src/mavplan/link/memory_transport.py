@@ -14,6 +14,11 @@ it sends goes into `uplink`, what it receives comes out of `downlink`. `parse_pa
 how either end reads a packet: what its parser's `parse_buffer` gives, cheaper for the one
 whole frame a packet is.
 
+When both ends are in this process a line may carry, instead of a packet's bytes, the
+message the receiving parser would have decoded from them (link.handover: `put_message`,
+the same draws of loss and delay as `put`); `receive` is how an end reads either. Given
+the vehicle end's parser (`peer_parser`), a MemoryTransport hands its messages over so.
+
     clock = lambda: simulated_time_s
     up, down = DelayLine(rng, 0.05, 0.01, 0.02), DelayLine(rng, 0.05, 0.01, 0.02)
     transport = MemoryTransport(clock, uplink=up, downlink=down)
@@ -31,8 +36,10 @@ import numpy as np
 
 from mavplan.link._mavlink import mavlink
 from mavplan.link.endpoints import Endpoint
+from mavplan.link.handover import HandoverEncoder, count_received
 
-__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule", "parse_packet"]
+__all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule", "parse_packet",
+           "receive"]
 
 MEMORY_ENDPOINT = Endpoint("memory", "in-process", 0)
 """How a Connection over a MemoryTransport names its endpoint in messages."""
@@ -91,14 +98,23 @@ class DelayLine:
         self.latency_s, self.jitter_s, self.loss = latency_s, jitter_s, loss
         self.outages = outages
         # (due, packet): the due times never decrease (a packet never overtakes an earlier
-        # one), so arrival order is queue order and a deque is the whole schedule.
-        self._queue: deque[tuple[float, bytes]] = deque()
+        # one), so arrival order is queue order and a deque is the whole schedule. A packet
+        # is its bytes or the message handed over in its place (put_message).
+        self._queue: deque[tuple[float, Any]] = deque()
         self._last_due_s = 0.0
         self.sent = 0
         self.dropped = 0
 
     def put(self, data: bytes, now_s: float) -> None:
         """Send one packet at `now_s`."""
+        self._put(bytes(data), now_s)
+
+    def put_message(self, message: Any, now_s: float) -> None:
+        """Send at `now_s` one packet as the message its receiver decodes from it
+        (link.handover.hand_over): lost or delayed as its bytes would be."""
+        self._put(message, now_s)
+
+    def _put(self, packet: Any, now_s: float) -> None:
         self.sent += 1
         if self.outages is not None and self.outages.down(now_s):
             self.dropped += 1
@@ -111,10 +127,11 @@ class DelayLine:
             delay_s = max(0.0, delay_s + self.jitter_s * (2.0 * self.rng.random() - 1.0))
         due_s = max(now_s + delay_s, self._last_due_s)   # in order, as a serial link is
         self._last_due_s = due_s
-        self._queue.append((due_s, bytes(data)))
+        self._queue.append((due_s, packet))
 
-    def take(self, now_s: float) -> list[bytes]:
-        """Every packet due by `now_s`, in order."""
+    def take(self, now_s: float) -> list[Any]:
+        """Every packet due by `now_s`, in order: bytes, or a message put as one (`receive`
+        reads either)."""
         queue = self._queue
         if not queue or queue[0][0] > now_s:
             return []
@@ -166,22 +183,36 @@ def parse_packet(parser: Any, packet: bytes) -> list[Any]:
     return parser.parse_buffer(packet) or []
 
 
+def receive(parser: Any, packet: Any) -> list[Any]:
+    """The messages `parser` gets from one packet a DelayLine delivered: its bytes parsed
+    (`parse_packet`), or the message handed over in its place, counted on the parser as
+    its frame would have been."""
+    if isinstance(packet, bytes):
+        return parse_packet(parser, packet)
+    count_received(parser, packet)
+    return [packet]
+
+
 class MemoryTransport:
     """The ground-station end of an in-memory link (the `Connection`'s transport).
 
     clock(): simulated seconds now; uplink: where sent packets go; downlink: where received
     ones come from. `recv_msg()` returns the next decoded message due, or None.
+    peer_parser: the pymavlink parser that reads the uplink at the other end, when it is in
+    this process: what `mav` sends is then handed over to it as the message it would decode
+    (link.handover), else (and when signing) sent as bytes. `parser` reads the downlink.
     """
 
     def __init__(self, clock: Callable[[], float], *, uplink: DelayLine, downlink: DelayLine,
-                 source_system: int = 255, source_component: int = 190) -> None:
+                 source_system: int = 255, source_component: int = 190,
+                 peer_parser: Any = None) -> None:
         self.clock = clock
         self.uplink, self.downlink = uplink, downlink
-        self.mav = mavlink.MAVLink(self, srcSystem=source_system, srcComponent=source_component,
-                                   use_native=False)
+        self.mav = HandoverEncoder(self, self._put_message, srcSystem=source_system,
+                                   srcComponent=source_component, peer=peer_parser)
         self.mav.robust_parsing = True
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
         self._received: deque[Any] = deque()
         self.closed = False
 
@@ -190,10 +221,14 @@ class MemoryTransport:
         if not self.closed:
             self.uplink.put(data, self.clock())
 
+    def _put_message(self, message: Any) -> None:
+        if not self.closed:
+            self.uplink.put_message(message, self.clock())
+
     def recv_msg(self) -> Any | None:
         if not self._received:
             for packet in self.downlink.take(self.clock()):
-                self._received.extend(parse_packet(self._parser, packet))
+                self._received.extend(receive(self.parser, packet))
         return self._received.popleft() if self._received else None
 
     def select(self, timeout_s: float) -> bool:
