@@ -38,28 +38,16 @@ def _payload_only(mav: Any, crc_extra: int, payload: bytes, force_mavlink1: bool
     return payload
 
 
-def _payload(message: Any) -> bytes:
-    """`message`'s full payload (wire order, before MAVLink 2 drops its trailing zeros),
-    packed by the message's own `pack`, stopped where it would frame it (`_pack`)."""
-    message._pack = _payload_only      # shadows the class's framing for this one call
-    try:
-        return message.pack(None)
-    finally:
-        del message._pack
-
-
 class _Plan:
     """How one sender class becomes the receiving dialect's object, as `decode` makes it."""
 
-    __slots__ = ("msg_id", "cls", "unpack", "reorder", "strings", "arrays",
-                 "sender_header", "receiver_header")
+    __slots__ = ("msg_id", "cls", "unpack", "reorder", "strings", "arrays", "sender_header")
 
-    def __init__(self, sender_cls: type, receiver_cls: type, receiver_module: Any) -> None:
+    def __init__(self, sender_cls: type, receiver_cls: type) -> None:
         self.msg_id = receiver_cls.id
         self.cls = receiver_cls
         self.unpack = receiver_cls.unpacker.unpack
         self.sender_header = sys.modules[sender_cls.__module__].MAVLink_header
-        self.receiver_header = receiver_module.MAVLink_header
         orders, lengths = receiver_cls.orders, receiver_cls.lengths
         sample = self.unpack(bytes(receiver_cls.unpacker.size))   # the types each slot has
         # decode: no arrays → field i is slot orders[i]; with arrays a field of L > 1 slots
@@ -95,19 +83,14 @@ class _Plan:
 _PLANS: dict[tuple[type, type], _Plan | None] = {}
 
 
-def _plan(sender_cls: type, receiver: Any) -> _Plan | None:
-    key = (sender_cls, type(receiver))
-    try:
-        return _PLANS[key]
-    except KeyError:
-        pass
-    module = sys.modules[type(receiver).__module__]
-    receiver_cls = module.mavlink_map.get(getattr(sender_cls, "id", None))
-    same = (receiver_cls is not None and receiver_cls.crc_extra == sender_cls.crc_extra
-            and receiver_cls.unpacker.format == sender_cls.unpacker.format
+def _plan(sender_cls: type, receiver_cls: type) -> _Plan | None:
+    module = sys.modules[receiver_cls.__module__]
+    made = module.mavlink_map.get(getattr(sender_cls, "id", None))
+    same = (made is not None and made.crc_extra == sender_cls.crc_extra
+            and made.unpacker.format == sender_cls.unpacker.format
             and float(module.WIRE_PROTOCOL_VERSION) == 2.0
             and float(sys.modules[sender_cls.__module__].WIRE_PROTOCOL_VERSION) == 2.0)
-    plan = _PLANS[key] = _Plan(sender_cls, receiver_cls, module) if same else None
+    plan = _PLANS[sender_cls, receiver_cls] = _Plan(sender_cls, made) if same else None
     return plan
 
 
@@ -120,14 +103,20 @@ def hand_over(sender: Any, message: Any, receiver: Any, deliver: Callable[[Any],
     send the bytes (`sender.send`)."""
     if sender.signing.sign_outgoing or receiver.signing.secret_key is not None:
         return False
-    plan = _plan(type(message), receiver)
+    key = (type(message), type(receiver))
+    plan = _PLANS[key] if key in _PLANS else _plan(*key)
     if plan is None:
         return False
-    payload = _payload(message)
+    message._pack = _payload_only          # its own pack, stopped where it would frame (_pack)
+    try:
+        payload = message.pack(None)      # the full payload, before MAVLink 2 cuts its zeros
+    finally:
+        del message._pack
     size = len(payload.rstrip(b"\x00")) or min(1, len(payload))   # MAVLink 2's cut
     received = plan.cls(*plan.fields(payload))
     seq, system, component = sender.seq, sender.srcSystem, sender.srcComponent
-    received._header = plan.receiver_header(plan.msg_id, 0, 0, size, seq, system, component)
+    header = received._header             # the receiving module's, as decode makes it
+    header.mlen, header.seq, header.srcSystem, header.srcComponent = size, seq, system, component
     # the sent message as `_pack` leaves it, but for its frame (wire_frame makes it if asked)
     message._header = plan.sender_header(plan.msg_id, 0, 0, size, seq, system, component)
     message._payload = payload[:size]
