@@ -3,7 +3,7 @@
 A campaign run flies the ground station and the simulated vehicle in one thread: whatever
 one end sends, the other end's pymavlink parser decodes from the bytes. Packing a frame
 (header, x25 CRC) and decoding it again (CRC, unpack, a new object) cost ~12 µs a message;
-`hand_over` gives the receiver the very object its `decode` would have made, for ~2 µs:
+`hand_over` gives the receiver the very object its `decode` would have made, for ~3 µs:
 
 - the payload is packed by the message's own `pack` (so a value that does not fit raises
   struct.error there, as a send does) and unpacked with the receiving class's format, in
