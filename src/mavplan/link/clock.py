@@ -117,7 +117,9 @@ class LockstepClock:
         self.period_s = period_s
         self.max_s = max_s
         self.periods = 0
-        self._hooks: list[Hook] = []
+        # Replaced, never changed in place: a step runs the hooks of the tuple it began with
+        # (one added meanwhile waits for the next step) without copying it every period.
+        self._hooks: tuple[Hook, ...] = ()
         self._in_step = False
 
     def now_s(self) -> float:
@@ -128,11 +130,13 @@ class LockstepClock:
         return int(round(self.now_s() * 1e9))
 
     def on_advance(self, hook: Hook) -> Callable[[], None]:
-        self._hooks.append(hook)
+        self._hooks = (*self._hooks, hook)
 
         def unregister() -> None:
-            if hook in self._hooks:
-                self._hooks.remove(hook)
+            hooks = list(self._hooks)
+            if hook in hooks:
+                hooks.remove(hook)
+                self._hooks = tuple(hooks)
         return unregister
 
     def step(self) -> None:
@@ -146,8 +150,10 @@ class LockstepClock:
             self._advance_world()
             self.periods += 1
             now = self.now_s()
-            for hook in tuple(self._hooks):
-                if hook in self._hooks:   # one an earlier hook removed does not run
+            hooks = self._hooks
+            for hook in hooks:
+                # One an earlier hook removed does not run (the tuple is new once one was).
+                if self._hooks is hooks or hook in self._hooks:
                     hook(now)
         finally:
             self._in_step = False
@@ -158,8 +164,9 @@ class LockstepClock:
         return max(0, math.ceil(seconds / self.period_s - 1e-9))
 
     def sleep_s(self, seconds: float) -> None:
+        step = self.step
         for _ in range(self._periods_in(seconds)):
-            self.step()
+            step()
 
     def wait_for(self, ready: Callable[[], bool], timeout_s: float, *,
                  poll_s: float = 0.02) -> bool:

@@ -159,21 +159,27 @@ class Connection:
         steps (link.clock.LockstepClock) `poll` runs after each of its steps."""
         if self._conn is None:
             self._conn = self._open_transport(initial_timestamp=None)
-            self._unpoll = self.flight_clock.on_advance(lambda _now_s: self.poll())
+            self._unpoll = self.flight_clock.on_advance(self._poll_at)
         return self
 
     def poll(self) -> int:
         """Receive and dispatch every message the transport has now, and send the GCS
         heartbeat when it is due on the flight clock (after `open_polled`); returns how
         many messages."""
-        conn, count = self._conn, 0
-        now_s = self.flight_clock.now_s()
-        if conn is not None and self.heartbeat_period_s and now_s >= self._next_heartbeat_s:
+        return self._poll_at(self.flight_clock.now_s())
+
+    def _poll_at(self, now_s: float) -> int:
+        """`poll` at flight-clock time `now_s` (the lockstep clock's hook, given its time)."""
+        conn = self._conn
+        if conn is None:
+            return 0
+        if now_s >= self._next_heartbeat_s and self.heartbeat_period_s:
             self._next_heartbeat_s = max(self._next_heartbeat_s + self.heartbeat_period_s,
                                          now_s)
             self.send_heartbeat()
-        while conn is not None and (message := conn.recv_msg()) is not None:
-            self._dispatch(message)
+        receive, dispatch, count = conn.recv_msg, self._dispatch, 0
+        while (message := receive()) is not None:
+            dispatch(message)
             count += 1
         return count
 
@@ -361,24 +367,32 @@ class Connection:
             self.bad_packets += 1
             return
         self.packets_in += 1
-        self._call_raw_hooks(message, "in")
-        source = (message.get_srcSystem(), message.get_srcComponent())
-        if source == (self.system_id, self.component_id):
+        if self._raw_hooks:
+            self._call_raw_hooks(message, "in")
+        system_id, component_id = message.get_srcSystem(), message.get_srcComponent()
+        if system_id == self.system_id and component_id == self.component_id:
             return
-        vehicle = self._vehicles.get(source[0])
-        added = vehicle is None
+        vehicle = self._vehicles.get(system_id)
         if vehicle is None:
-            if message_type != "HEARTBEAT" or (self.max_vehicles is not None
-                                                and len(self._vehicles) >= self.max_vehicles):
-                return
-            if not is_vehicle_heartbeat(message, source, self.target_system):
-                self._heartbeats_seen[source] = (message.type, message.autopilot)
-                return
-            vehicle = self._add_vehicle(source, message)
+            self._first_heard(message, message_type, (system_id, component_id))
+            return
         if self.endpoint.scheme == "udpin":
             learn_last_sender(self._conn)
-        if added:      # once the reply address is known
-            vehicle.autopilot.request_telemetry()
+        vehicle.deliver(message, component_id, self._note_callback_error)
+
+    def _first_heard(self, message: Any, message_type: str, source: tuple[int, int]) -> None:
+        """A message of a system that is not a vehicle (yet): its vehicle is made on its
+        first vehicle HEARTBEAT, which it is then delivered."""
+        if message_type != "HEARTBEAT" or (self.max_vehicles is not None
+                                            and len(self._vehicles) >= self.max_vehicles):
+            return
+        if not is_vehicle_heartbeat(message, source, self.target_system):
+            self._heartbeats_seen[source] = (message.type, message.autopilot)
+            return
+        vehicle = self._add_vehicle(source, message)
+        if self.endpoint.scheme == "udpin":
+            learn_last_sender(self._conn)
+        vehicle.autopilot.request_telemetry()   # once the reply address is known
         vehicle.deliver(message, source[1], self._note_callback_error)
 
     def _add_vehicle(self, source: tuple[int, int], heartbeat: Any) -> Vehicle:

@@ -91,7 +91,10 @@ class VehicleClock:
         self._anchor_wall_s = -math.inf   # the offset uses no stamp received before this
         self._low_run: list[tuple[float, float]] = []   # (wall, vehicle) s of the low run
         self.steps = 0                    # slips re-anchored on
-        self._samples: deque[tuple[float, float]] = deque()
+        # The window's stamps, oldest first: receive (wall) and vehicle seconds, side by side
+        # (two flat deques: an array is made of each in one go at a refit).
+        self._walls: deque[float] = deque()
+        self._vehicles: deque[float] = deque()
         self._rate = initial_rate
         self._fit: ClockFit | None = None
         self._last_fit_wall_s = -math.inf
@@ -108,10 +111,14 @@ class VehicleClock:
                 f"vehicle restarted: time_boot_ms went back from "
                 f"{self._max_vehicle_s * 1000:.0f} to {time_boot_ms:.0f}")
         self._max_vehicle_s = max(self._max_vehicle_s, vehicle_s)
-        self._samples.append((wall_s, vehicle_s))
+        walls, vehicles = self._walls, self._vehicles
+        walls.append(wall_s)
+        vehicles.append(vehicle_s)
         self.count += 1
-        while self._samples and self._samples[0][0] < wall_s - self.window_s:
-            self._samples.popleft()
+        horizon_s = wall_s - self.window_s
+        while walls and walls[0] < horizon_s:
+            walls.popleft()
+            vehicles.popleft()
         if self._fit is None or wall_s - self._last_fit_wall_s >= self.refit_interval_s \
                 or self._stepped(wall_s, vehicle_s):
             self._refit()
@@ -154,11 +161,12 @@ class VehicleClock:
     @property
     def ready(self) -> bool:
         """True once the stamps span at least two buckets, so the rate is measured."""
-        return len(self._samples) >= 4 and self.span_s >= 2 * self.bucket_s
+        return len(self._walls) >= 4 and self.span_s >= 2 * self.bucket_s
 
     @property
     def span_s(self) -> float:
-        return self._samples[-1][0] - self._samples[0][0] if self._samples else 0.0
+        walls = self._walls
+        return walls[-1] - walls[0] if walls else 0.0
 
     @property
     def rate(self) -> float:
@@ -179,8 +187,9 @@ class VehicleClock:
 
     # -- fitting ---------------------------------------------------------------------------
     def _refit(self) -> None:
-        data = np.asarray(self._samples, dtype=float)
-        wall, vehicle = data[:, 0], data[:, 1]
+        count = len(self._walls)
+        wall = np.fromiter(self._walls, dtype=float, count=count)
+        vehicle = np.fromiter(self._vehicles, dtype=float, count=count)
         wall_ref = float(wall[-1])
         dw = wall - wall_ref
         rate = self._rate
@@ -191,8 +200,9 @@ class VehicleClock:
         recent = (dw >= -self.recent_s) & (wall >= self._anchor_wall_s)
         if not recent.any():
             recent = dw >= -self.recent_s
-        intercept = float(np.max(residual[recent]))
-        self._scatter_s = float(np.median(intercept - residual[recent]))
+        residual = residual[recent]
+        intercept = float(residual.max())
+        self._scatter_s = _median(intercept - residual)
         self._fit = ClockFit(wall_ref_s=wall_ref, intercept_s=intercept, rate=rate)
 
     def _fit_rate(self, wall: np.ndarray, vehicle: np.ndarray, dw: np.ndarray,
@@ -201,16 +211,18 @@ class VehicleClock:
         vehicle, dw: (N,) seconds). All the window's stamps count, slips or not: a simulator
         short of CPU slips again and again, and its rate must be followed, not held."""
         bucket = np.floor((wall - wall[0]) / self.bucket_s).astype(np.int64)
-        starts = np.flatnonzero(np.r_[True, bucket[1:] != bucket[:-1]])
-        bucket = np.cumsum(np.r_[0, bucket[1:] != bucket[:-1]])  # 0, 1, 2... per bucket
+        changed = bucket[1:] != bucket[:-1]
+        starts = np.concatenate(([0], np.flatnonzero(changed) + 1))
+        bucket = np.concatenate(([0], np.cumsum(changed)))  # 0, 1, 2... per bucket
         for _ in range(2):  # the envelope depends on the rate: iterate once more
             picks = _envelope(vehicle - rate * dw, bucket, starts)
             if len(picks) < 2:
                 break
             gap = max(1, len(picks) // 3)
-            slopes = ((vehicle[picks[gap:]] - vehicle[picks[:-gap]])
-                      / (wall[picks[gap:]] - wall[picks[:-gap]]))
-            slope = float(np.median(slopes))
+            picked_vehicle, picked_wall = vehicle[picks], wall[picks]
+            slopes = ((picked_vehicle[gap:] - picked_vehicle[:-gap])
+                      / (picked_wall[gap:] - picked_wall[:-gap]))
+            slope = _median(slopes)
             if slope > 0:
                 rate = slope
         return rate
@@ -221,8 +233,24 @@ def _envelope(residual: np.ndarray, bucket: np.ndarray, starts: np.ndarray) -> n
     holds consecutive bucket numbers 0..B-1, `starts` (B,) where each bucket begins."""
     top = np.maximum.reduceat(residual, starts)
     hits = np.flatnonzero(residual == top[bucket])
-    first = np.r_[True, bucket[hits][1:] != bucket[hits][:-1]]
+    hit_buckets = bucket[hits]
+    first = np.concatenate(([True], hit_buckets[1:] != hit_buckets[:-1]))
     return hits[first]
+
+
+def _median(values: np.ndarray) -> float:
+    """`float(np.median(values))` of a non-empty (N,) array, to the bit, by one sort (a
+    tenth of np.median's cost on the few dozen values of a refit): the middle value, or the
+    mean of the middle two; NaN if any value is NaN (a sort puts NaN last). The sums start
+    from 0.0, as numpy's mean does, so a zero's sign comes out as numpy's too."""
+    ordered = np.sort(values)
+    size = len(ordered)
+    half = size // 2
+    if ordered[-1] != ordered[-1]:
+        return math.nan
+    if size % 2:
+        return float(0.0 + ordered[half])
+    return float((0.0 + ordered[half - 1] + ordered[half]) / 2.0)
 
 
 class DeadlinePacer:

@@ -41,8 +41,7 @@ class Session(Connection):
     def _vehicle_added(self, vehicle: Vehicle) -> None:
         with self._early_lock:
             for sub in self._early_subscriptions:
-                sub._owner = vehicle
-                vehicle._subscriptions.append(sub)
+                vehicle.adopt_subscription(sub)
             for types, callback in self._early_callbacks:
                 vehicle.on_message(types, callback)
             self._early_subscriptions.clear()

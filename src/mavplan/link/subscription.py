@@ -72,6 +72,10 @@ class Subscription:
                     except queue.Empty:
                         pass
 
+    def hand_to(self, owner: Any) -> None:
+        """Belong to `owner` from now on (a Vehicle taking over a Session's early one)."""
+        self._owner = owner
+
     def get(self, timeout_s: float, what: str | None = None) -> Any:
         """The next message; LinkTimeout naming `what` after `timeout_s` seconds (on the
         owner's flight clock, link.clock)."""

@@ -55,6 +55,13 @@ class Vehicle:
         self._latest: dict[str, Any] = {}
         self._subscriptions: list[Subscription] = []
         self._callbacks: list[tuple[frozenset[str], Callable[[Any], None]]] = []
+        # Who takes a message, by its type (made again whenever the lists above change, and
+        # replaced whole, so delivery reads them without the lock): for the vehicle's own
+        # component (subscriptions, callbacks), and for its system's other components (the
+        # subscriptions that take any component's), each in registration order.
+        self._routes: dict[str, tuple[tuple[Subscription, ...],
+                                      tuple[Callable[[Any], None], ...]]] = {}
+        self._other_component_routes: dict[str, tuple[Subscription, ...]] = {}
         self._lock = threading.RLock()
         self._last_heartbeat_monotonic: float | None = None
         self.autopilot: Autopilot = autopilot_class(autopilot_type)(self)
@@ -137,14 +144,22 @@ class Vehicle:
         """Queue this vehicle's future messages of these types (optionally filtered);
         `any_component` takes them from every component of its system."""
         sub = Subscription(self, frozenset(types), condition, any_component)
-        with self._lock:
-            self._subscriptions.append(sub)
+        self.adopt_subscription(sub)
         return sub
+
+    def adopt_subscription(self, sub: Subscription) -> None:
+        """Deliver to `sub` from now on (it becomes this vehicle's: a Session hands over
+        the subscriptions made before the vehicle was heard)."""
+        with self._lock:
+            sub.hand_to(self)
+            self._subscriptions.append(sub)
+            self._reroute()
 
     def _remove_subscription(self, sub: Subscription) -> None:
         with self._lock:
             if sub in self._subscriptions:
                 self._subscriptions.remove(sub)
+                self._reroute()
 
     def on_message(self, types: Iterable[str],
                    callback: Callable[[Any], None]) -> Callable[[], None]:
@@ -152,6 +167,7 @@ class Vehicle:
         entry = (frozenset(types), callback)
         with self._lock:
             self._callbacks.append(entry)
+            self._reroute()
 
         return lambda: self._remove_callback(entry)
 
@@ -159,6 +175,27 @@ class Vehicle:
         with self._lock:
             if entry in self._callbacks:
                 self._callbacks.remove(entry)
+                self._reroute()
+
+    def _reroute(self) -> None:
+        """Make the delivery tables again from the subscriptions and callbacks (under the
+        lock)."""
+        subs: dict[str, list[Subscription]] = {}
+        other_subs: dict[str, list[Subscription]] = {}
+        callbacks: dict[str, list[Callable[[Any], None]]] = {}
+        for sub in self._subscriptions:
+            for message_type in sub.types:
+                subs.setdefault(message_type, []).append(sub)
+                if sub.any_component:
+                    other_subs.setdefault(message_type, []).append(sub)
+        for types, callback in self._callbacks:
+            for message_type in types:
+                callbacks.setdefault(message_type, []).append(callback)
+        self._routes = {message_type: (tuple(subs.get(message_type, ())),
+                                       tuple(callbacks.get(message_type, ())))
+                        for message_type in subs.keys() | callbacks.keys()}
+        self._other_component_routes = {message_type: tuple(found)
+                                        for message_type, found in other_subs.items()}
 
     def wait_message(self, *types: str, timeout_s: float, condition: MessageFilter | None = None,
                      what: str | None = None) -> Any:
@@ -169,23 +206,24 @@ class Vehicle:
     # ------------------------------------------------- delivery (receive thread)
     def deliver(self, message: Any, component_id: int,
                 on_error: Callable[[Exception], None]) -> None:
-        """Take one message of this system (called by the Connection's receive thread)."""
+        """Take one message of this system (called by the Connection's receive thread):
+        its subscriptions first, then its callbacks, each in registration order."""
         message_type = message.get_type()
-        own_component = component_id == self.component_id
-        if own_component:
+        if component_id == self.component_id:
             self._latest[message_type] = message
             if message_type == "HEARTBEAT":
                 self._last_heartbeat_monotonic = self.flight_clock.now_s()
-        with self._lock:
-            subs = tuple(self._subscriptions)
-            callbacks = tuple(self._callbacks)
+            route = self._routes.get(message_type)
+            if route is None:
+                return
+            subs, callbacks = route
+        else:
+            subs = self._other_component_routes.get(message_type, ())
+            callbacks = ()
         for sub in subs:
-            if own_component or sub.any_component:
-                sub.offer(message)
-        if own_component:
-            for types, callback in callbacks:
-                if message_type in types:
-                    try:
-                        callback(message)
-                    except Exception as error:  # noqa: BLE001 (keep receiving)
-                        on_error(error)
+            sub.offer(message)
+        for callback in callbacks:
+            try:
+                callback(message)
+            except Exception as error:  # noqa: BLE001 (keep receiving)
+                on_error(error)
