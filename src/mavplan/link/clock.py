@@ -141,20 +141,27 @@ class LockstepClock:
 
     def step(self) -> None:
         """One period: the world, then the time, then every hook (in registration order)."""
+        self._run_periods(1)
+
+    def _run_periods(self, count: int) -> None:
+        """`count` steps in a row (none if `count` ≤ 0): nothing else runs between them."""
+        if count <= 0:
+            return
         if self._in_step:
             raise RuntimeError("a lockstep hook may not wait: it runs inside a wait")
-        if self.now_s() >= self.max_s:
-            raise SimulatedTimeSpent(f"simulated time ran out ({self.max_s:g} s)")
         self._in_step = True
         try:
-            self._advance_world()
-            self.periods += 1
-            now = self.now_s()
-            hooks = self._hooks
-            for hook in hooks:
-                # One an earlier hook removed does not run (the tuple is new once one was).
-                if self._hooks is hooks or hook in self._hooks:
-                    hook(now)
+            for _ in range(count):
+                if self.periods * self.period_s >= self.max_s:   # now_s()
+                    raise SimulatedTimeSpent(f"simulated time ran out ({self.max_s:g} s)")
+                self._advance_world()
+                self.periods += 1
+                now = self.periods * self.period_s   # now_s()
+                hooks = self._hooks
+                for hook in hooks:
+                    # One an earlier hook removed does not run (the tuple is new once one was).
+                    if self._hooks is hooks or hook in self._hooks:
+                        hook(now)
         finally:
             self._in_step = False
 
@@ -164,9 +171,7 @@ class LockstepClock:
         return max(0, math.ceil(seconds / self.period_s - 1e-9))
 
     def sleep_s(self, seconds: float) -> None:
-        step = self.step
-        for _ in range(self._periods_in(seconds)):
-            step()
+        self._run_periods(self._periods_in(seconds))
 
     def wait_for(self, ready: Callable[[], bool], timeout_s: float, *,
                  poll_s: float = 0.02) -> bool:

@@ -91,39 +91,53 @@ class SetpointNed:
     yaw_rate_rad_s: float = NAN
 
 
+_isfinite = math.isfinite
+_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+
+
+def _wire_fields(setpoint: SetpointNed) -> tuple[int, tuple[float, ...]]:
+    """(POSITION_TARGET_TYPEMASK, the 11 fields x..az, yaw, yaw_rate) of a setpoint: a
+    group is ignored unless fully given, and an ignored field is sent as 0."""
+    x, y, z = position = setpoint.position_ned_m
+    vx, vy, vz = velocity = setpoint.velocity_ned_m_s
+    ax, ay, az = acceleration = setpoint.acceleration_ned_m_s2
+    yaw, yaw_rate = setpoint.yaw_rad, setpoint.yaw_rate_rad_s
+    mask = 0
+    # A sum is finite only if every term is (an inf or NaN stays one): the usual setpoint,
+    # all three groups given, is told by one test; otherwise each group by its own.
+    if not _isfinite(x + y + z + vx + vy + vz + ax + ay + az):
+        if not all(map(_isfinite, position)):
+            mask |= _POSITION_IGNORE
+        if not all(map(_isfinite, velocity)):
+            mask |= _VELOCITY_IGNORE
+        if not all(map(_isfinite, acceleration)):
+            mask |= _ACCELERATION_IGNORE
+        x, y, z, vx, vy, vz, ax, ay, az = (v if _isfinite(v) else 0.0 for v in
+                                           (x, y, z, vx, vy, vz, ax, ay, az))
+    if not _isfinite(yaw):
+        mask |= _YAW_IGNORE
+        yaw = 0.0
+    if not _isfinite(yaw_rate):
+        mask |= _YAW_RATE_IGNORE
+        yaw_rate = 0.0
+    return mask, (x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate)
+
+
 def type_mask_for(setpoint: SetpointNed) -> int:
     """POSITION_TARGET_TYPEMASK ignoring every group that is not fully given.
 
     Position + velocity + acceleration + yaw gives 0x0800 (2048), MAVSDK's
     `set_position_velocity_acceleration_ned` mask."""
-    mask = 0
-    if not all(map(math.isfinite, setpoint.position_ned_m)):
-        mask |= _POSITION_IGNORE
-    if not all(map(math.isfinite, setpoint.velocity_ned_m_s)):
-        mask |= _VELOCITY_IGNORE
-    if not all(map(math.isfinite, setpoint.acceleration_ned_m_s2)):
-        mask |= _ACCELERATION_IGNORE
-    if not math.isfinite(setpoint.yaw_rad):
-        mask |= _YAW_IGNORE
-    if not math.isfinite(setpoint.yaw_rate_rad_s):
-        mask |= _YAW_RATE_IGNORE
-    return mask
+    return _wire_fields(setpoint)[0]
 
 
 def encode_setpoint(mav: Any, setpoint: SetpointNed, time_boot_ms: int, target_system: int,
                     target_component: int) -> Any:
     """A SET_POSITION_TARGET_LOCAL_NED message (frame LOCAL_NED); ignored fields are 0."""
-    def clean(values: Vec3) -> Vec3:
-        return tuple(v if math.isfinite(v) else 0.0 for v in values)  # type: ignore[return-value]
-    x, y, z = clean(setpoint.position_ned_m)
-    vx, vy, vz = clean(setpoint.velocity_ned_m_s)
-    ax, ay, az = clean(setpoint.acceleration_ned_m_s2)
-    yaw = setpoint.yaw_rad if math.isfinite(setpoint.yaw_rad) else 0.0
-    yaw_rate = setpoint.yaw_rate_rad_s if math.isfinite(setpoint.yaw_rate_rad_s) else 0.0
+    mask, fields = _wire_fields(setpoint)
     return mav.set_position_target_local_ned_encode(
-        time_boot_ms & 0xFFFFFFFF, target_system, target_component,
-        mavlink.MAV_FRAME_LOCAL_NED, type_mask_for(setpoint),
-        x, y, z, vx, vy, vz, ax, ay, az, yaw, yaw_rate)
+        time_boot_ms & 0xFFFFFFFF, target_system, target_component, _FRAME_LOCAL_NED, mask,
+        *fields)
 
 
 SetpointSource = Callable[[float], "SetpointNed | None"]
@@ -287,16 +301,16 @@ class SetpointStreamer:
     def _send_due(self, now_s: float) -> None:
         """The lockstep clock's hook: every setpoint whose deadline has come, as `pace`
         sends them (a failure ends the stream with `error`, as in the thread)."""
-        pacer = self.pacer
+        pacer, clock = self.pacer, self.clock
         assert pacer is not None
         try:
             # A deadline that falls on a step is due on it, not a period later for a
             # rounding of the clock fit.
-            while self.clock.wall_s(pacer.deadline_s) <= now_s + 1e-9:
+            while clock.wall_s(pacer.deadline_s) <= now_s + 1e-9:
                 if not self._tick(pacer.deadline_s, pacer.tick):
                     self._unhooked()
                     return
-                pacer.advance(self.clock.vehicle_s(now_s))
+                pacer.advance(clock.vehicle_s(now_s))
         except BaseException as error:  # reported to the caller through .error
             self.error = error
             self._unhooked()
@@ -318,27 +332,29 @@ class SetpointStreamer:
         return self.lead_now_s
 
     def _tick(self, deadline_s: float, _k: int) -> bool:
-        if self._stop.is_set():
+        stopped = self._stop.is_set
+        if stopped():
             return False
         now = self._now()
-        if self.guard is not None:
-            self.guard.check(now)
+        guard = self.guard
+        if guard is not None:
+            guard.check(now)
         # Evaluate at the vehicle time of sending (a late wake-up still sends the right point),
         # plus the lead, so the setpoint is current when it reaches the vehicle.
         vehicle_s = max(deadline_s, self.clock.vehicle_s(now))
-        if self.guard is not None:
-            vehicle_s = min(vehicle_s, self.guard.heard_limit_s())
+        if guard is not None:
+            vehicle_s = min(vehicle_s, guard.heard_limit_s())
         vehicle_s += self._lead()
         setpoint = self.source(vehicle_s)
-        if setpoint is None or self._stop.is_set():
+        if setpoint is None or stopped():
             return False
-        if self.guard is not None:   # again: computing the setpoint may have taken a while
-            self.guard.check(self._now())
+        if guard is not None:   # again: computing the setpoint may have taken a while
+            guard.check(self._now())
         self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
                                    self.target_system, self.target_component))
         self.sent += 1
-        if self.guard is not None:
-            self.guard.note_sent(now)
+        if guard is not None:
+            guard.note_sent(now)
         self.last_setpoint = setpoint
         self.last_vehicle_s = vehicle_s
         return True
