@@ -127,9 +127,10 @@ class VehicleClock:
     def _stepped(self, wall_s: float, vehicle_s: float) -> bool:
         """Whether this stamp shows the fit is off now: above it, or ending a run of
         stamps below it that a delay cannot explain (then the offset is re-anchored)."""
-        assert self._fit is not None
-        below_s = self._fit.vehicle_s(wall_s) - vehicle_s
-        rate = self._fit.rate
+        fit = self._fit
+        assert fit is not None
+        below_s = fit.vehicle_s(wall_s) - vehicle_s
+        rate = fit.rate
         # Capped: stamps falling ever further below (a simulator running slower than its
         # speed) widen the scatter, which must not hide the slip it is.
         tolerance_s = min(max(self.step_scatter_factor * self._scatter_s,
@@ -171,7 +172,8 @@ class VehicleClock:
     @property
     def rate(self) -> float:
         """Vehicle seconds per wall second (≈ K for `sitl --speed K`)."""
-        return self.fit.rate
+        fit = self._fit
+        return (fit if fit is not None else self.fit).rate
 
     @property
     def fit(self) -> ClockFit:
@@ -179,11 +181,15 @@ class VehicleClock:
             raise LinkError("no vehicle time stamps received yet")
         return self._fit
 
+    # Read several times a control period (the streamer, the flight's monitor): the fit is
+    # taken straight, the property only raises when there is none.
     def vehicle_s(self, wall_s: float) -> float:
-        return self.fit.vehicle_s(wall_s)
+        fit = self._fit
+        return (fit if fit is not None else self.fit).vehicle_s(wall_s)
 
     def wall_s(self, vehicle_s: float) -> float:
-        return self.fit.wall_s(vehicle_s)
+        fit = self._fit
+        return (fit if fit is not None else self.fit).wall_s(vehicle_s)
 
     # -- fitting ---------------------------------------------------------------------------
     def _refit(self) -> None:

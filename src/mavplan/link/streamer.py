@@ -307,7 +307,7 @@ class SetpointStreamer:
             # A deadline that falls on a step is due on it, not a period later for a
             # rounding of the clock fit.
             while clock.wall_s(pacer.deadline_s) <= now_s + 1e-9:
-                if not self._tick(pacer.deadline_s, pacer.tick):
+                if not self._tick(pacer.deadline_s, pacer.tick, recheck=False):
                     self._unhooked()
                     return
                 pacer.advance(clock.vehicle_s(now_s))
@@ -331,7 +331,10 @@ class SetpointStreamer:
                                       LEAD_SLEW / self.rate_hz)
         return self.lead_now_s
 
-    def _tick(self, deadline_s: float, _k: int) -> bool:
+    def _tick(self, deadline_s: float, _k: int, recheck: bool = True) -> bool:
+        """Send the setpoint of one deadline. `recheck`: look at the link again before
+        sending; the lockstep hook need not, as nothing can arrive nor time pass while it
+        runs, so the second look would find what the first did."""
         stopped = self._stop.is_set
         if stopped():
             return False
@@ -348,7 +351,7 @@ class SetpointStreamer:
         setpoint = self.source(vehicle_s)
         if setpoint is None or stopped():
             return False
-        if guard is not None:   # again: computing the setpoint may have taken a while
+        if guard is not None and recheck:   # computing the setpoint may have taken a while
             guard.check(self._now())
         self._send(encode_setpoint(self._mav, setpoint, int(vehicle_s * 1000),
                                    self.target_system, self.target_component))
