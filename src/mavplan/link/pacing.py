@@ -105,12 +105,15 @@ class VehicleClock:
     def observe(self, wall_s: float, time_boot_ms: int | float) -> None:
         """Add one stamp received at `wall_s`. Raises VehicleRestartError on a reboot."""
         vehicle_s = float(time_boot_ms) / 1000.0
-        tolerance_s = self.restart_tolerance_s * max(1.0, self._rate)
-        if vehicle_s < self._max_vehicle_s - tolerance_s:
+        rate, max_vehicle_s = self._rate, self._max_vehicle_s
+        # (`a if a > b else b`: max() without its call, NaN included: max(1.0, nan) is 1.0)
+        tolerance_s = self.restart_tolerance_s * (rate if rate > 1.0 else 1.0)
+        if vehicle_s < max_vehicle_s - tolerance_s:
             raise VehicleRestartError(
                 f"vehicle restarted: time_boot_ms went back from "
-                f"{self._max_vehicle_s * 1000:.0f} to {time_boot_ms:.0f}")
-        self._max_vehicle_s = max(self._max_vehicle_s, vehicle_s)
+                f"{max_vehicle_s * 1000:.0f} to {time_boot_ms:.0f}")
+        if vehicle_s > max_vehicle_s:
+            self._max_vehicle_s = vehicle_s
         walls, vehicles = self._walls, self._vehicles
         walls.append(wall_s)
         vehicles.append(vehicle_s)
@@ -135,13 +138,14 @@ class VehicleClock:
         # speed) widen the scatter, which must not hide the slip it is.
         tolerance_s = min(max(self.step_scatter_factor * self._scatter_s,
                               self.step_floor_wall_s * rate), self.step_cap_wall_s * rate)
+        run = self._low_run
         if below_s < -tolerance_s:           # the vehicle is ahead of the fit: refit now
-            self._low_run.clear()
+            run.clear()
             return True
         if below_s <= tolerance_s:
-            self._low_run.clear()
+            if run:
+                run.clear()
             return False
-        run = self._low_run
         run.append((wall_s, vehicle_s))
         span_wall_s = wall_s - run[0][0]
         if len(run) < self.step_samples or span_wall_s < self.step_wall_s:
