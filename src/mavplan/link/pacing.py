@@ -233,8 +233,9 @@ class VehicleClock:
             slopes = ((picked_vehicle[gap:] - picked_vehicle[:-gap])
                       / (picked_wall[gap:] - picked_wall[:-gap]))
             slope = _median(slopes)
-            if slope > 0:
-                rate = slope
+            if not slope > 0 or slope == rate:
+                break    # the rate stays: once more would find the same envelope and slope
+            rate = slope
         return rate
 
 
