@@ -217,3 +217,29 @@ def test_a_hook_removed_or_added_by_another_waits_as_before() -> None:
     calls.clear()
     clock.step()
     assert calls == ["a", "d", "c"]
+
+
+def test_a_sessions_early_subscription_and_callback_pass_to_its_vehicle() -> None:
+    from mavplan.link.session import Session
+    clock = LockstepClock(lambda: None, period_s=0.01)
+    rng = np.random.default_rng(0)
+    downlink = DelayLine(rng)
+    transport = MemoryTransport(clock.now_s, uplink=DelayLine(rng), downlink=downlink)
+    session = Session(MEMORY_ENDPOINT, transport=transport, flight_clock=clock,
+                      heartbeat_rate_hz=0.0).open_polled()
+    wire = _Wire(downlink, clock)
+    early = session.subscribe("ATTITUDE")           # before any vehicle is heard
+    called: list[int] = []
+    unregister = session.on_message(["ATTITUDE"], lambda m: called.append(m.time_boot_ms))
+    wire.heartbeat()
+    wire.autopilot.attitude_send(21, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    vehicle = session.wait_vehicle(timeout_s=1.0)
+    clock.sleep_s(0.01)
+    assert early.poll().time_boot_ms == 21 and called == [21]
+    early.close()                                   # now the vehicle's: it leaves the vehicle
+    unregister()
+    wire.autopilot.attitude_send(22, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    clock.sleep_s(0.01)
+    assert early.poll() is None and called == [21]
+    assert vehicle.latest("ATTITUDE").time_boot_ms == 22
+    session.close()
