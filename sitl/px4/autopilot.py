@@ -26,7 +26,7 @@ from .geofence import PX4_WORDING
 from .manual import ManualFlight, Sticks, sticks_from_manual_control
 from .mission import PX4_MISSION_WORDING
 from .modes import MODE_OF, STICK_MODES, Mode, decode_custom_mode
-from .offboard import decode_attitude_target, decode_local_ned
+from .offboard import FRAME_BODY_NED, LEVEL_NORTH, decode_attitude_target, decode_local_ned
 from .orbit import Orbit
 from .params import Px4Params
 from .telemetry import PX4_RATES_HZ
@@ -126,9 +126,12 @@ class Autopilot(Multicopter):
 
     def handle_local_ned_target(self, msg: Any) -> None:
         """SET_POSITION_TARGET_LOCAL_NED as PX4 takes it (offboard proof of life in any mode)."""
+        frame = msg.coordinate_frame
+        # the attitude matters in the body frame alone (no snapshot for the others)
+        attitude = self.state.attitude_wxyz if frame == FRAME_BODY_NED else LEVEL_NORTH
         target, reason = decode_local_ned(
-            msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
-            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, self.state.attitude_wxyz)
+            frame, msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz),
+            (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate, attitude)
         self._offboard(target, reason)
 
     def handle_global_target(self, msg: Any) -> None:
@@ -249,16 +252,21 @@ class Autopilot(Multicopter):
 
     # -- control period --------------------------------------------------------------------------
     def _failsafes(self) -> None:
+        if not self.armed:   # each one acts only while armed
+            return
         self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
+        landed = self.sim.landed
         self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
-                                                     self.manual_signal, self.state.landed))
-        self._carry_out(failsafe.position_loss(self.mode, self.armed, self.state.landed,
+                                                     self.manual_signal, landed))
+        self._carry_out(failsafe.position_loss(self.mode, self.armed, landed,
                                                self.global_position_valid))
 
     def _guidance(self) -> Guidance | TargetNed | None:
         """PX4's own behaviours (sticks, orbit); the shared ones are Multicopter's."""
         if not self.armed:
             return None
+        if self.behaviour is Behaviour.FOLLOW:   # offboard (the shared behaviour)
+            return super()._guidance()
         s = self.state
         if self.behaviour in STICK_BEHAVIOURS and self.sticks is not None:
             return self.manual.guidance(self.mode is Mode.POSCTL, self.sticks, s.position_ned_m,

@@ -28,6 +28,10 @@ class Mode(Enum):
     RTL = (MAIN_AUTO, SUB_RTL)
     LAND = (MAIN_AUTO, SUB_LAND)
 
+    # members are singletons, equal only to themselves: hashed by identity (Enum hashes the
+    # name in Python, paid at every set or dict look-up of a control period)
+    __hash__ = object.__hash__
+
     @property
     def custom_mode(self) -> int:
         main, sub = self.value

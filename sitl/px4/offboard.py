@@ -26,12 +26,29 @@ GLOBAL_FRAMES = {5: "amsl", 6: "relative", 0: "amsl", 3: "relative"}
 _MAX_ABS = 1.0e6
 
 
+_NAN = math.nan
+LEVEL_NORTH = (1.0, 0.0, 0.0, 0.0)   # an attitude for the frames that do not read it
+
+
 def _pick(values: Vec3, mask: int, flags: tuple[int, int, int]) -> Vec3:
-    return tuple(math.nan if mask & f else float(v) for v, f in zip(values, flags))  # type: ignore[return-value]
+    """Each component, NaN where its bit of `mask` ignores it."""
+    x, y, z = values
+    fx, fy, fz = flags
+    return (_NAN if mask & fx else float(x), _NAN if mask & fy else float(y),
+            _NAN if mask & fz else float(z))
 
 
 def _sane(values: Vec3) -> bool:
-    return all(math.isnan(v) or (math.isfinite(v) and abs(v) < _MAX_ABS) for v in values)
+    """Every component NaN (not given) or finite and below _MAX_ABS: abs(NaN) >= _MAX_ABS is
+    false, abs(±inf) >= _MAX_ABS true."""
+    x, y, z = values
+    return not (abs(x) >= _MAX_ABS or abs(y) >= _MAX_ABS or abs(z) >= _MAX_ABS)
+
+
+def _given(values: Vec3) -> bool:
+    """Some component is not NaN."""
+    x, y, z = values
+    return x == x or y == y or z == z
 
 
 def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
@@ -45,19 +62,19 @@ def decode_local_ned(frame: int, type_mask: int, position: Vec3, velocity: Vec3,
     acc = _pick(acceleration, type_mask, (IGNORE_AX, IGNORE_AY, IGNORE_AZ))
     yaw_v = math.nan if type_mask & IGNORE_YAW else float(yaw)
     rate_v = math.nan if type_mask & IGNORE_YAW_RATE else float(yaw_rate)
-    has_acc = any(not math.isnan(a) for a in acc)
+    has_acc = _given(acc)
     if type_mask & FORCE_SET and has_acc:
         return None, "SET_POSITION_TARGET_LOCAL_NED force not supported"
     if not (_sane(pos) and _sane(vel) and _sane(acc) and _sane((yaw_v, rate_v, 0.0))):
         return None, "SET_POSITION_TARGET_LOCAL_NED value out of range"
     if frame == FRAME_BODY_NED:
         pos = NAN3
-        if any(not math.isnan(v) for v in vel):
+        if _given(vel):
             vel = rotate_by_heading(tuple(0.0 if math.isnan(v) else v for v in vel),  # type: ignore[arg-type]
                                     quat_yaw(attitude_wxyz))
         if has_acc:
             acc = quat_rotate(attitude_wxyz, tuple(0.0 if math.isnan(a) else a for a in acc))  # type: ignore[arg-type]
-    if all(math.isnan(v) for v in pos + vel + acc):
+    if not (_given(pos) or _given(vel) or _given(acc)):
         return None, "SET_POSITION_TARGET_LOCAL_NED invalid"
     return TargetNed(pos, vel, acc, yaw_v, rate_v), ""
 

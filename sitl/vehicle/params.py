@@ -41,6 +41,9 @@ class ParamStore:
     def __init__(self, overrides: dict[str, float] | None = None) -> None:
         self._params: list[Param] = [Param(n, float(v), t) for n, (v, t) in self.DEFAULTS.items()]
         self._index = {p.name: i for i, p in enumerate(self._params)}
+        # bumped by every change of a value: what is derived from the table (the flight
+        # tuning) is cached until it moves
+        self.version = 0
         for name, value in (overrides or {}).items():
             if name not in self._index:
                 raise KeyError(f"unknown parameter {name}")
@@ -83,6 +86,7 @@ class ParamStore:
     def set(self, name: str, value: float) -> Param:
         p = self._params[self._index[name]]
         p.value = float(round(value)) if p.param_type == MAV_PARAM_TYPE_INT32 else to_float32(value)
+        self.version += 1
         return p
 
     def __iter__(self) -> Iterator[Param]:

@@ -51,6 +51,10 @@ class Vehicle:
                  signing_key: bytes | None = None, signing_state: Any = None) -> None:
         self.sim = sim
         self._state, self._state_time_s = sim.state, sim.time_s
+        # derived from one snapshot, for the builders that read them in the same instant:
+        # (snapshot, home, geodetic) and (snapshot, euler angles)
+        self._geodetic_of: tuple[VehicleState, Home, tuple[float, float, float]] | None = None
+        self._euler_of: tuple[VehicleState, tuple[float, float, float]] | None = None
         self.sysid = sysid
         self.home = home
         self.params = params
@@ -106,16 +110,32 @@ class Vehicle:
         return int((self.unix_start_s + self.sim.time_s) * 1e6)
 
     @property
+    def landed(self) -> bool:
+        """The simulator's landed flag now (state.landed, without a snapshot)."""
+        return self.sim.landed
+
+    @property
     def geodetic(self) -> tuple[float, float, float]:
-        return self.home.to_geodetic(*self.state.position_ned_m)
+        state, home = self.state, self.home
+        known = self._geodetic_of
+        if known is not None and known[0] is state and known[1] is home:
+            return known[2]
+        geodetic = home.to_geodetic(*state.position_ned_m)
+        self._geodetic_of = (state, home, geodetic)
+        return geodetic
 
     @property
     def euler_rad(self) -> tuple[float, float, float]:
-        w, x, y, z = self.state.attitude_wxyz
+        state = self.state
+        known = self._euler_of
+        if known is not None and known[0] is state:
+            return known[1]
+        w, x, y, z = state.attitude_wxyz
         roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        return roll, pitch, yaw
+        euler = self._euler_of = state, (roll, pitch, yaw)
+        return euler[1]
 
     @property
     def yaw_rad(self) -> float:

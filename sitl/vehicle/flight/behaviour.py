@@ -17,5 +17,9 @@ class Behaviour(Enum):
     STICKS_ALTITUDE = "sticks_altitude"  # MANUAL_CONTROL flown with altitude hold (PX4 ALTCTL)
     ORBIT = "orbit"                     # circle a point (PX4 Orbit)
 
+    # members are singletons, equal only to themselves: hashed by identity (Enum hashes the
+    # name in Python, paid at every set or dict look-up of a control period)
+    __hash__ = object.__hash__
+
 
 STICK_BEHAVIOURS = frozenset({Behaviour.STICKS_POSITION, Behaviour.STICKS_ALTITUDE})

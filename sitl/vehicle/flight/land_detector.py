@@ -24,6 +24,11 @@ class LandEvent:
     disarm: str = ""
 
 
+# the outcome of most periods, and of a take-off (shared: a LandEvent does not change)
+NO_LAND_EVENT = LandEvent()
+TOOK_OFF = LandEvent(took_off=True)
+
+
 class LandDetector:
     """The land detector as the autopilot reads it, for automatic disarming: disarm after
     tuning.disarm_landed_s on the ground after a flight (PX4 COM_DISARM_LAND; Copter disarms
@@ -45,7 +50,7 @@ class LandDetector:
             took_off = self.landed_since_s is not None or not self.airborne_since_arm
             self.airborne_since_arm = True
             self.landed_since_s = None
-            return LandEvent(took_off=took_off)
+            return TOOK_OFF if took_off else NO_LAND_EVENT
         just_landed = False
         if self.landed_since_s is None:
             self.landed_since_s = now_s
@@ -55,4 +60,6 @@ class LandDetector:
         else:
             limit, why = tuning.disarm_preflight_s, PREFLIGHT
         due = limit > 0 and now_s - self.landed_since_s >= limit
+        if not (just_landed or due):
+            return NO_LAND_EVENT
         return LandEvent(landed=just_landed, disarm=why if due else "")

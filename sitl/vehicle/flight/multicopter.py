@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any
 
-from sitl.core.sim import Simulator
+from sitl.core.sim import Setpoint, SimStatus, Simulator
 from sitl.vehicle import telemetry
 from sitl.vehicle.battery import Battery
 from sitl.vehicle.geo import Home
@@ -27,7 +28,7 @@ from sitl.vehicle.vehicle import Vehicle
 from .behaviour import Behaviour
 from .geofence import FenceWording, Geofence
 from .guidance import Guidance, climb, descend, stopping_point, to_setpoint
-from .land_detector import LandDetector
+from .land_detector import NO_LAND_EVENT, LandDetector
 from .mission_runner import MissionRunner, MissionWording
 from .rtl import Rtl, RtlPhase
 from .target import TargetNed
@@ -82,6 +83,9 @@ class Multicopter(Vehicle):
         self._land_xy: Vec3 | None = None
         self.land_detector = LandDetector()
         self._limits: tuple[float, float, float, float] | None = None
+        # the last period's guidance and what it made (_apply): a period that flies the same
+        # guidance on the same tuning reuses it, and gives the simulator nothing new
+        self._applied: _Applied | None = None
         self._last_current_sent: tuple[int, int] = (-1, -1)
 
     # -- state as telemetry reads it ----------------------------------------------------------
@@ -217,6 +221,7 @@ class Multicopter(Vehicle):
         self.land_detector.armed()
         self.battery.armed = True
         self.sim.arm()
+        self._applied = None   # arming resets the controller: it takes the next setpoint anew
         self._hold = self.state.position_ned_m
         if self.behaviour is Behaviour.MISSION:
             self.runner.start()
@@ -228,6 +233,7 @@ class Multicopter(Vehicle):
         self.armed = False
         self.battery.armed = False
         self.sim.disarm()
+        self._applied = None   # as arm()
         self.behaviour = self._behaviour_after_disarm(self.behaviour)
         if self.behaviour is Behaviour.MISSION:
             self.runner.pause()
@@ -243,7 +249,9 @@ class Multicopter(Vehicle):
         """The land detector's texts and automatic disarming, while armed."""
         if not self.armed:
             return
-        event = self.land_detector.update(self.tuning, self.now_s, self.state.landed)
+        event = self.land_detector.update(self.tuning, self.sim.time_s, self.sim.landed)
+        if event is NO_LAND_EVENT:
+            return
         if event.took_off and self.TAKEOFF_TEXT:
             self.statustext(6, self.TAKEOFF_TEXT)
         if event.landed and self.LANDING_TEXT:
@@ -271,10 +279,10 @@ class Multicopter(Vehicle):
         personality flies its own behaviours first and hands the rest to this."""
         if not self.armed:
             return None
-        s = self.state
-        pos, yaw = s.position_ned_m, self._hold_yaw
         if self.behaviour is Behaviour.FOLLOW:
             return self.follow_target
+        s = self.state
+        pos, yaw = s.position_ned_m, self._hold_yaw
         if self.behaviour is Behaviour.TAKEOFF:
             if abs(pos[2] + self._takeoff_alt_m) <= self.tuning.altitude_acceptance_m * 0.5:
                 self.enter(Behaviour.HOLD)
@@ -305,9 +313,45 @@ class Multicopter(Vehicle):
                         t.up_speed_m_s, t.down_speed_m_s)
 
     def _apply(self, g: Guidance | TargetNed | None) -> None:
-        setpoint, limits, self.active_target = to_setpoint(g, self.tuning, self.state.position_ned_m)
+        """Give the simulator this period's setpoint and limits (to_setpoint).
+
+        Guidance equal to the last period's, on unchanged tuning (and, idle on the ground, at
+        the same position), makes the same setpoint, limits and target: they are reused. The
+        simulator is then not given the setpoint again, as taking an equal setpoint changes
+        nothing in its controller (sitl.core Controller.set_setpoint), unless something else
+        set one since, the controller was reset by an arm or disarm, or the physics stopped.
+        """
+        sim = self.sim
+        version = self.tuning.version
+        position = self.state.position_ned_m if g is None else None
+        last = self._applied
+        if last is not None and last.version == version and last.position == position and \
+                (last.guidance is g or last.guidance == g):
+            self.active_target = last.target
+            if sim.setpoint is not last.setpoint or sim.status is not SimStatus.RUNNING:
+                sim.set_setpoint(last.setpoint)
+            return
+        setpoint, limits, self.active_target = to_setpoint(
+            g, self.tuning, position if position is not None else _NO_POSITION)
         if limits != self._limits:
             self._limits = limits
-            self.sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
-                                down_speed_m_s=limits[2], tilt_max_deg=limits[3])
-        self.sim.set_setpoint(setpoint)
+            sim.set_limits(horizontal_speed_m_s=limits[0], up_speed_m_s=limits[1],
+                           down_speed_m_s=limits[2], tilt_max_deg=limits[3])
+        sim.set_setpoint(setpoint)
+        self._applied = _Applied(g, version, position, setpoint, self.active_target) \
+            if version is not None else None
+
+
+_NO_POSITION: Vec3 = (math.nan, math.nan, math.nan)   # to_setpoint reads it only for None
+
+
+@dataclass(frozen=True, eq=False)
+class _Applied:
+    """What one period's guidance made (Multicopter._apply): the guidance, the tuning version
+    and (idle) the position it was made at, the setpoint given and the target reported."""
+
+    guidance: Guidance | TargetNed | None
+    version: int
+    position: Vec3 | None
+    setpoint: Setpoint
+    target: TargetNed | None

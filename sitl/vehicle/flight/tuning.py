@@ -2,7 +2,8 @@
 
 Each personality keeps its parameters in its own names and units (PX4 MPC_XY_CRUISE in m/s,
 ArduPilot WPNAV_SPEED in cm/s) and declares one `TuningSources` table: for every key of
-`KEYS`, how to compute the value from its parameter store. `Tuning` reads them live, so a
+`KEYS`, how to compute the value from its parameter store. `Tuning` follows the store: a
+value is computed once and kept until a parameter changes (ParamStore.version moves), so a
 PARAM_SET takes effect at the next control period; a table that misses a key is refused when
 the vehicle is built.
 """
@@ -48,10 +49,30 @@ class Tuning:
             raise ValueError(f"tuning table: missing {missing}, unknown {unknown}")
         self._params = params
         self._sources = sources
+        # key → value, computed on first use since the store last changed (read several
+        # times per control period); a store without a version is read live
+        self._values: dict[str, float] = {}
+        self._version: int | None = None
+        self._cached = hasattr(params, "version")
+
+    @property
+    def version(self) -> int | None:
+        """Moves whenever a value may have changed (the store's version; None: read live)."""
+        return self._params.version if self._cached else None
 
     def value(self, key: str) -> float:
         """The current value of `key` (one of KEYS)."""
-        return float(self._sources[key](self._params))
+        params = self._params
+        if not self._cached:
+            return float(self._sources[key](params))
+        version = params.version
+        if version != self._version:
+            self._values, self._version = {}, version
+        values = self._values
+        if key in values:
+            return values[key]
+        value = values[key] = float(self._sources[key](params))
+        return value
 
     @property
     def cruise_speed_m_s(self) -> float:
