@@ -252,14 +252,19 @@ class Autopilot(Multicopter):
 
     # -- control period --------------------------------------------------------------------------
     def _failsafes(self) -> None:
-        if not self.armed:   # each one acts only while armed
+        # each check fires only while armed, in its own modes (failsafe.*_MODES): the others
+        # are not asked (the mode is read again after each, which may have changed it)
+        if not self.armed:
             return
-        self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed, self.offboard_signal))
-        landed = self.sim.landed
-        self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
-                                                     self.manual_signal, landed))
-        self._carry_out(failsafe.position_loss(self.mode, self.armed, landed,
-                                               self.global_position_valid))
+        if self.mode in failsafe.OFFBOARD_LOSS_MODES:
+            self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed,
+                                                   self.offboard_signal))
+        if self.mode in failsafe.MANUAL_CONTROL_LOSS_MODES:
+            self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
+                                                         self.manual_signal, self.sim.landed))
+        if self.mode in failsafe.POSITION_MODES:
+            self._carry_out(failsafe.position_loss(self.mode, self.armed, self.sim.landed,
+                                                   self.global_position_valid))
 
     def _guidance(self) -> Guidance | TargetNed | None:
         """PX4's own behaviours (sticks, orbit); the shared ones are Multicopter's."""

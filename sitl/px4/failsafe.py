@@ -29,9 +29,15 @@ class Failsafe:
     disarm_reason: str = ""
 
 
+# The modes each check can fire in (it returns None in any other): the autopilot asks only
+# the checks of the mode it flies.
+OFFBOARD_LOSS_MODES = frozenset({Mode.OFFBOARD})
+MANUAL_CONTROL_LOSS_MODES = STICK_MODES
+
+
 def offboard_loss(params: ParamStore, mode: Mode, armed: bool, offboard_signal: bool) -> Failsafe | None:
     """Offboard signal older than COM_OF_LOSS_T (vehicle time) → COM_OBL_ACT."""
-    if mode is not Mode.OFFBOARD or not armed or offboard_signal:
+    if mode not in OFFBOARD_LOSS_MODES or not armed or offboard_signal:
         return None
     action = int(params["COM_OBL_ACT"])
     if action == -1:
@@ -46,7 +52,7 @@ def manual_control_loss(params: ParamStore, mode: Mode, armed: bool, manual_sign
                         landed: bool) -> Failsafe | None:
     """Sticks silent for COM_RC_LOSS_T (vehicle time) in a stick-flown mode, in the air →
     NAV_RCL_ACT (1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm; 0 = no action)."""
-    if mode not in STICK_MODES or not armed or manual_signal or landed:
+    if mode not in MANUAL_CONTROL_LOSS_MODES or not armed or manual_signal or landed:
         return None
     action = int(params["NAV_RCL_ACT"])
     if action == 0:
@@ -60,7 +66,7 @@ def manual_control_loss(params: ParamStore, mode: Mode, armed: bool, manual_sign
 
 # Modes that need a global position (PX4 ModeUtil mode requirements: Hold, Takeoff, Mission,
 # Return, Orbit, Position; Offboard needs a local position or velocity, which EKF2 loses with
-# its aiding)
+# its aiding): position_loss's modes
 POSITION_MODES = frozenset({Mode.LOITER, Mode.TAKEOFF, Mode.MISSION, Mode.RTL, Mode.ORBIT,
                             Mode.POSCTL, Mode.OFFBOARD})
 
