@@ -202,9 +202,13 @@ class Copter(Multicopter):
             self.rejected_setpoints += 1          # dropped silently outside GUIDED
             self.last_setpoint_rejection = "not in GUIDED"
             return
-        target, why = guided.decode(msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+        frame = msg.coordinate_frame
+        # where and how the vehicle is matter in the offset and body frames alone
+        here, yaw = (guided.UNUSED_HERE, 0.0) if frame == guided.LOCAL_NED else \
+            (self.state.position_ned_m, self.yaw_rad)
+        target, why = guided.decode(frame, msg.type_mask, (msg.x, msg.y, msg.z),
                                     (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz),
-                                    msg.yaw, msg.yaw_rate, self.state.position_ned_m, self.yaw_rad)
+                                    msg.yaw, msg.yaw_rate, here, yaw)
         self._guided_target(target, why)
 
     def handle_global_target(self, msg: Any) -> None:
@@ -337,7 +341,6 @@ class Copter(Multicopter):
     # -- control period ------------------------------------------------------------------------
     def _failsafes(self) -> None:
         """The GCS failsafe (ArduCopter/events.cpp failsafe_gcs_check / failsafe_gcs_on_event)."""
-        action = int(self.params["FS_GCS_ENABLE"])
         seen = self.last_gcs_heartbeat_s
         lost = seen is not None and self.now_s - seen > self.params["FS_GCS_TIMEOUT"]
         if not lost:
@@ -345,6 +348,7 @@ class Copter(Multicopter):
                 self.gcs_failsafe = False
                 self.statustext(2, "GCS Failsafe Cleared")
             return
+        action = int(self.params["FS_GCS_ENABLE"])
         if self.gcs_failsafe or action == 0 or not self.armed:
             return
         self.gcs_failsafe = True
@@ -373,16 +377,19 @@ class Copter(Multicopter):
         return super()._guidance()
 
     def _guided(self) -> Any:
-        s = self.state
         target = self.follow_target
-        if target is not None and all(math.isnan(v) for v in target.position_ned_m) \
-                and self.now_s - self.follow_time_s > self.params["GUID_TIMEOUT"]:
-            self.stop_following()                        # velocity/accel timed out: stop
-            target = None
-        if s.landed and (self._hold or s.position_ned_m)[2] >= s.position_ned_m[2] - 0.3:
-            return None                                  # on the ground: idle until a take-off
+        if target is not None:
+            n, e, d = target.position_ned_m
+            if n != n and e != e and d != d \
+                    and self.now_s - self.follow_time_s > self.params["GUID_TIMEOUT"]:
+                self.stop_following()                    # velocity/accel timed out: stop
+                target = None
+        if self.sim.landed:
+            here = self.state.position_ned_m
+            if (self._hold or here)[2] >= here[2] - 0.3:
+                return None                              # on the ground: idle until a take-off
         if target is not None:
             return target
         t = self.tuning
-        return Guidance(self._hold or s.position_ned_m, self._hold_yaw, t.cruise_speed_m_s,
-                        t.up_speed_m_s, t.down_speed_m_s)
+        return Guidance(self._hold or self.state.position_ned_m, self._hold_yaw,
+                        t.cruise_speed_m_s, t.up_speed_m_s, t.down_speed_m_s)

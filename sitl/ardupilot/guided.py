@@ -21,11 +21,17 @@ _ACCEPTED = {(True, False, False), (False, True, False), (False, False, True),
              (True, True, False), (True, True, True), (False, True, True)}
 
 Vec3 = tuple[float, float, float]
+UNUSED_HERE: Vec3 = NAN3   # `here_ned_m` of a LOCAL_NED target, which does not read it
 
 
 def _rotate_yaw(v: Vec3, yaw: float) -> Vec3:
     c, s = math.cos(yaw), math.sin(yaw)
     return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
+def _finite(v: Vec3) -> bool:
+    isfinite = math.isfinite
+    return isfinite(v[0]) and isfinite(v[1]) and isfinite(v[2])
 
 
 def decode(frame: int, type_mask: int, position: Vec3, velocity: Vec3, acceleration: Vec3,
@@ -39,10 +45,10 @@ def decode(frame: int, type_mask: int, position: Vec3, velocity: Vec3, accelerat
         return None, f"type_mask {type_mask:#06x} is no accepted combination"
     if type_mask & FORCE_SET and use[2]:
         return None, "force not supported"
-    values = [*position, *velocity, *acceleration]
-    if not all(math.isfinite(v) for v, used in zip(values, [use[0]] * 3 + [use[1]] * 3 + [use[2]] * 3) if used):
+    if (use[0] and not _finite(position)) or (use[1] and not _finite(velocity)) or \
+            (use[2] and not _finite(acceleration)):
         return None, "not finite"
-    if use[1] and any(abs(v) > 1000.0 for v in velocity):
+    if use[1] and (abs(velocity[0]) > 1000.0 or abs(velocity[1]) > 1000.0 or abs(velocity[2]) > 1000.0):
         return None, "velocity out of range"
     body = frame in (BODY_NED, BODY_OFFSET_NED)
     pos, vel, acc = (tuple(map(float, position)) if use[0] else NAN3,

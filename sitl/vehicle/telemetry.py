@@ -226,8 +226,8 @@ def attitude(ap: TelemetrySource) -> None:
 
 
 def attitude_quaternion(ap: TelemetrySource) -> None:
-    q = ap.state.attitude_wxyz
-    r = ap.state.body_rates_frd_rad_s
+    s = ap.state
+    q, r = s.attitude_wxyz, s.body_rates_frd_rad_s
     ap.send("attitude_quaternion", time_boot_ms=ap.time_boot_ms, q1=q[0], q2=q[1], q3=q[2], q4=q[3],
             rollspeed=r[0], pitchspeed=r[1], yawspeed=r[2])
 
@@ -284,11 +284,14 @@ def servo_output_raw(ap: TelemetrySource) -> None:
             servo16_raw=0)
 
 
+_NO_RC_CHANNELS = {f"chan{i}_raw": 65535 for i in range(5, 19)}   # RC_CHANNELS 5..18 unused
+
+
 def rc_channels(ap: TelemetrySource) -> None:
     """No radio: sticks centred, throttle low, RSSI unknown (the simulator has no receiver)."""
     ap.send("rc_channels", time_boot_ms=ap.time_boot_ms, chancount=0,
             chan1_raw=1500, chan2_raw=1500, chan3_raw=1000, chan4_raw=1500,
-            **{f"chan{i}_raw": 65535 for i in range(5, 19)}, rssi=255)
+            **_NO_RC_CHANNELS, rssi=255)
 
 
 def nav_controller_output(ap: TelemetrySource) -> None:
