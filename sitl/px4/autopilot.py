@@ -256,14 +256,24 @@ class Autopilot(Multicopter):
         # are not asked (the mode is read again after each, which may have changed it)
         if not self.armed:
             return
-        if self.mode in failsafe.OFFBOARD_LOSS_MODES:
-            self._carry_out(failsafe.offboard_loss(self.params, self.mode, self.armed,
-                                                   self.offboard_signal))
-        if self.mode in failsafe.MANUAL_CONTROL_LOSS_MODES:
-            self._carry_out(failsafe.manual_control_loss(self.params, self.mode, self.armed,
-                                                         self.manual_signal, self.sim.landed))
-        if self.mode in failsafe.POSITION_MODES:
-            self._carry_out(failsafe.position_loss(self.mode, self.armed, self.sim.landed,
+        mode = self.mode
+        if mode in failsafe.OFFBOARD_LOSS_MODES:
+            fired = failsafe.offboard_loss(self.params, mode, True, self.offboard_signal)
+            if fired is not None:
+                self._carry_out(fired)
+                if not self.armed:
+                    return
+                mode = self.mode
+        if mode in failsafe.MANUAL_CONTROL_LOSS_MODES:
+            fired = failsafe.manual_control_loss(self.params, mode, True, self.manual_signal,
+                                                 self.sim.landed)
+            if fired is not None:
+                self._carry_out(fired)
+                if not self.armed:
+                    return
+                mode = self.mode
+        if mode in failsafe.POSITION_MODES:
+            self._carry_out(failsafe.position_loss(mode, True, self.sim.landed,
                                                    self.global_position_valid))
 
     def _guidance(self) -> Guidance | TargetNed | None:

@@ -267,8 +267,10 @@ class Multicopter(Vehicle):
         self.sim.step(steps)
         self.battery.step(dt_s)
         self.geofence.update(self)
-        self._auto_disarm()
-        self._send_param_burst()
+        if self.armed:
+            self._auto_disarm()
+        if self._param_changed or self._param_list_next is not None:
+            self._send_param_burst()
         self._send_telemetry()
 
     def _failsafes(self) -> None:
