@@ -14,8 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from sitl.core.sim import Setpoint, SimStatus, Simulator
 from sitl.vehicle import telemetry
@@ -317,18 +316,21 @@ class Multicopter(Vehicle):
     def _apply(self, g: Guidance | TargetNed | None) -> None:
         """Give the simulator this period's setpoint and limits (to_setpoint).
 
-        Guidance equal to the last period's, on unchanged tuning (and, idle on the ground, at
-        the same position), makes the same setpoint, limits and target: they are reused. The
-        simulator is then not given the setpoint again, as taking an equal setpoint changes
-        nothing in its controller (sitl.core Controller.set_setpoint), unless something else
-        set one since, the controller was reset by an arm or disarm, or the physics stopped.
+        Guidance made of the very values of the last period's (the same objects: equal
+        floats may still differ in the sign of a zero), on unchanged tuning (and, idle on the
+        ground, at the same position), makes the same setpoint, limits and target: they are
+        reused. The simulator is then not given the setpoint again, as taking an identical
+        setpoint changes nothing in its controller (sitl.core Controller.set_setpoint), unless
+        something else set one since, the controller was reset by an arm or disarm, or the
+        physics stopped.
         """
         sim = self.sim
         version = self.tuning.version
         position = self.state.position_ned_m if g is None else None
         last = self._applied
-        if last is not None and last.version == version and last.position == position and \
-                (last.guidance is g or last.guidance == g):
+        if last is not None and last.version == version and \
+                (last.guidance is g or _same_objects(last.guidance, g)) and \
+                (last.position is position or _same_objects(last.position, position)):
             self.active_target = last.target
             if sim.setpoint is not last.setpoint or sim.status is not SimStatus.RUNNING:
                 sim.set_setpoint(last.setpoint)
@@ -347,8 +349,24 @@ class Multicopter(Vehicle):
 _NO_POSITION: Vec3 = (math.nan, math.nan, math.nan)   # to_setpoint reads it only for None
 
 
-@dataclass(frozen=True, eq=False)
-class _Applied:
+def _same_objects(a: Any, b: Any) -> bool:
+    """Whether `a` and `b` (None, a tuple, or a frozen dataclass of values and tuples) hold
+    the same objects, tuple items and fields alike: the same values to the bit."""
+    if a is b:
+        return True
+    if type(a) is not type(b):
+        return False
+    if type(a) is tuple:
+        return len(a) == len(b) and all(x is y for x, y in zip(a, b))
+    fields_b = b.__dict__
+    for name, x in a.__dict__.items():
+        y = fields_b[name]
+        if x is not y and not (type(x) is tuple and _same_objects(x, y)):
+            return False
+    return True
+
+
+class _Applied(NamedTuple):
     """What one period's guidance made (Multicopter._apply): the guidance, the tuning version
     and (idle) the position it was made at, the setpoint given and the target reported."""
 
