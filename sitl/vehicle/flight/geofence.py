@@ -280,7 +280,8 @@ class Geofence:
     def update(self, ap: FenceVehicle) -> None:
         """Check every CHECK_INTERVAL_S of vehicle time and act on a breach."""
         now = ap.now_s
-        self._follow_modes(ap)
+        if not ap.armed or self._failsafe_mode is not None:   # (else nothing to follow)
+            self._follow_modes(ap)
         if self._delayed is not None and now >= self._delayed[1] - 1e-9:
             behaviour, self._delayed = self._delayed[0], None
             self._enter(ap, behaviour)
