@@ -25,6 +25,7 @@ from sitl.px4.offboard import decode_local_ned
 from sitl.px4.params import Px4Params
 from sitl.px4.tuning import PX4_TUNING
 from sitl.vehicle.flight.behaviour import Behaviour
+from sitl.vehicle.flight.guidance import Guidance
 from sitl.vehicle.flight.target import NAN3, rotate_by_heading
 from sitl.vehicle.flight.tuning import KEYS, Tuning
 from sitl.vehicle.geo import Home
@@ -299,3 +300,21 @@ def test_copter_guided_decoding_decides_as_its_rules_written_out() -> None:
                                                     again.yaw_rate_rad_s)) == \
                     _bits((got.position_ned_m, got.velocity_ned_m_s, got.acceleration_ned_m_s2,
                            got.yaw_rad, got.yaw_rate_rad_s))
+
+
+def test_equal_guidance_is_not_given_again_but_a_signed_zero_is() -> None:
+    ap = Autopilot(CountingSimulator(rate_hz=500.0), _Sink(), home=HOME, params=Px4Params())
+    ap.arm()
+
+    def hold_at(east_m: float) -> Guidance:
+        return Guidance((float("1.5"), east_m, float("-5.0")), float("0.25"), 5.0, 3.0, 1.5)
+    ap._apply(hold_at(float("0.0")))
+    given = ap.sim.given
+    ap._apply(hold_at(float("0.0")))                 # equal values, other objects
+    assert ap.sim.given == given
+    ap._apply(hold_at(float("-0.0")))                # equal to 0.0, yet another setpoint
+    assert ap.sim.given == given + 1
+    assert math.copysign(1.0, ap.sim.controller.pos_sp[1]) == -1.0
+    ap._apply(hold_at(float("nan")))                 # NaN: taken as new each time
+    ap._apply(hold_at(float("nan")))
+    assert ap.sim.given == given + 3

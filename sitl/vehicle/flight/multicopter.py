@@ -316,10 +316,9 @@ class Multicopter(Vehicle):
     def _apply(self, g: Guidance | TargetNed | None) -> None:
         """Give the simulator this period's setpoint and limits (to_setpoint).
 
-        Guidance made of the very values of the last period's (the same objects: equal
-        floats may still differ in the sign of a zero), on unchanged tuning (and, idle on the
-        ground, at the same position), makes the same setpoint, limits and target: they are
-        reused. The simulator is then not given the setpoint again, as taking an identical
+        Guidance of the very values of the last period's (to the bit: equal floats may still
+        differ in the sign of a zero), on unchanged tuning (and, idle on the ground, at the
+        same position), makes the same setpoint, limits and target: they are reused. The simulator is then not given the setpoint again, as taking an identical
         setpoint changes nothing in its controller (sitl.core Controller.set_setpoint), unless
         something else set one since, the controller was reset by an arm or disarm, or the
         physics stopped.
@@ -329,8 +328,9 @@ class Multicopter(Vehicle):
         position = self.state.position_ned_m if g is None else None
         last = self._applied
         if last is not None and last.version == version and \
-                (last.guidance is g or _same_objects(last.guidance, g)) and \
-                (last.position is position or _same_objects(last.position, position)):
+                (last.guidance is g or (type(g) is Guidance and _same_guidance(last.guidance, g))) \
+                and (position is None and last.position is None or
+                     _same_position(last.position, position)):
             self.active_target = last.target
             if sim.setpoint is not last.setpoint or sim.status is not SimStatus.RUNNING:
                 sim.set_setpoint(last.setpoint)
@@ -349,21 +349,37 @@ class Multicopter(Vehicle):
 _NO_POSITION: Vec3 = (math.nan, math.nan, math.nan)   # to_setpoint reads it only for None
 
 
-def _same_objects(a: Any, b: Any) -> bool:
-    """Whether `a` and `b` (None, a tuple, or a frozen dataclass of values and tuples) hold
-    the same objects, tuple items and fields alike: the same values to the bit."""
+def _same_bits(x: object, y: object) -> bool:
+    """The same object, or equal floats with the same sign (0.0 and -0.0 differ; NaN is
+    never the same: a new NaN is taken as a change)."""
+    return x is y or (type(x) is float and type(y) is float and x == y and
+                      (x != 0.0 or math.copysign(1.0, x) == math.copysign(1.0, y)))
+
+
+def _same_guidance(a: Guidance | TargetNed | None, b: Guidance | TargetNed | None) -> bool:
+    """Whether `b` is `a`, or a Guidance of the same values to the bit, field by field. Another
+    target object is taken as new (a decoded setpoint's values are fresh each time)."""
     if a is b:
         return True
-    if type(a) is not type(b):
+    if type(a) is not Guidance or type(b) is not Guidance:
         return False
-    if type(a) is tuple:
-        return len(a) == len(b) and all(x is y for x, y in zip(a, b))
     fields_b = b.__dict__
     for name, x in a.__dict__.items():
         y = fields_b[name]
-        if x is not y and not (type(x) is tuple and _same_objects(x, y)):
+        if x is y:
+            continue
+        if type(x) is tuple and type(y) is tuple:
+            if len(x) != len(y) or not all(_same_bits(u, v) for u, v in zip(x, y)):
+                return False
+        elif not _same_bits(x, y):
             return False
     return True
+
+
+def _same_position(a: Vec3 | None, b: Vec3 | None) -> bool:
+    """Whether `a` and `b` are both None, or the same floats to the bit."""
+    return a is b or (a is not None and b is not None and _same_bits(a[0], b[0]) and
+                      _same_bits(a[1], b[1]) and _same_bits(a[2], b[2]))
 
 
 class _Applied(NamedTuple):
