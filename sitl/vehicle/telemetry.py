@@ -152,15 +152,18 @@ class Scheduler:
         out = []
         next_s = self._next_s
         soonest_s = math.inf
+        late_s = now_s + 1e-9
         for msg_id, iv in self.intervals_s.items():
             if iv is None:
                 continue
-            if now_s + 1e-9 >= next_s.get(msg_id, 0.0):
+            due_s = next_s.get(msg_id, 0.0)
+            if late_s >= due_s:
                 out.append(msg_id)
                 nxt = next_s.get(msg_id, now_s) + iv
                 # keep phase (no drift) unless we fell more than one period behind
-                next_s[msg_id] = nxt if nxt > now_s else now_s + iv
-            soonest_s = min(soonest_s, next_s.get(msg_id, 0.0))
+                due_s = next_s[msg_id] = nxt if nxt > now_s else now_s + iv
+            if due_s < soonest_s:
+                soonest_s = due_s
         self._soonest_s = soonest_s
         return out
 
