@@ -110,11 +110,6 @@ class Vehicle:
         return int((self.unix_start_s + self.sim.time_s) * 1e6)
 
     @property
-    def landed(self) -> bool:
-        """The simulator's landed flag now (state.landed, without a snapshot)."""
-        return self.sim.landed
-
-    @property
     def geodetic(self) -> tuple[float, float, float]:
         state, home = self.state, self.home
         known = self._geodetic_of
