@@ -103,7 +103,12 @@ def test_added_latency_is_measured_and_matches_the_setpoint_lateness(sitl):
 
 
 def test_converges_under_loss_duplication_and_reordering(sitl):
-    rule = Impairment(loss=0.30, duplicate=0.2, reorder=0.2, reorder_delay_s=0.03,
+    # One relay draw decides each packet in arrival order, so which round trips a reorder
+    # delays varies from run to run. At reorder=0.2 about a third of the round trips are
+    # late, and half of a 20-sample window was late in about one run in seven (measured:
+    # 3 of 12 on the code before and 1 of 12 after the last change): the median then is a
+    # late one. At 0.1 about one in six is late, and a late median needs 10 of 20 (p < 0.001).
+    rule = Impairment(loss=0.30, duplicate=0.2, reorder=0.1, reorder_delay_s=0.03,
                       latency_s=0.020)
     with via_relay(sitl, rule, seed=11) as relay, \
             Session(f"udpout://127.0.0.1:{relay.front_port}") as session:
@@ -112,11 +117,12 @@ def test_converges_under_loss_duplication_and_reordering(sitl):
             run_for(4.0, until=lambda: meter.samples >= 20)
         dropped = relay.stats["up"].dropped + relay.stats["down"].dropped
         duplicated = relay.stats["up"].duplicated + relay.stats["down"].duplicated
+        reordered = relay.stats["up"].reordered + relay.stats["down"].reordered
     rtts = meter.round_trips_s()
     print(f"30 % loss: {meter.replies_counted} of {meter.requests_sent} requests answered, "
           f"median {meter.round_trip_s * 1e3:.1f} ms, min {meter.min_round_trip_s * 1e3:.1f} "
           f"ms, {meter.replies_ignored} duplicates ignored")
-    assert dropped > 0 and duplicated > 0
+    assert dropped > 0 and duplicated > 0 and reordered > 0
     assert meter.samples == 20
     assert meter.replies_counted < meter.requests_sent     # losses are just not counted
     assert meter.replies_ignored > 0                       # a duplicate counts once
