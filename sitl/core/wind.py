@@ -98,19 +98,19 @@ class Wind:
         """The next five standard normal draws: exactly what five calls of the generator's
         gauss(0, 1) give (its Box–Muller pairs, the second of a pair kept for the next
         call), without five calls' overhead at every update."""
-        random, log, sqrt, cos, sin = self._rng.random, math.log, math.sqrt, math.cos, math.sin
+        uniform, log, sqrt, cos, sin = self._rng.random, math.log, math.sqrt, math.cos, math.sin
         spare = self._spare_normal
-        x2pi = random() * _TWO_PI
-        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        x2pi = uniform() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - uniform()))
         a, b = cos(x2pi) * g2rad, sin(x2pi) * g2rad
-        x2pi = random() * _TWO_PI
-        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        x2pi = uniform() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - uniform()))
         c, d = cos(x2pi) * g2rad, sin(x2pi) * g2rad
         if spare is not None:   # two pairs complete the five
             self._spare_normal = None
             return spare, a, b, c, d
-        x2pi = random() * _TWO_PI
-        g2rad = sqrt(-2.0 * log(1.0 - random()))
+        x2pi = uniform() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - uniform()))
         self._spare_normal = sin(x2pi) * g2rad
         return a, b, c, d, cos(x2pi) * g2rad
 

@@ -10,7 +10,8 @@ import pytest
 
 from mavplan.campaign import ConditionSpec, fly_run, run_campaign
 from mavplan.campaign.conditions import Conditions
-from mavplan.campaign.run import CLOCK_REFIT_STEADY_S, fence_clearance_m, run_options
+from mavplan.campaign.run import (CAMPAIGN_LOOP_RATES, CLOCK_REFIT_STEADY_S, LoopRates,
+                                  fence_clearance_m, run_options)
 from mavplan.mission.airspace import Airspace, FenceCircle, FencePolygon
 
 
@@ -142,3 +143,11 @@ def test_a_steady_link_refits_the_clock_once_a_second_and_flies_the_same_figures
             assert value == close[key], key
     # with jitter the refit follows the delay: the default stays every 0.2 s
     assert run_options().clock_refit_interval_s < CLOCK_REFIT_STEADY_S
+
+
+def test_loop_rates_are_a_whole_number_of_physics_steps_per_control_period() -> None:
+    assert CAMPAIGN_LOOP_RATES.steps_per_period == 2            # 200 Hz over 10 ms
+    assert LoopRates(1000.0, 500.0, 250.0, 100.0).steps_per_period == 10
+    for physics_hz in (250.0, 50.0, math.nan):                 # 2.5 and 0.5 steps, none
+        with pytest.raises(ValueError, match="not a whole number of steps"):
+            LoopRates(physics_hz, 250.0, 250.0, 50.0)

@@ -10,6 +10,7 @@ import math
 import struct
 from typing import Any
 
+import pytest
 from pymavlink.dialects.v20 import common
 
 from sitl.ardupilot import guided
@@ -219,7 +220,18 @@ def test_the_geodetic_position_follows_a_new_home() -> None:
     ap.set_home(moved)
     assert ap.geodetic == moved.to_geodetic(*ap.state.position_ned_m)
     assert abs(ap.geodetic[2] - 500.0) < 0.01
-    assert ap.euler_rad == ap.euler_rad and len(ap.euler_rad) == 3
+
+
+def test_the_euler_angles_follow_the_attitude() -> None:
+    # computed once per state snapshot: a new attitude gives new angles
+    ap = Autopilot(Simulator(rate_hz=500.0, initial_yaw_rad=0.7), _Sink(), home=HOME,
+                   params=Px4Params())
+    ap.tick(DT_S, STEPS)
+    assert ap.euler_rad == pytest.approx((0.0, 0.0, 0.7), abs=1e-12)
+    ap.sim.reset(initial_yaw_rad=-1.2)
+    ap.tick(DT_S, STEPS)
+    assert ap.euler_rad == pytest.approx((0.0, 0.0, -1.2), abs=1e-12)
+    assert ap.yaw_rad == ap.euler_rad[2]
 
 
 # -- the setpoint decoders, against their rules written out component by component ----------

@@ -318,8 +318,9 @@ class Multicopter(Vehicle):
 
         Guidance of the very values of the last period's (to the bit: equal floats may still
         differ in the sign of a zero), on unchanged tuning (and, idle on the ground, at the
-        same position), makes the same setpoint, limits and target: they are reused. The simulator is then not given the setpoint again, as taking an identical
-        setpoint changes nothing in its controller (sitl.core Controller.set_setpoint), unless
+        same position), makes the same setpoint, limits and target: they are reused. The
+        simulator is then not given the setpoint again, as taking an identical setpoint
+        changes nothing in its controller (sitl.core Controller.set_setpoint), unless
         something else set one since, the controller was reset by an arm or disarm, or the
         physics stopped.
         """

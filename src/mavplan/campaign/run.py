@@ -56,7 +56,18 @@ class LoopRates:
     physics_hz: float
     rate_loop_hz: float
     attitude_loop_hz: float
-    position_loop_hz: float = 100.0
+    position_loop_hz: float
+
+    def __post_init__(self) -> None:
+        steps = CONTROL_DT_S * self.physics_hz
+        if not steps >= 1 or abs(steps - round(steps)) > 1e-9:
+            raise ValueError(f"{self.physics_hz:g} Hz physics is not a whole number of "
+                             f"steps per {CONTROL_DT_S * 1000:g} ms control period")
+
+    @property
+    def steps_per_period(self) -> int:
+        """Physics steps per control period."""
+        return int(round(CONTROL_DT_S * self.physics_hz))
 
 
 # A campaign's: physics and rate loop at 200 Hz (one step per rate-loop cycle), attitude on
@@ -64,8 +75,9 @@ class LoopRates:
 # 500 Hz rate loop and 250 Hz attitude loop; PX4's Gazebo worlds and jMAVSim step at 250 Hz,
 # which is not a whole number of steps per control period. Across 20 seeds of the paper
 # mission in 5 m/s wind and gusts the figures stay within a millimetre of `sitl`'s rates
-# (bench/bench_campaign_fidelity.py); a run costs ~15 % less than at 500 Hz.
-CAMPAIGN_LOOP_RATES = LoopRates(200.0, 200.0, 200.0)
+# (bench/bench_campaign_fidelity.py). A run costs ~13 % less CPU than at the 500 Hz physics
+# campaigns used before (50x -> 57x real time per CPU second, alternating runs of fly_seed).
+CAMPAIGN_LOOP_RATES = LoopRates(200.0, 200.0, 200.0, 100.0)
 PHYSICS_RATE_HZ = CAMPAIGN_LOOP_RATES.physics_hz
 # Simulated seconds to find the vehicle, its telemetry and its health: generous, so a slow,
 # lossy link still gets to fly (the figures in flight are what a campaign is for); they
@@ -183,11 +195,7 @@ class _SimulatedVehicle:
                       wind=wind, seed=conditions.seed, rate_hz=loop_rates.physics_hz),
             self, home=home, sysid=1, params=kind.params())
         self._parser = make_parser_factory(None)()
-        steps = CONTROL_DT_S * loop_rates.physics_hz
-        if abs(steps - round(steps)) > 1e-9:
-            raise ValueError(f"{loop_rates.physics_hz:g} Hz physics is not a whole number of "
-                             f"steps per {CONTROL_DT_S * 1000:g} ms control period")
-        self._steps = int(round(steps))
+        self._steps = loop_rates.steps_per_period
         # messages cross the link as objects (module docstring); False: as their bytes
         self._hand_over = hand_over_messages
         self._ground_parser: Any = None     # the ground station's, once connected

@@ -249,7 +249,11 @@ class Connection:
         made then for a message an in-memory link handed over without its frame)."""
         if not self._raw_hooks:
             return
-        packet = wire_frame(message)
+        try:
+            packet = wire_frame(message)
+        except Exception as error:  # noqa: BLE001 (as a failing recorder: never cut the link)
+            self._note_callback_error(error)
+            return
         for hook in tuple(self._raw_hooks):
             try:
                 hook(bytes(packet), direction)

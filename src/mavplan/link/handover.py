@@ -29,9 +29,9 @@ from typing import Any
 
 from mavplan.link._mavlink import mavlink
 
-__all__ = ["HandoverEncoder", "count_received", "hand_over", "wire_frame"]
+__all__ = ["FRAME_V2_OVERHEAD_BYTES", "HandoverEncoder", "count_received", "hand_over", "wire_frame"]
 
-_FRAME_OVERHEAD = mavlink.HEADER_LEN_V2 + 2     # an unsigned MAVLink 2 frame's header and CRC
+FRAME_V2_OVERHEAD_BYTES = mavlink.HEADER_LEN_V2 + 2   # an unsigned MAVLink 2 frame's header and CRC
 
 
 def _payload_only(mav: Any, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
@@ -80,6 +80,8 @@ class _Plan:
         return values
 
 
+# A memo of `_plan`, a pure function of two message classes (as functools.cache would keep):
+# nothing a caller does changes what it holds.
 _PLANS: dict[tuple[type, type], _Plan | None] = {}
 
 
@@ -125,7 +127,7 @@ def hand_over(sender: Any, message: Any, receiver: Any, deliver: Callable[[Any],
     deliver(received)
     sender.seq = (seq + 1) % 256
     sender.total_packets_sent += 1
-    sender.total_bytes_sent += size + _FRAME_OVERHEAD
+    sender.total_bytes_sent += size + FRAME_V2_OVERHEAD_BYTES
     if (sender.send_callback is not None and sender.send_callback_args is not None
             and sender.send_callback_kwargs is not None):
         sender.send_callback(message, *sender.send_callback_args, **sender.send_callback_kwargs)
@@ -136,7 +138,7 @@ def count_received(parser: Any, message: Any) -> None:
     """Count a handed-over `message` on the `parser` it was handed to, as receiving its
     frame would have (packets, bytes), and run the parser's callback if it has one."""
     parser.total_packets_received += 1
-    parser.total_bytes_received += message._header.mlen + _FRAME_OVERHEAD
+    parser.total_bytes_received += message._header.mlen + FRAME_V2_OVERHEAD_BYTES
     if (parser.callback is not None and parser.callback_args is not None
             and parser.callback_kwargs is not None):
         parser.callback(message, *parser.callback_args, **parser.callback_kwargs)

@@ -36,7 +36,7 @@ import numpy as np
 
 from mavplan.link._mavlink import mavlink
 from mavplan.link.endpoints import Endpoint
-from mavplan.link.handover import HandoverEncoder, count_received
+from mavplan.link.handover import FRAME_V2_OVERHEAD_BYTES, HandoverEncoder, count_received
 
 __all__ = ["DelayLine", "MEMORY_ENDPOINT", "MemoryTransport", "OutageSchedule", "parse_packet",
            "receive"]
@@ -143,7 +143,6 @@ class DelayLine:
 
 _MARKER_V2 = mavlink.PROTOCOL_MARKER_V2
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
-_FRAME_V2_OVERHEAD = mavlink.HEADER_LEN_V2 + 2          # header and checksum, bytes
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
 
@@ -158,20 +157,20 @@ def parse_packet(parser: Any, packet: bytes) -> list[Any]:
     parser with a callback) goes through `parse_buffer`.
     """
     size = len(packet)
-    if (size >= _FRAME_V2_OVERHEAD and packet[0] == _MARKER_V2 and parser.callback is None
+    if (size >= FRAME_V2_OVERHEAD_BYTES and packet[0] == _MARKER_V2 and parser.callback is None
             and len(parser.buf) == parser.buf_index):
         flags = packet[2]
-        if packet[1] + _FRAME_V2_OVERHEAD + (_SIGNATURE_LEN if flags & _SIGNED else 0) == size:
+        if packet[1] + FRAME_V2_OVERHEAD_BYTES + (_SIGNATURE_LEN if flags & _SIGNED else 0) == size:
             dialect = sys.modules[type(parser).__module__]   # its own MAVError
             parser.total_bytes_received += size
             parser.have_prefix_error = False
-            parser.expected_length = _FRAME_V2_OVERHEAD
+            parser.expected_length = FRAME_V2_OVERHEAD_BYTES
             if parser.buf_index:
                 parser.buf, parser.buf_index = bytearray(), 0
             try:
                 if flags & ~_SIGNED:
                     raise dialect.MAVError(f"invalid incompat_flags 0x{flags:x} "
-                                           f"0x{_MARKER_V2:x} {_FRAME_V2_OVERHEAD}")
+                                           f"0x{_MARKER_V2:x} {FRAME_V2_OVERHEAD_BYTES}")
                 message = parser.decode(bytearray(packet))
             except dialect.MAVError as reason:
                 if not parser.robust_parsing:
