@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -69,6 +70,13 @@ def _paced_flights_come_first(request: pytest.FixtureRequest,
     centimetres of tracking. Lowered once, a worker stays lowered (raising needs privileges);
     the flights' worker is only lowered after its flights."""
     global _priority_lowered
+    if request.node.get_closest_marker("xdist_group") is not None:   # a paced flight
+        # Everything earlier tests left in this process is moved out of the collector's sight:
+        # a full collection of a worker's heap after hundreds of tests (over 200 000
+        # objects) pauses every thread for ~200 ms, a second of vehicle time at 5×, which a
+        # paced flight's ground station reads as a link loss. Frozen objects are never
+        # collected (garbage among them stays; a test worker's memory is plentiful).
+        gc.freeze()
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         yield
         return
