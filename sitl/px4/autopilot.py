@@ -252,29 +252,28 @@ class Autopilot(Multicopter):
 
     # -- control period --------------------------------------------------------------------------
     def _failsafes(self) -> None:
-        # each check fires only while armed, in its own modes (failsafe.*_MODES): the others
-        # are not asked (the mode is read again after each, which may have changed it)
-        if not self.armed:
-            return
-        mode = self.mode
-        if mode in failsafe.OFFBOARD_LOSS_MODES:
-            fired = failsafe.offboard_loss(self.params, mode, True, self.offboard_signal)
-            if fired is not None:
-                self._carry_out(fired)
-                if not self.armed:
-                    return
-                mode = self.mode
-        if mode in failsafe.MANUAL_CONTROL_LOSS_MODES:
-            fired = failsafe.manual_control_loss(self.params, mode, True, self.manual_signal,
-                                                 self.sim.landed)
-            if fired is not None:
-                self._carry_out(fired)
-                if not self.armed:
-                    return
-                mode = self.mode
-        if mode in failsafe.POSITION_MODES:
-            self._carry_out(failsafe.position_loss(mode, True, self.sim.landed,
-                                                   self.global_position_valid))
+        # Each check fires only while armed, in its own modes (failsafe.*_MODES): the others
+        # are not asked. Each sees the mode (and arming) the one before it left.
+        for modes, check in self._FAILSAFE_CHECKS:
+            if not self.armed:
+                return
+            mode = self.mode
+            if mode in modes:
+                self._carry_out(check(self, mode))
+
+    def _offboard_loss(self, mode: Mode) -> failsafe.Failsafe | None:
+        return failsafe.offboard_loss(self.params, mode, True, self.offboard_signal)
+
+    def _manual_control_loss(self, mode: Mode) -> failsafe.Failsafe | None:
+        return failsafe.manual_control_loss(self.params, mode, True, self.manual_signal,
+                                            self.sim.landed)
+
+    def _position_loss(self, mode: Mode) -> failsafe.Failsafe | None:
+        return failsafe.position_loss(mode, True, self.sim.landed, self.global_position_valid)
+
+    _FAILSAFE_CHECKS = ((failsafe.OFFBOARD_LOSS_MODES, _offboard_loss),
+                        (failsafe.MANUAL_CONTROL_LOSS_MODES, _manual_control_loss),
+                        (failsafe.POSITION_MODES, _position_loss))
 
     def _guidance(self) -> Guidance | TargetNed | None:
         """PX4's own behaviours (sticks, orbit); the shared ones are Multicopter's."""
