@@ -121,13 +121,15 @@ def test_the_setpoint_mask_and_fields_follow_the_per_group_rule() -> None:
             (mask, 1234, mavlink.MAV_FRAME_LOCAL_NED)
 
 
-def _polled_connection() -> tuple[Connection, DelayLine, LockstepClock]:
+def _polled_connection(kind: type[Connection] = Connection
+                       ) -> tuple[Connection, DelayLine, LockstepClock]:
+    """A polled `kind` (Connection or Session) on a lockstep clock, and its downlink."""
     clock = LockstepClock(lambda: None, period_s=0.01)
     rng = np.random.default_rng(0)
     downlink = DelayLine(rng)
     transport = MemoryTransport(clock.now_s, uplink=DelayLine(rng), downlink=downlink)
-    connection = Connection(MEMORY_ENDPOINT, transport=transport, flight_clock=clock,
-                            heartbeat_rate_hz=0.0).open_polled()
+    connection = kind(MEMORY_ENDPOINT, transport=transport, flight_clock=clock,
+                      heartbeat_rate_hz=0.0).open_polled()
     return connection, downlink, clock
 
 
@@ -221,12 +223,7 @@ def test_a_hook_removed_or_added_by_another_waits_as_before() -> None:
 
 def test_a_sessions_early_subscription_and_callback_pass_to_its_vehicle() -> None:
     from mavplan.link.session import Session
-    clock = LockstepClock(lambda: None, period_s=0.01)
-    rng = np.random.default_rng(0)
-    downlink = DelayLine(rng)
-    transport = MemoryTransport(clock.now_s, uplink=DelayLine(rng), downlink=downlink)
-    session = Session(MEMORY_ENDPOINT, transport=transport, flight_clock=clock,
-                      heartbeat_rate_hz=0.0).open_polled()
+    session, downlink, clock = _polled_connection(Session)
     wire = _Wire(downlink, clock)
     early = session.subscribe("ATTITUDE")           # before any vehicle is heard
     called: list[int] = []

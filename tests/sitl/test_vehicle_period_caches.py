@@ -89,13 +89,10 @@ def _param_set(name: str, value: float) -> Any:
     return common.MAVLink_param_set_message(1, 1, name.encode(), value, 9)
 
 
-def _fly_px4(fresh_every_period: bool) -> tuple[list[bytes], Autopilot]:
-    """Take-off, hold, offboard targets (a new one every other period, a PARAM_SET on the
-    way), offboard loss → Land, auto-disarm. `fresh_every_period`: forget the last
-    period's setpoint before each, so that every period computes and gives it anew."""
-    ap = Autopilot(CountingSimulator(rate_hz=500.0, seed=3), _Sink(), home=HOME, params=Px4Params())
-    trace: list[bytes] = []
-
+def _runner(ap: Any, trace: list[bytes], fresh_every_period: bool) -> Any:
+    """run(periods, each=None): that many control periods of `ap`, `each(k)` before the
+    k-th, each period's trace appended to `trace`; `fresh_every_period`: the last period's
+    setpoint forgotten before each, so that every period computes and gives it anew."""
     def run(periods: int, each: Any = None) -> None:
         for k in range(periods):
             if each is not None:
@@ -104,6 +101,16 @@ def _fly_px4(fresh_every_period: bool) -> tuple[list[bytes], Autopilot]:
                 ap._applied = None
             ap.tick(DT_S, STEPS)
             trace.append(_trace(ap))
+    return run
+
+
+def _fly_px4(fresh_every_period: bool) -> tuple[list[bytes], Autopilot]:
+    """Take-off, hold, offboard targets (a new one every other period, a PARAM_SET on the
+    way), offboard loss → Land, auto-disarm. `fresh_every_period`: forget the last
+    period's setpoint before each, so that every period computes and gives it anew."""
+    ap = Autopilot(CountingSimulator(rate_hz=500.0, seed=3), _Sink(), home=HOME, params=Px4Params())
+    trace: list[bytes] = []
+    run = _runner(ap, trace, fresh_every_period)
 
     run(100)
     ap.arm()
@@ -137,15 +144,7 @@ def _fly_copter(fresh_every_period: bool) -> tuple[list[bytes], Copter]:
     target left to time out (GUID_TIMEOUT → hold), then LAND and its disarm."""
     ap = Copter(CountingSimulator(rate_hz=500.0, seed=5), _Sink(), home=HOME, params=CopterParams())
     trace: list[bytes] = []
-
-    def run(periods: int, each: Any = None) -> None:
-        for k in range(periods):
-            if each is not None:
-                each(k)
-            if fresh_every_period:
-                ap._applied = None
-            ap.tick(DT_S, STEPS)
-            trace.append(_trace(ap))
+    run = _runner(ap, trace, fresh_every_period)
 
     run(100)
     assert ap.switch(GUIDED) == 0
